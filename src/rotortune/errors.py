@@ -1,0 +1,54 @@
+"""Errors raised for problems in the user's input.
+
+Every input problem becomes one `InputError` that names where it is (file, line, column or
+field path) and what was expected; the command line prints it without a traceback.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+
+class InputError(ValueError):
+    """A problem with a file or value the user gave.
+
+    Parameters
+    ----------
+    message : str
+        What is wrong and what was expected.
+    file : str or Path, optional
+        The file the problem is in.
+    line : int, optional
+        1-based line number in that file.
+    column : str, optional
+        Column name (tables) the problem is in.
+    field : str, optional
+        Dotted field path (YAML/JSON documents), e.g. ``units[2].position_m``.
+    """
+
+    def __init__(
+        self,
+        message: str,
+        *,
+        file: str | Path | None = None,
+        line: int | None = None,
+        column: str | None = None,
+        field: str | None = None,
+    ) -> None:
+        self.message = message
+        self.file = None if file is None else str(file)
+        self.line = line
+        self.column = column
+        self.field = field
+        super().__init__(str(self))
+
+    def __str__(self) -> str:
+        where = []
+        if self.file is not None:
+            where.append(self.file if self.line is None else f"{self.file}:{self.line}")
+        elif self.line is not None:
+            where.append(f"line {self.line}")
+        if self.column is not None:
+            where.append(f"column '{self.column}'")
+        if self.field is not None:
+            where.append(f"field '{self.field}'")
+        return (", ".join(where) + ": " if where else "") + self.message
