@@ -1,0 +1,3 @@
+"""rotortune: pre-flight PID tuning for multirotors with heterogeneous propulsion."""
+
+__version__ = "0.1.0"

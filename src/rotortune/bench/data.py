@@ -1,0 +1,351 @@
+"""Bench recordings turned into the steady-state points a unit model is fitted to.
+
+`load_bench` reads one or several files (several batteries, several runs), converts ESC
+signals to duty, drops the rows of runs that broke off (ESC cut-out, supply current limit,
+saturated load cell), removes a tare offset, and combines everything into one `BenchData`.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from pathlib import Path
+from typing import Iterable, Literal, Sequence
+
+import numpy as np
+
+from ..errors import InputError
+from .table import BenchTable, ColumnMap, read_bench_file
+
+Kind = Literal["single", "coaxial"]
+
+
+@dataclass(frozen=True)
+class BenchData:
+    """Steady-state bench points of one propulsion unit, SI units.
+
+    Attributes
+    ----------
+    kind : {"single", "coaxial"}
+    duty : ndarray, shape (n, 1) or (n, 2)
+        Duty cycle in [0, 1] of each motor (coaxial: upper, lower).
+    voltage_v, thrust_n : ndarray, shape (n,)
+        Supply voltage and thrust (positive along the thrust axis).
+    torque_nm, current_a : ndarray, shape (n,), or None
+        Reaction torque (single: positive, it opposes the propeller; coaxial: net, positive
+        when it opposes the upper rotor) and supply current, where the bench measured them.
+    run : ndarray of int, shape (n,)
+        Index into `sources` of the file each row came from.
+    lines : ndarray of int, shape (n,)
+        Line of each row in its file.
+    sources : tuple of str
+    assumptions : tuple of str
+        Everything found, assumed or dropped on the way, per file.
+    """
+
+    kind: Kind
+    duty: np.ndarray
+    voltage_v: np.ndarray
+    thrust_n: np.ndarray
+    torque_nm: np.ndarray | None
+    current_a: np.ndarray | None
+    run: np.ndarray
+    lines: np.ndarray
+    sources: tuple[str, ...]
+    assumptions: tuple[str, ...]
+
+    def __len__(self) -> int:
+        return len(self.thrust_n)
+
+    @property
+    def n_motors(self) -> int:
+        """1 for a single unit, 2 for a coaxial one."""
+        return self.duty.shape[1]
+
+    def inputs(self) -> np.ndarray:
+        """Model inputs, shape (n, n_motors + 1): the duties then the voltage."""
+        return np.column_stack([self.duty, self.voltage_v])
+
+    def outputs(self) -> dict[str, np.ndarray]:
+        """The measured outputs present: ``thrust_n`` and, if measured, torque and current."""
+        out = {"thrust_n": self.thrust_n}
+        if self.torque_nm is not None:
+            out["torque_nm"] = self.torque_nm
+        if self.current_a is not None:
+            out["current_a"] = self.current_a
+        return out
+
+    def voltage_levels(self) -> tuple[np.ndarray, np.ndarray]:
+        """Group rows into battery voltage levels.
+
+        Rows are sorted by voltage and split where consecutive voltages differ by more than
+        max(0.3 V, 4 %); the sag within one run stays inside one level.
+
+        Returns
+        -------
+        level : ndarray of int, shape (n,)
+            Level index of every row, in increasing voltage.
+        level_v : ndarray
+            Median voltage of each level.
+        """
+        order = np.argsort(self.voltage_v)
+        v = self.voltage_v[order]
+        gaps = np.diff(v) > np.maximum(0.3, 0.04 * v[1:])
+        sorted_level = np.concatenate([[0], np.cumsum(gaps)])
+        level = np.empty(len(v), dtype=int)
+        level[order] = sorted_level
+        level_v = np.array([np.median(self.voltage_v[level == k])
+                            for k in range(sorted_level[-1] + 1)])
+        return level, level_v
+
+    def select(self, mask: np.ndarray) -> "BenchData":
+        """The rows where `mask` is true."""
+        pick = lambda a: None if a is None else a[mask]  # noqa: E731
+        return replace(self, duty=self.duty[mask], voltage_v=self.voltage_v[mask],
+                       thrust_n=self.thrust_n[mask], torque_nm=pick(self.torque_nm),
+                       current_a=pick(self.current_a), run=self.run[mask],
+                       lines=self.lines[mask])
+
+
+def load_bench(
+    paths: str | Path | Sequence[str | Path],
+    *,
+    kind: Kind | None = None,
+    pwm_us: tuple[float, float] = (1000.0, 2000.0),
+    columns: ColumnMap | None = None,
+    settle_s: float = 0.5,
+) -> BenchData:
+    """Read bench files of one unit and combine them into fit-ready `BenchData`.
+
+    Parameters
+    ----------
+    paths : path or sequence of paths
+        One file per battery voltage or run; all must be of the same unit.
+    kind : {"single", "coaxial"}, optional
+        Checked against the files (a coaxial recording has two ESC signals); detected if None.
+    pwm_us : (float, float)
+        ESC signal of duty 0 and duty 1, microseconds.
+    columns : ColumnMap, optional
+        Column mapping for files that are not Tyto/RCbenchmark exports.
+    settle_s : float
+        In step tests sampled several times per step, samples this soon after a step are
+        transients and are dropped.
+
+    Raises
+    ------
+    InputError
+        Unreadable files, a signal outside the PWM range, a missing voltage, mixed kinds.
+    """
+    if isinstance(paths, (str, Path)):
+        paths = [paths]
+    if not paths:
+        raise InputError("no bench files given")
+    lo, hi = pwm_us
+    if not hi > lo:
+        raise InputError(f"PWM range {lo}-{hi} us: max must exceed min", field="pwm_us")
+    parts = []
+    for i, p in enumerate(paths):
+        table = read_bench_file(p, columns)
+        parts.append(_clean(table, i, pwm_us, settle_s))
+    kinds = {k for k, *_ in parts}
+    if len(kinds) > 1:
+        raise InputError("files mix single-unit (one ESC signal) and coaxial (two ESC "
+                         "signals) recordings: fit each unit from its own files")
+    found = kinds.pop()
+    if kind is not None and kind != found:
+        want = "two ESC signals (upper, lower)" if kind == "coaxial" else "one ESC signal"
+        raise InputError(f"--kind {kind} needs {want}; the file(s) have "
+                         f"{'two' if found == 'coaxial' else 'one'}", file=str(paths[0]))
+    cat = lambda name: np.concatenate([p[1][name] for p in parts])  # noqa: E731
+    has = lambda name: all(p[1].get(name) is not None for p in parts)  # noqa: E731
+    assumptions = [f"{Path(t).name}: {a}" for _, _, notes, t in parts for a in notes]
+    for name in ("torque_nm", "current_a"):
+        present = [p[1].get(name) is not None for p in parts]
+        if any(present) and not all(present):
+            assumptions.append(f"{name} missing in some files: not fitted")
+    data = BenchData(
+        kind=found, duty=cat("duty"), voltage_v=cat("voltage_v"), thrust_n=cat("thrust_n"),
+        torque_nm=cat("torque_nm") if has("torque_nm") else None,
+        current_a=cat("current_a") if has("current_a") else None,
+        run=cat("run"), lines=cat("lines"), sources=tuple(str(p) for p in paths),
+        assumptions=tuple(assumptions),
+    )
+    if len(data) == 0:
+        raise InputError("no usable rows left after cleaning", file=str(paths[0]))
+    if found == "coaxial" and data.torque_nm is not None:
+        data = _coaxial_torque_sign(data)
+    return data
+
+
+def _clean(table: BenchTable, run: int, pwm_us, settle_s: float):
+    """One file -> (kind, columns, notes, path) with bad rows dropped."""
+    c = table.columns
+    notes = list(table.notes)
+    path = table.path
+    duty = [_duty(table, "esc_us", "duty", pwm_us)]
+    if table.coaxial:
+        duty.append(_duty(table, "esc_lower_us", "duty_lower", pwm_us))
+    duty = np.column_stack(duty)
+    if "voltage_v" not in c:
+        raise InputError("missing column: expected 'Voltage (V)'; the (duty, voltage) unit "
+                         "models need the supply voltage", file=path, line=1)
+    cols = {"duty": duty, "voltage_v": c["voltage_v"], "thrust_n": c["thrust_n"].copy(),
+            "torque_nm": c["torque_nm"].copy() if "torque_nm" in c else None,
+            "current_a": c.get("current_a"), "lines": table.lines,
+            "time_s": c.get("time_s", np.arange(len(table), dtype=float))}
+    keep = np.ones(len(table), dtype=bool)
+    keep &= _settled(cols, settle_s, notes)
+    keep &= _tare(cols, notes)
+    keep &= _saturated(cols, "thrust_n", notes) & _saturated(cols, "torque_nm", notes)
+    keep &= _broke_off(cols, keep, notes)
+    out = {k: (None if v is None else v[keep]) for k, v in cols.items()}
+    out["run"] = np.full(int(keep.sum()), run)
+    kind = "coaxial" if table.coaxial else "single"
+    return kind, out, notes, path
+
+
+def _duty(table: BenchTable, esc: str, duty: str, pwm_us) -> np.ndarray:
+    lo, hi = pwm_us
+    if duty in table.columns:
+        d = table.columns[duty]
+        bad = (d < -1e-9) | (d > 1 + 1e-9)
+        what = "duty outside [0, 1]"
+        values = d
+    else:
+        us = table.columns[esc]
+        bad = (us < lo - 0.5) | (us > hi + 0.5)
+        what = f"ESC signal outside the PWM range {lo:g}-{hi:g} us (set the range with --pwm-range)"
+        values = us
+        d = (us - lo) / (hi - lo)
+    if bad.any():
+        i = int(np.argmax(bad))
+        raise InputError(f"{values[i]:g}: {what}", file=table.path, line=int(table.lines[i]),
+                         column=esc if duty not in table.columns else duty)
+    return np.clip(d, 0.0, 1.0)
+
+
+def _steps(duty: np.ndarray) -> np.ndarray:
+    """Step index of each row: a new step wherever any duty changes."""
+    change = np.any(np.diff(duty, axis=0) != 0, axis=1)
+    return np.concatenate([[0], np.cumsum(change)])
+
+
+def _settled(cols, settle_s: float, notes: list[str]) -> np.ndarray:
+    step = _steps(cols["duty"])
+    counts = np.bincount(step)
+    keep = np.ones(len(step), dtype=bool)
+    if counts.max() < 3 or settle_s <= 0:
+        return keep
+    t = cols["time_s"]
+    start = t[np.searchsorted(step, step)]  # time of each step's first row
+    transient = (t - start < settle_s) & (counts[step] >= 3)
+    # keep at least the last sample of every step
+    last = np.r_[step[1:] != step[:-1], True]
+    keep = ~transient | last
+    if (~keep).any():
+        notes.append(f"{int((~keep).sum())} samples within {settle_s:g} s of a step change "
+                     "(transient) dropped")
+    return keep
+
+
+def _tare(cols, notes: list[str]) -> np.ndarray:
+    """Remove a load-cell offset seen at zero signal; drop those rows when there is one."""
+    off = np.all(cols["duty"] <= 1e-9, axis=1)
+    keep = np.ones(len(off), dtype=bool)
+    if not off.any():
+        return keep
+    for name, unit in (("thrust_n", "N"), ("torque_nm", "N·m")):
+        y = cols[name]
+        if y is None:
+            continue
+        offset = float(np.mean(y[off]))
+        if abs(offset) > max(1e-3, 0.005 * float(np.max(np.abs(y)))):
+            cols[name] = y - offset
+            keep &= ~off
+            notes.append(f"tare offset {offset:+.4g} {unit} at zero signal removed from "
+                         f"{name}; {int(off.sum())} zero-signal rows dropped")
+    return keep
+
+
+def _saturated(cols, name: str, notes: list[str]) -> np.ndarray:
+    """Drop repeats of one exact reading over three or more rows while the signal changes."""
+    y = cols[name]
+    keep = np.ones(len(cols["thrust_n"]), dtype=bool)
+    if y is None or len(y) < 3:
+        return keep
+    same = np.r_[False, y[1:] == y[:-1]]
+    moved = np.r_[False, np.any(np.diff(cols["duty"], axis=0) != 0, axis=1)]
+    i = 0
+    while i < len(y):
+        j = i
+        while j + 1 < len(y) and same[j + 1]:
+            j += 1
+        if j - i >= 2 and moved[i + 1:j + 1].any():
+            keep[i + 1:j + 1] = False
+            lines = cols["lines"]
+            notes.append(f"{name} repeats {y[i]:.6g} from line {lines[i]} to {lines[j]} while "
+                         f"the signal changes (saturated sensor): {j - i} rows dropped")
+        i = j + 1
+    return keep
+
+
+def _broke_off(cols, keep: np.ndarray, notes: list[str]) -> np.ndarray:
+    """Find where a run breaks off and drop it from there on.
+
+    An ESC cut-out: thrust (and current) collapse below half their peak while the signal
+    stays at or above the signal of that peak. A supply current limit: thrust falls while the
+    signal rises and the voltage sags more than 5 % below the run's median.
+    """
+    duty, thrust, volt = cols["duty"], cols["thrust_n"], cols["voltage_v"]
+    current, lines = cols["current_a"], cols["lines"]
+    idx = np.flatnonzero(keep)
+    out = np.ones(len(thrust), dtype=bool)
+    v_med = float(np.median(volt[idx])) if len(idx) else 0.0
+    peak = None
+    for k, i in enumerate(idx):
+        if peak is None or thrust[i] > thrust[peak]:
+            peak = i
+        drive_held = np.all(duty[i] >= duty[peak] - 1e-9) and np.max(duty[peak]) > 0.2
+        cut_current = current is None or current[i] < 0.5 * current[peak]
+        if drive_held and i != peak and thrust[i] < 0.5 * thrust[peak] and cut_current:
+            out[idx[k:]] = False
+            notes.append(f"ESC cut-out at line {lines[i]}: thrust fell from {thrust[peak]:.4g} "
+                         f"to {thrust[i]:.4g} N while the signal stayed high; "
+                         f"{len(idx) - k} rows dropped")
+            break
+        if k == 0:
+            continue
+        p = idx[k - 1]
+        rising = np.all(duty[i] >= duty[p]) and np.any(duty[i] > duty[p])
+        if rising and thrust[i] < thrust[p] and volt[i] < 0.95 * v_med:
+            out[idx[k:]] = False
+            notes.append(f"run broke off at line {lines[i]}: thrust fell from {thrust[p]:.4g} "
+                         f"to {thrust[i]:.4g} N while the signal rose, supply sagged to "
+                         f"{volt[i]:.3g} V from {v_med:.3g} V (supply current limit); "
+                         f"{len(idx) - k} rows dropped")
+            break
+    return out
+
+
+def _coaxial_torque_sign(data: BenchData) -> BenchData:
+    """Net coaxial torque is taken positive when it opposes the upper rotor."""
+    du, dl = data.duty[:, 0], data.duty[:, 1]
+    upper_led = du > dl + 0.15
+    lower_led = dl > du + 0.15
+    notes = list(data.assumptions)
+    if upper_led.any() and lower_led.any():
+        if np.mean(data.torque_nm[upper_led]) < np.mean(data.torque_nm[lower_led]):
+            notes.append("net torque larger when the lower rotor leads: sign flipped so it "
+                         "is positive opposing the upper rotor")
+            return replace(data, torque_nm=-data.torque_nm, assumptions=tuple(notes))
+        notes.append("net torque positive opposing the upper rotor (checked on differential "
+                     "duties)")
+    else:
+        notes.append("no differential duties: net torque sign taken as recorded (positive "
+                     "opposing the upper rotor)")
+    return replace(data, assumptions=tuple(notes))
+
+
+def iter_levels(data: BenchData) -> Iterable[tuple[float, np.ndarray]]:
+    """(voltage, row mask) of every voltage level, for leave-one-level-out checks."""
+    level, level_v = data.voltage_levels()
+    for k, v in enumerate(level_v):
+        yield float(v), level == k

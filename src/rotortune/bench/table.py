@@ -1,0 +1,454 @@
+"""Bench files read into one table of named SI columns.
+
+Reads Tyto Robotics / RCbenchmark / Flight Stand CSV exports by their headers, and any CSV or
+whitespace table through a column mapping. Everything found or assumed on the way (encoding,
+units, sign flips, ignored columns) is recorded in the table's notes.
+"""
+from __future__ import annotations
+
+import csv
+import io
+import math
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Mapping
+
+import numpy as np
+import yaml
+
+from ..errors import InputError
+from ..units import SI_UNIT, factor_to_si, known_units
+
+#: canonical quantity -> (dimension, SI column name)
+QUANTITIES: dict[str, tuple[str, str]] = {
+    "time": ("time", "time_s"),
+    "esc": ("pwm", "esc_us"),
+    "esc_lower": ("pwm", "esc_lower_us"),
+    "duty": ("duty", "duty"),
+    "duty_lower": ("duty", "duty_lower"),
+    "thrust": ("force", "thrust_n"),
+    "torque": ("torque", "torque_nm"),
+    "voltage": ("voltage", "voltage_v"),
+    "current": ("current", "current_a"),
+    "rpm": ("speed", "rpm"),
+    "rpm_optical": ("speed", "rpm_optical"),
+    "acc_x": ("acceleration", "acc_x_m_s2"),
+    "acc_y": ("acceleration", "acc_y_m_s2"),
+    "acc_z": ("acceleration", "acc_z_m_s2"),
+    "vibration": ("acceleration", "vibration_m_s2"),
+    "gyro_x": ("rate", "gyro_x_rad_s"),
+    "gyro_y": ("rate", "gyro_y_rad_s"),
+    "gyro_z": ("rate", "gyro_z_rad_s"),
+}
+
+# Tyto/RCbenchmark header names (lower case, before the unit) -> quantity.
+_TYTO_NAMES: list[tuple[str, str]] = [
+    (r"time", "time"),
+    (r"esc( signal)?( ?(1|a|upper|top))?", "esc"),
+    (r"esc( signal)? ?(2|b|lower|bottom)", "esc_lower"),
+    (r"thrust", "thrust"),
+    (r"torque", "torque"),
+    (r"voltage", "voltage"),
+    (r"current", "current"),
+    (r"motor electrical speed", "rpm"),
+    (r"motor optical speed", "rpm_optical"),
+    (r"acc ?x", "acc_x"),
+    (r"acc ?y", "acc_y"),
+    (r"acc ?z", "acc_z"),
+    (r"vibration", "vibration"),
+    (r"gyro ?x", "gyro_x"),
+    (r"gyro ?y", "gyro_y"),
+    (r"gyro ?z", "gyro_z"),
+]
+_HEADER_RE = re.compile(r"^(?P<name>.*?)\s*\((?P<unit>[^()]*)\)\s*$")
+# Quantities a bench file needs for fitting; the rest are optional.
+_REQUIRED = ("esc", "thrust")
+
+
+@dataclass(frozen=True)
+class ColumnSpec:
+    """Where one quantity is in a table and in which unit."""
+
+    column: str | int  # header name, or 1-based column index
+    unit: str | None = None  # None: taken from the header's "(unit)"
+
+
+@dataclass(frozen=True)
+class ColumnMap:
+    """A column mapping for tables that are not Tyto/RCbenchmark exports.
+
+    Parameters
+    ----------
+    columns : mapping of quantity -> ColumnSpec
+        Quantities are the keys of `QUANTITIES` (``esc``, ``thrust``, ``voltage`` ...).
+    delimiter : str or None
+        Field separator; None detects ``;``, tab, ``,`` or whitespace.
+    decimal : str
+        Decimal mark, ``.`` or ``,``.
+    """
+
+    columns: Mapping[str, ColumnSpec]
+    delimiter: str | None = None
+    decimal: str = "."
+
+    @classmethod
+    def parse(cls, text: str, *, source: str = "--columns") -> "ColumnMap":
+        """Parse ``qty=COLUMN[:UNIT],...`` or the path of a YAML mapping file.
+
+        Examples
+        --------
+        >>> m = ColumnMap.parse("esc=PWM:us,thrust=Force:kgf,voltage=3:V")
+        >>> m.columns["voltage"]
+        ColumnSpec(column=3, unit='V')
+        """
+        path = Path(text)
+        if text.endswith((".yaml", ".yml")) or (path.suffix == "" and path.is_file()):
+            return cls.from_yaml(path)
+        columns: dict[str, ColumnSpec] = {}
+        for item in filter(None, (s.strip() for s in text.split(","))):
+            if "=" not in item:
+                raise InputError(f"'{item}' is not QUANTITY=COLUMN[:UNIT]", field=source)
+            qty, _, rest = item.partition("=")
+            col, sep, unit = rest.rpartition(":")
+            if not sep:
+                col, unit = rest, None
+            columns[qty.strip()] = _spec(col.strip(), unit, field=f"{source}.{qty.strip()}")
+        return cls(_checked(columns, source))
+
+    @classmethod
+    def from_yaml(cls, path: str | Path) -> "ColumnMap":
+        """Read a mapping file: ``columns: {thrust: {column: F, unit: kgf}, ...}``."""
+        path = Path(path)
+        try:
+            doc = yaml.safe_load(path.read_text(encoding="utf-8"))
+        except FileNotFoundError:
+            raise InputError("column mapping file not found", file=path) from None
+        except yaml.YAMLError as exc:
+            raise InputError(f"not valid YAML: {exc}", file=path) from None
+        if not isinstance(doc, dict) or not isinstance(doc.get("columns"), dict):
+            raise InputError("expected a mapping with a 'columns' section", file=path)
+        columns = {}
+        for qty, spec in doc["columns"].items():
+            if isinstance(spec, dict):
+                if "column" not in spec:
+                    raise InputError("expected 'column' (name or 1-based index)", file=path,
+                                     field=f"columns.{qty}")
+                columns[qty] = _spec(spec["column"], spec.get("unit"), field=f"columns.{qty}",
+                                     file=path)
+            else:
+                columns[qty] = _spec(spec, None, field=f"columns.{qty}", file=path)
+        decimal = doc.get("decimal", ".")
+        if decimal not in (".", ","):
+            raise InputError("decimal must be '.' or ','", file=path, field="decimal")
+        return cls(_checked(columns, str(path)), doc.get("delimiter"), decimal)
+
+
+def _spec(col, unit, *, field: str, file=None) -> ColumnSpec:
+    if isinstance(col, str) and col.isdigit():
+        col = int(col)
+    if isinstance(col, int) and col < 1:
+        raise InputError("column index is 1-based", file=file, field=field)
+    return ColumnSpec(col, None if unit in (None, "") else str(unit))
+
+
+def _checked(columns: dict[str, ColumnSpec], source: str) -> dict[str, ColumnSpec]:
+    for qty in columns:
+        if qty not in QUANTITIES:
+            raise InputError(f"unknown quantity '{qty}' (known: {', '.join(QUANTITIES)})",
+                             field=source)
+    if "thrust" not in columns or not ({"esc", "duty"} & set(columns)):
+        raise InputError("a mapping needs 'thrust' and 'esc' (or 'duty')", field=source)
+    return columns
+
+
+@dataclass
+class BenchTable:
+    """One bench file as named SI columns.
+
+    Attributes
+    ----------
+    path : str
+        The file read.
+    columns : dict of str -> ndarray
+        SI columns named by `QUANTITIES` (``esc_us``, ``thrust_n``, ``torque_nm`` ...).
+    lines : ndarray of int
+        1-based line number in the file of every row, for messages.
+    notes : list of str
+        What was found or assumed: format, encoding, units, sign flips, ignored columns.
+    """
+
+    path: str
+    columns: dict[str, np.ndarray]
+    lines: np.ndarray
+    notes: list[str] = field(default_factory=list)
+
+    def __len__(self) -> int:
+        return len(self.lines)
+
+    def has(self, name: str) -> bool:
+        """True if the SI column `name` (e.g. ``torque_nm``) is present."""
+        return name in self.columns
+
+    @property
+    def coaxial(self) -> bool:
+        """True for a two-motor (coaxial) recording."""
+        return "esc_lower_us" in self.columns or "duty_lower" in self.columns
+
+
+def read_bench_file(path: str | Path, columns: ColumnMap | None = None) -> BenchTable:
+    """Read a bench recording into a `BenchTable`.
+
+    Parameters
+    ----------
+    path : str or Path
+        A Tyto/RCbenchmark/Flight Stand CSV export, or any table when `columns` is given.
+    columns : ColumnMap, optional
+        Where each quantity is and its unit, for files that are not Tyto exports.
+
+    Raises
+    ------
+    InputError
+        Empty file, not a table, missing column, non-numeric or NaN cell; the message names
+        the file, the line and the column.
+    """
+    path = Path(path)
+    notes: list[str] = []
+    text = _decode(path, notes)
+    delimiter = columns.delimiter if columns and columns.delimiter else None
+    header, rows = _split(path, text, delimiter, notes)
+    if columns is None:
+        located = _locate_tyto(path, header, notes)
+        decimal = "."
+    else:
+        located = _locate_mapped(path, header, columns)
+        decimal = columns.decimal
+    decimal = _detect_decimal(rows, located, decimal, notes)
+    data, lines = _parse_cells(path, header, rows, located, decimal, notes)
+    table = BenchTable(str(path), data, lines, notes)
+    _normalise_signs(table)
+    return table
+
+
+def _decode(path: Path, notes: list[str]) -> str:
+    try:
+        raw = path.read_bytes()
+    except FileNotFoundError:
+        raise InputError("file not found", file=path) from None
+    except IsADirectoryError:
+        raise InputError("is a folder, expected a bench file", file=path) from None
+    if not raw.strip():
+        raise InputError("file is empty, expected a bench table with a header row", file=path)
+    if b"\x00" in raw[:4096]:
+        raise InputError("binary file, expected a text table (CSV)", file=path)
+    if raw.startswith(b"\xef\xbb\xbf"):
+        raw = raw[3:]
+        notes.append("UTF-8 with byte-order mark")
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError:
+        text = raw.decode("latin-1")
+        notes.append("not UTF-8: decoded as Latin-1")
+    if "\r" in text and "\n" not in text:
+        notes.append("CR-only line endings")
+    return text.replace("\r\n", "\n").replace("\r", "\n")
+
+
+def _split(path: Path, text: str, delimiter: str | None, notes: list[str]):
+    """Header fields and data rows as (line number, fields)."""
+    lines = [(i + 1, ln) for i, ln in enumerate(text.split("\n"))]
+    body = [(n, ln) for n, ln in lines if ln.strip() and not ln.lstrip().startswith("#")]
+    if not body:
+        raise InputError("no table rows, only comments or blank lines", file=path)
+    first = body[0][1]
+    if delimiter is None:
+        if ";" in first:
+            delimiter = ";"
+        elif "\t" in first:
+            delimiter = "\t"
+        elif "," in first:
+            delimiter = ","
+        else:
+            delimiter = " "
+    if delimiter == " ":
+        split = [(n, ln.split()) for n, ln in body]
+    else:
+        reader = csv.reader(io.StringIO("\n".join(ln for _, ln in body)), delimiter=delimiter)
+        split = [(n, fields) for (n, _), fields in zip(body, reader)]
+    if delimiter != ",":
+        notes.append(f"separator {'whitespace' if delimiter == ' ' else repr(delimiter)}")
+    header_line, header = split[0]
+    while header and header[-1].strip() == "":
+        header = header[:-1]  # trailing separator
+    if len(header) < 2:
+        raise InputError("not a table: the first row has fewer than two columns", file=path,
+                         line=header_line)
+    if all(_is_number(h) for h in header):
+        return None, split  # headerless; only usable with an index mapping
+    return [h.strip() for h in header], split[1:]
+
+
+def _is_number(s: str) -> bool:
+    try:
+        float(s.replace(",", "."))
+        return True
+    except ValueError:
+        return False
+
+
+def _locate_tyto(path: Path, header, notes: list[str]) -> dict[str, tuple[int, str, str]]:
+    """quantity -> (0-based column, header text, unit) from a Tyto-style header."""
+    if header is None:
+        raise InputError("no header row: give a column mapping (--columns) with column "
+                         "indices and units", file=path, line=1)
+    located: dict[str, tuple[int, str, str]] = {}
+    ignored = []
+    for i, h in enumerate(header):
+        m = _HEADER_RE.match(h)
+        name, unit = (m["name"], m["unit"]) if m else (h, "")
+        key = re.sub(r"\s+", " ", name.strip().lower())
+        qty = next((q for pattern, q in _TYTO_NAMES if re.fullmatch(pattern, key)), None)
+        if qty is None or qty in located:
+            if h:
+                ignored.append(h)
+            continue
+        located[qty] = (i, h, unit)
+    for qty in _REQUIRED:
+        if qty not in located:
+            want = {"esc": "an 'ESC signal (µs)'", "thrust": "a 'Thrust (N|kgf|gf)'"}[qty]
+            raise InputError(f"missing column: expected {want} column in the header "
+                             "(or give a column mapping with --columns)", file=path, line=1)
+    notes.append("format: Tyto/RCbenchmark CSV")
+    if ignored:
+        notes.append("ignored columns: " + ", ".join(ignored))
+    return located
+
+
+def _locate_mapped(path: Path, header, columns: ColumnMap):
+    located: dict[str, tuple[int, str, str]] = {}
+    for qty, spec in columns.columns.items():
+        if isinstance(spec.column, int):
+            idx = spec.column - 1
+            if header is not None and idx >= len(header):
+                raise InputError(f"column {spec.column} does not exist: the header has "
+                                 f"{len(header)} columns", file=path, line=1, column=qty)
+            text = header[idx] if header is not None else f"column {spec.column}"
+        else:
+            if header is None:
+                raise InputError("the table has no header row: map columns by 1-based index",
+                                 file=path, line=1, column=spec.column)
+            if spec.column not in header:
+                raise InputError(f"missing column: expected a column named '{spec.column}' "
+                                 f"for {qty}; the header has: {', '.join(header)}",
+                                 file=path, line=1, column=spec.column)
+            idx, text = header.index(spec.column), spec.column
+        unit = spec.unit
+        if unit is None:
+            m = _HEADER_RE.match(text)
+            unit = m["unit"] if m else ("" if QUANTITIES[qty][0] == "duty" else None)
+        if unit is None:
+            raise InputError(f"no unit for {qty}: write it in the mapping as "
+                             f"{qty}=COLUMN:UNIT", file=path, column=text)
+        located[qty] = (idx, text, unit)
+    return located
+
+
+def _detect_decimal(rows, located, decimal: str, notes: list[str]) -> str:
+    if decimal == ",":
+        notes.append("decimal comma")
+        return ","
+    sample = [r[1][i] for r in rows[:20] for i, _, _ in located.values() if i < len(r[1])]
+    if sample and any("," in c and "." not in c for c in sample) and all(
+            _is_number(c) or not c.strip() for c in sample):
+        notes.append("decimal comma")
+        return ","
+    return "."
+
+
+def _parse_cells(path: Path, header, rows, located, decimal: str, notes: list[str]):
+    """Parse the located columns of every row into SI float arrays."""
+    n_cols = len(header) if header is not None else None
+    values = {q: [] for q in located}
+    lines = []
+    skipped = 0
+    for line_no, fields in rows:
+        cells = {}
+        for qty, (idx, text, _) in located.items():
+            cells[qty] = fields[idx].strip() if idx < len(fields) else None
+        if all(c in (None, "") for c in cells.values()):
+            skipped += 1  # e.g. a row that only carries an "App message"
+            continue
+        if n_cols is not None and len(fields) < n_cols and any(c is None for c in cells.values()):
+            raise InputError(f"row has {len(fields)} fields, the header has {n_cols}",
+                             file=path, line=line_no)
+        for qty, cell in cells.items():
+            text = located[qty][1]
+            if cell is None:
+                raise InputError(f"row has {len(fields)} fields, expected a value in column "
+                                 f"{located[qty][0] + 1}", file=path, line=line_no, column=text)
+            if cell == "":
+                values[qty].append(math.nan)
+                continue
+            try:
+                v = float(cell.replace(",", ".") if decimal == "," else cell)
+            except ValueError:
+                raise InputError(f"'{cell}' is not a number", file=path, line=line_no,
+                                 column=text) from None
+            if not math.isfinite(v):
+                raise InputError(f"'{cell}' is not a finite number (NaN/inf)", file=path,
+                                 line=line_no, column=text)
+            values[qty].append(v)
+        lines.append(line_no)
+    if not lines:
+        raise InputError("header but no data rows", file=path)
+    if skipped:
+        notes.append(f"{skipped} rows without measurements skipped")
+    data: dict[str, np.ndarray] = {}
+    units_found = []
+    for qty, vals in values.items():
+        idx, text, unit = located[qty]
+        arr = np.asarray(vals, dtype=float)
+        empty = np.isnan(arr)
+        if empty.all():
+            if qty in _REQUIRED:
+                raise InputError("column is empty", file=path, column=text)
+            notes.append(f"column '{text}' is empty: ignored")
+            continue
+        if empty.any():
+            first = int(np.argmax(empty))
+            raise InputError("empty cell, expected a number", file=path, line=lines[first],
+                             column=text)
+        dim, name = QUANTITIES[qty]
+        try:
+            factor = factor_to_si(dim, unit)
+        except KeyError:
+            raise InputError(f"unit '{unit}' is not a known {dim} unit (expected one of: "
+                             f"{', '.join(known_units(dim))})", file=path, column=text) from None
+        if qty in ("rpm", "rpm_optical") and not np.any(arr):
+            notes.append(f"column '{text}' is all zero (no sensor): ignored")
+            continue
+        data[name] = arr * factor
+        units_found.append(f"{qty} [{unit or '1'}]" if factor == 1.0
+                           else f"{qty} [{unit}] x{factor:.6g} -> {SI_UNIT[dim]}")
+    notes.append("units: " + ", ".join(units_found))
+    return data, np.asarray(lines, dtype=int)
+
+
+def _normalise_signs(table: BenchTable) -> None:
+    """Thrust positive; single-unit torque positive (it opposes the propeller either way)."""
+    c = table.columns
+    drive = c.get("esc_us", c.get("duty"))
+    if drive is None:
+        return
+    if table.coaxial:
+        lower = c.get("esc_lower_us", c.get("duty_lower"))
+        drive = np.maximum(drive, lower)
+    high = drive >= np.quantile(drive, 0.7)
+    if np.median(c["thrust_n"][high]) < 0:
+        c["thrust_n"] = -c["thrust_n"]
+        table.notes.append("thrust negative at high signal (pusher or reversed load cell): "
+                           "sign flipped")
+    if "torque_nm" in c and not table.coaxial and np.median(c["torque_nm"][high]) < 0:
+        c["torque_nm"] = -c["torque_nm"]
+        table.notes.append("torque negative at high signal (mounting): sign flipped so "
+                           "reaction torque is positive")
