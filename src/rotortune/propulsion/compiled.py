@@ -1,0 +1,184 @@
+"""Unit models packed into flat float arrays and evaluated by numba-compiled scalar code.
+
+This is the form the simulation kernels use: `pack` turns any `UnitModel` into one float64
+array, `unit_output` evaluates one output at one point without allocating, and
+`duty_for_thrust_path` inverts the thrust. The numpy ``evaluate`` of each model family is the
+reference these are tested against.
+
+Packed layout (indices into the array)::
+
+    0      family: 0 polynomial, 1 Takagi-Sugeno
+    1      motors: 1 single, 2 coaxial
+    2..4   1.0 where thrust, torque, current are present
+    5..7   validity lower (duty_upper, duty_lower, voltage); duty_lower 0 for single units
+    8..10  validity upper
+    polynomial:  11..13 orders (o_upper, o_lower, o_voltage), then three coefficient blocks
+                 of (o_upper+1)(o_lower+1)(o_voltage+1) values in C order
+    Takagi-Sugeno: 11 rules R, 12 v_ref, then centres (R*2), widths (R*2), then three
+                 consequent blocks of R*4 values
+"""
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from .model import OUTPUTS, UnitModel, path_direction
+from .polynomial import PolynomialModel
+from .takagi_sugeno import TakagiSugenoModel
+
+HEADER = 11
+THRUST, TORQUE, CURRENT = 0, 1, 2
+
+
+def pack(model: UnitModel) -> np.ndarray:
+    """The flat float64 array of `model` for the compiled functions."""
+    head = np.zeros(HEADER)
+    head[1] = model.n_motors
+    lo, hi = list(model.validity.lower), list(model.validity.upper)
+    if model.n_motors == 1:
+        lo.insert(1, 0.0)
+        hi.insert(1, 0.0)
+    head[5:8], head[8:11] = lo, hi
+    for i, name in enumerate(OUTPUTS):
+        head[2 + i] = float(name in model.outputs)
+    if isinstance(model, PolynomialModel):
+        orders = list(model.orders)
+        if model.n_motors == 1:
+            orders.insert(1, 0)
+        shape = tuple(o + 1 for o in orders)
+        blocks = [model.coefficients[k].reshape(shape).ravel() if k in model.outputs
+                  else np.zeros(int(np.prod(shape))) for k in OUTPUTS]
+        return np.concatenate([head, np.asarray(orders, float), *blocks])
+    if isinstance(model, TakagiSugenoModel):
+        head[0] = 1.0
+        r = model.rules
+        blocks = [model.consequents[k].ravel() if k in model.outputs else np.zeros(r * 4)
+                  for k in OUTPUTS]
+        return np.concatenate([head, [r, model.voltage_ref_v], model.centres.ravel(),
+                               model.widths.ravel(), *blocks])
+    raise TypeError(f"cannot pack a {type(model).__name__}")
+
+
+@njit(cache=True, fastmath=False)
+def _polynomial(p, du, dl, v, out):
+    o0, o1, o2 = int(p[HEADER]), int(p[HEADER + 1]), int(p[HEADER + 2])
+    nc = (o0 + 1) * (o1 + 1) * (o2 + 1)
+    idx = HEADER + 3 + out * nc
+    acc = 0.0
+    p0 = 1.0
+    for _i in range(o0 + 1):
+        p1 = p0
+        for _j in range(o1 + 1):
+            p2 = p1
+            for _k in range(o2 + 1):
+                acc += p[idx] * p2
+                idx += 1
+                p2 *= v
+            p1 *= dl
+        p0 *= du
+    return acc
+
+
+@njit(cache=True, fastmath=False)
+def _takagi_sugeno(p, du, dl, v, out):
+    r = int(p[HEADER])
+    v_ref = p[HEADER + 1]
+    c0 = HEADER + 2
+    w0 = c0 + 2 * r
+    q0 = w0 + 2 * r + out * 4 * r
+    best = -1e300
+    for i in range(r):
+        a = (du - p[c0 + 2 * i]) / p[w0 + 2 * i]
+        b = (dl - p[c0 + 2 * i + 1]) / p[w0 + 2 * i + 1]
+        e = -0.5 * (a * a + b * b)
+        if e > best:
+            best = e
+    total = 0.0
+    acc = 0.0
+    dv = v - v_ref
+    for i in range(r):
+        a = (du - p[c0 + 2 * i]) / p[w0 + 2 * i]
+        b = (dl - p[c0 + 2 * i + 1]) / p[w0 + 2 * i + 1]
+        mu = np.exp(-0.5 * (a * a + b * b) - best)
+        q = q0 + 4 * i
+        total += mu
+        acc += mu * (p[q] * du + p[q + 1] * dl + p[q + 2] * dv + p[q + 3])
+    return acc / total
+
+
+@njit(cache=True)
+def unit_output(p, du, dl, v, out):
+    """One output (0 thrust, 1 torque, 2 current) of a packed model at (du, dl, v).
+
+    `dl` is ignored by single units. Allocation-free; for use inside compiled loops.
+    """
+    if p[0] == 0.0:
+        return _polynomial(p, du, dl, v, out)
+    return _takagi_sugeno(p, du, dl, v, out)
+
+
+@njit(cache=True)
+def duty_for_thrust_path(p, thrust, v, au, al):
+    """Path parameter s in [0, 1] with thrust(s*au, s*al, v) = thrust.
+
+    Bracketed secant search (Illinois variant): always inside [0, 1], returns 0 below the
+    path's least thrust and 1 above its greatest.
+    """
+    s0, s1 = 0.0, 1.0
+    f0 = unit_output(p, 0.0, 0.0, v, 0) - thrust
+    f1 = unit_output(p, au, al, v, 0) - thrust
+    if f0 >= 0.0:
+        return 0.0
+    if f1 <= 0.0:
+        return 1.0
+    tol = 1e-10 * (1.0 + abs(thrust))
+    side = 0
+    s = 0.5
+    for _ in range(100):
+        s = (s0 * f1 - s1 * f0) / (f1 - f0)
+        if not (s0 < s < s1):
+            s = 0.5 * (s0 + s1)
+        f = unit_output(p, s * au, s * al, v, 0) - thrust
+        if abs(f) < tol or s1 - s0 < 1e-13:
+            return s
+        if f > 0.0:
+            s1, f1 = s, f
+            if side == 1:
+                f0 *= 0.5
+            side = 1
+        else:
+            s0, f0 = s, f
+            if side == -1:
+                f1 *= 0.5
+            side = -1
+    return s
+
+
+@njit(cache=True)
+def evaluate_many(p, x, out):
+    """`unit_output` over the rows of x (n, 2 or 3): (duty[, duty_lower], voltage)."""
+    n = x.shape[0]
+    y = np.empty(n)
+    coaxial = x.shape[1] == 3
+    for i in range(n):
+        if coaxial:
+            y[i] = unit_output(p, x[i, 0], x[i, 1], x[i, 2], out)
+        else:
+            y[i] = unit_output(p, x[i, 0], 0.0, x[i, 1], out)
+    return y
+
+
+@njit(cache=True)
+def _duty_for_thrust_many(p, thrust, v, au, al):
+    s = np.empty(thrust.shape[0])
+    for i in range(thrust.shape[0]):
+        s[i] = duty_for_thrust_path(p, thrust[i], v[i], au, al)
+    return s
+
+
+def duty_for_thrust_many(p: np.ndarray, thrust: np.ndarray, voltage: np.ndarray,
+                         lower_ratio: float = 1.0) -> np.ndarray:
+    """Path parameter for every (thrust, voltage) pair; see `UnitModel.duty_for_thrust`."""
+    au, al = path_direction(lower_ratio) if p[1] == 2 else (1.0, 0.0)
+    return _duty_for_thrust_many(p, np.ascontiguousarray(thrust, dtype=float),
+                                 np.ascontiguousarray(voltage, dtype=float), au, al)

@@ -1,0 +1,256 @@
+"""Fitting unit models to bench data, with the fit report every model carries.
+
+`fit_unit` fits a single unit's polynomial, or for a coaxial unit both the Takagi-Sugeno model
+and the (3, 3, 1) polynomial baseline and keeps the one with the lower held-out error. The
+report gives RMSE, R², max error, leave-one-voltage-level-out error, the validity box and
+every assumption made on the way.
+"""
+from __future__ import annotations
+
+import hashlib
+from pathlib import Path
+from typing import Any, Callable, Literal
+
+import numpy as np
+
+from ..bench.data import BenchData
+from ..errors import InputError
+from .model import ValidityBox, UnitModel
+from .polynomial import PolynomialModel, design_matrix
+from .takagi_sugeno import TakagiSugenoModel
+
+Family = Literal["auto", "polynomial", "takagi-sugeno"]
+DEFAULT_ORDERS = {"single": (3, 1), "coaxial": (3, 3, 1)}
+MAX_CONDITION = 1e8
+#: report key suffix of each output's unit
+SUFFIX = {"thrust_n": "n", "torque_nm": "nm", "current_a": "a"}
+SHORT = {"thrust_n": "thrust", "torque_nm": "torque", "current_a": "current"}
+
+
+def fit_polynomial(data: BenchData, orders: tuple[int, ...] | None = None,
+                   notes: list[str] | None = None) -> PolynomialModel:
+    """Least-squares polynomial of (duty[, duty_lower], voltage) for every measured output.
+
+    The voltage order is lowered to what the number of voltage levels can identify (one
+    battery: order 0) and duty orders are lowered while the scaled design matrix is
+    ill-conditioned; each change is appended to `notes`.
+    """
+    notes = [] if notes is None else notes
+    x = data.inputs()
+    orders = list(DEFAULT_ORDERS[data.kind] if orders is None else orders)
+    if len(orders) != x.shape[1]:
+        raise InputError(f"a {data.kind} unit needs {x.shape[1]} orders "
+                         f"({', '.join(_input_names(data))}), got {len(orders)}",
+                         field="orders")
+    if any(o < 0 for o in orders):
+        raise InputError("orders must be >= 0", field="orders")
+    _, level_v = data.voltage_levels()
+    if orders[-1] > len(level_v) - 1:
+        notes.append(f"data spans {len(level_v)} voltage level(s) "
+                     f"({', '.join(f'{v:.2f}' for v in level_v)} V): voltage order "
+                     f"{orders[-1]} cannot be identified, fitted order {len(level_v) - 1}")
+        orders[-1] = len(level_v) - 1
+    for duty_axis in range(x.shape[1] - 1):
+        distinct = len(np.unique(np.round(x[:, duty_axis], 6)))
+        if orders[duty_axis] > distinct - 1:
+            notes.append(f"only {distinct} distinct {_input_names(data)[duty_axis]} values: "
+                         f"order lowered from {orders[duty_axis]} to {distinct - 1}")
+            orders[duty_axis] = distinct - 1
+    while True:
+        a = design_matrix(x, tuple(orders))
+        if len(x) < a.shape[1]:
+            raise InputError(f"{len(x)} bench points cannot fit {a.shape[1]} polynomial "
+                             f"coefficients (orders {tuple(orders)}): lower the orders or "
+                             "measure more steps", file=data.sources[0])
+        norms = np.linalg.norm(a, axis=0)
+        norms[norms == 0] = 1.0
+        cond = np.linalg.cond(a / norms)
+        duty_orders = orders[:-1]
+        if cond <= MAX_CONDITION or max(duty_orders) <= 1:
+            break
+        k = int(np.argmax(duty_orders))
+        notes.append(f"design ill-conditioned (condition {cond:.2g}): duty order lowered "
+                     f"from {orders[k]} to {orders[k] - 1}")
+        orders[k] -= 1
+    if cond > MAX_CONDITION:
+        notes.append(f"warning: design matrix condition {cond:.2g} stays above "
+                     f"{MAX_CONDITION:.0g}; coefficients are poorly determined")
+    shape = tuple(o + 1 for o in orders)
+    coef = {k: (np.linalg.lstsq(a / norms, y, rcond=None)[0] / norms).reshape(shape)
+            for k, y in data.outputs().items()}
+    return PolynomialModel(data.kind, ValidityBox.of(x), {}, tuple(orders), coef)
+
+
+def fit_takagi_sugeno(data: BenchData, rules: int = 6, seed: int = 0) -> TakagiSugenoModel:
+    """Takagi-Sugeno model of a coaxial unit (see `TakagiSugenoModel.fit`)."""
+    if data.kind != "coaxial":
+        raise InputError("the Takagi-Sugeno model is for coaxial units (two duties)")
+    x = data.inputs()
+    if len(x) < rules * 4 * 2:
+        raise InputError(f"{len(x)} bench points are too few for {rules} fuzzy rules "
+                         f"(need at least {rules * 8})", file=data.sources[0])
+    return TakagiSugenoModel.fit(x, data.outputs(), ValidityBox.of(x), rules=rules, seed=seed)
+
+
+def fit_unit(
+    data: BenchData,
+    *,
+    family: Family = "auto",
+    orders: tuple[int, ...] | None = None,
+    rules: int = 6,
+    seed: int = 0,
+) -> UnitModel:
+    """Fit a unit model to bench data and attach its fit report.
+
+    Parameters
+    ----------
+    data : BenchData
+        From `rotortune.bench.load_bench`.
+    family : {"auto", "polynomial", "takagi-sugeno"}
+        ``auto``: polynomial for single units; for coaxial units both families are fitted
+        and the one with the lower held-out thrust error is kept.
+    orders : tuple of int, optional
+        Polynomial orders; default (3, 1) single, (3, 3, 1) coaxial.
+    rules : int
+        Fuzzy rules of the Takagi-Sugeno model.
+    seed : int
+        Seed of the Takagi-Sugeno start and of cross-validation folds.
+
+    Returns
+    -------
+    UnitModel
+        With ``model.report`` holding the fit report.
+    """
+    if family == "takagi-sugeno" and data.kind != "coaxial":
+        raise InputError("the Takagi-Sugeno model is for coaxial units", field="family")
+    candidates: list[tuple[str, Callable[[BenchData], UnitModel]]] = []
+    if family in ("auto", "takagi-sugeno") and data.kind == "coaxial":
+        candidates.append(("takagi-sugeno", lambda d: fit_takagi_sugeno(d, rules, seed)))
+    if family in ("auto", "polynomial"):
+        candidates.append(("polynomial", lambda d: fit_polynomial(d, orders)))
+    groups, validation = _validation_groups(data, seed)
+    results = []
+    for name, fit in candidates:
+        notes: list[str] = []
+        model = fit_polynomial(data, orders, notes) if name == "polynomial" else fit(data)
+        held = _held_out(fit, data, groups)
+        results.append((name, model, notes, held))
+    scores = [_rmse(h["thrust_n"] - data.thrust_n) if h is not None else np.inf
+              for _, _, _, h in results]
+    best = int(np.argmin(scores)) if np.isfinite(scores).any() else 0
+    name, model, notes, held = results[best]
+    report = _report(data, model, held, validation, notes)
+    if len(results) > 1:
+        report["candidates"] = [
+            {"family": n, f"heldout_rmse_{SUFFIX['thrust_n']}": _num(s), "chosen": i == best}
+            for i, ((n, *_), s) in enumerate(zip(results, scores))]
+        report["assumptions"].append(
+            f"model chosen by {validation} thrust error: {name} "
+            + " vs ".join(f"{n} {_num(s):.4g} N" for (n, *_), s in zip(results, scores)))
+    object.__setattr__(model, "report", report)
+    return model
+
+
+def _input_names(data: BenchData) -> tuple[str, ...]:
+    return ("duty", "voltage") if data.kind == "single" else ("duty_upper", "duty_lower",
+                                                              "voltage")
+
+
+def _validation_groups(data: BenchData, seed: int):
+    level, level_v = data.voltage_levels()
+    if len(level_v) >= 2:
+        return level, "leave-one-voltage-level-out"
+    if len(data) >= 10:
+        rng = np.random.default_rng(seed)
+        return rng.permutation(len(data)) % 5, "5-fold cross-validation"
+    return None, "none (too few points)"
+
+
+def _held_out(fit, data: BenchData, groups) -> dict[str, np.ndarray] | None:
+    """Every row predicted by a model fitted without its group."""
+    if groups is None:
+        return None
+    pred = {k: np.full(len(data), np.nan) for k in data.outputs()}
+    for g in np.unique(groups):
+        test = groups == g
+        try:
+            model = fit(data.select(~test))
+        except InputError:
+            return None
+        for k in pred:
+            pred[k][test] = model.evaluate(data.inputs()[test], k)
+    return pred
+
+
+def _rmse(e: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(e * e)))
+
+
+def _num(v: float) -> float | None:
+    return float(v) if np.isfinite(v) else None
+
+
+def _report(data, model, held, validation, notes) -> dict[str, Any]:
+    x = data.inputs()
+    level, level_v = data.voltage_levels()
+    out: dict[str, Any] = {
+        "family": model.family, "kind": data.kind, "rows": len(data),
+        "voltages_v": [round(float(v), 3) for v in level_v],
+        "validation": validation,
+        "validity": {"lower": list(model.validity.lower), "upper": list(model.validity.upper),
+                     "inputs": list(model.inputs)},
+    }
+    if isinstance(model, PolynomialModel):
+        out["orders"] = list(model.orders)
+    else:
+        out["rules"] = model.rules
+    lovo = validation.startswith("leave-one")
+    for k in ("thrust_n", "torque_nm", "current_a"):
+        short, sfx = SHORT[k], SUFFIX[k]
+        if k not in model.outputs:
+            out[short] = None
+            continue
+        y = data.outputs()[k]
+        e = model.evaluate(x, k) - y
+        ss = float(np.sum((y - y.mean()) ** 2))
+        entry = {f"rmse_{sfx}": _rmse(e),
+                 "r2": 1.0 - float(np.sum(e * e)) / ss if ss > 0 else None,
+                 f"max_err_{sfx}": float(np.max(np.abs(e))),
+                 f"lovo_rmse_{sfx}": None}
+        if held is not None:
+            eh = held[k] - y
+            if lovo:
+                entry[f"lovo_rmse_{sfx}"] = _rmse(eh)
+                entry["lovo_by_level"] = [
+                    {"voltage_v": round(float(v), 3), f"rmse_{sfx}": _rmse(eh[level == i])}
+                    for i, v in enumerate(level_v)]
+            else:
+                entry[f"cv_rmse_{sfx}"] = _rmse(eh)
+        out[short] = entry
+    out["monotone"] = _monotone(model)
+    assumptions = list(data.assumptions) + notes
+    if not out["monotone"]:
+        assumptions.append("warning: fitted thrust is not increasing with duty everywhere in "
+                           "the validity box; the inverse may jump where it falls")
+    out["assumptions"] = assumptions
+    out["sources"] = [{"file": Path(s).name, "sha256": _sha256(s)} for s in data.sources]
+    return out
+
+
+def _monotone(model: UnitModel) -> bool:
+    """Thrust non-decreasing along the equal-duty path at the box's voltage extremes."""
+    lo, hi = model.validity.lower, model.validity.upper
+    s = np.linspace(max(lo[0], 0.0), hi[0], 201)
+    for v in (lo[-1], hi[-1]):
+        duty = s if model.kind == "single" else np.column_stack([s, s])
+        t = model.thrust(duty, v)
+        if np.any(np.diff(t) < -1e-6 * max(1.0, float(np.max(np.abs(t))))):
+            return False
+    return True
+
+
+def _sha256(path: str) -> str | None:
+    try:
+        return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+    except OSError:
+        return None

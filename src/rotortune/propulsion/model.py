@@ -1,0 +1,137 @@
+"""What every propulsion-unit model is: inputs, outputs, validity box, evaluation, inverse.
+
+A unit model maps the duty of its motor(s) and the supply voltage to thrust (N), reaction
+torque (N·m) and current (A). The concrete families are `PolynomialModel` and
+`TakagiSugenoModel`; both are plain arrays underneath so they can be saved exactly and packed
+for the compiled simulation kernels.
+"""
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from dataclasses import dataclass, field
+from typing import Any, ClassVar
+
+import numpy as np
+
+#: Outputs a unit model can have, in kernel order.
+OUTPUTS = ("thrust_n", "torque_nm", "current_a")
+
+
+@dataclass(frozen=True)
+class ValidityBox:
+    """Range of every model input seen on the bench; outside it the model extrapolates."""
+
+    lower: tuple[float, ...]
+    upper: tuple[float, ...]
+
+    @classmethod
+    def of(cls, x: np.ndarray) -> "ValidityBox":
+        """The box spanned by the rows of `x` (n, n_inputs)."""
+        return cls(tuple(map(float, x.min(axis=0))), tuple(map(float, x.max(axis=0))))
+
+    def outside(self, x: np.ndarray) -> np.ndarray:
+        """True for each row of `x` that lies outside the box (extrapolation)."""
+        x = np.atleast_2d(x)
+        lo, hi = np.asarray(self.lower), np.asarray(self.upper)
+        tol = 1e-9 * np.maximum(1.0, np.abs(hi))
+        return np.any((x < lo - tol) | (x > hi + tol), axis=1)
+
+
+@dataclass(frozen=True)
+class UnitModel(ABC):
+    """A fitted propulsion-unit model.
+
+    Attributes
+    ----------
+    kind : {"single", "coaxial"}
+        One motor, or an upper and a lower motor on one axis.
+    validity : ValidityBox
+        Inputs seen on the bench: (duty[, duty_lower], voltage_v).
+    report : dict
+        Fit quality and everything assumed while fitting; empty for hand-made models.
+    """
+
+    kind: str
+    validity: ValidityBox
+    report: dict[str, Any] = field(default_factory=dict, compare=False)
+
+    family: ClassVar[str]
+
+    @property
+    def n_motors(self) -> int:
+        """1 for a single unit, 2 for a coaxial one."""
+        return 1 if self.kind == "single" else 2
+
+    @property
+    def inputs(self) -> tuple[str, ...]:
+        """Names of the model inputs, in column order."""
+        return ("duty", "voltage_v") if self.kind == "single" else (
+            "duty_upper", "duty_lower", "voltage_v")
+
+    @property
+    @abstractmethod
+    def outputs(self) -> tuple[str, ...]:
+        """The outputs this model was fitted for (``thrust_n`` always first)."""
+
+    @abstractmethod
+    def evaluate(self, x: np.ndarray, output: str = "thrust_n") -> np.ndarray:
+        """Evaluate one output at the rows of `x`, shape (n, n_motors + 1)."""
+
+    @abstractmethod
+    def to_dict(self) -> dict[str, Any]:
+        """Family-specific parameters as plain lists (see `model_file`)."""
+
+    def _x(self, duty, voltage_v) -> np.ndarray:
+        duty = np.asarray(duty, dtype=float)
+        if self.kind == "single":
+            duty = duty.reshape(-1, 1)
+        else:
+            duty = duty.reshape(-1, 2)
+        v = np.broadcast_to(np.asarray(voltage_v, dtype=float).reshape(-1), (len(duty),))
+        return np.column_stack([duty, v])
+
+    def thrust(self, duty, voltage_v) -> np.ndarray:
+        """Thrust (N) at `duty` (single: (n,); coaxial: (n, 2) upper, lower) and voltage."""
+        return self.evaluate(self._x(duty, voltage_v), "thrust_n")
+
+    def torque(self, duty, voltage_v) -> np.ndarray:
+        """Reaction torque (N·m); single: positive, coaxial: net, positive against the upper."""
+        return self.evaluate(self._x(duty, voltage_v), "torque_nm")
+
+    def current(self, duty, voltage_v) -> np.ndarray:
+        """Supply current (A)."""
+        return self.evaluate(self._x(duty, voltage_v), "current_a")
+
+    def extrapolated(self, duty, voltage_v) -> np.ndarray:
+        """True where (duty, voltage) lies outside the bench data's validity box."""
+        return self.validity.outside(self._x(duty, voltage_v))
+
+    def duty_for_thrust(self, thrust_n, voltage_v, *, lower_ratio: float = 1.0) -> np.ndarray:
+        """Duty that gives `thrust_n` at `voltage_v`: the inverse model.
+
+        The duty moves along a path from 0 to full: a single unit's duty, or for a coaxial
+        unit the upper duty with the lower at ``lower_ratio`` times it (the larger of the two
+        reaching 1 at full). Thrust below the path's least (or above its greatest) gives the
+        end of the path, so the result is always a valid duty. Solved by a bracketed
+        secant (Illinois) search on the compiled model.
+
+        Returns
+        -------
+        ndarray, shape (n,) for single units, (n, 2) for coaxial units.
+        """
+        from .compiled import duty_for_thrust_many, pack
+
+        t = np.atleast_1d(np.asarray(thrust_n, dtype=float))
+        v = np.broadcast_to(np.asarray(voltage_v, dtype=float), t.shape).copy()
+        s = duty_for_thrust_many(pack(self), t.ravel(), v.ravel(), float(lower_ratio))
+        if self.kind == "single":
+            return s.reshape(t.shape)
+        au, al = path_direction(lower_ratio)
+        return np.stack([s * au, s * al], axis=-1).reshape(t.shape + (2,))
+
+
+def path_direction(lower_ratio: float) -> tuple[float, float]:
+    """(upper, lower) duty per unit path parameter, the larger being 1."""
+    if lower_ratio < 0:
+        raise ValueError("lower_ratio must be >= 0")
+    return (1.0, lower_ratio) if lower_ratio <= 1.0 else (1.0 / lower_ratio, 1.0)

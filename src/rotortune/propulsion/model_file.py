@@ -1,0 +1,115 @@
+"""Unit-model files: JSON with a schema version, read back exactly as written.
+
+Floats are written with Python's shortest round-trip representation, so a model saved and
+loaded again evaluates bit for bit the same.
+"""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .._files import write_text_atomic
+from ..errors import InputError
+from .model import ValidityBox, UnitModel
+from .polynomial import PolynomialModel
+from .takagi_sugeno import TakagiSugenoModel
+
+SCHEMA = "rotortune.unit-model"
+SCHEMA_VERSION = 1
+_FAMILIES = {"polynomial": PolynomialModel, "takagi-sugeno": TakagiSugenoModel}
+
+
+def model_to_dict(model: UnitModel) -> dict[str, Any]:
+    """The JSON document of `model`."""
+    return {
+        "schema": SCHEMA,
+        "schema_version": SCHEMA_VERSION,
+        "kind": model.kind,
+        "family": model.family,
+        "inputs": list(model.inputs),
+        "outputs": list(model.outputs),
+        "validity": {"lower": list(model.validity.lower), "upper": list(model.validity.upper)},
+        "parameters": model.to_dict(),
+        "report": _plain(model.report),
+    }
+
+
+def model_from_dict(doc: Any, source: str | None = None) -> UnitModel:
+    """Build a model from its JSON document; errors name the field that is wrong."""
+    def need(cond, field, what):
+        if not cond:
+            raise InputError(f"expected {what}", file=source, field=field)
+
+    need(isinstance(doc, dict), "(top)", "a JSON object")
+    need(doc.get("schema") == SCHEMA, "schema", f"'{SCHEMA}' (is this a unit-model file?)")
+    ver = doc.get("schema_version")
+    need(isinstance(ver, int) and 1 <= ver <= SCHEMA_VERSION, "schema_version",
+         f"an integer from 1 to {SCHEMA_VERSION} (got {ver!r}; a newer rotortune wrote it?)")
+    need(doc.get("kind") in ("single", "coaxial"), "kind", "'single' or 'coaxial'")
+    need(doc.get("family") in _FAMILIES, "family", "'polynomial' or 'takagi-sugeno'")
+    n_inputs = 2 if doc["kind"] == "single" else 3
+    val = doc.get("validity")
+    need(isinstance(val, dict), "validity", "an object with 'lower' and 'upper'")
+    for side in ("lower", "upper"):
+        need(isinstance(val.get(side), list) and len(val[side]) == n_inputs
+             and all(isinstance(v, (int, float)) for v in val[side]),
+             f"validity.{side}", f"{n_inputs} numbers")
+    need(isinstance(doc.get("parameters"), dict), "parameters", "an object")
+    validity = ValidityBox(tuple(map(float, val["lower"])), tuple(map(float, val["upper"])))
+    try:
+        model = _FAMILIES[doc["family"]].from_dict(doc["kind"], validity,
+                                                   doc.get("report") or {}, doc["parameters"])
+    except (KeyError, TypeError, ValueError) as exc:
+        raise InputError(f"malformed {doc['family']} parameters ({exc})", file=source,
+                         field="parameters") from None
+    need("thrust_n" in model.outputs, "parameters", "a thrust_n output")
+    if isinstance(model, PolynomialModel):
+        need(len(model.orders) == n_inputs, "parameters.orders", f"{n_inputs} orders")
+    values = [np.asarray(v) for v in model.to_dict().values() if isinstance(v, list)]
+    need(all(np.all(np.isfinite(np.asarray(v, dtype=float))) for v in values if v.size),
+         "parameters", "finite numbers")
+    return model
+
+
+def save_model(model: UnitModel, path: str | Path) -> Path:
+    """Write `model` to `path` as JSON, atomically."""
+    text = json.dumps(model_to_dict(model), indent=1, allow_nan=False)
+    return write_text_atomic(path, text + "\n")
+
+
+def load_model(path: str | Path) -> UnitModel:
+    """Read a unit-model JSON file.
+
+    Raises
+    ------
+    InputError
+        Missing file, invalid JSON (with line and column), or a document that is not a
+        unit model; the message names the field.
+    """
+    path = Path(path)
+    try:
+        doc = json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise InputError("unit-model file not found", file=path) from None
+    except json.JSONDecodeError as exc:
+        raise InputError(f"not valid JSON: {exc.msg} (column {exc.colno})", file=path,
+                         line=exc.lineno) from None
+    return model_from_dict(doc, str(path))
+
+
+def _plain(obj):
+    """Report values as JSON-safe plain Python (non-finite floats become null)."""
+    if isinstance(obj, dict):
+        return {str(k): _plain(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_plain(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return _plain(obj.tolist())
+    if isinstance(obj, (np.floating, float)):
+        return float(obj) if np.isfinite(obj) else None
+    if isinstance(obj, np.integer):
+        return int(obj)
+    return obj

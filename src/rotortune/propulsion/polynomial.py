@@ -1,0 +1,66 @@
+"""Polynomial unit models: thrust, torque and current as polynomials in duty and voltage.
+
+A single unit uses orders (duty, voltage), default (3, 1); the coaxial baseline uses orders
+(duty_upper, duty_lower, voltage), default (3, 3, 1). Terms are the full tensor product of the
+powers, coefficients are in the raw inputs (duty in [0, 1], volts) so they can be read.
+"""
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from .model import UnitModel
+
+
+def exponents(orders: tuple[int, ...]) -> np.ndarray:
+    """All exponent tuples of the tensor-product basis, shape (n_terms, n_inputs), C order."""
+    return np.array(list(itertools.product(*(range(o + 1) for o in orders))), dtype=int)
+
+
+def design_matrix(x: np.ndarray, orders: tuple[int, ...]) -> np.ndarray:
+    """Columns prod_j x_j**p_j for every exponent tuple p; `x` has shape (n, len(orders))."""
+    x = np.atleast_2d(np.asarray(x, dtype=float))
+    e = exponents(orders)
+    return np.prod(x[:, None, :] ** e[None, :, :], axis=2)
+
+
+@dataclass(frozen=True)
+class PolynomialModel(UnitModel):
+    """Tensor-product polynomial of (duty[, duty_lower], voltage).
+
+    Attributes
+    ----------
+    orders : tuple of int
+        Highest power of every input, e.g. (3, 1) for a single unit.
+    coefficients : dict of str -> ndarray
+        Per output, an array of shape ``tuple(o + 1 for o in orders)``: element
+        ``[i, j]`` multiplies ``duty**i * voltage**j``.
+    """
+
+    orders: tuple[int, ...] = (3, 1)
+    coefficients: dict[str, np.ndarray] | None = None
+
+    family = "polynomial"
+
+    @property
+    def outputs(self) -> tuple[str, ...]:
+        return tuple(self.coefficients)
+
+    def evaluate(self, x: np.ndarray, output: str = "thrust_n") -> np.ndarray:
+        if output not in self.coefficients:
+            raise KeyError(f"this model has no {output} (fitted: {', '.join(self.outputs)})")
+        return design_matrix(x, self.orders) @ self.coefficients[output].ravel()
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"orders": list(self.orders),
+                "coefficients": {k: v.tolist() for k, v in self.coefficients.items()}}
+
+    @classmethod
+    def from_dict(cls, kind, validity, report, d: dict[str, Any]) -> "PolynomialModel":
+        orders = tuple(int(o) for o in d["orders"])
+        shape = tuple(o + 1 for o in orders)
+        coef = {k: np.asarray(v, dtype=float).reshape(shape) for k, v in d["coefficients"].items()}
+        return cls(kind, validity, report, orders, coef)

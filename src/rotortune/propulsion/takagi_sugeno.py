@@ -1,0 +1,167 @@
+"""First-order Takagi-Sugeno fuzzy model of a coaxial unit.
+
+Gaussian membership functions on the two duties only; each rule's consequent is linear in
+(duty_upper, duty_lower, voltage - v_ref, 1). Voltage stays out of the memberships because
+bench data has only two or three voltages and memberships on voltage over-fit between them.
+Fitted by fuzzy c-means, then nonlinear least squares on centres and widths with the
+consequents re-solved by linear least squares at every step (variable projection).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from .model import UnitModel
+
+_RIDGE = 1e-8  # keeps the consequent solve well posed where a rule sees few points
+
+
+def firing(z: np.ndarray, centres: np.ndarray, widths: np.ndarray) -> np.ndarray:
+    """Normalised rule firing strengths, shape (n, rules), rows summing to 1.
+
+    Computed in the log domain so points far from every centre still get finite weights.
+    """
+    d = (z[:, None, :] - centres[None, :, :]) / widths[None, :, :]
+    log_mu = -0.5 * np.sum(d * d, axis=2)
+    log_mu -= log_mu.max(axis=1, keepdims=True)
+    mu = np.exp(log_mu)
+    return mu / mu.sum(axis=1, keepdims=True)
+
+
+def regressors(x: np.ndarray, centres, widths, v_ref: float) -> np.ndarray:
+    """Consequent regressors w_r * [du, dl, v - v_ref, 1], shape (n, rules * 4)."""
+    w = firing(x[:, :2], centres, widths)
+    local = np.column_stack([x[:, 0], x[:, 1], x[:, 2] - v_ref, np.ones(len(x))])
+    return (w[:, :, None] * local[:, None, :]).reshape(len(x), -1)
+
+
+def _solve(phi: np.ndarray, y: np.ndarray) -> np.ndarray:
+    n = phi.shape[1]
+    a = np.vstack([phi, np.sqrt(_RIDGE) * np.eye(n)])
+    b = np.concatenate([y, np.zeros(n)])
+    return np.linalg.lstsq(a, b, rcond=None)[0]
+
+
+def fuzzy_c_means(z: np.ndarray, rules: int, *, m: float = 2.0, seed: int = 0,
+                  iterations: int = 200, tol: float = 1e-7):
+    """Fuzzy c-means clustering: centres (rules, dims) and memberships (n, rules)."""
+    rng = np.random.default_rng(seed)
+    u = rng.dirichlet(np.ones(rules), size=len(z))
+    centres = np.zeros((rules, z.shape[1]))
+    for _ in range(iterations):
+        um = u ** m
+        centres = (um.T @ z) / um.sum(axis=0)[:, None]
+        dist = np.linalg.norm(z[:, None, :] - centres[None], axis=2) + 1e-12
+        inv = dist ** (-2.0 / (m - 1.0))
+        u_new = inv / inv.sum(axis=1, keepdims=True)
+        if np.max(np.abs(u_new - u)) < tol:
+            u = u_new
+            break
+        u = u_new
+    return centres, u
+
+
+@dataclass(frozen=True)
+class TakagiSugenoModel(UnitModel):
+    """First-order Takagi-Sugeno model (duty_upper, duty_lower, voltage) -> outputs.
+
+    Attributes
+    ----------
+    centres, widths : ndarray, shape (rules, 2)
+        Gaussian membership centres and standard deviations on (duty_upper, duty_lower).
+    voltage_ref_v : float
+        Voltage the consequents are centred on.
+    consequents : dict of str -> ndarray, shape (rules, 4)
+        Per output, each rule's coefficients of (duty_upper, duty_lower, v - v_ref, 1).
+    """
+
+    centres: np.ndarray | None = None
+    widths: np.ndarray | None = None
+    voltage_ref_v: float = 0.0
+    consequents: dict[str, np.ndarray] | None = None
+
+    family = "takagi-sugeno"
+
+    @property
+    def rules(self) -> int:
+        """Number of fuzzy rules."""
+        return len(self.centres)
+
+    @property
+    def outputs(self) -> tuple[str, ...]:
+        return tuple(self.consequents)
+
+    def evaluate(self, x: np.ndarray, output: str = "thrust_n") -> np.ndarray:
+        if output not in self.consequents:
+            raise KeyError(f"this model has no {output} (fitted: {', '.join(self.outputs)})")
+        x = np.atleast_2d(np.asarray(x, dtype=float))
+        phi = regressors(x, self.centres, self.widths, self.voltage_ref_v)
+        return phi @ self.consequents[output].ravel()
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"centres": self.centres.tolist(), "widths": self.widths.tolist(),
+                "voltage_ref_v": self.voltage_ref_v,
+                "consequents": {k: v.tolist() for k, v in self.consequents.items()}}
+
+    @classmethod
+    def from_dict(cls, kind, validity, report, d: dict[str, Any]) -> "TakagiSugenoModel":
+        centres = np.asarray(d["centres"], dtype=float).reshape(-1, 2)
+        r = len(centres)
+        return cls(kind, validity, report, centres,
+                   np.asarray(d["widths"], dtype=float).reshape(r, 2),
+                   float(d["voltage_ref_v"]),
+                   {k: np.asarray(v, dtype=float).reshape(r, 4)
+                    for k, v in d["consequents"].items()})
+
+    @classmethod
+    def fit(cls, x: np.ndarray, outputs: dict[str, np.ndarray], validity, *, rules: int = 6,
+            seed: int = 0) -> "TakagiSugenoModel":
+        """Fit centres, widths and consequents to bench points.
+
+        Parameters
+        ----------
+        x : ndarray, shape (n, 3)
+            (duty_upper, duty_lower, voltage) of every point.
+        outputs : dict of str -> ndarray
+            Measured outputs; their residuals are weighed by each output's spread so thrust
+            and torque count alike.
+        rules : int
+            Number of fuzzy rules (clusters).
+        seed : int
+            Seed of the fuzzy c-means start; the fit is deterministic given it.
+        """
+        z = x[:, :2]
+        v_ref = float(np.mean(x[:, 2]))
+        centres0, u = fuzzy_c_means(z, rules, seed=seed)
+        um = u ** 2
+        spread = np.sqrt((um[:, :, None] * (z[:, None, :] - centres0[None]) ** 2).sum(0)
+                         / um.sum(0)[:, None])
+        widths0 = np.maximum(spread, 0.05)
+        scale = {k: max(float(np.std(y)), 1e-12) for k, y in outputs.items()}
+
+        def unpack(theta):
+            return theta[: rules * 2].reshape(rules, 2), np.exp(theta[rules * 2:]).reshape(rules, 2)
+
+        def residual(theta):
+            c, w = unpack(theta)
+            phi = regressors(x, c, w, v_ref)
+            return np.concatenate([(phi @ _solve(phi, y) - y) / scale[k]
+                                   for k, y in outputs.items()])
+
+        lo_z, hi_z = z.min(axis=0), z.max(axis=0)
+        span = np.maximum(hi_z - lo_z, 1e-3)
+        theta0 = np.concatenate([centres0.ravel(), np.log(widths0).ravel()])
+        lower = np.concatenate([np.tile(lo_z - 0.1 * span, rules),
+                                np.full(rules * 2, np.log(0.02))])
+        upper = np.concatenate([np.tile(hi_z + 0.1 * span, rules),
+                                np.full(rules * 2, np.log(2.0))])
+        theta0 = np.clip(theta0, lower + 1e-9, upper - 1e-9)
+        sol = least_squares(residual, theta0, bounds=(lower, upper), x_scale="jac",
+                            max_nfev=400)
+        c, w = unpack(sol.x)
+        phi = regressors(x, c, w, v_ref)
+        consequents = {k: _solve(phi, y).reshape(rules, 4) for k, y in outputs.items()}
+        return cls("coaxial", validity, {}, c, w, v_ref, consequents)
