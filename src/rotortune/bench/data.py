@@ -257,7 +257,8 @@ def _tare(cols, notes: list[str]) -> np.ndarray:
         if y is None:
             continue
         offset = float(np.mean(y[off]))
-        if abs(offset) > max(1e-3, 0.005 * float(np.max(np.abs(y)))):
+        spread = 3 * float(np.std(y[off])) / np.sqrt(off.sum()) if off.sum() > 1 else 0.0
+        if abs(offset) > max(spread, 0.03 * float(np.max(np.abs(y)))):
             cols[name] = y - offset
             keep &= ~off
             notes.append(f"tare offset {offset:+.4g} {unit} at zero signal removed from "

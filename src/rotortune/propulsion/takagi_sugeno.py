@@ -39,9 +39,10 @@ def regressors(x: np.ndarray, centres, widths, v_ref: float) -> np.ndarray:
 
 
 def _solve(phi: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Ridge least squares of the consequents; `y` may hold several outputs as columns."""
     n = phi.shape[1]
     a = np.vstack([phi, np.sqrt(_RIDGE) * np.eye(n)])
-    b = np.concatenate([y, np.zeros(n)])
+    b = np.concatenate([y, np.zeros((n,) + y.shape[1:])])
     return np.linalg.lstsq(a, b, rcond=None)[0]
 
 
@@ -140,7 +141,9 @@ class TakagiSugenoModel(UnitModel):
         spread = np.sqrt((um[:, :, None] * (z[:, None, :] - centres0[None]) ** 2).sum(0)
                          / um.sum(0)[:, None])
         widths0 = np.maximum(spread, 0.05)
-        scale = {k: max(float(np.std(y)), 1e-12) for k, y in outputs.items()}
+        names = list(outputs)
+        y_all = np.column_stack([outputs[k] for k in names])
+        scale = np.maximum(np.std(y_all, axis=0), 1e-12)
 
         def unpack(theta):
             return theta[: rules * 2].reshape(rules, 2), np.exp(theta[rules * 2:]).reshape(rules, 2)
@@ -148,8 +151,7 @@ class TakagiSugenoModel(UnitModel):
         def residual(theta):
             c, w = unpack(theta)
             phi = regressors(x, c, w, v_ref)
-            return np.concatenate([(phi @ _solve(phi, y) - y) / scale[k]
-                                   for k, y in outputs.items()])
+            return ((phi @ _solve(phi, y_all) - y_all) / scale).ravel()
 
         lo_z, hi_z = z.min(axis=0), z.max(axis=0)
         span = np.maximum(hi_z - lo_z, 1e-3)
@@ -160,8 +162,9 @@ class TakagiSugenoModel(UnitModel):
                                 np.full(rules * 2, np.log(2.0))])
         theta0 = np.clip(theta0, lower + 1e-9, upper - 1e-9)
         sol = least_squares(residual, theta0, bounds=(lower, upper), x_scale="jac",
-                            max_nfev=400)
+                            ftol=1e-6, max_nfev=100)
         c, w = unpack(sol.x)
         phi = regressors(x, c, w, v_ref)
-        consequents = {k: _solve(phi, y).reshape(rules, 4) for k, y in outputs.items()}
+        a = _solve(phi, y_all)
+        consequents = {k: a[:, i].reshape(rules, 4) for i, k in enumerate(names)}
         return cls("coaxial", validity, {}, c, w, v_ref, consequents)
