@@ -33,7 +33,7 @@ def rel_tol(samples: int) -> float:
 
 
 def write_csv(path, header: str, columns: list[np.ndarray]) -> None:
-    rows = ["," .join(repr(float(v)) for v in row) for row in np.column_stack(columns)]
+    rows = [",".join(repr(float(v)) for v in row) for row in np.column_stack(columns)]
     path.write_text("\n".join([header, *rows]) + "\n", encoding="utf-8")
 
 

@@ -138,8 +138,9 @@ def fit_motor_lag(table: BenchTable, *, signal: str = "auto") -> MotorLag:
             notes.append(f"{where}: did not settle before the next step (tau {tau:.3g} s): "
                          "skipped")
         elif abs(y1 - y0) < 5 * resid:
-            notes.append(f"{where}: response change {abs(y1 - y0):.3g} is within the noise "
-                         f"({resid:.3g}): skipped")
+            notes.append(f"{where}: response change {abs(y1 - y0):.3g} under 5 times the fit "
+                         f"residual {resid:.3g} (noise, or the previous step had not "
+                         "settled): skipped")
         else:
             fits.append(StepFit(float(t[k]), "up" if u[k] > u[k - 1] else "down", tau, dead,
                                 float(u[k - 1]), float(u[k]), y0, y1))

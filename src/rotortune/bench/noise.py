@@ -170,23 +170,28 @@ def estimate_noise(table: BenchTable, *, min_samples: int = 20,
             for c in keys])
         sums[key] = sums.get(key, 0.0) + row
     total = sum(sums.values())
-    std = lambda row: {c: float(np.sqrt(v / row[1]) if c != VIBRATION else v / row[0])  # noqa: E731
-                       for c, v in zip(keys, row[2:])}
     by_throttle: tuple[ThrottleLevel, ...] = ()
     if len(sums) >= 2:
         order = sorted(sums, key=lambda k: (max(k), k))
-        by_throttle = tuple(ThrottleLevel(dict(zip(names, k)), int(sums[k][0]), std(sums[k]))
+        by_throttle = tuple(ThrottleLevel(dict(zip(names, k)), int(sums[k][0]),
+                                          _std(sums[k], keys))
                             for k in order)
     else:
         notes.append("one constant throttle level: no per-throttle breakdown")
     notes.insert(0, "noise: standard deviation about a straight line fitted in each "
-                    f"constant-signal segment ({len(segments)} segments, {int(total[0])} "
+                    f"constant-signal segment ({len(segments)} segment(s), {int(total[0])} "
                     "samples), so the throttle's effect on the mean and slow drift are not "
                     "counted")
     if vibration:
         notes.insert(1, "vibration_m_s2: the recorded vibration magnitude (already RMS-like), "
                         "reported as is: its mean level, not a standard deviation")
-    return NoiseEstimate(table.path, std(total), int(total[0]), by_throttle, tuple(notes))
+    return NoiseEstimate(table.path, _std(total, keys), int(total[0]), by_throttle, tuple(notes))
+
+
+def _std(row: np.ndarray, keys: list[str]) -> dict[str, float]:
+    """Pooled standard deviations (vibration: mean level) from a row of level sums."""
+    n, dof = row[0], row[1]
+    return {c: float(v / n if c == VIBRATION else np.sqrt(v / dof)) for c, v in zip(keys, row[2:])}
 
 
 def _segment_sum(x: np.ndarray, y: np.ndarray, *, noise: bool) -> float:

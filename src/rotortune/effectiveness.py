@@ -1,0 +1,240 @@
+"""What the real geometry can do: effectiveness matrix, hover allocation, control authority.
+
+The effectiveness (allocation) matrix maps unit thrusts (and coaxial units' net reaction
+torques) to the body wrench. The summary of a vehicle (maximum thrust, hover duty of every
+unit, thrust-to-weight ratio, torque authority per axis at hover) is computed from it and
+the unit models, at full and at empty battery.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import linprog
+
+from .units import G0
+from .vehicle import Unit, Vehicle
+
+WRENCH = ("roll_nm", "pitch_nm", "yaw_nm", "thrust_n")
+_DIRECTIONS = np.linspace(0.0, np.pi / 2, 91)  # coaxial split: upper-only .. lower-only
+
+
+def torque_ratio(unit: Unit, thrust_n: float, voltage_v: float) -> float:
+    """Reaction torque per thrust (m) of a single unit at the duty giving `thrust_n`."""
+    d = unit.model.duty_for_thrust(thrust_n, voltage_v)
+    if "torque_nm" not in unit.model.outputs:
+        return 0.0
+    t = float(unit.model.thrust(d, voltage_v)[0])
+    return float(unit.model.torque(d, voltage_v)[0]) / max(t, 1e-9)
+
+
+def effectiveness_columns(vehicle: Vehicle) -> list[str]:
+    """Names of the effectiveness matrix columns: each unit's thrust, then each coaxial
+    unit's net reaction torque."""
+    cols = [f"{u.name}.thrust_n" for u in vehicle.units]
+    cols += [f"{u.name}.torque_nm" for u in vehicle.units if u.kind == "coaxial"]
+    return cols
+
+
+def effectiveness_matrix(vehicle: Vehicle, torque_ratios: dict[str, float] | None = None,
+                         ) -> np.ndarray:
+    """The 6 x m matrix from actuator values to body wrench [Fx, Fy, Fz, L, M, N].
+
+    A unit of thrust T along axis a at arm r gives force T a and moment T (r x a); a single
+    unit's reaction torque k T acts along spin_sign * a (k from `torque_ratios`, reaction
+    torque per thrust); a coaxial unit's net torque Q acts along spin_sign[upper] * a.
+    Body frame FRD, so an upward thrust has Fz = -T.
+    """
+    ratios = torque_ratios or {}
+    cols = []
+    for u in vehicle.units:
+        moment = np.cross(u.arm_m, u.axis)
+        if u.kind == "single":
+            moment = moment + u.spin_sign[0] * ratios.get(u.name, 0.0) * u.axis
+        cols.append(np.concatenate([u.axis, moment]))
+    for u in vehicle.units:
+        if u.kind == "coaxial":
+            cols.append(np.concatenate([np.zeros(3), u.spin_sign[0] * u.axis]))
+    return np.array(cols).T
+
+
+def control_effectiveness(b6: np.ndarray) -> np.ndarray:
+    """The 4 x m rows the attitude and vertical loops use: [L, M, N, T] with T = -Fz."""
+    return np.vstack([b6[3:6], -b6[2:3]])
+
+
+@dataclass(frozen=True)
+class UnitAtHover:
+    name: str
+    kind: str
+    thrust_n: float
+    max_thrust_n: float
+    duty: tuple[float, ...]
+    net_torque_nm: float | None
+    torque_range_nm: tuple[float, float] | None
+    extrapolated: bool
+
+
+@dataclass(frozen=True)
+class OperatingPoint:
+    """The vehicle at one battery voltage."""
+
+    voltage_v: float
+    max_thrust_n: float
+    thrust_to_weight: float
+    can_hover: bool
+    effectiveness: np.ndarray  # 4 x m: [L, M, N, T]
+    units: tuple[UnitAtHover, ...]
+    authority_nm: dict[str, tuple[float | None, float | None]]  # axis -> (max -, max +)
+
+
+def coaxial_torque_range(unit: Unit, thrust_n: float, voltage_v: float):
+    """Net torque (min, max) a coaxial unit can make while giving `thrust_n`, and the
+    function from net torque to its (upper, lower) duties."""
+    m = unit.model
+    au, al = np.cos(_DIRECTIONS), np.sin(_DIRECTIONS)
+    scale = np.maximum(au, al)
+    au, al = au / scale, al / scale
+    duties, torques, reach = [], [], []
+    for a, b in zip(au, al):
+        ratio = b / a if a > 0 else np.inf
+        d = m.duty_for_thrust(thrust_n, voltage_v, lower_ratio=min(ratio, 1e9))[0]
+        duties.append(d)
+        reach.append(abs(float(m.thrust(d, voltage_v)[0]) - thrust_n) < 1e-3 * max(1, thrust_n))
+        torques.append(float(m.torque(d, voltage_v)[0]) if "torque_nm" in m.outputs else 0.0)
+    duties, torques, reach = np.array(duties), np.array(torques), np.array(reach)
+    if not reach.any():
+        return None, None
+    q, d = torques[reach], duties[reach]
+
+    def duty_at(q_want: float) -> tuple[float, float]:
+        order = np.argsort(q)
+        return (float(np.interp(q_want, q[order], d[order, 0])),
+                float(np.interp(q_want, q[order], d[order, 1])))
+
+    return (float(q.min()), float(q.max())), duty_at
+
+
+def operating_point(vehicle: Vehicle, voltage_v: float) -> OperatingPoint:
+    """Hover allocation, maximum thrust and torque authority at `voltage_v`."""
+    weight = vehicle.mass_kg * G0
+    units = vehicle.units
+    t_max = np.array([float(u.model.thrust(np.ones(u.model.n_motors), voltage_v)[0])
+                      for u in units])
+    # Hover split: weighted minimum norm with every unit loaded in proportion to capacity.
+    share = weight * t_max / t_max.sum()
+    ratios = {u.name: torque_ratio(u, s, voltage_v) for u, s in zip(units, share)
+              if u.kind == "single"}
+    b = control_effectiveness(effectiveness_matrix(vehicle, ratios))
+    coax = [i for i, u in enumerate(units) if u.kind == "coaxial"]
+    q_cap = []
+    for i in coax:
+        rng, _ = coaxial_torque_range(units[i], share[i], voltage_v)
+        q_cap.append(max(abs(rng[0]), abs(rng[1])) if rng else 1e-6)
+    w = np.concatenate([t_max, np.maximum(q_cap, 1e-6)])
+    u_hover = w * (np.linalg.pinv(b * w) @ np.array([0, 0, 0, weight]))
+    hover_t = u_hover[: len(units)]
+    can_hover = bool(np.all(hover_t >= -1e-9) and np.all(hover_t <= t_max + 1e-9))
+    rows, bounds = [], []
+    for i, u in enumerate(units):
+        t = float(np.clip(hover_t[i], 0, t_max[i]))
+        if u.kind == "single":
+            d = (float(u.model.duty_for_thrust(t, voltage_v)[0]),)
+            rows.append(UnitAtHover(u.name, u.kind, float(hover_t[i]), float(t_max[i]), d, None,
+                                    None, bool(u.model.extrapolated(d, voltage_v)[0])))
+        else:
+            q = float(u_hover[len(units) + coax.index(i)])
+            rng, duty_at = coaxial_torque_range(u, t, voltage_v)
+            d = duty_at(q) if duty_at else (1.0, 1.0)
+            rows.append(UnitAtHover(u.name, u.kind, float(hover_t[i]), float(t_max[i]), d, q,
+                                    rng, bool(u.model.extrapolated(d, voltage_v)[0])))
+            bounds.append(rng if rng else (0.0, 0.0))
+    authority = {}
+    for k, axis in enumerate(("roll", "pitch", "yaw")):
+        authority[axis] = tuple(_max_torque(b, k, weight, t_max, bounds, sign)
+                                for sign in (-1.0, 1.0))
+    return OperatingPoint(voltage_v, float(t_max.sum()), float(t_max.sum() / weight),
+                          can_hover, b, tuple(rows), authority)
+
+
+def _max_torque(b, axis, weight, t_max, q_bounds, sign) -> float | None:
+    """Largest torque about `axis` (signed by `sign`) with the others zero and thrust = weight.
+
+    A linear programme over unit thrusts in [0, max] and coaxial net torques within the range
+    each coaxial unit has at its hover thrust.
+    """
+    m = b.shape[1]
+    c = np.zeros(m + 1)
+    c[-1] = -1.0  # maximise tau
+    a_eq = np.hstack([b, np.zeros((4, 1))])
+    a_eq[axis, -1] = -sign
+    bounds = [(0.0, float(t)) for t in t_max] + [tuple(q) for q in q_bounds] + [(0, None)]
+    res = linprog(c, A_eq=a_eq, b_eq=np.array([0, 0, 0, weight], float), bounds=bounds,
+                  method="highs")
+    return float(sign * res.x[-1]) if res.status == 0 else None
+
+
+@dataclass(frozen=True)
+class VehicleSummary:
+    """What `rotortune vehicle show` prints: the vehicle at full and at empty battery."""
+
+    vehicle: Vehicle
+    full: OperatingPoint
+    empty: OperatingPoint
+    columns: tuple[str, ...]
+    warnings: tuple[str, ...]
+
+    def to_dict(self) -> dict:
+        """Plain JSON-ready form."""
+        v = self.vehicle
+
+        def point(p: OperatingPoint):
+            return {
+                "voltage_v": p.voltage_v, "max_thrust_n": p.max_thrust_n,
+                "max_thrust_kgf": p.max_thrust_n / G0, "thrust_to_weight": p.thrust_to_weight,
+                "can_hover": p.can_hover,
+                "units": [{"name": u.name, "kind": u.kind, "hover_thrust_n": u.thrust_n,
+                           "max_thrust_n": u.max_thrust_n, "hover_duty": list(u.duty),
+                           "hover_net_torque_nm": u.net_torque_nm,
+                           "torque_range_nm": None if u.torque_range_nm is None
+                           else list(u.torque_range_nm),
+                           "extrapolated": u.extrapolated} for u in p.units],
+                "effectiveness": {"rows": list(WRENCH), "columns": list(self.columns),
+                                  "matrix": p.effectiveness.tolist()},
+                "authority_nm": {k: {"negative": a[0], "positive": a[1]}
+                                 for k, a in p.authority_nm.items()},
+            }
+
+        return {"name": v.name, "file": str(v.path), "mass_kg": v.mass_kg,
+                "weight_n": v.mass_kg * G0, "motors": v.n_motors,
+                "inertia_kgm2": v.inertia.tolist(),
+                "units": [{"name": u.name, "kind": u.kind, "motors": list(u.spec.motors),
+                           "spin": list(u.spec.spins), "arm_m": u.arm_m.tolist(),
+                           "axis": u.axis.tolist(), "model": u.spec.model,
+                           "model_family": u.model.family} for u in v.units],
+                "battery_full": point(self.full), "battery_empty": point(self.empty),
+                "warnings": list(self.warnings)}
+
+
+def summarize(vehicle: Vehicle) -> VehicleSummary:
+    """The vehicle at full and at empty battery, with warnings (extrapolated models,
+    cannot hover, low thrust-to-weight)."""
+    bat = vehicle.spec.battery
+    full, empty = operating_point(vehicle, bat.voltage_full_v), operating_point(
+        vehicle, bat.voltage_empty_v)
+    warnings = []
+    for u in vehicle.units:
+        lo, hi = u.model.validity.lower[-1], u.model.validity.upper[-1]
+        if bat.voltage_empty_v < lo - 1e-6 or bat.voltage_full_v > hi + 1e-6:
+            warnings.append(f"unit {u.name}: battery {bat.voltage_empty_v:g}-"
+                            f"{bat.voltage_full_v:g} V reaches outside the model's bench "
+                            f"voltages {lo:.2f}-{hi:.2f} V (extrapolated)")
+    for p, label in ((full, "full"), (empty, "empty")):
+        if not p.can_hover:
+            warnings.append(f"cannot hover at {label} battery ({p.voltage_v:g} V): the "
+                            "geometry needs a unit beyond its thrust range")
+        elif p.thrust_to_weight < 1.5:
+            warnings.append(f"thrust-to-weight {p.thrust_to_weight:.2f} at {label} battery "
+                            "is below 1.5: little margin for control")
+    return VehicleSummary(vehicle, full, empty, tuple(effectiveness_columns(vehicle)),
+                          tuple(warnings))

@@ -1,0 +1,398 @@
+"""The vehicle file: airframe from CAD, propulsion units, battery, sensors, controller.
+
+`load_vehicle` reads and validates a ``vehicle.yaml`` (or a bundled vehicle by name) into a
+`Vehicle`: the validated description plus each unit's fitted model, positions relative to the
+centre of mass and normalised thrust axes. Every error names the file, the field path and
+its line.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+import yaml
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+
+from .errors import InputError
+from .propulsion.model import UnitModel
+from .propulsion.model_file import load_model
+
+BUNDLED = ("kruk", "falcon-v5")
+Spin = Literal["cw", "ccw"]
+Vec3 = tuple[float, float, float]
+
+
+class _Strict(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class Inertia(_Strict):
+    """Inertia tensor about the centre of mass in body axes (FRD), kg·m²."""
+
+    xx: float = Field(gt=0)
+    yy: float = Field(gt=0)
+    zz: float = Field(gt=0)
+    xy: float = 0.0
+    xz: float = 0.0
+    yz: float = 0.0
+
+    @property
+    def matrix(self) -> np.ndarray:
+        """The symmetric 3x3 tensor (products of inertia as written, J_ij = -∫ x_i x_j dm)."""
+        return np.array([[self.xx, self.xy, self.xz],
+                         [self.xy, self.yy, self.yz],
+                         [self.xz, self.yz, self.zz]])
+
+    @model_validator(mode="after")
+    def _physical(self):
+        eig = np.linalg.eigvalsh(self.matrix)
+        if eig[0] <= 0:
+            raise ValueError(f"inertia tensor is not positive definite (principal moments "
+                             f"{', '.join(f'{e:.4g}' for e in eig)} kg·m²)")
+        if eig[0] + eig[1] < eig[2] * (1 - 1e-9):
+            raise ValueError(f"principal moments {', '.join(f'{e:.4g}' for e in eig)} kg·m² "
+                             "break the triangle inequality (I1 + I2 >= I3): no real body "
+                             "has them")
+        return self
+
+
+class PwmRange(_Strict):
+    """ESC pulse width of duty 0 and duty 1, microseconds."""
+
+    min: float = Field(1000.0, ge=500, le=2500)
+    max: float = Field(2000.0, ge=500, le=2500)
+
+    @model_validator(mode="after")
+    def _order(self):
+        if self.max <= self.min:
+            raise ValueError(f"max ({self.max:g} us) must exceed min ({self.min:g} us)")
+        return self
+
+
+class Battery(_Strict):
+    """Battery pack: cells in series, full/empty voltage under no load, internal resistance."""
+
+    cells: int = Field(ge=1, le=24)
+    voltage_full_v: float = Field(gt=0)
+    voltage_empty_v: float = Field(gt=0)
+    internal_resistance_ohm: float = Field(0.0, ge=0)
+    capacity_ah: float | None = Field(None, gt=0)
+
+    @model_validator(mode="after")
+    def _check(self):
+        if self.voltage_empty_v >= self.voltage_full_v:
+            raise ValueError("voltage_empty_v must be below voltage_full_v")
+        for name in ("voltage_full_v", "voltage_empty_v"):
+            per_cell = getattr(self, name) / self.cells
+            if not 2.5 <= per_cell <= 4.5:
+                raise ValueError(f"{name} is {per_cell:.2f} V per cell for {self.cells} "
+                                 "cells; expected 2.5-4.5 V per cell")
+        return self
+
+
+class SensorNoise(_Strict):
+    """Standard deviations of measurement noise, SI units."""
+
+    attitude_rad: float = Field(0.0, ge=0)
+    rate_rad_s: float = Field(0.0, ge=0)
+    altitude_m: float = Field(0.0, ge=0)
+    vertical_speed_m_s: float = Field(0.0, ge=0)
+
+
+class Sensors(_Strict):
+    noise: SensorNoise = SensorNoise()
+    gyro_cutoff_hz: float | None = Field(None, gt=0)
+
+
+class PidGains(_Strict):
+    """One PID loop: gains, derivative filter cutoff, integrator and output limits."""
+
+    p: float = Field(ge=0)
+    i: float = Field(0.0, ge=0)
+    d: float = Field(0.0, ge=0)
+    ff: float = Field(0.0, ge=0)
+    d_cutoff_hz: float | None = Field(None, gt=0)
+    i_limit: float | None = Field(None, gt=0)
+    output_limit: float | None = Field(None, gt=0)
+
+
+class PGain(_Strict):
+    p: float = Field(ge=0)
+
+
+class AxisLoops(_Strict):
+    angle: PGain
+    rate: PidGains
+
+
+class VerticalLoops(_Strict):
+    altitude: PGain
+    velocity: PidGains
+
+
+class Controller(_Strict):
+    """Controller structure and gains (cascade: angle P -> rate PID per axis)."""
+
+    structure: Literal["cascade"] = "cascade"
+    roll: AxisLoops | None = None
+    pitch: AxisLoops | None = None
+    yaw: AxisLoops | None = None
+    vertical: VerticalLoops | None = None
+
+
+class Stand(_Strict):
+    """Rotary test stand: one rotational degree of freedom about a pivot."""
+
+    axis: Literal["roll", "pitch"]
+    pivot_offset_m: Vec3 = (0.0, 0.0, 0.0)
+    viscous_nms_rad: float = Field(0.0, ge=0)
+    coulomb_nm: float = Field(0.0, ge=0)
+    added_inertia_kgm2: float = Field(0.0, ge=0)
+    noise_scale: float = Field(1.0, ge=0)
+
+
+class UnitSpec(_Strict):
+    """One propulsion unit as the file describes it."""
+
+    name: str = Field(min_length=1)
+    kind: Literal["single", "coaxial"]
+    model: str = Field(min_length=1)
+    position_m: Vec3
+    axis: Vec3 = (0.0, 0.0, -1.0)
+    motors: list[int]
+    spin: Spin | list[Spin]
+    lower_ratio: float = Field(1.0, ge=0, le=10)
+
+    @field_validator("axis")
+    @classmethod
+    def _axis(cls, v):
+        n = float(np.linalg.norm(v))
+        if n < 1e-6:
+            raise ValueError("thrust axis must be a non-zero vector")
+        return tuple(float(x) / n for x in v)
+
+    @model_validator(mode="after")
+    def _motors(self):
+        want = 1 if self.kind == "single" else 2
+        if len(self.motors) != want:
+            raise ValueError(f"a {self.kind} unit has {want} motor output(s), got "
+                             f"{len(self.motors)}")
+        spins = [self.spin] if isinstance(self.spin, str) else list(self.spin)
+        if len(spins) != want:
+            raise ValueError(f"a {self.kind} unit needs {want} spin direction(s) "
+                             f"({'cw or ccw' if want == 1 else '[upper, lower]'})")
+        return self
+
+    @property
+    def spins(self) -> tuple[str, ...]:
+        """Spin of each motor, seen from above (along the thrust axis, from its tip)."""
+        return (self.spin,) if isinstance(self.spin, str) else tuple(self.spin)
+
+
+class VehicleSpec(_Strict):
+    """The validated contents of a vehicle file (see docs/file-formats.md)."""
+
+    name: str = Field(min_length=1)
+    description: str = ""
+    mass_kg: float = Field(gt=0, le=1000)
+    inertia_kgm2: Inertia
+    center_of_mass_m: Vec3 = (0.0, 0.0, 0.0)
+    loop_rate_hz: float = Field(400.0, ge=20, le=20000)
+    pwm_us: PwmRange = PwmRange()
+    battery: Battery
+    units: list[UnitSpec] = Field(min_length=1)
+    sensors: Sensors = Sensors()
+    controller: Controller | None = None
+    stand: Stand | None = None
+
+    @model_validator(mode="after")
+    def _units(self):
+        names = [u.name for u in self.units]
+        dup = {n for n in names if names.count(n) > 1}
+        if dup:
+            raise ValueError(f"unit names must be unique: {', '.join(sorted(dup))} repeated")
+        motors = [m for u in self.units for m in u.motors]
+        if sorted(motors) != list(range(len(motors))):
+            raise ValueError(f"motor outputs must be unique and contiguous from 0 "
+                             f"(0..{len(motors) - 1}); got {sorted(motors)}")
+        return self
+
+
+@dataclass(frozen=True)
+class Unit:
+    """A propulsion unit ready for physics: model, lever arm, axis and spin signs.
+
+    Attributes
+    ----------
+    spec : UnitSpec
+    model : UnitModel
+    arm_m : ndarray (3,)
+        Position relative to the centre of mass, body FRD, metres.
+    axis : ndarray (3,)
+        Unit thrust direction in body FRD.
+    spin_sign : ndarray
+        +1 for cw, -1 for ccw per motor; reaction torque vector = spin_sign * Q * axis.
+    """
+
+    spec: UnitSpec
+    model: UnitModel
+    arm_m: np.ndarray
+    axis: np.ndarray
+    spin_sign: np.ndarray
+
+    @property
+    def name(self) -> str:
+        return self.spec.name
+
+    @property
+    def kind(self) -> str:
+        return self.spec.kind
+
+
+@dataclass(frozen=True)
+class Vehicle:
+    """A validated vehicle with its unit models loaded.
+
+    Attributes
+    ----------
+    spec : VehicleSpec
+        Everything the file says, validated.
+    units : tuple of Unit
+    path : Path
+        The vehicle file.
+    """
+
+    spec: VehicleSpec
+    units: tuple[Unit, ...]
+    path: Path
+
+    @property
+    def name(self) -> str:
+        return self.spec.name
+
+    @property
+    def mass_kg(self) -> float:
+        return self.spec.mass_kg
+
+    @property
+    def inertia(self) -> np.ndarray:
+        """Inertia tensor (3x3) about the centre of mass, kg·m²."""
+        return self.spec.inertia_kgm2.matrix
+
+    @property
+    def n_motors(self) -> int:
+        return sum(len(u.spec.motors) for u in self.units)
+
+
+def bundled_vehicle_path(name: str) -> Path:
+    """Path of a bundled reference vehicle's file (``kruk`` or ``falcon-v5``)."""
+    if name not in BUNDLED:
+        raise InputError(f"no bundled vehicle '{name}' (bundled: {', '.join(BUNDLED)})")
+    return Path(str(resources.files("rotortune") / "data" / name / "vehicle.yaml"))
+
+
+def resolve_vehicle_path(path_or_name: str | Path) -> Path:
+    """A vehicle file path, or a bundled vehicle's name, as a path."""
+    if str(path_or_name) in BUNDLED and not Path(path_or_name).exists():
+        return bundled_vehicle_path(str(path_or_name))
+    return Path(path_or_name)
+
+
+def load_vehicle(path_or_name: str | Path) -> Vehicle:
+    """Read, validate and load a vehicle file or a bundled vehicle by name.
+
+    Model paths in the file are relative to the file's folder.
+
+    Raises
+    ------
+    InputError
+        Naming the file, the field path (e.g. ``units[2].position_m``), its line, and what
+        was expected.
+    """
+    path = resolve_vehicle_path(path_or_name)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise InputError("vehicle file not found (or give a bundled name: "
+                         f"{', '.join(BUNDLED)})", file=path) from None
+    except (IsADirectoryError, UnicodeDecodeError) as exc:
+        raise InputError(f"cannot read vehicle file ({exc})", file=path) from None
+    try:
+        doc = yaml.safe_load(text)
+        root = yaml.compose(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        raise InputError(f"not valid YAML: {getattr(exc, 'problem', exc)}", file=path,
+                         line=None if mark is None else mark.line + 1) from None
+    if not isinstance(doc, dict):
+        raise InputError("expected a YAML mapping of vehicle fields", file=path)
+    try:
+        spec = VehicleSpec.model_validate(doc)
+    except ValidationError as exc:
+        err = exc.errors()[0]
+        loc = err["loc"]
+        raise InputError(_message(err), file=path, line=_line_of(root, loc),
+                         field=_field_path(loc)) from None
+    units = []
+    cm = np.asarray(spec.center_of_mass_m)
+    for i, u in enumerate(spec.units):
+        model_path = (path.parent / u.model)
+        try:
+            model = load_model(model_path)
+        except InputError as exc:
+            raise InputError(f"unit model: {exc}", file=path, field=f"units[{i}].model",
+                             line=_line_of(root, ("units", i, "model"))) from None
+        if model.kind != u.kind:
+            raise InputError(f"unit is {u.kind} but its model {u.model} is {model.kind}",
+                             file=path, field=f"units[{i}].model",
+                             line=_line_of(root, ("units", i, "model")))
+        units.append(Unit(u, model, np.asarray(u.position_m) - cm, np.asarray(u.axis),
+                          np.array([1.0 if s == "cw" else -1.0 for s in u.spins])))
+    return Vehicle(spec, tuple(units), path)
+
+
+def _field_path(loc) -> str:
+    out = ""
+    for part in loc:
+        if isinstance(part, int):
+            out += f"[{part}]"
+        elif part in ("function-after", "tagged-union") or "[" in str(part):
+            continue
+        else:
+            out += ("." if out else "") + str(part)
+    return out or "(top)"
+
+
+def _message(err) -> str:
+    msg = err["msg"]
+    if msg.startswith("Value error, "):
+        msg = msg[len("Value error, "):]
+    if err["type"] == "extra_forbidden":
+        return "unknown field (check its spelling against docs/file-formats.md)"
+    if err["type"] == "missing":
+        return "required field is missing"
+    got = err.get("input")
+    if err["type"] not in ("missing",) and not isinstance(got, (dict, list)):
+        msg += f" (got {got!r})"
+    return msg
+
+
+def _line_of(node, loc) -> int | None:
+    """1-based line of the YAML node at `loc`, or of the deepest existing parent."""
+    line = None
+    for part in loc:
+        if node is None:
+            break
+        line = node.start_mark.line + 1
+        if isinstance(node, yaml.MappingNode) and isinstance(part, str):
+            node = next((v for k, v in node.value if k.value == part), None)
+        elif isinstance(node, yaml.SequenceNode) and isinstance(part, int):
+            node = node.value[part] if part < len(node.value) else None
+        else:
+            continue
+    if node is not None:
+        line = node.start_mark.line + 1
+    return line
