@@ -145,8 +145,8 @@ def fit_unit(
             {"family": n, f"heldout_rmse_{SUFFIX['thrust_n']}": _num(s), "chosen": i == best}
             for i, ((n, *_), s) in enumerate(zip(results, scores))]
         report["assumptions"].append(
-            f"model chosen by {validation} thrust error: {name} "
-            + " vs ".join(f"{n} {_num(s):.4g} N" for (n, *_), s in zip(results, scores)))
+            f"model chosen by {validation} thrust error: {name} ("
+            + " vs ".join(f"{n} {s:.4g} N" for (n, *_), s in zip(results, scores)) + ")")
     object.__setattr__(model, "report", report)
     return model
 
@@ -227,7 +227,7 @@ def _report(data, model, held, validation, notes) -> dict[str, Any]:
             else:
                 entry[f"cv_rmse_{sfx}"] = _rmse(eh)
         out[short] = entry
-    out["monotone"] = _monotone(model)
+    out["monotone"] = _monotone(model, 2 * out["thrust"]["rmse_n"])
     assumptions = list(data.assumptions) + notes
     if not out["monotone"]:
         assumptions.append("warning: fitted thrust is not increasing with duty everywhere in "
@@ -237,14 +237,18 @@ def _report(data, model, held, validation, notes) -> dict[str, Any]:
     return out
 
 
-def _monotone(model: UnitModel) -> bool:
-    """Thrust non-decreasing along the equal-duty path at the box's voltage extremes."""
+def _monotone(model: UnitModel, tolerance_n: float) -> bool:
+    """Thrust non-decreasing along the equal-duty path at the box's voltage extremes.
+
+    Dips smaller than `tolerance_n` (twice the fit RMSE: noise, mostly in the ESC dead zone)
+    do not count.
+    """
     lo, hi = model.validity.lower, model.validity.upper
     s = np.linspace(max(lo[0], 0.0), hi[0], 201)
     for v in (lo[-1], hi[-1]):
         duty = s if model.kind == "single" else np.column_stack([s, s])
         t = model.thrust(duty, v)
-        if np.any(np.diff(t) < -1e-6 * max(1.0, float(np.max(np.abs(t))))):
+        if np.any(np.maximum.accumulate(t) - t > tolerance_n):
             return False
     return True
 
