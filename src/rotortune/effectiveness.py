@@ -121,7 +121,6 @@ def operating_point(vehicle: Vehicle, voltage_v: float) -> OperatingPoint:
     units = vehicle.units
     t_max = np.array([float(u.model.thrust(np.ones(u.model.n_motors), voltage_v)[0])
                       for u in units])
-    # Hover split: weighted minimum norm with every unit loaded in proportion to capacity.
     share = weight * t_max / t_max.sum()
     ratios = {u.name: torque_ratio(u, s, voltage_v) for u, s in zip(units, share)
               if u.kind == "single"}
@@ -131,7 +130,9 @@ def operating_point(vehicle: Vehicle, voltage_v: float) -> OperatingPoint:
     for i in coax:
         rng, _ = coaxial_torque_range(units[i], share[i], voltage_v)
         q_cap.append(max(abs(rng[0]), abs(rng[1])) if rng else 1e-6)
-    w = np.concatenate([t_max, np.maximum(q_cap, 1e-6)])
+    # min sum(u_i² / cap_i) subject to B u = wrench loads every unit to the same fraction of
+    # its capacity when the geometry allows: u = W (B W)^+ wrench with W = sqrt(cap).
+    w = np.sqrt(np.concatenate([t_max, np.maximum(q_cap, 1e-6)]))
     u_hover = w * (np.linalg.pinv(b * w) @ np.array([0, 0, 0, weight]))
     hover_t = u_hover[: len(units)]
     can_hover = bool(np.all(hover_t >= -1e-9) and np.all(hover_t <= t_max + 1e-9))
