@@ -157,8 +157,6 @@ def _checked(columns: dict[str, ColumnSpec], source: str) -> dict[str, ColumnSpe
         if qty not in QUANTITIES:
             raise InputError(f"unknown quantity '{qty}' (known: {', '.join(QUANTITIES)})",
                              field=source)
-    if "thrust" not in columns or not ({"esc", "duty"} & set(columns)):
-        raise InputError("a mapping needs 'thrust' and 'esc' (or 'duty')", field=source)
     return columns
 
 
@@ -196,7 +194,8 @@ class BenchTable:
         return "esc_lower_us" in self.columns or "duty_lower" in self.columns
 
 
-def read_bench_file(path: str | Path, columns: ColumnMap | None = None) -> BenchTable:
+def read_bench_file(path: str | Path, columns: ColumnMap | None = None, *,
+                    require: tuple[str, ...] = _REQUIRED) -> BenchTable:
     """Read a bench recording into a `BenchTable`.
 
     Parameters
@@ -205,6 +204,9 @@ def read_bench_file(path: str | Path, columns: ColumnMap | None = None) -> Bench
         A Tyto/RCbenchmark/Flight Stand CSV export, or any table when `columns` is given.
     columns : ColumnMap, optional
         Where each quantity is and its unit, for files that are not Tyto exports.
+    require : tuple of str
+        Quantities the file must have: ``esc`` and ``thrust`` for fitting; a vibration log
+        for noise estimation needs none.
 
     Raises
     ------
@@ -218,13 +220,17 @@ def read_bench_file(path: str | Path, columns: ColumnMap | None = None) -> Bench
     delimiter = columns.delimiter if columns and columns.delimiter else None
     header, rows = _split(path, text, delimiter, notes)
     if columns is None:
-        located = _locate_tyto(path, header, notes)
+        located = _locate_tyto(path, header, notes, require)
         decimal = "."
     else:
         located = _locate_mapped(path, header, columns)
         decimal = columns.decimal
+        for qty in require:
+            alt = {"esc": "duty"}.get(qty)
+            if qty not in located and alt not in located:
+                raise InputError(f"the column mapping has no '{qty}'", field="--columns")
     decimal = _detect_decimal(rows, located, decimal, notes)
-    data, lines = _parse_cells(path, header, rows, located, decimal, notes)
+    data, lines = _parse_cells(path, header, rows, located, decimal, notes, require)
     table = BenchTable(str(path), data, lines, notes)
     _normalise_signs(table)
     return table
@@ -296,7 +302,7 @@ def _is_number(s: str) -> bool:
         return False
 
 
-def _locate_tyto(path: Path, header, notes: list[str]) -> dict[str, tuple[int, str, str]]:
+def _locate_tyto(path: Path, header, notes: list[str], require) -> dict[str, tuple[int, str, str]]:
     """quantity -> (0-based column, header text, unit) from a Tyto-style header."""
     if header is None:
         raise InputError("no header row: give a column mapping (--columns) with column "
@@ -313,9 +319,10 @@ def _locate_tyto(path: Path, header, notes: list[str]) -> dict[str, tuple[int, s
                 ignored.append(h)
             continue
         located[qty] = (i, h, unit)
-    for qty in _REQUIRED:
+    for qty in require:
         if qty not in located:
-            want = {"esc": "an 'ESC signal (µs)'", "thrust": "a 'Thrust (N|kgf|gf)'"}[qty]
+            want = {"esc": "an 'ESC signal (µs)'", "thrust": "a 'Thrust (N|kgf|gf)'",
+                    "time": "a 'Time (s)'"}.get(qty, f"a '{qty}'")
             raise InputError(f"missing column: expected {want} column in the header "
                              "(or give a column mapping with --columns)", file=path, line=1)
     notes.append("format: Tyto/RCbenchmark CSV")
@@ -365,7 +372,7 @@ def _detect_decimal(rows, located, decimal: str, notes: list[str]) -> str:
     return "."
 
 
-def _parse_cells(path: Path, header, rows, located, decimal: str, notes: list[str]):
+def _parse_cells(path: Path, header, rows, located, decimal: str, notes: list[str], require):
     """Parse the located columns of every row into SI float arrays."""
     n_cols = len(header) if header is not None else None
     values = {q: [] for q in located}
@@ -410,7 +417,7 @@ def _parse_cells(path: Path, header, rows, located, decimal: str, notes: list[st
         arr = np.asarray(vals, dtype=float)
         empty = np.isnan(arr)
         if empty.all():
-            if qty in _REQUIRED:
+            if qty in require:
                 raise InputError("column is empty", file=path, column=text)
             notes.append(f"column '{text}' is empty: ignored")
             continue
@@ -438,7 +445,7 @@ def _normalise_signs(table: BenchTable) -> None:
     """Thrust positive; single-unit torque positive (it opposes the propeller either way)."""
     c = table.columns
     drive = c.get("esc_us", c.get("duty"))
-    if drive is None:
+    if drive is None or "thrust_n" not in c:
         return
     if table.coaxial:
         lower = c.get("esc_lower_us", c.get("duty_lower"))

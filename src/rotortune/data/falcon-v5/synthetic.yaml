@@ -17,7 +17,7 @@ units:
     thrust_unit: gf
 vibration:
   levels: [0.0, 0.3, 0.45, 0.6, 0.8]
-  acc_sd_g: [0.01, 0.20]
+  acc_sd_g: [0.005, 0.04]
   gyro_sd_deg_s: [0.1, 2.0]
 lag:
   unit: coaxial

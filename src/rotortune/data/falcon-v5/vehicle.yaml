@@ -22,8 +22,8 @@ units:       # motor order as PX4's quad X for the upper rotors: FR, RL, FL, RR
      position_m: [0.163, -0.163, -0.03], motors: [2, 6], spin: [cw, ccw]}
   - {name: rear-right, kind: coaxial, model: models/coaxial.json,
      position_m: [-0.163, 0.163, -0.03], motors: [3, 7], spin: [cw, ccw]}
-sensors:
-  noise: {attitude_rad: 0.002, rate_rad_s: 0.025, altitude_m: 0.02, vertical_speed_m_s: 0.05}
+sensors:       # from rotortune bench noise bench/vibration.csv; altitude and vertical speed assumed
+  noise: {attitude_rad: 0.0034, rate_rad_s: 0.029, altitude_m: 0.02, vertical_speed_m_s: 0.05}
   gyro_cutoff_hz: 80
 controller:
   structure: cascade

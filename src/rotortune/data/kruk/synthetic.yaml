@@ -24,7 +24,7 @@ units:
     thrust_unit: N
 vibration:
   levels: [0.0, 0.3, 0.45, 0.6, 0.8]
-  acc_sd_g: [0.01, 0.30]
+  acc_sd_g: [0.005, 0.05]
   gyro_sd_deg_s: [0.1, 3.0]
 lag:
   unit: single

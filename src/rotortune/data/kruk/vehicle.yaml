@@ -27,7 +27,7 @@ units:
   - {name: front-left, kind: single, model: models/single.json, position_m: [0.20, -0.46, -0.04],
      motors: [7], spin: cw}
 sensors:       # standard deviations of measurement noise (rotortune bench noise bench/vibration.csv)
-  noise: {attitude_rad: 0.003, rate_rad_s: 0.035, altitude_m: 0.05, vertical_speed_m_s: 0.08}
+  noise: {attitude_rad: 0.0041, rate_rad_s: 0.043, altitude_m: 0.05, vertical_speed_m_s: 0.08}
   gyro_cutoff_hz: 80
 controller:    # cascade: angle P (1/s) -> rate PID giving torque (N·m per rad/s); vertical in N
   structure: cascade
