@@ -1,0 +1,417 @@
+"""The ``rotortune`` command line: a thin shell over the library.
+
+Every command prints one JSON object on stdout with ``--json``, progress and tables
+otherwise; exit code 0 on success, 1 for a problem with the user's input (one message, no
+traceback), 2 for bad usage.
+"""
+from __future__ import annotations
+
+import json
+import shutil
+import sys
+from enum import Enum
+from pathlib import Path
+from typing import Any, Callable, List, Optional
+
+import typer
+from rich.console import Console
+from rich.markup import escape
+from rich.table import Table
+
+from .errors import InputError
+
+app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
+                  help="Pre-flight PID tuning for multirotors with single and coaxial units.")
+bench_app = typer.Typer(no_args_is_help=True, help="Thrust-bench data: fit unit models, "
+                        "estimate sensor noise and motor lag.")
+vehicle_app = typer.Typer(no_args_is_help=True, help="Vehicle files: validate and inspect.")
+app.add_typer(bench_app, name="bench")
+app.add_typer(vehicle_app, name="vehicle")
+
+# Tables stay readable when piped to a file (rich would otherwise assume 80 columns).
+out = Console(width=None if sys.stdout.isatty() else 160)
+err = Console(stderr=True)
+
+
+class Kind(str, Enum):
+    single = "single"
+    coaxial = "coaxial"
+
+
+class Family(str, Enum):
+    auto = "auto"
+    polynomial = "polynomial"
+    takagi_sugeno = "takagi-sugeno"
+
+
+def _run(fn: Callable[[], Any]) -> None:
+    """Run a command body; input problems become one message and exit code 1."""
+    try:
+        fn()
+    except InputError as exc:
+        err.print(f"[bold red]error:[/] {escape(str(exc))}", highlight=False, soft_wrap=True)
+        raise typer.Exit(1)
+    except KeyboardInterrupt:
+        err.print("interrupted: no output was left half-written")
+        raise typer.Exit(130)
+
+
+def _emit_json(obj: dict) -> None:
+    sys.stdout.write(json.dumps(obj, indent=1, allow_nan=False) + "\n")
+
+
+def _numbers(text: str, n: int, field: str, kind=float) -> tuple:
+    try:
+        values = tuple(kind(v) for v in text.split(","))
+    except ValueError:
+        raise InputError(f"'{text}' is not {n} comma-separated numbers", field=field) from None
+    if len(values) != n:
+        raise InputError(f"expected {n} comma-separated values, got {len(values)}",
+                         field=field)
+    return values
+
+
+def _columns(text: Optional[str]):
+    from .bench.table import ColumnMap
+
+    return None if text is None else ColumnMap.parse(text)
+
+
+# ---------------------------------------------------------------------------- bench fit
+@bench_app.command("fit")
+def bench_fit(
+    files: List[Path] = typer.Argument(..., help="Bench CSV files of one unit (one per battery "
+                                       "voltage or run)."),
+    kind: Optional[Kind] = typer.Option(None, help="single or coaxial; detected if omitted."),
+    orders: Optional[str] = typer.Option(None, help="Polynomial orders, e.g. 3,1 (single) or "
+                                         "3,3,1 (coaxial)."),
+    family: Family = typer.Option(Family.auto, help="Model family; auto picks by held-out "
+                                  "error for coaxial units."),
+    rules: int = typer.Option(6, min=2, max=16, help="Fuzzy rules of the Takagi-Sugeno model."),
+    columns: Optional[str] = typer.Option(None, help="Column mapping for non-Tyto tables: "
+                                          "'esc=PWM:us,thrust=F:kgf,voltage=V:V' or a YAML "
+                                          "file."),
+    pwm_range: str = typer.Option("1000,2000", help="ESC signal of duty 0 and 1, us."),
+    out_path: Optional[Path] = typer.Option(None, "--out", help="Model file to write "
+                                            "[default: <first file>.model.json here]."),
+    report: Optional[Path] = typer.Option(None, help="Also draw the residual figure (PNG)."),
+    seed: int = typer.Option(0, help="Seed of the Takagi-Sugeno start and CV folds."),
+    as_json: bool = typer.Option(False, "--json", help="Print one JSON summary on stdout."),
+) -> None:
+    """Fit a unit model (thrust, torque, current vs duty and voltage) to bench files.
+
+    Examples:
+
+      rotortune bench fit bench/front_22v.csv bench/front_25v.csv --out models/front.json
+
+      rotortune bench fit coax_*.csv --kind coaxial --report coax-fit.png --json
+    """
+    def body():
+        from .bench.data import load_bench
+        from .propulsion.fit import fit_unit
+        from .propulsion.model_file import save_model
+
+        pwm = _numbers(pwm_range, 2, "--pwm-range")
+        order_t = _numbers(orders, len(orders.split(",")), "--orders", int) if orders else None
+        with err.status("reading bench files"):
+            data = load_bench(files, kind=kind.value if kind else None, pwm_us=pwm,
+                              columns=_columns(columns))
+        with err.status(f"fitting {data.kind} unit ({len(data)} points)"):
+            model = fit_unit(data, family=family.value, orders=order_t, rules=rules, seed=seed)
+        target = out_path or Path(f"{files[0].stem}.model.json")
+        save_model(model, target)
+        if report is not None:
+            from .propulsion.figure import residual_figure
+
+            residual_figure(model, data, report)
+        summary = fit_summary(model, target, report)
+        if as_json:
+            _emit_json(summary)
+        else:
+            _print_fit(summary)
+
+    _run(body)
+
+
+def fit_summary(model, path: Path, figure: Optional[Path] = None) -> dict:
+    """The ``bench fit --json`` object of a fitted model."""
+    r = model.report
+    keys = {"thrust": "n", "torque": "nm", "current": "a"}
+    summary = {"kind": r["kind"], "family": r["family"], "rows": r["rows"],
+               "voltages_v": r["voltages_v"]}
+    for name, sfx in keys.items():
+        e = r.get(name)
+        summary[name] = None if e is None else {
+            f"rmse_{sfx}": e[f"rmse_{sfx}"], "r2": e["r2"], f"max_err_{sfx}": e[f"max_err_{sfx}"],
+            f"lovo_rmse_{sfx}": e[f"lovo_rmse_{sfx}"]}
+    summary.update({"validation": r["validation"], "monotone": r["monotone"],
+                    "validity": r["validity"], "candidates": r.get("candidates"),
+                    "assumptions": r["assumptions"], "model": str(path),
+                    "figure": None if figure is None else str(figure)})
+    return summary
+
+
+def _print_fit(s: dict) -> None:
+    t = Table(title=f"{s['kind']} unit, {s['family']} model: {s['rows']} points at "
+              f"{', '.join(f'{v:g}' for v in s['voltages_v'])} V")
+    for col in ("output", "RMSE", "R²", "max error", "leave-one-voltage-out RMSE"):
+        t.add_column(col, justify="right" if col != "output" else "left")
+    for name, unit in (("thrust", "n"), ("torque", "nm"), ("current", "a")):
+        e = s[name]
+        if e is None:
+            continue
+        u = {"n": "N", "nm": "N·m", "a": "A"}[unit]
+        lovo = e[f"lovo_rmse_{unit}"]
+        t.add_row(name, f"{e[f'rmse_{unit}']:.4g} {u}", f"{e['r2']:.5f}",
+                  f"{e[f'max_err_{unit}']:.4g} {u}", "-" if lovo is None else f"{lovo:.4g} {u}")
+    out.print(t)
+    v = s["validity"]
+    out.print("validity box: " + ", ".join(f"{n} {lo:.3g}..{hi:.3g}" for n, lo, hi in
+                                           zip(v["inputs"], v["lower"], v["upper"])))
+    if s.get("candidates"):
+        out.print("candidates: " + ", ".join(
+            f"{c['family']} {c['heldout_rmse_n']:.4g} N" + (" (chosen)" if c["chosen"] else "")
+            for c in s["candidates"]))
+    out.print("[bold]assumptions and notes[/]:")
+    for a in s["assumptions"]:
+        out.print(f"  - {escape(a)}", highlight=False, soft_wrap=True)
+    out.print(f"model written to {s['model']}" + (f", figure to {s['figure']}"
+                                                   if s["figure"] else ""))
+
+
+# -------------------------------------------------------------------------- bench noise
+@bench_app.command("noise")
+def bench_noise(
+    file: Path = typer.Argument(..., help="Bench or stand log with IMU columns."),
+    columns: Optional[str] = typer.Option(None, help="Column mapping for non-Tyto tables."),
+    out_path: Optional[Path] = typer.Option(None, "--out", help="Write the sensors section "
+                                            "as YAML."),
+    as_json: bool = typer.Option(False, "--json", help="Print one JSON summary on stdout."),
+) -> None:
+    """Estimate measurement-noise standard deviations from IMU columns, per throttle level.
+
+    Example:
+
+      rotortune bench noise bench/vibration.csv --out noise.yaml
+    """
+    def body():
+        from .bench.noise import estimate_noise, write_noise_yaml
+        from .bench.table import read_bench_file
+
+        est = estimate_noise(read_bench_file(file, _columns(columns), require=()))
+        if out_path is not None:
+            write_noise_yaml(est, out_path)
+        summary = {"file": str(file), "sensors": {"noise": est.sensor_noise()},
+                   "std": est.std, "by_throttle": [
+                       {"signal": lv.signal, "samples": lv.samples, "std": lv.std}
+                       for lv in est.by_throttle],
+                   "notes": list(est.notes), "out": None if out_path is None else str(out_path)}
+        if as_json:
+            _emit_json(summary)
+            return
+        t = Table(title=f"noise in {file.name}")
+        t.add_column("channel")
+        t.add_column("std (SI)", justify="right")
+        for k, v in est.std.items():
+            t.add_row(k, f"{v:.4g}")
+        out.print(t)
+        out.print("vehicle file sensors.noise: " + ", ".join(
+            f"{k}: {v:.3g}" for k, v in est.sensor_noise().items()))
+        for n in est.notes:
+            out.print(f"  - {escape(n)}", highlight=False, soft_wrap=True)
+
+    _run(body)
+
+
+# ---------------------------------------------------------------------------- bench lag
+@bench_app.command("lag")
+def bench_lag(
+    file: Path = typer.Argument(..., help="ESC step test sampled at 20 Hz or more."),
+    columns: Optional[str] = typer.Option(None, help="Column mapping for non-Tyto tables."),
+    signal: str = typer.Option("auto", help="Response column: auto, rpm, rpm_optical or "
+                               "thrust_n."),
+    as_json: bool = typer.Option(False, "--json", help="Print one JSON summary on stdout."),
+) -> None:
+    """Fit first-order motor/ESC rise and fall time constants to a step test.
+
+    Example:
+
+      rotortune bench lag bench/steps.csv --json
+    """
+    def body():
+        from .bench.lag import fit_motor_lag
+        from .bench.table import read_bench_file
+
+        lag = fit_motor_lag(read_bench_file(file, _columns(columns), require=("time",)),
+                            signal=signal)
+        summary = {"file": str(file), "rise_s": lag.rise_s, "fall_s": lag.fall_s,
+                   "dead_s": lag.dead_s, "response": lag.response,
+                   "sample_rate_hz": lag.sample_rate_hz, "steps": len(lag.steps),
+                   "notes": list(lag.notes)}
+        if as_json:
+            _emit_json(summary)
+            return
+        fmt = lambda v: "-" if v is None else f"{v * 1000:.1f} ms"  # noqa: E731
+        out.print(f"motor lag from {len(lag.steps)} steps of {lag.response} at "
+                  f"{lag.sample_rate_hz:.0f} Hz: rise {fmt(lag.rise_s)}, fall {fmt(lag.fall_s)}"
+                  f", dead time {fmt(lag.dead_s)}")
+        for n in lag.notes:
+            out.print(f"  - {escape(n)}", highlight=False, soft_wrap=True)
+
+    _run(body)
+
+
+# ------------------------------------------------------------------------- vehicle show
+@vehicle_app.command("show")
+def vehicle_show(
+    file: str = typer.Argument(..., help="vehicle.yaml, or a bundled name: kruk, falcon-v5."),
+    as_json: bool = typer.Option(False, "--json", help="Print one JSON summary on stdout."),
+) -> None:
+    """Validate a vehicle file and show thrust, hover duties, allocation and authority.
+
+    Examples:
+
+      rotortune vehicle show kruk
+
+      rotortune vehicle show my-uav/vehicle.yaml --json
+    """
+    def body():
+        from .effectiveness import summarize
+        from .vehicle import load_vehicle
+
+        summary = summarize(load_vehicle(file))
+        if as_json:
+            _emit_json(summary.to_dict())
+        else:
+            print_vehicle(summary)
+
+    _run(body)
+
+
+def print_vehicle(summary) -> None:
+    """Rich tables of a `VehicleSummary`."""
+    d = summary.to_dict()
+    full, empty = d["battery_full"], d["battery_empty"]
+    out.print(f"[bold]{d['name']}[/]  {d['mass_kg']:g} kg, {d['motors']} motors in "
+              f"{len(d['units'])} units  ({d['file']})", highlight=False)
+    t = Table(title="at full / empty battery")
+    t.add_column("")
+    t.add_column(f"{full['voltage_v']:g} V", justify="right")
+    t.add_column(f"{empty['voltage_v']:g} V", justify="right")
+    t.add_row("max thrust", f"{full['max_thrust_n']:.1f} N ({full['max_thrust_kgf']:.2f} kgf)",
+              f"{empty['max_thrust_n']:.1f} N ({empty['max_thrust_kgf']:.2f} kgf)")
+    t.add_row("thrust / weight", f"{full['thrust_to_weight']:.2f}",
+              f"{empty['thrust_to_weight']:.2f}")
+    for axis in ("roll", "pitch", "yaw"):
+        a, b = full["authority_nm"][axis], empty["authority_nm"][axis]
+        f = lambda x: "n/a" if x["negative"] is None else (  # noqa: E731
+            f"{x['negative']:+.2f} / {x['positive']:+.2f} N·m")
+        t.add_row(f"{axis} authority at hover", f(a), f(b))
+    out.print(t)
+    u = Table(title="units at hover (full / empty battery)")
+    for col in ("unit", "kind", "motors", "spin", "arm from CoM (m)", "hover thrust (N)",
+                "max thrust (N)", "hover duty full", "hover duty empty"):
+        u.add_column(col, no_wrap=True)
+    for spec, a, b in zip(d["units"], full["units"], empty["units"]):
+        duty = lambda x: "/".join(f"{v:.3f}" for v in x["hover_duty"]) + (  # noqa: E731
+            " (extrapolated)" if x["extrapolated"] else "")
+        u.add_row(spec["name"], spec["kind"], ",".join(map(str, spec["motors"])),
+                  ",".join(spec["spin"]), ",".join(f"{v:+.3f}" for v in spec["arm_m"]),
+                  f"{a['hover_thrust_n']:.2f}", f"{a['max_thrust_n']:.2f}", duty(a), duty(b))
+    out.print(u)
+    e = Table(title="effectiveness matrix at full battery: wrench per unit thrust (T, N) "
+              "and per coaxial net torque (Q, N·m)")
+    e.add_column("row", no_wrap=True)
+    for c in full["effectiveness"]["columns"]:
+        name, _, what = c.partition(".")
+        e.add_column(f"{name} {'T' if what == 'thrust_n' else 'Q'}", justify="right")
+    for name, row in zip(full["effectiveness"]["rows"], full["effectiveness"]["matrix"]):
+        e.add_row(name, *(f"{v:+.3f}" for v in row))
+    out.print(e)
+    for w in d["warnings"]:
+        out.print(f"[yellow]warning:[/] {escape(w)}", highlight=False, soft_wrap=True)
+
+
+# --------------------------------------------------------------------------------- demo
+@app.command("demo")
+def demo(
+    vehicle: str = typer.Option("kruk", help="Bundled vehicle: kruk or falcon-v5."),
+    out_dir: Path = typer.Option(Path("rotortune-demo"), "--out", help="Output folder."),
+    as_json: bool = typer.Option(False, "--json", help="Print one JSON summary on stdout."),
+) -> None:
+    """Run the method, as far as it is built, on a bundled reference vehicle.
+
+    Fits every unit model from the vehicle's bundled bench files (with residual figures),
+    estimates sensor noise and motor lag, and shows the vehicle built from the new models.
+
+    Example:
+
+      rotortune demo --vehicle falcon-v5 --out falcon-demo
+    """
+    def body():
+        from .bench.data import load_bench
+        from .bench.lag import fit_motor_lag
+        from .bench.noise import estimate_noise, write_noise_yaml
+        from .bench.table import read_bench_file
+        from ._files import write_text_atomic
+        from .effectiveness import summarize
+        from .propulsion.figure import residual_figure
+        from .propulsion.fit import fit_unit
+        from .propulsion.model_file import save_model
+        from .reference import bench_files, reference_folder, reference_spec
+        from .vehicle import BUNDLED, load_vehicle
+
+        if vehicle not in BUNDLED:
+            raise InputError(f"no bundled vehicle '{vehicle}' (bundled: {', '.join(BUNDLED)})",
+                             field="--vehicle")
+        src = reference_folder(vehicle)
+        spec = reference_spec(vehicle)
+        fits = {}
+        for unit in spec["units"]:
+            paths = [src / "bench" / f for f in bench_files(spec, unit)]
+            err.print(f"[1/4] fitting unit model '{unit}' from {len(paths)} bench files")
+            data = load_bench(paths)
+            model = fit_unit(data, seed=spec["seed"])
+            target = save_model(model, out_dir / "models" / f"{unit}.json")
+            fig = residual_figure(model, data, out_dir / "figures" / f"fit-{unit}.png")
+            fits[unit] = fit_summary(model, target, fig)
+        err.print("[2/4] estimating sensor noise from bench/vibration.csv")
+        noise = estimate_noise(read_bench_file(src / "bench" / "vibration.csv", require=()))
+        write_noise_yaml(noise, out_dir / "noise.yaml")
+        err.print("[3/4] fitting motor lag from bench/lag.csv")
+        lag = fit_motor_lag(read_bench_file(src / "bench" / "lag.csv", require=("time",)))
+        err.print("[4/4] loading the vehicle with the new models")
+        write_text_atomic(out_dir / "vehicle.yaml",
+                          (src / "vehicle.yaml").read_text(encoding="utf-8"))
+        summary = summarize(load_vehicle(out_dir / "vehicle.yaml"))
+        write_text_atomic(out_dir / "vehicle-summary.json",
+                          json.dumps(summary.to_dict(), indent=1) + "\n")
+        result = {"vehicle": vehicle, "out": str(out_dir), "fits": fits,
+                  "noise": noise.sensor_noise(),
+                  "lag": {"rise_s": lag.rise_s, "fall_s": lag.fall_s},
+                  "summary": summary.to_dict()}
+        write_text_atomic(out_dir / "demo.json", json.dumps(result, indent=1) + "\n")
+        if as_json:
+            _emit_json(result)
+            return
+        for unit, s in fits.items():
+            out.rule(f"unit model: {unit}")
+            _print_fit(s)
+        out.rule("sensor noise and motor lag")
+        out.print("sensors.noise: " + ", ".join(f"{k}: {v:.3g}" for k, v in
+                                                noise.sensor_noise().items()))
+        out.print(f"motor lag: rise {lag.rise_s * 1000:.1f} ms, fall {lag.fall_s * 1000:.1f} ms")
+        out.rule("vehicle")
+        print_vehicle(summary)
+        out.print(f"\nall outputs in {out_dir}/")
+
+    _run(body)
+
+
+def main() -> None:
+    """Entry point of the ``rotortune`` script."""
+    app()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,72 @@
+"""The fit report's residual figure: model against bench points, residuals below.
+
+Single units: each output against duty, one colour per voltage level, the model drawn at
+each level's median voltage. Coaxial units: model against measured (the 1:1 line), and
+residuals against the mean duty. Written as PNG, atomically.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from .._files import atomic_path  # noqa: E402
+from ..bench.data import BenchData  # noqa: E402
+from .model import UnitModel  # noqa: E402
+
+_LABEL = {"thrust_n": "thrust [N]", "torque_nm": "reaction torque [N·m]",
+          "current_a": "current [A]"}
+
+
+def residual_figure(model: UnitModel, data: BenchData, path: str | Path) -> Path:
+    """Draw the fit of every output and its residuals; save as PNG at `path`."""
+    outputs = [k for k in data.outputs() if k in model.outputs]
+    fig, axes = plt.subplots(2, len(outputs), figsize=(4.6 * len(outputs), 6.4),
+                             sharex="col", squeeze=False,
+                             gridspec_kw={"height_ratios": [2.2, 1]})
+    level, level_v = data.voltage_levels()
+    colours = plt.cm.viridis(np.linspace(0.05, 0.85, len(level_v)))
+    x = data.inputs()
+    for j, name in enumerate(outputs):
+        top, bottom = axes[0, j], axes[1, j]
+        y = data.outputs()[name]
+        resid = y - model.evaluate(x, name)
+        for k, v in enumerate(level_v):
+            sel = level == k
+            c = colours[k]
+            if data.kind == "single":
+                d = np.linspace(model.validity.lower[0], model.validity.upper[0], 200)
+                top.plot(d, model.evaluate(np.column_stack([d, np.full_like(d, v)]), name),
+                         color=c, lw=1.4)
+                top.plot(x[sel, 0], y[sel], "o", ms=3.5, color=c, label=f"{v:.2f} V")
+                bottom.plot(x[sel, 0], resid[sel], "o", ms=3, color=c)
+            else:
+                top.plot(y[sel], model.evaluate(x[sel], name), "o", ms=3, color=c,
+                         label=f"{v:.2f} V")
+                bottom.plot(x[sel, :2].mean(axis=1), resid[sel], "o", ms=3, color=c)
+        if data.kind == "coaxial":
+            lim = [float(y.min()), float(y.max())]
+            top.plot(lim, lim, "k--", lw=0.8)
+            top.set_xlabel(f"measured {_LABEL[name]}")
+            top.set_ylabel(f"model {_LABEL[name]}")
+            bottom.set_xlabel("mean duty (upper, lower) [-]")
+        else:
+            top.set_ylabel(_LABEL[name])
+            bottom.set_xlabel("duty [-]")
+        rmse = float(np.sqrt(np.mean(resid ** 2)))
+        top.set_title(f"{name}: RMSE {rmse:.3g}", fontsize=10)
+        bottom.axhline(0.0, color="k", lw=0.8)
+        bottom.set_ylabel("residual (measured - model)")
+        top.grid(alpha=0.3)
+        bottom.grid(alpha=0.3)
+        top.legend(fontsize=8, title="battery", title_fontsize=8)
+    fig.suptitle(f"{model.kind} unit, {model.family} model, {len(data)} bench points")
+    fig.tight_layout()
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format="png", dpi=110)
+    plt.close(fig)
+    return Path(path)
