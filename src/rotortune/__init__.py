@@ -1,3 +1,48 @@
-"""rotortune: pre-flight PID tuning for multirotors with heterogeneous propulsion."""
+"""rotortune: pre-flight PID tuning for multirotors with heterogeneous propulsion.
+
+What users get, by step of the method:
+
+Bench data (step 2)
+    `read_bench_file`, `ColumnMap`  -- a bench file as named SI columns
+    `load_bench`, `BenchData`       -- fit-ready points from one or several files
+    `estimate_noise`                -- sensor-noise standard deviations from IMU columns
+    `fit_motor_lag`                 -- first-order motor/ESC rise and fall time constants
+Unit models (step 3)
+    `fit_unit`                      -- fit (and choose) a unit model, with its fit report
+    `PolynomialModel`, `TakagiSugenoModel`, `UnitModel`
+    `save_model`, `load_model`      -- JSON model files
+Airframe (step 1)
+    `load_vehicle`, `Vehicle`       -- a validated vehicle file with its unit models
+    `summarize`                     -- max thrust, hover duties, allocation, authority
+    `effectiveness_matrix`          -- the allocation matrix of the real geometry
+Errors
+    `InputError`                    -- a problem with the user's input, located
+
+Examples
+--------
+>>> import rotortune as rt
+>>> kruk = rt.load_vehicle("kruk")
+>>> round(rt.summarize(kruk).full.thrust_to_weight, 1)
+2.3
+"""
+from .bench.data import BenchData, load_bench
+from .bench.lag import fit_motor_lag
+from .bench.noise import estimate_noise
+from .bench.table import ColumnMap, read_bench_file
+from .effectiveness import effectiveness_matrix, summarize
+from .errors import InputError
+from .propulsion.fit import fit_unit
+from .propulsion.model import UnitModel
+from .propulsion.model_file import load_model, save_model
+from .propulsion.polynomial import PolynomialModel
+from .propulsion.takagi_sugeno import TakagiSugenoModel
+from .vehicle import Vehicle, load_vehicle
 
 __version__ = "0.1.0"
+
+__all__ = [
+    "BenchData", "ColumnMap", "InputError", "PolynomialModel", "TakagiSugenoModel",
+    "UnitModel", "Vehicle", "effectiveness_matrix", "estimate_noise", "fit_motor_lag",
+    "fit_unit", "load_bench", "load_model", "load_vehicle", "read_bench_file", "save_model",
+    "summarize",
+]

@@ -1,0 +1,24 @@
+# Two commands do all set-up on a fresh machine: `make demo` and `make test`.
+PYTHON ?= python3
+VENV   ?= .venv
+PY     := $(VENV)/bin/python
+
+.PHONY: demo test bench clean
+
+$(VENV)/.installed: pyproject.toml
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -e '.[test]'
+	touch $@
+
+demo: $(VENV)/.installed  ## the method on the bundled Kruk vehicle -> ./rotortune-demo/
+	$(VENV)/bin/rotortune demo --vehicle kruk --out rotortune-demo
+
+test: $(VENV)/.installed  ## the test suite
+	$(PY) -m pytest -q
+
+bench: $(VENV)/.installed  ## speed benchmarks, ratios against a reference measured in the same run
+	$(PY) benchmarks/run.py
+
+clean:
+	rm -rf $(VENV) rotortune-demo .pytest_cache
