@@ -334,6 +334,10 @@ def load_vehicle(path_or_name: str | Path) -> Vehicle:
     except ValidationError as exc:
         err = exc.errors()[0]
         loc = err["loc"]
+        if err["type"] == "missing" and loc and isinstance(loc[-1], int):
+            loc = loc[:-1]  # a short vector: name the vector, not its missing element
+            err = dict(err, type="short", msg=f"expected {loc[-1]} to have more elements "
+                       f"(element {err['loc'][-1]} is missing)")
         raise InputError(_message(err), file=path, line=_line_of(root, loc),
                          field=_field_path(loc)) from None
     units = []
@@ -381,18 +385,17 @@ def _message(err) -> str:
 
 
 def _line_of(node, loc) -> int | None:
-    """1-based line of the YAML node at `loc`, or of the deepest existing parent."""
-    line = None
+    """1-based line of the field at `loc` (its key's line), or of its deepest existing parent."""
+    line = None if node is None else node.start_mark.line + 1
     for part in loc:
-        if node is None:
-            break
-        line = node.start_mark.line + 1
         if isinstance(node, yaml.MappingNode) and isinstance(part, str):
-            node = next((v for k, v in node.value if k.value == part), None)
+            pair = next(((k, v) for k, v in node.value if k.value == part), None)
+            if pair is None:
+                break
+            line, node = pair[0].start_mark.line + 1, pair[1]
         elif isinstance(node, yaml.SequenceNode) and isinstance(part, int):
-            node = node.value[part] if part < len(node.value) else None
-        else:
-            continue
-    if node is not None:
-        line = node.start_mark.line + 1
+            if part >= len(node.value):
+                break
+            node = node.value[part]
+            line = node.start_mark.line + 1
     return line

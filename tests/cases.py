@@ -1,0 +1,61 @@
+"""Test helpers: hand-made unit models and vehicle files with known answers, shared data."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+
+from rotortune.propulsion.model import ValidityBox
+from rotortune.propulsion.model_file import save_model
+from rotortune.propulsion.polynomial import PolynomialModel
+
+SHARED_DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
+
+
+def shared_data(*parts: str) -> Path:
+    """A path under ../shared/data, or skip the test with the reason when it is absent."""
+    path = SHARED_DATA.joinpath(*parts)
+    if not path.exists():
+        pytest.skip(f"shared real recordings not available: {path} is absent")
+    return path
+
+
+def square_law_single(k: float, q: float) -> PolynomialModel:
+    """thrust = k d², torque = q d², independent of voltage (valid 10-30 V)."""
+    return PolynomialModel("single", ValidityBox((0.0, 10.0), (1.0, 30.0)), {}, (2, 0),
+                           {"thrust_n": np.array([[0.0], [0.0], [k]]),
+                            "torque_nm": np.array([[0.0], [0.0], [q]])})
+
+
+def square_law_coaxial(k: float, q: float, wake: float = 0.8) -> PolynomialModel:
+    """thrust = k (du² + wake dl²), net torque = q (du² - dl²)."""
+    t = np.zeros((3, 3, 1))
+    t[2, 0, 0], t[0, 2, 0] = k, wake * k
+    m = np.zeros((3, 3, 1))
+    m[2, 0, 0], m[0, 2, 0] = q, -q
+    return PolynomialModel("coaxial", ValidityBox((0.0, 0.0, 10.0), (1.0, 1.0, 30.0)), {},
+                           (2, 2, 0), {"thrust_n": t, "torque_nm": m})
+
+
+def quad_x_doc(arm: float = 0.2, mass: float = 2.0) -> dict:
+    """A quad X of four single units at (±arm, ±arm, 0), PX4 motor order and spins."""
+    units = []
+    for i, (x, y, spin) in enumerate([(arm, arm, "ccw"), (-arm, -arm, "ccw"),
+                                      (arm, -arm, "cw"), (-arm, arm, "cw")]):
+        units.append({"name": f"m{i}", "kind": "single", "model": "models/single.json",
+                      "position_m": [x, y, 0.0], "motors": [i], "spin": spin})
+    return {"name": "quad", "mass_kg": mass,
+            "inertia_kgm2": {"xx": 0.02, "yy": 0.02, "zz": 0.035},
+            "battery": {"cells": 4, "voltage_full_v": 16.8, "voltage_empty_v": 14.0},
+            "units": units}
+
+
+def write_vehicle(folder: Path, doc: dict, models: dict[str, PolynomialModel]) -> Path:
+    """Write models/<name>.json and vehicle.yaml into `folder`; return the vehicle path."""
+    for name, model in models.items():
+        save_model(model, folder / "models" / f"{name}.json")
+    path = folder / "vehicle.yaml"
+    path.write_text(yaml.safe_dump(doc, sort_keys=False), encoding="utf-8")
+    return path
