@@ -1,0 +1,110 @@
+"""The command line: JSON summaries, located errors with exit code 1, usage errors 2."""
+from __future__ import annotations
+
+import json
+
+import pytest
+from typer.testing import CliRunner
+
+from cases import shared_data
+from rotortune.cli import app
+from rotortune.reference import reference_folder
+
+runner = CliRunner()
+
+
+def invoke(*args):
+    return runner.invoke(app, [str(a) for a in args])
+
+
+def test_bench_fit_json_on_the_shared_rcbenchmark_files(tmp_path):
+    folder = shared_data("bench", "rcbenchmark-1520")
+    out = tmp_path / "a1.json"
+    r = invoke("bench", "fit", folder / "a1_7.csv", folder / "a1_11.csv", "--out", out,
+               "--report", tmp_path / "a1.png", "--json")
+    assert r.exit_code == 0, r.output
+    s = json.loads(r.stdout)
+    assert s["kind"] == "single" and s["rows"] == 20 and len(s["voltages_v"]) == 2
+    assert s["thrust"]["r2"] >= 0.98 and s["torque"] is None
+    assert set(s["thrust"]) == {"rmse_n", "r2", "max_err_n", "lovo_rmse_n"}
+    assert s["model"] == str(out) and out.exists() and (tmp_path / "a1.png").stat().st_size > 0
+    assert any("supply current limit" in a for a in s["assumptions"])
+
+
+def test_bench_fit_bundled_coaxial(tmp_path):
+    bench = reference_folder("falcon-v5") / "bench"
+    files = sorted(bench.glob("coaxial_*.csv"))
+    r = invoke("bench", "fit", *files, "--kind", "coaxial", "--out", tmp_path / "c.json",
+               "--json")
+    assert r.exit_code == 0, r.output
+    s = json.loads(r.stdout)
+    assert s["kind"] == "coaxial" and len(s["voltages_v"]) == 3
+    assert {c["family"] for c in s["candidates"]} == {"takagi-sugeno", "polynomial"}
+    assert s["torque"]["r2"] > 0.99
+
+
+def test_human_output_lists_assumptions(tmp_path):
+    bench = reference_folder("kruk") / "bench"
+    r = invoke("bench", "fit", *sorted(bench.glob("single_*.csv")), "--out",
+               tmp_path / "s.json")
+    assert r.exit_code == 0, r.output
+    assert "thrust [kgf]" in r.stdout and "leave-one-voltage-out" in r.stdout
+
+
+def test_input_error_is_one_located_message(tmp_path):
+    bad = tmp_path / "bad.csv"
+    bad.write_text("Time (s),ESC signal (µs),Thrust (N),Voltage (V)\n0,1100,0.5,12\n"
+                   "1,1200,oops,12\n")
+    out = tmp_path / "m.json"
+    r = invoke("bench", "fit", bad, "--out", out)
+    assert r.exit_code == 1
+    assert f"{bad}:3" in r.stderr and "Thrust (N)" in r.stderr and "oops" in r.stderr
+    assert "Traceback" not in r.output and not out.exists()
+    assert list(tmp_path.iterdir()) == [bad]  # nothing half-written
+
+
+def test_usage_errors_exit_2(tmp_path):
+    assert invoke("bench", "fit").exit_code == 2
+    assert invoke("bench", "fit", "x.csv", "--kind", "triple").exit_code == 2
+    assert invoke("nonsense").exit_code == 2
+
+
+def test_vehicle_show_json_and_bad_file(tmp_path):
+    r = invoke("vehicle", "show", "kruk", "--json")
+    assert r.exit_code == 0, r.output
+    s = json.loads(r.stdout)
+    assert s["name"] == "Kruk" and s["motors"] == 8
+    full = s["battery_full"]
+    assert len(full["units"]) == 6 and full["can_hover"]
+    assert len(full["effectiveness"]["matrix"]) == 4 and len(full["effectiveness"]["columns"]) == 8
+    assert set(full["authority_nm"]) == {"roll", "pitch", "yaw"}
+    r = invoke("vehicle", "show", tmp_path / "missing.yaml")
+    assert r.exit_code == 1 and "not found" in r.stderr
+    text = invoke("vehicle", "show", "falcon-v5")
+    assert text.exit_code == 0 and "effectiveness matrix" in text.stdout
+
+
+def test_noise_and_lag_commands(tmp_path):
+    bench = reference_folder("kruk") / "bench"
+    r = invoke("bench", "noise", bench / "vibration.csv", "--out", tmp_path / "n.yaml",
+               "--json")
+    assert r.exit_code == 0, r.output
+    s = json.loads(r.stdout)
+    assert set(s["sensors"]["noise"]) == {"rate_rad_s", "attitude_rad"}
+    assert (tmp_path / "n.yaml").exists()
+    r = invoke("bench", "lag", bench / "lag.csv", "--json")
+    assert r.exit_code == 0, r.output
+    s = json.loads(r.stdout)
+    assert s["rise_s"] == pytest.approx(0.06, rel=0.1) and s["fall_s"] == pytest.approx(0.09, rel=0.1)
+
+
+def test_demo_writes_its_outputs(tmp_path):
+    r = invoke("demo", "--vehicle", "falcon-v5", "--out", tmp_path / "d", "--json")
+    assert r.exit_code == 0, r.output
+    s = json.loads(r.stdout)
+    assert set(s["fits"]) == {"coaxial"}
+    for name in ("vehicle.yaml", "vehicle-summary.json", "noise.yaml", "demo.json",
+                 "models/coaxial.json", "figures/fit-coaxial.png"):
+        assert (tmp_path / "d" / name).exists(), name
+    assert s["summary"]["battery_full"]["can_hover"]
+    assert invoke("demo", "--vehicle", "nope").exit_code == 1

@@ -1,0 +1,49 @@
+"""The bundled reference data is what its generator and the fitting pipeline make."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from rotortune.bench.noise import estimate_noise
+from rotortune.bench.table import read_bench_file
+from rotortune.propulsion.model_file import load_model
+from rotortune.reference import build_reference, reference_folder
+from rotortune.vehicle import load_vehicle
+
+
+@pytest.mark.parametrize("name", ["kruk", "falcon-v5"])
+def test_bundled_files_are_reproduced_by_the_generator(name, tmp_path):
+    build_reference(name, tmp_path)
+    src = reference_folder(name)
+    for csv in sorted((src / "bench").glob("*.csv")):
+        assert (tmp_path / "bench" / csv.name).read_text() == csv.read_text(), csv.name
+    for js in sorted((src / "models").glob("*.json")):
+        a, b = load_model(js), load_model(tmp_path / "models" / js.name)
+        assert a.family == b.family and a.outputs == b.outputs
+        for left, right in zip(a.to_dict().values(), b.to_dict().values()):
+            if isinstance(left, dict):
+                for k in left:
+                    np.testing.assert_allclose(left[k], right[k], rtol=1e-7, atol=1e-9)
+            else:
+                np.testing.assert_allclose(left, right, rtol=1e-7, atol=1e-9)
+
+
+@pytest.mark.parametrize("name", ["kruk", "falcon-v5"])
+def test_vehicle_sensor_noise_is_what_its_vibration_log_gives(name):
+    est = estimate_noise(read_bench_file(reference_folder(name) / "bench" / "vibration.csv",
+                                         require=()))
+    noise = load_vehicle(name).spec.sensors.noise
+    got = est.sensor_noise()
+    assert noise.rate_rad_s == pytest.approx(got["rate_rad_s"], rel=0.05)
+    assert noise.attitude_rad == pytest.approx(got["attitude_rad"], rel=0.05)
+
+
+@pytest.mark.parametrize("name", ["kruk", "falcon-v5"])
+def test_bundled_models_cover_the_battery_range(name):
+    v = load_vehicle(name)
+    bat = v.spec.battery
+    for u in v.units:
+        lo, hi = u.model.validity.lower[-1], u.model.validity.upper[-1]
+        # the bench sagged below the empty voltage and reached close to the full voltage
+        assert lo <= bat.voltage_empty_v and hi >= 0.98 * bat.voltage_full_v
+        assert u.model.report["thrust"]["r2"] > 0.999
