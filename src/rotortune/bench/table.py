@@ -174,12 +174,18 @@ class BenchTable:
         1-based line number in the file of every row, for messages.
     notes : list of str
         What was found or assumed: format, encoding, units, sign flips, ignored columns.
+    headers : dict of str -> str
+        SI column name -> the column as the file names it, for messages.
+    header_line : int
+        1-based line of the header row (comments and blank lines may precede it).
     """
 
     path: str
     columns: dict[str, np.ndarray]
     lines: np.ndarray
     notes: list[str] = field(default_factory=list)
+    headers: dict[str, str] = field(default_factory=dict)
+    header_line: int = 1
 
     def __len__(self) -> int:
         return len(self.lines)
@@ -218,20 +224,26 @@ def read_bench_file(path: str | Path, columns: ColumnMap | None = None, *,
     notes: list[str] = []
     text = _decode(path, notes)
     delimiter = columns.delimiter if columns and columns.delimiter else None
-    header, rows = _split(path, text, delimiter, notes)
+    header_line, header, rows = _split(path, text, delimiter, notes)
     if columns is None:
-        located = _locate_tyto(path, header, notes, require)
+        located = _locate_tyto(path, header, header_line, notes, require)
         decimal = "."
+        unit_line = {q: header_line for q in located}
     else:
-        located = _locate_mapped(path, header, columns)
+        located = _locate_mapped(path, header, header_line, columns)
         decimal = columns.decimal
+        # a unit written in the mapping has no line in the file; one read from the header has
+        unit_line = {q: header_line for q, s in columns.columns.items()
+                     if s.unit is None and header is not None}
         for qty in require:
             alt = {"esc": "duty"}.get(qty)
             if qty not in located and alt not in located:
                 raise InputError(f"the column mapping has no '{qty}'", field="--columns")
     decimal = _detect_decimal(rows, located, decimal, notes)
-    data, lines = _parse_cells(path, header, rows, located, decimal, notes, require)
-    table = BenchTable(str(path), data, lines, notes)
+    data, lines, headers = _parse_cells(path, header, rows, located, decimal, notes, require,
+                                        unit_line)
+    table = BenchTable(str(path), data, lines, notes, headers,
+                       header_line if header is not None else 1)
     _normalise_signs(table)
     return table
 
@@ -261,7 +273,7 @@ def _decode(path: Path, notes: list[str]) -> str:
 
 
 def _split(path: Path, text: str, delimiter: str | None, notes: list[str]):
-    """Header fields and data rows as (line number, fields)."""
+    """Header line, header fields and data rows as (line number, fields)."""
     lines = [(i + 1, ln) for i, ln in enumerate(text.split("\n"))]
     body = [(n, ln) for n, ln in lines if ln.strip() and not ln.lstrip().startswith("#")]
     if not body:
@@ -290,8 +302,8 @@ def _split(path: Path, text: str, delimiter: str | None, notes: list[str]):
         raise InputError("not a table: the first row has fewer than two columns", file=path,
                          line=header_line)
     if all(_is_number(h) for h in header):
-        return None, split  # headerless; only usable with an index mapping
-    return [h.strip() for h in header], split[1:]
+        return header_line, None, split  # headerless; only usable with an index mapping
+    return header_line, [h.strip() for h in header], split[1:]
 
 
 def _is_number(s: str) -> bool:
@@ -302,11 +314,12 @@ def _is_number(s: str) -> bool:
         return False
 
 
-def _locate_tyto(path: Path, header, notes: list[str], require) -> dict[str, tuple[int, str, str]]:
+def _locate_tyto(path: Path, header, header_line: int, notes: list[str],
+                 require) -> dict[str, tuple[int, str, str]]:
     """quantity -> (0-based column, header text, unit) from a Tyto-style header."""
     if header is None:
         raise InputError("no header row: give a column mapping (--columns) with column "
-                         "indices and units", file=path, line=1)
+                         "indices and units", file=path, line=header_line)
     located: dict[str, tuple[int, str, str]] = {}
     ignored = []
     for i, h in enumerate(header):
@@ -324,30 +337,31 @@ def _locate_tyto(path: Path, header, notes: list[str], require) -> dict[str, tup
             want = {"esc": "an 'ESC signal (µs)'", "thrust": "a 'Thrust (N|kgf|gf)'",
                     "time": "a 'Time (s)'"}.get(qty, f"a '{qty}'")
             raise InputError(f"missing column: expected {want} column in the header "
-                             "(or give a column mapping with --columns)", file=path, line=1)
+                             "(or give a column mapping with --columns)", file=path,
+                             line=header_line)
     notes.append("format: Tyto/RCbenchmark CSV")
     if ignored:
         notes.append("ignored columns: " + ", ".join(ignored))
     return located
 
 
-def _locate_mapped(path: Path, header, columns: ColumnMap):
+def _locate_mapped(path: Path, header, header_line: int, columns: ColumnMap):
     located: dict[str, tuple[int, str, str]] = {}
     for qty, spec in columns.columns.items():
         if isinstance(spec.column, int):
             idx = spec.column - 1
             if header is not None and idx >= len(header):
                 raise InputError(f"column {spec.column} does not exist: the header has "
-                                 f"{len(header)} columns", file=path, line=1, column=qty)
+                                 f"{len(header)} columns", file=path, line=header_line, column=qty)
             text = header[idx] if header is not None else f"column {spec.column}"
         else:
             if header is None:
                 raise InputError("the table has no header row: map columns by 1-based index",
-                                 file=path, line=1, column=spec.column)
+                                 file=path, line=header_line, column=spec.column)
             if spec.column not in header:
                 raise InputError(f"missing column: expected a column named '{spec.column}' "
                                  f"for {qty}; the header has: {', '.join(header)}",
-                                 file=path, line=1, column=spec.column)
+                                 file=path, line=header_line, column=spec.column)
             idx, text = header.index(spec.column), spec.column
         unit = spec.unit
         if unit is None:
@@ -372,8 +386,12 @@ def _detect_decimal(rows, located, decimal: str, notes: list[str]) -> str:
     return "."
 
 
-def _parse_cells(path: Path, header, rows, located, decimal: str, notes: list[str], require):
-    """Parse the located columns of every row into SI float arrays."""
+def _parse_cells(path: Path, header, rows, located, decimal: str, notes: list[str], require,
+                 unit_line: dict[str, int]):
+    """Parse the located columns of every row into SI float arrays.
+
+    Returns the SI columns, the line of every row and SI name -> column text.
+    """
     n_cols = len(header) if header is not None else None
     values = {q: [] for q in located}
     lines = []
@@ -411,6 +429,7 @@ def _parse_cells(path: Path, header, rows, located, decimal: str, notes: list[st
     if skipped:
         notes.append(f"{skipped} rows without measurements skipped")
     data: dict[str, np.ndarray] = {}
+    headers: dict[str, str] = {}
     units_found = []
     for qty, vals in values.items():
         idx, text, unit = located[qty]
@@ -430,15 +449,17 @@ def _parse_cells(path: Path, header, rows, located, decimal: str, notes: list[st
             factor = factor_to_si(dim, unit)
         except KeyError:
             raise InputError(f"unit '{unit}' is not a known {dim} unit (expected one of: "
-                             f"{', '.join(known_units(dim))})", file=path, column=text) from None
+                             f"{', '.join(known_units(dim))})", file=path,
+                             line=unit_line.get(qty), column=text) from None
         if qty in ("rpm", "rpm_optical") and not np.any(arr):
             notes.append(f"column '{text}' is all zero (no sensor): ignored")
             continue
         data[name] = arr * factor
+        headers[name] = text
         units_found.append(f"{qty} [{unit or '1'}]" if factor == 1.0
                            else f"{qty} [{unit}] x{factor:.6g} -> {SI_UNIT[dim]}")
     notes.append("units: " + ", ".join(units_found))
-    return data, np.asarray(lines, dtype=int)
+    return data, np.asarray(lines, dtype=int), headers
 
 
 def _normalise_signs(table: BenchTable) -> None:
