@@ -186,7 +186,8 @@ def _clean(table: BenchTable, run: int, pwm_us, settle_s: float):
     duty = np.column_stack(duty)
     if "voltage_v" not in c:
         raise InputError("missing column: expected 'Voltage (V)'; the (duty, voltage) unit "
-                         "models need the supply voltage", file=path, line=1)
+                         "models need the supply voltage", file=path,
+                         line=table.header_line)
     cols = {"duty": duty, "voltage_v": c["voltage_v"], "thrust_n": c["thrust_n"].copy(),
             "torque_nm": c["torque_nm"].copy() if "torque_nm" in c else None,
             "current_a": c.get("current_a"), "lines": table.lines,
@@ -217,8 +218,9 @@ def _duty(table: BenchTable, esc: str, duty: str, pwm_us) -> np.ndarray:
         d = (us - lo) / (hi - lo)
     if bad.any():
         i = int(np.argmax(bad))
+        name = duty if duty in table.columns else esc
         raise InputError(f"{values[i]:g}: {what}", file=table.path, line=int(table.lines[i]),
-                         column=esc if duty not in table.columns else duty)
+                         column=table.headers.get(name, name))
     return np.clip(d, 0.0, 1.0)
 
 
@@ -272,6 +274,9 @@ def _saturated(cols, name: str, notes: list[str]) -> np.ndarray:
     keep = np.ones(len(cols["thrust_n"]), dtype=bool)
     if y is None or len(y) < 3:
         return keep
+    # A load cell saturates at the top of its range; equal readings below it are a dead zone
+    # (exact zeros) or a coarse resolution, both valid measurements.
+    top = float(np.max(np.abs(y)))
     same = np.r_[False, y[1:] == y[:-1]]
     moved = np.r_[False, np.any(np.diff(cols["duty"], axis=0) != 0, axis=1)]
     i = 0
@@ -279,7 +284,7 @@ def _saturated(cols, name: str, notes: list[str]) -> np.ndarray:
         j = i
         while j + 1 < len(y) and same[j + 1]:
             j += 1
-        if j - i >= 2 and moved[i + 1:j + 1].any():
+        if j - i >= 2 and moved[i + 1:j + 1].any() and top > 0 and abs(y[i]) >= top:
             keep[i + 1:j + 1] = False
             lines = cols["lines"]
             notes.append(f"{name} repeats {y[i]:.6g} from line {lines[i]} to {lines[j]} while "

@@ -352,7 +352,8 @@ def _locate_mapped(path: Path, header, header_line: int, columns: ColumnMap):
             idx = spec.column - 1
             if header is not None and idx >= len(header):
                 raise InputError(f"column {spec.column} does not exist: the header has "
-                                 f"{len(header)} columns", file=path, line=header_line, column=qty)
+                                 f"{len(header)} columns", file=path, line=header_line,
+                                 column=qty)
             text = header[idx] if header is not None else f"column {spec.column}"
         else:
             if header is None:
