@@ -149,7 +149,8 @@ def _spec(col, unit, *, field: str, file=None) -> ColumnSpec:
         col = int(col)
     if isinstance(col, int) and col < 1:
         raise InputError("column index is 1-based", file=file, field=field)
-    return ColumnSpec(col, None if unit in (None, "") else str(unit))
+    unit = None if unit is None else str(unit).strip()
+    return ColumnSpec(col, unit or None)
 
 
 def _checked(columns: dict[str, ColumnSpec], source: str) -> dict[str, ColumnSpec]:
@@ -280,9 +281,14 @@ def _split(path: Path, text: str, delimiter: str | None, notes: list[str]):
         raise InputError("no table rows, only comments or blank lines", file=path)
     first = body[0][1]
     if delimiter is None:
+        # tabs separate only when every line has them and no runs of spaces do (a table
+        # aligned with a mix of tabs and spaces is a whitespace table)
+        sample = [ln for _, ln in body[:20]]
+        tabbed = all("\t" in ln for ln in sample) and not any(
+            re.search(r"\S {2,}\S", ln) for ln in sample)
         if ";" in first:
             delimiter = ";"
-        elif "\t" in first:
+        elif tabbed:
             delimiter = "\t"
         elif "," in first:
             delimiter = ","
@@ -332,6 +338,11 @@ def _locate_tyto(path: Path, header, header_line: int, notes: list[str],
                 ignored.append(h)
             continue
         located[qty] = (i, h, unit)
+    if not located:
+        raise InputError("not a bench table: no column of the first row is a known bench "
+                         "quantity (expected a Tyto/RCbenchmark header such as 'ESC signal "
+                         "(µs)', 'Thrust (N)'; for other tables give --columns)", file=path,
+                         line=header_line)
     for qty in require:
         if qty not in located:
             want = {"esc": "an 'ESC signal (µs)'", "thrust": "a 'Thrust (N|kgf|gf)'",

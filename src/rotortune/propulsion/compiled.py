@@ -131,7 +131,9 @@ def duty_for_thrust_path(p, thrust, v, au, al):
         return 0.0
     if f1 <= 0.0:
         return 1.0
-    tol = 1e-10 * (1.0 + abs(thrust))
+    # relative, so small thrusts are met as closely as large ones; the floor (a 1e-13 share
+    # of the path's thrust span) only matters for targets near zero thrust
+    tol = 1e-10 * abs(thrust) + 1e-13 * (f1 - f0)
     side = 0
     s = 0.5
     for _ in range(100):

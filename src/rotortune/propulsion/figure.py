@@ -66,7 +66,9 @@ def residual_figure(model: UnitModel, data: BenchData, path: str | Path) -> Path
         top.legend(fontsize=8, title="battery", title_fontsize=8)
     fig.suptitle(f"{model.kind} unit, {model.family} model, {len(data)} bench points")
     fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png", dpi=110)
-    plt.close(fig)
+    try:
+        with atomic_path(path) as tmp:
+            fig.savefig(tmp, format="png", dpi=110)
+    finally:
+        plt.close(fig)  # also on failure: pyplot would keep the figure alive
     return Path(path)

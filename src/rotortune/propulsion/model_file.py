@@ -6,6 +6,7 @@ loaded again evaluates bit for bit the same.
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 from typing import Any
 
@@ -50,13 +51,16 @@ def model_from_dict(doc: Any, source: str | None = None) -> UnitModel:
          f"an integer from 1 to {SCHEMA_VERSION} (got {ver!r}; a newer rotortune wrote it?)")
     need(doc.get("kind") in ("single", "coaxial"), "kind", "'single' or 'coaxial'")
     need(doc.get("family") in _FAMILIES, "family", "'polynomial' or 'takagi-sugeno'")
+    need(doc["family"] != "takagi-sugeno" or doc["kind"] == "coaxial", "kind",
+         "'coaxial' for a takagi-sugeno model (it takes two duties)")
     n_inputs = 2 if doc["kind"] == "single" else 3
     val = doc.get("validity")
     need(isinstance(val, dict), "validity", "an object with 'lower' and 'upper'")
     for side in ("lower", "upper"):
         need(isinstance(val.get(side), list) and len(val[side]) == n_inputs
-             and all(isinstance(v, (int, float)) for v in val[side]),
-             f"validity.{side}", f"{n_inputs} numbers")
+             and all(isinstance(v, (int, float)) and not isinstance(v, bool)
+                     and math.isfinite(v) for v in val[side]),
+             f"validity.{side}", f"{n_inputs} finite numbers")
     need(isinstance(doc.get("parameters"), dict), "parameters", "an object")
     validity = ValidityBox(tuple(map(float, val["lower"])), tuple(map(float, val["upper"])))
     try:
@@ -68,9 +72,8 @@ def model_from_dict(doc: Any, source: str | None = None) -> UnitModel:
     need("thrust_n" in model.outputs, "parameters", "a thrust_n output")
     if isinstance(model, PolynomialModel):
         need(len(model.orders) == n_inputs, "parameters.orders", f"{n_inputs} orders")
-    values = [np.asarray(v) for v in model.to_dict().values() if isinstance(v, list)]
-    need(all(np.all(np.isfinite(np.asarray(v, dtype=float))) for v in values if v.size),
-         "parameters", "finite numbers")
+    need(all(np.all(np.isfinite(v)) for v in _arrays(model.to_dict())), "parameters",
+         "finite numbers")
     return model
 
 
@@ -98,6 +101,15 @@ def load_model(path: str | Path) -> UnitModel:
         raise InputError(f"not valid JSON: {exc.msg} (column {exc.colno})", file=path,
                          line=exc.lineno) from None
     return model_from_dict(doc, str(path))
+
+
+def _arrays(params):
+    """Every number of a model's parameters, as float arrays (nested dicts included)."""
+    if isinstance(params, dict):
+        for v in params.values():
+            yield from _arrays(v)
+    else:
+        yield np.asarray(params, dtype=float)
 
 
 def _plain(obj):
