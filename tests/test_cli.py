@@ -108,3 +108,19 @@ def test_demo_writes_its_outputs(tmp_path):
         assert (tmp_path / "d" / name).exists(), name
     assert s["summary"]["battery_full"]["can_hover"]
     assert invoke("demo", "--vehicle", "nope").exit_code == 1
+
+
+def test_noise_written_into_a_copy_of_the_vehicle_file(tmp_path):
+    bench = reference_folder("falcon-v5") / "bench"
+    new = tmp_path / "sub" / "falcon-noise.yaml"
+    assert invoke("bench", "noise", bench / "vibration.csv", "--vehicle", "falcon-v5").exit_code == 1
+    r = invoke("bench", "noise", bench / "vibration.csv", "--vehicle", "falcon-v5", "--out", new)
+    assert r.exit_code == 0, r.output
+    from rotortune.vehicle import load_vehicle
+
+    v, ref = load_vehicle(new), load_vehicle("falcon-v5")
+    est = json.loads(invoke("bench", "noise", bench / "vibration.csv", "--json").stdout)
+    assert v.spec.sensors.noise.rate_rad_s == pytest.approx(est["sensors"]["noise"]["rate_rad_s"])
+    assert v.spec.sensors.noise.altitude_m == ref.spec.sensors.noise.altitude_m  # kept
+    assert v.units[0].model.to_dict() == ref.units[0].model.to_dict()  # model paths rebased
+    assert sorted(p.name for p in new.parent.iterdir()) == ["falcon-noise.yaml"]

@@ -184,22 +184,32 @@ def _print_fit(s: dict) -> None:
 def bench_noise(
     file: Path = typer.Argument(..., help="Bench or stand log with IMU columns."),
     columns: Optional[str] = typer.Option(None, help="Column mapping for non-Tyto tables."),
-    out_path: Optional[Path] = typer.Option(None, "--out", help="Write the sensors section "
-                                            "as YAML."),
+    out_path: Optional[Path] = typer.Option(None, "--out", help="Write the noise as YAML "
+                                            "(with --vehicle: the updated vehicle file)."),
+    vehicle: Optional[str] = typer.Option(None, help="Vehicle file (or bundled name) to copy "
+                                          "to --out with its sensors.noise replaced."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON summary on stdout."),
 ) -> None:
     """Estimate measurement-noise standard deviations from IMU columns, per throttle level.
 
-    Example:
+    Examples:
 
       rotortune bench noise bench/vibration.csv --out noise.yaml
+
+      rotortune bench noise bench/vibration.csv --vehicle vehicle.yaml --out vehicle-noise.yaml
     """
     def body():
         from .bench.noise import estimate_noise, write_noise_yaml
         from .bench.table import read_bench_file
+        from .vehicle import write_vehicle_with_noise
 
+        if vehicle is not None and out_path is None:
+            raise InputError("--vehicle needs --out: the vehicle file is never overwritten",
+                             field="--out")
         est = estimate_noise(read_bench_file(file, _columns(columns), require=()))
-        if out_path is not None:
+        if vehicle is not None:
+            write_vehicle_with_noise(vehicle, out_path, est.sensor_noise())
+        elif out_path is not None:
             write_noise_yaml(est, out_path)
         summary = {"file": str(file), "sensors": {"noise": est.sensor_noise()},
                    "std": est.std, "by_throttle": [

@@ -399,3 +399,38 @@ def _line_of(node, loc) -> int | None:
             node = node.value[part]
             line = node.start_mark.line + 1
     return line
+
+
+def write_vehicle_with_noise(source: str | Path, out: str | Path,
+                             noise: dict[str, float]) -> Path:
+    """Write a copy of a vehicle file with `noise` merged into ``sensors.noise``.
+
+    The source is never overwritten (`out` must differ); model paths are rewritten relative
+    to the new file's folder, and the copy is validated by loading it before it replaces
+    anything. Comments of the source are not carried over (PyYAML drops them).
+    """
+    import os
+
+    from ._files import write_text_atomic
+
+    src = resolve_vehicle_path(source)
+    out = Path(out)
+    if out.resolve() == src.resolve():
+        raise InputError("will not overwrite the vehicle file: give another --out", file=out)
+    load_vehicle(src)  # the source must be valid to begin with
+    doc = yaml.safe_load(src.read_text(encoding="utf-8"))
+    for unit in doc["units"]:
+        model = (src.parent / unit["model"]).resolve()
+        unit["model"] = os.path.relpath(model, out.resolve().parent)
+    sensors = doc.setdefault("sensors", {}) or {}
+    doc["sensors"] = sensors
+    sensors["noise"] = {**(sensors.get("noise") or {}), **{k: float(v) for k, v in noise.items()}}
+    text = (f"# {doc.get('name', 'vehicle')}: copy of {src.name} with sensors.noise from the "
+            "bench (rotortune bench noise)\n" + yaml.safe_dump(doc, sort_keys=False))
+    tmp = out.with_name(f".{out.name}.check.yaml")
+    try:
+        tmp.write_text(text, encoding="utf-8")
+        load_vehicle(tmp)
+    finally:
+        tmp.unlink(missing_ok=True)
+    return write_text_atomic(out, text)
