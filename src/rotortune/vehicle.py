@@ -427,6 +427,7 @@ def write_vehicle_with_noise(source: str | Path, out: str | Path,
     sensors["noise"] = {**(sensors.get("noise") or {}), **{k: float(v) for k, v in noise.items()}}
     text = (f"# {doc.get('name', 'vehicle')}: copy of {src.name} with sensors.noise from the "
             "bench (rotortune bench noise)\n" + yaml.safe_dump(doc, sort_keys=False))
+    out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_name(f".{out.name}.check.yaml")
     try:
         tmp.write_text(text, encoding="utf-8")
