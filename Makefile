@@ -15,7 +15,7 @@ demo: $(VENV)/.installed  ## the method on the bundled Kruk vehicle -> ./rotortu
 	$(VENV)/bin/rotortune demo --vehicle kruk --out rotortune-demo
 
 test: $(VENV)/.installed  ## the test suite
-	$(PY) -m pytest -q
+	OPENBLAS_NUM_THREADS=1 $(PY) -m pytest -q  # small solves: BLAS threads only contend
 
 bench: $(VENV)/.installed  ## speed benchmarks, ratios against a reference measured in the same run
 	$(PY) benchmarks/run.py

@@ -183,3 +183,16 @@ def test_rcbenchmark_1520_real_data(unit):
     v = 0.5 * (model.validity.lower[1] + model.validity.upper[1])
     t = model.thrust([0.3, 0.6, 0.9], v)
     np.testing.assert_allclose(model.thrust(model.duty_for_thrust(t, v), v), t, rtol=1e-8)
+
+
+def test_auto_falls_back_to_the_polynomial_on_few_coaxial_points(make_bench, coaxial_bench,
+                                                                 tmp_path):
+    g = np.linspace(0.0, 1.0, 4)
+    few = make_bench(tmp_path, coaxial_bench.motors, coaxial_bench.noise, (25.2, 21.0),
+                     duties=np.array([(a, b) for a in g for b in g]))  # 32 points < 48
+    model = fit_unit(few.data, orders=(2, 2, 1))
+    assert model.family == "polynomial" and "candidates" not in model.report
+    assert any("takagi-sugeno model not fitted" in a for a in model.report["assumptions"])
+    assert any("two voltage levels" in a for a in model.report["assumptions"])
+    with pytest.raises(InputError, match="too few"):
+        fit_unit(few.data, family="takagi-sugeno")

@@ -130,16 +130,26 @@ def fit_unit(
         candidates.append(("polynomial", lambda d: fit_polynomial(d, orders)))
     groups, validation = _validation_groups(data, seed)
     results = []
+    skipped = []
     for name, fit in candidates:
         notes: list[str] = []
-        model = fit_polynomial(data, orders, notes) if name == "polynomial" else fit(data)
+        try:
+            model = fit_polynomial(data, orders, notes) if name == "polynomial" else fit(data)
+        except InputError as exc:
+            if family != "auto" or len(candidates) == 1:
+                raise
+            skipped.append(f"{name} model not fitted: {exc.message}")
+            continue
         held = _held_out(fit, data, groups)
         results.append((name, model, notes, held))
+    if not results:
+        raise InputError("no model family could be fitted: " + "; ".join(skipped),
+                         file=data.sources[0])
     scores = [_rmse(h["thrust_n"] - data.thrust_n) if h is not None else np.inf
               for _, _, _, h in results]
     best = int(np.argmin(scores)) if np.isfinite(scores).any() else 0
     name, model, notes, held = results[best]
-    report = _report(data, model, held, validation, notes)
+    report = _report(data, model, held, validation, notes + skipped)
     if len(results) > 1:
         report["candidates"] = [
             {"family": n, f"heldout_rmse_{SUFFIX['thrust_n']}": _num(s), "chosen": i == best}
@@ -229,6 +239,11 @@ def _report(data, model, held, validation, notes) -> dict[str, Any]:
         out[short] = entry
     out["monotone"] = _monotone(model, 2 * out["thrust"]["rmse_n"])
     assumptions = list(data.assumptions) + notes
+    if lovo and len(level_v) == 2:
+        assumptions.append("two voltage levels: each leave-one-level-out fit sees a single "
+                           "voltage, so its error measures extrapolation to the other battery "
+                           "without any voltage dependence; three or more battery voltages "
+                           "make it an interpolation check")
     if not out["monotone"]:
         assumptions.append("warning: fitted thrust is not increasing with duty everywhere in "
                            "the validity box; the inverse may jump where it falls")
