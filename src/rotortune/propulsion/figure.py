@@ -26,7 +26,8 @@ def residual_figure(model: UnitModel, data: BenchData, path: str | Path) -> Path
     """Draw the fit of every output and its residuals; save as PNG at `path`."""
     outputs = [k for k in data.outputs() if k in model.outputs]
     fig, axes = plt.subplots(2, len(outputs), figsize=(4.6 * len(outputs), 6.4),
-                             sharex="col", squeeze=False,
+                             sharex="col" if data.kind == "single" else False,
+                             squeeze=False,
                              gridspec_kw={"height_ratios": [2.2, 1]})
     level, level_v = data.voltage_levels()
     colours = plt.cm.viridis(np.linspace(0.05, 0.85, len(level_v)))
