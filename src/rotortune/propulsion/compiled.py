@@ -117,6 +117,69 @@ def unit_output(p, du, dl, v, out):
     return _takagi_sugeno(p, du, dl, v, out)
 
 
+@njit(cache=True, fastmath=False)
+def _polynomial_all(p, du, dl, v):
+    o0, o1, o2 = int(p[HEADER]), int(p[HEADER + 1]), int(p[HEADER + 2])
+    nc = (o0 + 1) * (o1 + 1) * (o2 + 1)
+    idx = HEADER + 3
+    t = q = c = 0.0
+    p0 = 1.0
+    for _i in range(o0 + 1):
+        p1 = p0
+        for _j in range(o1 + 1):
+            p2 = p1
+            for _k in range(o2 + 1):
+                t += p[idx] * p2
+                q += p[idx + nc] * p2
+                c += p[idx + 2 * nc] * p2
+                idx += 1
+                p2 *= v
+            p1 *= dl
+        p0 *= du
+    return t, q, c
+
+
+@njit(cache=True, fastmath=False)
+def _takagi_sugeno_all(p, du, dl, v):
+    r = int(p[HEADER])
+    v_ref = p[HEADER + 1]
+    c0 = HEADER + 2
+    w0 = c0 + 2 * r
+    q0 = w0 + 2 * r
+    best = -1e300
+    for i in range(r):
+        a = (du - p[c0 + 2 * i]) / p[w0 + 2 * i]
+        b = (dl - p[c0 + 2 * i + 1]) / p[w0 + 2 * i + 1]
+        e = -0.5 * (a * a + b * b)
+        if e > best:
+            best = e
+    total = t = q = c = 0.0
+    dv = v - v_ref
+    for i in range(r):
+        a = (du - p[c0 + 2 * i]) / p[w0 + 2 * i]
+        b = (dl - p[c0 + 2 * i + 1]) / p[w0 + 2 * i + 1]
+        mu = np.exp(-0.5 * (a * a + b * b) - best)
+        total += mu
+        k = q0 + 4 * i
+        t += mu * (p[k] * du + p[k + 1] * dl + p[k + 2] * dv + p[k + 3])
+        k += 4 * r
+        q += mu * (p[k] * du + p[k + 1] * dl + p[k + 2] * dv + p[k + 3])
+        k += 4 * r
+        c += mu * (p[k] * du + p[k + 1] * dl + p[k + 2] * dv + p[k + 3])
+    return t / total, q / total, c / total
+
+
+@njit(cache=True)
+def unit_forces(p, du, dl, v):
+    """(thrust, torque, current) of a packed model at (du, dl, v) in one pass.
+
+    Outputs the model does not have come out as 0. Allocation-free.
+    """
+    if p[0] == 0.0:
+        return _polynomial_all(p, du, dl, v)
+    return _takagi_sugeno_all(p, du, dl, v)
+
+
 @njit(cache=True)
 def duty_for_thrust_path(p, thrust, v, au, al):
     """Path parameter s in [0, 1] with thrust(s*au, s*al, v) = thrust.

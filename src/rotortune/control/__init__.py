@@ -1,0 +1,1 @@
+"""Controllers and allocation: discrete PID, cascades, and the mixer."""

@@ -1,0 +1,222 @@
+"""The mixer: roll, pitch, yaw torque and collective thrust demands to the duty of every motor.
+
+Demands go through the weighted pseudo-inverse of the real geometry's effectiveness matrix to
+unit thrusts (and coaxial net torques); when a unit would leave its range, the collective
+gives way first and only then the attitude demand is scaled down (attitude authority before
+collective). Each unit's thrust (and torque) becomes duty through its inverted model, read
+from tables built once per vehicle over the battery range.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numba import njit
+
+from ..propulsion.compiled import duty_for_thrust_path, pack, unit_forces
+
+N_VOLT = 7      # voltage levels of the inverse tables
+N_THRUST = 65   # thrust nodes, uniform in sqrt(thrust / max thrust): duty ~ sqrt(thrust)
+N_TORQUE = 33   # coaxial net-torque nodes across the range available at a thrust
+N_SPLIT = 91    # duty-split directions swept to find that range
+
+
+@dataclass(frozen=True)
+class InverseTables:
+    """Inverse unit models on grids, for every unit of a vehicle.
+
+    Attributes
+    ----------
+    voltage_v : ndarray (N_VOLT,)
+        Uniform voltage grid.
+    thrust_max : ndarray (units, N_VOLT)
+        Thrust at full duty.
+    single_duty : ndarray (units, N_VOLT, N_THRUST)
+        Duty at thrust u² thrust_max (single units; zero rows for coaxial ones).
+    coax_duty : ndarray (units, N_VOLT, N_THRUST, N_TORQUE, 2)
+        (upper, lower) duty at thrust u² thrust_max and net torque at fraction of the range.
+    coax_range : ndarray (units, N_VOLT, N_THRUST, 2)
+        Net torque (min, max) available at each thrust node.
+    """
+
+    voltage_v: np.ndarray
+    thrust_max: np.ndarray
+    single_duty: np.ndarray
+    coax_duty: np.ndarray
+    coax_range: np.ndarray
+
+
+@njit(cache=True)
+def _fill_unit(p, coaxial, volts, tmax, single, coax, qrange):
+    n_v = volts.shape[0]
+    for i in range(n_v):
+        v = volts[i]
+        tmax[i] = unit_forces(p, 1.0, 1.0 if coaxial else 0.0, v)[0]
+        for k in range(N_THRUST):
+            u = k / (N_THRUST - 1)
+            thrust = u * u * tmax[i]
+            if not coaxial:
+                single[i, k] = duty_for_thrust_path(p, thrust, v, 1.0, 0.0)
+                continue
+            qs = np.empty(N_SPLIT)
+            du = np.empty(N_SPLIT)
+            dl = np.empty(N_SPLIT)
+            for j in range(N_SPLIT):
+                th = 0.5 * np.pi * j / (N_SPLIT - 1)
+                a, b = np.cos(th), np.sin(th)
+                m = max(a, b)
+                a, b = a / m, b / m
+                s = duty_for_thrust_path(p, thrust, v, a, b)
+                du[j], dl[j] = s * a, s * b
+                qs[j] = unit_forces(p, du[j], dl[j], v)[1]
+            order = np.argsort(qs)
+            qs, du, dl = qs[order], du[order], dl[order]
+            qrange[i, k, 0], qrange[i, k, 1] = qs[0], qs[-1]
+            for n in range(N_TORQUE):
+                q = qs[0] + (qs[-1] - qs[0]) * n / (N_TORQUE - 1)
+                coax[i, k, n, 0] = np.interp(q, qs, du)
+                coax[i, k, n, 1] = np.interp(q, qs, dl)
+
+
+def build_inverse_tables(models, voltage_range_v: tuple[float, float]) -> InverseTables:
+    """Tables of every unit's inverse model over `voltage_range_v` (min, max)."""
+    volts = np.linspace(voltage_range_v[0], voltage_range_v[1], N_VOLT)
+    n = len(models)
+    tmax = np.zeros((n, N_VOLT))
+    single = np.zeros((n, N_VOLT, N_THRUST))
+    coax = np.zeros((n, N_VOLT, N_THRUST, N_TORQUE, 2))
+    qrange = np.zeros((n, N_VOLT, N_THRUST, 2))
+    for j, model in enumerate(models):
+        _fill_unit(pack(model), model.kind == "coaxial", volts, tmax[j], single[j], coax[j],
+                   qrange[j])
+    return InverseTables(volts, tmax, single, coax, qrange)
+
+
+@njit(cache=True)
+def _volt_index(volts, v):
+    n = volts.shape[0]
+    x = (v - volts[0]) / (volts[n - 1] - volts[0]) * (n - 1)
+    x = min(max(x, 0.0), n - 1.0)
+    i = min(int(x), n - 2)
+    return i, x - i
+
+
+@njit(cache=True)
+def unit_thrust_max(volts, tmax, j, v):
+    """Full-duty thrust of unit j at voltage v (interpolated)."""
+    i, f = _volt_index(volts, v)
+    return tmax[j, i] * (1 - f) + tmax[j, i + 1] * f
+
+
+@njit(cache=True)
+def _thrust_node(t, tm):
+    u = np.sqrt(min(max(t / tm, 0.0), 1.0)) if tm > 0 else 0.0
+    x = u * (N_THRUST - 1)
+    k = min(int(x), N_THRUST - 2)
+    return k, x - k
+
+
+@njit(cache=True)
+def single_duty(volts, tmax, table, j, thrust, v):
+    """Duty of single unit j for `thrust` at voltage v, by bilinear table lookup."""
+    i, f = _volt_index(volts, v)
+    out = 0.0
+    for ii, w in ((i, 1 - f), (i + 1, f)):
+        k, g = _thrust_node(thrust, tmax[j, ii])
+        out += w * (table[j, ii, k] * (1 - g) + table[j, ii, k + 1] * g)
+    return out
+
+
+@njit(cache=True)
+def coax_torque_range(volts, tmax, qrange, j, thrust, v):
+    """Net torque (min, max) coaxial unit j can make at `thrust` and voltage v."""
+    i, f = _volt_index(volts, v)
+    lo = hi = 0.0
+    for ii, w in ((i, 1 - f), (i + 1, f)):
+        k, g = _thrust_node(thrust, tmax[j, ii])
+        lo += w * (qrange[j, ii, k, 0] * (1 - g) + qrange[j, ii, k + 1, 0] * g)
+        hi += w * (qrange[j, ii, k, 1] * (1 - g) + qrange[j, ii, k + 1, 1] * g)
+    return lo, hi
+
+
+@njit(cache=True)
+def coax_duty(volts, tmax, qrange, table, j, thrust, torque, v):
+    """(upper, lower) duty of coaxial unit j for `thrust` and net `torque` at voltage v."""
+    i, f = _volt_index(volts, v)
+    du = dl = 0.0
+    for ii, w in ((i, 1 - f), (i + 1, f)):
+        k, g = _thrust_node(thrust, tmax[j, ii])
+        for kk, wk in ((k, 1 - g), (k + 1, g)):
+            lo, hi = qrange[j, ii, kk, 0], qrange[j, ii, kk, 1]
+            x = 0.0 if hi - lo < 1e-12 else (torque - lo) / (hi - lo)
+            x = min(max(x, 0.0), 1.0) * (N_TORQUE - 1)
+            n = min(int(x), N_TORQUE - 2)
+            h = x - n
+            ww = w * wk
+            du += ww * (table[j, ii, kk, n, 0] * (1 - h) + table[j, ii, kk, n + 1, 0] * h)
+            dl += ww * (table[j, ii, kk, n, 1] * (1 - h) + table[j, ii, kk, n + 1, 1] * h)
+    return du, dl
+
+
+@njit(cache=True)
+def _collective_interval(pinv, act_unit, act_torque, tmax_now, demand, alpha):
+    """Collective thrusts that keep every thrust actuator in [0, max] with the attitude
+    demand scaled by alpha; empty (lo > hi) when there is none."""
+    lo, hi = -1e300, 1e300
+    for j in range(pinv.shape[0]):
+        if act_torque[j]:
+            continue
+        a = alpha * (pinv[j, 0] * demand[0] + pinv[j, 1] * demand[1] + pinv[j, 2] * demand[2])
+        b = pinv[j, 3]
+        tm = tmax_now[act_unit[j]]
+        if b > 1e-12:
+            lo = max(lo, -a / b)
+            hi = min(hi, (tm - a) / b)
+        elif a < -1e-12 or a > tm + 1e-12:
+            return 1.0, 0.0
+    return lo, hi
+
+
+@njit(cache=True)
+def allocate(pinv, act_unit, act_torque, tmax_now, demand, out):
+    """Actuator values for a demand [L, M, N, T], attitude before collective.
+
+    The collective is moved as little as possible to keep every unit in its thrust range
+    with the full attitude demand; only if no collective does, the attitude demand is scaled
+    down (bisection on the largest feasible scale). Coaxial net torques are limited by the
+    caller, which knows each unit's range at its thrust.
+
+    Parameters
+    ----------
+    pinv : (m, 4) weighted pseudo-inverse of the control effectiveness
+    act_unit, act_torque : (m,) unit of each actuator; 1 where it is a coaxial net torque
+    tmax_now : (units,) full-duty thrust of every unit now
+    demand : (4,) roll, pitch, yaw torque (N·m) and collective thrust (N)
+    out : (m,) written with unit thrusts (N) and coaxial net torques (N·m)
+
+    Returns
+    -------
+    int
+        1 if the demand had to be changed (saturated), else 0.
+    """
+    alpha = 1.0
+    lo, hi = _collective_interval(pinv, act_unit, act_torque, tmax_now, demand, 1.0)
+    if lo > hi:
+        a0, a1 = 0.0, 1.0
+        for _ in range(30):
+            mid = 0.5 * (a0 + a1)
+            l2, h2 = _collective_interval(pinv, act_unit, act_torque, tmax_now, demand, mid)
+            if l2 <= h2:
+                a0 = mid
+            else:
+                a1 = mid
+        alpha = a0
+        lo, hi = _collective_interval(pinv, act_unit, act_torque, tmax_now, demand, alpha)
+    collective = min(max(demand[3], lo), hi)
+    saturated = 1 if (alpha < 1.0 or collective != demand[3]) else 0
+    for j in range(pinv.shape[0]):
+        out[j] = alpha * (pinv[j, 0] * demand[0] + pinv[j, 1] * demand[1]
+                          + pinv[j, 2] * demand[2]) + pinv[j, 3] * collective
+        if not act_torque[j]:
+            out[j] = min(max(out[j], 0.0), tmax_now[act_unit[j]])
+    return saturated

@@ -1,0 +1,1 @@
+"""Plants as compiled kernels: axis, vertical, rotary stand, full attitude + vertical."""

@@ -1,0 +1,218 @@
+"""A vehicle and its controller turned into the flat arrays the compiled kernels take.
+
+This is the one place where typed, validated parameters (pydantic vehicle, gains) become
+float arrays. The layouts of the gains and option vectors are defined here by name.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..control.mixer import InverseTables, build_inverse_tables
+from ..effectiveness import control_effectiveness, effectiveness_matrix, operating_point
+from ..propulsion.compiled import pack
+from ..units import G0
+from ..vehicle import Controller, Vehicle
+
+# ---- gains vector: 8 values per loop, loops roll, pitch, yaw (angle P + rate PID) and
+# vertical (altitude P + vertical-speed PID).
+LOOPS = ("roll", "pitch", "yaw", "vertical")
+G_OUTER, G_P, G_I, G_D, G_FF, G_CUTOFF, G_ILIM, G_OLIM = range(8)
+N_GAIN = 8
+GAIN_NAMES = ("outer_p", "p", "i", "d", "ff", "d_cutoff_hz", "i_limit", "output_limit")
+NO_LIMIT = 1e30
+
+# ---- plants
+PLANTS = {"roll": 0, "pitch": 1, "yaw": 2, "vertical": 3, "stand-roll": 4, "stand-pitch": 5,
+          "full": 6}
+
+# ---- options vector
+(O_PLANT, O_DT, O_SUBSTEPS, O_LAG, O_RISE, O_FALL, O_VMODE, O_V0, O_V1, O_RINT, O_GYRO_HZ,
+ O_DELAY, O_ANGLE_LIM, O_RATE_LIM, O_VISCOUS, O_COULOMB, O_STAND_I, O_PIVOT_X, O_PIVOT_Y,
+ O_PIVOT_Z, O_DURATION, O_RATE_SP_LIM, O_VZ_SP_LIM, N_OPTIONS) = range(24)
+VOLTAGE_MODES = {"constant": 0, "sag": 1, "linear": 2}
+
+
+@dataclass(frozen=True)
+class SimOptions:
+    """How a simulation runs (everything but the vehicle, the gains and the reference).
+
+    Attributes
+    ----------
+    substeps : int
+        Physics sub-steps per control period (duties held between controller updates).
+    motor_lag_s : (rise, fall) or None
+        First-order motor/ESC time constants; None: duty acts at once.
+    voltage : {"constant", "sag", "linear"}
+        Battery: constant at `voltage_v`; sagging with the drawn current through the
+        battery's internal resistance (needs unit models with current); or discharging
+        linearly from `voltage_v` to `voltage_end_v` over the run.
+    voltage_v, voltage_end_v : float or None
+        Open-circuit voltage (default: full battery), end voltage of a linear discharge
+        (default: empty battery).
+    gyro_cutoff_hz : float or None
+        First-order gyro low-pass (default: the vehicle's ``sensors.gyro_cutoff_hz``).
+    compute_delay : bool
+        The controller acts on the previous sample's measurement (one-sample delay).
+    noise : bool
+        Add the vehicle's sensor noise (seeded).
+    noise_scale : float
+        Multiplies every noise standard deviation (e.g. 1.2 for the merged refinement).
+    angle_limit_rad, rate_limit_rad_s : float
+        Beyond these the run has diverged: it stops and is marked unstable.
+    rate_setpoint_limit_rad_s, vertical_speed_limit_m_s : float
+        Limits of the outer loops' outputs (as flight controllers have).
+    """
+
+    substeps: int = 4
+    motor_lag_s: tuple[float, float] | None = None
+    voltage: str = "constant"
+    voltage_v: float | None = None
+    voltage_end_v: float | None = None
+    gyro_cutoff_hz: float | None = None
+    compute_delay: bool = False
+    noise: bool = True
+    noise_scale: float = 1.0
+    angle_limit_rad: float = np.deg2rad(80.0)
+    rate_limit_rad_s: float = 30.0
+    rate_setpoint_limit_rad_s: float = np.deg2rad(220.0)
+    vertical_speed_limit_m_s: float = 3.0
+
+
+@dataclass(frozen=True)
+class CompiledVehicle:
+    """Flat arrays of a vehicle for the kernels (see the attribute names for units)."""
+
+    mass_kg: float
+    inertia: np.ndarray          # (3, 3)
+    inertia_inv: np.ndarray      # (3, 3)
+    unit_params: np.ndarray      # packed models, concatenated
+    unit_offset: np.ndarray      # (units + 1,) start of each unit's packed model
+    unit_motors: np.ndarray      # (units, 2) motor outputs; -1 where none
+    unit_coaxial: np.ndarray     # (units,) 1 for coaxial
+    unit_arm: np.ndarray         # (units, 3) from the centre of mass, FRD
+    unit_axis: np.ndarray        # (units, 3)
+    unit_spin: np.ndarray        # (units,) spin sign of the (upper) rotor: +1 cw, -1 ccw
+    pinv: np.ndarray             # (actuators, 4) weighted pseudo-inverse of [L, M, N, T]
+    act_unit: np.ndarray         # (actuators,)
+    act_torque: np.ndarray       # (actuators,) 1 where the actuator is a coaxial net torque
+    tables: InverseTables
+    hover_thrust_n: float
+    n_motors: int
+    noise_sd: np.ndarray = field(default_factory=lambda: np.zeros(4))  # att, rate, alt, vz
+    battery_r_ohm: float = 0.0
+    voltage_full_v: float = 0.0
+    voltage_empty_v: float = 0.0
+    stand: tuple | None = None   # (axis, viscous, coulomb, added_inertia, pivot (3,), scale)
+
+    @property
+    def n_units(self) -> int:
+        return len(self.unit_coaxial)
+
+
+def compile_vehicle(vehicle: Vehicle) -> CompiledVehicle:
+    """The kernel arrays of `vehicle`: geometry, packed models, mixer and inverse tables."""
+    spec = vehicle.spec
+    bat = spec.battery
+    v_mid = 0.5 * (bat.voltage_full_v + bat.voltage_empty_v)
+    hover = operating_point(vehicle, v_mid)
+    ratios = {}
+    for u, h in zip(vehicle.units, hover.units):
+        if u.kind == "single":
+            from ..effectiveness import torque_ratio
+
+            ratios[u.name] = torque_ratio(u, max(h.thrust_n, 1e-3), v_mid)
+    b = control_effectiveness(effectiveness_matrix(vehicle, ratios))
+    caps = [h.max_thrust_n for h in hover.units]
+    caps += [max(abs(x) for x in h.torque_range_nm) if h.torque_range_nm else 1e-3
+             for h in hover.units if h.kind == "coaxial"]
+    w = np.sqrt(np.maximum(caps, 1e-6))
+    pinv = w[:, None] * np.linalg.pinv(b * w)
+    packed = [pack(u.model) for u in vehicle.units]
+    offset = np.concatenate([[0], np.cumsum([len(p) for p in packed])]).astype(np.int64)
+    motors = np.full((len(vehicle.units), 2), -1, dtype=np.int64)
+    for i, u in enumerate(vehicle.units):
+        motors[i, : len(u.spec.motors)] = u.spec.motors
+    act_unit = list(range(len(vehicle.units)))
+    act_torque = [0] * len(vehicle.units)
+    for i, u in enumerate(vehicle.units):
+        if u.kind == "coaxial":
+            act_unit.append(i)
+            act_torque.append(1)
+    tables = build_inverse_tables([u.model for u in vehicle.units],
+                                  (0.85 * bat.voltage_empty_v, 1.02 * bat.voltage_full_v))
+    n = spec.sensors.noise
+    stand = None
+    if spec.stand is not None:
+        s = spec.stand
+        stand = (s.axis, s.viscous_nms_rad, s.coulomb_nm, s.added_inertia_kgm2,
+                 np.asarray(s.pivot_offset_m, float), s.noise_scale)
+    inertia = vehicle.inertia
+    return CompiledVehicle(
+        mass_kg=vehicle.mass_kg, inertia=inertia, inertia_inv=np.linalg.inv(inertia),
+        unit_params=np.concatenate(packed), unit_offset=offset, unit_motors=motors,
+        unit_coaxial=np.array([u.kind == "coaxial" for u in vehicle.units], dtype=np.int64),
+        unit_arm=np.array([u.arm_m for u in vehicle.units]),
+        unit_axis=np.array([u.axis for u in vehicle.units]),
+        unit_spin=np.array([u.spin_sign[0] for u in vehicle.units]),
+        pinv=pinv, act_unit=np.array(act_unit, dtype=np.int64),
+        act_torque=np.array(act_torque, dtype=np.int64), tables=tables,
+        hover_thrust_n=vehicle.mass_kg * G0, n_motors=vehicle.n_motors,
+        noise_sd=np.array([n.attitude_rad, n.rate_rad_s, n.altitude_m, n.vertical_speed_m_s]),
+        battery_r_ohm=bat.internal_resistance_ohm, voltage_full_v=bat.voltage_full_v,
+        voltage_empty_v=bat.voltage_empty_v, stand=stand)
+
+
+def gains_vector(controller: Controller | None) -> np.ndarray:
+    """The (32,) gains vector of a controller section; loops not given are zero (off)."""
+    g = np.zeros(N_GAIN * len(LOOPS))
+    g[G_ILIM::N_GAIN] = NO_LIMIT
+    g[G_OLIM::N_GAIN] = NO_LIMIT
+    if controller is None:
+        return g
+    for k, name in enumerate(LOOPS):
+        loops = getattr(controller, name)
+        if loops is None:
+            continue
+        outer, inner = ((loops.angle, loops.rate) if name != "vertical"
+                        else (loops.altitude, loops.velocity))
+        base = k * N_GAIN
+        g[base + G_OUTER] = outer.p
+        g[base + G_P], g[base + G_I], g[base + G_D] = inner.p, inner.i, inner.d
+        g[base + G_FF] = inner.ff
+        g[base + G_CUTOFF] = inner.d_cutoff_hz or 0.0
+        g[base + G_ILIM] = inner.i_limit or NO_LIMIT
+        g[base + G_OLIM] = inner.output_limit or NO_LIMIT
+    return g
+
+
+def options_vector(cv: CompiledVehicle, plant: str, loop_rate_hz: float, duration_s: float,
+                   opts: SimOptions, gyro_cutoff_hz: float | None) -> np.ndarray:
+    """The options vector of one run."""
+    o = np.zeros(N_OPTIONS)
+    o[O_PLANT] = PLANTS[plant]
+    o[O_DT] = 1.0 / loop_rate_hz
+    o[O_SUBSTEPS] = int(opts.substeps)
+    if opts.motor_lag_s is not None:
+        o[O_LAG] = 1.0
+        o[O_RISE], o[O_FALL] = opts.motor_lag_s
+    o[O_VMODE] = VOLTAGE_MODES[opts.voltage]
+    o[O_V0] = opts.voltage_v if opts.voltage_v is not None else cv.voltage_full_v
+    o[O_V1] = opts.voltage_end_v if opts.voltage_end_v is not None else cv.voltage_empty_v
+    o[O_RINT] = cv.battery_r_ohm
+    cutoff = opts.gyro_cutoff_hz if opts.gyro_cutoff_hz is not None else gyro_cutoff_hz
+    o[O_GYRO_HZ] = cutoff or 0.0
+    o[O_DELAY] = 1.0 if opts.compute_delay else 0.0
+    o[O_ANGLE_LIM] = opts.angle_limit_rad
+    o[O_RATE_LIM] = opts.rate_limit_rad_s
+    o[O_DURATION] = duration_s
+    o[O_RATE_SP_LIM] = opts.rate_setpoint_limit_rad_s
+    o[O_VZ_SP_LIM] = opts.vertical_speed_limit_m_s
+    if plant.startswith("stand"):
+        if cv.stand is None:
+            raise ValueError("the vehicle file has no stand section")
+        _, visc, coul, added, pivot, _ = cv.stand
+        o[O_VISCOUS], o[O_COULOMB], o[O_STAND_I] = visc, coul, added
+        o[O_PIVOT_X:O_PIVOT_Z + 1] = pivot
+    return o

@@ -1,0 +1,315 @@
+"""Running simulations: `simulate` one gain set, `simulate_batch` many, `Trajectory` results.
+
+A run takes a vehicle, a scenario (reference signals and duration), gains, a plant and a
+seed; it returns a self-describing `Trajectory` with named signals, `.plot()` and `.to_csv()`.
+A run that diverges stops early and is marked unstable; in a batch that never raises.
+"""
+from __future__ import annotations
+
+import csv
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+
+from ._files import atomic_path
+from .dynamics.compile import (CompiledVehicle, SimOptions, compile_vehicle, gains_vector,
+                               options_vector)
+from .dynamics.kernel import N_CHANNELS, run, run_batch
+from .errors import InputError
+from .signals import Scenario, load_scenario
+from .vehicle import Controller, Vehicle, load_vehicle
+
+CHANNELS = ("roll_rad", "pitch_rad", "yaw_rad", "roll_rate_rad_s", "pitch_rate_rad_s",
+            "yaw_rate_rad_s", "altitude_m", "vertical_speed_m_s")
+REFERENCE = ("roll_rad", "pitch_rad", "yaw_rad", "altitude_m")
+AXES = ("roll", "pitch", "yaw", "vertical")
+_COMPILED: dict[int, tuple[Vehicle, CompiledVehicle]] = {}
+
+
+def compiled(vehicle: Vehicle) -> CompiledVehicle:
+    """The kernel arrays of `vehicle`, built once per vehicle object."""
+    hit = _COMPILED.get(id(vehicle))
+    if hit is None or hit[0] is not vehicle:
+        if len(_COMPILED) > 8:
+            _COMPILED.clear()
+        hit = (vehicle, compile_vehicle(vehicle))
+        _COMPILED[id(vehicle)] = hit
+    return hit[1]
+
+
+def plant_arrays(cv: CompiledVehicle) -> tuple:
+    """The tuple `dynamics.kernel.run` takes."""
+    t = cv.tables
+    return (cv.mass_kg, cv.inertia, cv.inertia_inv, cv.unit_params, cv.unit_offset,
+            cv.unit_motors, cv.unit_coaxial, cv.unit_arm, cv.unit_axis, cv.unit_spin, cv.pinv,
+            cv.act_unit, cv.act_torque, t.voltage_v, t.thrust_max, t.single_duty, t.coax_duty,
+            t.coax_range, cv.hover_thrust_n, cv.n_motors)
+
+
+def resolve_plant(vehicle: Vehicle, plant: str, axis: str | None, scenario: Scenario) -> str:
+    """The kernel plant name for (plant, axis): roll/pitch/yaw/vertical, stand-*, full."""
+    if plant == "full":
+        return "full"
+    if plant == "stand":
+        if vehicle.spec.stand is None:
+            raise InputError("the stand plant needs a 'stand' section in the vehicle file",
+                             file=vehicle.path, field="stand")
+        if axis not in (None, vehicle.spec.stand.axis):
+            raise InputError(f"the stand turns about {vehicle.spec.stand.axis}, not {axis}",
+                             field="--axis")
+        return f"stand-{vehicle.spec.stand.axis}"
+    if plant == "axis":
+        axis = axis or scenario.axis
+        if axis not in AXES:
+            raise InputError("the axis plant needs an axis (roll, pitch, yaw or vertical): give "
+                             "--axis or use a scenario that names one", field="--axis")
+        return axis
+    raise InputError(f"unknown plant '{plant}' (axis, stand, full)", field="--plant")
+
+
+def resolve_gains(vehicle: Vehicle, gains) -> np.ndarray:
+    """A (32,) gains vector from None (the vehicle file's), a Controller, a gains file or an
+    array."""
+    if gains is None:
+        if vehicle.spec.controller is None:
+            raise InputError("no gains: the vehicle file has no controller section; give "
+                             "--gains", file=vehicle.path, field="controller")
+        return gains_vector(vehicle.spec.controller)
+    if isinstance(gains, Controller):
+        return gains_vector(gains)
+    if isinstance(gains, (str, Path)):
+        return gains_vector(load_gains(gains))
+    g = np.asarray(gains, dtype=float)
+    if g.shape != (32,):
+        raise InputError(f"a gains vector has 32 values, got shape {g.shape}")
+    return g
+
+
+def load_gains(path: str | Path) -> Controller:
+    """Read a gains file: a YAML mapping with a ``controller`` section as in vehicle files."""
+    import yaml
+    from pydantic import ValidationError
+
+    from .vehicle import _field_path, _line_of, _message
+
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+        doc = yaml.safe_load(text)
+    except FileNotFoundError:
+        raise InputError("gains file not found", file=path) from None
+    except yaml.YAMLError as exc:
+        raise InputError(f"not valid YAML: {exc}", file=path) from None
+    if not isinstance(doc, dict) or "controller" not in doc:
+        raise InputError("expected a mapping with a 'controller' section", file=path)
+    try:
+        return Controller.model_validate(doc["controller"])
+    except ValidationError as exc:
+        err = exc.errors()[0]
+        loc = ("controller",) + tuple(err["loc"])
+        raise InputError(_message(err), file=path, line=_line_of(yaml.compose(text), loc),
+                         field=_field_path(loc)) from None
+
+
+def _noise(cv: CompiledVehicle, plant: str, n: int, seed: int, opts: SimOptions):
+    rng = np.random.default_rng(seed)
+    draws = rng.standard_normal((n, N_CHANNELS))
+    att, rate, alt, vz = cv.noise_sd
+    sd = np.array([att, att, att, rate, rate, rate, alt, vz]) * opts.noise_scale
+    if plant.startswith("stand") and cv.stand is not None:
+        sd *= cv.stand[5]
+    if not opts.noise:
+        sd[:] = 0.0
+    return draws, sd
+
+
+def _setup(vehicle, scenario, plant, axis, opts, duration_s):
+    if isinstance(vehicle, (str, Path)):
+        vehicle = load_vehicle(vehicle)
+    if isinstance(scenario, (str, Path)):
+        scenario = load_scenario(scenario)
+    cv = compiled(vehicle)
+    plant_name = resolve_plant(vehicle, plant or scenario.plant or "axis", axis, scenario)
+    rate = vehicle.spec.loop_rate_hz
+    t = scenario.time(rate) if duration_s is None else np.arange(int(round(duration_s * rate))) / rate
+    ref = scenario.reference(t)
+    reference = np.column_stack([ref[k] for k in REFERENCE])
+    options = options_vector(cv, plant_name, rate, float(t[-1] + 1 / rate) if len(t) else 0.0,
+                             opts, vehicle.spec.sensors.gyro_cutoff_hz)
+    return vehicle, scenario, cv, plant_name, t, reference, options
+
+
+def hover_state(reference: np.ndarray) -> np.ndarray:
+    """Full-plant state at rest, level, at the reference's initial altitude."""
+    s = np.zeros(9)
+    s[0] = 1.0
+    s[7] = -reference[0, 3] if len(reference) else 0.0
+    return s
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """One simulation run with named signals (SI units, body FRD / world NED).
+
+    Attributes
+    ----------
+    time : (n,) s, k * dt
+    reference : dict name -> (n,)   roll/pitch/yaw [rad], altitude [m, up]
+    measured, true : dict name -> (n,)  see `CHANNELS`; measured is what the controller saw
+    duty : (n, motors) commanded duty of every motor
+    thrust : (n, units) thrust of every unit (N)
+    voltage : (n,) V
+    saturated : (n,) bool, the mixer could not meet the demand
+    stable : bool; False when the run diverged and stopped early (arrays end there)
+    plant, axis, seed, vehicle, scenario : what was run
+    """
+
+    time: np.ndarray
+    reference: dict
+    measured: dict
+    true: dict
+    duty: np.ndarray
+    thrust: np.ndarray
+    voltage: np.ndarray
+    saturated: np.ndarray
+    stable: bool
+    plant: str
+    seed: int
+    vehicle: str
+    scenario: str
+    unit_names: tuple
+    effort: float
+    command_noise: float
+
+    @property
+    def steps(self) -> int:
+        return len(self.time)
+
+    def response(self, axis: str) -> tuple[np.ndarray, np.ndarray]:
+        """(reference, true response) of one axis: roll, pitch, yaw or vertical."""
+        key = {"roll": "roll_rad", "pitch": "pitch_rad", "yaw": "yaw_rad",
+               "vertical": "altitude_m"}[axis]
+        return self.reference[key], self.true[key]
+
+    def to_csv(self, path: str | Path) -> Path:
+        """Write every signal as a CSV column (atomically); the header names carry units."""
+        cols = {"time_s": self.time}
+        cols.update({f"ref_{k}": v for k, v in self.reference.items()})
+        cols.update({f"meas_{k}": v for k, v in self.measured.items()})
+        cols.update({f"true_{k}": v for k, v in self.true.items()})
+        cols.update({f"duty_{m}": self.duty[:, m] for m in range(self.duty.shape[1])})
+        cols.update({f"thrust_{u}_n": self.thrust[:, j] for j, u in enumerate(self.unit_names)})
+        cols["voltage_v"] = self.voltage
+        cols["saturated"] = self.saturated.astype(int)
+        with atomic_path(path) as tmp, open(tmp, "w", newline="") as fh:
+            w = csv.writer(fh)
+            w.writerow(cols)
+            for row in zip(*cols.values()):
+                w.writerow([f"{v:.9g}" for v in row])
+        return Path(path)
+
+    def plot(self, path: str | Path | None = None, axes: Sequence[str] | None = None):
+        """Reference against response per axis, squared error below; save if `path`."""
+        from .figures import trajectory_figure
+
+        return trajectory_figure(self, path, axes)
+
+
+def simulate(vehicle, scenario, gains=None, *, plant: str | None = None,
+             axis: str | None = None, seed: int = 0, options: SimOptions = SimOptions(),
+             duration_s: float | None = None) -> Trajectory:
+    """Simulate one gain set on a plant.
+
+    Parameters
+    ----------
+    vehicle : Vehicle, path or bundled name
+    scenario : Scenario, builtin name or scenario file
+    gains : None (the vehicle file's controller), Controller, gains file or (32,) vector
+    plant : {"axis", "stand", "full"}; default the scenario's, else "axis"
+    axis : for the axis plant: roll, pitch, yaw or vertical (default the scenario's)
+    seed : noise seed; the same seed gives the same run
+    options : SimOptions
+
+    Examples
+    --------
+    >>> import rotortune as rt
+    >>> tr = rt.simulate("falcon-v5", "roll-step", seed=1)
+    >>> tr.stable, tr.plant
+    (True, 'roll')
+    """
+    vehicle, scenario, cv, plant_name, t, reference, opt = _setup(
+        vehicle, scenario, plant, axis, options, duration_s)
+    g = resolve_gains(vehicle, gains)
+    n = len(t)
+    draws, sd = _noise(cv, plant_name, n, seed, options)
+    meas = np.zeros((n, N_CHANNELS))
+    true = np.zeros((n, N_CHANNELS))
+    duty = np.zeros((n, cv.n_motors))
+    thrust = np.zeros((n, cv.n_units))
+    volt = np.zeros(n)
+    sat = np.zeros(n, dtype=np.int8)
+    steps, stable, effort, noise, _ = run(plant_arrays(cv), g, opt, reference, draws, sd,
+                                          hover_state(reference), meas, true, duty, thrust,
+                                          volt, sat)
+    cut = slice(0, steps)
+    return Trajectory(
+        time=t[cut], reference={k: reference[cut, i] for i, k in enumerate(REFERENCE)},
+        measured={k: meas[cut, i] for i, k in enumerate(CHANNELS)},
+        true={k: true[cut, i] for i, k in enumerate(CHANNELS)}, duty=duty[cut],
+        thrust=thrust[cut], voltage=volt[cut], saturated=sat[cut].astype(bool),
+        stable=bool(stable), plant=plant_name, seed=seed, vehicle=vehicle.name,
+        scenario=scenario.name, unit_names=tuple(u.name for u in vehicle.units),
+        effort=float(effort), command_noise=float(noise))
+
+
+@dataclass(frozen=True)
+class BatchResult:
+    """Many candidates on one scenario: true responses and per-candidate summaries.
+
+    Attributes
+    ----------
+    time : (n,) ; reference : (n, 4) roll, pitch, yaw [rad], altitude [m up]
+    true : (candidates, n, 8) true outputs (`CHANNELS`); rows after `steps` are zero
+    steps : (candidates,) steps run; stable : (candidates,) bool
+    effort, command_noise : (candidates,) sum of duty² and of squared duty changes
+    saturated_steps : (candidates,)
+    """
+
+    time: np.ndarray
+    reference: np.ndarray
+    true: np.ndarray
+    steps: np.ndarray
+    stable: np.ndarray
+    effort: np.ndarray
+    command_noise: np.ndarray
+    saturated_steps: np.ndarray
+    plant: str
+
+
+def simulate_batch(vehicle, scenario, gains: np.ndarray, *, plant: str | None = None,
+                   axis: str | None = None, seed: int = 0, options: SimOptions = SimOptions(),
+                   duration_s: float | None = None) -> BatchResult:
+    """Simulate every row of `gains` (candidates, 32) in one compiled, parallel call.
+
+    All candidates see the same noise (common random numbers), so their differences are
+    the gains'. Never raises for a diverging candidate: it is marked unstable.
+    """
+    vehicle, scenario, cv, plant_name, t, reference, opt = _setup(
+        vehicle, scenario, plant, axis, options, duration_s)
+    g = np.ascontiguousarray(np.atleast_2d(np.asarray(gains, dtype=float)))
+    if g.shape[1] != 32:
+        raise InputError(f"gain candidates have 32 values each, got {g.shape[1]}")
+    n, c = len(t), g.shape[0]
+    draws, sd = _noise(cv, plant_name, n, seed, options)
+    true = np.zeros((c, n, N_CHANNELS))
+    steps = np.zeros(c, dtype=np.int64)
+    stable = np.zeros(c, dtype=np.int64)
+    effort = np.zeros(c)
+    noise = np.zeros(c)
+    sat = np.zeros(c, dtype=np.int64)
+    run_batch(plant_arrays(cv), g, opt, reference, draws, sd, hover_state(reference), true,
+              steps, stable, effort, noise, sat)
+    return BatchResult(t, reference, true, steps, stable.astype(bool), effort, noise, sat,
+                       plant_name)
