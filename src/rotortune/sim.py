@@ -251,8 +251,8 @@ def simulate(vehicle, scenario, gains=None, *, plant: str | None = None,
     volt = np.zeros(n)
     sat = np.zeros(n, dtype=np.int8)
     steps, stable, effort, noise, _ = run(plant_arrays(cv), g, opt, reference, draws, sd,
-                                          hover_state(reference), meas, true, duty, thrust,
-                                          volt, sat)
+                                          hover_state(reference), np.zeros((0, cv.n_motors)),
+                                          meas, true, duty, thrust, volt, sat)
     cut = slice(0, steps)
     return Trajectory(
         time=t[cut], reference={k: reference[cut, i] for i, k in enumerate(REFERENCE)},

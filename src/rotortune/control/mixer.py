@@ -220,3 +220,37 @@ def allocate(pinv, act_unit, act_torque, tmax_now, demand, out):
         if not act_torque[j]:
             out[j] = min(max(out[j], 0.0), tmax_now[act_unit[j]])
     return saturated
+
+
+@njit(cache=True)
+def mix(pinv, act_unit, act_torque, umotors, ucoax, volts, tmax, single_tab, coax_tab, qrange,
+        demand, voltage, tmax_now, act, thrust, duty):
+    """Demand [L, M, N, T] at `voltage` to the duty of every motor; returns 1 if saturated.
+
+    Fills `act` (actuator values after desaturation and coaxial torque limits), `thrust`
+    (per unit) and `duty` (per motor, in [0, 1]). Work arrays are the caller's, so this
+    allocates nothing inside the kernels.
+    """
+    n_units = ucoax.shape[0]
+    for j in range(n_units):
+        tmax_now[j] = unit_thrust_max(volts, tmax, j, voltage)
+    sat = allocate(pinv, act_unit, act_torque, tmax_now, demand, act)
+    for a in range(act.shape[0]):
+        if act_torque[a] == 0:
+            thrust[act_unit[a]] = act[a]
+    for a in range(act.shape[0]):
+        if act_torque[a] == 1:
+            j = act_unit[a]
+            lo, hi = coax_torque_range(volts, tmax, qrange, j, thrust[j], voltage)
+            q = min(max(act[a], lo), hi)
+            if q != act[a]:
+                sat = 1
+                act[a] = q
+            du, dl = coax_duty(volts, tmax, qrange, coax_tab, j, thrust[j], q, voltage)
+            duty[umotors[j, 0]] = min(max(du, 0.0), 1.0)
+            duty[umotors[j, 1]] = min(max(dl, 0.0), 1.0)
+    for j in range(n_units):
+        if ucoax[j] == 0:
+            d = single_duty(volts, tmax, single_tab, j, thrust[j], voltage)
+            duty[umotors[j, 0]] = min(max(d, 0.0), 1.0)
+    return sat

@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-from ..control.mixer import allocate, coax_duty, coax_torque_range, single_duty, unit_thrust_max
+from ..control.mixer import mix
 from ..propulsion.compiled import unit_forces
 from ..units import G0
 from .compile import (G_CUTOFF, G_D, G_FF, G_I, G_ILIM, G_OLIM, G_OUTER, G_P, N_GAIN, O_ANGLE_LIM,
@@ -89,7 +89,7 @@ def _wrap(a):
 
 
 @njit(cache=True)
-def run(plant_arrays, gains, options, reference, noise, noise_sd, state0,
+def run(plant_arrays, gains, options, reference, noise, noise_sd, state0, duty_in,
         rec_meas, rec_true, rec_duty, rec_thrust, rec_volt, rec_sat):
     """Step one candidate through the whole reference; return (steps run, stable, effort,
     command noise, saturated steps).
@@ -104,6 +104,8 @@ def run(plant_arrays, gains, options, reference, noise, noise_sd, state0,
     altitude [m up] ; noise : (n, 8) standard normal draws ; noise_sd : (8,)
     state0 : (9,) full-plant state [qw, qx, qy, qz, p, q, r, z, vz]; one-axis plants use the
         axis' Euler angle (from the quaternion) and rate.
+    duty_in : (n, motors) duties for an open-loop run (controller and mixer bypassed), or
+        0 rows for the closed loop.
     rec_* : output arrays with n rows, or 0 rows not to record them.
     """
     (mass, inertia, inertia_inv, uparams, uoff, umotors, ucoax, uarm, uaxis, uspin, pinv,
@@ -117,6 +119,7 @@ def run(plant_arrays, gains, options, reference, noise, noise_sd, state0,
     nsub = int(options[O_SUBSTEPS])
     h = dt / nsub
     record_full = rec_meas.shape[0] > 0
+    open_loop = duty_in.shape[0] > 0
     record_true = rec_true.shape[0] > 0
     one_axis = plant <= 2 or plant == 4 or plant == 5
     axis = plant if plant <= 2 else (plant - 4 if plant >= 4 and plant <= 5 else -1)
@@ -263,27 +266,13 @@ def run(plant_arrays, gains, options, reference, noise, noise_sd, state0,
         else:
             demand[3] = hover_thrust
         # -------------------------------------------------------------------- mixer
-        for j in range(n_units):
-            tmax_now[j] = unit_thrust_max(volts, tmax, j, voltage)
-        sat = allocate(pinv, act_unit, act_torque, tmax_now, demand, act)
-        for a in range(n_act):
-            j = act_unit[a]
-            if act_torque[a] == 0:
-                thrust[j] = act[a]
-        for a in range(n_act):
-            if act_torque[a] == 1:
-                j = act_unit[a]
-                lo, hi = coax_torque_range(volts, tmax, qrange, j, thrust[j], voltage)
-                q = min(max(act[a], lo), hi)
-                if q != act[a]:
-                    sat = 1
-                du, dl = coax_duty(volts, tmax, qrange, coax_tab, j, thrust[j], q, voltage)
-                d_cmd[umotors[j, 0]] = du
-                d_cmd[umotors[j, 1]] = dl
-        for j in range(n_units):
-            if ucoax[j] == 0:
-                d_cmd[umotors[j, 0]] = single_duty(volts, tmax, single_tab, j, thrust[j],
-                                                   voltage)
+        if open_loop:
+            sat = 0
+            for m in range(n_motors):
+                d_cmd[m] = duty_in[k, m]
+        else:
+            sat = mix(pinv, act_unit, act_torque, umotors, ucoax, volts, tmax, single_tab,
+                      coax_tab, qrange, demand, voltage, tmax_now, act, thrust, d_cmd)
         if sat:
             integ[:] = saved_integ  # anti-windup: no integration while saturated
             sat_steps += 1
@@ -396,6 +385,6 @@ def run_batch(plant_arrays, gains, options, reference, noise, noise_sd, state0, 
     empty1 = np.zeros(0)
     empty_i = np.zeros(0, dtype=np.int8)
     for c in prange(gains.shape[0]):
-        r = run(plant_arrays, gains[c], options, reference, noise, noise_sd, state0,
+        r = run(plant_arrays, gains[c], options, reference, noise, noise_sd, state0, empty2,
                 empty2, rec_true[c], empty2, empty2, empty1, empty_i)
         steps[c], stable[c], effort[c], cmd_noise[c], sat_steps[c] = r
