@@ -61,16 +61,23 @@ def _fill_unit(p, coaxial, volts, tmax, single, coax, qrange):
             qs = np.empty(N_SPLIT)
             du = np.empty(N_SPLIT)
             dl = np.empty(N_SPLIT)
+            n_ok = 0
             for j in range(N_SPLIT):
                 th = 0.5 * np.pi * j / (N_SPLIT - 1)
                 a, b = np.cos(th), np.sin(th)
                 m = max(a, b)
                 a, b = a / m, b / m
                 s = duty_for_thrust_path(p, thrust, v, a, b)
-                du[j], dl[j] = s * a, s * b
-                qs[j] = unit_forces(p, du[j], dl[j], v)[1]
-            order = np.argsort(qs)
-            qs, du, dl = qs[order], du[order], dl[order]
+                got, q, _ = unit_forces(p, s * a, s * b, v)
+                if abs(got - thrust) <= 1e-6 * max(1.0, tmax[i]):  # this split reaches it
+                    du[n_ok], dl[n_ok], qs[n_ok] = s * a, s * b, q
+                    n_ok += 1
+            if n_ok == 0:  # only full duty on both comes this close
+                du[0], dl[0] = 1.0, 1.0
+                qs[0] = unit_forces(p, 1.0, 1.0, v)[1]
+                n_ok = 1
+            order = np.argsort(qs[:n_ok])
+            qs, du, dl = qs[:n_ok][order], du[:n_ok][order], dl[:n_ok][order]
             qrange[i, k, 0], qrange[i, k, 1] = qs[0], qs[-1]
             for n in range(N_TORQUE):
                 q = qs[0] + (qs[-1] - qs[0]) * n / (N_TORQUE - 1)
@@ -118,22 +125,25 @@ def _thrust_node(t, tm):
 
 @njit(cache=True)
 def single_duty(volts, tmax, table, j, thrust, v):
-    """Duty of single unit j for `thrust` at voltage v, by bilinear table lookup."""
+    """Duty of single unit j for `thrust` at voltage v, by bilinear table lookup.
+
+    Both voltage levels are read at the same fraction of their own full thrust, so full
+    thrust maps to full duty at every voltage.
+    """
     i, f = _volt_index(volts, v)
-    out = 0.0
-    for ii, w in ((i, 1 - f), (i + 1, f)):
-        k, g = _thrust_node(thrust, tmax[j, ii])
-        out += w * (table[j, ii, k] * (1 - g) + table[j, ii, k + 1] * g)
-    return out
+    k, g = _thrust_node(thrust, tmax[j, i] * (1 - f) + tmax[j, i + 1] * f)
+    lo = table[j, i, k] * (1 - g) + table[j, i, k + 1] * g
+    hi = table[j, i + 1, k] * (1 - g) + table[j, i + 1, k + 1] * g
+    return lo * (1 - f) + hi * f
 
 
 @njit(cache=True)
 def coax_torque_range(volts, tmax, qrange, j, thrust, v):
     """Net torque (min, max) coaxial unit j can make at `thrust` and voltage v."""
     i, f = _volt_index(volts, v)
+    k, g = _thrust_node(thrust, tmax[j, i] * (1 - f) + tmax[j, i + 1] * f)
     lo = hi = 0.0
     for ii, w in ((i, 1 - f), (i + 1, f)):
-        k, g = _thrust_node(thrust, tmax[j, ii])
         lo += w * (qrange[j, ii, k, 0] * (1 - g) + qrange[j, ii, k + 1, 0] * g)
         hi += w * (qrange[j, ii, k, 1] * (1 - g) + qrange[j, ii, k + 1, 1] * g)
     return lo, hi
@@ -141,17 +151,21 @@ def coax_torque_range(volts, tmax, qrange, j, thrust, v):
 
 @njit(cache=True)
 def coax_duty(volts, tmax, qrange, table, j, thrust, torque, v):
-    """(upper, lower) duty of coaxial unit j for `thrust` and net `torque` at voltage v."""
+    """(upper, lower) duty of coaxial unit j for `thrust` and net `torque` at voltage v.
+
+    Read at the same fraction of full thrust on both voltage levels, and at the same
+    fraction of each node's torque range.
+    """
     i, f = _volt_index(volts, v)
+    k, g = _thrust_node(thrust, tmax[j, i] * (1 - f) + tmax[j, i + 1] * f)
+    lo_q, hi_q = coax_torque_range(volts, tmax, qrange, j, thrust, v)
+    x = 0.0 if hi_q - lo_q < 1e-12 else (torque - lo_q) / (hi_q - lo_q)
+    x = min(max(x, 0.0), 1.0) * (N_TORQUE - 1)
+    n = min(int(x), N_TORQUE - 2)
+    h = x - n
     du = dl = 0.0
     for ii, w in ((i, 1 - f), (i + 1, f)):
-        k, g = _thrust_node(thrust, tmax[j, ii])
         for kk, wk in ((k, 1 - g), (k + 1, g)):
-            lo, hi = qrange[j, ii, kk, 0], qrange[j, ii, kk, 1]
-            x = 0.0 if hi - lo < 1e-12 else (torque - lo) / (hi - lo)
-            x = min(max(x, 0.0), 1.0) * (N_TORQUE - 1)
-            n = min(int(x), N_TORQUE - 2)
-            h = x - n
             ww = w * wk
             du += ww * (table[j, ii, kk, n, 0] * (1 - h) + table[j, ii, kk, n + 1, 0] * h)
             dl += ww * (table[j, ii, kk, n, 1] * (1 - h) + table[j, ii, kk, n + 1, 1] * h)
@@ -254,3 +268,22 @@ def mix(pinv, act_unit, act_torque, umotors, ucoax, volts, tmax, single_tab, coa
             d = single_duty(volts, tmax, single_tab, j, thrust[j], voltage)
             duty[umotors[j, 0]] = min(max(d, 0.0), 1.0)
     return sat
+
+
+def mix_for(cv, demand, voltage_v: float):
+    """`mix` for a `CompiledVehicle` from Python: (duty per motor, actuators, saturated).
+
+    Parameters
+    ----------
+    cv : CompiledVehicle
+    demand : (4,) roll, pitch, yaw torque (N·m) and collective thrust (N)
+    voltage_v : battery voltage
+    """
+    t = cv.tables
+    act = np.zeros(cv.pinv.shape[0])
+    duty = np.zeros(cv.n_motors)
+    sat = mix(cv.pinv, cv.act_unit, cv.act_torque, cv.unit_motors, cv.unit_coaxial, t.voltage_v,
+              t.thrust_max, t.single_duty, t.coax_duty, t.coax_range,
+              np.asarray(demand, dtype=float), float(voltage_v), np.zeros(cv.n_units), act,
+              np.zeros(cv.n_units), duty)
+    return duty, act, bool(sat)
