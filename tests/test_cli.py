@@ -124,3 +124,26 @@ def test_noise_written_into_a_copy_of_the_vehicle_file(tmp_path):
     assert v.spec.sensors.noise.altitude_m == ref.spec.sensors.noise.altitude_m  # kept
     assert v.units[0].model.to_dict() == ref.units[0].model.to_dict()  # model paths rebased
     assert sorted(p.name for p in new.parent.iterdir()) == ["falcon-noise.yaml"]
+
+
+def test_sim_writes_trajectory_and_figure(tmp_path):
+    r = invoke("sim", "falcon-v5", "--scenario", "pitch-doublet", "--out", tmp_path / "s",
+               "--seed", "2", "--json")
+    assert r.exit_code == 0, r.output
+    s = json.loads(r.stdout)
+    assert s["stable"] and s["plant"] == "pitch" and s["steps"] == 1600
+    assert set(s["ise"]) == {"pitch"} and s["ise"]["pitch"] > 0
+    assert (tmp_path / "s" / "trajectory.csv").exists()
+    assert (tmp_path / "s" / "trajectory.png").read_bytes()[:4] == b"\x89PNG"
+    full = json.loads(invoke("sim", "kruk", "--scenario", "roll-step", "--plant", "full",
+                             "--out", tmp_path / "f", "--json").stdout)
+    assert set(full["ise"]) == {"roll", "pitch", "yaw", "vertical"}
+
+
+def test_sim_input_errors(tmp_path):
+    r = invoke("sim", "kruk", "--scenario", "roll-doublet", "--out", tmp_path)
+    assert r.exit_code == 1 and "roll-step" in r.stderr  # lists the builtins
+    r = invoke("sim", "kruk", "--scenario", "roll-step", "--motor-lag", "0.05", "--out", tmp_path)
+    assert r.exit_code == 1 and "--motor-lag" in r.stderr
+    assert invoke("sim", "kruk", "--scenario", "roll-step", "--plant", "orbit").exit_code == 2
+    assert list(tmp_path.iterdir()) == []

@@ -342,6 +342,74 @@ def print_vehicle(summary) -> None:
         out.print(f"[yellow]warning:[/] {escape(w)}", highlight=False, soft_wrap=True)
 
 
+# ---------------------------------------------------------------------------------- sim
+class Plant(str, Enum):
+    axis = "axis"
+    stand = "stand"
+    full = "full"
+
+
+@app.command("sim")
+def sim(
+    vehicle: str = typer.Argument(..., help="vehicle.yaml, or a bundled name: kruk, falcon-v5."),
+    scenario: str = typer.Option(..., help="Builtin scenario (roll-step, pitch-doublet, "
+                                 "yaw-step, climb-step, full-manoeuvre) or a scenario file."),
+    gains: Optional[Path] = typer.Option(None, help="Gains file (a 'controller:' section); "
+                                         "default the vehicle file's."),
+    plant: Optional[Plant] = typer.Option(None, help="Plant; default the scenario's, else axis."),
+    axis: Optional[str] = typer.Option(None, help="Axis of the axis plant: roll, pitch, yaw, "
+                                       "vertical; default the scenario's."),
+    seed: int = typer.Option(0, help="Noise seed."),
+    noise: bool = typer.Option(True, help="Add the vehicle's sensor noise."),
+    substeps: int = typer.Option(4, min=1, max=64, help="Physics sub-steps per control step."),
+    motor_lag: Optional[str] = typer.Option(None, help="Motor lag 'RISE,FALL' in seconds."),
+    voltage: str = typer.Option("constant", help="Battery: constant, sag or linear."),
+    out_dir: Path = typer.Option(Path("runs/sim"), "--out", help="Folder for trajectory.csv "
+                                 "and trajectory.png."),
+    as_json: bool = typer.Option(False, "--json", help="Print one JSON summary on stdout."),
+) -> None:
+    """Simulate a vehicle with its gains on a scenario; write the trajectory and a figure.
+
+    Examples:
+
+      rotortune sim kruk --scenario roll-step
+
+      rotortune sim vehicle.yaml --scenario my-test.yaml --gains gains.yaml --plant full --json
+    """
+    def body():
+        from .dynamics.compile import SimOptions
+        from .sim import simulate
+
+        if voltage not in ("constant", "sag", "linear"):
+            raise InputError("expected constant, sag or linear", field="--voltage")
+        lag = _numbers(motor_lag, 2, "--motor-lag") if motor_lag else None
+        opts = SimOptions(substeps=substeps, motor_lag_s=lag, voltage=voltage, noise=noise)
+        with err.status("simulating"):
+            tr = simulate(vehicle, scenario, gains, plant=plant.value if plant else None,
+                          axis=axis, seed=seed, options=opts)
+        csv_path = tr.to_csv(out_dir / "trajectory.csv")
+        fig_path = out_dir / "trajectory.png"
+        tr.plot(fig_path)
+        summary = {"vehicle": tr.vehicle, "scenario": tr.scenario, "plant": tr.plant,
+                   "seed": seed, "stable": tr.stable, "steps": tr.steps,
+                   "duration_s": float(tr.time[-1]) if tr.steps else 0.0,
+                   "ise": {a: tr.ise(a) for a in tr.axes()},
+                   "saturated_steps": int(tr.saturated.sum()),
+                   "files": {"trajectory": str(csv_path), "figure": str(fig_path)}}
+        if as_json:
+            _emit_json(summary)
+            return
+        state = "[green]stable[/]" if tr.stable else "[bold red]UNSTABLE: diverged, stopped early[/]"
+        out.print(f"{tr.vehicle}, {tr.scenario} on the {tr.plant} plant: {state}, "
+                  f"{tr.steps} steps, {summary['saturated_steps']} saturated")
+        for a, v in summary["ise"].items():
+            unit = "m²·s" if a == "vertical" else "rad²·s"
+            out.print(f"  ISE {a}: {v:.5g} {unit}")
+        out.print(f"trajectory: {csv_path}, figure: {fig_path}")
+
+    _run(body)
+
+
 # --------------------------------------------------------------------------------- demo
 @app.command("demo")
 def demo(

@@ -193,6 +193,18 @@ class Trajectory:
                "vertical": "altitude_m"}[axis]
         return self.reference[key], self.true[key]
 
+    def ise(self, axis: str) -> float:
+        """Integral of the squared tracking error of one axis (rad²·s or m²·s)."""
+        ref, y = self.response(axis)
+        dt = self.time[1] - self.time[0] if len(self.time) > 1 else 0.0
+        return float(np.sum((ref - y) ** 2) * dt)
+
+    def axes(self) -> tuple[str, ...]:
+        """The axes this plant moves."""
+        return {"roll": ("roll",), "pitch": ("pitch",), "yaw": ("yaw",),
+                "vertical": ("vertical",), "stand-roll": ("roll",), "stand-pitch": ("pitch",),
+                "full": ("roll", "pitch", "yaw", "vertical")}[self.plant]
+
     def to_csv(self, path: str | Path) -> Path:
         """Write every signal as a CSV column (atomically); the header names carry units."""
         cols = {"time_s": self.time}
