@@ -124,6 +124,29 @@ def _thrust_node(t, tm):
 
 
 @njit(cache=True)
+def _single_at(table, j, i, f, k, g):
+    lo = table[j, i, k] * (1 - g) + table[j, i, k + 1] * g
+    hi = table[j, i + 1, k] * (1 - g) + table[j, i + 1, k + 1] * g
+    return lo * (1 - f) + hi * f
+
+
+@njit(cache=True)
+def _range_at(qrange, j, i, f, k, g, side):
+    lo = qrange[j, i, k, side] * (1 - g) + qrange[j, i, k + 1, side] * g
+    hi = qrange[j, i + 1, k, side] * (1 - g) + qrange[j, i + 1, k + 1, side] * g
+    return lo * (1 - f) + hi * f
+
+
+@njit(cache=True)
+def _coax_at(table, j, i, f, k, g, n, h, side):
+    a = (table[j, i, k, n, side] * (1 - h) + table[j, i, k, n + 1, side] * h) * (1 - g) + (
+        table[j, i, k + 1, n, side] * (1 - h) + table[j, i, k + 1, n + 1, side] * h) * g
+    b = (table[j, i + 1, k, n, side] * (1 - h) + table[j, i + 1, k, n + 1, side] * h) * (1 - g) + (
+        table[j, i + 1, k + 1, n, side] * (1 - h) + table[j, i + 1, k + 1, n + 1, side] * h) * g
+    return a * (1 - f) + b * f
+
+
+@njit(cache=True)
 def single_duty(volts, tmax, table, j, thrust, v):
     """Duty of single unit j for `thrust` at voltage v, by bilinear table lookup.
 
@@ -132,9 +155,7 @@ def single_duty(volts, tmax, table, j, thrust, v):
     """
     i, f = _volt_index(volts, v)
     k, g = _thrust_node(thrust, tmax[j, i] * (1 - f) + tmax[j, i + 1] * f)
-    lo = table[j, i, k] * (1 - g) + table[j, i, k + 1] * g
-    hi = table[j, i + 1, k] * (1 - g) + table[j, i + 1, k + 1] * g
-    return lo * (1 - f) + hi * f
+    return _single_at(table, j, i, f, k, g)
 
 
 @njit(cache=True)
@@ -142,11 +163,17 @@ def coax_torque_range(volts, tmax, qrange, j, thrust, v):
     """Net torque (min, max) coaxial unit j can make at `thrust` and voltage v."""
     i, f = _volt_index(volts, v)
     k, g = _thrust_node(thrust, tmax[j, i] * (1 - f) + tmax[j, i + 1] * f)
-    lo = hi = 0.0
-    for ii, w in ((i, 1 - f), (i + 1, f)):
-        lo += w * (qrange[j, ii, k, 0] * (1 - g) + qrange[j, ii, k + 1, 0] * g)
-        hi += w * (qrange[j, ii, k, 1] * (1 - g) + qrange[j, ii, k + 1, 1] * g)
-    return lo, hi
+    return _range_at(qrange, j, i, f, k, g, 0), _range_at(qrange, j, i, f, k, g, 1)
+
+
+def _torque_node(torque, lo, hi):
+    x = 0.0 if hi - lo < 1e-12 else (torque - lo) / (hi - lo)
+    x = min(max(x, 0.0), 1.0) * (N_TORQUE - 1)
+    n = min(int(x), N_TORQUE - 2)
+    return n, x - n
+
+
+_torque_node = njit(cache=True)(_torque_node)
 
 
 @njit(cache=True)
@@ -154,22 +181,13 @@ def coax_duty(volts, tmax, qrange, table, j, thrust, torque, v):
     """(upper, lower) duty of coaxial unit j for `thrust` and net `torque` at voltage v.
 
     Read at the same fraction of full thrust on both voltage levels, and at the same
-    fraction of each node's torque range.
+    fraction of the torque range available at that thrust.
     """
     i, f = _volt_index(volts, v)
     k, g = _thrust_node(thrust, tmax[j, i] * (1 - f) + tmax[j, i + 1] * f)
-    lo_q, hi_q = coax_torque_range(volts, tmax, qrange, j, thrust, v)
-    x = 0.0 if hi_q - lo_q < 1e-12 else (torque - lo_q) / (hi_q - lo_q)
-    x = min(max(x, 0.0), 1.0) * (N_TORQUE - 1)
-    n = min(int(x), N_TORQUE - 2)
-    h = x - n
-    du = dl = 0.0
-    for ii, w in ((i, 1 - f), (i + 1, f)):
-        for kk, wk in ((k, 1 - g), (k + 1, g)):
-            ww = w * wk
-            du += ww * (table[j, ii, kk, n, 0] * (1 - h) + table[j, ii, kk, n + 1, 0] * h)
-            dl += ww * (table[j, ii, kk, n, 1] * (1 - h) + table[j, ii, kk, n + 1, 1] * h)
-    return du, dl
+    n, h = _torque_node(torque, _range_at(qrange, j, i, f, k, g, 0),
+                        _range_at(qrange, j, i, f, k, g, 1))
+    return _coax_at(table, j, i, f, k, g, n, h, 0), _coax_at(table, j, i, f, k, g, n, h, 1)
 
 
 @njit(cache=True)
@@ -246,27 +264,29 @@ def mix(pinv, act_unit, act_torque, umotors, ucoax, volts, tmax, single_tab, coa
     allocates nothing inside the kernels.
     """
     n_units = ucoax.shape[0]
+    i, f = _volt_index(volts, voltage)
     for j in range(n_units):
-        tmax_now[j] = unit_thrust_max(volts, tmax, j, voltage)
+        tmax_now[j] = tmax[j, i] * (1 - f) + tmax[j, i + 1] * f
     sat = allocate(pinv, act_unit, act_torque, tmax_now, demand, act)
     for a in range(act.shape[0]):
         if act_torque[a] == 0:
             thrust[act_unit[a]] = act[a]
     for a in range(act.shape[0]):
-        if act_torque[a] == 1:
-            j = act_unit[a]
-            lo, hi = coax_torque_range(volts, tmax, qrange, j, thrust[j], voltage)
-            q = min(max(act[a], lo), hi)
-            if q != act[a]:
-                sat = 1
-                act[a] = q
-            du, dl = coax_duty(volts, tmax, qrange, coax_tab, j, thrust[j], q, voltage)
-            duty[umotors[j, 0]] = min(max(du, 0.0), 1.0)
-            duty[umotors[j, 1]] = min(max(dl, 0.0), 1.0)
-    for j in range(n_units):
-        if ucoax[j] == 0:
-            d = single_duty(volts, tmax, single_tab, j, thrust[j], voltage)
-            duty[umotors[j, 0]] = min(max(d, 0.0), 1.0)
+        j = act_unit[a]
+        k, g = _thrust_node(thrust[j], tmax_now[j])
+        if act_torque[a] == 0:
+            if ucoax[j] == 0:
+                duty[umotors[j, 0]] = min(max(_single_at(single_tab, j, i, f, k, g), 0.0), 1.0)
+            continue
+        lo = _range_at(qrange, j, i, f, k, g, 0)
+        hi = _range_at(qrange, j, i, f, k, g, 1)
+        q = min(max(act[a], lo), hi)
+        if q != act[a]:
+            sat = 1
+            act[a] = q
+        n, h = _torque_node(q, lo, hi)
+        duty[umotors[j, 0]] = min(max(_coax_at(coax_tab, j, i, f, k, g, n, h, 0), 0.0), 1.0)
+        duty[umotors[j, 1]] = min(max(_coax_at(coax_tab, j, i, f, k, g, n, h, 1), 0.0), 1.0)
     return sat
 
 

@@ -24,12 +24,13 @@ from .compile import (G_CUTOFF, G_D, G_FF, G_I, G_ILIM, G_OLIM, G_OUTER, G_P, N_
                       O_PLANT, O_RATE_LIM, O_RATE_SP_LIM, O_RINT, O_RISE, O_STAND_I, O_SUBSTEPS,
                       O_V0, O_V1, O_VISCOUS, O_VMODE, O_VZ_SP_LIM)
 
+_FAST = {"contract", "arcp", "reassoc", "afn"}  # never nnan/ninf: divergence checks need NaN
 N_CHANNELS = 8  # roll, pitch, yaw [rad], p, q, r [rad/s], altitude [m, up], vz [m/s, NED]
 FULL = 6
 VERTICAL = 3
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=_FAST)
 def quat_to_euler(qw, qx, qy, qz):
     """ZYX Euler angles (roll, pitch, yaw) of a unit quaternion (body to world)."""
     roll = np.arctan2(2.0 * (qw * qx + qy * qz), 1.0 - 2.0 * (qx * qx + qy * qy))
@@ -39,7 +40,7 @@ def quat_to_euler(qw, qx, qy, qz):
     return roll, pitch, yaw
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=_FAST)
 def full_derivative(s, force, moment, inertia, inertia_inv, mass, ds):
     """d/dt of [qw, qx, qy, qz, p, q, r, z, vz] under a body force and moment (FRD)."""
     qw, qx, qy, qz, p, q, r = s[0], s[1], s[2], s[3], s[4], s[5], s[6]
@@ -63,7 +64,7 @@ def full_derivative(s, force, moment, inertia, inertia_inv, mass, ds):
     ds[8] = G0 + fz_world / mass
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=_FAST)
 def axis_derivative(s, moment_axis, inertia_axis, stand, ds):
     """d/dt of [angle, rate] of a one-degree-of-freedom plant.
 
@@ -83,12 +84,12 @@ def axis_derivative(s, moment_axis, inertia_axis, stand, ds):
     ds[1] = tau / inertia_axis
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=_FAST)
 def _wrap(a):
     return (a + np.pi) % (2.0 * np.pi) - np.pi
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=_FAST)
 def run(plant_arrays, gains, options, reference, noise, noise_sd, state0, duty_in,
         rec_meas, rec_true, rec_duty, rec_thrust, rec_volt, rec_sat):
     """Step one candidate through the whole reference; return (steps run, stable, effort,
@@ -158,6 +159,7 @@ def run(plant_arrays, gains, options, reference, noise, noise_sd, state0, duty_i
         a1[1] = s[4 + axis]
     # controller state
     integ = np.zeros(4)
+    saved_integ = np.zeros(4)
     dfilt = np.zeros(4)
     prev_y = np.zeros(4)
     first = True
@@ -205,6 +207,7 @@ def run(plant_arrays, gains, options, reference, noise, noise_sd, state0, duty_i
     sat_steps = 0
     stable = 1
     steps = n
+    euler = (0.0, 0.0, 0.0)
     for k in range(n):
         # ---------------------------------------------------------------- true outputs
         if one_axis:
@@ -214,8 +217,9 @@ def run(plant_arrays, gains, options, reference, noise, noise_sd, state0, duty_i
             true[6] = -s[7]
             true[7] = s[8]
         else:
-            e = quat_to_euler(s[0], s[1], s[2], s[3])
-            true[0], true[1], true[2] = e[0], e[1], e[2]
+            if k == 0:
+                euler = quat_to_euler(s[0], s[1], s[2], s[3])
+            true[0], true[1], true[2] = euler[0], euler[1], euler[2]
             true[3], true[4], true[5] = s[4], s[5], s[6]
             true[6] = -s[7]
             true[7] = s[8]
@@ -230,7 +234,7 @@ def run(plant_arrays, gains, options, reference, noise, noise_sd, state0, duty_i
         if options[O_DELAY] > 0.0 and not first:
             use = last
         # ---------------------------------------------------------------- controller
-        saved_integ = integ.copy()
+        saved_integ[:] = integ
         for lp in range(4):
             demand[lp] = 0.0
             if not active[lp]:
@@ -364,9 +368,11 @@ def run(plant_arrays, gains, options, reference, noise, noise_sd, state0, duty_i
         if one_axis:
             bad = not (abs(a1[1]) < options[O_RATE_LIM]) or (
                 axis != 2 and not (abs(a1[0]) < options[O_ANGLE_LIM]))
-        elif plant == FULL:
-            e = quat_to_euler(s[0], s[1], s[2], s[3])
-            bad = not (abs(e[0]) < options[O_ANGLE_LIM] and abs(e[1]) < options[O_ANGLE_LIM])
+        else:
+            # also the next step's true attitude (the vertical plant stays level)
+            euler = quat_to_euler(s[0], s[1], s[2], s[3])
+            bad = not (abs(euler[0]) < options[O_ANGLE_LIM]
+                       and abs(euler[1]) < options[O_ANGLE_LIM])
             for i in range(4, 7):
                 bad = bad or not (abs(s[i]) < options[O_RATE_LIM])
         bad = bad or not (abs(s[8]) < 100.0)

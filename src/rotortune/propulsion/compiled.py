@@ -146,19 +146,14 @@ def _takagi_sugeno_all(p, du, dl, v):
     c0 = HEADER + 2
     w0 = c0 + 2 * r
     q0 = w0 + 2 * r
-    best = -1e300
-    for i in range(r):
-        a = (du - p[c0 + 2 * i]) / p[w0 + 2 * i]
-        b = (dl - p[c0 + 2 * i + 1]) / p[w0 + 2 * i + 1]
-        e = -0.5 * (a * a + b * b)
-        if e > best:
-            best = e
-    total = t = q = c = 0.0
     dv = v - v_ref
+    # One pass with plain exponentials; only far outside the data, where every membership
+    # underflows, does the log-domain shift of `_takagi_sugeno` take over.
+    total = t = q = c = 0.0
     for i in range(r):
         a = (du - p[c0 + 2 * i]) / p[w0 + 2 * i]
         b = (dl - p[c0 + 2 * i + 1]) / p[w0 + 2 * i + 1]
-        mu = np.exp(-0.5 * (a * a + b * b) - best)
+        mu = np.exp(-0.5 * (a * a + b * b))
         total += mu
         k = q0 + 4 * i
         t += mu * (p[k] * du + p[k + 1] * dl + p[k + 2] * dv + p[k + 3])
@@ -166,7 +161,10 @@ def _takagi_sugeno_all(p, du, dl, v):
         q += mu * (p[k] * du + p[k + 1] * dl + p[k + 2] * dv + p[k + 3])
         k += 4 * r
         c += mu * (p[k] * du + p[k + 1] * dl + p[k + 2] * dv + p[k + 3])
-    return t / total, q / total, c / total
+    if total > 1e-200:
+        return t / total, q / total, c / total
+    return (_takagi_sugeno(p, du, dl, v, 0), _takagi_sugeno(p, du, dl, v, 1),
+            _takagi_sugeno(p, du, dl, v, 2))
 
 
 @njit(cache=True)
