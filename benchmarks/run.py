@@ -2,42 +2,33 @@
 
     python benchmarks/run.py [--json]
 
-Unit-model evaluation inside a compiled loop (the form the simulation kernels use) for the
-bundled Kruk models, against the same models evaluated from Python one point at a time and
-vectorised over a batch with numpy. Target: well under a microsecond per compiled
-evaluation.
+1. The full closed loop of Kruk (8 motors, 2 coaxial Takagi-Sugeno + 4 polynomial units,
+   cascade PIDs, noise, 4 physics sub-steps) for one candidate and for a batch of 1,000
+   (candidate-steps per second, both cores), the roll axis plant, and the same full plant
+   written straightforwardly in numpy and stepped from Python (`numpy_reference.py`).
+   Targets: >= 1,000,000 control steps/s on one core, >= 300 x the numpy reference.
+2. Unit-model evaluation inside a compiled loop, against the models called from Python
+   one point at a time and vectorised over a batch. Target: well under a microsecond.
 """
 from __future__ import annotations
 
 import argparse
 import json
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 from numba import njit
 
+from rotortune.dynamics.compile import gains_vector
 from rotortune.propulsion.compiled import duty_for_thrust_path, pack, unit_output
+from rotortune.sim import simulate, simulate_batch
+from rotortune.signals import Scenario
 from rotortune.vehicle import load_vehicle
 
-
-@njit(cache=True)
-def _sweep(p, n, coaxial):
-    """n evaluations over a duty/voltage sweep; the sum defeats dead-code elimination."""
-    acc = 0.0
-    for k in range(n):
-        d = (k % 1000) * 0.001
-        v = 21.0 + (k % 7) * 0.6
-        acc += unit_output(p, d, d if coaxial else 0.0, v, 0)
-    return acc
-
-
-@njit(cache=True)
-def _invert(p, n, coaxial):
-    acc = 0.0
-    for k in range(n):
-        t = 1.0 + (k % 1000) * 0.015
-        acc += duty_for_thrust_path(p, t, 23.0, 1.0, 1.0 if coaxial else 0.0)
-    return acc
+sys.path.insert(0, str(Path(__file__).parent))
+from numpy_reference import NumpyFullPlant  # noqa: E402
 
 
 def _best(fn, repeats=5) -> float:
@@ -49,26 +40,73 @@ def _best(fn, repeats=5) -> float:
     return best
 
 
-def run() -> dict:
+def _manoeuvre(seconds: float) -> Scenario:
+    return Scenario.from_dict({
+        "name": "bench", "duration_s": seconds, "plant": "full",
+        "signals": {"roll": {"type": "sine", "amplitude_deg": 5.0, "frequency_hz": 0.5},
+                    "pitch": {"type": "doublet", "t0_s": 1.0, "width_s": 1.0, "amplitude_deg": 5.0},
+                    "altitude": {"type": "sine", "amplitude_m": 0.5, "frequency_hz": 0.2}}})
+
+
+def closed_loop() -> dict:
     kruk = load_vehicle("kruk")
-    single = next(u.model for u in kruk.units if u.kind == "single")
-    coax = next(u.model for u in kruk.units if u.kind == "coaxial")
+    long = _manoeuvre(60.0)
+    simulate(kruk, long, duration_s=0.5)  # compile
+    n = int(60.0 * kruk.spec.loop_rate_hz)
+    full = n / _best(lambda: simulate(kruk, long))
+    axis = n / _best(lambda: simulate(kruk, long, plant="axis", axis="roll"))
+    g = gains_vector(kruk.spec.controller)
+    cands = g * np.random.default_rng(0).uniform(0.8, 1.2, (1000, 32))
+    short = _manoeuvre(3.0)
+    simulate_batch(kruk, short, cands[:2], duration_s=0.1)
+    res = {}
+
+    def batch():
+        res["b"] = simulate_batch(kruk, short, cands)
+
+    batch_rate = 1000 * int(3.0 * kruk.spec.loop_rate_hz) / _best(batch, repeats=3)
+    ref = NumpyFullPlant(kruk)
+    ref_steps = 400
+    target = np.zeros(4)
+    numpy_rate = ref_steps / _best(lambda: [ref.step(target) for _ in range(ref_steps)], repeats=2)
+    return {"full_steps_per_s": full, "full_batch_steps_per_s": batch_rate,
+            "axis_steps_per_s": axis, "numpy_reference_steps_per_s": numpy_rate,
+            "ratio_full_vs_numpy": full / numpy_rate,
+            "batch_stable_fraction": float(res["b"].stable.mean())}
+
+
+@njit(cache=True)
+def _sweep(p, n, coaxial):
+    acc = 0.0
+    for k in range(n):
+        d = (k % 1000) * 0.001
+        acc += unit_output(p, d, d if coaxial else 0.0, 21.0 + (k % 7) * 0.6, 0)
+    return acc
+
+
+@njit(cache=True)
+def _invert(p, n, coaxial):
+    acc = 0.0
+    for k in range(n):
+        acc += duty_for_thrust_path(p, 1.0 + (k % 1000) * 0.015, 23.0, 1.0, 1.0 if coaxial else 0.0)
+    return acc
+
+
+def unit_models() -> dict:
+    kruk = load_vehicle("kruk")
     out = {}
     n = 2_000_000
-    for name, model in (("polynomial", single), ("takagi_sugeno", coax)):
-        p = pack(model)
-        coaxial = model.kind == "coaxial"
-        _sweep(p, 10, coaxial), _invert(p, 10, coaxial)  # compile
+    for name, kind in (("polynomial", "single"), ("takagi_sugeno", "coaxial")):
+        model = next(u.model for u in kruk.units if u.kind == kind)
+        p, coaxial = pack(model), kind == "coaxial"
+        _sweep(p, 10, coaxial), _invert(p, 10, coaxial)
         out[f"{name}_eval_ns"] = _best(lambda: _sweep(p, n, coaxial)) / n * 1e9
         out[f"{name}_inverse_ns"] = _best(lambda: _invert(p, n // 10, coaxial)) / (n // 10) * 1e9
         x = np.column_stack([np.full(1, 0.5)] * model.n_motors + [np.full(1, 23.0)])
-        m = 2000
-        out[f"{name}_python_call_ns"] = _best(lambda: [model.evaluate(x) for _ in range(m)]) / m * 1e9
-        xb = np.column_stack([np.linspace(0, 1, 100_000)] * model.n_motors
-                             + [np.full(100_000, 23.0)])
+        out[f"{name}_python_call_ns"] = _best(lambda: [model.evaluate(x) for _ in range(2000)]) / 2000 * 1e9
+        xb = np.column_stack([np.linspace(0, 1, 100_000)] * model.n_motors + [np.full(100_000, 23.0)])
         out[f"{name}_numpy_batch_ns"] = _best(lambda: model.evaluate(xb)) / len(xb) * 1e9
         out[f"{name}_ratio_vs_python_call"] = out[f"{name}_python_call_ns"] / out[f"{name}_eval_ns"]
-        out[f"{name}_ratio_vs_numpy_batch"] = out[f"{name}_numpy_batch_ns"] / out[f"{name}_eval_ns"]
     return out
 
 
@@ -76,12 +114,12 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--json", action="store_true", help="print one JSON object")
     args = ap.parse_args()
-    res = run()
+    res = {**closed_loop(), **unit_models()}
     if args.json:
         print(json.dumps(res, indent=1))
         return
     for k, v in res.items():
-        print(f"{k:40s} {v:12.2f}")
+        print(f"{k:40s} {v:14.2f}")
 
 
 if __name__ == "__main__":

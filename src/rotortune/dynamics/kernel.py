@@ -86,7 +86,12 @@ def axis_derivative(s, moment_axis, inertia_axis, stand, ds):
 
 @njit(cache=True, fastmath=_FAST)
 def _wrap(a):
-    return (a + np.pi) % (2.0 * np.pi) - np.pi
+    """An angle difference into [-pi, pi]; loops only for differences beyond one turn."""
+    while a > np.pi:
+        a -= 2.0 * np.pi
+    while a < -np.pi:
+        a += 2.0 * np.pi
+    return a
 
 
 @njit(cache=True, fastmath=_FAST)
