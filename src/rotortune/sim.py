@@ -45,7 +45,7 @@ def plant_arrays(cv: CompiledVehicle) -> tuple:
     return (cv.mass_kg, cv.inertia, cv.inertia_inv, cv.unit_params, cv.unit_offset,
             cv.unit_motors, cv.unit_coaxial, cv.unit_arm, cv.unit_axis, cv.unit_spin, cv.pinv,
             cv.act_unit, cv.act_torque, t.voltage_v, t.thrust_max, t.single_duty, t.coax_duty,
-            t.coax_range, cv.hover_thrust_n, cv.n_motors)
+            t.coax_range, t.coax_base, cv.hover_thrust_n, cv.n_motors)
 
 
 def resolve_plant(vehicle: Vehicle, plant: str, axis: str | None, scenario: Scenario) -> str:

@@ -164,6 +164,7 @@ class UnitSpec(_Strict):
     axis: Vec3 = (0.0, 0.0, -1.0)
     motors: list[int]
     spin: Spin | list[Spin]
+    split: Literal["torque", "ratio"] = "torque"
     lower_ratio: float = Field(1.0, ge=0, le=10)
 
     @field_validator("axis")

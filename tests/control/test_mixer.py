@@ -87,3 +87,29 @@ def test_attitude_scaled_keeping_its_direction(vehicle):
     got = wrench(v, duty, voltage)
     assert 0 < got[0] < demand[0] and 0 < got[1] < demand[1]
     assert got[0] / got[1] == pytest.approx(demand[0] / demand[1], rel=0.05)
+
+
+def test_ratio_split_holds_the_duty_ratio_and_yaws_differentially(tmp_path):
+    import yaml
+
+    from rotortune.reference import reference_folder
+
+    src = reference_folder("falcon-v5")
+    doc = yaml.safe_load((src / "vehicle.yaml").read_text())
+    for u in doc["units"]:
+        u.update(split="ratio", lower_ratio=0.8, model=str(src / u["model"]))
+    (tmp_path / "v.yaml").write_text(yaml.safe_dump(doc))
+    v = load_vehicle(tmp_path / "v.yaml")
+    cv = compile_vehicle(v)
+    voltage = v.spec.battery.voltage_full_v
+    weight = v.mass_kg * G0
+    duty, _, sat = mix_for(cv, [0, 0, 0, weight], voltage)
+    assert not sat
+    for u in v.units:
+        up, low = duty[list(u.spec.motors)]
+        assert low / up == pytest.approx(0.8, rel=5e-3)
+    got = wrench(v, duty, voltage)
+    assert got[3] == pytest.approx(weight, rel=1e-3) and abs(got[2]) < 1e-3  # symmetric X
+    yaw = 0.1
+    duty, _, sat = mix_for(cv, [0, 0, yaw, weight], voltage)
+    assert not sat and wrench(v, duty, voltage)[2] == pytest.approx(yaw, rel=0.02)

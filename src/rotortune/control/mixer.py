@@ -37,6 +37,10 @@ class InverseTables:
         (upper, lower) duty at thrust u² thrust_max and net torque at fraction of the range.
     coax_range : ndarray (units, N_VOLT, N_THRUST, 2)
         Net torque (min, max) available at each thrust node.
+    coax_base : ndarray (units, N_VOLT, N_THRUST)
+        Net torque of a coaxial unit's own split at each thrust node: 0 for units that split
+        by torque, the torque of the fixed duty ratio for units that split by ratio (yaw then
+        adds differential duty around it).
     """
 
     voltage_v: np.ndarray
@@ -44,10 +48,11 @@ class InverseTables:
     single_duty: np.ndarray
     coax_duty: np.ndarray
     coax_range: np.ndarray
+    coax_base: np.ndarray
 
 
 @njit(cache=True)
-def _fill_unit(p, coaxial, volts, tmax, single, coax, qrange):
+def _fill_unit(p, coaxial, volts, tmax, single, coax, qrange, base, au, al):
     n_v = volts.shape[0]
     for i in range(n_v):
         v = volts[i]
@@ -58,6 +63,9 @@ def _fill_unit(p, coaxial, volts, tmax, single, coax, qrange):
             if not coaxial:
                 single[i, k] = duty_for_thrust_path(p, thrust, v, 1.0, 0.0)
                 continue
+            if au > 0.0 or al > 0.0:
+                s_ratio = duty_for_thrust_path(p, thrust, v, au, al)
+                base[i, k] = unit_forces(p, s_ratio * au, s_ratio * al, v)[1]
             qs = np.empty(N_SPLIT)
             du = np.empty(N_SPLIT)
             dl = np.empty(N_SPLIT)
@@ -85,18 +93,28 @@ def _fill_unit(p, coaxial, volts, tmax, single, coax, qrange):
                 coax[i, k, n, 1] = np.interp(q, qs, dl)
 
 
-def build_inverse_tables(models, voltage_range_v: tuple[float, float]) -> InverseTables:
-    """Tables of every unit's inverse model over `voltage_range_v` (min, max)."""
+def build_inverse_tables(models, voltage_range_v: tuple[float, float],
+                         lower_ratios=None) -> InverseTables:
+    """Tables of every unit's inverse model over `voltage_range_v` (min, max).
+
+    `lower_ratios`: per unit, None (split by torque) or the lower/upper duty ratio of a
+    unit that splits by ratio.
+    """
+    from ..propulsion.model import path_direction
+
     volts = np.linspace(voltage_range_v[0], voltage_range_v[1], N_VOLT)
     n = len(models)
     tmax = np.zeros((n, N_VOLT))
     single = np.zeros((n, N_VOLT, N_THRUST))
     coax = np.zeros((n, N_VOLT, N_THRUST, N_TORQUE, 2))
     qrange = np.zeros((n, N_VOLT, N_THRUST, 2))
+    base = np.zeros((n, N_VOLT, N_THRUST))
+    ratios = lower_ratios or [None] * n
     for j, model in enumerate(models):
+        au, al = (0.0, 0.0) if ratios[j] is None else path_direction(ratios[j])
         _fill_unit(pack(model), model.kind == "coaxial", volts, tmax[j], single[j], coax[j],
-                   qrange[j])
-    return InverseTables(volts, tmax, single, coax, qrange)
+                   qrange[j], base[j], au, al)
+    return InverseTables(volts, tmax, single, coax, qrange, base)
 
 
 @njit(cache=True)
@@ -256,7 +274,7 @@ def allocate(pinv, act_unit, act_torque, tmax_now, demand, out):
 
 @njit(cache=True)
 def mix(pinv, act_unit, act_torque, umotors, ucoax, volts, tmax, single_tab, coax_tab, qrange,
-        demand, voltage, tmax_now, act, thrust, duty):
+        coax_base, demand, voltage, tmax_now, act, thrust, duty):
     """Demand [L, M, N, T] at `voltage` to the duty of every motor; returns 1 if saturated.
 
     Fills `act` (actuator values after desaturation and coaxial torque limits), `thrust`
@@ -280,10 +298,12 @@ def mix(pinv, act_unit, act_torque, umotors, ucoax, volts, tmax, single_tab, coa
             continue
         lo = _range_at(qrange, j, i, f, k, g, 0)
         hi = _range_at(qrange, j, i, f, k, g, 1)
-        q = min(max(act[a], lo), hi)
-        if q != act[a]:
+        base = (coax_base[j, i, k] * (1 - g) + coax_base[j, i, k + 1] * g) * (1 - f) + (
+            coax_base[j, i + 1, k] * (1 - g) + coax_base[j, i + 1, k + 1] * g) * f
+        q = min(max(base + act[a], lo), hi)
+        if q != base + act[a]:
             sat = 1
-            act[a] = q
+            act[a] = q - base
         n, h = _torque_node(q, lo, hi)
         duty[umotors[j, 0]] = min(max(_coax_at(coax_tab, j, i, f, k, g, n, h, 0), 0.0), 1.0)
         duty[umotors[j, 1]] = min(max(_coax_at(coax_tab, j, i, f, k, g, n, h, 1), 0.0), 1.0)
@@ -303,7 +323,7 @@ def mix_for(cv, demand, voltage_v: float):
     act = np.zeros(cv.pinv.shape[0])
     duty = np.zeros(cv.n_motors)
     sat = mix(cv.pinv, cv.act_unit, cv.act_torque, cv.unit_motors, cv.unit_coaxial, t.voltage_v,
-              t.thrust_max, t.single_duty, t.coax_duty, t.coax_range,
+              t.thrust_max, t.single_duty, t.coax_duty, t.coax_range, t.coax_base,
               np.asarray(demand, dtype=float), float(voltage_v), np.zeros(cv.n_units), act,
               np.zeros(cv.n_units), duty)
     return duty, act, bool(sat)

@@ -140,8 +140,10 @@ def compile_vehicle(vehicle: Vehicle) -> CompiledVehicle:
         if u.kind == "coaxial":
             act_unit.append(i)
             act_torque.append(1)
-    tables = build_inverse_tables([u.model for u in vehicle.units],
-                                  (0.85 * bat.voltage_empty_v, 1.02 * bat.voltage_full_v))
+    tables = build_inverse_tables(
+        [u.model for u in vehicle.units], (0.85 * bat.voltage_empty_v, 1.02 * bat.voltage_full_v),
+        [u.spec.lower_ratio if u.kind == "coaxial" and u.spec.split == "ratio" else None
+         for u in vehicle.units])
     n = spec.sensors.noise
     stand = None
     if spec.stand is not None:

@@ -105,7 +105,7 @@ def run(plant_arrays, gains, options, reference, noise, noise_sd, state0, duty_i
     plant_arrays : tuple
         (mass, inertia, inertia_inv, unit_params, unit_offset, unit_motors, unit_coaxial,
         unit_arm, unit_axis, unit_spin, pinv, act_unit, act_torque, volts, tmax, single,
-        coax, qrange, hover_thrust, n_motors) from `CompiledVehicle`.
+        coax, qrange, coax_base, hover_thrust, n_motors) from `CompiledVehicle`.
     gains : (32,) ; options : (N_OPTIONS,) ; reference : (n, 4) roll, pitch, yaw [rad],
     altitude [m up] ; noise : (n, 8) standard normal draws ; noise_sd : (8,)
     state0 : (9,) full-plant state [qw, qx, qy, qz, p, q, r, z, vz]; one-axis plants use the
@@ -115,7 +115,7 @@ def run(plant_arrays, gains, options, reference, noise, noise_sd, state0, duty_i
     rec_* : output arrays with n rows, or 0 rows not to record them.
     """
     (mass, inertia, inertia_inv, uparams, uoff, umotors, ucoax, uarm, uaxis, uspin, pinv,
-     act_unit, act_torque, volts, tmax, single_tab, coax_tab, qrange, hover_thrust,
+     act_unit, act_torque, volts, tmax, single_tab, coax_tab, qrange, coax_base, hover_thrust,
      n_motors) = plant_arrays
     n = reference.shape[0]
     n_units = ucoax.shape[0]
@@ -281,7 +281,7 @@ def run(plant_arrays, gains, options, reference, noise, noise_sd, state0, duty_i
                 d_cmd[m] = duty_in[k, m]
         else:
             sat = mix(pinv, act_unit, act_torque, umotors, ucoax, volts, tmax, single_tab,
-                      coax_tab, qrange, demand, voltage, tmax_now, act, thrust, d_cmd)
+                      coax_tab, qrange, coax_base, demand, voltage, tmax_now, act, thrust, d_cmd)
         if sat:
             integ[:] = saved_integ  # anti-windup: no integration while saturated
             sat_steps += 1
