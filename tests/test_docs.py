@@ -7,8 +7,9 @@ import pytest
 
 import rotortune
 import rotortune.bench.table
+import rotortune.sim
 
-@pytest.mark.parametrize("module", [rotortune, rotortune.bench.table])
+@pytest.mark.parametrize("module", [rotortune, rotortune.bench.table, rotortune.sim])
 def test_docstring_examples(module):
     result = doctest.testmod(module, optionflags=doctest.ELLIPSIS)
     assert result.attempted > 0 and result.failed == 0

@@ -15,6 +15,12 @@ Airframe (step 1)
     `load_vehicle`, `Vehicle`       -- a validated vehicle file with its unit models
     `summarize`                     -- max thrust, hover duties, allocation, authority
     `effectiveness_matrix`          -- the allocation matrix of the real geometry
+Simulation (steps 4-8)
+    `simulate`, `Trajectory`        -- one gain set on a plant: axis, stand or full
+    `simulate_batch`, `BatchResult` -- many gain candidates in one compiled, parallel call
+    `SimOptions`                    -- sub-steps, motor lag, battery, gyro filter, delay, noise
+    `load_scenario`, `Scenario`     -- reference signals: builtins or scenario files
+    `load_gains`                    -- a gains file (a ``controller:`` section)
 Errors
     `InputError`                    -- a problem with the user's input, located
 
@@ -24,11 +30,14 @@ Examples
 >>> kruk = rt.load_vehicle("kruk")
 >>> round(rt.summarize(kruk).full.thrust_to_weight, 1)
 2.3
+>>> rt.simulate(kruk, "roll-step", seed=0).stable
+True
 """
 from .bench.data import BenchData, load_bench
 from .bench.lag import fit_motor_lag
 from .bench.noise import estimate_noise
 from .bench.table import ColumnMap, read_bench_file
+from .dynamics.compile import SimOptions
 from .effectiveness import effectiveness_matrix, summarize
 from .errors import InputError
 from .propulsion.fit import fit_unit
@@ -36,13 +45,16 @@ from .propulsion.model import UnitModel
 from .propulsion.model_file import load_model, save_model
 from .propulsion.polynomial import PolynomialModel
 from .propulsion.takagi_sugeno import TakagiSugenoModel
+from .signals import Scenario, load_scenario
+from .sim import BatchResult, Trajectory, load_gains, simulate, simulate_batch
 from .vehicle import Vehicle, load_vehicle
 
 __version__ = "0.1.0"
 
 __all__ = [
-    "BenchData", "ColumnMap", "InputError", "PolynomialModel", "TakagiSugenoModel",
-    "UnitModel", "Vehicle", "effectiveness_matrix", "estimate_noise", "fit_motor_lag",
-    "fit_unit", "load_bench", "load_model", "load_vehicle", "read_bench_file", "save_model",
-    "summarize",
+    "BatchResult", "BenchData", "ColumnMap", "InputError", "PolynomialModel", "Scenario",
+    "SimOptions", "TakagiSugenoModel", "Trajectory", "UnitModel", "Vehicle",
+    "effectiveness_matrix", "estimate_noise", "fit_motor_lag", "fit_unit", "load_bench",
+    "load_gains", "load_model", "load_scenario", "load_vehicle", "read_bench_file",
+    "save_model", "simulate", "simulate_batch", "summarize",
 ]
