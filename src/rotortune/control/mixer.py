@@ -51,7 +51,7 @@ class InverseTables:
     coax_base: np.ndarray
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _fill_unit(p, coaxial, volts, tmax, single, coax, qrange, base, au, al):
     n_v = volts.shape[0]
     for i in range(n_v):
@@ -117,7 +117,7 @@ def build_inverse_tables(models, voltage_range_v: tuple[float, float],
     return InverseTables(volts, tmax, single, coax, qrange, base)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _volt_index(volts, v):
     n = volts.shape[0]
     x = (v - volts[0]) / (volts[n - 1] - volts[0]) * (n - 1)
@@ -126,14 +126,14 @@ def _volt_index(volts, v):
     return i, x - i
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def unit_thrust_max(volts, tmax, j, v):
     """Full-duty thrust of unit j at voltage v (interpolated)."""
     i, f = _volt_index(volts, v)
     return tmax[j, i] * (1 - f) + tmax[j, i + 1] * f
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _thrust_node(t, tm):
     u = np.sqrt(min(max(t / tm, 0.0), 1.0)) if tm > 0 else 0.0
     x = u * (N_THRUST - 1)
@@ -141,21 +141,21 @@ def _thrust_node(t, tm):
     return k, x - k
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _single_at(table, j, i, f, k, g):
     lo = table[j, i, k] * (1 - g) + table[j, i, k + 1] * g
     hi = table[j, i + 1, k] * (1 - g) + table[j, i + 1, k + 1] * g
     return lo * (1 - f) + hi * f
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _range_at(qrange, j, i, f, k, g, side):
     lo = qrange[j, i, k, side] * (1 - g) + qrange[j, i, k + 1, side] * g
     hi = qrange[j, i + 1, k, side] * (1 - g) + qrange[j, i + 1, k + 1, side] * g
     return lo * (1 - f) + hi * f
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _coax_at(table, j, i, f, k, g, n, h, side):
     a = (table[j, i, k, n, side] * (1 - h) + table[j, i, k, n + 1, side] * h) * (1 - g) + (
         table[j, i, k + 1, n, side] * (1 - h) + table[j, i, k + 1, n + 1, side] * h) * g
@@ -164,7 +164,7 @@ def _coax_at(table, j, i, f, k, g, n, h, side):
     return a * (1 - f) + b * f
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def single_duty(volts, tmax, table, j, thrust, v):
     """Duty of single unit j for `thrust` at voltage v, by bilinear table lookup.
 
@@ -176,7 +176,7 @@ def single_duty(volts, tmax, table, j, thrust, v):
     return _single_at(table, j, i, f, k, g)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def coax_torque_range(volts, tmax, qrange, j, thrust, v):
     """Net torque (min, max) coaxial unit j can make at `thrust` and voltage v."""
     i, f = _volt_index(volts, v)
@@ -191,10 +191,10 @@ def _torque_node(torque, lo, hi):
     return n, x - n
 
 
-_torque_node = njit(cache=True)(_torque_node)
+_torque_node = njit(cache=True, error_model="numpy")(_torque_node)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def coax_duty(volts, tmax, qrange, table, j, thrust, torque, v):
     """(upper, lower) duty of coaxial unit j for `thrust` and net `torque` at voltage v.
 
@@ -208,7 +208,7 @@ def coax_duty(volts, tmax, qrange, table, j, thrust, torque, v):
     return _coax_at(table, j, i, f, k, g, n, h, 0), _coax_at(table, j, i, f, k, g, n, h, 1)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _collective_interval(pinv, act_unit, act_torque, tmax_now, demand, alpha):
     """Collective thrusts that keep every thrust actuator in [0, max] with the attitude
     demand scaled by alpha; empty (lo > hi) when there is none."""
@@ -227,7 +227,7 @@ def _collective_interval(pinv, act_unit, act_torque, tmax_now, demand, alpha):
     return lo, hi
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def allocate(pinv, act_unit, act_torque, tmax_now, demand, out):
     """Actuator values for a demand [L, M, N, T], attitude before collective.
 
@@ -272,7 +272,7 @@ def allocate(pinv, act_unit, act_torque, tmax_now, demand, out):
     return saturated
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def mix(pinv, act_unit, act_torque, umotors, ucoax, volts, tmax, single_tab, coax_tab, qrange,
         coax_base, demand, voltage, tmax_now, act, thrust, duty):
     """Demand [L, M, N, T] at `voltage` to the duty of every motor; returns 1 if saturated.

@@ -30,7 +30,7 @@ FULL = 6
 VERTICAL = 3
 
 
-@njit(cache=True, fastmath=_FAST)
+@njit(cache=True, fastmath=_FAST, error_model="numpy")
 def quat_to_euler(qw, qx, qy, qz):
     """ZYX Euler angles (roll, pitch, yaw) of a unit quaternion (body to world)."""
     roll = np.arctan2(2.0 * (qw * qx + qy * qz), 1.0 - 2.0 * (qx * qx + qy * qy))
@@ -40,7 +40,7 @@ def quat_to_euler(qw, qx, qy, qz):
     return roll, pitch, yaw
 
 
-@njit(cache=True, fastmath=_FAST)
+@njit(cache=True, fastmath=_FAST, error_model="numpy")
 def full_derivative(s, force, moment, inertia, inertia_inv, mass, ds):
     """d/dt of [qw, qx, qy, qz, p, q, r, z, vz] under a body force and moment (FRD)."""
     qw, qx, qy, qz, p, q, r = s[0], s[1], s[2], s[3], s[4], s[5], s[6]
@@ -64,7 +64,7 @@ def full_derivative(s, force, moment, inertia, inertia_inv, mass, ds):
     ds[8] = G0 + fz_world / mass
 
 
-@njit(cache=True, fastmath=_FAST)
+@njit(cache=True, fastmath=_FAST, error_model="numpy")
 def axis_derivative(s, moment_axis, inertia_axis, stand, ds):
     """d/dt of [angle, rate] of a one-degree-of-freedom plant.
 
@@ -84,7 +84,7 @@ def axis_derivative(s, moment_axis, inertia_axis, stand, ds):
     ds[1] = tau / inertia_axis
 
 
-@njit(cache=True, fastmath=_FAST)
+@njit(cache=True, fastmath=_FAST, error_model="numpy")
 def _wrap(a):
     """An angle difference into [-pi, pi]; loops only for differences beyond one turn."""
     while a > np.pi:
@@ -94,7 +94,7 @@ def _wrap(a):
     return a
 
 
-@njit(cache=True, fastmath=_FAST)
+@njit(cache=True, fastmath=_FAST, error_model="numpy")
 def run(plant_arrays, gains, options, reference, noise, noise_sd, state0, duty_in,
         rec_meas, rec_true, rec_duty, rec_thrust, rec_volt, rec_sat):
     """Step one candidate through the whole reference; return (steps run, stable, effort,
@@ -388,7 +388,7 @@ def run(plant_arrays, gains, options, reference, noise, noise_sd, state0, duty_i
     return steps, stable, effort, cmd_noise, sat_steps
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, parallel=True, error_model="numpy")
 def run_batch(plant_arrays, gains, options, reference, noise, noise_sd, state0, rec_true,
               steps, stable, effort, cmd_noise, sat_steps):
     """`run` for every row of `gains` (candidates) in parallel; records true outputs only."""

@@ -59,7 +59,7 @@ def pack(model: UnitModel) -> np.ndarray:
     raise TypeError(f"cannot pack a {type(model).__name__}")
 
 
-@njit(cache=True, fastmath=False)
+@njit(cache=True, error_model="numpy")
 def _polynomial(p, du, dl, v, out):
     o0, o1, o2 = int(p[HEADER]), int(p[HEADER + 1]), int(p[HEADER + 2])
     nc = (o0 + 1) * (o1 + 1) * (o2 + 1)
@@ -79,7 +79,7 @@ def _polynomial(p, du, dl, v, out):
     return acc
 
 
-@njit(cache=True, fastmath=False)
+@njit(cache=True, error_model="numpy")
 def _takagi_sugeno(p, du, dl, v, out):
     r = int(p[HEADER])
     v_ref = p[HEADER + 1]
@@ -106,7 +106,7 @@ def _takagi_sugeno(p, du, dl, v, out):
     return acc / total
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def unit_output(p, du, dl, v, out):
     """One output (0 thrust, 1 torque, 2 current) of a packed model at (du, dl, v).
 
@@ -117,7 +117,7 @@ def unit_output(p, du, dl, v, out):
     return _takagi_sugeno(p, du, dl, v, out)
 
 
-@njit(cache=True, fastmath=False)
+@njit(cache=True, error_model="numpy")
 def _polynomial_all(p, du, dl, v):
     o0, o1, o2 = int(p[HEADER]), int(p[HEADER + 1]), int(p[HEADER + 2])
     nc = (o0 + 1) * (o1 + 1) * (o2 + 1)
@@ -139,7 +139,7 @@ def _polynomial_all(p, du, dl, v):
     return t, q, c
 
 
-@njit(cache=True, fastmath=False)
+@njit(cache=True, error_model="numpy")
 def _takagi_sugeno_all(p, du, dl, v):
     r = int(p[HEADER])
     v_ref = p[HEADER + 1]
@@ -167,7 +167,7 @@ def _takagi_sugeno_all(p, du, dl, v):
             _takagi_sugeno(p, du, dl, v, 2))
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def unit_forces(p, du, dl, v):
     """(thrust, torque, current) of a packed model at (du, dl, v) in one pass.
 
@@ -178,7 +178,7 @@ def unit_forces(p, du, dl, v):
     return _takagi_sugeno_all(p, du, dl, v)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def duty_for_thrust_path(p, thrust, v, au, al):
     """Path parameter s in [0, 1] with thrust(s*au, s*al, v) = thrust.
 
@@ -217,7 +217,7 @@ def duty_for_thrust_path(p, thrust, v, au, al):
     return s
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def evaluate_many(p, x, out):
     """`unit_output` over the rows of x (n, 2 or 3): (duty[, duty_lower], voltage)."""
     n = x.shape[0]
@@ -231,7 +231,7 @@ def evaluate_many(p, x, out):
     return y
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _duty_for_thrust_many(p, thrust, v, au, al):
     s = np.empty(thrust.shape[0])
     for i in range(thrust.shape[0]):
