@@ -394,7 +394,7 @@ def sim(
                    "seed": seed, "stable": tr.stable, "steps": tr.steps,
                    "duration_s": float(tr.time[-1]) if tr.steps else 0.0,
                    "ise": {a: tr.ise(a) for a in tr.axes()},
-                   "saturated_steps": int(tr.saturated.sum()),
+                   "saturated_steps": int(tr.saturated.sum()), "notes": list(tr.notes),
                    "files": {"trajectory": str(csv_path), "figure": str(fig_path)}}
         if as_json:
             _emit_json(summary)
@@ -405,6 +405,8 @@ def sim(
         for a, v in summary["ise"].items():
             unit = "m²·s" if a == "vertical" else "rad²·s"
             out.print(f"  ISE {a}: {v:.5g} {unit}")
+        for n in tr.notes:
+            out.print(f"  - {escape(n)}", highlight=False)
         out.print(f"trajectory: {csv_path}, figure: {fig_path}")
 
     _run(body)

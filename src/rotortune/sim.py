@@ -182,6 +182,7 @@ class Trajectory:
     unit_names: tuple
     effort: float
     command_noise: float
+    notes: tuple = ()
 
     @property
     def steps(self) -> int:
@@ -273,7 +274,15 @@ def simulate(vehicle, scenario, gains=None, *, plant: str | None = None,
         thrust=thrust[cut], voltage=volt[cut], saturated=sat[cut].astype(bool),
         stable=bool(stable), plant=plant_name, seed=seed, vehicle=vehicle.name,
         scenario=scenario.name, unit_names=tuple(u.name for u in vehicle.units),
-        effort=float(effort), command_noise=float(noise))
+        effort=float(effort), command_noise=float(noise), notes=_notes(cv, options))
+
+
+def _notes(cv: CompiledVehicle, opts: SimOptions) -> tuple:
+    notes = []
+    if opts.voltage == "sag" and not cv.has_current:
+        notes.append("battery sag needs unit models with current; discharging linearly from "
+                     "full to empty instead")
+    return tuple(notes)
 
 
 @dataclass(frozen=True)

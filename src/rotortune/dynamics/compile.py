@@ -105,6 +105,7 @@ class CompiledVehicle:
     voltage_full_v: float = 0.0
     voltage_empty_v: float = 0.0
     stand: tuple | None = None   # (axis, viscous, coulomb, added_inertia, pivot (3,), scale)
+    has_current: bool = True     # every unit model gives current (needed for battery sag)
 
     @property
     def n_units(self) -> int:
@@ -163,7 +164,8 @@ def compile_vehicle(vehicle: Vehicle) -> CompiledVehicle:
         hover_thrust_n=vehicle.mass_kg * G0, n_motors=vehicle.n_motors,
         noise_sd=np.array([n.attitude_rad, n.rate_rad_s, n.altitude_m, n.vertical_speed_m_s]),
         battery_r_ohm=bat.internal_resistance_ohm, voltage_full_v=bat.voltage_full_v,
-        voltage_empty_v=bat.voltage_empty_v, stand=stand)
+        voltage_empty_v=bat.voltage_empty_v, stand=stand,
+        has_current=all("current_a" in u.model.outputs for u in vehicle.units))
 
 
 def gains_vector(controller: Controller | None) -> np.ndarray:
@@ -199,7 +201,10 @@ def options_vector(cv: CompiledVehicle, plant: str, loop_rate_hz: float, duratio
     if opts.motor_lag_s is not None:
         o[O_LAG] = 1.0
         o[O_RISE], o[O_FALL] = opts.motor_lag_s
-    o[O_VMODE] = VOLTAGE_MODES[opts.voltage]
+    mode = opts.voltage
+    if mode == "sag" and not cv.has_current:
+        mode = "linear"  # no current to sag with: discharge linearly instead (see notes)
+    o[O_VMODE] = VOLTAGE_MODES[mode]
     o[O_V0] = opts.voltage_v if opts.voltage_v is not None else cv.voltage_full_v
     o[O_V1] = opts.voltage_end_v if opts.voltage_end_v is not None else cv.voltage_empty_v
     o[O_RINT] = cv.battery_r_ohm
