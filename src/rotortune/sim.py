@@ -141,11 +141,12 @@ def _setup(vehicle, scenario, plant, axis, opts, duration_s):
     return vehicle, scenario, cv, plant_name, t, reference, options
 
 
-def hover_state(reference: np.ndarray) -> np.ndarray:
-    """Full-plant state at rest, level, at the reference's initial altitude."""
+def hover_state(reference: np.ndarray, inner_only: bool = False) -> np.ndarray:
+    """Full-plant state at rest, level, at the reference's initial altitude (at 0 when the
+    reference drives the inner loops: its altitude channel is then a climb rate)."""
     s = np.zeros(9)
     s[0] = 1.0
-    s[7] = -reference[0, 3] if len(reference) else 0.0
+    s[7] = -reference[0, 3] if len(reference) and not inner_only else 0.0
     return s
 
 
@@ -183,16 +184,17 @@ class Trajectory:
     effort: float
     command_noise: float
     notes: tuple = ()
+    inner_only: bool = False
 
     @property
     def steps(self) -> int:
         return len(self.time)
 
     def response(self, axis: str) -> tuple[np.ndarray, np.ndarray]:
-        """(reference, true response) of one axis: roll, pitch, yaw or vertical."""
-        key = {"roll": "roll_rad", "pitch": "pitch_rad", "yaw": "yaw_rad",
-               "vertical": "altitude_m"}[axis]
-        return self.reference[key], self.true[key]
+        """(reference, true response) of one axis: roll, pitch, yaw or vertical; with
+        `inner_only` the rate (or climb rate, up) its inner loop tracks."""
+        ref_col, out_col, sign = _response_columns(axis, self.inner_only)
+        return self.reference[REFERENCE[ref_col]], sign * self.true[CHANNELS[out_col]]
 
     def ise(self, axis: str) -> float:
         """Integral of the squared tracking error of one axis (rad²·s or m²·s)."""
@@ -264,7 +266,7 @@ def simulate(vehicle, scenario, gains=None, *, plant: str | None = None,
     volt = np.zeros(n)
     sat = np.zeros(n, dtype=np.int8)
     steps, stable, effort, noise, _ = run(plant_arrays(cv), g, opt, reference, draws, sd,
-                                          hover_state(reference), np.zeros((0, cv.n_motors)),
+                                          hover_state(reference, options.inner_only), np.zeros((0, cv.n_motors)),
                                           meas, true, duty, thrust, volt, sat)
     cut = slice(0, steps)
     return Trajectory(
@@ -274,7 +276,8 @@ def simulate(vehicle, scenario, gains=None, *, plant: str | None = None,
         thrust=thrust[cut], voltage=volt[cut], saturated=sat[cut].astype(bool),
         stable=bool(stable), plant=plant_name, seed=seed, vehicle=vehicle.name,
         scenario=scenario.name, unit_names=tuple(u.name for u in vehicle.units),
-        effort=float(effort), command_noise=float(noise), notes=_notes(cv, options))
+        effort=float(effort), command_noise=float(noise), notes=_notes(cv, options),
+        inner_only=options.inner_only)
 
 
 def _notes(cv: CompiledVehicle, opts: SimOptions) -> tuple:
@@ -307,6 +310,21 @@ class BatchResult:
     command_noise: np.ndarray
     saturated_steps: np.ndarray
     plant: str
+    inner_only: bool = False
+
+    def response(self, axis: str) -> tuple[np.ndarray, np.ndarray]:
+        """(reference (n,), true responses (candidates, n)) of one axis; with `inner_only`
+        the rate (or climb rate) the inner loop tracks."""
+        ref_col, out_col, sign = _response_columns(axis, self.inner_only)
+        return self.reference[:, ref_col], sign * self.true[:, :, out_col]
+
+
+def _response_columns(axis: str, inner_only: bool) -> tuple[int, int, float]:
+    """(reference column, output channel, sign) of an axis' tracked signal."""
+    k = AXES.index(axis)
+    if k < 3:
+        return k, (3 + k if inner_only else k), 1.0
+    return 3, (7 if inner_only else 6), (-1.0 if inner_only else 1.0)
 
 
 def simulate_batch(vehicle, scenario, gains: np.ndarray, *, plant: str | None = None,
@@ -330,7 +348,8 @@ def simulate_batch(vehicle, scenario, gains: np.ndarray, *, plant: str | None = 
     effort = np.zeros(c)
     noise = np.zeros(c)
     sat = np.zeros(c, dtype=np.int64)
-    run_batch(plant_arrays(cv), g, opt, reference, draws, sd, hover_state(reference), true,
-              steps, stable, effort, noise, sat)
+    run_batch(plant_arrays(cv), g, opt, reference, draws, sd,
+              hover_state(reference, options.inner_only), true, steps, stable, effort, noise,
+              sat)
     return BatchResult(t, reference, true, steps, stable.astype(bool), effort, noise, sat,
-                       plant_name)
+                       plant_name, options.inner_only)

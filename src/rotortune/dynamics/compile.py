@@ -30,7 +30,7 @@ PLANTS = {"roll": 0, "pitch": 1, "yaw": 2, "vertical": 3, "stand-roll": 4, "stan
 # ---- options vector
 (O_PLANT, O_DT, O_SUBSTEPS, O_LAG, O_RISE, O_FALL, O_VMODE, O_V0, O_V1, O_RINT, O_GYRO_HZ,
  O_DELAY, O_ANGLE_LIM, O_RATE_LIM, O_VISCOUS, O_COULOMB, O_STAND_I, O_PIVOT_X, O_PIVOT_Y,
- O_PIVOT_Z, O_DURATION, O_RATE_SP_LIM, O_VZ_SP_LIM, N_OPTIONS) = range(24)
+ O_PIVOT_Z, O_DURATION, O_RATE_SP_LIM, O_VZ_SP_LIM, O_INNER_ONLY, N_OPTIONS) = range(25)
 VOLTAGE_MODES = {"constant": 0, "sag": 1, "linear": 2}
 
 
@@ -63,6 +63,10 @@ class SimOptions:
         Beyond these the run has diverged: it stops and is marked unstable.
     rate_setpoint_limit_rad_s, vertical_speed_limit_m_s : float
         Limits of the outer loops' outputs (as flight controllers have).
+    inner_only : bool
+        Bypass the outer loops: the reference's roll, pitch, yaw channels are body-rate
+        setpoints (rad/s) and its altitude channel a climb-rate setpoint (m/s, up), for
+        tuning the inner loops first.
     """
 
     substeps: int = 4
@@ -78,6 +82,7 @@ class SimOptions:
     rate_limit_rad_s: float = 30.0
     rate_setpoint_limit_rad_s: float = np.deg2rad(220.0)
     vertical_speed_limit_m_s: float = 3.0
+    inner_only: bool = False  # the reference drives the inner loops: rates [rad/s], vz [m/s up]
 
 
 @dataclass(frozen=True)
@@ -216,6 +221,7 @@ def options_vector(cv: CompiledVehicle, plant: str, loop_rate_hz: float, duratio
     o[O_DURATION] = duration_s
     o[O_RATE_SP_LIM] = opts.rate_setpoint_limit_rad_s
     o[O_VZ_SP_LIM] = opts.vertical_speed_limit_m_s
+    o[O_INNER_ONLY] = 1.0 if opts.inner_only else 0.0
     if plant.startswith("stand"):
         if cv.stand is None:
             raise ValueError("the vehicle file has no stand section")

@@ -21,8 +21,8 @@ from ..propulsion.compiled import unit_forces
 from ..units import G0
 from .compile import (G_CUTOFF, G_D, G_FF, G_I, G_ILIM, G_OLIM, G_OUTER, G_P, N_GAIN, O_ANGLE_LIM,
                       O_COULOMB, O_DELAY, O_DT, O_DURATION, O_FALL, O_GYRO_HZ, O_LAG, O_PIVOT_X,
-                      O_PLANT, O_RATE_LIM, O_RATE_SP_LIM, O_RINT, O_RISE, O_STAND_I, O_SUBSTEPS,
-                      O_V0, O_V1, O_VISCOUS, O_VMODE, O_VZ_SP_LIM)
+                      O_INNER_ONLY, O_PLANT, O_RATE_LIM, O_RATE_SP_LIM, O_RINT, O_RISE,
+                      O_STAND_I, O_SUBSTEPS, O_V0, O_V1, O_VISCOUS, O_VMODE, O_VZ_SP_LIM)
 
 _FAST = {"contract", "arcp", "reassoc", "afn"}  # never nnan/ninf: divergence checks need NaN
 N_CHANNELS = 8  # roll, pitch, yaw [rad], p, q, r [rad/s], altitude [m, up], vz [m/s, NED]
@@ -125,6 +125,7 @@ def run(plant_arrays, gains, options, reference, noise, noise_sd, state0, duty_i
     nsub = int(options[O_SUBSTEPS])
     h = dt / nsub
     record_full = rec_meas.shape[0] > 0
+    inner_only = options[O_INNER_ONLY] > 0.0
     open_loop = duty_in.shape[0] > 0
     record_true = rec_true.shape[0] > 0
     one_axis = plant <= 2 or plant == 4 or plant == 5
@@ -246,12 +247,17 @@ def run(plant_arrays, gains, options, reference, noise, noise_sd, state0, duty_i
                 continue
             g0 = lp * N_GAIN
             if lp < 3:
-                err_outer = _wrap(reference[k, lp] - use[lp])
-                sp = gains[g0 + G_OUTER] * err_outer
+                if inner_only:
+                    sp = reference[k, lp]
+                else:
+                    sp = gains[g0 + G_OUTER] * _wrap(reference[k, lp] - use[lp])
                 lim = options[O_RATE_SP_LIM]
                 y = use[3 + lp]
             else:
-                sp = -gains[g0 + G_OUTER] * (reference[k, 3] - use[6])
+                if inner_only:
+                    sp = -reference[k, 3]  # climb rate up -> NED vertical speed
+                else:
+                    sp = -gains[g0 + G_OUTER] * (reference[k, 3] - use[6])
                 lim = options[O_VZ_SP_LIM]
                 y = use[7]
             sp = min(max(sp, -lim), lim)
