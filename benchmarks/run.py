@@ -55,9 +55,10 @@ def _kernel_only(vehicle, scenario):
     from rotortune.dynamics.kernel import run
     from rotortune.sim import _noise, _setup, hover_state, plant_arrays
 
-    _, _, cv, plant, t, ref, opt = _setup(vehicle, scenario, None, None, SimOptions(), None)
+    plain = SimOptions(motor_lag=False)
+    _, _, cv, plant, t, ref, opt = _setup(vehicle, scenario, None, None, plain, None)
     n = len(t)
-    draws, sd = _noise(cv, plant, n, 0, SimOptions())
+    draws, sd = _noise(cv, plant, n, 0, plain)
     g = gains_vector(vehicle.spec.controller)
     arrays = plant_arrays(cv)
     out = (np.zeros((n, 8)), np.zeros((n, 8)), np.zeros((n, cv.n_motors)),
@@ -70,11 +71,13 @@ def _kernel_only(vehicle, scenario):
 def closed_loop() -> dict:
     kruk = load_vehicle("kruk")
     long = _manoeuvre(60.0)
-    simulate(kruk, long, duration_s=0.5)  # compile
+    plain = SimOptions(motor_lag=False)  # the target's plant: no motor lag
+    simulate(kruk, long, duration_s=0.5, options=plain)  # compile
     n = int(60.0 * kruk.spec.loop_rate_hz)
-    full_api = n / _best(lambda: simulate(kruk, long))
+    full_api = n / _best(lambda: simulate(kruk, long, options=plain))
+    lagged = n / _best(lambda: simulate(kruk, long))
     full = n / _best(_kernel_only(kruk, long))
-    axis = n / _best(lambda: simulate(kruk, long, plant="axis", axis="roll"))
+    axis = n / _best(lambda: simulate(kruk, long, plant="axis", axis="roll", options=plain))
     g = gains_vector(kruk.spec.controller)
     cands = g * np.random.default_rng(0).uniform(0.8, 1.2, (1000, 32))
     short = _manoeuvre(3.0)
@@ -82,7 +85,7 @@ def closed_loop() -> dict:
     res = {}
 
     def batch():
-        res["b"] = simulate_batch(kruk, short, cands)
+        res["b"] = simulate_batch(kruk, short, cands, options=plain)
 
     batch_rate = 1000 * int(3.0 * kruk.spec.loop_rate_hz) / _best(batch, repeats=3)
     ref = NumpyFullPlant(kruk)
@@ -90,6 +93,7 @@ def closed_loop() -> dict:
     target = np.zeros(4)
     numpy_rate = ref_steps / _best(lambda: [ref.step(target) for _ in range(ref_steps)], repeats=2)
     return {"full_steps_per_s": full, "full_simulate_call_steps_per_s": full_api,
+            "full_with_motor_lag_steps_per_s": lagged,
             "full_batch_steps_per_s": batch_rate,
             "axis_steps_per_s": axis, "numpy_reference_steps_per_s": numpy_rate,
             "ratio_full_vs_numpy": full / numpy_rate,

@@ -84,7 +84,7 @@ def test_battery_modes(vehicle):
 
 
 def test_compute_delay_and_lag_slow_the_response(vehicle):
-    base = simulate(vehicle, "roll-step", options=SimOptions(noise=False))
+    base = simulate(vehicle, "roll-step", options=SimOptions(noise=False, motor_lag=False))
     slow = simulate(vehicle, "roll-step", options=SimOptions(noise=False, compute_delay=True,
                                                                 motor_lag_s=(0.05, 0.08)))
     ref, y0 = base.response("roll")

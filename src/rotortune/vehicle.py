@@ -143,6 +143,13 @@ class Controller(_Strict):
     vertical: VerticalLoops | None = None
 
 
+class MotorLag(_Strict):
+    """First-order motor/ESC response (``rotortune bench lag``): time constants, seconds."""
+
+    rise_s: float = Field(gt=0, le=2.0)
+    fall_s: float = Field(gt=0, le=2.0)
+
+
 class Stand(_Strict):
     """Rotary test stand: one rotational degree of freedom about a pivot."""
 
@@ -206,6 +213,7 @@ class VehicleSpec(_Strict):
     battery: Battery
     units: list[UnitSpec] = Field(min_length=1)
     sensors: Sensors = Sensors()
+    motor_lag: MotorLag | None = None
     controller: Controller | None = None
     stand: Stand | None = None
 

@@ -54,7 +54,7 @@ def test_roll_step_matches_python_control(tmp_path, kth, kp, ki, kd, fc):
                         f"signals:\n  roll: {{type: step, t0_s: 0.0, "
                         f"amplitude_deg: {float(np.rad2deg(0.1))!r}}}\n")
     tr = simulate(vehicle, scenario, ctl, plant="axis", axis="roll",
-                  options=SimOptions(noise=False, rate_setpoint_limit_rad_s=1e9))
+                  options=SimOptions(noise=False, motor_lag=False, rate_setpoint_limit_rad_s=1e9))
     assert tr.stable and not tr.saturated.any()
     ref = python_control_step(vehicle.inertia[0, 0], kth, kp, ki, kd, fc, n)
     np.testing.assert_allclose(tr.true["roll_rad"], ref, atol=1e-9 * 0.1 + 1e-10)

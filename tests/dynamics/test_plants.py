@@ -54,7 +54,7 @@ def unit_wrench(vehicle, duty, voltage, arms=None):
     return f, m
 
 
-def kernel_open_loop(vehicle, cv, plant, duty, state0, opts=SimOptions(noise=False)):
+def kernel_open_loop(vehicle, cv, plant, duty, state0, opts=SimOptions(noise=False, motor_lag=False)):
     n = duty.shape[0]
     options = options_vector(cv, plant, RATE, n / RATE, opts, None)
     true = np.zeros((n, 8))
@@ -190,6 +190,7 @@ def test_motor_lag_against_the_continuous_lag(kruk):
 
     out = [np.zeros(2)]
     y = np.zeros(2 + cv.n_motors)
+    y[2:] = d_cmd[0]  # the kernel starts the motors at their first command
     for k in range(N - 1):
         y = solve_ivp(rhs, (k / RATE, (k + 1) / RATE), y, rtol=1e-9, atol=1e-11).y[:, -1]
         out.append(y[:2])

@@ -37,7 +37,7 @@ def test_torque_free_body_conserves_momentum_and_energy(tmp_path):
     s0[:4] = Rotation.from_euler("ZYX", [0.3, -0.2, 0.1]).as_quat()[[3, 0, 1, 2]]
     s0[4:7] = [1.5, -2.0, 3.0]  # tumbling about no principal axis
     options = options_vector(cv, "full", 400.0, n / 400.0,
-                             SimOptions(noise=False, angle_limit_rad=10.0, rate_limit_rad_s=100.0),
+                             SimOptions(noise=False, motor_lag=False, angle_limit_rad=10.0, rate_limit_rad_s=100.0),
                              None)
     true = np.zeros((n, 8))
     empty = np.zeros((0, 0))

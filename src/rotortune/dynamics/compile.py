@@ -42,8 +42,11 @@ class SimOptions:
     ----------
     substeps : int
         Physics sub-steps per control period (duties held between controller updates).
+    motor_lag : bool
+        Simulate the motors' first-order lag: `motor_lag_s` if given, else the vehicle
+        file's ``motor_lag``; without either (or with False) the duty acts at once.
     motor_lag_s : (rise, fall) or None
-        First-order motor/ESC time constants; None: duty acts at once.
+        First-order motor/ESC time constants, seconds.
     voltage : {"constant", "sag", "linear"}
         Battery: constant at `voltage_v`; sagging with the drawn current through the
         battery's internal resistance (needs unit models with current); or discharging
@@ -70,6 +73,7 @@ class SimOptions:
     """
 
     substeps: int = 4
+    motor_lag: bool = True
     motor_lag_s: tuple[float, float] | None = None
     voltage: str = "constant"
     voltage_v: float | None = None
@@ -111,6 +115,7 @@ class CompiledVehicle:
     voltage_empty_v: float = 0.0
     stand: tuple | None = None   # (axis, viscous, coulomb, added_inertia, pivot (3,), scale)
     has_current: bool = True     # every unit model gives current (needed for battery sag)
+    motor_lag_s: tuple | None = None  # the vehicle file's (rise, fall)
 
     @property
     def n_units(self) -> int:
@@ -170,7 +175,9 @@ def compile_vehicle(vehicle: Vehicle) -> CompiledVehicle:
         noise_sd=np.array([n.attitude_rad, n.rate_rad_s, n.altitude_m, n.vertical_speed_m_s]),
         battery_r_ohm=bat.internal_resistance_ohm, voltage_full_v=bat.voltage_full_v,
         voltage_empty_v=bat.voltage_empty_v, stand=stand,
-        has_current=all("current_a" in u.model.outputs for u in vehicle.units))
+        has_current=all("current_a" in u.model.outputs for u in vehicle.units),
+        motor_lag_s=None if spec.motor_lag is None else (spec.motor_lag.rise_s,
+                                                         spec.motor_lag.fall_s))
 
 
 def gains_vector(controller: Controller | None) -> np.ndarray:
@@ -203,9 +210,10 @@ def options_vector(cv: CompiledVehicle, plant: str, loop_rate_hz: float, duratio
     o[O_PLANT] = PLANTS[plant]
     o[O_DT] = 1.0 / loop_rate_hz
     o[O_SUBSTEPS] = int(opts.substeps)
-    if opts.motor_lag_s is not None:
+    lag = opts.motor_lag_s if opts.motor_lag_s is not None else cv.motor_lag_s
+    if opts.motor_lag and lag is not None:
         o[O_LAG] = 1.0
-        o[O_RISE], o[O_FALL] = opts.motor_lag_s
+        o[O_RISE], o[O_FALL] = lag
     mode = opts.voltage
     if mode == "sag" and not cv.has_current:
         mode = "linear"  # no current to sag with: discharge linearly instead (see notes)

@@ -309,6 +309,8 @@ def run(plant_arrays, gains, options, reference, noise, noise_sd, state0, duty_i
             for c in range(N_CHANNELS):
                 rec_true[k, c] = true[c]
         # ------------------------------------------------------------------ physics
+        if k == 0:
+            d_act[:] = d_cmd  # the run starts with the motors at their first command (hover)
         for sub in range(nsub):
             for m in range(n_motors):
                 if lag:

@@ -25,6 +25,7 @@ units:       # motor order as PX4's quad X for the upper rotors: FR, RL, FL, RR
 sensors:       # from rotortune bench noise bench/vibration.csv; altitude and vertical speed assumed
   noise: {attitude_rad: 0.0034, rate_rad_s: 0.029, altitude_m: 0.02, vertical_speed_m_s: 0.05}
   gyro_cutoff_hz: 80
+motor_lag: {rise_s: 0.035, fall_s: 0.05}   # rotortune bench lag bench/lag.csv
 controller:
   structure: cascade
   roll:  {angle: {p: 6.0}, rate: {p: 0.45, i: 0.25, d: 0.008, d_cutoff_hz: 40, i_limit: 0.3}}

@@ -29,6 +29,7 @@ units:
 sensors:       # standard deviations of measurement noise (rotortune bench noise bench/vibration.csv)
   noise: {attitude_rad: 0.0041, rate_rad_s: 0.043, altitude_m: 0.05, vertical_speed_m_s: 0.08}
   gyro_cutoff_hz: 80
+motor_lag: {rise_s: 0.06, fall_s: 0.09}   # rotortune bench lag bench/lag.csv
 controller:    # cascade: angle P (1/s) -> rate PID giving torque (N·m per rad/s); vertical in N
   structure: cascade
   roll:  {angle: {p: 5.0}, rate: {p: 4.0, i: 2.0, d: 0.08, d_cutoff_hz: 30, i_limit: 2.0}}

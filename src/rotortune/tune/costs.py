@@ -1,0 +1,131 @@
+"""Costs of a simulated run, from its reference and response arrays.
+
+Every function takes the reference `r` (n,) and responses `y` (candidates, n) (or one run,
+(n,)), the control period `dt`, and the steps each candidate ran (`steps`, shorter when it
+diverged); a diverging candidate costs infinity. Step-response measures (overshoot, rise and
+settling time) are taken on the reference's first step, up to its next change.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+UNSTABLE = np.inf
+
+
+def _prep(r, y, steps):
+    y = np.atleast_2d(np.asarray(y, dtype=float))
+    n = y.shape[1]
+    steps = np.full(len(y), n) if steps is None else np.asarray(steps)
+    return np.asarray(r, dtype=float), y, steps, steps >= n
+
+
+def ise(r, y, dt, steps=None) -> np.ndarray:
+    """Integral of the squared error, sum (r - y)² dt (the method's squared error)."""
+    r, y, steps, ok = _prep(r, y, steps)
+    return np.where(ok, np.sum((r - y) ** 2, axis=1) * dt, UNSTABLE)
+
+
+def iae(r, y, dt, steps=None) -> np.ndarray:
+    """Integral of the absolute error."""
+    r, y, steps, ok = _prep(r, y, steps)
+    return np.where(ok, np.sum(np.abs(r - y), axis=1) * dt, UNSTABLE)
+
+
+def itae(r, y, dt, steps=None) -> np.ndarray:
+    """Integral of time times the absolute error."""
+    r, y, steps, ok = _prep(r, y, steps)
+    t = np.arange(y.shape[1]) * dt
+    return np.where(ok, np.sum(t * np.abs(r - y), axis=1) * dt, UNSTABLE)
+
+
+def first_step(r: np.ndarray) -> tuple[int, int, float, float] | None:
+    """(start, end, initial, final) of the reference's first change, end exclusive at its
+    next change; None for a constant reference."""
+    change = np.flatnonzero(np.abs(np.diff(r)) > 1e-12)
+    if len(change) == 0:
+        return None
+    k0 = change[0] + 1
+    later = change[change >= k0]
+    k1 = later[0] + 1 if len(later) else len(r)
+    return k0, k1, float(r[k0 - 1]), float(r[k0])
+
+
+def overshoot(r, y, dt, steps=None) -> np.ndarray:
+    """Largest excursion beyond the first step's final value, as a fraction of the step."""
+    r, y, steps, ok = _prep(r, y, steps)
+    st = first_step(r)
+    if st is None:
+        return np.where(ok, 0.0, UNSTABLE)
+    k0, k1, a, b = st
+    sign = np.sign(b - a)
+    peak = np.max(sign * (y[:, k0:k1] - b), axis=1) / abs(b - a)
+    return np.where(ok, np.maximum(peak, 0.0), UNSTABLE)
+
+
+def rise_time(r, y, dt, steps=None, lo: float = 0.1, hi: float = 0.9) -> np.ndarray:
+    """Time from 10 % to 90 % of the first step (inf if never reached in its window)."""
+    r, y, steps, ok = _prep(r, y, steps)
+    st = first_step(r)
+    if st is None:
+        return np.where(ok, 0.0, UNSTABLE)
+    k0, k1, a, b = st
+    frac = (y[:, k0:k1] - a) / (b - a)
+    t_lo = _first_true(frac >= lo)
+    t_hi = _first_true(frac >= hi)
+    return np.where(ok & (t_hi >= 0), (t_hi - t_lo) * dt, UNSTABLE)
+
+
+def settling_time(r, y, dt, steps=None, band: float = 0.05) -> np.ndarray:
+    """Time after the first step until the error stays within `band` of the step."""
+    r, y, steps, ok = _prep(r, y, steps)
+    st = first_step(r)
+    if st is None:
+        return np.where(ok, 0.0, UNSTABLE)
+    k0, k1, a, b = st
+    outside = np.abs(y[:, k0:k1] - b) > band * abs(b - a)
+    last = np.where(outside.any(axis=1), outside.shape[1] - np.argmax(outside[:, ::-1], axis=1), 0)
+    settled = last < outside.shape[1]
+    return np.where(ok & settled, last * dt, UNSTABLE)
+
+
+def _first_true(m: np.ndarray) -> np.ndarray:
+    return np.where(m.any(axis=1), np.argmax(m, axis=1), -1)
+
+
+@dataclass(frozen=True)
+class CostWeights:
+    """Weights of the composite cost.
+
+    J = ISE / (reference energy) + overshoot * overshoot + command_noise * mean (delta duty)²
+        + saturation * fraction of steps saturated + effort * mean duty².
+    """
+
+    overshoot: float = 0.2
+    command_noise: float = 200.0
+    saturation: float = 0.5
+    effort: float = 0.0
+    extras: dict = field(default_factory=dict)
+
+
+def composite(r, y, dt, *, steps, n_motors: int, effort, command_noise, saturated_steps,
+              weights: CostWeights = CostWeights()) -> np.ndarray:
+    """The weighted composite cost of every candidate; infinity where it diverged."""
+    r = np.asarray(r, dtype=float)
+    y = np.atleast_2d(y)
+    n = y.shape[1]
+    energy = max(float(np.sum((r - r[0]) ** 2) * dt), 1e-12)
+    j = ise(r, y, dt, steps) / energy + weights.overshoot * overshoot(r, y, dt, steps)
+    j = j + weights.command_noise * np.asarray(command_noise) / (n * n_motors)
+    j = j + weights.saturation * np.asarray(saturated_steps) / n
+    j = j + weights.effort * np.asarray(effort) / (n * n_motors)
+    return np.where(np.isfinite(j), j, UNSTABLE)
+
+
+def report(r, y, dt) -> dict:
+    """Every cost of one run, for reports and `--json` (floats; inf means unstable)."""
+    return {"ise": float(ise(r, y, dt)[0]), "iae": float(iae(r, y, dt)[0]),
+            "itae": float(itae(r, y, dt)[0]), "overshoot": float(overshoot(r, y, dt)[0]),
+            "rise_time_s": float(rise_time(r, y, dt)[0]),
+            "settling_time_s": float(settling_time(r, y, dt)[0])}
