@@ -1,0 +1,172 @@
+"""Stability margins of each loop, linearised around hover (python-control).
+
+The plant of an axis is torque -> rate -> angle (1 / (I s), then 1 / s), of the vertical
+thrust -> climb rate -> altitude (1 / (m s), then 1 / s), with the motors' first-order lag,
+held over each control period (zero-order hold). The controllers are the kernel's discrete
+ones: P + forward-Euler I + D on the measurement through a first-order filter, the gyro
+low-pass in the feedback and an optional one-sample compute delay. Margins of the inner loop
+are taken with the loop broken at the plant input, those of the outer loop at the inner
+loop's setpoint with the inner loop closed.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import control as ct
+import numpy as np
+
+from ..dynamics.compile import (G_CUTOFF, G_D, G_I, G_OUTER, G_P, LOOPS, N_GAIN)
+
+REQUIRED_GM_DB = 6.0
+REQUIRED_PM_DEG = 45.0
+
+
+@dataclass(frozen=True)
+class Margins:
+    """Gain margin (dB), phase margin (deg), delay margin (s) and crossover (Hz) of a loop."""
+
+    gain_margin_db: float
+    phase_margin_deg: float
+    delay_margin_s: float
+    crossover_hz: float
+
+    @property
+    def ok(self) -> bool:
+        """GM >= 6 dB and PM >= 45 deg (the defaults a cautious first flight wants)."""
+        return self.gain_margin_db >= REQUIRED_GM_DB and self.phase_margin_deg >= REQUIRED_PM_DEG
+
+    def to_dict(self) -> dict:
+        f = lambda v: None if not np.isfinite(v) else float(v)  # noqa: E731
+        return {"gain_margin_db": f(self.gain_margin_db), "phase_margin_deg": f(self.phase_margin_deg),
+                "delay_margin_s": f(self.delay_margin_s), "crossover_hz": f(self.crossover_hz),
+                "ok": bool(self.ok)}
+
+
+def _cancel(num: np.ndarray, den: np.ndarray, tol: float = 1e-6):
+    """Remove pole-zero pairs that coincide (left by state-space interconnection)."""
+    num = np.trim_zeros(num, "f")
+    if len(num) == 0:
+        return np.zeros(1), den
+    zeros, poles = list(np.roots(num)), list(np.roots(den))
+    for zr in list(zeros):
+        d = [abs(zr - pr) for pr in poles]
+        if d and min(d) < tol * max(1.0, abs(zr)):
+            poles.pop(int(np.argmin(d)))
+            zeros.remove(zr)
+    return np.atleast_1d(num[0] * np.real(np.poly(zeros))), np.atleast_1d(np.real(np.poly(poles)))
+
+
+def _stable(num: np.ndarray, den: np.ndarray, k: float) -> bool:
+    """Closed loop 1 + k L = 0 has every root inside the unit circle."""
+    n = len(den)
+    poly = den + k * np.r_[np.zeros(n - len(num)), num]
+    return bool(np.all(np.abs(np.roots(poly)) < 1.0))
+
+
+def _margins(loop) -> Margins:
+    """Margins of a discrete SISO loop gain, computed directly.
+
+    Gain margin: the factor on the loop gain at which the closed loop becomes unstable
+    (bisection on its poles; python-control misses a phase crossover at Nyquist). Phase
+    margin at the first gain crossover of a dense frequency sweep up to Nyquist; delay
+    margin = phase margin / crossover frequency.
+    """
+    dt = loop.dt
+    num = np.atleast_1d(np.squeeze(loop.num[0][0]))
+    den = np.atleast_1d(np.squeeze(loop.den[0][0]))
+    num, den = _cancel(num / den[0], den / den[0])
+    if _stable(num, den, 1.0):
+        lo, hi = 1.0, 1.0
+        while _stable(num, den, hi) and hi < 1e6:
+            lo, hi = hi, hi * 2
+        if hi >= 1e6:
+            gm_db = np.inf
+        else:
+            for _ in range(60):
+                mid = np.sqrt(lo * hi)
+                lo, hi = (mid, hi) if _stable(num, den, mid) else (lo, mid)
+            gm_db = 20 * np.log10(lo)
+    else:
+        gm_db = -np.inf  # unstable as it is
+    w = np.logspace(-3, np.log10(np.pi / dt), 20000)
+    zs = np.exp(1j * w * dt)
+    with np.errstate(all="ignore"):
+        h = np.polyval(num, zs) / np.polyval(den, zs)
+    mag = np.abs(h)
+    cross = np.flatnonzero((mag[:-1] >= 1.0) & (mag[1:] < 1.0))
+    if len(cross) == 0:
+        return Margins(float(gm_db), np.inf, np.inf, 0.0)
+    i = cross[0]
+    f = np.log(mag[i]) / (np.log(mag[i]) - np.log(mag[i + 1]))
+    wc = float(np.exp(np.log(w[i]) + f * (np.log(w[i + 1]) - np.log(w[i]))))
+    with np.errstate(all="ignore"):
+        hc = np.polyval(num, np.exp(1j * wc * dt)) / np.polyval(den, np.exp(1j * wc * dt))
+    pm = (np.rad2deg(np.angle(hc)) + 180.0) % 360.0
+    pm = pm - 360.0 if pm > 180.0 else pm
+    return Margins(float(gm_db), float(pm), float(np.deg2rad(pm) / wc), wc / (2 * np.pi))
+
+
+def plant(inertia: float, dt: float, lag_s: float | None):
+    """Discrete state space u -> (rate, angle) of a 1/(inertia s²) axis with motor lag."""
+    if lag_s:
+        a = [[0, 1, 0], [0, 0, 1 / inertia], [0, 0, -1 / lag_s]]
+        b = [[0], [0], [1 / lag_s]]
+    else:
+        a, b = [[0, 1], [0, 0]], [[0], [1 / inertia]]
+    n = len(a)
+    c = np.eye(n)[[1, 0]]  # outputs: rate, angle
+    return ct.c2d(ct.ss(a, b, c, np.zeros((2, 1))), dt, "zoh")
+
+
+def controller(p, i, d, cutoff_hz, dt):
+    """(PI part on the error, D part on the measurement) of the kernel's PID."""
+    z = ct.tf([1, 0], [1], dt)
+    c_pi = p + i * dt * z / (z - 1) if i > 0 else ct.tf([p], [1], dt)
+    alpha = dt / (dt + 1 / (2 * np.pi * cutoff_hz)) if cutoff_hz else 1.0
+    c_d = d * alpha * (z - 1) / (dt * (z - (1 - alpha))) if d > 0 else ct.tf([0.0], [1], dt)
+    return c_pi, c_d
+
+
+def _io(tf, inputs, outputs):
+    s = ct.tf2ss(tf)
+    return ct.ss(s.A, s.B, s.C, s.D, tf.dt, inputs=inputs, outputs=outputs)
+
+
+def loop_margins(scale: float, gains: np.ndarray, loop: str, *, dt: float,
+                 lag_s: float | None = None, gyro_cutoff_hz: float | None = None,
+                 compute_delay: bool = False) -> tuple[Margins, Margins]:
+    """(inner, outer) margins of one loop of a gains vector.
+
+    Parameters
+    ----------
+    scale : the axis' inertia (kg·m²) or, for ``vertical``, the mass (kg)
+    gains : (32,) gains vector; loop : roll, pitch, yaw or vertical
+    dt : control period; lag_s : motor time constant; gyro_cutoff_hz : feedback low-pass
+    """
+    base = LOOPS.index(loop) * N_GAIN
+    g = gains[base:base + N_GAIN]
+    p = plant(scale, dt, lag_s)
+    c_pi, c_d = controller(g[G_P], g[G_I], g[G_D], g[G_CUTOFF], dt)
+    z = ct.tf([1, 0], [1], dt)
+    feedback = ct.tf([1], [1], dt)
+    if gyro_cutoff_hz and loop != "vertical":
+        a = dt / (dt + 1 / (2 * np.pi * gyro_cutoff_hz))
+        feedback = a * z / (z - (1 - a))
+    if compute_delay:
+        feedback = feedback / z
+    if lag_s:  # the rate alone (no angle state: no pole-zero pair at z = 1 to cancel)
+        rate_only = ct.ss([[0, 1 / scale], [0, -1 / lag_s]], [[0], [1 / lag_s]], [[1, 0]], 0)
+    else:
+        rate_only = ct.ss([[0]], [[1 / scale]], [[1]], 0)
+    g_rate = ct.ss2tf(ct.c2d(rate_only, dt, "zoh"))
+    inner = (c_pi + c_d) * feedback * g_rate
+    # inner loop closed with one integrator: u = C_pi (r - F rate) - C_d F rate -> angle
+    blocks = [ct.ss(p.A, p.B, p.C, p.D, dt, inputs="u", outputs=["rate", "angle"]),
+              _io(feedback, "rate", "rate_f"), _io(c_pi, "e", "u_pi"), _io(c_d, "rate_f", "u_d"),
+              ct.summing_junction(inputs=["r", "-rate_f"], output="e", dt=dt),
+              ct.summing_junction(inputs=["u_pi", "-u_d"], output="u", dt=dt)]
+    closed = ct.interconnect(blocks, inputs="r", outputs="angle", dt=dt)
+    outer = ct.ss2tf(closed) * g[G_OUTER]
+    if compute_delay:
+        outer = outer / z
+    return _margins(inner), _margins(outer)
