@@ -64,35 +64,34 @@ def _stable(num: np.ndarray, den: np.ndarray, k: float) -> bool:
 
 
 def _margins(loop) -> Margins:
-    """Margins of a discrete SISO loop gain, computed directly.
+    """Margins of a discrete SISO loop gain, from its frequency response up to Nyquist.
 
-    Gain margin: the factor on the loop gain at which the closed loop becomes unstable
-    (bisection on its poles; python-control misses a phase crossover at Nyquist). Phase
-    margin at the first gain crossover of a dense frequency sweep up to Nyquist; delay
-    margin = phase margin / crossover frequency.
+    Gain margin at the phase crossovers (Nyquist included, where a discrete loop's phase
+    often reaches -180 deg and python-control's search stops short), the smallest gain
+    increase that makes the loop unstable; phase margin at the first gain crossover; delay
+    margin = phase margin / crossover frequency. A loop whose closed loop is unstable as it
+    is gets -inf dB.
     """
     dt = loop.dt
     num = np.atleast_1d(np.squeeze(loop.num[0][0]))
     den = np.atleast_1d(np.squeeze(loop.den[0][0]))
     num, den = _cancel(num / den[0], den / den[0])
-    if _stable(num, den, 1.0):
-        lo, hi = 1.0, 1.0
-        while _stable(num, den, hi) and hi < 1e6:
-            lo, hi = hi, hi * 2
-        if hi >= 1e6:
-            gm_db = np.inf
-        else:
-            for _ in range(60):
-                mid = np.sqrt(lo * hi)
-                lo, hi = (mid, hi) if _stable(num, den, mid) else (lo, mid)
-            gm_db = 20 * np.log10(lo)
-    else:
-        gm_db = -np.inf  # unstable as it is
-    w = np.logspace(-3, np.log10(np.pi / dt), 20000)
-    zs = np.exp(1j * w * dt)
+    if not _stable(num, den, 1.0):
+        return Margins(-np.inf, -np.inf, 0.0, 0.0)
+    w = np.r_[np.logspace(-3, np.log10(np.pi / dt), 4000)[:-1], np.pi / dt]
     with np.errstate(all="ignore"):
-        h = np.polyval(num, zs) / np.polyval(den, zs)
+        h = np.polyval(num, np.exp(1j * w * dt)) / np.polyval(den, np.exp(1j * w * dt))
     mag = np.abs(h)
+    gm = np.inf
+    im = h.imag
+    for i in np.flatnonzero(np.sign(im[:-1]) != np.sign(im[1:])):
+        f = im[i] / (im[i] - im[i + 1])
+        re = h.real[i] + f * (h.real[i + 1] - h.real[i])
+        if re < 0 and -re < 1:
+            gm = min(gm, -1 / re)
+    if abs(im[-1]) < 1e-12 * max(1.0, mag[-1]) and h.real[-1] < 0 and -h.real[-1] < 1:
+        gm = min(gm, -1 / h.real[-1])
+    gm_db = 20 * np.log10(gm) if np.isfinite(gm) else np.inf
     cross = np.flatnonzero((mag[:-1] >= 1.0) & (mag[1:] < 1.0))
     if len(cross) == 0:
         return Margins(float(gm_db), np.inf, np.inf, 0.0)
@@ -134,7 +133,7 @@ def _io(tf, inputs, outputs):
 
 def loop_margins(scale: float, gains: np.ndarray, loop: str, *, dt: float,
                  lag_s: float | None = None, gyro_cutoff_hz: float | None = None,
-                 compute_delay: bool = False) -> tuple[Margins, Margins]:
+                 compute_delay: bool = False, which: str = "both"):
     """(inner, outer) margins of one loop of a gains vector.
 
     Parameters
@@ -142,6 +141,7 @@ def loop_margins(scale: float, gains: np.ndarray, loop: str, *, dt: float,
     scale : the axis' inertia (kg·m²) or, for ``vertical``, the mass (kg)
     gains : (32,) gains vector; loop : roll, pitch, yaw or vertical
     dt : control period; lag_s : motor time constant; gyro_cutoff_hz : feedback low-pass
+    which : "both" (a tuple), "inner" or "outer" (one `Margins`)
     """
     base = LOOPS.index(loop) * N_GAIN
     g = gains[base:base + N_GAIN]
@@ -160,6 +160,8 @@ def loop_margins(scale: float, gains: np.ndarray, loop: str, *, dt: float,
         rate_only = ct.ss([[0]], [[1 / scale]], [[1]], 0)
     g_rate = ct.ss2tf(ct.c2d(rate_only, dt, "zoh"))
     inner = (c_pi + c_d) * feedback * g_rate
+    if which == "inner":
+        return _margins(inner)
     # inner loop closed with one integrator: u = C_pi (r - F rate) - C_d F rate -> angle
     blocks = [ct.ss(p.A, p.B, p.C, p.D, dt, inputs="u", outputs=["rate", "angle"]),
               _io(feedback, "rate", "rate_f"), _io(c_pi, "e", "u_pi"), _io(c_d, "rate_f", "u_d"),
@@ -169,4 +171,6 @@ def loop_margins(scale: float, gains: np.ndarray, loop: str, *, dt: float,
     outer = ct.ss2tf(closed) * g[G_OUTER]
     if compute_delay:
         outer = outer / z
+    if which == "outer":
+        return _margins(outer)
     return _margins(inner), _margins(outer)

@@ -1,0 +1,410 @@
+"""The sequential tuning procedure: per axis (rate loop, then angle loop), stand, merged.
+
+1. Axis plants: for roll, pitch and yaw the rate loop is tuned first on rate doublets (the
+   reference drives the inner loop), then the angle loop on an angle step; for vertical the
+   climb-rate loop, then altitude.
+2. Stand: the tuned gains on the stand plant about its axis, with the stand's noise: the
+   predicted stand tracking, to compare with a real stand recording.
+3. Merged: all loops together in the full plant on the full manoeuvre, noise inflated
+   (default x1.2), refining per-loop scale factors of the per-axis gains.
+Every candidate is scored over the robust set by its worst case, plus a penalty when its
+linearised loop misses GM >= 6 dB or PM >= 45 deg; the margins of the result are reported.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Callable
+
+import numpy as np
+
+from ..dynamics.compile import (G_CUTOFF, G_D, G_I, G_ILIM, G_OUTER, G_P, LOOPS, N_GAIN,
+                                NO_LIMIT, SimOptions, gains_vector, options_vector)
+from ..dynamics.kernel import N_CHANNELS, run_batch
+from ..signals import Scenario, load_scenario
+from ..sim import _response_columns, compiled, hover_state, plant_arrays
+from ..vehicle import Controller, Vehicle
+from . import costs
+from .margins import REQUIRED_GM_DB, REQUIRED_PM_DEG, loop_margins
+from .optimise import search
+from .robust import Perturbation, perturb, robust_set
+
+AXIS_LOOPS = ("roll", "pitch", "yaw")
+MARGIN_PENALTY = 2.0
+
+
+@dataclass(frozen=True)
+class Stage:
+    """One tuning stage: which gains move, within which bounds, on which run."""
+
+    name: str
+    loop: str | None              # the loop whose margins are checked (None: merged)
+    plant: str                    # kernel plant
+    scenario: Scenario
+    inner_only: bool
+    axes: tuple[str, ...]         # axes whose tracking is scored
+    params: tuple[str, ...]       # names, for reports
+    bounds: tuple[tuple[float, float], ...]
+    to_gains: Callable[[np.ndarray, np.ndarray], np.ndarray]  # (x (c, p), base (32,)) -> (c, 32)
+    start: np.ndarray             # parameters of the gains the stage starts from
+    noise_scale: float = 1.0
+    margin: str = "inner"         # which loop's margins: inner or outer
+
+
+def _scenario(name, duration, signals, plant="axis", axis=None) -> Scenario:
+    return Scenario.from_dict({"name": name, "duration_s": duration, "plant": plant,
+                               "axis": axis, "signals": signals})
+
+
+def _set(indices):
+    def to_gains(x, base):
+        g = np.repeat(base[None, :], len(x), axis=0)
+        g[:, list(indices)] = x
+        return g
+    return to_gains
+
+
+def axis_stages(vehicle: Vehicle, loop: str, base: np.ndarray) -> list[Stage]:
+    """The inner then outer stage of one loop, bounds scaled by its inertia (or mass)."""
+    k = LOOPS.index(loop)
+    b = k * N_GAIN
+    if loop == "vertical":
+        m = vehicle.mass_kg
+        inner = Stage(
+            "vertical.velocity", loop, "vertical",
+            _scenario("climb-rate doublet", 3.0, {"altitude": {
+                "type": "doublet", "t0_s": 0.3, "width_s": 1.0, "amplitude_m": 1.0}}, axis="vertical"),
+            True, ("vertical",), ("p", "i"), ((0.5 * m, 10.0 * m), (0.0, 5.0 * m)),
+            _set((b + G_P, b + G_I)), base[[b + G_P, b + G_I]])
+        outer = Stage(
+            "vertical.altitude", loop, "vertical",
+            _scenario("altitude step", 4.0, {"altitude": {
+                "type": "step", "t0_s": 0.3, "amplitude_m": 1.0}}, axis="vertical"),
+            False, ("vertical",), ("p",), ((0.3, 3.0),), _set((b + G_OUTER,)),
+            base[[b + G_OUTER]], margin="outer")
+        return [inner, outer]
+    inertia = vehicle.inertia[k, k]
+    yaw = loop == "yaw"
+    rate_amp, width, dur = (28.6, 0.6, 2.0) if yaw else (57.3, 0.4, 1.5)
+    names = ("p", "i") if yaw else ("p", "i", "d")
+    idx = (b + G_P, b + G_I) if yaw else (b + G_P, b + G_I, b + G_D)
+    bounds = ((1.0 * inertia, 40.0 * inertia), (0.0, 40.0 * inertia))
+    if not yaw:
+        bounds += ((0.0, 0.6 * inertia),)
+    inner = Stage(f"{loop}.rate", loop, loop,
+                  _scenario(f"{loop}-rate doublet", dur, {loop: {
+                      "type": "doublet", "t0_s": 0.2, "width_s": width, "amplitude_deg": rate_amp}},
+                      axis=loop),
+                  True, (loop,), names, bounds, _set(idx), base[list(idx)])
+    step, dur = (20.0, 3.0) if yaw else (10.0, 2.0)
+    outer = Stage(f"{loop}.angle", loop, loop,
+                  _scenario(f"{loop} step", dur, {loop: {
+                      "type": "step", "t0_s": 0.2, "amplitude_deg": step}}, axis=loop),
+                  False, (loop,), ("p",), ((1.0, 15.0),), _set((b + G_OUTER,)),
+                  base[[b + G_OUTER]], margin="outer")
+    return [inner, outer]
+
+
+def merged_stage(base: np.ndarray, noise_scale: float = 1.2) -> Stage:
+    """Per-loop scale factors (inner PID, outer P) of the per-axis gains, full plant."""
+    def to_gains(x, base_g):
+        g = np.repeat(base_g[None, :], len(x), axis=0)
+        for k in range(4):
+            b = k * N_GAIN
+            for gi in (G_P, G_I, G_D):
+                g[:, b + gi] = base_g[b + gi] * x[:, 2 * k]
+            g[:, b + G_OUTER] = base_g[b + G_OUTER] * x[:, 2 * k + 1]
+        return g
+    params = tuple(f"{lp}.{part}_scale" for lp in LOOPS for part in ("inner", "outer"))
+    return Stage("merged", None, "full", load_scenario("full-manoeuvre"), False,
+                 ("roll", "pitch", "yaw", "vertical"), params, ((0.6, 1.5),) * 8, to_gains,
+                 np.ones(8), noise_scale=noise_scale)
+
+
+class StageEvaluator:
+    """Scores gain candidates of one stage over the robust set: a pure function of arrays,
+    (candidates, parameters) -> worst-case cost, so a population can be farmed out."""
+
+    def __init__(self, vehicle: Vehicle, stage: Stage, base: np.ndarray,
+                 perturbations: list[Perturbation], *, seed: int = 0,
+                 weights: costs.CostWeights = costs.CostWeights(), options: SimOptions | None = None,
+                 quantile: float = 1.0):
+        self.vehicle, self.stage, self.base, self.weights = vehicle, stage, base, weights
+        self.quantile = quantile
+        cv = compiled(vehicle)
+        self.cv = cv
+        rate = vehicle.spec.loop_rate_hz
+        self.dt = 1.0 / rate
+        t = stage.scenario.time(rate)
+        ref = stage.scenario.reference(t)
+        self.reference = np.column_stack([ref[k] for k in
+                                          ("roll_rad", "pitch_rad", "yaw_rad", "altitude_m")])
+        opts = options or SimOptions()
+        opts = SimOptions(**{**opts.__dict__, "inner_only": stage.inner_only,
+                             "noise_scale": opts.noise_scale * stage.noise_scale})
+        self.options = opts
+        base_opt = options_vector(cv, stage.plant, rate, len(t) * self.dt, opts,
+                                  vehicle.spec.sensors.gyro_cutoff_hz)
+        self.runs = []
+        att, rt, alt, vz = cv.noise_sd
+        sd = np.array([att] * 3 + [rt] * 3 + [alt, vz]) * opts.noise_scale
+        if stage.plant.startswith("stand") and cv.stand is not None:
+            sd = sd * cv.stand[5]
+        if not opts.noise:
+            sd[:] = 0.0
+        for p in perturbations:
+            pcv, o = perturb(cv, base_opt, p)
+            draws = np.random.default_rng(seed + 1000 * p.seed).standard_normal((len(t), N_CHANNELS))
+            self.runs.append((plant_arrays(pcv), o, draws, sd))
+        self.state0 = hover_state(self.reference, stage.inner_only)
+        self.perturbations = perturbations
+        lag = cv.motor_lag_s if opts.motor_lag and cv.motor_lag_s else None
+        self.lag = None if lag is None else 0.5 * (lag[0] + lag[1])
+
+    def simulate(self, gains: np.ndarray):
+        """Run every candidate on every variation: (true (c, v, n, 8), steps, effort,
+        command noise, saturated steps), each (c, v)."""
+        c, n, v = len(gains), len(self.reference), len(self.runs)
+        true = np.zeros((c, v, n, N_CHANNELS))
+        out = [np.zeros((c, v), dtype=np.int64), np.zeros((c, v), dtype=np.int64),
+               np.zeros((c, v)), np.zeros((c, v)), np.zeros((c, v), dtype=np.int64)]
+        g = np.ascontiguousarray(gains)
+        for j, (arrays, o, draws, sd) in enumerate(self.runs):
+            steps, stable = np.zeros(c, dtype=np.int64), np.zeros(c, dtype=np.int64)
+            eff, noise, sat = np.zeros(c), np.zeros(c), np.zeros(c, dtype=np.int64)
+            tr = np.zeros((c, n, N_CHANNELS))
+            run_batch(arrays, g, o, self.reference, draws, sd, self.state0, tr, steps, stable,
+                      eff, noise, sat)
+            true[:, j] = tr
+            for arr, val in zip(out, (steps, stable, eff, noise, sat)):
+                arr[:, j] = val
+        return true, out
+
+    def cost_matrix(self, gains: np.ndarray) -> np.ndarray:
+        """Composite cost of every candidate on every variation, (c, v)."""
+        true, (steps, stable, eff, noise, sat) = self.simulate(gains)
+        total = np.zeros(steps.shape)
+        for axis in self.stage.axes:
+            rc, oc, sign = _response_columns(axis, self.stage.inner_only)
+            r = self.reference[:, rc]
+            for j in range(len(self.runs)):
+                total[:, j] += costs.composite(
+                    r, sign * true[:, j, :, oc], self.dt, steps=steps[:, j],
+                    n_motors=self.cv.n_motors, effort=eff[:, j], command_noise=noise[:, j],
+                    saturated_steps=sat[:, j], weights=self.weights)
+        total[~stable.astype(bool)] = np.inf
+        return total
+
+    def margin_penalty(self, gains: np.ndarray) -> np.ndarray:
+        loop = self.stage.loop
+        if loop is None:
+            return np.zeros(len(gains))
+        scale = self.vehicle.mass_kg if loop == "vertical" else self.vehicle.inertia[
+            LOOPS.index(loop), LOOPS.index(loop)]
+        out = np.zeros(len(gains))
+        for i, g in enumerate(gains):
+            m = loop_margins(scale, g, loop, dt=self.dt, lag_s=self.lag,
+                             gyro_cutoff_hz=self.vehicle.spec.sensors.gyro_cutoff_hz,
+                             compute_delay=self.options.compute_delay, which=self.stage.margin)
+            out[i] = MARGIN_PENALTY * (max(0.0, REQUIRED_GM_DB - m.gain_margin_db) / REQUIRED_GM_DB
+                                       + max(0.0, REQUIRED_PM_DEG - m.phase_margin_deg)
+                                       / REQUIRED_PM_DEG)
+        return out
+
+    def aggregate(self, matrix: np.ndarray) -> np.ndarray:
+        if self.quantile >= 1.0:
+            return matrix.max(axis=1)
+        return np.quantile(matrix, self.quantile, axis=1)
+
+    def __call__(self, x: np.ndarray) -> np.ndarray:
+        gains = self.stage.to_gains(np.atleast_2d(x), self.base)
+        return self.aggregate(self.cost_matrix(gains)) + self.margin_penalty(gains)
+
+
+@dataclass
+class StageResult:
+    """What one stage found, against the gains it started from."""
+
+    name: str
+    params: dict
+    cost_start: float
+    cost: float
+    ise_start: dict
+    ise: dict
+    stable_everywhere: bool
+    unstable_variations: list
+    history: list
+    evaluations: int
+    seconds: float
+    scenario: str
+
+
+@dataclass
+class TuneResult:
+    """The gains a tuning produced, every stage's result, margins and notes."""
+
+    gains: np.ndarray
+    start: np.ndarray
+    controller: Controller
+    stages: list = field(default_factory=list)
+    margins: dict = field(default_factory=dict)
+    stand: dict | None = None
+    notes: list = field(default_factory=list)
+    seconds: float = 0.0
+    robust: list = field(default_factory=list)
+
+
+def controller_from_vector(g: np.ndarray, template: Controller | None) -> Controller:
+    """A Controller with the gains of a vector (filters and limits as in the vector)."""
+    doc = {"structure": "cascade"}
+    for k, loop in enumerate(LOOPS):
+        b = k * N_GAIN
+        inner = {"p": float(g[b + G_P]), "i": float(g[b + G_I]), "d": float(g[b + G_D])}
+        if g[b + G_CUTOFF] > 0:
+            inner["d_cutoff_hz"] = float(g[b + G_CUTOFF])
+        if g[b + G_ILIM] < NO_LIMIT:
+            inner["i_limit"] = float(g[b + G_ILIM])
+        if g[b + 7] < NO_LIMIT:
+            inner["output_limit"] = float(g[b + 7])
+        if g[b + 4] > 0:
+            inner["ff"] = float(g[b + 4])
+        if loop == "vertical":
+            doc[loop] = {"altitude": {"p": float(g[b + G_OUTER])}, "velocity": inner}
+        else:
+            doc[loop] = {"angle": {"p": float(g[b + G_OUTER])}, "rate": inner}
+    return Controller.model_validate(doc)
+
+
+def starting_gains(vehicle: Vehicle) -> np.ndarray:
+    """The vehicle file's gains, or conservative ones scaled by inertia and mass."""
+    if vehicle.spec.controller is not None:
+        g = gains_vector(vehicle.spec.controller)
+        missing = [lp for lp in LOOPS if getattr(vehicle.spec.controller, lp) is None]
+    else:
+        g, missing = gains_vector(None), list(LOOPS)
+    for loop in missing:
+        k = LOOPS.index(loop)
+        b = k * N_GAIN
+        if loop == "vertical":
+            m = vehicle.mass_kg
+            g[b + G_OUTER], g[b + G_P], g[b + G_I], g[b + G_ILIM] = 1.0, 3 * m, 1 * m, 4 * m
+        else:
+            inertia = vehicle.inertia[k, k]
+            g[b + G_OUTER], g[b + G_P], g[b + G_I] = (3.0 if loop == "yaw" else 5.0), 10 * inertia, 5 * inertia
+            g[b + G_D] = 0.0 if loop == "yaw" else 0.2 * inertia
+            g[b + G_CUTOFF] = 0.0 if loop == "yaw" else 30.0
+            g[b + G_ILIM] = 5 * inertia
+    return g
+
+
+def tune(vehicle: Vehicle, *, stages: str = "all", loops=LOOPS, budget: int = 12,
+         seed: int = 0, robust: str = "cautious", noise_inflation: float = 1.2,
+         start: np.ndarray | None = None, weights: costs.CostWeights = costs.CostWeights(),
+         progress: Callable[[str, int, float], None] | None = None) -> TuneResult:
+    """Tune a vehicle's gains by the sequential procedure.
+
+    Parameters
+    ----------
+    stages : {"axis", "stand", "full", "all"}
+    loops : loops of the axis stage (default all four)
+    budget : generations of the global search per stage (0: only score the start gains)
+    robust : ``cautious`` (worst case over the robust set) or ``nominal``
+    noise_inflation : noise factor of the merged stage
+    start : starting gains vector (default the vehicle file's)
+    progress : called with (stage, generation, best cost)
+    """
+    t0 = time.perf_counter()
+    perts = robust_set(robust)
+    g0 = starting_gains(vehicle) if start is None else np.asarray(start, dtype=float)
+    g = g0.copy()
+    result = TuneResult(gains=g, start=g0, controller=None, robust=[p.name for p in perts])
+    plan = []
+    if stages in ("axis", "all"):
+        for loop in loops:
+            plan += [("axis", loop, i) for i in range(2)]
+    if stages in ("full", "all"):
+        plan.append(("full", None, 0))
+    for kind, loop, i in plan:
+        stage = axis_stages(vehicle, loop, g)[i] if kind == "axis" else merged_stage(g, noise_inflation)
+        ev = StageEvaluator(vehicle, stage, g, perts, seed=seed, weights=weights)
+        ts = time.perf_counter()
+        start_cost = float(ev(stage.start[None])[0])
+        if budget > 0:
+            res = search(ev, stage.bounds, seed=seed, maxiter=budget, x0=stage.start,
+                         popsize=max(4, 12 // len(stage.bounds)),
+                         progress=(lambda k, c, n=stage.name: progress(n, k, c)) if progress else None)
+            x, cost, hist, nev = res.x, res.cost, res.history, res.evaluations
+            if not cost < start_cost:
+                x, cost = stage.start, start_cost  # never worse than where it started
+        else:
+            x, cost, hist, nev = stage.start, start_cost, [], 1
+        new = stage.to_gains(x[None], g)[0]
+        mats = ev.cost_matrix(np.vstack([g, new]))
+        ise_start, ise_new = _ise(ev, g), _ise(ev, new)
+        unstable = [p.name for p, c in zip(perts, mats[1]) if not np.isfinite(c)]
+        result.stages.append(StageResult(
+            stage.name, dict(zip(stage.params, map(float, x))), start_cost, float(cost),
+            ise_start, ise_new, not unstable, unstable, hist, nev,
+            time.perf_counter() - ts, stage.scenario.name))
+        g = new
+    if stages in ("stand", "all") and vehicle.spec.stand is not None:
+        result.stand = _stand(vehicle, g, seed)
+    result.gains = g
+    result.controller = controller_from_vector(g, vehicle.spec.controller)
+    result.margins = all_margins(vehicle, g)
+    for loop, m in result.margins.items():
+        for part in ("inner", "outer"):
+            if not m[part]["ok"]:
+                result.notes.append(
+                    f"{loop} {part} loop misses the required margins (GM >= {REQUIRED_GM_DB:g} dB, "
+                    f"PM >= {REQUIRED_PM_DEG:g} deg): GM {_fmt(m[part]['gain_margin_db'])} dB, "
+                    f"PM {_fmt(m[part]['phase_margin_deg'])} deg")
+    for s in result.stages:
+        if not s.stable_everywhere:
+            result.notes.append(f"stage {s.name}: unstable on {', '.join(s.unstable_variations)}")
+    result.seconds = time.perf_counter() - t0
+    return result
+
+
+def _fmt(v):
+    return "inf" if v is None else f"{v:.1f}"
+
+
+def _ise(ev: StageEvaluator, gains: np.ndarray) -> dict:
+    """ISE per scored axis on the nominal variation (inf when unstable)."""
+    true, (steps, stable, *_) = ev.simulate(gains[None])
+    out = {}
+    for axis in ev.stage.axes:
+        rc, oc, sign = _response_columns(axis, ev.stage.inner_only)
+        v = costs.ise(ev.reference[:, rc], sign * true[:, 0, :, oc], ev.dt, steps[:, 0])[0]
+        out[axis] = float(v) if stable[0, 0] else float("inf")
+    return out
+
+
+def all_margins(vehicle: Vehicle, g: np.ndarray) -> dict:
+    """Inner and outer margins of every loop that has gains."""
+    cv = compiled(vehicle)
+    lag = None if cv.motor_lag_s is None else 0.5 * sum(cv.motor_lag_s)
+    out = {}
+    for k, loop in enumerate(LOOPS):
+        if g[k * N_GAIN + G_P] <= 0:
+            continue
+        scale = vehicle.mass_kg if loop == "vertical" else vehicle.inertia[k, k]
+        inner, outer = loop_margins(scale, g, loop, dt=1 / vehicle.spec.loop_rate_hz, lag_s=lag,
+                                    gyro_cutoff_hz=vehicle.spec.sensors.gyro_cutoff_hz)
+        out[loop] = {"inner": inner.to_dict(), "outer": outer.to_dict()}
+    return out
+
+
+def _stand(vehicle: Vehicle, g: np.ndarray, seed: int) -> dict:
+    """The predicted stand tracking of the tuned gains: a step on the stand's axis."""
+    from ..sim import simulate
+
+    axis = vehicle.spec.stand.axis
+    sc = _scenario(f"stand {axis} step", 4.0, {axis: {"type": "step", "t0_s": 0.5,
+                                                      "amplitude_deg": 10.0}}, plant="stand",
+                   axis=axis)
+    tr = simulate(vehicle, sc, g, plant="stand", seed=seed)
+    ref, y = tr.response(axis)
+    return {"axis": axis, "stable": tr.stable, "scenario": sc.name,
+            **costs.report(ref, y, tr.time[1] - tr.time[0]), "trajectory": tr}

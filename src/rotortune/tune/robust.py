@@ -1,0 +1,77 @@
+"""The robust set: the plant variations every candidate is scored on.
+
+A cautious tuning does not rely on an exact model: each candidate runs on the nominal
+vehicle and on perturbed ones (mass +-10 %, inertia +-20 %, battery full to empty, motor lag
++-50 %), each with its own noise seed, and is scored by its worst case. Only the plant is
+perturbed: the controller keeps the nominal hover thrust and mixer, as the real one would.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from ..dynamics.compile import O_FALL, O_LAG, O_RISE, O_V0, CompiledVehicle
+
+
+@dataclass(frozen=True)
+class Perturbation:
+    """One variation of the plant.
+
+    Attributes
+    ----------
+    name : str
+    mass_scale, inertia_scale, lag_scale : float
+        Factors on the vehicle's mass, inertia tensor and motor time constants.
+    battery : {"full", "empty"}
+    seed : int
+        Offset of the noise seed for this variation.
+    """
+
+    name: str
+    mass_scale: float = 1.0
+    inertia_scale: float = 1.0
+    battery: str = "full"
+    lag_scale: float = 1.0
+    seed: int = 0
+
+
+def robust_set(kind: str = "cautious", *, mass=0.10, inertia=0.20, lag=0.50) -> list[Perturbation]:
+    """The variations a candidate is scored on.
+
+    ``nominal``: the vehicle as described. ``cautious`` (default): nominal, each factor at
+    both ends (mass, inertia, lag) and the empty battery, and the two corners where they
+    all act together (heavy, sluggish, flat battery; light and quick).
+    """
+    nominal = [Perturbation("nominal")]
+    if kind == "nominal":
+        return nominal
+    if kind != "cautious":
+        raise ValueError(f"unknown robust set '{kind}' (nominal, cautious)")
+    return nominal + [
+        Perturbation("mass +", mass_scale=1 + mass, seed=1),
+        Perturbation("mass -", mass_scale=1 - mass, seed=2),
+        Perturbation("inertia +", inertia_scale=1 + inertia, seed=3),
+        Perturbation("inertia -", inertia_scale=1 - inertia, seed=4),
+        Perturbation("battery empty", battery="empty", seed=5),
+        Perturbation("lag +", lag_scale=1 + lag, seed=6),
+        Perturbation("lag -", lag_scale=1 - lag, seed=7),
+        Perturbation("heavy, sluggish, empty", mass_scale=1 + mass, inertia_scale=1 + inertia,
+                     battery="empty", lag_scale=1 + lag, seed=8),
+        Perturbation("light, quick", mass_scale=1 - mass, inertia_scale=1 - inertia,
+                     lag_scale=1 - lag, seed=9),
+    ]
+
+
+def perturb(cv: CompiledVehicle, options: np.ndarray, p: Perturbation):
+    """(plant arrays' vehicle, options) of a variation; hover thrust and mixer stay nominal."""
+    inertia = cv.inertia * p.inertia_scale
+    pcv = replace(cv, mass_kg=cv.mass_kg * p.mass_scale, inertia=inertia,
+                  inertia_inv=np.linalg.inv(inertia))
+    o = options.copy()
+    if p.battery == "empty":
+        o[O_V0] = cv.voltage_empty_v
+    if o[O_LAG] > 0:
+        o[O_RISE] *= p.lag_scale
+        o[O_FALL] *= p.lag_scale
+    return pcv, o
