@@ -30,7 +30,8 @@ PLANTS = {"roll": 0, "pitch": 1, "yaw": 2, "vertical": 3, "stand-roll": 4, "stan
 # ---- options vector
 (O_PLANT, O_DT, O_SUBSTEPS, O_LAG, O_RISE, O_FALL, O_VMODE, O_V0, O_V1, O_RINT, O_GYRO_HZ,
  O_DELAY, O_ANGLE_LIM, O_RATE_LIM, O_VISCOUS, O_COULOMB, O_STAND_I, O_PIVOT_X, O_PIVOT_Y,
- O_PIVOT_Z, O_DURATION, O_RATE_SP_LIM, O_VZ_SP_LIM, O_INNER_ONLY, N_OPTIONS) = range(25)
+ O_PIVOT_Z, O_DURATION, O_RATE_SP_LIM, O_VZ_SP_LIM, O_INNER_ONLY, O_MASS_SCALE,
+ O_INERTIA_SCALE, N_OPTIONS) = range(27)
 VOLTAGE_MODES = {"constant": 0, "sag": 1, "linear": 2}
 
 
@@ -230,6 +231,8 @@ def options_vector(cv: CompiledVehicle, plant: str, loop_rate_hz: float, duratio
     o[O_RATE_SP_LIM] = opts.rate_setpoint_limit_rad_s
     o[O_VZ_SP_LIM] = opts.vertical_speed_limit_m_s
     o[O_INNER_ONLY] = 1.0 if opts.inner_only else 0.0
+    o[O_MASS_SCALE] = 1.0      # plant variations (tune.robust): the controller keeps the
+    o[O_INERTIA_SCALE] = 1.0   # nominal hover thrust and mixer
     if plant.startswith("stand"):
         if cv.stand is None:
             raise ValueError("the vehicle file has no stand section")

@@ -21,7 +21,8 @@ from ..propulsion.compiled import unit_forces
 from ..units import G0
 from .compile import (G_CUTOFF, G_D, G_FF, G_I, G_ILIM, G_OLIM, G_OUTER, G_P, N_GAIN, O_ANGLE_LIM,
                       O_COULOMB, O_DELAY, O_DT, O_DURATION, O_FALL, O_GYRO_HZ, O_LAG, O_PIVOT_X,
-                      O_INNER_ONLY, O_PLANT, O_RATE_LIM, O_RATE_SP_LIM, O_RINT, O_RISE,
+                      O_INERTIA_SCALE, O_INNER_ONLY, O_MASS_SCALE, O_PLANT, O_RATE_LIM,
+                      O_RATE_SP_LIM, O_RINT, O_RISE,
                       O_STAND_I, O_SUBSTEPS, O_V0, O_V1, O_VISCOUS, O_VMODE, O_VZ_SP_LIM)
 
 _FAST = {"contract", "arcp", "reassoc", "afn"}  # never nnan/ninf: divergence checks need NaN
@@ -117,6 +118,10 @@ def run(plant_arrays, gains, options, reference, noise, noise_sd, state0, duty_i
     (mass, inertia, inertia_inv, uparams, uoff, umotors, ucoax, uarm, uaxis, uspin, pinv,
      act_unit, act_torque, volts, tmax, single_tab, coax_tab, qrange, coax_base, hover_thrust,
      n_motors) = plant_arrays
+    # plant variations: the true mass and inertia, not what the controller assumes
+    mass = mass * options[O_MASS_SCALE]
+    inertia = inertia * options[O_INERTIA_SCALE]
+    inertia_inv = inertia_inv / options[O_INERTIA_SCALE]
     n = reference.shape[0]
     n_units = ucoax.shape[0]
     n_act = pinv.shape[0]
@@ -407,3 +412,19 @@ def run_batch(plant_arrays, gains, options, reference, noise, noise_sd, state0, 
         r = run(plant_arrays, gains[c], options, reference, noise, noise_sd, state0, empty2,
                 empty2, rec_true[c], empty2, empty2, empty1, empty_i)
         steps[c], stable[c], effort[c], cmd_noise[c], sat_steps[c] = r
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def run_variations(plant_arrays, gains, options, reference, noise, noise_sd, state0, rec_true,
+                   steps, stable, effort, cmd_noise, sat_steps):
+    """Every candidate (rows of `gains`) on every plant variation (rows of `options`, with
+    their own `noise` draws) in one parallel call; outputs are (candidates, variations, ...)."""
+    empty2 = np.zeros((0, 0))
+    empty1 = np.zeros(0)
+    empty_i = np.zeros(0, dtype=np.int8)
+    nc, nv = gains.shape[0], options.shape[0]
+    for job in prange(nc * nv):
+        c, v = job // nv, job % nv
+        r = run(plant_arrays, gains[c], options[v], reference, noise[v], noise_sd, state0,
+                empty2, empty2, rec_true[c, v], empty2, empty2, empty1, empty_i)
+        steps[c, v], stable[c, v], effort[c, v], cmd_noise[c, v], sat_steps[c, v] = r

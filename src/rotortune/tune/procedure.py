@@ -20,7 +20,7 @@ import numpy as np
 
 from ..dynamics.compile import (G_CUTOFF, G_D, G_I, G_ILIM, G_OUTER, G_P, LOOPS, N_GAIN,
                                 NO_LIMIT, SimOptions, gains_vector, options_vector)
-from ..dynamics.kernel import N_CHANNELS, run_batch
+from ..dynamics.kernel import N_CHANNELS, run_variations
 from ..signals import Scenario, load_scenario
 from ..sim import _response_columns, compiled, hover_state, plant_arrays
 from ..vehicle import Controller, Vehicle
@@ -31,6 +31,9 @@ from .robust import Perturbation, perturb, robust_set
 
 AXIS_LOOPS = ("roll", "pitch", "yaw")
 MARGIN_PENALTY = 2.0
+# Short tuning manoeuvres cannot reward the integrator's rejection of steady disturbances
+# (asymmetry, battery sag, wind), so it is kept at no less than this share of its start.
+_I_FLOOR = 0.5
 
 
 @dataclass(frozen=True)
@@ -74,7 +77,8 @@ def axis_stages(vehicle: Vehicle, loop: str, base: np.ndarray) -> list[Stage]:
             "vertical.velocity", loop, "vertical",
             _scenario("climb-rate doublet", 3.0, {"altitude": {
                 "type": "doublet", "t0_s": 0.3, "width_s": 1.0, "amplitude_m": 1.0}}, axis="vertical"),
-            True, ("vertical",), ("p", "i"), ((0.5 * m, 10.0 * m), (0.0, 5.0 * m)),
+            True, ("vertical",), ("p", "i"),
+            ((0.5 * m, 10.0 * m), (min(_I_FLOOR * base[b + G_I], 5.0 * m), 5.0 * m)),
             _set((b + G_P, b + G_I)), base[[b + G_P, b + G_I]])
         outer = Stage(
             "vertical.altitude", loop, "vertical",
@@ -88,7 +92,8 @@ def axis_stages(vehicle: Vehicle, loop: str, base: np.ndarray) -> list[Stage]:
     rate_amp, width, dur = (28.6, 0.6, 2.0) if yaw else (57.3, 0.4, 1.5)
     names = ("p", "i") if yaw else ("p", "i", "d")
     idx = (b + G_P, b + G_I) if yaw else (b + G_P, b + G_I, b + G_D)
-    bounds = ((1.0 * inertia, 40.0 * inertia), (0.0, 40.0 * inertia))
+    bounds = ((1.0 * inertia, 40.0 * inertia),
+              (min(_I_FLOOR * base[b + G_I], 40.0 * inertia), 40.0 * inertia))
     if not yaw:
         bounds += ((0.0, 0.6 * inertia),)
     inner = Stage(f"{loop}.rate", loop, loop,
@@ -145,39 +150,31 @@ class StageEvaluator:
         self.options = opts
         base_opt = options_vector(cv, stage.plant, rate, len(t) * self.dt, opts,
                                   vehicle.spec.sensors.gyro_cutoff_hz)
-        self.runs = []
         att, rt, alt, vz = cv.noise_sd
         sd = np.array([att] * 3 + [rt] * 3 + [alt, vz]) * opts.noise_scale
         if stage.plant.startswith("stand") and cv.stand is not None:
             sd = sd * cv.stand[5]
         if not opts.noise:
             sd[:] = 0.0
-        for p in perturbations:
-            pcv, o = perturb(cv, base_opt, p)
-            draws = np.random.default_rng(seed + 1000 * p.seed).standard_normal((len(t), N_CHANNELS))
-            self.runs.append((plant_arrays(pcv), o, draws, sd))
+        self.arrays = plant_arrays(cv)
+        self.options_v = np.array([perturb(cv, base_opt, p) for p in perturbations])
+        self.noise = np.array([np.random.default_rng(seed + 1000 * p.seed).standard_normal(
+            (len(t), N_CHANNELS)) for p in perturbations])
+        self.sd = sd
         self.state0 = hover_state(self.reference, stage.inner_only)
         self.perturbations = perturbations
         lag = cv.motor_lag_s if opts.motor_lag and cv.motor_lag_s else None
         self.lag = None if lag is None else 0.5 * (lag[0] + lag[1])
 
     def simulate(self, gains: np.ndarray):
-        """Run every candidate on every variation: (true (c, v, n, 8), steps, effort,
-        command noise, saturated steps), each (c, v)."""
-        c, n, v = len(gains), len(self.reference), len(self.runs)
+        """Run every candidate on every variation in one parallel call: (true (c, v, n, 8),
+        [steps, stable, effort, command noise, saturated steps], each (c, v))."""
+        c, n, v = len(gains), len(self.reference), len(self.options_v)
         true = np.zeros((c, v, n, N_CHANNELS))
         out = [np.zeros((c, v), dtype=np.int64), np.zeros((c, v), dtype=np.int64),
                np.zeros((c, v)), np.zeros((c, v)), np.zeros((c, v), dtype=np.int64)]
-        g = np.ascontiguousarray(gains)
-        for j, (arrays, o, draws, sd) in enumerate(self.runs):
-            steps, stable = np.zeros(c, dtype=np.int64), np.zeros(c, dtype=np.int64)
-            eff, noise, sat = np.zeros(c), np.zeros(c), np.zeros(c, dtype=np.int64)
-            tr = np.zeros((c, n, N_CHANNELS))
-            run_batch(arrays, g, o, self.reference, draws, sd, self.state0, tr, steps, stable,
-                      eff, noise, sat)
-            true[:, j] = tr
-            for arr, val in zip(out, (steps, stable, eff, noise, sat)):
-                arr[:, j] = val
+        run_variations(self.arrays, np.ascontiguousarray(gains), self.options_v, self.reference,
+                       self.noise, self.sd, self.state0, true, *out)
         return true, out
 
     def cost_matrix(self, gains: np.ndarray) -> np.ndarray:
@@ -187,7 +184,7 @@ class StageEvaluator:
         for axis in self.stage.axes:
             rc, oc, sign = _response_columns(axis, self.stage.inner_only)
             r = self.reference[:, rc]
-            for j in range(len(self.runs)):
+            for j in range(len(self.options_v)):
                 total[:, j] += costs.composite(
                     r, sign * true[:, j, :, oc], self.dt, steps=steps[:, j],
                     n_motors=self.cv.n_motors, effort=eff[:, j], command_noise=noise[:, j],
@@ -330,8 +327,10 @@ def tune(vehicle: Vehicle, *, stages: str = "all", loops=LOOPS, budget: int = 12
         ts = time.perf_counter()
         start_cost = float(ev(stage.start[None])[0])
         if budget > 0:
-            res = search(ev, stage.bounds, seed=seed, maxiter=budget, x0=stage.start,
-                         popsize=max(4, 12 // len(stage.bounds)),
+            merged = kind == "full"
+            res = search(ev, stage.bounds, seed=seed, maxiter=max(1, budget // 2) if merged else budget,
+                         x0=stage.start, popsize=3 if merged else max(4, 12 // len(stage.bounds)),
+                         polish_evaluations=20 if merged else 40,
                          progress=(lambda k, c, n=stage.name: progress(n, k, c)) if progress else None)
             x, cost, hist, nev = res.x, res.cost, res.history, res.evaluations
             if not cost < start_cost:

@@ -7,11 +7,12 @@ perturbed: the controller keeps the nominal hover thrust and mixer, as the real 
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numpy as np
 
-from ..dynamics.compile import O_FALL, O_LAG, O_RISE, O_V0, CompiledVehicle
+from ..dynamics.compile import (O_FALL, O_INERTIA_SCALE, O_LAG, O_MASS_SCALE, O_RISE, O_V0,
+                                CompiledVehicle)
 
 
 @dataclass(frozen=True)
@@ -63,15 +64,15 @@ def robust_set(kind: str = "cautious", *, mass=0.10, inertia=0.20, lag=0.50) -> 
     ]
 
 
-def perturb(cv: CompiledVehicle, options: np.ndarray, p: Perturbation):
-    """(plant arrays' vehicle, options) of a variation; hover thrust and mixer stay nominal."""
-    inertia = cv.inertia * p.inertia_scale
-    pcv = replace(cv, mass_kg=cv.mass_kg * p.mass_scale, inertia=inertia,
-                  inertia_inv=np.linalg.inv(inertia))
+def perturb(cv: CompiledVehicle, options: np.ndarray, p: Perturbation) -> np.ndarray:
+    """The options vector of a variation (the kernel scales the true mass and inertia; the
+    controller's hover thrust and mixer stay nominal)."""
     o = options.copy()
+    o[O_MASS_SCALE] *= p.mass_scale
+    o[O_INERTIA_SCALE] *= p.inertia_scale
     if p.battery == "empty":
         o[O_V0] = cv.voltage_empty_v
     if o[O_LAG] > 0:
         o[O_RISE] *= p.lag_scale
         o[O_FALL] *= p.lag_scale
-    return pcv, o
+    return o
