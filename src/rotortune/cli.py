@@ -412,6 +412,111 @@ def sim(
     _run(body)
 
 
+# --------------------------------------------------------------------------------- tune
+class StageChoice(str, Enum):
+    axis = "axis"
+    stand = "stand"
+    full = "full"
+    all = "all"
+
+
+@app.command("tune")
+def tune_cmd(
+    vehicle: str = typer.Argument(..., help="vehicle.yaml, or a bundled name: kruk, falcon-v5."),
+    stage: StageChoice = typer.Option(StageChoice.all, help="axis, stand, full or all."),
+    axis: Optional[List[str]] = typer.Option(None, help="Loops of the axis stage (repeat): "
+                                             "roll, pitch, yaw, vertical; default all."),
+    budget: int = typer.Option(12, min=0, max=200, help="Generations of the global search per "
+                               "stage; 0 scores the starting gains only (manual tuning)."),
+    seed: int = typer.Option(0, help="Seed of the search and of the noise."),
+    robust: str = typer.Option("cautious", help="cautious (worst case over the robust set) "
+                               "or nominal."),
+    gains: Optional[Path] = typer.Option(None, help="Start from these gains (a 'controller:' "
+                                         "file) instead of the vehicle file's."),
+    set_: Optional[List[str]] = typer.Option(None, "--set", help="Override a starting gain, "
+                                             "e.g. --set roll.rate.p=0.12 (repeat)."),
+    out_path: Path = typer.Option(Path("gains.yaml"), "--out", help="Gains file to write."),
+    report: Optional[Path] = typer.Option(None, help="Folder for the tuning report "
+                                          "[default: <out>-report/]."),
+    as_json: bool = typer.Option(False, "--json", help="Print one JSON summary on stdout."),
+) -> None:
+    """Tune the gains: per axis (rate, then angle loop), on the stand, then merged.
+
+    Examples:
+
+      rotortune tune kruk --out kruk-gains.yaml
+
+      rotortune tune vehicle.yaml --stage axis --axis roll --budget 20 --json
+
+      rotortune tune kruk --set roll.rate.p=3.5 --budget 0      # score hand-set gains
+    """
+    def body():
+        from rich.progress import Progress
+
+        from .dynamics.compile import gains_vector
+        from .sim import load_gains
+        from .tune.output import apply_overrides, summary, write_gains, write_report
+        from .tune.procedure import tune
+        from .vehicle import load_vehicle
+
+        if robust not in ("cautious", "nominal"):
+            raise InputError("expected cautious or nominal", field="--robust")
+        loops = tuple(axis) if axis else ("roll", "pitch", "yaw", "vertical")
+        for lp in loops:
+            if lp not in ("roll", "pitch", "yaw", "vertical"):
+                raise InputError(f"unknown loop '{lp}' (roll, pitch, yaw, vertical)",
+                                 field="--axis")
+        v = load_vehicle(vehicle)
+        start = None
+        if gains is not None or set_:
+            ctl = load_gains(gains) if gains is not None else v.spec.controller
+            start = gains_vector(apply_overrides(ctl, set_ or []))
+        with Progress(console=err, transient=True) as bar:
+            task = bar.add_task("tuning", total=None)
+
+            def progress(name, k, cost):
+                bar.update(task, description=f"{name}: generation {k}, best cost {cost:.4g}")
+
+            result = tune(v, stages=stage.value, loops=loops, budget=budget, seed=seed,
+                          robust=robust, start=start, progress=progress)
+        write_gains(result, v, out_path, seed=seed, budget=budget, robust=robust)
+        folder = report or out_path.with_name(out_path.stem + "-report")
+        with err.status("writing the tuning report"):
+            write_report(result, v, folder)
+        s = summary(result)
+        s.update({"out": str(out_path), "report": str(folder)})
+        if as_json:
+            _emit_json(s)
+            return
+        t = Table(title=f"{v.name}: tuned in {result.seconds:.1f} s (robust set: {robust}, "
+                  f"{len(result.robust)} variations)")
+        for col in ("stage", "parameters", "cost start -> tuned", "ISE start -> tuned",
+                    "stable on all"):
+            t.add_column(col)
+        for st in s["stages"]:
+            ise = ", ".join(f"{k} {st['ise_start'][k]:.4g} -> {st['ise'][k]:.4g}"
+                            if st["ise"][k] is not None and st["ise_start"][k] is not None
+                            else f"{k} unstable" for k in st["ise"])
+            t.add_row(st["name"], ", ".join(f"{k}={val:.4g}" for k, val in st["parameters"].items()),
+                      f"{st['cost_start']:.4g} -> {st['cost']:.4g}", ise,
+                      "yes" if st["stable_everywhere"] else f"no: {', '.join(st['unstable_on'])}")
+        out.print(t)
+        m = Table(title="margins (linearised around hover)")
+        for col in ("loop", "inner GM dB", "inner PM deg", "outer GM dB", "outer PM deg", "ok"):
+            m.add_column(col)
+        f = lambda x: "inf" if x is None else f"{x:.1f}"  # noqa: E731
+        for loop, mm in result.margins.items():
+            m.add_row(loop, f(mm["inner"]["gain_margin_db"]), f(mm["inner"]["phase_margin_deg"]),
+                      f(mm["outer"]["gain_margin_db"]), f(mm["outer"]["phase_margin_deg"]),
+                      "yes" if mm["inner"]["ok"] and mm["outer"]["ok"] else "[bold red]NO[/]")
+        out.print(m)
+        for n in result.notes:
+            out.print(f"[yellow]note:[/] {escape(n)}", highlight=False)
+        out.print(f"gains: {out_path}, report: {folder}/")
+
+    _run(body)
+
+
 # --------------------------------------------------------------------------------- demo
 @app.command("demo")
 def demo(

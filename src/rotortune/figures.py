@@ -17,7 +17,10 @@ import numpy as np  # noqa: E402
 from ._files import atomic_path  # noqa: E402
 
 COLOURS = {"setpoint": "black", "simulated": "tab:blue", "measured": "0.6", "real": "tab:orange"}
-_AXIS_KEY = {"roll": "roll_rad", "pitch": "pitch_rad", "yaw": "yaw_rad", "vertical": "altitude_m"}
+_MEASURED_KEY = {("roll", False): "roll_rad", ("pitch", False): "pitch_rad",
+                 ("yaw", False): "yaw_rad", ("vertical", False): "altitude_m",
+                 ("roll", True): "roll_rate_rad_s", ("pitch", True): "pitch_rate_rad_s",
+                 ("yaw", True): "yaw_rate_rad_s", ("vertical", True): "vertical_speed_m_s"}
 _PLANT_AXES = {"roll": ("roll",), "pitch": ("pitch",), "yaw": ("yaw",), "vertical": ("vertical",),
                "stand-roll": ("roll",), "stand-pitch": ("pitch",),
                "full": ("roll", "pitch", "yaw", "vertical")}
@@ -31,15 +34,19 @@ def trajectory_figure(tr, path: str | Path | None = None, axes: Sequence[str] | 
     axes = list(axes or _PLANT_AXES[tr.plant])
     fig, grid = plt.subplots(2, len(axes), figsize=(4.8 * len(axes), 5.6), squeeze=False,
                              sharex=True, gridspec_kw={"height_ratios": [2.2, 1]})
+    inner = getattr(tr, "inner_only", False)
     for j, axis in enumerate(axes):
-        key = _AXIS_KEY[axis]
         scale, unit = (1.0, "m") if axis == "vertical" else (180 / np.pi, "deg")
-        ref, true, meas = tr.reference[key], tr.true[key], tr.measured[key]
+        if inner:
+            unit = "m/s" if axis == "vertical" else "deg/s"
+        ref, true = tr.response(axis)
+        key = _MEASURED_KEY[(axis, inner)]
+        meas = tr.measured[key] * (-1.0 if inner and axis == "vertical" else 1.0)
         top, bottom = grid[0, j], grid[1, j]
         top.plot(tr.time, meas * scale, color=COLOURS["measured"], lw=0.7, label="measured")
         top.plot(tr.time, true * scale, color=COLOURS["simulated"], lw=1.5, label="simulated")
         top.plot(tr.time, ref * scale, "--", color=COLOURS["setpoint"], lw=1.2, label="setpoint")
-        top.set_ylabel(f"{axis} [{unit}]")
+        top.set_ylabel(f"{axis}{' rate' if inner else ''} [{unit}]")
         top.set_title(axis, fontsize=10)
         top.grid(alpha=0.3)
         err = ((ref - true) * scale) ** 2
@@ -49,10 +56,29 @@ def trajectory_figure(tr, path: str | Path | None = None, axes: Sequence[str] | 
         bottom.grid(alpha=0.3)
     grid[0, 0].legend(fontsize=8)
     state = "stable" if tr.stable else "UNSTABLE (diverged, stopped early)"
-    fig.suptitle(f"{tr.vehicle}: {tr.scenario} on the {tr.plant} plant, seed {tr.seed}, {state}")
+    fig.suptitle(f"{tr.vehicle}: {tr.scenario} on the {tr.plant} plant, seed {tr.seed}, {state}",
+                 fontsize=10 if len(axes) > 1 else 8)
     fig.tight_layout()
     if path is not None:
         with atomic_path(path) as tmp:
             fig.savefig(tmp, format="png", dpi=110)
         plt.close(fig)
     return fig
+
+
+def history_figure(histories: dict, path: str | Path) -> Path:
+    """The optimiser's best cost per generation, one line per stage (PNG, atomically)."""
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for name, h in histories.items():
+        if len(h):
+            ax.plot(np.arange(1, len(h) + 1), h, marker=".", label=name)
+    ax.set_xlabel("generation (last point: after the local polish)")
+    ax.set_ylabel("best cost (worst case over the robust set)")
+    ax.set_yscale("log")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, ncol=2)
+    fig.tight_layout()
+    with atomic_path(path) as tmp:
+        fig.savefig(tmp, format="png", dpi=110)
+    plt.close(fig)
+    return Path(path)

@@ -102,9 +102,9 @@ class CostWeights:
         + saturation * fraction of steps saturated + effort * mean duty².
     """
 
-    overshoot: float = 0.2
-    command_noise: float = 200.0
-    saturation: float = 0.5
+    overshoot: float = 0.05
+    command_noise: float = 50.0
+    saturation: float = 0.1
     effort: float = 0.0
     extras: dict = field(default_factory=dict)
 

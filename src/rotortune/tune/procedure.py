@@ -89,7 +89,8 @@ def axis_stages(vehicle: Vehicle, loop: str, base: np.ndarray) -> list[Stage]:
         return [inner, outer]
     inertia = vehicle.inertia[k, k]
     yaw = loop == "yaw"
-    rate_amp, width, dur = (28.6, 0.6, 2.0) if yaw else (57.3, 0.4, 1.5)
+    # yaw authority is small (reaction torques only): tune it in its linear range
+    rate_amp, width, dur = (15.0, 0.6, 2.0) if yaw else (57.3, 0.4, 1.5)
     names = ("p", "i") if yaw else ("p", "i", "d")
     idx = (b + G_P, b + G_I) if yaw else (b + G_P, b + G_I, b + G_D)
     bounds = ((1.0 * inertia, 40.0 * inertia),
@@ -101,7 +102,7 @@ def axis_stages(vehicle: Vehicle, loop: str, base: np.ndarray) -> list[Stage]:
                       "type": "doublet", "t0_s": 0.2, "width_s": width, "amplitude_deg": rate_amp}},
                       axis=loop),
                   True, (loop,), names, bounds, _set(idx), base[list(idx)])
-    step, dur = (20.0, 3.0) if yaw else (10.0, 2.0)
+    step, dur = (10.0, 3.0) if yaw else (10.0, 2.0)
     outer = Stage(f"{loop}.angle", loop, loop,
                   _scenario(f"{loop} step", dur, {loop: {
                       "type": "step", "t0_s": 0.2, "amplitude_deg": step}}, axis=loop),
@@ -249,6 +250,7 @@ class TuneResult:
     notes: list = field(default_factory=list)
     seconds: float = 0.0
     robust: list = field(default_factory=list)
+    comparison: list = field(default_factory=list)  # start vs tuned gains on every stage
 
 
 def controller_from_vector(g: np.ndarray, template: Controller | None) -> Controller:
@@ -338,6 +340,8 @@ def tune(vehicle: Vehicle, *, stages: str = "all", loops=LOOPS, budget: int = 12
         else:
             x, cost, hist, nev = stage.start, start_cost, [], 1
         new = stage.to_gains(x[None], g)[0]
+        if kind == "full":
+            x, new = _keep_margins(vehicle, stage, g, x, result.notes)
         mats = ev.cost_matrix(np.vstack([g, new]))
         ise_start, ise_new = _ise(ev, g), _ise(ev, new)
         unstable = [p.name for p, c in zip(perts, mats[1]) if not np.isfinite(c)]
@@ -350,6 +354,7 @@ def tune(vehicle: Vehicle, *, stages: str = "all", loops=LOOPS, budget: int = 12
         result.stand = _stand(vehicle, g, seed)
     result.gains = g
     result.controller = controller_from_vector(g, vehicle.spec.controller)
+    result.comparison = compare(vehicle, g0, g, plan, perts, seed, weights, noise_inflation)
     result.margins = all_margins(vehicle, g)
     for loop, m in result.margins.items():
         for part in ("inner", "outer"):
@@ -365,18 +370,61 @@ def tune(vehicle: Vehicle, *, stages: str = "all", loops=LOOPS, budget: int = 12
     return result
 
 
+def _keep_margins(vehicle, stage, base, x, notes):
+    """Pull merged scale factors back towards 1 (the per-axis gains, whose margins were
+    checked) for every loop whose margins the merged result loses."""
+    x = np.array(x, dtype=float)
+    before = all_margins(vehicle, base)
+    for k, loop in enumerate(LOOPS):
+        ok_before = loop in before and before[loop]["inner"]["ok"] and before[loop]["outer"]["ok"]
+        for _ in range(8):
+            m = all_margins(vehicle, stage.to_gains(x[None], base)[0]).get(loop)
+            if m is None or not ok_before or (m["inner"]["ok"] and m["outer"]["ok"]):
+                break
+            x[2 * k:2 * k + 2] = 1.0 + 0.5 * (x[2 * k:2 * k + 2] - 1.0)
+        else:
+            x[2 * k:2 * k + 2] = 1.0
+    return x, stage.to_gains(x[None], base)[0]
+
+
+def compare(vehicle, start, tuned, plan, perts, seed, weights, noise_inflation) -> list[dict]:
+    """The starting and the tuned gains on every stage's run: nominal ISE per axis and
+    worst-case cost over the robust set (each stage rebuilt around the tuned gains)."""
+    out = []
+    for kind, loop, i in plan:
+        stage = (axis_stages(vehicle, loop, tuned)[i] if kind == "axis"
+                 else merged_stage(tuned, noise_inflation))
+        ev = StageEvaluator(vehicle, stage, tuned, perts, seed=seed, weights=weights)
+        mats = ev.cost_matrix(np.vstack([start, tuned]))
+        _, (steps, _, _, noise, _) = ev.simulate(np.vstack([start, tuned]))
+        per_step = noise[:, 0] / (len(ev.reference) * ev.cv.n_motors)
+        out.append({"stage": stage.name, "scenario": stage.scenario.name,
+                    "command_noise_start": float(per_step[0]),
+                    "command_noise_tuned": float(per_step[1]),
+                    "ise_start": _ise(ev, start), "ise_tuned": _ise(ev, tuned),
+                    "worst_ise_start": _ise(ev, start, True),
+                    "worst_ise_tuned": _ise(ev, tuned, True),
+                    "worst_cost_start": float(mats[0].max()),
+                    "worst_cost_tuned": float(mats[1].max()),
+                    "stable_start": bool(np.isfinite(mats[0]).all()),
+                    "stable_tuned": bool(np.isfinite(mats[1]).all())})
+    return out
+
+
 def _fmt(v):
     return "inf" if v is None else f"{v:.1f}"
 
 
-def _ise(ev: StageEvaluator, gains: np.ndarray) -> dict:
-    """ISE per scored axis on the nominal variation (inf when unstable)."""
+def _ise(ev: StageEvaluator, gains: np.ndarray, worst: bool = False) -> dict:
+    """ISE per scored axis on the nominal variation, or the worst over the robust set
+    (inf when unstable)."""
     true, (steps, stable, *_) = ev.simulate(gains[None])
     out = {}
     for axis in ev.stage.axes:
         rc, oc, sign = _response_columns(axis, ev.stage.inner_only)
-        v = costs.ise(ev.reference[:, rc], sign * true[:, 0, :, oc], ev.dt, steps[:, 0])[0]
-        out[axis] = float(v) if stable[0, 0] else float("inf")
+        vals = [costs.ise(ev.reference[:, rc], sign * true[:, j, :, oc], ev.dt, steps[:, j])[0]
+                if stable[0, j] else np.inf for j in range(true.shape[1] if worst else 1)]
+        out[axis] = float(max(vals))
     return out
 
 

@@ -1,0 +1,152 @@
+"""What a tuning leaves behind: the gains file with its provenance, and the tuning report.
+
+The gains file is a vehicle-file ``controller:`` section plus ``provenance:`` (hashes of the
+vehicle and model files, seed, budget, robust set, scenarios, costs, margins, version, time),
+so a gains file always says what it was tuned for. The report folder holds, per stage, the
+reference against the tuned response with the squared error below, the optimiser's cost
+history, and ``tuning.json`` with every number.
+"""
+from __future__ import annotations
+
+import hashlib
+import json
+import re
+from datetime import datetime, timezone
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from .. import __version__
+from .._files import write_text_atomic
+from ..dynamics.compile import SimOptions
+from ..errors import InputError
+from ..vehicle import Controller, Vehicle
+from .procedure import TuneResult
+
+
+def _sha256(path: Path) -> str:
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def _clean(obj):
+    if isinstance(obj, dict):
+        return {str(k): _clean(v) for k, v in obj.items() if k != "trajectory"}
+    if isinstance(obj, (list, tuple)):
+        return [_clean(v) for v in obj]
+    if isinstance(obj, (float, np.floating)):
+        return float(obj) if np.isfinite(obj) else None
+    if isinstance(obj, (np.integer,)):
+        return int(obj)
+    if isinstance(obj, np.bool_):
+        return bool(obj)
+    return obj
+
+
+def summary(result: TuneResult) -> dict:
+    """Plain, JSON-ready summary: per loop gains, cost, margins and stability; stages."""
+    c = result.controller.model_dump(exclude_none=True)
+    loops = {}
+    for loop in ("roll", "pitch", "yaw", "vertical"):
+        stages = [s for s in result.stages if s.name.startswith(loop + ".")]
+        loops[loop] = {"gains": c.get(loop), "margins": result.margins.get(loop),
+                       "cost": stages[-1].cost if stages else None,
+                       "stable": all(s.stable_everywhere for s in stages) if stages else None}
+    return _clean({
+        "loops": loops,
+        "stages": [{"name": s.name, "scenario": s.scenario, "parameters": s.params,
+                    "cost_start": s.cost_start, "cost": s.cost, "ise_start": s.ise_start,
+                    "ise": s.ise, "stable_everywhere": s.stable_everywhere,
+                    "unstable_on": s.unstable_variations, "evaluations": s.evaluations,
+                    "seconds": s.seconds} for s in result.stages],
+        "comparison": result.comparison,
+        "stand": result.stand, "robust_set": result.robust, "notes": result.notes,
+        "wall_s": result.seconds})
+
+
+def write_gains(result: TuneResult, vehicle: Vehicle, path: str | Path, *, seed: int,
+                budget: int, robust: str) -> Path:
+    """The gains file: ``controller:`` (paste into a vehicle file) and ``provenance:``."""
+    models = {u.spec.model: _sha256(vehicle.path.parent / u.spec.model) for u in vehicle.units}
+    doc = {
+        "controller": result.controller.model_dump(exclude_none=True),
+        "provenance": _clean({
+            "rotortune": __version__,
+            "created_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+            "vehicle": {"name": vehicle.name, "file": str(vehicle.path),
+                        "sha256": _sha256(vehicle.path)},
+            "models": models, "seed": seed, "budget": budget, "robust": robust,
+            "robust_set": result.robust,
+            "stages": {s.name: {"scenario": s.scenario, "cost": s.cost, "ise": s.ise,
+                                "stable_everywhere": s.stable_everywhere} for s in result.stages},
+            "margins": result.margins, "notes": result.notes, "wall_s": result.seconds}),
+    }
+    text = ("# rotortune tuning result: the controller section can be pasted into the vehicle "
+            "file\n" + yaml.safe_dump(doc, sort_keys=False))
+    return write_text_atomic(path, text)
+
+
+def write_report(result: TuneResult, vehicle: Vehicle, folder: str | Path) -> list[Path]:
+    """Figures of every stage (tuned gains, nominal plant) and the cost history."""
+    from ..figures import history_figure
+    from ..sim import simulate
+    from .procedure import axis_stages, merged_stage
+
+    folder = Path(folder)
+    written = []
+    g = result.gains
+    for s in result.stages:
+        if s.name == "merged":
+            stage = merged_stage(g)
+        else:
+            loop, part = s.name.split(".")
+            stage = axis_stages(vehicle, loop, g)[0 if part in ("rate", "velocity") else 1]
+        plant = "full" if stage.plant == "full" else "axis"
+        axis = None if plant == "full" else stage.plant
+        tr = simulate(vehicle, stage.scenario, g, plant=plant, axis=axis, seed=0,
+                      options=SimOptions(inner_only=stage.inner_only,
+                                         noise_scale=stage.noise_scale))
+        path = folder / f"stage-{s.name.replace('.', '-')}.png"
+        tr.plot(path)
+        written.append(path)
+    if result.stand is not None:
+        p = folder / "stage-stand.png"
+        result.stand["trajectory"].plot(p)
+        written.append(p)
+    written.append(history_figure({s.name: s.history for s in result.stages},
+                                  folder / "cost-history.png"))
+    written.append(write_text_atomic(folder / "tuning.json",
+                                     json.dumps(summary(result), indent=1) + "\n"))
+    return written
+
+
+_SET = re.compile(r"^(roll|pitch|yaw|vertical)\.(angle|rate|altitude|velocity)\."
+                  r"(p|i|d|ff|d_cutoff_hz|i_limit|output_limit)=(.+)$")
+
+
+def apply_overrides(controller: Controller | None, overrides: list[str]) -> Controller:
+    """A controller with ``loop.part.gain=value`` overrides (e.g. ``roll.rate.p=0.12``)."""
+    doc = {} if controller is None else controller.model_dump(exclude_none=True)
+    for item in overrides:
+        m = _SET.match(item.strip())
+        if not m:
+            raise InputError(f"'{item}' is not LOOP.PART.GAIN=VALUE (e.g. roll.rate.p=0.12; "
+                             "loops roll, pitch, yaw, vertical; parts angle/rate or "
+                             "altitude/velocity)", field="--set")
+        loop, part, gain, value = m.groups()
+        if (loop == "vertical") != (part in ("altitude", "velocity")):
+            raise InputError(f"'{item}': {loop} has parts "
+                             f"{'altitude, velocity' if loop == 'vertical' else 'angle, rate'}",
+                             field="--set")
+        try:
+            number = float(value)
+        except ValueError:
+            raise InputError(f"'{value}' is not a number", field=f"--set {loop}.{part}.{gain}") from None
+        doc.setdefault(loop, {}).setdefault(part, {})[gain] = number
+    from pydantic import ValidationError
+
+    try:
+        return Controller.model_validate(doc)
+    except ValidationError as exc:
+        err = exc.errors()[0]
+        raise InputError(err["msg"], field="--set " + ".".join(map(str, err["loc"]))) from None

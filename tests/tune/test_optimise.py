@@ -1,0 +1,53 @@
+"""The global search reaches the optimum a brute-force grid finds, reproducibly."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from cases import quad_x_doc, square_law_single, write_vehicle
+from rotortune.dynamics.compile import G_D, G_P, SimOptions
+from rotortune.tune.optimise import search
+from rotortune.tune.procedure import Stage, StageEvaluator, _scenario, _set, starting_gains
+from rotortune.tune.robust import robust_set
+from rotortune.vehicle import load_vehicle
+
+
+@pytest.fixture(scope="module")
+def linear_axis(tmp_path_factory):
+    """A linear single axis: square-law units (exact inverse), no noise, no lag."""
+    folder = tmp_path_factory.mktemp("linear")
+    v = load_vehicle(write_vehicle(folder, quad_x_doc(), {"single": square_law_single(40.0, 0.8)}))
+    g = starting_gains(v)
+    inertia = v.inertia[0, 0]
+    stage = Stage("roll.rate", "roll", "roll",
+                  _scenario("rate doublet", 1.5, {"roll": {"type": "doublet", "t0_s": 0.2,
+                                                           "width_s": 0.4, "amplitude_deg": 30}},
+                            axis="roll"),
+                  True, ("roll",), ("p", "d"), ((2 * inertia, 40 * inertia), (0.0, 0.5 * inertia)),
+                  _set((G_P, G_D)), g[[G_P, G_D]])
+    ev = StageEvaluator(v, stage, g, robust_set("nominal"),
+                        options=SimOptions(noise=False, motor_lag=False))
+    return ev, stage
+
+
+def test_search_reaches_the_grid_optimum(linear_axis):
+    ev, stage = linear_axis
+    (p0, p1), (d0, d1) = stage.bounds
+    p, d = np.meshgrid(np.linspace(p0, p1, 41), np.linspace(d0, d1, 41))
+    grid = np.column_stack([p.ravel(), d.ravel()])
+    costs = ev(grid)
+    best_grid = float(np.min(costs))
+    res = search(ev, stage.bounds, seed=1, maxiter=25, popsize=8)
+    assert res.cost <= best_grid * 1.03  # within a few percent of the grid's optimum
+    assert np.isfinite(res.cost) and len(res.history) >= 2
+    assert all(b <= a + 1e-12 for a, b in zip(res.history, res.history[1:]))  # never worse
+    again = search(ev, stage.bounds, seed=1, maxiter=25, popsize=8)
+    np.testing.assert_array_equal(res.x, again.x)  # seeded: reproducible
+
+
+def test_population_evaluation_is_a_pure_function_of_arrays(linear_axis):
+    ev, stage = linear_axis
+    x = np.array([[0.5, 0.01], [0.8, 0.0], [0.3, 0.02]])
+    a, b = ev(x), ev(x[::-1])
+    np.testing.assert_array_equal(a, b[::-1])
+    np.testing.assert_array_equal(ev(x[1:2]), a[1:2])  # alone or in a batch: the same

@@ -1,0 +1,76 @@
+"""The whole procedure on both reference vehicles, the gains file and manual overrides."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import yaml
+
+from rotortune.errors import InputError
+from rotortune.tune.output import apply_overrides, summary, write_gains, write_report
+from rotortune.tune.procedure import tune
+from rotortune.vehicle import load_vehicle
+
+
+@pytest.fixture(scope="module", params=["kruk", "falcon-v5"])
+def tuned(request):
+    v = load_vehicle(request.param)
+    return v, tune(v, stages="all", budget=4, seed=0)
+
+
+def test_tuned_gains_are_stable_everywhere_and_beat_the_defaults(tuned):
+    vehicle, result = tuned
+    assert len(result.robust) == 10
+    assert all(s.stable_everywhere for s in result.stages)
+    assert all(s.cost <= s.cost_start for s in result.stages)  # a stage never makes it worse
+    merged = next(c for c in result.comparison if c["stage"] == "merged")
+    # the result against the vehicle file's gains on the merged run (the tuning's objective)
+    assert merged["worst_cost_tuned"] < merged["worst_cost_start"]
+    for c in result.comparison:
+        assert c["stable_tuned"]
+        for axis in ("roll", "pitch", "vertical"):
+            if axis in c["ise_tuned"]:
+                assert c["ise_tuned"][axis] < c["ise_start"][axis], (c["stage"], axis)
+                assert c["worst_ise_tuned"][axis] < c["worst_ise_start"][axis], (c["stage"], axis)
+        if "yaw" in c["ise_tuned"]:  # yaw: better tracking, or (Kruk) far quieter motors
+            assert (c["ise_tuned"]["yaw"] < c["ise_start"]["yaw"]
+                    or c["command_noise_tuned"] < c["command_noise_start"]), c["stage"]
+    for loop, m in result.margins.items():
+        assert m["inner"]["ok"] and m["outer"]["ok"], loop
+    assert result.stand is not None and result.stand["stable"]
+
+
+def test_gains_file_has_provenance_and_loads_as_a_controller(tuned, tmp_path):
+    vehicle, result = tuned
+    path = write_gains(result, vehicle, tmp_path / "gains.yaml", seed=0, budget=4,
+                       robust="cautious")
+    doc = yaml.safe_load(path.read_text())
+    prov = doc["provenance"]
+    assert prov["vehicle"]["sha256"] and set(prov["models"]) == {u.spec.model for u in vehicle.units}
+    assert prov["seed"] == 0 and len(prov["robust_set"]) == 10 and "margins" in prov
+    from rotortune.sim import load_gains, simulate
+
+    ctl = load_gains(path)
+    assert ctl.roll.rate.p == pytest.approx(result.controller.roll.rate.p)
+    assert simulate(vehicle, "full-manoeuvre", ctl).stable
+    files = write_report(result, vehicle, tmp_path / "report")
+    assert any(p.name == "cost-history.png" for p in files)
+    assert sum(p.name.startswith("stage-") for p in files) == len(result.stages) + 1
+    s = summary(result)
+    assert set(s["loops"]) == {"roll", "pitch", "yaw", "vertical"}
+
+
+def test_manual_overrides():
+    base = load_vehicle("kruk").spec.controller
+    ctl = apply_overrides(base, ["roll.rate.p=3.5", "vertical.velocity.i=6"])
+    assert ctl.roll.rate.p == 3.5 and ctl.vertical.velocity.i == 6 and ctl.pitch == base.pitch
+    for bad in ("roll.rate.q=1", "roll.velocity.p=1", "roll.rate.p=fast", "roll.rate.p=-1"):
+        with pytest.raises(InputError):
+            apply_overrides(base, [bad])
+
+
+def test_budget_zero_scores_the_start():
+    v = load_vehicle("falcon-v5")
+    r = tune(v, stages="axis", loops=("pitch",), budget=0)
+    assert [s.name for s in r.stages] == ["pitch.rate", "pitch.angle"]
+    assert all(s.cost == s.cost_start for s in r.stages)
+    np.testing.assert_array_equal(r.gains, r.start)
