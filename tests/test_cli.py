@@ -147,3 +147,21 @@ def test_sim_input_errors(tmp_path):
     assert r.exit_code == 1 and "--motor-lag" in r.stderr
     assert invoke("sim", "kruk", "--scenario", "roll-step", "--plant", "orbit").exit_code == 2
     assert list(tmp_path.iterdir()) == []
+
+
+def test_tune_one_loop_and_score_hand_gains(tmp_path):
+    out = tmp_path / "g.yaml"
+    r = invoke("tune", "falcon-v5", "--stage", "axis", "--axis", "roll", "--budget", "2",
+               "--out", out, "--json")
+    assert r.exit_code == 0, r.output
+    s = json.loads(r.stdout)
+    assert [st["name"] for st in s["stages"]] == ["roll.rate", "roll.angle"]
+    assert s["loops"]["roll"]["margins"]["inner"]["ok"] and out.exists()
+    assert (tmp_path / "g-report" / "tuning.json").exists()
+    r = invoke("tune", "falcon-v5", "--stage", "axis", "--axis", "pitch", "--budget", "0",
+               "--set", "pitch.rate.p=0.3", "--out", tmp_path / "h.yaml", "--json")
+    assert r.exit_code == 0, r.output
+    s = json.loads(r.stdout)
+    assert s["loops"]["pitch"]["gains"]["rate"]["p"] == 0.3
+    r = invoke("tune", "falcon-v5", "--set", "pitch.rate.p=x", "--out", tmp_path / "x.yaml")
+    assert r.exit_code == 1 and "--set" in r.stderr

@@ -6,6 +6,7 @@ import pytest
 
 from cases import quad_x_doc, square_law_single, write_vehicle
 from rotortune.dynamics.compile import G_D, G_P, SimOptions
+from rotortune.tune.costs import CostWeights
 from rotortune.tune.optimise import search
 from rotortune.tune.procedure import Stage, StageEvaluator, _scenario, _set, starting_gains
 from rotortune.tune.robust import robust_set
@@ -25,7 +26,9 @@ def linear_axis(tmp_path_factory):
                             axis="roll"),
                   True, ("roll",), ("p", "d"), ((2 * inertia, 40 * inertia), (0.0, 0.5 * inertia)),
                   _set((G_P, G_D)), g[[G_P, G_D]])
-    ev = StageEvaluator(v, stage, g, robust_set("nominal"),
+    # the ISE alone (normalised by the reference's energy): the ISE-optimal gains
+    ev = StageEvaluator(v, stage, g, robust_set("nominal"), margins=False,
+                        weights=CostWeights(overshoot=0.0, command_noise=0.0, saturation=0.0),
                         options=SimOptions(noise=False, motor_lag=False))
     return ev, stage
 

@@ -134,8 +134,9 @@ class StageEvaluator:
     def __init__(self, vehicle: Vehicle, stage: Stage, base: np.ndarray,
                  perturbations: list[Perturbation], *, seed: int = 0,
                  weights: costs.CostWeights = costs.CostWeights(), options: SimOptions | None = None,
-                 quantile: float = 1.0):
+                 quantile: float = 1.0, margins: bool = True):
         self.vehicle, self.stage, self.base, self.weights = vehicle, stage, base, weights
+        self.margins = margins
         self.quantile = quantile
         cv = compiled(vehicle)
         self.cv = cv
@@ -195,7 +196,7 @@ class StageEvaluator:
 
     def margin_penalty(self, gains: np.ndarray) -> np.ndarray:
         loop = self.stage.loop
-        if loop is None:
+        if loop is None or not self.margins:
             return np.zeros(len(gains))
         scale = self.vehicle.mass_kg if loop == "vertical" else self.vehicle.inertia[
             LOOPS.index(loop), LOOPS.index(loop)]
