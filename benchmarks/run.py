@@ -10,6 +10,8 @@
    Targets: >= 1,000,000 control steps/s on one core, >= 300 x the numpy reference.
 2. Unit-model evaluation inside a compiled loop, against the models called from Python
    one point at a time and vectorised over a batch. Target: well under a microsecond.
+3. The whole sequential tuning of Kruk (four axes, stand, merged refinement) at the default
+   budget. Target: under 60 s on 2 cores.
 """
 from __future__ import annotations
 
@@ -135,11 +137,25 @@ def unit_models() -> dict:
     return out
 
 
+def tuning() -> dict:
+    """Wall time of the whole sequential tuning of Kruk (four axes, stand, merged) at the
+    default budget, on all cores (target: under 60 s on 2 cores)."""
+    from rotortune.tune.procedure import tune
+
+    kruk = load_vehicle("kruk")
+    tune(kruk, stages="axis", loops=("roll",), budget=1)  # compile
+    t = time.perf_counter()
+    result = tune(kruk)
+    wall = time.perf_counter() - t
+    return {"tune_kruk_wall_s": wall, "tune_kruk_stages": len(result.stages),
+            "tune_kruk_evaluations": sum(s.evaluations for s in result.stages)}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--json", action="store_true", help="print one JSON object")
     args = ap.parse_args()
-    res = {**closed_loop(), **unit_models()}
+    res = {**closed_loop(), **unit_models(), **tuning()}
     if args.json:
         print(json.dumps(res, indent=1))
         return

@@ -426,7 +426,7 @@ def tune_cmd(
     stage: StageChoice = typer.Option(StageChoice.all, help="axis, stand, full or all."),
     axis: Optional[List[str]] = typer.Option(None, help="Loops of the axis stage (repeat): "
                                              "roll, pitch, yaw, vertical; default all."),
-    budget: int = typer.Option(12, min=0, max=200, help="Generations of the global search per "
+    budget: int = typer.Option(8, min=0, max=200, help="Generations of the global search per "
                                "stage; 0 scores the starting gains only (manual tuning)."),
     seed: int = typer.Option(0, help="Seed of the search and of the noise."),
     robust: str = typer.Option("cautious", help="cautious (worst case over the robust set) "

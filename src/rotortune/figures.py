@@ -76,7 +76,11 @@ def history_figure(histories: dict, path: str | Path) -> Path:
     ax.set_ylabel("best cost (worst case over the robust set)")
     ax.set_yscale("log")
     ax.grid(alpha=0.3)
-    ax.legend(fontsize=7, ncol=2)
+    if ax.get_lines():
+        ax.legend(fontsize=7, ncol=2)
+    else:
+        ax.text(0.5, 0.5, "no search (budget 0): the starting gains were scored",
+                ha="center", va="center", transform=ax.transAxes)
     fig.tight_layout()
     with atomic_path(path) as tmp:
         fig.savefig(tmp, format="png", dpi=110)

@@ -297,7 +297,7 @@ def starting_gains(vehicle: Vehicle) -> np.ndarray:
     return g
 
 
-def tune(vehicle: Vehicle, *, stages: str = "all", loops=LOOPS, budget: int = 12,
+def tune(vehicle: Vehicle, *, stages: str = "all", loops=LOOPS, budget: int = 8,
          seed: int = 0, robust: str = "cautious", noise_inflation: float = 1.2,
          start: np.ndarray | None = None, weights: costs.CostWeights = costs.CostWeights(),
          progress: Callable[[str, int, float], None] | None = None) -> TuneResult:
