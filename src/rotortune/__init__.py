@@ -21,6 +21,9 @@ Simulation (steps 4-8)
     `SimOptions`                    -- sub-steps, motor lag, battery, gyro filter, delay, noise
     `load_scenario`, `Scenario`     -- reference signals: builtins or scenario files
     `load_gains`                    -- a gains file (a ``controller:`` section)
+Tuning (steps 4-9)
+    `tune`                          -- the sequential procedure over the robust set
+                                       (imported on first use: it brings python-control)
 Errors
     `InputError`                    -- a problem with the user's input, located
 
@@ -56,5 +59,13 @@ __all__ = [
     "SimOptions", "TakagiSugenoModel", "Trajectory", "UnitModel", "Vehicle",
     "effectiveness_matrix", "estimate_noise", "fit_motor_lag", "fit_unit", "load_bench",
     "load_gains", "load_model", "load_scenario", "load_vehicle", "read_bench_file",
-    "save_model", "simulate", "simulate_batch", "summarize",
+    "save_model", "simulate", "simulate_batch", "summarize", "tune",
 ]
+
+
+def __getattr__(name: str):
+    if name == "tune":
+        from .tune.procedure import tune
+
+        return tune
+    raise AttributeError(f"module 'rotortune' has no attribute '{name}'")
