@@ -7,7 +7,6 @@ traceback), 2 for bad usage.
 from __future__ import annotations
 
 import json
-import shutil
 import sys
 from enum import Enum
 from pathlib import Path

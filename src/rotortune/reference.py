@@ -11,7 +11,6 @@ import sys
 from importlib import resources
 from pathlib import Path
 
-import numpy as np
 import yaml
 
 from .bench.data import load_bench

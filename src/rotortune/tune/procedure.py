@@ -29,7 +29,6 @@ from .margins import REQUIRED_GM_DB, REQUIRED_PM_DEG, loop_margins
 from .optimise import search
 from .robust import Perturbation, perturb, robust_set
 
-AXIS_LOOPS = ("roll", "pitch", "yaw")
 MARGIN_PENALTY = 2.0
 # Short tuning manoeuvres cannot reward the integrator's rejection of steady disturbances
 # (asymmetry, battery sag, wind), so it is kept at no less than this share of its start.
@@ -378,13 +377,18 @@ def _keep_margins(vehicle, stage, base, x, notes):
     before = all_margins(vehicle, base)
     for k, loop in enumerate(LOOPS):
         ok_before = loop in before and before[loop]["inner"]["ok"] and before[loop]["outer"]["ok"]
+        pulled = False
         for _ in range(8):
             m = all_margins(vehicle, stage.to_gains(x[None], base)[0]).get(loop)
             if m is None or not ok_before or (m["inner"]["ok"] and m["outer"]["ok"]):
                 break
             x[2 * k:2 * k + 2] = 1.0 + 0.5 * (x[2 * k:2 * k + 2] - 1.0)
+            pulled = True
         else:
             x[2 * k:2 * k + 2] = 1.0
+        if pulled:
+            notes.append(f"merged refinement of {loop} pulled back towards the per-axis gains "
+                         "to keep its margins")
     return x, stage.to_gains(x[None], base)[0]
 
 
