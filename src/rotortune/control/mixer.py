@@ -156,6 +156,21 @@ def _range_at(qrange, j, i, f, k, g, side):
 
 
 @njit(cache=True, error_model="numpy")
+def _coax_pair(table, j, i, f, k, g, n, h):
+    """(upper, lower) duty read at once: both sides share every interpolation weight."""
+    w00, w01, w10, w11 = (1 - g) * (1 - h), (1 - g) * h, g * (1 - h), g * h
+    up = lo = 0.0
+    for ii, wv in ((i, 1.0 - f), (i + 1, f)):
+        a = table[j, ii, k, n]
+        b = table[j, ii, k, n + 1]
+        c = table[j, ii, k + 1, n]
+        d = table[j, ii, k + 1, n + 1]
+        up += wv * (w00 * a[0] + w01 * b[0] + w10 * c[0] + w11 * d[0])
+        lo += wv * (w00 * a[1] + w01 * b[1] + w10 * c[1] + w11 * d[1])
+    return up, lo
+
+
+@njit(cache=True, error_model="numpy")
 def _coax_at(table, j, i, f, k, g, n, h, side):
     a = (table[j, i, k, n, side] * (1 - h) + table[j, i, k, n + 1, side] * h) * (1 - g) + (
         table[j, i, k + 1, n, side] * (1 - h) + table[j, i, k + 1, n + 1, side] * h) * g
@@ -305,8 +320,9 @@ def mix(pinv, act_unit, act_torque, umotors, ucoax, volts, tmax, single_tab, coa
             sat = 1
             act[a] = q - base
         n, h = _torque_node(q, lo, hi)
-        duty[umotors[j, 0]] = min(max(_coax_at(coax_tab, j, i, f, k, g, n, h, 0), 0.0), 1.0)
-        duty[umotors[j, 1]] = min(max(_coax_at(coax_tab, j, i, f, k, g, n, h, 1), 0.0), 1.0)
+        up, low = _coax_pair(coax_tab, j, i, f, k, g, n, h)
+        duty[umotors[j, 0]] = min(max(up, 0.0), 1.0)
+        duty[umotors[j, 1]] = min(max(low, 0.0), 1.0)
     return sat
 
 
