@@ -99,14 +99,17 @@ def test_noise_and_lag_commands(tmp_path):
 
 
 def test_demo_writes_its_outputs(tmp_path):
-    r = invoke("demo", "--vehicle", "falcon-v5", "--out", tmp_path / "d", "--json")
+    r = invoke("demo", "--vehicle", "falcon-v5", "--out", tmp_path / "d", "--budget", "1",
+               "--json")
     assert r.exit_code == 0, r.output
     s = json.loads(r.stdout)
     assert set(s["fits"]) == {"coaxial"}
     for name in ("vehicle.yaml", "vehicle-summary.json", "noise.yaml", "demo.json",
-                 "models/coaxial.json", "figures/fit-coaxial.png"):
+                 "models/coaxial.json", "figures/fit-coaxial.png", "gains.yaml",
+                 "tuning-report/tuning.json", "figures/full-manoeuvre-tuned-gains.png"):
         assert (tmp_path / "d" / name).exists(), name
     assert s["summary"]["battery_full"]["can_hover"]
+    assert s["full_manoeuvre_ise"]["stable"] == [True, True]
     assert invoke("demo", "--vehicle", "nope").exit_code == 1
 
 

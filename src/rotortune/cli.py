@@ -521,12 +521,15 @@ def tune_cmd(
 def demo(
     vehicle: str = typer.Option("kruk", help="Bundled vehicle: kruk or falcon-v5."),
     out_dir: Path = typer.Option(Path("rotortune-demo"), "--out", help="Output folder."),
+    budget: int = typer.Option(8, min=0, max=200, help="Tuning budget (generations per stage)."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON summary on stdout."),
 ) -> None:
     """Run the method, as far as it is built, on a bundled reference vehicle.
 
     Fits every unit model from the vehicle's bundled bench files (with residual figures),
-    estimates sensor noise and motor lag, and shows the vehicle built from the new models.
+    estimates sensor noise and motor lag, shows the vehicle built from the new models,
+    simulates the full manoeuvre with the vehicle file's gains, tunes (per axis, stand,
+    merged) and simulates the tuned gains on the same manoeuvre.
 
     Example:
 
@@ -553,27 +556,49 @@ def demo(
         fits = {}
         for unit in spec["units"]:
             paths = [src / "bench" / f for f in bench_files(spec, unit)]
-            err.print(f"[1/4] fitting unit model '{unit}' from {len(paths)} bench files")
+            err.print(f"[1/7] fitting unit model '{unit}' from {len(paths)} bench files")
             data = load_bench(paths)
             model = fit_unit(data, seed=spec["seed"])
             target = save_model(model, out_dir / "models" / f"{unit}.json")
             fig = residual_figure(model, data, out_dir / "figures" / f"fit-{unit}.png")
             fits[unit] = fit_summary(model, target, fig)
-        err.print("[2/4] estimating sensor noise from bench/vibration.csv")
+        err.print("[2/7] estimating sensor noise from bench/vibration.csv")
         noise = estimate_noise(read_bench_file(src / "bench" / "vibration.csv", require=()))
         write_noise_yaml(noise, out_dir / "noise.yaml")
-        err.print("[3/4] fitting motor lag from bench/lag.csv")
+        err.print("[3/7] fitting motor lag from bench/lag.csv")
         lag = fit_motor_lag(read_bench_file(src / "bench" / "lag.csv", require=("time",)))
-        err.print("[4/4] loading the vehicle with the new models")
+        err.print("[4/7] loading the vehicle with the new models")
         write_text_atomic(out_dir / "vehicle.yaml",
                           (src / "vehicle.yaml").read_text(encoding="utf-8"))
-        summary = summarize(load_vehicle(out_dir / "vehicle.yaml"))
+        demo_vehicle = load_vehicle(out_dir / "vehicle.yaml")
+        summary = summarize(demo_vehicle)
         write_text_atomic(out_dir / "vehicle-summary.json",
                           json.dumps(summary.to_dict(), indent=1) + "\n")
+        from .sim import simulate
+        from .tune.output import summary as tune_summary, write_gains, write_report
+        from .tune.procedure import tune
+
+        err.print("[5/7] simulating the full manoeuvre with the vehicle file's gains")
+        before = simulate(demo_vehicle, "full-manoeuvre", seed=1)
+        before.plot(out_dir / "figures" / "full-manoeuvre-file-gains.png")
+        with err.status(f"[6/7] tuning: per axis, stand, merged (budget {budget})"):
+            tuned = tune(demo_vehicle, budget=budget, seed=0)
+        write_gains(tuned, demo_vehicle, out_dir / "gains.yaml", seed=0, budget=budget,
+                    robust="cautious")
+        write_report(tuned, demo_vehicle, out_dir / "tuning-report")
+        err.print("[7/7] simulating the full manoeuvre with the tuned gains")
+        after = simulate(demo_vehicle, "full-manoeuvre", tuned.gains, seed=1)
+        after.plot(out_dir / "figures" / "full-manoeuvre-tuned-gains.png")
+        after.to_csv(out_dir / "full-manoeuvre-tuned.csv")
+        axes = ("roll", "pitch", "yaw", "vertical")
         result = {"vehicle": vehicle, "out": str(out_dir), "fits": fits,
                   "noise": noise.sensor_noise(),
                   "lag": {"rise_s": lag.rise_s, "fall_s": lag.fall_s},
-                  "summary": summary.to_dict()}
+                  "summary": summary.to_dict(),
+                  "full_manoeuvre_ise": {"file_gains": {a: before.ise(a) for a in axes},
+                                         "tuned_gains": {a: after.ise(a) for a in axes},
+                                         "stable": [before.stable, after.stable]},
+                  "tuning": tune_summary(tuned)}
         write_text_atomic(out_dir / "demo.json", json.dumps(result, indent=1) + "\n")
         if as_json:
             _emit_json(result)
@@ -587,7 +612,21 @@ def demo(
         out.print(f"motor lag: rise {lag.rise_s * 1000:.1f} ms, fall {lag.fall_s * 1000:.1f} ms")
         out.rule("vehicle")
         print_vehicle(summary)
-        out.print(f"\nall outputs in {out_dir}/")
+        out.rule("tuning")
+        t = Table(title=f"full manoeuvre, ISE (noise seed 1); tuned in {tuned.seconds:.0f} s "
+                  f"over {len(tuned.robust)} plant variations")
+        for col in ("axis", "vehicle file's gains", "tuned gains", "change"):
+            t.add_column(col, justify="right" if col != "axis" else "left")
+        for a in axes:
+            b, c = before.ise(a), after.ise(a)
+            unit = "m²·s" if a == "vertical" else "rad²·s"
+            t.add_row(a, f"{b:.4g} {unit}", f"{c:.4g} {unit}", f"{100 * (c / b - 1):+.0f} %")
+        out.print(t)
+        ok = all(m["inner"]["ok"] and m["outer"]["ok"] for m in tuned.margins.values())
+        out.print(f"margins GM >= 6 dB and PM >= 45 deg on every loop: {'yes' if ok else 'NO'}")
+        for n in tuned.notes:
+            out.print(f"[yellow]note:[/] {escape(n)}", highlight=False)
+        out.print(f"\nall outputs in {out_dir}/ (gains.yaml, tuning-report/, figures/, models/)")
 
     _run(body)
 
