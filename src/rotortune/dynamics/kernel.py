@@ -17,7 +17,7 @@ import numpy as np
 from numba import njit, prange
 
 from ..control.mixer import mix
-from ..propulsion.compiled import unit_forces
+from ..propulsion.compiled import unit_forces_at
 from ..units import G0
 from .compile import (G_CUTOFF, G_D, G_FF, G_I, G_ILIM, G_OLIM, G_OUTER, G_P, N_GAIN, O_ANGLE_LIM,
                       O_COULOMB, O_DELAY, O_DT, O_DURATION, O_FALL, O_GYRO_HZ, O_LAG, O_PIVOT_X,
@@ -334,10 +334,9 @@ def run(plant_arrays, gains, options, reference, noise, noise_sd, state0, duty_i
                 moment[:] = 0.0
                 current = 0.0
                 for j in range(n_units):
-                    p = uparams[uoff[j]:uoff[j + 1]]
                     du = d_act[umotors[j, 0]]
                     dl = d_act[umotors[j, 1]] if ucoax[j] == 1 else 0.0
-                    t, q, i_a = unit_forces(p, du, dl, voltage)
+                    t, q, i_a = unit_forces_at(uparams, uoff[j], du, dl, voltage)
                     if record_full and sub == 0:
                         rec_thrust[k, j] = t
                     current += i_a
@@ -363,9 +362,10 @@ def run(plant_arrays, gains, options, reference, noise, noise_sd, state0, duty_i
                 full_derivative(tmp, force, moment, inertia, inertia_inv, mass, k4)
                 for i in range(9):
                     s[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
-                nq = np.sqrt(s[0] ** 2 + s[1] ** 2 + s[2] ** 2 + s[3] ** 2)
-                for i in range(4):
-                    s[i] /= nq
+                if sub == nsub - 1:  # RK4 keeps |q| to ~1e-12 per sub-step: once a period
+                    nq = 1.0 / np.sqrt(s[0] ** 2 + s[1] ** 2 + s[2] ** 2 + s[3] ** 2)
+                    for i in range(4):
+                        s[i] *= nq
             elif plant == VERTICAL:
                 acc = G0 + force[2] / mass
                 s[7] += h * s[8] + 0.5 * h * h * acc

@@ -118,10 +118,10 @@ def unit_output(p, du, dl, v, out):
 
 
 @njit(cache=True, error_model="numpy")
-def _polynomial_all(p, du, dl, v):
-    o0, o1, o2 = int(p[HEADER]), int(p[HEADER + 1]), int(p[HEADER + 2])
+def _polynomial_all(p, o, du, dl, v):
+    o0, o1, o2 = int(p[o + HEADER]), int(p[o + HEADER + 1]), int(p[o + HEADER + 2])
     nc = (o0 + 1) * (o1 + 1) * (o2 + 1)
-    idx = HEADER + 3
+    idx = o + HEADER + 3
     t = q = c = 0.0
     p0 = 1.0
     for _i in range(o0 + 1):
@@ -140,10 +140,10 @@ def _polynomial_all(p, du, dl, v):
 
 
 @njit(cache=True, error_model="numpy")
-def _takagi_sugeno_all(p, du, dl, v):
-    r = int(p[HEADER])
-    v_ref = p[HEADER + 1]
-    c0 = HEADER + 2
+def _takagi_sugeno_all(p, o, du, dl, v):
+    r = int(p[o + HEADER])
+    v_ref = p[o + HEADER + 1]
+    c0 = o + HEADER + 2
     w0 = c0 + 2 * r
     q0 = w0 + 2 * r
     dv = v - v_ref
@@ -163,8 +163,18 @@ def _takagi_sugeno_all(p, du, dl, v):
         c += mu * (p[k] * du + p[k + 1] * dl + p[k + 2] * dv + p[k + 3])
     if total > 1e-200:
         return t / total, q / total, c / total
-    return (_takagi_sugeno(p, du, dl, v, 0), _takagi_sugeno(p, du, dl, v, 1),
-            _takagi_sugeno(p, du, dl, v, 2))
+    sub = p[o:]
+    return (_takagi_sugeno(sub, du, dl, v, 0), _takagi_sugeno(sub, du, dl, v, 1),
+            _takagi_sugeno(sub, du, dl, v, 2))
+
+
+@njit(cache=True, error_model="numpy")
+def unit_forces_at(params, offset, du, dl, v):
+    """`unit_forces` of the model packed at `offset` in a concatenation of packed models
+    (no array view is made: kernels call this in their inner loop)."""
+    if params[offset] == 0.0:
+        return _polynomial_all(params, offset, du, dl, v)
+    return _takagi_sugeno_all(params, offset, du, dl, v)
 
 
 @njit(cache=True, error_model="numpy")
@@ -173,9 +183,7 @@ def unit_forces(p, du, dl, v):
 
     Outputs the model does not have come out as 0. Allocation-free.
     """
-    if p[0] == 0.0:
-        return _polynomial_all(p, du, dl, v)
-    return _takagi_sugeno_all(p, du, dl, v)
+    return unit_forces_at(p, 0, du, dl, v)
 
 
 @njit(cache=True, error_model="numpy")
