@@ -27,11 +27,10 @@ from typing import Annotated, Any, Callable, ClassVar, Literal, Mapping, Union, 
 
 import numpy as np
 import scipy.signal
-import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from .errors import InputError
-from .vehicle import _field_path, _line_of, _message
+from ._yaml import _field_path, _line_of, _message, read_yaml
 
 CHANNELS = ("roll", "pitch", "yaw", "altitude")
 """Reference channels: three angles (rad inside, degrees in files) and altitude (m, up)."""
@@ -642,18 +641,6 @@ def load_scenario(name_or_path: str | Path) -> Scenario:
     path = Path(name_or_path)
     if str(name_or_path) in builtin_scenarios() and not path.exists():
         path = _builtin_folder() / f"{name_or_path}.yaml"
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise InputError("no such scenario file or builtin scenario (builtins: "
-                         f"{', '.join(builtin_scenarios())})", file=path) from None
-    except (IsADirectoryError, UnicodeDecodeError) as exc:
-        raise InputError(f"cannot read scenario file ({exc})", file=path) from None
-    try:
-        doc = yaml.safe_load(text)
-        root = yaml.compose(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        raise InputError(f"not valid YAML: {getattr(exc, 'problem', exc)}", file=path,
-                         line=None if mark is None else mark.line + 1) from None
+    doc, root = read_yaml(path, "no such scenario file or builtin scenario (builtins: "
+                                f"{', '.join(builtin_scenarios())})")
     return _scenario(doc, path, root)

@@ -89,19 +89,12 @@ def resolve_gains(vehicle: Vehicle, gains) -> np.ndarray:
 
 def load_gains(path: str | Path) -> Controller:
     """Read a gains file: a YAML mapping with a ``controller`` section as in vehicle files."""
-    import yaml
     from pydantic import ValidationError
 
-    from .vehicle import _field_path, _line_of, _message
+    from ._yaml import _field_path, _line_of, _message, read_yaml
 
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-        doc = yaml.safe_load(text)
-    except FileNotFoundError:
-        raise InputError("gains file not found", file=path) from None
-    except yaml.YAMLError as exc:
-        raise InputError(f"not valid YAML: {exc}", file=path) from None
+    doc, root = read_yaml(path, "gains file not found")
     if not isinstance(doc, dict) or "controller" not in doc:
         raise InputError("expected a mapping with a 'controller' section", file=path)
     try:
@@ -109,7 +102,7 @@ def load_gains(path: str | Path) -> Controller:
     except ValidationError as exc:
         err = exc.errors()[0]
         loc = ("controller",) + tuple(err["loc"])
-        raise InputError(_message(err), file=path, line=_line_of(yaml.compose(text), loc),
+        raise InputError(_message(err), file=path, line=_line_of(root, loc),
                          field=_field_path(loc)) from None
 
 

@@ -16,6 +16,7 @@ import numpy as np
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
+from ._yaml import _field_path, _line_of, _message, read_yaml
 from .errors import InputError
 from .propulsion.model import UnitModel
 from .propulsion.model_file import load_model
@@ -322,20 +323,8 @@ def load_vehicle(path_or_name: str | Path) -> Vehicle:
         was expected.
     """
     path = resolve_vehicle_path(path_or_name)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise InputError("vehicle file not found (or give a bundled name: "
-                         f"{', '.join(BUNDLED)})", file=path) from None
-    except (IsADirectoryError, UnicodeDecodeError) as exc:
-        raise InputError(f"cannot read vehicle file ({exc})", file=path) from None
-    try:
-        doc = yaml.safe_load(text)
-        root = yaml.compose(text)
-    except yaml.YAMLError as exc:
-        mark = getattr(exc, "problem_mark", None)
-        raise InputError(f"not valid YAML: {getattr(exc, 'problem', exc)}", file=path,
-                         line=None if mark is None else mark.line + 1) from None
+    doc, root = read_yaml(path, "vehicle file not found (or give a bundled name: "
+                                f"{', '.join(BUNDLED)})")
     if not isinstance(doc, dict):
         raise InputError("expected a YAML mapping of vehicle fields", file=path)
     try:
@@ -365,49 +354,6 @@ def load_vehicle(path_or_name: str | Path) -> Vehicle:
         units.append(Unit(u, model, np.asarray(u.position_m) - cm, np.asarray(u.axis),
                           np.array([1.0 if s == "cw" else -1.0 for s in u.spins])))
     return Vehicle(spec, tuple(units), path)
-
-
-def _field_path(loc) -> str:
-    out = ""
-    for part in loc:
-        if isinstance(part, int):
-            out += f"[{part}]"
-        elif part in ("function-after", "tagged-union") or "[" in str(part):
-            continue
-        else:
-            out += ("." if out else "") + str(part)
-    return out or "(top)"
-
-
-def _message(err) -> str:
-    msg = err["msg"]
-    if msg.startswith("Value error, "):
-        msg = msg[len("Value error, "):]
-    if err["type"] == "extra_forbidden":
-        return "unknown field (check its spelling against docs/file-formats.md)"
-    if err["type"] == "missing":
-        return "required field is missing"
-    got = err.get("input")
-    if err["type"] not in ("missing",) and not isinstance(got, (dict, list)):
-        msg += f" (got {got!r})"
-    return msg
-
-
-def _line_of(node, loc) -> int | None:
-    """1-based line of the field at `loc` (its key's line), or of its deepest existing parent."""
-    line = None if node is None else node.start_mark.line + 1
-    for part in loc:
-        if isinstance(node, yaml.MappingNode) and isinstance(part, str):
-            pair = next(((k, v) for k, v in node.value if k.value == part), None)
-            if pair is None:
-                break
-            line, node = pair[0].start_mark.line + 1, pair[1]
-        elif isinstance(node, yaml.SequenceNode) and isinstance(part, int):
-            if part >= len(node.value):
-                break
-            node = node.value[part]
-            line = node.start_mark.line + 1
-    return line
 
 
 def write_vehicle_with_noise(source: str | Path, out: str | Path,

@@ -60,50 +60,32 @@ def pack(model: UnitModel) -> np.ndarray:
 
 
 @njit(cache=True, error_model="numpy")
-def _polynomial(p, du, dl, v, out):
-    o0, o1, o2 = int(p[HEADER]), int(p[HEADER + 1]), int(p[HEADER + 2])
-    nc = (o0 + 1) * (o1 + 1) * (o2 + 1)
-    idx = HEADER + 3 + out * nc
-    acc = 0.0
-    p0 = 1.0
-    for _i in range(o0 + 1):
-        p1 = p0
-        for _j in range(o1 + 1):
-            p2 = p1
-            for _k in range(o2 + 1):
-                acc += p[idx] * p2
-                idx += 1
-                p2 *= v
-            p1 *= dl
-        p0 *= du
-    return acc
-
-
-@njit(cache=True, error_model="numpy")
-def _takagi_sugeno(p, du, dl, v, out):
-    r = int(p[HEADER])
-    v_ref = p[HEADER + 1]
-    c0 = HEADER + 2
+def _takagi_sugeno_shifted(p, o, du, dl, v):
+    """All outputs with the memberships normalised in the log domain (far from the data)."""
+    r = int(p[o + HEADER])
+    v_ref = p[o + HEADER + 1]
+    c0 = o + HEADER + 2
     w0 = c0 + 2 * r
-    q0 = w0 + 2 * r + out * 4 * r
+    q0 = w0 + 2 * r
     best = -1e300
     for i in range(r):
         a = (du - p[c0 + 2 * i]) / p[w0 + 2 * i]
         b = (dl - p[c0 + 2 * i + 1]) / p[w0 + 2 * i + 1]
-        e = -0.5 * (a * a + b * b)
-        if e > best:
-            best = e
-    total = 0.0
-    acc = 0.0
+        best = max(best, -0.5 * (a * a + b * b))
+    total = t = q = c = 0.0
     dv = v - v_ref
     for i in range(r):
         a = (du - p[c0 + 2 * i]) / p[w0 + 2 * i]
         b = (dl - p[c0 + 2 * i + 1]) / p[w0 + 2 * i + 1]
         mu = np.exp(-0.5 * (a * a + b * b) - best)
-        q = q0 + 4 * i
         total += mu
-        acc += mu * (p[q] * du + p[q + 1] * dl + p[q + 2] * dv + p[q + 3])
-    return acc / total
+        k = q0 + 4 * i
+        t += mu * (p[k] * du + p[k + 1] * dl + p[k + 2] * dv + p[k + 3])
+        k += 4 * r
+        q += mu * (p[k] * du + p[k + 1] * dl + p[k + 2] * dv + p[k + 3])
+        k += 4 * r
+        c += mu * (p[k] * du + p[k + 1] * dl + p[k + 2] * dv + p[k + 3])
+    return t / total, q / total, c / total
 
 
 @njit(cache=True, error_model="numpy")
@@ -112,9 +94,7 @@ def unit_output(p, du, dl, v, out):
 
     `dl` is ignored by single units. Allocation-free; for use inside compiled loops.
     """
-    if p[0] == 0.0:
-        return _polynomial(p, du, dl, v, out)
-    return _takagi_sugeno(p, du, dl, v, out)
+    return unit_forces_at(p, 0, du, dl, v)[out]
 
 
 @njit(cache=True, error_model="numpy")
@@ -148,7 +128,7 @@ def _takagi_sugeno_all(p, o, du, dl, v):
     q0 = w0 + 2 * r
     dv = v - v_ref
     # One pass with plain exponentials; only far outside the data, where every membership
-    # underflows, does the log-domain shift of `_takagi_sugeno` take over.
+    # underflows, does the log-domain shift of `_takagi_sugeno_shifted` take over.
     total = t = q = c = 0.0
     for i in range(r):
         a = (du - p[c0 + 2 * i]) / p[w0 + 2 * i]
@@ -163,9 +143,7 @@ def _takagi_sugeno_all(p, o, du, dl, v):
         c += mu * (p[k] * du + p[k + 1] * dl + p[k + 2] * dv + p[k + 3])
     if total > 1e-200:
         return t / total, q / total, c / total
-    sub = p[o:]
-    return (_takagi_sugeno(sub, du, dl, v, 0), _takagi_sugeno(sub, du, dl, v, 1),
-            _takagi_sugeno(sub, du, dl, v, 2))
+    return _takagi_sugeno_shifted(p, o, du, dl, v)
 
 
 @njit(cache=True, error_model="numpy")
