@@ -12,8 +12,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import warnings
+
 import control as ct
 import numpy as np
+from scipy.signal import BadCoefficients
 
 from ..dynamics.compile import (G_CUTOFF, G_D, G_I, G_OUTER, G_P, LOOPS, N_GAIN)
 
@@ -131,7 +134,18 @@ def _io(tf, inputs, outputs):
     return ct.ss(s.A, s.B, s.C, s.D, tf.dt, inputs=inputs, outputs=outputs)
 
 
-def loop_margins(scale: float, gains: np.ndarray, loop: str, *, dt: float,
+def loop_margins(*args, **kwargs):
+    """(inner, outer) margins of one loop of a gains vector; see `_loop_margins`.
+
+    Near-zero gains (a D of 1e-17, say) give badly scaled polynomials; scipy's warning about
+    them is expected here and the margins are computed on the cleaned polynomials anyway.
+    """
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", BadCoefficients)
+        return _loop_margins(*args, **kwargs)
+
+
+def _loop_margins(scale: float, gains: np.ndarray, loop: str, *, dt: float,
                  lag_s: float | None = None, gyro_cutoff_hz: float | None = None,
                  compute_delay: bool = False, which: str = "both"):
     """(inner, outer) margins of one loop of a gains vector.
