@@ -430,6 +430,8 @@ def tune_cmd(
     seed: int = typer.Option(0, help="Seed of the search and of the noise."),
     robust: str = typer.Option("cautious", help="cautious (worst case over the robust set) "
                                "or nominal."),
+    quantile: float = typer.Option(1.0, min=0.5, max=1.0, help="Score candidates by this "
+                                   "quantile of their costs over the robust set (1: worst)."),
     gains: Optional[Path] = typer.Option(None, help="Start from these gains (a 'controller:' "
                                          "file) instead of the vehicle file's."),
     set_: Optional[List[str]] = typer.Option(None, "--set", help="Override a starting gain, "
@@ -477,7 +479,7 @@ def tune_cmd(
                 bar.update(task, description=f"{name}: generation {k}, best cost {cost:.4g}")
 
             result = tune(v, stages=stage.value, loops=loops, budget=budget, seed=seed,
-                          robust=robust, start=start, progress=progress)
+                          robust=robust, start=start, quantile=quantile, progress=progress)
         write_gains(result, v, out_path, seed=seed, budget=budget, robust=robust)
         folder = report or out_path.with_name(out_path.stem + "-report")
         with err.status("writing the tuning report"):

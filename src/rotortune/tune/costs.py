@@ -7,7 +7,7 @@ settling time) are taken on the reference's first step, up to its next change.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -106,7 +106,6 @@ class CostWeights:
     command_noise: float = 50.0
     saturation: float = 0.1
     effort: float = 0.0
-    extras: dict = field(default_factory=dict)
 
 
 def composite(r, y, dt, *, steps, n_motors: int, effort, command_noise, saturated_steps,

@@ -299,6 +299,7 @@ def starting_gains(vehicle: Vehicle) -> np.ndarray:
 def tune(vehicle: Vehicle, *, stages: str = "all", loops=LOOPS, budget: int = 8,
          seed: int = 0, robust: str = "cautious", noise_inflation: float = 1.2,
          start: np.ndarray | None = None, weights: costs.CostWeights = costs.CostWeights(),
+         quantile: float = 1.0,
          progress: Callable[[str, int, float], None] | None = None) -> TuneResult:
     """Tune a vehicle's gains by the sequential procedure.
 
@@ -310,6 +311,8 @@ def tune(vehicle: Vehicle, *, stages: str = "all", loops=LOOPS, budget: int = 8,
     robust : ``cautious`` (worst case over the robust set) or ``nominal``
     noise_inflation : noise factor of the merged stage
     start : starting gains vector (default the vehicle file's)
+    quantile : how a candidate's costs over the robust set are summarised: 1.0 the worst
+        case, e.g. 0.9 the 90 % quantile
     progress : called with (stage, generation, best cost)
     """
     t0 = time.perf_counter()
@@ -325,7 +328,8 @@ def tune(vehicle: Vehicle, *, stages: str = "all", loops=LOOPS, budget: int = 8,
         plan.append(("full", None, 0))
     for kind, loop, i in plan:
         stage = axis_stages(vehicle, loop, g)[i] if kind == "axis" else merged_stage(g, noise_inflation)
-        ev = StageEvaluator(vehicle, stage, g, perts, seed=seed, weights=weights)
+        ev = StageEvaluator(vehicle, stage, g, perts, seed=seed, weights=weights,
+                            quantile=quantile)
         ts = time.perf_counter()
         start_cost = float(ev(stage.start[None])[0])
         if budget > 0:
