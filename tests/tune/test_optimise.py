@@ -54,3 +54,13 @@ def test_population_evaluation_is_a_pure_function_of_arrays(linear_axis):
     a, b = ev(x), ev(x[::-1])
     np.testing.assert_array_equal(a, b[::-1])
     np.testing.assert_array_equal(ev(x[1:2]), a[1:2])  # alone or in a batch: the same
+
+
+def test_robust_aggregation_worst_case_or_quantile():
+    from types import SimpleNamespace
+
+    m = np.array([[1.0, 2.0, 3.0, 10.0], [2.0, 2.0, 2.0, 2.0], [1.0, np.inf, 1.0, 1.0]])
+    worst = StageEvaluator.aggregate(SimpleNamespace(quantile=1.0), m)
+    np.testing.assert_array_equal(worst, [10.0, 2.0, np.inf])  # unstable anywhere: inf
+    q = StageEvaluator.aggregate(SimpleNamespace(quantile=0.5), m)
+    np.testing.assert_allclose(q[:2], [2.5, 2.0])
