@@ -63,4 +63,4 @@ def test_robust_aggregation_worst_case_or_quantile():
     worst = StageEvaluator.aggregate(SimpleNamespace(quantile=1.0), m)
     np.testing.assert_array_equal(worst, [10.0, 2.0, np.inf])  # unstable anywhere: inf
     q = StageEvaluator.aggregate(SimpleNamespace(quantile=0.5), m)
-    np.testing.assert_allclose(q[:2], [2.5, 2.0])
+    np.testing.assert_array_equal(q, [2.5, 2.0, np.inf])  # a quantile never hides instability

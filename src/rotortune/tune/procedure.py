@@ -210,9 +210,11 @@ class StageEvaluator:
         return out
 
     def aggregate(self, matrix: np.ndarray) -> np.ndarray:
+        """Worst case (or a high quantile) per candidate; unstable on any variation: inf."""
         if self.quantile >= 1.0:
             return matrix.max(axis=1)
-        return np.quantile(matrix, self.quantile, axis=1)
+        q = np.quantile(np.where(np.isfinite(matrix), matrix, 0.0), self.quantile, axis=1)
+        return np.where(np.isfinite(matrix).all(axis=1), q, np.inf)
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
         gains = self.stage.to_gains(np.atleast_2d(x), self.base)
