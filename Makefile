@@ -3,7 +3,7 @@ PYTHON ?= python3
 VENV   ?= .venv
 PY     := $(VENV)/bin/python
 
-.PHONY: demo test bench clean
+.PHONY: demo test bench clean clean-cache
 
 $(VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -20,5 +20,8 @@ test: $(VENV)/.installed  ## the test suite
 bench: $(VENV)/.installed  ## speed benchmarks, ratios against a reference measured in the same run
 	$(PY) benchmarks/run.py
 
-clean:
+clean-cache:  ## numba's on-disk caches (stale after editing a compiled module another one calls)
+	find src -name '*.nbi' -delete -o -name '*.nbc' -delete
+
+clean: clean-cache
 	rm -rf $(VENV) rotortune-demo .pytest_cache

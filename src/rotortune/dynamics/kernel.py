@@ -41,7 +41,7 @@ def quat_to_euler(qw, qx, qy, qz):
     return roll, pitch, yaw
 
 
-@njit(cache=True, fastmath=_FAST, error_model="numpy")
+@njit(cache=True, fastmath=_FAST, error_model="numpy", inline="always")
 def full_derivative(s, force, moment, inertia, inertia_inv, mass, ds):
     """d/dt of [qw, qx, qy, qz, p, q, r, z, vz] under a body force and moment (FRD)."""
     qw, qx, qy, qz, p, q, r = s[0], s[1], s[2], s[3], s[4], s[5], s[6]
@@ -65,7 +65,7 @@ def full_derivative(s, force, moment, inertia, inertia_inv, mass, ds):
     ds[8] = G0 + fz_world / mass
 
 
-@njit(cache=True, fastmath=_FAST, error_model="numpy")
+@njit(cache=True, fastmath=_FAST, error_model="numpy", inline="always")
 def axis_derivative(s, moment_axis, inertia_axis, stand, ds):
     """d/dt of [angle, rate] of a one-degree-of-freedom plant.
 

@@ -14,8 +14,8 @@ Packed layout (indices into the array)::
     8..10  validity upper
     polynomial:  11..13 orders (o_upper, o_lower, o_voltage), then three coefficient blocks
                  of (o_upper+1)(o_lower+1)(o_voltage+1) values in C order
-    Takagi-Sugeno: 11 rules R, 12 v_ref, then centres (R*2), widths (R*2), then three
-                 consequent blocks of R*4 values
+    Takagi-Sugeno: 11 rules R, 12 v_ref, then centres (R*2), inverse widths 1/s (R*2),
+                 then three consequent blocks of R*4 values
 """
 from __future__ import annotations
 
@@ -55,7 +55,7 @@ def pack(model: UnitModel) -> np.ndarray:
         blocks = [model.consequents[k].ravel() if k in model.outputs else np.zeros(r * 4)
                   for k in OUTPUTS]
         return np.concatenate([head, [r, model.voltage_ref_v], model.centres.ravel(),
-                               model.widths.ravel(), *blocks])
+                               1.0 / model.widths.ravel(), *blocks])
     raise TypeError(f"cannot pack a {type(model).__name__}")
 
 
@@ -69,14 +69,14 @@ def _takagi_sugeno_shifted(p, o, du, dl, v):
     q0 = w0 + 2 * r
     best = -1e300
     for i in range(r):
-        a = (du - p[c0 + 2 * i]) / p[w0 + 2 * i]
-        b = (dl - p[c0 + 2 * i + 1]) / p[w0 + 2 * i + 1]
+        a = (du - p[c0 + 2 * i]) * p[w0 + 2 * i]
+        b = (dl - p[c0 + 2 * i + 1]) * p[w0 + 2 * i + 1]
         best = max(best, -0.5 * (a * a + b * b))
     total = t = q = c = 0.0
     dv = v - v_ref
     for i in range(r):
-        a = (du - p[c0 + 2 * i]) / p[w0 + 2 * i]
-        b = (dl - p[c0 + 2 * i + 1]) / p[w0 + 2 * i + 1]
+        a = (du - p[c0 + 2 * i]) * p[w0 + 2 * i]
+        b = (dl - p[c0 + 2 * i + 1]) * p[w0 + 2 * i + 1]
         mu = np.exp(-0.5 * (a * a + b * b) - best)
         total += mu
         k = q0 + 4 * i
@@ -101,6 +101,20 @@ def unit_output(p, du, dl, v, out):
 def _polynomial_all(p, o, du, dl, v):
     o0, o1, o2 = int(p[o + HEADER]), int(p[o + HEADER + 1]), int(p[o + HEADER + 2])
     nc = (o0 + 1) * (o1 + 1) * (o2 + 1)
+    if o1 == 0:
+        # single unit: Horner in duty over coefficients that are polynomials in voltage
+        t = q = c = 0.0
+        for i in range(o0, -1, -1):
+            base = o + HEADER + 3 + i * (o2 + 1)
+            ct = cq = cc = 0.0
+            for k in range(o2, -1, -1):
+                ct = ct * v + p[base + k]
+                cq = cq * v + p[base + nc + k]
+                cc = cc * v + p[base + 2 * nc + k]
+            t = t * du + ct
+            q = q * du + cq
+            c = c * du + cc
+        return t, q, c
     idx = o + HEADER + 3
     t = q = c = 0.0
     p0 = 1.0
@@ -131,8 +145,8 @@ def _takagi_sugeno_all(p, o, du, dl, v):
     # underflows, does the log-domain shift of `_takagi_sugeno_shifted` take over.
     total = t = q = c = 0.0
     for i in range(r):
-        a = (du - p[c0 + 2 * i]) / p[w0 + 2 * i]
-        b = (dl - p[c0 + 2 * i + 1]) / p[w0 + 2 * i + 1]
+        a = (du - p[c0 + 2 * i]) * p[w0 + 2 * i]
+        b = (dl - p[c0 + 2 * i + 1]) * p[w0 + 2 * i + 1]
         mu = np.exp(-0.5 * (a * a + b * b))
         total += mu
         k = q0 + 4 * i
@@ -174,13 +188,13 @@ def duty_for_thrust_path(p, thrust, v, au, al):
     s0, s1 = 0.0, 1.0
     f0 = unit_output(p, 0.0, 0.0, v, 0) - thrust
     f1 = unit_output(p, au, al, v, 0) - thrust
-    if f0 >= 0.0:
-        return 0.0
-    if f1 <= 0.0:
-        return 1.0
     # relative, so small thrusts are met as closely as large ones; the floor (a 1e-13 share
     # of the path's thrust span) only matters for targets near zero thrust
-    tol = 1e-10 * abs(thrust) + 1e-13 * (f1 - f0)
+    tol = 1e-10 * abs(thrust) + 1e-13 * abs(f1 - f0)
+    if f0 >= -tol:
+        return 0.0  # at or below the path's least thrust (to rounding)
+    if f1 <= tol:
+        return 1.0  # at or above its greatest
     side = 0
     s = 0.5
     for _ in range(100):
