@@ -74,3 +74,14 @@ def test_budget_zero_scores_the_start():
     assert [s.name for s in r.stages] == ["pitch.rate", "pitch.angle"]
     assert all(s.cost == s.cost_start for s in r.stages)
     np.testing.assert_array_equal(r.gains, r.start)
+
+
+def test_a_new_vehicle_without_gains_stand_or_lag(tmp_path):
+    from cases import quad_x_doc, square_law_single, write_vehicle
+    from rotortune.sim import simulate
+
+    v = load_vehicle(write_vehicle(tmp_path, quad_x_doc(), {"single": square_law_single(30.0, 0.5)}))
+    r = tune(v, budget=2)
+    assert r.stand is None and len(r.stages) == 9
+    assert all(s.stable_everywhere and s.cost < s.cost_start for s in r.stages)
+    assert simulate(v, "full-manoeuvre", r.gains).stable
