@@ -126,3 +126,11 @@ def test_sag_without_current_falls_back_to_linear_discharge(tmp_path):
     tr = simulate(v, "roll-step", ctl, options=SimOptions(voltage="sag", noise=False))
     assert tr.voltage[0] == pytest.approx(16.8) and tr.voltage[-1] < 16.8
     assert any("linearly" in n for n in tr.notes)
+
+
+def test_stand_refuses_a_scenario_on_another_axis():
+    from rotortune.errors import InputError
+
+    with pytest.raises(InputError, match="stand turns about pitch"):
+        simulate("kruk", "roll-step", plant="stand")
+    assert simulate("kruk", "pitch-doublet", plant="stand").plant == "stand-pitch"

@@ -56,10 +56,15 @@ def resolve_plant(vehicle: Vehicle, plant: str, axis: str | None, scenario: Scen
         if vehicle.spec.stand is None:
             raise InputError("the stand plant needs a 'stand' section in the vehicle file",
                              file=vehicle.path, field="stand")
-        if axis not in (None, vehicle.spec.stand.axis):
-            raise InputError(f"the stand turns about {vehicle.spec.stand.axis}, not {axis}",
-                             field="--axis")
-        return f"stand-{vehicle.spec.stand.axis}"
+        turns = vehicle.spec.stand.axis
+        if axis not in (None, turns):
+            raise InputError(f"the stand turns about {turns}, not {axis}", field="--axis")
+        moved = [c for c, spec in scenario.signals.items() if c != turns]
+        if moved and turns not in scenario.signals:
+            raise InputError(f"scenario '{scenario.name}' moves {', '.join(moved)} but the "
+                             f"stand turns about {turns}: use a scenario with a {turns} signal",
+                             field="--scenario")
+        return f"stand-{turns}"
     if plant == "axis":
         axis = axis or scenario.axis
         if axis not in AXES:
