@@ -168,3 +168,21 @@ def test_tune_one_loop_and_score_hand_gains(tmp_path):
     assert s["loops"]["pitch"]["gains"]["rate"]["p"] == 0.3
     r = invoke("tune", "falcon-v5", "--set", "pitch.rate.p=x", "--out", tmp_path / "x.yaml")
     assert r.exit_code == 1 and "--set" in r.stderr
+
+
+def test_log_info_on_the_shared_logs(tmp_path):
+    ulg = shared_data("logs", "px4", "sample.ulg")
+    r = invoke("log", "info", ulg, "--json")
+    assert r.exit_code == 0, r.output
+    d = json.loads(r.stdout)
+    assert d["format"] == "ulog" and "vehicle_attitude" in d["streams"]
+    bad = tmp_path / "empty.ulg"
+    bad.write_bytes(b"")
+    r = invoke("log", "info", bad)
+    assert r.exit_code == 1 and str(bad) in r.stderr
+    stand = shared_data("stand", "efrei-1dof", "trip_2023-03-22-11h40.csv")
+    r = invoke("log", "info", stand, "--columns",
+               "time=Time (ms):ms,pitch_sp=Consigne Angle (°):deg,pitch=Position Angulaire X (°):deg",
+               "--json")
+    assert r.exit_code == 0, r.output
+    assert list(json.loads(r.stdout)["axes"]) == ["pitch"]

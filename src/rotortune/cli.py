@@ -24,8 +24,11 @@ app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_
 bench_app = typer.Typer(no_args_is_help=True, help="Thrust-bench data: fit unit models, "
                         "estimate sensor noise and motor lag.")
 vehicle_app = typer.Typer(no_args_is_help=True, help="Vehicle files: validate and inspect.")
+log_app = typer.Typer(no_args_is_help=True, help="Stand and flight logs: PX4 ULog, ArduPilot "
+                      "DataFlash, CSV.")
 app.add_typer(bench_app, name="bench")
 app.add_typer(vehicle_app, name="vehicle")
+app.add_typer(log_app, name="log")
 
 # Tables stay readable when piped to a file (rich would otherwise assume 80 columns).
 out = Console(width=None if sys.stdout.isatty() else 160)
@@ -339,6 +342,50 @@ def print_vehicle(summary) -> None:
     out.print(e)
     for w in d["warnings"]:
         out.print(f"[yellow]warning:[/] {escape(w)}", highlight=False, soft_wrap=True)
+
+
+# ----------------------------------------------------------------------------- log info
+@log_app.command("info")
+def log_info(
+    file: Path = typer.Argument(..., help="A PX4 .ulg, an ArduPilot .bin or a CSV log."),
+    columns: Optional[str] = typer.Option(None, help="Column mapping of a CSV log, e.g. "
+                                          "'time=Time (ms):ms,pitch_sp=Consigne Angle (°):deg,"
+                                          "pitch=Position Angulaire X (°):deg'."),
+    as_json: bool = typer.Option(False, "--json", help="Print one JSON summary on stdout."),
+) -> None:
+    """Show a log's format, duration, streams and rates, axes and the gains it carries.
+
+    Examples:
+
+      rotortune log info flight.ulg
+
+      rotortune log info stand.csv --columns "time=t:ms,pitch_sp=sp:deg,pitch=angle:deg" --json
+    """
+    def body():
+        from .logs import read_log
+
+        log = read_log(file, columns)
+        d = log.to_dict()
+        if as_json:
+            _emit_json(d)
+            return
+        out.print(f"[bold]{file}[/]: {d['format']}, {d['duration_s']:.1f} s, "
+                  f"{len(log.parameters)} parameters", highlight=False)
+        t = Table(title="streams")
+        for col in ("stream", "samples", "rate (median) Hz", "gaps"):
+            t.add_column(col)
+        for name, st in log.streams.items():
+            t.add_row(name, str(st.n), f"{st.rate_hz:.1f}", str(len(st.gaps)))
+        out.print(t)
+        out.print("axes with setpoint and measurement: " + (", ".join(log.axes()) or "none"))
+        gains = log.gains()
+        if gains:
+            out.print("gains: " + ", ".join(f"{k}={v:g}" for k, v in sorted(gains.items())),
+                      highlight=False)
+        for n in log.notes:
+            out.print(f"  - {escape(n)}", highlight=False)
+
+    _run(body)
 
 
 # ---------------------------------------------------------------------------------- sim

@@ -1,0 +1,158 @@
+"""PX4 ULog files (pyulog) as a `Log`: attitude, setpoints, rates, outputs, battery, altitude.
+
+Topics map to canonical SI fields; a topic the log lacks is an absent stream, listed in notes.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError
+from .log import Log, Stream
+
+
+def _euler_from_q(w, x, y, z) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """ZYX (yaw, pitch, roll) Euler angles in rad of Hamilton quaternions, as roll, pitch, yaw."""
+    from scipy.spatial.transform import Rotation
+
+    q = np.column_stack([x, y, z, w])
+    bad = ~np.all(np.isfinite(q), axis=1) | (np.linalg.norm(q, axis=1) == 0)
+    q[bad] = [0.0, 0.0, 0.0, 1.0]
+    yaw, pitch, roll = Rotation.from_quat(q).as_euler("ZYX").T
+    for a in (roll, pitch, yaw):
+        a[bad] = np.nan
+    return roll, pitch, yaw
+
+
+def _has(d: dict, *names: str) -> bool:
+    return all(n in d for n in names)
+
+
+def read_ulog(path: str | Path) -> Log:
+    """Read a PX4 ULog file.
+
+    Streams (only instance 0 of each topic), in priority order:
+    ``vehicle_attitude`` (roll/pitch/yaw_rad from q, and rates where the old topic has them),
+    ``vehicle_attitude_setpoint`` (roll/pitch/yaw_sp_rad from q_d, or ``*_body`` on old logs),
+    ``vehicle_rates_setpoint`` (``*_rate_sp_rad_s``), ``vehicle_angular_velocity`` and
+    ``sensor_combined`` (``*_rate_rad_s``), ``actuator_motors`` (``motor_i`` 0..1),
+    ``actuator_outputs`` (``motor_i`` PWM us), ``actuator_controls_0`` (normalised torque and
+    thrust demands), ``battery_status`` (``voltage_v``), ``vehicle_local_position`` and
+    ``vehicle_local_position_setpoint`` (``altitude[_sp]_m`` up, ``vertical_speed[_sp]_m_s``
+    NED down). Times are in s from the log start.
+    """
+    from pyulog import ULog
+
+    path = Path(path)
+    try:
+        ulog = ULog(str(path))
+    except Exception as exc:  # noqa: BLE001 -- pyulog raises bare exceptions on corrupt files
+        raise InputError(f"not a readable ULog file ({exc})", file=path) from None
+
+    t_start = ulog.start_timestamp
+    topics: dict[str, dict[str, np.ndarray]] = {}
+    for d in ulog.data_list:
+        if d.multi_id == 0 and "timestamp" in d.data:
+            topics[d.name] = d.data
+    notes: list[str] = []
+    streams: dict[str, Stream] = {}
+
+    def add(name: str, data: dict, fields: dict[str, np.ndarray]) -> None:
+        t = (np.asarray(data["timestamp"], dtype=float) - t_start) * 1e-6
+        streams[name] = Stream.from_arrays(t, fields)
+
+    def topic(name: str) -> dict | None:
+        data = topics.get(name)
+        if data is None:
+            notes.append(f"topic {name} not in the log")
+        return data
+
+    if (d := topic("vehicle_attitude")) is not None and _has(d, "q[0]", "q[1]", "q[2]", "q[3]"):
+        r, p, y = _euler_from_q(d["q[0]"], d["q[1]"], d["q[2]"], d["q[3]"])
+        f = {"roll_rad": r, "pitch_rad": p, "yaw_rad": y}
+        if _has(d, "rollspeed", "pitchspeed", "yawspeed"):  # before PX4 1.11
+            f.update(roll_rate_rad_s=d["rollspeed"], pitch_rate_rad_s=d["pitchspeed"],
+                     yaw_rate_rad_s=d["yawspeed"])
+        add("vehicle_attitude", d, f)
+
+    if (d := topic("vehicle_attitude_setpoint")) is not None:
+        f = {}
+        q_ok = _has(d, "q_d[0]", "q_d[1]", "q_d[2]", "q_d[3]")
+        if q_ok:
+            qn = np.sqrt(sum(np.asarray(d[f"q_d[{i}]"], float) ** 2 for i in range(4)))
+            q_ok = bool(np.any(qn > 0.5))
+        if q_ok:
+            r, p, y = _euler_from_q(d["q_d[0]"], d["q_d[1]"], d["q_d[2]"], d["q_d[3]"])
+            f = {"roll_sp_rad": r, "pitch_sp_rad": p, "yaw_sp_rad": y}
+        elif _has(d, "roll_body", "pitch_body", "yaw_body"):
+            f = {"roll_sp_rad": d["roll_body"], "pitch_sp_rad": d["pitch_body"],
+                 "yaw_sp_rad": d["yaw_body"]}
+        if f:
+            add("vehicle_attitude_setpoint", d, f)
+        else:
+            notes.append("vehicle_attitude_setpoint has neither q_d nor roll/pitch/yaw_body")
+
+    if (d := topic("vehicle_rates_setpoint")) is not None and _has(d, "roll", "pitch", "yaw"):
+        add("vehicle_rates_setpoint", d, {"roll_rate_sp_rad_s": d["roll"],
+                                          "pitch_rate_sp_rad_s": d["pitch"],
+                                          "yaw_rate_sp_rad_s": d["yaw"]})
+
+    d = topics.get("vehicle_angular_velocity")
+    if d is not None and _has(d, "xyz[0]", "xyz[1]", "xyz[2]"):
+        add("vehicle_angular_velocity", d, {"roll_rate_rad_s": d["xyz[0]"],
+                                            "pitch_rate_rad_s": d["xyz[1]"],
+                                            "yaw_rate_rad_s": d["xyz[2]"]})
+    d = topics.get("sensor_combined")
+    if d is not None and _has(d, "gyro_rad[0]", "gyro_rad[1]", "gyro_rad[2]"):
+        add("sensor_combined", d, {"roll_rate_rad_s": d["gyro_rad[0]"],
+                                   "pitch_rate_rad_s": d["gyro_rad[1]"],
+                                   "yaw_rate_rad_s": d["gyro_rad[2]"]})
+    if "vehicle_angular_velocity" not in streams and "sensor_combined" not in streams:
+        notes.append("no body-rate topic (vehicle_angular_velocity or sensor_combined gyro)")
+
+    d = topics.get("actuator_motors")
+    if d is not None:
+        f = {f"motor_{i}": d[f"control[{i}]"] for i in range(12) if f"control[{i}]" in d
+             and np.any(np.isfinite(d[f"control[{i}]"]))}
+        if f:
+            add("actuator_motors", d, f)
+            notes.append("actuator_motors: motor_i normalised 0..1")
+    d = topics.get("actuator_outputs")
+    if d is not None:
+        n_out = int(np.max(d["noutputs"])) if "noutputs" in d and len(d["noutputs"]) else 16
+        f = {f"motor_{i}": d[f"output[{i}]"] for i in range(n_out) if f"output[{i}]" in d}
+        if f:
+            add("actuator_outputs", d, f)
+            notes.append("actuator_outputs: motor_i as PWM us")
+    d = topics.get("actuator_controls_0")
+    if d is not None and _has(d, "control[0]", "control[1]", "control[2]", "control[3]"):
+        add("actuator_controls_0", d, {"roll_torque_sp": d["control[0]"],
+                                       "pitch_torque_sp": d["control[1]"],
+                                       "yaw_torque_sp": d["control[2]"],
+                                       "thrust_sp": d["control[3]"]})
+        notes.append("actuator_controls_0: torque demands normalised -1..1, thrust_sp 0..1")
+    if not any(s in streams for s in ("actuator_motors", "actuator_outputs",
+                                      "actuator_controls_0")):
+        notes.append("no actuator topic (actuator_motors, actuator_outputs, actuator_controls_0)")
+
+    if (d := topic("battery_status")) is not None:
+        key = "voltage_v" if "voltage_v" in d else "voltage_filtered_v" if "voltage_filtered_v" in d else None
+        if key:
+            add("battery_status", d, {"voltage_v": d[key]})
+
+    if (d := topic("vehicle_local_position")) is not None and _has(d, "z", "vz"):
+        add("vehicle_local_position", d, {"altitude_m": -np.asarray(d["z"], float),
+                                          "vertical_speed_m_s": d["vz"]})
+    if (d := topic("vehicle_local_position_setpoint")) is not None and _has(d, "z", "vz"):
+        add("vehicle_local_position_setpoint", d, {"altitude_sp_m": -np.asarray(d["z"], float),
+                                                   "vertical_speed_sp_m_s": d["vz"]})
+
+    if not streams:
+        raise InputError("ULog has none of the topics rotortune reads "
+                         "(vehicle_attitude, setpoints, rates, outputs)", file=path)
+    if getattr(ulog, "dropouts", None):
+        lost = sum(d.duration for d in ulog.dropouts)
+        notes.append(f"{len(ulog.dropouts)} logging dropouts, {lost} ms lost in all")
+    params = {k: float(v) for k, v in ulog.initial_parameters.items()}
+    return Log(source=path, format="ulog", streams=streams, parameters=params, notes=notes)
