@@ -21,6 +21,8 @@ Simulation (steps 4-8)
     `SimOptions`                    -- sub-steps, motor lag, battery, gyro filter, delay, noise
     `load_scenario`, `Scenario`     -- reference signals: builtins or scenario files
     `load_gains`                    -- a gains file (a ``controller:`` section)
+Logs (step 10)
+    `read_log`, `Log`               -- PX4 ULog, ArduPilot DataFlash or CSV as named SI streams
 Tuning (steps 4-9)
     `tune`                          -- the sequential procedure over the robust set
                                        (imported on first use: it brings python-control)
@@ -43,6 +45,7 @@ from .bench.table import ColumnMap, read_bench_file
 from .dynamics.compile import SimOptions
 from .effectiveness import effectiveness_matrix, summarize
 from .errors import InputError
+from .logs import Log, read_log
 from .propulsion.fit import fit_unit
 from .propulsion.model import UnitModel
 from .propulsion.model_file import load_model, save_model
@@ -55,10 +58,10 @@ from .vehicle import Vehicle, load_vehicle
 __version__ = "0.1.0"
 
 __all__ = [
-    "BatchResult", "BenchData", "ColumnMap", "InputError", "PolynomialModel", "Scenario",
+    "BatchResult", "BenchData", "ColumnMap", "InputError", "Log", "PolynomialModel", "Scenario",
     "SimOptions", "TakagiSugenoModel", "Trajectory", "UnitModel", "Vehicle",
     "effectiveness_matrix", "estimate_noise", "fit_motor_lag", "fit_unit", "load_bench",
-    "load_gains", "load_model", "load_scenario", "load_vehicle", "read_bench_file",
+    "load_gains", "load_model", "load_scenario", "load_vehicle", "read_bench_file", "read_log",
     "save_model", "simulate", "simulate_batch", "summarize", "tune",
 ]
 
