@@ -60,24 +60,19 @@ def pack(model: UnitModel) -> np.ndarray:
 
 
 @njit(cache=True, error_model="numpy")
-def _takagi_sugeno_shifted(p, o, du, dl, v):
-    """All outputs with the memberships normalised in the log domain (far from the data)."""
+def _ts_sums(p, o, du, dl, v, shift):
+    """Membership total and membership-weighted consequents of every output, with the
+    memberships scaled by exp(-shift) (shift 0: plain; the largest exponent: log domain)."""
     r = int(p[o + HEADER])
-    v_ref = p[o + HEADER + 1]
     c0 = o + HEADER + 2
     w0 = c0 + 2 * r
     q0 = w0 + 2 * r
-    best = -1e300
-    for i in range(r):
-        a = (du - p[c0 + 2 * i]) * p[w0 + 2 * i]
-        b = (dl - p[c0 + 2 * i + 1]) * p[w0 + 2 * i + 1]
-        best = max(best, -0.5 * (a * a + b * b))
+    dv = v - p[o + HEADER + 1]
     total = t = q = c = 0.0
-    dv = v - v_ref
     for i in range(r):
         a = (du - p[c0 + 2 * i]) * p[w0 + 2 * i]
         b = (dl - p[c0 + 2 * i + 1]) * p[w0 + 2 * i + 1]
-        mu = np.exp(-0.5 * (a * a + b * b) - best)
+        mu = np.exp(-0.5 * (a * a + b * b) - shift)
         total += mu
         k = q0 + 4 * i
         t += mu * (p[k] * du + p[k + 1] * dl + p[k + 2] * dv + p[k + 3])
@@ -85,7 +80,20 @@ def _takagi_sugeno_shifted(p, o, du, dl, v):
         q += mu * (p[k] * du + p[k + 1] * dl + p[k + 2] * dv + p[k + 3])
         k += 4 * r
         c += mu * (p[k] * du + p[k + 1] * dl + p[k + 2] * dv + p[k + 3])
-    return t / total, q / total, c / total
+    return total, t, q, c
+
+
+@njit(cache=True, error_model="numpy")
+def _ts_largest_exponent(p, o, du, dl):
+    r = int(p[o + HEADER])
+    c0 = o + HEADER + 2
+    w0 = c0 + 2 * r
+    best = -1e300
+    for i in range(r):
+        a = (du - p[c0 + 2 * i]) * p[w0 + 2 * i]
+        b = (dl - p[c0 + 2 * i + 1]) * p[w0 + 2 * i + 1]
+        best = max(best, -0.5 * (a * a + b * b))
+    return best
 
 
 @njit(cache=True, error_model="numpy")
@@ -135,29 +143,12 @@ def _polynomial_all(p, o, du, dl, v):
 
 @njit(cache=True, error_model="numpy")
 def _takagi_sugeno_all(p, o, du, dl, v):
-    r = int(p[o + HEADER])
-    v_ref = p[o + HEADER + 1]
-    c0 = o + HEADER + 2
-    w0 = c0 + 2 * r
-    q0 = w0 + 2 * r
-    dv = v - v_ref
     # One pass with plain exponentials; only far outside the data, where every membership
-    # underflows, does the log-domain shift of `_takagi_sugeno_shifted` take over.
-    total = t = q = c = 0.0
-    for i in range(r):
-        a = (du - p[c0 + 2 * i]) * p[w0 + 2 * i]
-        b = (dl - p[c0 + 2 * i + 1]) * p[w0 + 2 * i + 1]
-        mu = np.exp(-0.5 * (a * a + b * b))
-        total += mu
-        k = q0 + 4 * i
-        t += mu * (p[k] * du + p[k + 1] * dl + p[k + 2] * dv + p[k + 3])
-        k += 4 * r
-        q += mu * (p[k] * du + p[k + 1] * dl + p[k + 2] * dv + p[k + 3])
-        k += 4 * r
-        c += mu * (p[k] * du + p[k + 1] * dl + p[k + 2] * dv + p[k + 3])
-    if total > 1e-200:
-        return t / total, q / total, c / total
-    return _takagi_sugeno_shifted(p, o, du, dl, v)
+    # underflows, is it redone with the memberships normalised in the log domain.
+    total, t, q, c = _ts_sums(p, o, du, dl, v, 0.0)
+    if not total > 1e-200:
+        total, t, q, c = _ts_sums(p, o, du, dl, v, _ts_largest_exponent(p, o, du, dl))
+    return t / total, q / total, c / total
 
 
 @njit(cache=True, error_model="numpy")
