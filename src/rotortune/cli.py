@@ -62,6 +62,12 @@ def _emit_json(obj: dict) -> None:
     sys.stdout.write(json.dumps(obj, indent=1, allow_nan=False) + "\n")
 
 
+def _print_notes(notes) -> None:
+    """The notes and assumptions of a result, one a line."""
+    for n in notes:
+        out.print(f"  - {escape(n)}", highlight=False, soft_wrap=True)
+
+
 def _numbers(text: str, n: int, field: str, kind=float) -> tuple:
     try:
         values = tuple(kind(v) for v in text.split(","))
@@ -175,8 +181,7 @@ def _print_fit(s: dict) -> None:
             f"{c['family']} {c['heldout_rmse_n']:.4g} N" + (" (chosen)" if c["chosen"] else "")
             for c in s["candidates"]))
     out.print("[bold]assumptions and notes[/]:")
-    for a in s["assumptions"]:
-        out.print(f"  - {escape(a)}", highlight=False, soft_wrap=True)
+    _print_notes(s["assumptions"])
     out.print(f"model written to {s['model']}" + (f", figure to {s['figure']}"
                                                    if s["figure"] else ""))
 
@@ -229,8 +234,7 @@ def bench_noise(
         out.print(t)
         out.print("vehicle file sensors.noise: " + ", ".join(
             f"{k}: {v:.3g}" for k, v in est.sensor_noise().items()))
-        for n in est.notes:
-            out.print(f"  - {escape(n)}", highlight=False, soft_wrap=True)
+        _print_notes(est.notes)
 
     _run(body)
 
@@ -267,8 +271,7 @@ def bench_lag(
         out.print(f"motor lag from {len(lag.steps)} steps of {lag.response} at "
                   f"{lag.sample_rate_hz:.0f} Hz: rise {fmt(lag.rise_s)}, fall {fmt(lag.fall_s)}"
                   f", dead time {fmt(lag.dead_s)}")
-        for n in lag.notes:
-            out.print(f"  - {escape(n)}", highlight=False, soft_wrap=True)
+        _print_notes(lag.notes)
 
     _run(body)
 
@@ -382,8 +385,7 @@ def log_info(
         if gains:
             out.print("gains: " + ", ".join(f"{k}={v:g}" for k, v in sorted(gains.items())),
                       highlight=False)
-        for n in log.notes:
-            out.print(f"  - {escape(n)}", highlight=False)
+        _print_notes(log.notes)
 
     _run(body)
 
@@ -451,8 +453,7 @@ def sim(
         for a, v in summary["ise"].items():
             unit = "m²·s" if a == "vertical" else "rad²·s"
             out.print(f"  ISE {a}: {v:.5g} {unit}")
-        for n in tr.notes:
-            out.print(f"  - {escape(n)}", highlight=False)
+        _print_notes(tr.notes)
         out.print(f"trajectory: {csv_path}, figure: {fig_path}")
 
     _run(body)

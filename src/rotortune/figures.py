@@ -17,13 +17,6 @@ import numpy as np  # noqa: E402
 from ._files import atomic_path  # noqa: E402
 
 COLOURS = {"setpoint": "black", "simulated": "tab:blue", "measured": "0.6", "real": "tab:orange"}
-_MEASURED_KEY = {("roll", False): "roll_rad", ("pitch", False): "pitch_rad",
-                 ("yaw", False): "yaw_rad", ("vertical", False): "altitude_m",
-                 ("roll", True): "roll_rate_rad_s", ("pitch", True): "pitch_rate_rad_s",
-                 ("yaw", True): "yaw_rate_rad_s", ("vertical", True): "vertical_speed_m_s"}
-_PLANT_AXES = {"roll": ("roll",), "pitch": ("pitch",), "yaw": ("yaw",), "vertical": ("vertical",),
-               "stand-roll": ("roll",), "stand-pitch": ("pitch",),
-               "full": ("roll", "pitch", "yaw", "vertical")}
 
 
 def trajectory_figure(tr, path: str | Path | None = None, axes: Sequence[str] | None = None):
@@ -31,7 +24,9 @@ def trajectory_figure(tr, path: str | Path | None = None, axes: Sequence[str] | 
 
     Returns the matplotlib figure; with `path`, also saves it (PNG, atomically) and closes it.
     """
-    axes = list(axes or _PLANT_AXES[tr.plant])
+    from .sim import CHANNELS, _response_columns
+
+    axes = list(axes or tr.axes())
     fig, grid = plt.subplots(2, len(axes), figsize=(4.8 * len(axes), 5.6), squeeze=False,
                              sharex=True, gridspec_kw={"height_ratios": [2.2, 1]})
     inner = getattr(tr, "inner_only", False)
@@ -40,8 +35,8 @@ def trajectory_figure(tr, path: str | Path | None = None, axes: Sequence[str] | 
         if inner:
             unit = "m/s" if axis == "vertical" else "deg/s"
         ref, true = tr.response(axis)
-        key = _MEASURED_KEY[(axis, inner)]
-        meas = tr.measured[key] * (-1.0 if inner and axis == "vertical" else 1.0)
+        _, channel, sign = _response_columns(axis, inner)
+        meas = sign * tr.measured[CHANNELS[channel]]
         top, bottom = grid[0, j], grid[1, j]
         top.plot(tr.time, meas * scale, color=COLOURS["measured"], lw=0.7, label="measured")
         top.plot(tr.time, true * scale, color=COLOURS["simulated"], lw=1.5, label="simulated")

@@ -111,16 +111,19 @@ def load_gains(path: str | Path) -> Controller:
                          field=_field_path(loc)) from None
 
 
-def _noise(cv: CompiledVehicle, plant: str, n: int, seed: int, opts: SimOptions):
-    rng = np.random.default_rng(seed)
-    draws = rng.standard_normal((n, N_CHANNELS))
+def noise_sd(cv: CompiledVehicle, plant: str, opts: SimOptions) -> np.ndarray:
+    """Standard deviation of the noise on every measured channel (`CHANNELS`) of a run:
+    the vehicle's, scaled by the options and, on the stand, by the stand's noise scale."""
     att, rate, alt, vz = cv.noise_sd
     sd = np.array([att, att, att, rate, rate, rate, alt, vz]) * opts.noise_scale
     if plant.startswith("stand") and cv.stand is not None:
         sd *= cv.stand[5]
-    if not opts.noise:
-        sd[:] = 0.0
-    return draws, sd
+    return sd if opts.noise else np.zeros(N_CHANNELS)
+
+
+def _noise(cv: CompiledVehicle, plant: str, n: int, seed: int, opts: SimOptions):
+    draws = np.random.default_rng(seed).standard_normal((n, N_CHANNELS))
+    return draws, noise_sd(cv, plant, opts)
 
 
 def _setup(vehicle, scenario, plant, axis, opts, duration_s):

@@ -10,7 +10,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..control.mixer import InverseTables, build_inverse_tables
-from ..effectiveness import control_effectiveness, effectiveness_matrix, operating_point
+from ..effectiveness import (control_effectiveness, effectiveness_matrix, operating_point,
+                             torque_ratio)
 from ..propulsion.compiled import pack
 from ..units import G0
 from ..vehicle import Controller, Vehicle
@@ -132,8 +133,6 @@ def compile_vehicle(vehicle: Vehicle) -> CompiledVehicle:
     ratios = {}
     for u, h in zip(vehicle.units, hover.units):
         if u.kind == "single":
-            from ..effectiveness import torque_ratio
-
             ratios[u.name] = torque_ratio(u, max(h.thrust_n, 1e-3), v_mid)
     b = control_effectiveness(effectiveness_matrix(vehicle, ratios))
     caps = [h.max_thrust_n for h in hover.units]

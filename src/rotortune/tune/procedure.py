@@ -22,7 +22,8 @@ from ..dynamics.compile import (G_CUTOFF, G_D, G_I, G_ILIM, G_OUTER, G_P, LOOPS,
                                 NO_LIMIT, SimOptions, gains_vector, options_vector)
 from ..dynamics.kernel import N_CHANNELS, run_variations
 from ..signals import Scenario, load_scenario
-from ..sim import _response_columns, compiled, hover_state, plant_arrays
+from ..sim import (REFERENCE, _response_columns, compiled, hover_state, noise_sd,
+                   plant_arrays)
 from ..vehicle import Controller, Vehicle
 from . import costs
 from .margins import REQUIRED_GM_DB, REQUIRED_PM_DEG, loop_margins
@@ -143,20 +144,14 @@ class StageEvaluator:
         self.dt = 1.0 / rate
         t = stage.scenario.time(rate)
         ref = stage.scenario.reference(t)
-        self.reference = np.column_stack([ref[k] for k in
-                                          ("roll_rad", "pitch_rad", "yaw_rad", "altitude_m")])
+        self.reference = np.column_stack([ref[k] for k in REFERENCE])
         opts = options or SimOptions()
         opts = SimOptions(**{**opts.__dict__, "inner_only": stage.inner_only,
                              "noise_scale": opts.noise_scale * stage.noise_scale})
         self.options = opts
         base_opt = options_vector(cv, stage.plant, rate, len(t) * self.dt, opts,
                                   vehicle.spec.sensors.gyro_cutoff_hz)
-        att, rt, alt, vz = cv.noise_sd
-        sd = np.array([att] * 3 + [rt] * 3 + [alt, vz]) * opts.noise_scale
-        if stage.plant.startswith("stand") and cv.stand is not None:
-            sd = sd * cv.stand[5]
-        if not opts.noise:
-            sd[:] = 0.0
+        sd = noise_sd(cv, stage.plant, opts)
         self.arrays = plant_arrays(cv)
         self.options_v = np.array([perturb(cv, base_opt, p) for p in perturbations])
         self.noise = np.array([np.random.default_rng(seed + 1000 * p.seed).standard_normal(
@@ -180,7 +175,31 @@ class StageEvaluator:
 
     def cost_matrix(self, gains: np.ndarray) -> np.ndarray:
         """Composite cost of every candidate on every variation, (c, v)."""
-        true, (steps, stable, eff, noise, sat) = self.simulate(gains)
+        return self._costs(*self.simulate(gains))
+
+    def score(self, gains: np.ndarray) -> list[dict]:
+        """Per candidate, from one simulation: the cost on every variation, the ISE per
+        scored axis on the nominal variation and the worst over the set (inf when
+        unstable), and the nominal mean squared change of the motor commands."""
+        true, out = self.simulate(gains)
+        steps, stable, _, noise, _ = out
+        mats = self._costs(true, out)
+        scores = []
+        for c in range(len(gains)):
+            ise = {}
+            for axis in self.stage.axes:
+                rc, oc, sign = _response_columns(axis, self.stage.inner_only)
+                ise[axis] = [float(costs.ise(self.reference[:, rc], sign * true[c, j, :, oc],
+                                             self.dt, steps[c, j])[0])
+                             if stable[c, j] else float("inf") for j in range(true.shape[1])]
+            scores.append({"cost": mats[c], "ise": {a: v[0] for a, v in ise.items()},
+                           "worst_ise": {a: max(v) for a, v in ise.items()},
+                           "command_noise": float(noise[c, 0] / (len(self.reference)
+                                                                 * self.cv.n_motors))})
+        return scores
+
+    def _costs(self, true, out) -> np.ndarray:
+        steps, stable, eff, noise, sat = out
         total = np.zeros(steps.shape)
         for axis in self.stage.axes:
             rc, oc, sign = _response_columns(axis, self.stage.inner_only)
@@ -348,12 +367,11 @@ def tune(vehicle: Vehicle, *, stages: str = "all", loops=LOOPS, budget: int = 8,
         new = stage.to_gains(x[None], g)[0]
         if kind == "full":
             x, new = _keep_margins(vehicle, stage, g, x, result.notes)
-        mats = ev.cost_matrix(np.vstack([g, new]))
-        ise_start, ise_new = _ise(ev, g), _ise(ev, new)
-        unstable = [p.name for p, c in zip(perts, mats[1]) if not np.isfinite(c)]
+        before, after = ev.score(np.vstack([g, new]))
+        unstable = [p.name for p, c in zip(perts, after["cost"]) if not np.isfinite(c)]
         result.stages.append(StageResult(
             stage.name, dict(zip(stage.params, map(float, x))), start_cost, float(cost),
-            ise_start, ise_new, not unstable, unstable, hist, nev,
+            before["ise"], after["ise"], not unstable, unstable, hist, nev,
             time.perf_counter() - ts, stage.scenario.name))
         g = new
     if stages in ("stand", "all") and vehicle.spec.stand is not None:
@@ -406,37 +424,21 @@ def compare(vehicle, start, tuned, plan, perts, seed, weights, noise_inflation) 
         stage = (axis_stages(vehicle, loop, tuned)[i] if kind == "axis"
                  else merged_stage(tuned, noise_inflation))
         ev = StageEvaluator(vehicle, stage, tuned, perts, seed=seed, weights=weights)
-        mats = ev.cost_matrix(np.vstack([start, tuned]))
-        _, (steps, _, _, noise, _) = ev.simulate(np.vstack([start, tuned]))
-        per_step = noise[:, 0] / (len(ev.reference) * ev.cv.n_motors)
+        a, b = ev.score(np.vstack([start, tuned]))
         out.append({"stage": stage.name, "scenario": stage.scenario.name,
-                    "command_noise_start": float(per_step[0]),
-                    "command_noise_tuned": float(per_step[1]),
-                    "ise_start": _ise(ev, start), "ise_tuned": _ise(ev, tuned),
-                    "worst_ise_start": _ise(ev, start, True),
-                    "worst_ise_tuned": _ise(ev, tuned, True),
-                    "worst_cost_start": float(mats[0].max()),
-                    "worst_cost_tuned": float(mats[1].max()),
-                    "stable_start": bool(np.isfinite(mats[0]).all()),
-                    "stable_tuned": bool(np.isfinite(mats[1]).all())})
+                    "command_noise_start": a["command_noise"],
+                    "command_noise_tuned": b["command_noise"],
+                    "ise_start": a["ise"], "ise_tuned": b["ise"],
+                    "worst_ise_start": a["worst_ise"], "worst_ise_tuned": b["worst_ise"],
+                    "worst_cost_start": float(a["cost"].max()),
+                    "worst_cost_tuned": float(b["cost"].max()),
+                    "stable_start": bool(np.isfinite(a["cost"]).all()),
+                    "stable_tuned": bool(np.isfinite(b["cost"]).all())})
     return out
 
 
 def _fmt(v):
     return "inf" if v is None else f"{v:.1f}"
-
-
-def _ise(ev: StageEvaluator, gains: np.ndarray, worst: bool = False) -> dict:
-    """ISE per scored axis on the nominal variation, or the worst over the robust set
-    (inf when unstable)."""
-    true, (steps, stable, *_) = ev.simulate(gains[None])
-    out = {}
-    for axis in ev.stage.axes:
-        rc, oc, sign = _response_columns(axis, ev.stage.inner_only)
-        vals = [costs.ise(ev.reference[:, rc], sign * true[:, j, :, oc], ev.dt, steps[:, j])[0]
-                if stable[0, j] else np.inf for j in range(true.shape[1] if worst else 1)]
-        out[axis] = float(max(vals))
-    return out
 
 
 def all_margins(vehicle: Vehicle, g: np.ndarray) -> dict:
