@@ -12,11 +12,12 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import linprog
 
+from .propulsion.compiled import coaxial_splits, pack
 from .units import G0
 from .vehicle import Unit, Vehicle
 
 WRENCH = ("roll_nm", "pitch_nm", "yaw_nm", "thrust_n")
-_DIRECTIONS = np.linspace(0.0, np.pi / 2, 91)  # coaxial split: upper-only .. lower-only
+_SPLITS = 91  # coaxial duty splits swept, upper-only .. lower-only
 
 
 def torque_ratio(unit: Unit, thrust_n: float, voltage_v: float) -> float:
@@ -90,29 +91,17 @@ class OperatingPoint:
 
 def coaxial_torque_range(unit: Unit, thrust_n: float, voltage_v: float):
     """Net torque (min, max) a coaxial unit can make while giving `thrust_n`, and the
-    function from net torque to its (upper, lower) duties."""
-    m = unit.model
-    au, al = np.cos(_DIRECTIONS), np.sin(_DIRECTIONS)
-    scale = np.maximum(au, al)
-    au, al = au / scale, al / scale
-    duties, torques, reach = [], [], []
-    for a, b in zip(au, al):
-        ratio = b / a if a > 0 else np.inf
-        d = m.duty_for_thrust(thrust_n, voltage_v, lower_ratio=min(ratio, 1e9))[0]
-        duties.append(d)
-        reach.append(abs(float(m.thrust(d, voltage_v)[0]) - thrust_n) < 1e-3 * max(1, thrust_n))
-        torques.append(float(m.torque(d, voltage_v)[0]) if "torque_nm" in m.outputs else 0.0)
-    duties, torques, reach = np.array(duties), np.array(torques), np.array(reach)
-    if not reach.any():
+    function from net torque to its (upper, lower) duties; (None, None) out of reach."""
+    du, dl, q = np.empty(_SPLITS), np.empty(_SPLITS), np.empty(_SPLITS)
+    n = coaxial_splits(pack(unit.model), float(thrust_n), float(voltage_v), du, dl, q)
+    if n == 0:
         return None, None
-    q, d = torques[reach], duties[reach]
+    du, dl, q = du[:n], dl[:n], q[:n]
 
     def duty_at(q_want: float) -> tuple[float, float]:
-        order = np.argsort(q)
-        return (float(np.interp(q_want, q[order], d[order, 0])),
-                float(np.interp(q_want, q[order], d[order, 1])))
+        return float(np.interp(q_want, q, du)), float(np.interp(q_want, q, dl))
 
-    return (float(q.min()), float(q.max())), duty_at
+    return (float(q[0]), float(q[-1])), duty_at
 
 
 def operating_point(vehicle: Vehicle, voltage_v: float) -> OperatingPoint:

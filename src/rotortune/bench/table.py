@@ -6,8 +6,6 @@ units, sign flips, ignored columns) is recorded in the table's notes.
 """
 from __future__ import annotations
 
-import csv
-import io
 import math
 import re
 from dataclasses import dataclass, field
@@ -15,8 +13,9 @@ from pathlib import Path
 from typing import Mapping
 
 import numpy as np
-import yaml
 
+from .._yaml import read_yaml
+from ..text_table import decode_table, is_number, split_table
 from ..errors import InputError
 from ..units import SI_UNIT, factor_to_si, known_units
 
@@ -120,12 +119,7 @@ class ColumnMap:
     def from_yaml(cls, path: str | Path) -> "ColumnMap":
         """Read a mapping file: ``columns: {thrust: {column: F, unit: kgf}, ...}``."""
         path = Path(path)
-        try:
-            doc = yaml.safe_load(path.read_text(encoding="utf-8"))
-        except FileNotFoundError:
-            raise InputError("column mapping file not found", file=path) from None
-        except yaml.YAMLError as exc:
-            raise InputError(f"not valid YAML: {exc}", file=path) from None
+        doc, _ = read_yaml(path, "column mapping file not found")
         if not isinstance(doc, dict) or not isinstance(doc.get("columns"), dict):
             raise InputError("expected a mapping with a 'columns' section", file=path)
         columns = {}
@@ -223,9 +217,9 @@ def read_bench_file(path: str | Path, columns: ColumnMap | None = None, *,
     """
     path = Path(path)
     notes: list[str] = []
-    text = _decode(path, notes)
+    text = decode_table(path, notes, "a bench table")
     delimiter = columns.delimiter if columns and columns.delimiter else None
-    header_line, header, rows = _split(path, text, delimiter, notes)
+    header_line, header, rows, _ = split_table(path, text, delimiter, notes)
     if columns is None:
         located = _locate_tyto(path, header, header_line, notes, require)
         decimal = "."
@@ -247,77 +241,6 @@ def read_bench_file(path: str | Path, columns: ColumnMap | None = None, *,
                        header_line if header is not None else 1)
     _normalise_signs(table)
     return table
-
-
-def _decode(path: Path, notes: list[str]) -> str:
-    try:
-        raw = path.read_bytes()
-    except FileNotFoundError:
-        raise InputError("file not found", file=path) from None
-    except IsADirectoryError:
-        raise InputError("is a folder, expected a bench file", file=path) from None
-    if not raw.strip():
-        raise InputError("file is empty, expected a bench table with a header row", file=path)
-    if b"\x00" in raw[:4096]:
-        raise InputError("binary file, expected a text table (CSV)", file=path)
-    if raw.startswith(b"\xef\xbb\xbf"):
-        raw = raw[3:]
-        notes.append("UTF-8 with byte-order mark")
-    try:
-        text = raw.decode("utf-8")
-    except UnicodeDecodeError:
-        text = raw.decode("latin-1")
-        notes.append("not UTF-8: decoded as Latin-1")
-    if "\r" in text and "\n" not in text:
-        notes.append("CR-only line endings")
-    return text.replace("\r\n", "\n").replace("\r", "\n")
-
-
-def _split(path: Path, text: str, delimiter: str | None, notes: list[str]):
-    """Header line, header fields and data rows as (line number, fields)."""
-    lines = [(i + 1, ln) for i, ln in enumerate(text.split("\n"))]
-    body = [(n, ln) for n, ln in lines if ln.strip() and not ln.lstrip().startswith("#")]
-    if not body:
-        raise InputError("no table rows, only comments or blank lines", file=path)
-    first = body[0][1]
-    if delimiter is None:
-        # tabs separate only when every line has them and no runs of spaces do (a table
-        # aligned with a mix of tabs and spaces is a whitespace table)
-        sample = [ln for _, ln in body[:20]]
-        tabbed = all("\t" in ln for ln in sample) and not any(
-            re.search(r"\S {2,}\S", ln) for ln in sample)
-        if ";" in first:
-            delimiter = ";"
-        elif tabbed:
-            delimiter = "\t"
-        elif "," in first:
-            delimiter = ","
-        else:
-            delimiter = " "
-    if delimiter == " ":
-        split = [(n, ln.split()) for n, ln in body]
-    else:
-        reader = csv.reader(io.StringIO("\n".join(ln for _, ln in body)), delimiter=delimiter)
-        split = [(n, fields) for (n, _), fields in zip(body, reader)]
-    if delimiter != ",":
-        notes.append(f"separator {'whitespace' if delimiter == ' ' else repr(delimiter)}")
-    header_line, header = split[0]
-    while header and header[-1].strip() == "":
-        header = header[:-1]  # trailing separator
-    if len(header) < 2:
-        raise InputError("not a table: the first row has fewer than two columns", file=path,
-                         line=header_line)
-    if all(_is_number(h) for h in header):
-        return header_line, None, split  # headerless; only usable with an index mapping
-    return header_line, [h.strip() for h in header], split[1:]
-
-
-def _is_number(s: str) -> bool:
-    try:
-        float(s.replace(",", "."))
-        return True
-    except ValueError:
-        return False
 
 
 def _locate_tyto(path: Path, header, header_line: int, notes: list[str],
@@ -392,7 +315,7 @@ def _detect_decimal(rows, located, decimal: str, notes: list[str]) -> str:
         return ","
     sample = [r[1][i] for r in rows[:20] for i, _, _ in located.values() if i < len(r[1])]
     if sample and any("," in c and "." not in c for c in sample) and all(
-            _is_number(c) or not c.strip() for c in sample):
+            is_number(c) or not c.strip() for c in sample):
         notes.append("decimal comma")
         return ","
     return "."

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from ..propulsion.compiled import duty_for_thrust_path, pack, unit_forces
+from ..propulsion.compiled import coaxial_splits, duty_for_thrust_path, pack, unit_forces
 
 N_VOLT = 7      # voltage levels of the inverse tables
 N_THRUST = 65   # thrust nodes, uniform in sqrt(thrust / max thrust): duty ~ sqrt(thrust)
@@ -54,6 +54,7 @@ class InverseTables:
 @njit(cache=True, error_model="numpy")
 def _fill_unit(p, coaxial, volts, tmax, single, coax, qrange, base, au, al):
     n_v = volts.shape[0]
+    du, dl, qs = np.empty(N_SPLIT), np.empty(N_SPLIT), np.empty(N_SPLIT)
     for i in range(n_v):
         v = volts[i]
         tmax[i] = unit_forces(p, 1.0, 1.0 if coaxial else 0.0, v)[0]
@@ -66,31 +67,17 @@ def _fill_unit(p, coaxial, volts, tmax, single, coax, qrange, base, au, al):
             if au > 0.0 or al > 0.0:
                 s_ratio = duty_for_thrust_path(p, thrust, v, au, al)
                 base[i, k] = unit_forces(p, s_ratio * au, s_ratio * al, v)[1]
-            qs = np.empty(N_SPLIT)
-            du = np.empty(N_SPLIT)
-            dl = np.empty(N_SPLIT)
-            n_ok = 0
-            for j in range(N_SPLIT):
-                th = 0.5 * np.pi * j / (N_SPLIT - 1)
-                a, b = np.cos(th), np.sin(th)
-                m = max(a, b)
-                a, b = a / m, b / m
-                s = duty_for_thrust_path(p, thrust, v, a, b)
-                got, q, _ = unit_forces(p, s * a, s * b, v)
-                if abs(got - thrust) <= 1e-6 * max(1.0, tmax[i]):  # this split reaches it
-                    du[n_ok], dl[n_ok], qs[n_ok] = s * a, s * b, q
-                    n_ok += 1
+            n_ok = coaxial_splits(p, thrust, v, du, dl, qs)
             if n_ok == 0:  # only full duty on both comes this close
                 du[0], dl[0] = 1.0, 1.0
                 qs[0] = unit_forces(p, 1.0, 1.0, v)[1]
                 n_ok = 1
-            order = np.argsort(qs[:n_ok])
-            qs, du, dl = qs[:n_ok][order], du[:n_ok][order], dl[:n_ok][order]
-            qrange[i, k, 0], qrange[i, k, 1] = qs[0], qs[-1]
+            q_ok, du_ok, dl_ok = qs[:n_ok], du[:n_ok], dl[:n_ok]
+            qrange[i, k, 0], qrange[i, k, 1] = q_ok[0], q_ok[-1]
             for n in range(N_TORQUE):
-                q = qs[0] + (qs[-1] - qs[0]) * n / (N_TORQUE - 1)
-                coax[i, k, n, 0] = np.interp(q, qs, du)
-                coax[i, k, n, 1] = np.interp(q, qs, dl)
+                q = q_ok[0] + (q_ok[-1] - q_ok[0]) * n / (N_TORQUE - 1)
+                coax[i, k, n, 0] = np.interp(q, q_ok, du_ok)
+                coax[i, k, n, 1] = np.interp(q, q_ok, dl_ok)
 
 
 def build_inverse_tables(models, voltage_range_v: tuple[float, float],

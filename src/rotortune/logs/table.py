@@ -5,8 +5,6 @@ headers (the EFREI stand writes ``°`` as byte 0xB0).
 """
 from __future__ import annotations
 
-import csv
-import io
 import math
 import re
 from dataclasses import dataclass
@@ -15,6 +13,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import InputError
+from ..text_table import decode_table, split_table
 from ..units import factor_to_si, known_units
 from .log import Log, Stream
 
@@ -117,15 +116,6 @@ EFREI_1DOF = LogColumns.parse(
     "time=Time (ms):ms,pitch_sp=Consigne Angle (°):deg,pitch=Position Angulaire X (°):deg")
 
 
-def _decode(raw: bytes) -> str:
-    for enc in ("utf-8-sig", "cp1252", "latin-1"):
-        try:
-            return raw.decode(enc)
-        except UnicodeDecodeError:
-            continue
-    return raw.decode("latin-1")
-
-
 def _key(header: str) -> str:
     return " ".join(header.replace("\ufeff", "").split()).casefold()
 
@@ -138,16 +128,13 @@ def read_table_log(path: str | Path, columns: LogColumns | str) -> Log:
     path = Path(path)
     if isinstance(columns, str):
         columns = LogColumns.parse(columns)
-    text = _decode(path.read_bytes()).replace("\r\n", "\n").replace("\r", "\n")
-    lines = [ln for ln in text.split("\n")]
-    header_line = next((i for i, ln in enumerate(lines) if ln.strip()), None)
-    if header_line is None:
-        raise InputError("empty table", file=path)
-    head = lines[header_line]
-    sep = max((";", ",", "\t"), key=head.count)
+    read_notes: list[str] = []
+    text = decode_table(path, read_notes, "a log table")
+    header_line, header, rows, sep = split_table(path, text, None, read_notes)
+    if header is None:
+        raise InputError("the table has no header row: a log table is mapped by column names",
+                         file=path, line=header_line)
     decimal_comma = sep != ","
-    reader = csv.reader(io.StringIO("\n".join(lines[header_line:])), delimiter=sep)
-    header = next(reader)
     index = {_key(h): j for j, h in enumerate(header)}
 
     picks = []
@@ -156,15 +143,14 @@ def read_table_log(path: str | Path, columns: LogColumns | str) -> Log:
         if j is None:
             raise InputError(
                 f"no column '{col}' for {qty} (columns: {', '.join(h.strip() for h in header)})",
-                file=path, line=header_line + 1, column=col)
+                file=path, line=header_line, column=col)
         name, factor = LogColumns.factor(qty, unit)
         picks.append((name, j, factor, col))
 
     values = [[] for _ in picks]
-    for k, row in enumerate(reader):
-        line = header_line + 2 + k
-        if not any(c.strip() for c in row):
-            continue
+    lines = []
+    for line, row in rows:
+        lines.append(line)
         for v, (name, j, factor, col) in zip(values, picks):
             cell = row[j].strip() if j < len(row) else ""
             if decimal_comma:
@@ -182,12 +168,12 @@ def read_table_log(path: str | Path, columns: LogColumns | str) -> Log:
     if not np.all(np.isfinite(t)):
         bad = int(np.nonzero(~np.isfinite(t))[0][0])
         raise InputError("empty time cell", file=path, column=columns.mapping["time"][0],
-                         line=header_line + 2 + bad)
+                         line=lines[bad])
     if np.any(np.diff(t) < 0):
         bad = int(np.nonzero(np.diff(t) < 0)[0][0]) + 1
         raise InputError("time goes backwards", file=path, column=columns.mapping["time"][0],
-                         line=header_line + 2 + bad)
-    notes = ["column mapping: " + ", ".join(f"{q}={c}:{u}" for q, (c, u) in columns.mapping.items())]
+                         line=lines[bad])
+    notes = read_notes + ["column mapping: " + ", ".join(f"{q}={c}:{u}" for q, (c, u) in columns.mapping.items())]
     if t[0] != 0:
         notes.append(f"time made relative to the first row ({t[0]:g} s)")
     if any(n.startswith("motor_") for n in data):

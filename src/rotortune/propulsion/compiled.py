@@ -209,6 +209,31 @@ def duty_for_thrust_path(p, thrust, v, au, al):
 
 
 @njit(cache=True, error_model="numpy")
+def coaxial_splits(p, thrust, v, du, dl, q):
+    """Every split of a coaxial unit's duties that gives `thrust` at voltage v.
+
+    Sweeps len(du) directions from upper-only to lower-only, inverts the thrust along each
+    and keeps the ones that reach it; fills (du, dl, net torque q) of those, sorted by net
+    torque, and returns how many there are (0: the thrust is out of reach).
+    """
+    n_dir = du.shape[0]
+    n = 0
+    for j in range(n_dir):
+        th = 0.5 * np.pi * j / (n_dir - 1)
+        a, b = np.cos(th), np.sin(th)
+        m = max(a, b)
+        a, b = a / m, b / m
+        s = duty_for_thrust_path(p, thrust, v, a, b)
+        got, torque, _ = unit_forces(p, s * a, s * b, v)
+        if abs(got - thrust) <= 1e-6 * max(1.0, abs(thrust)):
+            du[n], dl[n], q[n] = s * a, s * b, torque
+            n += 1
+    order = np.argsort(q[:n])
+    du[:n], dl[:n], q[:n] = du[:n][order], dl[:n][order], q[:n][order]
+    return n
+
+
+@njit(cache=True, error_model="numpy")
 def evaluate_many(p, x, out):
     """`unit_output` over the rows of x (n, 2 or 3): (duty[, duty_lower], voltage)."""
     n = x.shape[0]
