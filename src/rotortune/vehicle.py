@@ -134,14 +134,34 @@ class VerticalLoops(_Strict):
     velocity: PidGains
 
 
-class Controller(_Strict):
-    """Controller structure and gains (cascade: angle P -> rate PID per axis)."""
+STRUCTURES = ("cascade", "px4", "ardupilot")
 
-    structure: Literal["cascade"] = "cascade"
+
+class Controller(_Strict):
+    """Controller structure and gains.
+
+    ``cascade`` (rotortune's own): per axis angle P -> rate PID giving torque in N·m, vertical
+    altitude P -> climb-rate PID giving thrust in N, the inverse-model mixer. ``px4`` and
+    ``ardupilot``: the firmware's own structure, its gains given as firmware parameters by
+    name in ``params`` (e.g. ``MC_ROLLRATE_P``, ``ATC_RAT_RLL_P``), in the firmware's units.
+    """
+
+    structure: Literal["cascade", "px4", "ardupilot"] = "cascade"
     roll: AxisLoops | None = None
     pitch: AxisLoops | None = None
     yaw: AxisLoops | None = None
     vertical: VerticalLoops | None = None
+    params: dict[str, float] | None = None
+
+    @model_validator(mode="after")
+    def _loops_or_params(self):
+        loops = [n for n in ("roll", "pitch", "yaw", "vertical") if getattr(self, n) is not None]
+        if self.structure == "cascade" and self.params is not None:
+            raise ValueError("'params' (firmware parameters) need structure px4 or ardupilot")
+        if self.structure != "cascade" and loops:
+            raise ValueError(f"structure {self.structure} takes its gains as firmware "
+                             f"'params', not {', '.join(loops)} sections")
+        return self
 
 
 class MotorLag(_Strict):
