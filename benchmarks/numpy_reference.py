@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from rotortune.dynamics.compile import compile_vehicle, gains_vector
+from rotortune.dynamics.layout import F0, N_GAIN
 from rotortune.units import G0
 
 
@@ -20,7 +21,7 @@ class NumpyFullPlant:
     def __init__(self, vehicle, loop_rate_hz=400.0, substeps=4, seed=0):
         self.v = vehicle
         self.cv = compile_vehicle(vehicle)
-        self.g = gains_vector(vehicle.spec.controller).reshape(4, 8)
+        self.g = gains_vector(vehicle.spec.controller)[:F0].reshape(4, N_GAIN)
         self.dt = 1.0 / loop_rate_hz
         self.sub = substeps
         self.rng = np.random.default_rng(seed)

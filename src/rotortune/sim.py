@@ -16,7 +16,8 @@ import numpy as np
 from ._files import atomic_path
 from .dynamics.compile import (CompiledVehicle, SimOptions, compile_vehicle, gains_vector,
                                options_vector)
-from .dynamics.kernel import N_CHANNELS, run, run_batch
+from .dynamics.kernel import N_CHANNELS, N_NOISE, run, run_batch
+from .dynamics.layout import N_GAINS
 from .errors import InputError
 from .signals import Scenario, load_scenario
 from .vehicle import Controller, Vehicle, load_vehicle
@@ -45,7 +46,8 @@ def plant_arrays(cv: CompiledVehicle) -> tuple:
     return (cv.mass_kg, cv.inertia, cv.inertia_inv, cv.unit_params, cv.unit_offset,
             cv.unit_motors, cv.unit_coaxial, cv.unit_arm, cv.unit_axis, cv.unit_spin, cv.pinv,
             cv.act_unit, cv.act_torque, t.voltage_v, t.thrust_max, t.single_duty, t.coax_duty,
-            t.coax_range, t.coax_base, cv.hover_thrust_n, cv.n_motors)
+            t.coax_range, t.coax_base, cv.hover_thrust_n, cv.n_motors, cv.px4_mix, cv.px4_alloc,
+            cv.ap_factors)
 
 
 def resolve_plant(vehicle: Vehicle, plant: str, axis: str | None, scenario: Scenario) -> str:
@@ -75,7 +77,7 @@ def resolve_plant(vehicle: Vehicle, plant: str, axis: str | None, scenario: Scen
 
 
 def resolve_gains(vehicle: Vehicle, gains) -> np.ndarray:
-    """A (32,) gains vector from None (the vehicle file's), a Controller, a gains file or an
+    """A (`N_GAINS`,) gains vector from None (the vehicle file's), a Controller, a gains file or an
     array."""
     if gains is None:
         if vehicle.spec.controller is None:
@@ -87,8 +89,8 @@ def resolve_gains(vehicle: Vehicle, gains) -> np.ndarray:
     if isinstance(gains, (str, Path)):
         return gains_vector(load_gains(gains))
     g = np.asarray(gains, dtype=float)
-    if g.shape != (32,):
-        raise InputError(f"a gains vector has 32 values, got shape {g.shape}")
+    if g.shape != (N_GAINS,):
+        raise InputError(f"a gains vector has {N_GAINS} values, got shape {g.shape}")
     return g
 
 
@@ -114,16 +116,23 @@ def load_gains(path: str | Path) -> Controller:
 def noise_sd(cv: CompiledVehicle, plant: str, opts: SimOptions) -> np.ndarray:
     """Standard deviation of the noise on every measured channel (`CHANNELS`) of a run:
     the vehicle's, scaled by the options and, on the stand, by the stand's noise scale."""
-    att, rate, alt, vz = cv.noise_sd
-    sd = np.array([att, att, att, rate, rate, rate, alt, vz]) * opts.noise_scale
+    att, rate, alt, vz, acc = cv.noise_sd
+    sd = np.array([att, att, att, rate, rate, rate, alt, vz, acc]) * opts.noise_scale
     if plant.startswith("stand") and cv.stand is not None:
         sd *= cv.stand[5]
-    return sd if opts.noise else np.zeros(N_CHANNELS)
+    return sd if opts.noise else np.zeros(N_NOISE)
+
+
+def noise_draws(seed: int, n: int) -> np.ndarray:
+    """(n, N_NOISE) standard normal draws of a seed: the measured channels first, then the
+    accelerometer, so the channels' draws do not depend on how many more follow."""
+    rng = np.random.default_rng(seed)
+    channels = rng.standard_normal((n, N_CHANNELS))
+    return np.column_stack([channels, rng.standard_normal((n, N_NOISE - N_CHANNELS))])
 
 
 def _noise(cv: CompiledVehicle, plant: str, n: int, seed: int, opts: SimOptions):
-    draws = np.random.default_rng(seed).standard_normal((n, N_CHANNELS))
-    return draws, noise_sd(cv, plant, opts)
+    return noise_draws(seed, n), noise_sd(cv, plant, opts)
 
 
 def _setup(vehicle, scenario, plant, axis, opts, duration_s):
@@ -242,7 +251,7 @@ def simulate(vehicle, scenario, gains=None, *, plant: str | None = None,
     ----------
     vehicle : Vehicle, path or bundled name
     scenario : Scenario, builtin name or scenario file
-    gains : None (the vehicle file's controller), Controller, gains file or (32,) vector
+    gains : None (the vehicle file's controller), Controller, gains file or (`N_GAINS`,) vector
     plant : {"axis", "stand", "full"}; default the scenario's, else "axis"
     axis : for the axis plant: roll, pitch, yaw or vertical (default the scenario's)
     seed : noise seed; the same seed gives the same run
@@ -331,7 +340,7 @@ def _response_columns(axis: str, inner_only: bool) -> tuple[int, int, float]:
 def simulate_batch(vehicle, scenario, gains: np.ndarray, *, plant: str | None = None,
                    axis: str | None = None, seed: int = 0, options: SimOptions = SimOptions(),
                    duration_s: float | None = None) -> BatchResult:
-    """Simulate every row of `gains` (candidates, 32) in one compiled, parallel call.
+    """Simulate every row of `gains` (candidates, `N_GAINS`) in one compiled, parallel call.
 
     All candidates see the same noise (common random numbers), so their differences are
     the gains'. Never raises for a diverging candidate: it is marked unstable.
@@ -339,8 +348,8 @@ def simulate_batch(vehicle, scenario, gains: np.ndarray, *, plant: str | None = 
     vehicle, scenario, cv, plant_name, t, reference, opt = _setup(
         vehicle, scenario, plant, axis, options, duration_s)
     g = np.ascontiguousarray(np.atleast_2d(np.asarray(gains, dtype=float)))
-    if g.shape[1] != 32:
-        raise InputError(f"gain candidates have 32 values each, got {g.shape[1]}")
+    if g.shape[1] != N_GAINS:
+        raise InputError(f"gain candidates have {N_GAINS} values each, got {g.shape[1]}")
     n, c = len(t), g.shape[0]
     draws, sd = _noise(cv, plant_name, n, seed, options)
     true = np.zeros((c, n, N_CHANNELS))

@@ -101,6 +101,7 @@ class SensorNoise(_Strict):
     rate_rad_s: float = Field(0.0, ge=0)
     altitude_m: float = Field(0.0, ge=0)
     vertical_speed_m_s: float = Field(0.0, ge=0)
+    vertical_accel_m_s2: float = Field(0.0, ge=0)  # accelerometer, for ArduPilot's accel loop
 
 
 class Sensors(_Strict):

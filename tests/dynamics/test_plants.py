@@ -12,6 +12,7 @@ from scipy.integrate import solve_ivp
 from scipy.spatial.transform import Rotation
 
 from rotortune.dynamics.compile import SimOptions, compile_vehicle, options_vector
+from rotortune.dynamics.layout import N_GAINS
 from rotortune.dynamics.kernel import run
 from rotortune.effectiveness import operating_point
 from rotortune.sim import plant_arrays
@@ -59,8 +60,8 @@ def kernel_open_loop(vehicle, cv, plant, duty, state0, opts=SimOptions(noise=Fal
     options = options_vector(cv, plant, RATE, n / RATE, opts, None)
     true = np.zeros((n, 8))
     empty = np.zeros((0, 0))
-    steps, stable, *_ = run(plant_arrays(cv), np.zeros(32), options, np.zeros((n, 4)),
-                            np.zeros((n, 8)), np.zeros(8), state0, duty, empty, true, empty,
+    steps, stable, *_ = run(plant_arrays(cv), np.zeros(N_GAINS), options, np.zeros((n, 4)),
+                            np.zeros((n, 9)), np.zeros(9), state0, duty, empty, true, empty,
                             empty, np.zeros(0), np.zeros(0, dtype=np.int8))
     assert steps == n and stable
     return true

@@ -7,6 +7,7 @@ from scipy.spatial.transform import Rotation
 
 from cases import quad_x_doc, square_law_single, write_vehicle
 from rotortune.dynamics.compile import SimOptions, compile_vehicle, options_vector
+from rotortune.dynamics.layout import N_GAINS
 from rotortune.dynamics.kernel import full_derivative, run
 from rotortune.sim import plant_arrays
 from rotortune.units import G0
@@ -41,8 +42,8 @@ def test_torque_free_body_conserves_momentum_and_energy(tmp_path):
                              None)
     true = np.zeros((n, 8))
     empty = np.zeros((0, 0))
-    steps, stable, *_ = run(plant_arrays(cv), np.zeros(32), options, np.zeros((n, 4)),
-                            np.zeros((n, 8)), np.zeros(8), s0, np.zeros((n, cv.n_motors)), empty,
+    steps, stable, *_ = run(plant_arrays(cv), np.zeros(N_GAINS), options, np.zeros((n, 4)),
+                            np.zeros((n, 9)), np.zeros(9), s0, np.zeros((n, cv.n_motors)), empty,
                             true, empty, empty, np.zeros(0), np.zeros(0, dtype=np.int8))
     assert steps == n
     w = true[:, 3:6]

@@ -5,7 +5,8 @@ import numpy as np
 import pytest
 
 from cases import quad_x_doc, square_law_single, write_vehicle
-from rotortune.dynamics.compile import G_D, G_P, SimOptions
+from rotortune.dynamics.compile import SimOptions
+from rotortune.dynamics.layout import G_D, G_P
 from rotortune.tune.costs import CostWeights
 from rotortune.tune.optimise import search
 from rotortune.tune.procedure import Stage, StageEvaluator, _scenario, _set, starting_gains

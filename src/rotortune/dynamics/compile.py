@@ -16,24 +16,12 @@ from ..propulsion.compiled import pack
 from ..units import G0
 from ..vehicle import Controller, Vehicle
 
-# ---- gains vector: 8 values per loop, loops roll, pitch, yaw (angle P + rate PID) and
-# vertical (altitude P + vertical-speed PID).
-LOOPS = ("roll", "pitch", "yaw", "vertical")
-G_OUTER, G_P, G_I, G_D, G_FF, G_CUTOFF, G_ILIM, G_OLIM = range(8)
-N_GAIN = 8
-GAIN_NAMES = ("outer_p", "p", "i", "d", "ff", "d_cutoff_hz", "i_limit", "output_limit")
-NO_LIMIT = 1e30
-
-# ---- plants
-PLANTS = {"roll": 0, "pitch": 1, "yaw": 2, "vertical": 3, "stand-roll": 4, "stand-pitch": 5,
-          "full": 6}
-
-# ---- options vector
-(O_PLANT, O_DT, O_SUBSTEPS, O_LAG, O_RISE, O_FALL, O_VMODE, O_V0, O_V1, O_RINT, O_GYRO_HZ,
- O_DELAY, O_ANGLE_LIM, O_RATE_LIM, O_VISCOUS, O_COULOMB, O_STAND_I, O_PIVOT_X, O_PIVOT_Y,
- O_PIVOT_Z, O_DURATION, O_RATE_SP_LIM, O_VZ_SP_LIM, O_INNER_ONLY, O_MASS_SCALE,
- O_INERTIA_SCALE, N_OPTIONS) = range(27)
-VOLTAGE_MODES = {"constant": 0, "sag": 1, "linear": 2}
+from .layout import (F0, G_CUTOFF, G_D, G_FF, G_I, G_ILIM, G_OLIM, G_OUTER, G_P, LOOPS, N_GAIN,
+                     N_GAINS, N_OPTIONS, NO_LIMIT, O_DELAY, O_DT, O_DURATION, O_FALL, O_GYRO_HZ,
+                     O_INERTIA_SCALE, O_INNER_ONLY, O_LAG, O_MASS_SCALE, O_PIVOT_X, O_PIVOT_Z,
+                     O_PLANT, O_RATE_LIM, O_RATE_SP_LIM, O_RINT, O_RISE, O_STAND_I, O_SUBSTEPS,
+                     O_V0, O_V1, O_VISCOUS, O_COULOMB, O_VMODE, O_VZ_SP_LIM, O_ANGLE_LIM, PLANTS,
+                     VOLTAGE_MODES)
 
 
 @dataclass(frozen=True)
@@ -111,13 +99,16 @@ class CompiledVehicle:
     tables: InverseTables
     hover_thrust_n: float
     n_motors: int
-    noise_sd: np.ndarray = field(default_factory=lambda: np.zeros(4))  # att, rate, alt, vz
+    noise_sd: np.ndarray = field(default_factory=lambda: np.zeros(5))  # att, rate, alt, vz, acc
     battery_r_ohm: float = 0.0
     voltage_full_v: float = 0.0
     voltage_empty_v: float = 0.0
     stand: tuple | None = None   # (axis, viscous, coulomb, added_inertia, pivot (3,), scale)
     has_current: bool = True     # every unit model gives current (needed for battery sag)
     motor_lag_s: tuple | None = None  # the vehicle file's (rise, fall)
+    px4_mix: np.ndarray | None = None      # (motors, 4) PX4's normalised mix: roll, pitch, yaw, thrust z
+    px4_alloc: np.ndarray | None = None    # (4, motors) the control a mix output delivers
+    ap_factors: np.ndarray | None = None   # (motors, 4) ArduPilot's roll, pitch, yaw, throttle factors
 
     @property
     def n_units(self) -> int:
@@ -162,6 +153,7 @@ def compile_vehicle(vehicle: Vehicle) -> CompiledVehicle:
         stand = (s.axis, s.viscous_nms_rad, s.coulomb_nm, s.added_inertia_kgm2,
                  np.asarray(s.pivot_offset_m, float), s.noise_scale)
     inertia = vehicle.inertia
+    px4_mix, px4_alloc, ap_factors = firmware_mixers(vehicle)
     return CompiledVehicle(
         mass_kg=vehicle.mass_kg, inertia=inertia, inertia_inv=np.linalg.inv(inertia),
         unit_params=np.concatenate(packed), unit_offset=offset, unit_motors=motors,
@@ -172,19 +164,35 @@ def compile_vehicle(vehicle: Vehicle) -> CompiledVehicle:
         pinv=pinv, act_unit=np.array(act_unit, dtype=np.int64),
         act_torque=np.array(act_torque, dtype=np.int64), tables=tables,
         hover_thrust_n=vehicle.mass_kg * G0, n_motors=vehicle.n_motors,
-        noise_sd=np.array([n.attitude_rad, n.rate_rad_s, n.altitude_m, n.vertical_speed_m_s]),
+        noise_sd=np.array([n.attitude_rad, n.rate_rad_s, n.altitude_m, n.vertical_speed_m_s,
+                           n.vertical_accel_m_s2]),
         battery_r_ohm=bat.internal_resistance_ohm, voltage_full_v=bat.voltage_full_v,
         voltage_empty_v=bat.voltage_empty_v, stand=stand,
         has_current=all("current_a" in u.model.outputs for u in vehicle.units),
         motor_lag_s=None if spec.motor_lag is None else (spec.motor_lag.rise_s,
-                                                         spec.motor_lag.fall_s))
+                                                         spec.motor_lag.fall_s),
+        px4_mix=px4_mix, px4_alloc=px4_alloc, ap_factors=ap_factors)
+
+
+def firmware_mixers(vehicle: Vehicle) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """PX4's normalised mix (motors, 4) and its left inverse (4, motors), and ArduPilot's
+    motor factors (motors, 4), for the vehicle's real geometry as the firmware would be set
+    up for it (`rotortune.firmware`)."""
+    from ..firmware import ardupilot, px4
+
+    mix = np.ascontiguousarray(px4.allocation(px4.rotor_params(vehicle)).mix[:, [0, 1, 2, 5]])
+    return mix, np.linalg.pinv(mix), np.ascontiguousarray(ardupilot.motor_factors(vehicle))
 
 
 def gains_vector(controller: Controller | None) -> np.ndarray:
-    """The (32,) gains vector of a controller section; loops not given are zero (off)."""
-    g = np.zeros(N_GAIN * len(LOOPS))
-    g[G_ILIM::N_GAIN] = NO_LIMIT
-    g[G_OLIM::N_GAIN] = NO_LIMIT
+    """The (`N_GAINS`,) gains vector of a controller section: the cascade's loops (loops not
+    given are zero, off) or a firmware structure's parameters (`control.structures`)."""
+    if controller is not None and controller.structure != "cascade":
+        from ..control.structures import firmware_gains  # firmware tables load on use
+        return firmware_gains(controller.structure, controller.params)
+    g = np.zeros(N_GAINS)
+    g[G_ILIM:F0:N_GAIN] = NO_LIMIT
+    g[G_OLIM:F0:N_GAIN] = NO_LIMIT
     if controller is None:
         return g
     for k, name in enumerate(LOOPS):

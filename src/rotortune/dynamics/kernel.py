@@ -16,10 +16,14 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
+from ..control import ardupilot, px4
 from ..control.mixer import mix
 from ..propulsion.compiled import unit_forces_at
 from ..units import G0
-from .compile import (G_CUTOFF, G_D, G_FF, G_I, G_ILIM, G_OLIM, G_OUTER, G_P, N_GAIN, O_ANGLE_LIM,
+from .layout import (F0, F_ACC_LIM, F_BAT_MAX, F_BAT_MIN, F_CURVE, F_FLTE, F_FLTT, F_GYRO_HZ,
+                      F_HOVER, F_RATE_MAX, F_SPIN_MAX, F_SPIN_MIN, F_STRUCTURE, F_THR_MAX,
+                      F_THR_MIN, F_THR_MIX, F_VZ_DOWN, F_VZ_UP, F_YAW_HEADROOM, G_MID,
+                      G_CUTOFF, G_D, G_FF, G_I, G_ILIM, G_OLIM, G_OUTER, G_P, N_GAIN, O_ANGLE_LIM,
                       O_COULOMB, O_DELAY, O_DT, O_DURATION, O_FALL, O_GYRO_HZ, O_LAG, O_PIVOT_X,
                       O_INERTIA_SCALE, O_INNER_ONLY, O_MASS_SCALE, O_PLANT, O_RATE_LIM,
                       O_RATE_SP_LIM, O_RINT, O_RISE,
@@ -27,8 +31,12 @@ from .compile import (G_CUTOFF, G_D, G_FF, G_I, G_ILIM, G_OLIM, G_OUTER, G_P, N_
 
 _FAST = {"contract", "arcp", "reassoc", "afn"}  # never nnan/ninf: divergence checks need NaN
 N_CHANNELS = 8  # roll, pitch, yaw [rad], p, q, r [rad/s], altitude [m, up], vz [m/s, NED]
+N_NOISE = 9     # the channels and the vertical acceleration [m/s², up] (ArduPilot's accel loop)
 FULL = 6
 VERTICAL = 3
+PX4 = 1
+ARDUPILOT = 2
+_I_FACTOR_RATE = np.deg2rad(400.0)  # PX4 RateControl: the integrator fades at large errors
 
 
 @njit(cache=True, fastmath=_FAST, error_model="numpy")
@@ -96,6 +104,47 @@ def _wrap(a):
 
 
 @njit(cache=True, fastmath=_FAST, error_model="numpy")
+def sqrt_controller(error, p, limit, dt):
+    """ArduPilot's angle-to-rate law: P near zero error, sqrt(2 a e) beyond, never more
+    than the whole error in one period (AP_Math control.cpp)."""
+    if limit <= 0.0:
+        rate = error * p
+    elif p == 0.0:
+        rate = np.sign(error) * np.sqrt(2.0 * limit * abs(error))
+    else:
+        linear = limit / (p * p)
+        if error > linear:
+            rate = np.sqrt(2.0 * limit * (error - 0.5 * linear))
+        elif error < -linear:
+            rate = -np.sqrt(2.0 * limit * (-error - 0.5 * linear))
+        else:
+            rate = error * p
+    return min(max(rate, -abs(error) / dt), abs(error) / dt)
+
+
+@njit(cache=True, fastmath=_FAST, error_model="numpy")
+def _alpha(dt, cutoff_hz):
+    """First-order low-pass coefficient; 1 (no filter) for a cutoff of 0."""
+    return dt / (dt + 1.0 / (2.0 * np.pi * cutoff_hz)) if cutoff_hz > 0.0 else 1.0
+
+
+@njit(cache=True, fastmath=_FAST, error_model="numpy")
+def butterworth2(dt, cutoff_hz, c):
+    """Coefficients (b0, b1, b2, a1, a2) of PX4's LowPassFilter2p into `c`; pass-through
+    for a cutoff of 0 or above the Nyquist frequency."""
+    if cutoff_hz <= 0.0 or cutoff_hz >= 0.5 / dt:
+        c[0], c[1], c[2], c[3], c[4] = 1.0, 0.0, 0.0, 0.0, 0.0
+        return
+    ohm = np.tan(np.pi * cutoff_hz * dt)
+    k = 1.0 + 2.0 * np.cos(np.pi / 4.0) * ohm + ohm * ohm
+    c[0] = ohm * ohm / k
+    c[1] = 2.0 * c[0]
+    c[2] = c[0]
+    c[3] = 2.0 * (ohm * ohm - 1.0) / k
+    c[4] = (1.0 - 2.0 * np.cos(np.pi / 4.0) * ohm + ohm * ohm) / k
+
+
+@njit(cache=True, fastmath=_FAST, error_model="numpy")
 def run(plant_arrays, gains, options, reference, noise, noise_sd, state0, duty_in,
         rec_meas, rec_true, rec_duty, rec_thrust, rec_volt, rec_sat):
     """Step one candidate through the whole reference; return (steps run, stable, effort,
@@ -106,9 +155,11 @@ def run(plant_arrays, gains, options, reference, noise, noise_sd, state0, duty_i
     plant_arrays : tuple
         (mass, inertia, inertia_inv, unit_params, unit_offset, unit_motors, unit_coaxial,
         unit_arm, unit_axis, unit_spin, pinv, act_unit, act_torque, volts, tmax, single,
-        coax, qrange, coax_base, hover_thrust, n_motors) from `CompiledVehicle`.
-    gains : (32,) ; options : (N_OPTIONS,) ; reference : (n, 4) roll, pitch, yaw [rad],
-    altitude [m up] ; noise : (n, 8) standard normal draws ; noise_sd : (8,)
+        coax, qrange, coax_base, hover_thrust, n_motors, px4_mix, px4_alloc, ap_factors)
+        from `CompiledVehicle`.
+    gains : (N_GAINS,) the loops' gains and the structure's block (`dynamics.compile`);
+    options : (N_OPTIONS,) ; reference : (n, 4) roll, pitch, yaw [rad], altitude [m up] ;
+    noise : (n, N_NOISE) standard normal draws ; noise_sd : (N_NOISE,)
     state0 : (9,) full-plant state [qw, qx, qy, qz, p, q, r, z, vz]; one-axis plants use the
         axis' Euler angle (from the quaternion) and rate.
     duty_in : (n, motors) duties for an open-loop run (controller and mixer bypassed), or
@@ -117,7 +168,7 @@ def run(plant_arrays, gains, options, reference, noise, noise_sd, state0, duty_i
     """
     (mass, inertia, inertia_inv, uparams, uoff, umotors, ucoax, uarm, uaxis, uspin, pinv,
      act_unit, act_torque, volts, tmax, single_tab, coax_tab, qrange, coax_base, hover_thrust,
-     n_motors) = plant_arrays
+     n_motors, px4_mix, px4_alloc, ap_factors) = plant_arrays
     # plant variations: the true mass and inertia, not what the controller assumes
     mass = mass * options[O_MASS_SCALE]
     inertia = inertia * options[O_INERTIA_SCALE]
@@ -175,14 +226,39 @@ def run(plant_arrays, gains, options, reference, noise, noise_sd, state0, duty_i
     prev_y = np.zeros(4)
     first = True
     gyro = np.zeros(3)
-    alpha_g = 1.0
-    if options[O_GYRO_HZ] > 0.0:
-        alpha_g = dt / (dt + 1.0 / (2.0 * np.pi * options[O_GYRO_HZ]))
+    fw = gains[F0:]
+    structure = int(fw[F_STRUCTURE])
+    gyro_hz = fw[F_GYRO_HZ] if structure != 0 and fw[F_GYRO_HZ] > 0.0 else options[O_GYRO_HZ]
+    alpha_g = _alpha(dt, gyro_hz)
     alpha_d = np.ones(4)
+    alpha_t = np.ones(4)     # ArduPilot AC_PID target and error filters
+    alpha_e = np.ones(4)
+    biquad = np.zeros((4, 5))  # PX4's D-term low-pass (IMU_DGYRO_CUTOFF)
+    bq1 = np.zeros(4)
+    bq2 = np.zeros(4)
+    target = np.zeros(4)
+    err_f = np.zeros(4)
+    rate_lim = np.full(3, options[O_RATE_SP_LIM])
+    acc_lim = np.zeros(3)
     for k in range(4):
-        fc = gains[k * N_GAIN + G_CUTOFF]
-        if fc > 0.0:
-            alpha_d[k] = dt / (dt + 1.0 / (2.0 * np.pi * fc))
+        alpha_d[k] = _alpha(dt, gains[k * N_GAIN + G_CUTOFF])
+        butterworth2(dt, gains[k * N_GAIN + G_CUTOFF], biquad[k])
+        if structure == ARDUPILOT:
+            alpha_t[k] = _alpha(dt, fw[F_FLTT + k])
+            alpha_e[k] = _alpha(dt, fw[F_FLTE + k])
+    if structure != 0:
+        for k in range(3):
+            if fw[F_RATE_MAX + k] > 0.0:
+                rate_lim[k] = fw[F_RATE_MAX + k]
+            acc_lim[k] = fw[F_ACC_LIM + k]
+    vz_up = fw[F_VZ_UP] if structure != 0 and fw[F_VZ_UP] > 0.0 else options[O_VZ_SP_LIM]
+    vz_down = fw[F_VZ_DOWN] if structure != 0 and fw[F_VZ_DOWN] > 0.0 else options[O_VZ_SP_LIM]
+    # saturation seen by the previous step's allocation: +1 / -1 per loop (anti-windup)
+    limited = np.zeros(4)
+    unallocated = np.zeros(4)
+    control = np.zeros(4)
+    out = np.zeros(n_motors)
+    acc_up = 0.0
     # actuators
     d_cmd = np.zeros(n_motors)
     d_act = np.zeros(n_motors)
@@ -241,6 +317,7 @@ def run(plant_arrays, gains, options, reference, noise, noise_sd, state0, duty_i
         for c in range(3):
             gyro[c] = meas[3 + c] if first else gyro[c] + alpha_g * (meas[3 + c] - gyro[c])
             meas[3 + c] = gyro[c]
+        acc_meas = acc_up + noise_sd[8] * noise[k, 8]
         use = meas
         if options[O_DELAY] > 0.0 and not first:
             use = last
@@ -255,46 +332,124 @@ def run(plant_arrays, gains, options, reference, noise, noise_sd, state0, duty_i
                 if inner_only:
                     sp = reference[k, lp]
                 else:
-                    sp = gains[g0 + G_OUTER] * _wrap(reference[k, lp] - use[lp])
-                lim = options[O_RATE_SP_LIM]
+                    e_angle = _wrap(reference[k, lp] - use[lp])
+                    if structure == ARDUPILOT:
+                        sp = sqrt_controller(e_angle, gains[g0 + G_OUTER], acc_lim[lp], dt)
+                    else:
+                        sp = gains[g0 + G_OUTER] * e_angle
+                sp = min(max(sp, -rate_lim[lp]), rate_lim[lp])
                 y = use[3 + lp]
             else:
                 if inner_only:
                     sp = -reference[k, 3]  # climb rate up -> NED vertical speed
                 else:
                     sp = -gains[g0 + G_OUTER] * (reference[k, 3] - use[6])
-                lim = options[O_VZ_SP_LIM]
+                sp = min(max(sp, -vz_up), vz_down)
                 y = use[7]
-            sp = min(max(sp, -lim), lim)
-            err = sp - y
+                if structure == ARDUPILOT:  # velocity P -> acceleration target, both up
+                    sp = gains[g0 + G_MID] * (y - sp)
+                    y = acc_meas
             ilim = gains[g0 + G_ILIM]
-            integ[lp] = min(max(integ[lp] + gains[g0 + G_I] * err * dt, -ilim), ilim)
             if first:
                 prev_y[lp] = y
-            dfilt[lp] += alpha_d[lp] * (-(y - prev_y[lp]) / dt - dfilt[lp])
-            prev_y[lp] = y
-            u = gains[g0 + G_P] * err + integ[lp] + gains[g0 + G_D] * dfilt[lp] \
-                + gains[g0 + G_FF] * sp
+            if structure == ARDUPILOT:  # AC_PID: filtered target and error, D on the error
+                if first:
+                    target[lp] = sp
+                    err_f[lp] = sp - y
+                    dfilt[lp] = 0.0
+                else:
+                    last_err = err_f[lp]
+                    target[lp] += alpha_t[lp] * (sp - target[lp])
+                    err_f[lp] += alpha_e[lp] * ((target[lp] - y) - err_f[lp])
+                    dfilt[lp] += alpha_d[lp] * ((err_f[lp] - last_err) / dt - dfilt[lp])
+                e = err_f[lp]
+                if gains[g0 + G_I] == 0.0:
+                    integ[lp] = 0.0
+                elif limited[lp] == 0.0 or integ[lp] * e < 0.0:
+                    integ[lp] = min(max(integ[lp] + gains[g0 + G_I] * e * dt, -ilim), ilim)
+                u = gains[g0 + G_P] * e + integ[lp] + gains[g0 + G_D] * dfilt[lp] \
+                    + gains[g0 + G_FF] * target[lp]
+            else:
+                err = sp - y
+                rate_dot = -(y - prev_y[lp]) / dt
+                prev_y[lp] = y
+                if structure == PX4:  # RateControl: output first, then the integrator
+                    c = biquad[lp]
+                    d0 = rate_dot - bq1[lp] * c[3] - bq2[lp] * c[4]
+                    dterm = d0 * c[0] + bq1[lp] * c[1] + bq2[lp] * c[2]
+                    bq2[lp] = bq1[lp]
+                    bq1[lp] = d0
+                    u = gains[g0 + G_P] * err + integ[lp] + gains[g0 + G_D] * dterm \
+                        + gains[g0 + G_FF] * sp
+                    factor = 1.0
+                    if lp < 3:
+                        if limited[lp] > 0.0:
+                            err = min(err, 0.0)
+                        elif limited[lp] < 0.0:
+                            err = max(err, 0.0)
+                        factor = max(0.0, 1.0 - (err / _I_FACTOR_RATE) ** 2)
+                    elif limited[lp] * err > 0.0:  # NED: collective at a limit
+                        err = 0.0
+                    integ[lp] = min(max(integ[lp] + factor * gains[g0 + G_I] * err * dt,
+                                        -ilim), ilim)
+                else:
+                    integ[lp] = min(max(integ[lp] + gains[g0 + G_I] * err * dt, -ilim), ilim)
+                    dfilt[lp] += alpha_d[lp] * (rate_dot - dfilt[lp])
+                    u = gains[g0 + G_P] * err + integ[lp] + gains[g0 + G_D] * dfilt[lp] \
+                        + gains[g0 + G_FF] * sp
             olim = gains[g0 + G_OLIM]
             demand[lp] = min(max(u, -olim), olim)
         first = False
-        if active[3]:
-            tilt = 1.0
-            if plant == FULL:
-                tilt = max(np.cos(use[0]) * np.cos(use[1]), 0.5)
-            demand[3] = (hover_thrust - demand[3]) / tilt
-        else:
-            demand[3] = hover_thrust
+        tilt = 1.0
+        if plant == FULL:
+            tilt = np.cos(use[0]) * np.cos(use[1])
         # -------------------------------------------------------------------- mixer
         if open_loop:
             sat = 0
             for m in range(n_motors):
                 d_cmd[m] = duty_in[k, m]
-        else:
+        elif structure == 0:
+            if active[3]:
+                demand[3] = (hover_thrust - demand[3]) / max(tilt, 0.5)
+            else:
+                demand[3] = hover_thrust
             sat = mix(pinv, act_unit, act_torque, umotors, ucoax, volts, tmax, single_tab,
                       coax_tab, qrange, coax_base, demand, voltage, tmax_now, act, thrust, d_cmd)
+            if sat:
+                integ[:] = saved_integ  # anti-windup: no integration while saturated
+        elif structure == PX4:
+            hover = fw[F_HOVER]
+            # PositionControl: acceleration -> NED thrust, hover thrust giving 1 g, on the body
+            collective = -hover
+            if active[3]:
+                collective = (demand[3] * hover / G0 - hover) / max(tilt, 0.1)
+            collective = max(min(collective, -fw[F_THR_MIN]), -fw[F_THR_MAX])
+            control[0], control[1], control[2], control[3] = demand[0], demand[1], demand[2], collective
+            sat = px4.allocate(px4_mix, px4_alloc, control, out, unallocated)
+            for a in range(3):
+                limited[a] = 1.0 if unallocated[a] > 1e-6 else (-1.0 if unallocated[a] < -1e-6 else 0.0)
+            # collective at its limit: block integration that pushes further (NED errors)
+            limited[3] = 1.0 if collective >= -fw[F_THR_MIN] else (
+                -1.0 if collective <= -fw[F_THR_MAX] else 0.0)
+            for m in range(n_motors):
+                d_cmd[m] = px4.command_for_thrust(out[m], fw[F_CURVE])
+        else:
+            hover = fw[F_HOVER]
+            throttle = hover + demand[3] if active[3] else hover
+            if plant == FULL:  # AC_AttitudeControl angle boost
+                throttle *= min(max(10.0 * tilt, 0.0), 1.0) / min(max(tilt, 0.1), 1.0)
+            batt = 1.0
+            if fw[F_BAT_MAX] > 0.0:
+                batt = min(max((voltage + rint * current) / fw[F_BAT_MAX],
+                               fw[F_BAT_MIN] / fw[F_BAT_MAX]), 1.0)
+            comp = 1.0 / ardupilot.lift_max(fw[F_CURVE], batt)
+            avg_max = max(throttle, throttle * (1.0 - fw[F_THR_MIX]) + hover * fw[F_THR_MIX])
+            sat = ardupilot.mix(ap_factors, demand[0], demand[1], demand[2], throttle, avg_max,
+                                comp, fw[F_YAW_HEADROOM], out, limited)
+            for m in range(n_motors):
+                d_cmd[m] = ardupilot.actuator_for_thrust(out[m], fw[F_CURVE], batt,
+                                                         fw[F_SPIN_MIN], fw[F_SPIN_MAX])
         if sat:
-            integ[:] = saved_integ  # anti-windup: no integration while saturated
             sat_steps += 1
         for m in range(n_motors):
             d_cmd[m] = min(max(d_cmd[m], 0.0), 1.0)
@@ -381,6 +536,13 @@ def run(plant_arrays, gains, options, reference, noise, noise_sd, state0, duty_i
                 axis_derivative(btmp, mom, inertia_axis, stand, b4)
                 a1[0] += h / 6.0 * (b1[0] + 2.0 * b2[0] + 2.0 * b3[0] + b4[0])
                 a1[1] += h / 6.0 * (b1[1] + 2.0 * b2[1] + 2.0 * b3[1] + b4[1])
+        # accelerometer (vertical, up) for the next step's ArduPilot acceleration loop
+        if plant == FULL:
+            acc_up = -(G0 + (2.0 * (s[1] * s[3] - s[0] * s[2]) * force[0]
+                             + 2.0 * (s[2] * s[3] + s[0] * s[1]) * force[1]
+                             + (1.0 - 2.0 * (s[1] * s[1] + s[2] * s[2])) * force[2]) / mass)
+        elif plant == VERTICAL:
+            acc_up = -(G0 + force[2] / mass)
         # -------------------------------------------------------------- divergence
         bad = False
         if one_axis:

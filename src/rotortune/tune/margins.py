@@ -18,7 +18,7 @@ import control as ct
 import numpy as np
 from scipy.signal import BadCoefficients
 
-from ..dynamics.compile import (G_CUTOFF, G_D, G_I, G_OUTER, G_P, LOOPS, N_GAIN)
+from ..dynamics.layout import G_CUTOFF, G_D, G_I, G_OUTER, G_P, LOOPS, N_GAIN
 
 REQUIRED_GM_DB = 6.0
 REQUIRED_PM_DEG = 45.0

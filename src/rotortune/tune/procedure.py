@@ -18,11 +18,11 @@ from typing import Callable
 
 import numpy as np
 
-from ..dynamics.compile import (G_CUTOFF, G_D, G_I, G_ILIM, G_OUTER, G_P, LOOPS, N_GAIN,
-                                NO_LIMIT, SimOptions, gains_vector, options_vector)
+from ..dynamics.compile import SimOptions, gains_vector, options_vector
+from ..dynamics.layout import G_CUTOFF, G_D, G_I, G_ILIM, G_OUTER, G_P, LOOPS, N_GAIN, NO_LIMIT
 from ..dynamics.kernel import N_CHANNELS, run_variations
 from ..signals import Scenario, load_scenario
-from ..sim import (REFERENCE, _response_columns, compiled, hover_state, noise_sd,
+from ..sim import (REFERENCE, _response_columns, compiled, hover_state, noise_draws, noise_sd,
                    plant_arrays)
 from ..vehicle import Controller, Vehicle
 from . import costs
@@ -48,7 +48,7 @@ class Stage:
     axes: tuple[str, ...]         # axes whose tracking is scored
     params: tuple[str, ...]       # names, for reports
     bounds: tuple[tuple[float, float], ...]
-    to_gains: Callable[[np.ndarray, np.ndarray], np.ndarray]  # (x (c, p), base (32,)) -> (c, 32)
+    to_gains: Callable[[np.ndarray, np.ndarray], np.ndarray]  # (x (c, p), base (N_GAINS,)) -> (c, N_GAINS)
     start: np.ndarray             # parameters of the gains the stage starts from
     noise_scale: float = 1.0
     margin: str = "inner"         # which loop's margins: inner or outer
@@ -154,8 +154,7 @@ class StageEvaluator:
         sd = noise_sd(cv, stage.plant, opts)
         self.arrays = plant_arrays(cv)
         self.options_v = np.array([perturb(cv, base_opt, p) for p in perturbations])
-        self.noise = np.array([np.random.default_rng(seed + 1000 * p.seed).standard_normal(
-            (len(t), N_CHANNELS)) for p in perturbations])
+        self.noise = np.array([noise_draws(seed + 1000 * p.seed, len(t)) for p in perturbations])
         self.sd = sd
         self.state0 = hover_state(self.reference, stage.inner_only)
         self.perturbations = perturbations

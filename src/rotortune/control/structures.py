@@ -1,0 +1,137 @@
+"""The PX4 and ArduPilot controller structures as the kernel's gains vector, both ways.
+
+A firmware structure's gains are its own parameters by name (``MC_ROLLRATE_P``,
+``ATC_RAT_RLL_P``, ...). `firmware_gains` turns them, completed with the firmware's defaults,
+into the loops' gains and the structure block of the kernel's gains vector, in the units the
+kernel computes in (rad, rad/s, m, m/s, normalised outputs); `firmware_params` turns a
+(tuned) vector back into parameters. Which parameter means what is the firmware's source:
+PX4 ``MulticopterRateControl``, ``AttitudeControl``, ``PositionControl``; ArduPilot
+``AC_AttitudeControl``, ``AC_PID``, ``AC_PosControl``, ``AP_MotorsMulticopter``.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from ..dynamics.layout import (F0, F_ACC_LIM, F_BAT_MAX, F_BAT_MIN, F_CURVE, F_FLTE, F_FLTT,
+                                F_GYRO_HZ, F_HOVER, F_RATE_MAX, F_SPIN_MAX, F_SPIN_MIN,
+                                F_STRUCTURE, F_THR_MAX, F_THR_MIN, F_THR_MIX, F_VZ_DOWN, F_VZ_UP,
+                                F_YAW_HEADROOM, G_CUTOFF, G_D, G_FF, G_I, G_ILIM, G_MID, G_OLIM,
+                                G_OUTER,
+                                G_P, LOOPS, N_GAIN, N_GAINS, NO_LIMIT, STRUCTURE_IDS)
+from ..firmware.params import defaults
+from ..units import G0
+
+#: PX4 parameter names per loop (rate loops: P, I, D scaled by K as MulticopterRateControl does)
+PX4_LOOPS = {
+    axis: {"outer": f"MC_{axis.upper()}_P", "k": f"MC_{axis.upper()}RATE_K",
+           "p": f"MC_{axis.upper()}RATE_P", "i": f"MC_{axis.upper()}RATE_I",
+           "d": f"MC_{axis.upper()}RATE_D", "ff": f"MC_{axis.upper()}RATE_FF",
+           "i_limit": f"MC_{axis[0].upper()}R_INT_LIM", "rate_max": f"MC_{axis.upper()}RATE_MAX"}
+    for axis in ("roll", "pitch", "yaw")}
+PX4_LOOPS["vertical"] = {"outer": "MPC_Z_P", "p": "MPC_Z_VEL_P_ACC", "i": "MPC_Z_VEL_I_ACC",
+                         "d": "MPC_Z_VEL_D_ACC"}
+PX4_VELOCITY_D_CUTOFF_HZ = 5.0  # PX4 differentiates the estimator's velocity, low-passed
+
+_AP_AXIS = {"roll": ("RLL", "R"), "pitch": ("PIT", "P"), "yaw": ("YAW", "Y")}
+#: ArduPilot parameter names per loop (AC_PID: P, I, D, FF, IMAX, FLTT, FLTE, FLTD)
+AP_LOOPS = {
+    axis: {"outer": f"ATC_ANG_{a}_P", "p": f"ATC_RAT_{a}_P", "i": f"ATC_RAT_{a}_I",
+           "d": f"ATC_RAT_{a}_D", "ff": f"ATC_RAT_{a}_FF", "i_limit": f"ATC_RAT_{a}_IMAX",
+           "fltt": f"ATC_RAT_{a}_FLTT", "flte": f"ATC_RAT_{a}_FLTE", "fltd": f"ATC_RAT_{a}_FLTD",
+           "rate_max": f"ATC_RATE_{b}_MAX", "accel_max": f"ATC_ACCEL_{b}_MAX"}
+    for axis, (a, b) in _AP_AXIS.items()}
+AP_LOOPS["vertical"] = {"outer": "PSC_POSZ_P", "mid": "PSC_VELZ_P", "p": "PSC_ACCZ_P",
+                        "i": "PSC_ACCZ_I", "d": "PSC_ACCZ_D", "i_limit": "PSC_ACCZ_IMAX",
+                        "fltt": "PSC_ACCZ_FLTT", "flte": "PSC_ACCZ_FLTE", "fltd": "PSC_ACCZ_FLTD"}
+# AC_PosControl computes in cm: thr = PID(accel error [cm/s²]) * 0.001, IMAX in 1/1000 throttle
+AP_ACCZ_SCALE = 0.1
+AP_IMAX_SCALE = 0.001
+# AC_AttitudeControl: the sqrt controller's limit is half the accel limit, within these (rad/s²)
+_AP_ACCEL_BOUNDS = {"roll": (40.0, 720.0), "pitch": (40.0, 720.0), "yaw": (10.0, 120.0)}
+
+
+def _merged(structure: str, params: dict | None) -> dict[str, float]:
+    p = defaults(structure)
+    p.update(params or {})
+    return p
+
+
+def firmware_gains(structure: str, params: dict | None) -> np.ndarray:
+    """The kernel gains vector (`N_GAINS`,) of a PX4 or ArduPilot parameter set (the
+    firmware's defaults where a parameter is not given)."""
+    p = _merged(structure, params)
+    g = np.zeros(N_GAINS)
+    g[G_ILIM:F0:N_GAIN] = NO_LIMIT
+    g[G_OLIM:F0:N_GAIN] = NO_LIMIT
+    fw = g[F0:]
+    fw[F_STRUCTURE] = STRUCTURE_IDS[structure]
+    if structure == "px4":
+        for k, loop in enumerate(LOOPS):
+            names, b = PX4_LOOPS[loop], k * N_GAIN
+            scale = p[names["k"]] if "k" in names else 1.0
+            g[b + G_OUTER] = p[names["outer"]]
+            g[b + G_P], g[b + G_I], g[b + G_D] = (scale * p[names[x]] for x in "pid")
+            if loop == "vertical":
+                g[b + G_CUTOFF] = PX4_VELOCITY_D_CUTOFF_HZ
+                g[b + G_ILIM] = G0
+            else:
+                g[b + G_FF] = p[names["ff"]]
+                g[b + G_CUTOFF] = p["IMU_DGYRO_CUTOFF"]
+                g[b + G_ILIM] = p[names["i_limit"]]
+                fw[F_RATE_MAX + k] = np.deg2rad(p[names["rate_max"]])
+        fw[F_CURVE] = p["THR_MDL_FAC"]
+        fw[F_HOVER] = p["MPC_THR_HOVER"]
+        fw[F_THR_MIN], fw[F_THR_MAX] = p["MPC_THR_MIN"], p["MPC_THR_MAX"]
+        fw[F_GYRO_HZ] = p["IMU_GYRO_CUTOFF"]
+        fw[F_VZ_UP], fw[F_VZ_DOWN] = p["MPC_Z_VEL_MAX_UP"], p["MPC_Z_VEL_MAX_DN"]
+        return g
+    for k, loop in enumerate(LOOPS):
+        names, b = AP_LOOPS[loop], k * N_GAIN
+        unit = AP_ACCZ_SCALE if loop == "vertical" else 1.0
+        g[b + G_OUTER] = p[names["outer"]]
+        g[b + G_P], g[b + G_I], g[b + G_D] = (unit * p[names[x]] for x in "pid")
+        g[b + G_CUTOFF] = p[names["fltd"]]
+        fw[F_FLTT + k], fw[F_FLTE + k] = p[names["fltt"]], p[names["flte"]]
+        if loop == "vertical":
+            g[b + G_MID] = p[names["mid"]]
+            # AC_PosControl keeps IMAX large enough to hold the hover throttle
+            g[b + G_ILIM] = max(AP_IMAX_SCALE * p[names["i_limit"]], p["MOT_THST_HOVER"])
+        else:
+            g[b + G_FF] = p[names["ff"]]
+            g[b + G_ILIM] = p[names["i_limit"]]
+            fw[F_RATE_MAX + k] = np.deg2rad(p[names["rate_max"]])
+            lo, hi = _AP_ACCEL_BOUNDS[loop]
+            accel = p[names["accel_max"]]  # centidegrees/s², 0 = no limit
+            fw[F_ACC_LIM + k] = (0.0 if accel <= 0 else
+                                 np.deg2rad(min(max(accel / 100.0 / 2.0, lo), hi)))
+    fw[F_CURVE] = p["MOT_THST_EXPO"]
+    fw[F_HOVER] = p["MOT_THST_HOVER"]
+    fw[F_SPIN_MIN], fw[F_SPIN_MAX] = p["MOT_SPIN_MIN"], p["MOT_SPIN_MAX"]
+    fw[F_BAT_MAX], fw[F_BAT_MIN] = p["MOT_BAT_VOLT_MAX"], p["MOT_BAT_VOLT_MIN"]
+    fw[F_YAW_HEADROOM] = AP_IMAX_SCALE * p["MOT_YAW_HEADROOM"]
+    fw[F_THR_MIX] = p["ATC_THR_MIX_MAX"]
+    fw[F_GYRO_HZ] = p["INS_GYRO_FILTER"]
+    fw[F_VZ_UP] = p["PILOT_SPEED_UP"] / 100.0
+    fw[F_VZ_DOWN] = (p["PILOT_SPEED_DN"] or p["PILOT_SPEED_UP"]) / 100.0
+    return g
+
+
+def firmware_params(structure: str, g: np.ndarray, template: dict | None = None) -> dict:
+    """The tuned parameters of a gains vector: `template` (the parameters tuning started
+    from) with the loops' P, I, D, FF and angle P replaced from `g`."""
+    p = dict(template or {})
+    merged = _merged(structure, template)
+    table = PX4_LOOPS if structure == "px4" else AP_LOOPS
+    for k, loop in enumerate(LOOPS):
+        names, b = table[loop], k * N_GAIN
+        scale = merged[names["k"]] if "k" in names else 1.0
+        if structure == "ardupilot" and loop == "vertical":
+            scale = AP_ACCZ_SCALE
+            p[names["mid"]] = float(g[b + G_MID])
+        p[names["outer"]] = float(g[b + G_OUTER])
+        for x, gi in (("p", G_P), ("i", G_I), ("d", G_D)):
+            p[names[x]] = float(g[b + gi] / scale)
+        if "ff" in names:
+            p[names["ff"]] = float(g[b + G_FF])
+    return p
+
