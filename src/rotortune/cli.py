@@ -426,24 +426,36 @@ def sim(
     """
     def body():
         from .dynamics.compile import SimOptions
+        from .runs import Run, vehicle_inputs
         from .sim import simulate
+        from .vehicle import load_vehicle
 
         if voltage not in ("constant", "sag", "linear"):
             raise InputError("expected constant, sag or linear", field="--voltage")
         lag = _numbers(motor_lag, 2, "--motor-lag") if motor_lag else None
         opts = SimOptions(substeps=substeps, motor_lag_s=lag, voltage=voltage, noise=noise)
+        v = load_vehicle(vehicle)
+        inputs = vehicle_inputs(v) + [p for p in (Path(scenario), gains)
+                                      if p is not None and p.is_file()]
+        run = Run(out_dir, "sim", {"vehicle": vehicle, "scenario": scenario, "gains": gains,
+                                   "plant": plant, "axis": axis, "seed": seed, "noise": noise,
+                                   "substeps": substeps, "motor_lag": motor_lag,
+                                   "voltage": voltage}, inputs)
         with err.status("simulating"):
-            tr = simulate(vehicle, scenario, gains, plant=plant.value if plant else None,
+            tr = simulate(v, scenario, gains, plant=plant.value if plant else None,
                           axis=axis, seed=seed, options=opts)
-        csv_path = tr.to_csv(out_dir / "trajectory.csv")
-        fig_path = out_dir / "trajectory.png"
-        tr.plot(fig_path)
+        with run:
+            csv_path = tr.to_csv(out_dir / "trajectory.csv")
+            fig_path = out_dir / "trajectory.png"
+            tr.plot(fig_path)
+            run.step("simulate", outputs=[csv_path, fig_path])
         summary = {"vehicle": tr.vehicle, "scenario": tr.scenario, "plant": tr.plant,
                    "seed": seed, "stable": tr.stable, "steps": tr.steps,
                    "duration_s": float(tr.time[-1]) if tr.steps else 0.0,
                    "ise": {a: tr.ise(a) for a in tr.axes()},
                    "saturated_steps": int(tr.saturated.sum()), "notes": list(tr.notes),
                    "files": {"trajectory": str(csv_path), "figure": str(fig_path)}}
+        run.finish({k: summary[k] for k in ("stable", "steps", "ise", "saturated_steps")})
         if as_json:
             _emit_json(summary)
             return
@@ -505,6 +517,7 @@ def tune_cmd(
         from .dynamics.compile import gains_vector
         from .sim import load_gains
         from .tune.output import apply_overrides, summary, write_gains, write_report
+        from .runs import Run, vehicle_inputs
         from .tune.procedure import tune
         from .vehicle import load_vehicle
 
@@ -528,12 +541,22 @@ def tune_cmd(
 
             result = tune(v, stages=stage.value, loops=loops, budget=budget, seed=seed,
                           robust=robust, start=start, quantile=quantile, progress=progress)
-        write_gains(result, v, out_path, seed=seed, budget=budget, robust=robust)
         folder = report or out_path.with_name(out_path.stem + "-report")
-        with err.status("writing the tuning report"):
-            write_report(result, v, folder)
+        run = Run(folder, "tune", {"vehicle": vehicle, "stage": stage, "axis": list(loops),
+                                   "budget": budget, "seed": seed, "robust": robust,
+                                   "quantile": quantile, "gains": gains, "set": set_ or [],
+                                   "out": out_path},
+                  vehicle_inputs(v) + ([gains] if gains is not None else []))
+        with run:
+            run.step("gains", outputs=[write_gains(result, v, out_path, seed=seed,
+                                                   budget=budget, robust=robust)])
+            with err.status("writing the tuning report"):
+                run.step("report", outputs=write_report(result, v, folder))
         s = summary(result)
         s.update({"out": str(out_path), "report": str(folder)})
+        run.finish({"stages": {st["name"]: {"cost": st["cost"], "ise": st["ise"],
+                                            "stable_everywhere": st["stable_everywhere"]}
+                               for st in s["stages"]}, "wall_s": s["wall_s"]})
         if as_json:
             _emit_json(s)
             return
@@ -596,6 +619,7 @@ def demo(
         from .propulsion.fit import fit_unit
         from .propulsion.model_file import save_model
         from .reference import bench_files, reference_folder, reference_spec
+        from .runs import Run
         from .vehicle import BUNDLED, load_vehicle
 
         if vehicle not in BUNDLED:
@@ -603,53 +627,79 @@ def demo(
                              field="--vehicle")
         src = reference_folder(vehicle)
         spec = reference_spec(vehicle)
-        fits = {}
-        for unit in spec["units"]:
-            paths = [src / "bench" / f for f in bench_files(spec, unit)]
-            err.print(f"[1/7] fitting unit model '{unit}' from {len(paths)} bench files")
-            data = load_bench(paths)
-            model = fit_unit(data, seed=spec["seed"])
-            target = save_model(model, out_dir / "models" / f"{unit}.json")
-            fig = residual_figure(model, data, out_dir / "figures" / f"fit-{unit}.png")
-            fits[unit] = fit_summary(model, target, fig)
-        err.print("[2/7] estimating sensor noise from bench/vibration.csv")
-        noise = estimate_noise(read_bench_file(src / "bench" / "vibration.csv", require=()))
-        write_noise_yaml(noise, out_dir / "noise.yaml")
-        err.print("[3/7] fitting motor lag from bench/lag.csv")
-        lag = fit_motor_lag(read_bench_file(src / "bench" / "lag.csv", require=("time",)))
-        err.print("[4/7] loading the vehicle with the new models")
-        write_text_atomic(out_dir / "vehicle.yaml",
-                          (src / "vehicle.yaml").read_text(encoding="utf-8"))
-        demo_vehicle = load_vehicle(out_dir / "vehicle.yaml")
-        summary = summarize(demo_vehicle)
-        write_text_atomic(out_dir / "vehicle-summary.json",
-                          json.dumps(summary.to_dict(), indent=1) + "\n")
-        from .sim import simulate
-        from .tune.output import summary as tune_summary, write_gains, write_report
-        from .tune.procedure import tune
+        bench = src / "bench"
+        run = Run(out_dir, "demo", {"vehicle": vehicle, "budget": budget},
+                  [src / "vehicle.yaml", src / "synthetic.yaml"])
+        with run:
+            fits = {}
+            for unit in spec["units"]:
+                paths = [bench / f for f in bench_files(spec, unit)]
+                done = run.step_done(f"fit-{unit}", [*paths, src / "synthetic.yaml"])
+                if done is not None:  # a rerun: same bench files, model and figure still there
+                    err.print(f"[1/7] unit model '{unit}': unchanged since the last run")
+                    run.reuse(f"fit-{unit}", done)
+                    fits[unit] = done["summary"]
+                    continue
+                err.print(f"[1/7] fitting unit model '{unit}' from {len(paths)} bench files")
+                data = load_bench(paths)
+                model = fit_unit(data, seed=spec["seed"])
+                target = save_model(model, out_dir / "models" / f"{unit}.json")
+                fig = residual_figure(model, data, out_dir / "figures" / f"fit-{unit}.png")
+                fits[unit] = fit_summary(model, target, fig)
+                run.step(f"fit-{unit}", [*paths, src / "synthetic.yaml"], [target, fig],
+                         fits[unit])
+            err.print("[2/7] estimating sensor noise from bench/vibration.csv")
+            noise = estimate_noise(read_bench_file(bench / "vibration.csv", require=()))
+            run.step("noise", [bench / "vibration.csv"],
+                     [write_noise_yaml(noise, out_dir / "noise.yaml")], noise.sensor_noise())
+            err.print("[3/7] fitting motor lag from bench/lag.csv")
+            lag = fit_motor_lag(read_bench_file(bench / "lag.csv", require=("time",)))
+            run.step("lag", [bench / "lag.csv"], [],
+                     {"rise_s": lag.rise_s, "fall_s": lag.fall_s})
+            err.print("[4/7] loading the vehicle with the new models")
+            write_text_atomic(out_dir / "vehicle.yaml",
+                              (src / "vehicle.yaml").read_text(encoding="utf-8"))
+            demo_vehicle = load_vehicle(out_dir / "vehicle.yaml")
+            summary = summarize(demo_vehicle)
+            write_text_atomic(out_dir / "vehicle-summary.json",
+                              json.dumps(summary.to_dict(), indent=1) + "\n")
+            run.step("vehicle", [src / "vehicle.yaml"],
+                     [out_dir / "vehicle.yaml", out_dir / "vehicle-summary.json"])
+            from .sim import simulate
+            from .tune.output import summary as tune_summary, write_gains, write_report
+            from .tune.procedure import tune
 
-        err.print("[5/7] simulating the full manoeuvre with the vehicle file's gains")
-        before = simulate(demo_vehicle, "full-manoeuvre", seed=1)
-        before.plot(out_dir / "figures" / "full-manoeuvre-file-gains.png")
-        with err.status(f"[6/7] tuning: per axis, stand, merged (budget {budget})"):
-            tuned = tune(demo_vehicle, budget=budget, seed=0)
-        write_gains(tuned, demo_vehicle, out_dir / "gains.yaml", seed=0, budget=budget,
-                    robust="cautious")
-        write_report(tuned, demo_vehicle, out_dir / "tuning-report")
-        err.print("[7/7] simulating the full manoeuvre with the tuned gains")
-        after = simulate(demo_vehicle, "full-manoeuvre", tuned.gains, seed=1)
-        after.plot(out_dir / "figures" / "full-manoeuvre-tuned-gains.png")
-        after.to_csv(out_dir / "full-manoeuvre-tuned.csv")
-        axes = ("roll", "pitch", "yaw", "vertical")
-        result = {"vehicle": vehicle, "out": str(out_dir), "fits": fits,
-                  "noise": noise.sensor_noise(),
-                  "lag": {"rise_s": lag.rise_s, "fall_s": lag.fall_s},
-                  "summary": summary.to_dict(),
-                  "full_manoeuvre_ise": {"file_gains": {a: before.ise(a) for a in axes},
-                                         "tuned_gains": {a: after.ise(a) for a in axes},
-                                         "stable": [before.stable, after.stable]},
-                  "tuning": tune_summary(tuned)}
-        write_text_atomic(out_dir / "demo.json", json.dumps(result, indent=1) + "\n")
+            err.print("[5/7] simulating the full manoeuvre with the vehicle file's gains")
+            before = simulate(demo_vehicle, "full-manoeuvre", seed=1)
+            before_fig = out_dir / "figures" / "full-manoeuvre-file-gains.png"
+            before.plot(before_fig)
+            run.step("simulate-file-gains", outputs=[before_fig])
+            with err.status(f"[6/7] tuning: per axis, stand, merged (budget {budget})"):
+                tuned = tune(demo_vehicle, budget=budget, seed=0)
+            gains_file = write_gains(tuned, demo_vehicle, out_dir / "gains.yaml", seed=0,
+                                     budget=budget, robust="cautious")
+            run.step("tune", outputs=[gains_file, *write_report(tuned, demo_vehicle,
+                                                                out_dir / "tuning-report")])
+            err.print("[7/7] simulating the full manoeuvre with the tuned gains")
+            after = simulate(demo_vehicle, "full-manoeuvre", tuned.gains, seed=1)
+            after.plot(out_dir / "figures" / "full-manoeuvre-tuned-gains.png")
+            run.step("simulate-tuned-gains", outputs=[
+                out_dir / "figures" / "full-manoeuvre-tuned-gains.png",
+                after.to_csv(out_dir / "full-manoeuvre-tuned.csv")])
+            axes = ("roll", "pitch", "yaw", "vertical")
+            result = {"vehicle": vehicle, "out": str(out_dir), "fits": fits,
+                      "noise": noise.sensor_noise(),
+                      "lag": {"rise_s": lag.rise_s, "fall_s": lag.fall_s},
+                      "summary": summary.to_dict(),
+                      "full_manoeuvre_ise": {"file_gains": {a: before.ise(a) for a in axes},
+                                             "tuned_gains": {a: after.ise(a) for a in axes},
+                                             "stable": [before.stable, after.stable]},
+                      "tuning": tune_summary(tuned)}
+            write_text_atomic(out_dir / "demo.json", json.dumps(result, indent=1) + "\n")
+            run.add_output(out_dir / "demo.json")
+            run.finish({"full_manoeuvre_ise": result["full_manoeuvre_ise"],
+                        "margins_ok": all(m["inner"]["ok"] and m["outer"]["ok"]
+                                          for m in tuned.margins.values())})
         if as_json:
             _emit_json(result)
             return
