@@ -731,6 +731,86 @@ def demo(
     _run(body)
 
 
+# --------------------------------------------------------------------------------- init
+class Source(str, Enum):
+    kruk = "kruk"
+    falcon_v5 = "falcon-v5"
+    blank = "blank"
+
+
+@app.command("init")
+def init_cmd(
+    folder: Path = typer.Argument(..., help="New project folder (must not exist or be empty)."),
+    source: Source = typer.Option(Source.blank, "--from", help="Start from a bundled vehicle "
+                                  "(kruk, falcon-v5: vehicle file, bench files, models) or "
+                                  "from a blank, commented template."),
+    as_json: bool = typer.Option(False, "--json", help="Print one JSON summary on stdout."),
+) -> None:
+    """Make a project folder to fill in: vehicle.yaml, bench/, logs/, models/, README.md.
+
+    Examples:
+
+      rotortune init my-uav --from kruk
+
+      rotortune init my-uav            # blank template: fill in every FILL IN
+    """
+    def body():
+        from .project import init_project
+
+        made = init_project(folder, source.value)
+        files = sorted(p.relative_to(made).as_posix() for p in made.rglob("*") if p.is_file())
+        if as_json:
+            _emit_json({"folder": str(made), "from": source.value, "files": files})
+            return
+        out.print(f"project folder {made}/ from {source.value}: {len(files)} files")
+        out.print(f"next: read {made / 'README.md'}, then rotortune vehicle show "
+                  f"{made / 'vehicle.yaml'}")
+
+    _run(body)
+
+
+# ------------------------------------------------------------------------------- report
+@app.command("report")
+def report_cmd(
+    runs: Path = typer.Argument(..., help="Folder of runs, e.g. a 'rotortune demo --out DIR' "
+                                "folder or a project's runs/."),
+    out_path: Optional[Path] = typer.Option(None, "--out", help="HTML file to write "
+                                            "[default: RUNS/report.html]."),
+    as_json: bool = typer.Option(False, "--json", help="Print one JSON summary on stdout."),
+) -> None:
+    """Write one self-contained HTML report of the runs in a folder (figures embedded).
+
+    Vehicle summary and geometry, unit fits with residuals, noise, every tuning stage with
+    its figures and margins, simulations, verification and exported parameters: whatever
+    the folder holds, found through the runs' run.json manifests.
+
+    Examples:
+
+      rotortune report rotortune-demo
+
+      rotortune report runs/ --out report.html --json
+    """
+    def body():
+        from .report import build_report, collect, render
+        from ._files import write_text_atomic
+
+        with err.status("collecting runs and rendering the report"):
+            content = collect(runs)
+            target = write_text_atomic(out_path or runs / "report.html", render(content))
+        if as_json:
+            _emit_json({"report": str(target), "sections": content.sections(),
+                        "notes": content.notes})
+            return
+        for n in content.notes:
+            out.print(f"[yellow]note:[/] {escape(n)}", highlight=False, soft_wrap=True)
+        s = content.sections()
+        out.print(f"report: {target} ({s['runs']} runs, {s['fits']} unit fits, "
+                  f"{s['tunings']} tunings, {s['verifications']} verifications, "
+                  f"{s['params']} parameter files)")
+
+    _run(body)
+
+
 def main() -> None:
     """Entry point of the ``rotortune`` script."""
     app()

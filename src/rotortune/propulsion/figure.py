@@ -20,6 +20,7 @@ from .model import UnitModel  # noqa: E402
 
 _LABEL = {"thrust_n": "thrust [N]", "torque_nm": "reaction torque [N·m]",
           "current_a": "current [A]"}
+_UNIT = {"thrust_n": "N", "torque_nm": "N·m", "current_a": "A"}
 
 
 def residual_figure(model: UnitModel, data: BenchData, path: str | Path) -> Path:
@@ -59,9 +60,10 @@ def residual_figure(model: UnitModel, data: BenchData, path: str | Path) -> Path
             top.set_ylabel(_LABEL[name])
             bottom.set_xlabel("duty [-]")
         rmse = float(np.sqrt(np.mean(resid ** 2)))
-        top.set_title(f"{name}: RMSE {rmse:.3g}", fontsize=10)
+        top.set_title(f"{_LABEL[name].split(' [')[0]}: RMSE {rmse:.3g} {_UNIT[name]}",
+                      fontsize=10)
         bottom.axhline(0.0, color="k", lw=0.8)
-        bottom.set_ylabel("residual (measured - model)")
+        bottom.set_ylabel(f"residual, measured - model [{_UNIT[name]}]")
         top.grid(alpha=0.3)
         bottom.grid(alpha=0.3)
         top.legend(fontsize=8, title="battery", title_fontsize=8)
