@@ -1,0 +1,389 @@
+"""A recorded log replayed in simulation: its setpoints as the reference, its first sample
+as the initial state, the gains the vehicle flew.
+
+`replay_scenario` turns a `Log` (or a window of it) into a `Replay` (a `Scenario` of
+piecewise-linear setpoint tables on the vehicle's loop-rate time base, the measured response
+on the same base, the initial state); `run_replay` simulates it and returns a `Trajectory`.
+"""
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..dynamics.compile import (G_D, G_I, G_OUTER, G_P, N_GAIN, O_ANGLE_LIM, SimOptions,
+                               options_vector)
+from ..dynamics.kernel import N_CHANNELS, run
+from ..errors import InputError
+from ..logs import Log
+from ..logs.log import AXIS_PAIRS
+from ..signals import Scenario
+from ..sim import (CHANNELS, REFERENCE, Trajectory, compiled, noise_sd, plant_arrays,
+                   resolve_gains, resolve_plant)
+from ..vehicle import Controller, Vehicle
+
+#: axis -> the reference channel of its setpoint, and the file unit of its table
+_CHANNEL = {"roll": ("roll", "deg"), "pitch": ("pitch", "deg"), "yaw": ("yaw", "deg"),
+            "vertical": ("altitude", "m")}
+#: axis -> (measured channel in CHANNELS, rate channel)
+_MEASURED = {"roll": ("roll_rad", "roll_rate_rad_s"), "pitch": ("pitch_rad", "pitch_rate_rad_s"),
+             "yaw": ("yaw_rad", "yaw_rate_rad_s"), "vertical": ("altitude_m", "vertical_speed_m_s")}
+
+
+@dataclass(frozen=True)
+class Replay:
+    """A log made ready for simulation.
+
+    Attributes
+    ----------
+    scenario : Scenario
+        One ``table`` signal per replayed axis: the log's setpoint resampled at the vehicle's
+        loop rate, time from the window start.
+    time : (n,) s from the window start, ``k / loop_rate_hz``
+    setpoint, measured : dict axis -> (n,) SI (rad, m up), on `time`
+    rate : dict axis -> (n,) measured rate (rad/s; vertical speed m/s, NED down) where the
+        log has it
+    axes : the axes replayed (setpoint and measurement both present)
+    plant : "stand" or "full"
+    state0 : (9,) full-plant state of the first sample [qw, qx, qy, qz, p, q, r, z, vz]
+    t0_s : window start in the log's time, s
+    source, sha256 : the log file and its digest
+    notes : what was assumed
+    """
+
+    scenario: Scenario
+    time: np.ndarray
+    setpoint: dict
+    measured: dict
+    rate: dict
+    axes: tuple
+    plant: str
+    state0: np.ndarray
+    t0_s: float
+    source: Path
+    sha256: str
+    notes: tuple = ()
+
+
+def file_sha256(path: str | Path) -> str:
+    """Hex SHA-256 of a file's bytes."""
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def parse_window(text: str | None) -> tuple[float | None, float | None] | None:
+    """``"T0:T1"`` (either may be empty) as seconds; None stays None."""
+    if text is None:
+        return None
+    a, colon, b = str(text).partition(":")
+    if not colon:
+        raise InputError(f"'{text}' is not T0:T1 (seconds, e.g. 2.5:8)", field="--window")
+    try:
+        t0 = float(a) if a.strip() else None
+        t1 = float(b) if b.strip() else None
+    except ValueError:
+        raise InputError(f"'{text}' is not T0:T1 (seconds, e.g. 2.5:8)",
+                         field="--window") from None
+    if t0 is not None and t1 is not None and not t1 > t0:
+        raise InputError(f"window end {t1:g} s is not after its start {t0:g} s", field="--window")
+    return t0, t1
+
+
+def _pair(log: Log, axis: str) -> tuple[str, str]:
+    """(setpoint, measured) field names of an axis' angle (altitude) pair, or a clear error
+    naming what is missing."""
+    index = log.fields_index()
+    sp, meas = AXIS_PAIRS[axis][0]
+    missing = [name for name in (sp, meas) if name not in index]
+    if missing:
+        rate_sp, rate = AXIS_PAIRS[axis][1]
+        hint = ""
+        if rate_sp in index and rate in index:
+            hint = (f" (it has the {axis} rate setpoint and rate, but the replay drives the "
+                    "angle loop)")
+        what = " and ".join(f"{'setpoint' if m == sp else 'measurement'} '{m}'" for m in missing)
+        raise InputError(f"the log has no {axis} {what}{hint}; axes with setpoint and "
+                         f"measurement: {', '.join(log.axes()) or 'none'}", file=log.source,
+                         field=missing[0])
+    if log.streams[index[sp]].n < 2 or log.streams[index[meas]].n < 2:
+        raise InputError(f"the log has fewer than two {axis} samples", file=log.source)
+    return sp, meas
+
+
+def replay_scenario(log: Log, vehicle: Vehicle, *, plant: str = "stand",
+                    axis: str | None = None,
+                    window: tuple[float | None, float | None] | None = None) -> Replay:
+    """The simulation scenario of a recorded log.
+
+    Parameters
+    ----------
+    log : Log
+        From `rotortune.logs.read_log`.
+    vehicle : Vehicle
+        Its ``loop_rate_hz`` sets the time base; on the stand its ``stand.axis`` the axis.
+    plant : {"stand", "full"}
+        The stand replays the stand's axis; the full plant every axis the log has angle
+        setpoints for (roll, pitch, yaw, and altitude when it has its setpoint).
+    axis : str, optional
+        The axis to compare; on the stand it must be the stand's, on the full plant it must be
+        in the log (the others are replayed too).
+    window : (t0, t1) s, optional
+        Part of the log to replay, in the log's time; either end may be None.
+
+    Raises
+    ------
+    InputError
+        For an empty log, a missing setpoint or measurement (naming which), a window without
+        two samples.
+    """
+    if plant not in ("stand", "full"):
+        raise InputError(f"a replay runs on the stand or the full plant, not '{plant}'",
+                         field="--plant")
+    if not any(s.n for s in log.streams.values()):
+        raise InputError("the log is empty: no samples in any stream", file=log.source)
+    notes = []
+    if plant == "stand":
+        if vehicle.spec.stand is None:
+            raise InputError("the stand plant needs a 'stand' section in the vehicle file",
+                             file=vehicle.path, field="stand")
+        turns = vehicle.spec.stand.axis
+        if axis not in (None, turns):
+            raise InputError(f"the stand turns about {turns}, not {axis}", field="--axis")
+        axes = (turns,)
+    else:
+        if axis is not None:
+            _pair(log, axis)
+        axes = tuple(a for a in ("roll", "pitch", "yaw", "vertical")
+                     if a in log.axes() and log.axes()[a] == AXIS_PAIRS[a][0])
+        if axis is not None and axis not in axes:
+            axes = axes + (axis,)
+        if not axes:
+            raise InputError("the log has no angle or altitude setpoint with its measurement; "
+                             f"axes found (rate pairs included): {', '.join(log.axes()) or 'none'}",
+                             file=log.source)
+    pairs = {a: _pair(log, a) for a in axes}
+    rate_hz = vehicle.spec.loop_rate_hz
+    index = log.fields_index()
+    fields = [f for a in axes for f in pairs[a]]
+    t0, t1 = window if window is not None else (None, None)
+    data = log.resample(rate_hz, t0, t1, fields=fields)
+    n = len(data["time_s"])
+    if n < 2:
+        raise InputError(f"the window holds fewer than two samples at {rate_hz:g} Hz",
+                         file=log.source, field="--window")
+    start = float(data["time_s"][0])
+    time = np.arange(n) / rate_hz
+    setpoint, measured, rate = {}, {}, {}
+    for a in axes:
+        sp, meas = pairs[a]
+        s, m = data[sp], data[meas]
+        if not (np.all(np.isfinite(s)) and np.all(np.isfinite(m))):
+            bad = sp if not np.all(np.isfinite(s)) else meas
+            raise InputError(f"'{bad}' has missing (NaN) samples inside the window",
+                             file=log.source, field=bad)
+        if a == "yaw":  # headings wrap: follow them continuously
+            m = np.unwrap(m)
+            s = np.unwrap(s)
+            s = s - 2 * np.pi * np.round((s[0] - m[0]) / (2 * np.pi))
+        setpoint[a], measured[a] = s, m
+        rate_field = AXIS_PAIRS[a][1][1]
+        if rate_field in index and log.streams[index[rate_field]].n >= 2:
+            rate[a] = np.interp(start + time, log.streams[index[rate_field]].time_s,
+                                log.streams[index[rate_field]].fields[rate_field])
+    signals = {}
+    for a in axes:
+        channel, unit = _CHANNEL[a]
+        values = np.rad2deg(setpoint[a]) if unit == "deg" else setpoint[a]
+        signals[channel] = {"type": "table", "times_s": time.tolist(),
+                            f"values_{unit}": values.tolist()}
+    if plant == "full" and "vertical" not in axes:
+        alt = _initial(log, "altitude_m", start)
+        signals["altitude"] = {"type": "step", "amplitude_m": 0.0, "initial_m": alt}
+        notes.append(f"no altitude setpoint in the log: the replay holds {alt:.2f} m")
+    scenario = Scenario.from_dict({
+        "name": f"replay of {log.source.name}", "duration_s": n / rate_hz,
+        "description": f"{log.source.name} from {start:.3f} s, {n} steps at {rate_hz:g} Hz",
+        "signals": signals})
+    state0 = _state0(log, start, measured, rate)
+    return Replay(scenario=scenario, time=time, setpoint=setpoint, measured=measured,
+                  rate=rate, axes=axes, plant=plant, state0=state0, t0_s=start,
+                  source=Path(log.source), sha256=file_sha256(log.source), notes=tuple(notes))
+
+
+def _initial(log: Log, name: str, t: float) -> float:
+    try:
+        sname, fld = log.find(name)
+    except KeyError:
+        return 0.0
+    s = log.streams[sname]
+    v = s.fields[fld]
+    ok = np.isfinite(v)
+    return float(np.interp(t, s.time_s[ok], v[ok])) if ok.any() else 0.0
+
+
+def start_value(y: np.ndarray, k: int = 10) -> float:
+    """A signal's value at its first sample from a straight line through its first `k`
+    samples: one noisy sample would otherwise set the whole replay's initial state."""
+    y = np.asarray(y, float)[:k]
+    if len(y) < 3:
+        return float(y[0])
+    t = np.arange(len(y))
+    slope, icept = np.polyfit(t, y, 1)
+    return float(icept)
+
+
+def _state0(log: Log, t: float, measured: dict, rate: dict) -> np.ndarray:
+    """Full-plant state at the first sample: attitude (ZYX Euler -> quaternion), body rates,
+    altitude and vertical speed as the log has them (zero where it has not)."""
+    from scipy.spatial.transform import Rotation
+
+    ang = [start_value(measured[a]) if a in measured else _initial(log, f"{a}_rad", t)
+           for a in ("roll", "pitch", "yaw")]
+    x, y, z, w = Rotation.from_euler("ZYX", [ang[2], ang[1], ang[0]]).as_quat()
+    s = np.zeros(9)
+    s[0:4] = w, x, y, z
+    for k, a in enumerate(("roll", "pitch", "yaw")):
+        s[4 + k] = start_value(rate[a]) if a in rate else _initial(log, f"{a}_rate_rad_s", t)
+    s[7] = -(start_value(measured["vertical"]) if "vertical" in measured
+             else _initial(log, "altitude_m", t))
+    s[8] = (start_value(rate["vertical"]) if "vertical" in rate
+            else _initial(log, "vertical_speed_m_s", t))
+    return s
+
+
+# --------------------------------------------------------------------------- gains
+def flown_gains(vehicle: Vehicle, log: Log, gains=None) -> tuple[object, tuple]:
+    """The gains the vehicle flew, and a note saying where they came from.
+
+    `gains` (a gains file, Controller or vector) wins; else the log's own parameters through
+    ``rotortune.firmware.params_from_log`` when that exists and the log carries parameters
+    (a px4/ardupilot `Controller`); else the vehicle file's controller section.
+    """
+    if gains is not None:
+        return gains, (f"gains from {gains}" if isinstance(gains, (str, Path))
+                       else "gains as given",)
+    if log.parameters:
+        try:
+            from ..firmware import params_from_log  # built by the firmware-structure work
+        except ImportError:
+            note = (f"the log carries {len(log.parameters)} firmware parameters but "
+                    "rotortune.firmware (params_from_log) is not available yet: using the "
+                    "vehicle file's controller")
+        else:
+            structure, params = params_from_log(log)
+            return (Controller(structure=structure, params=params),
+                    (f"gains from the log's {structure} parameters",))
+    else:
+        note = "gains from the vehicle file's controller section"
+    if vehicle.spec.controller is None:
+        raise InputError("no gains: the vehicle file has no controller section and the log "
+                         "gives none; give --gains", file=vehicle.path, field="controller")
+    return None, (note,)
+
+
+def gains_array(vehicle: Vehicle, gains) -> np.ndarray:
+    """The (32,) kernel gains of `gains` (see `sim.resolve_gains`).
+
+    A firmware structure (px4, ardupilot) goes through the same call; where the kernel does
+    not simulate it yet that gives no loop gains at all, and this says so rather than
+    simulating an open loop.
+    """
+    g = resolve_gains(vehicle, gains)
+    controller = gains if isinstance(gains, Controller) else (
+        vehicle.spec.controller if gains is None else None)
+    if isinstance(gains, (str, Path)):
+        from ..sim import load_gains
+
+        controller = load_gains(gains)
+    if controller is not None and controller.structure != "cascade" and not np.any(
+            g[[k * N_GAIN + j for k in range(4) for j in (G_OUTER, G_P, G_I, G_D)]]):
+        raise InputError(f"the {controller.structure} controller structure is not simulated "
+                         "yet (the kernel gives its parameters no loop gains): give cascade "
+                         "gains with --gains", field="controller.structure")
+    return g
+
+
+# -------------------------------------------------------------------------------- runs
+def replay_options(replay: Replay, options: SimOptions) -> SimOptions:
+    """`options` with the divergence limit opened to the recording's own angles (a stand
+    recording may swing further than the default 80 deg)."""
+    from dataclasses import replace
+
+    peak = max((float(np.max(np.abs(replay.measured[a]))) for a in replay.axes
+                if a in ("roll", "pitch")), default=0.0)
+    limit = min(max(options.angle_limit_rad, 1.3 * peak), np.deg2rad(179.0))
+    return replace(options, angle_limit_rad=limit)
+
+
+def prepare(vehicle: Vehicle, replay: Replay, gains, options: SimOptions, seed: int = 0):
+    """Everything `run_replay` hands the kernel, built once (calibration edits `opt`)."""
+    options = replay_options(replay, options)
+    cv = compiled(vehicle)
+    plant_name = resolve_plant(vehicle, replay.plant, None, replay.scenario)
+    rate = vehicle.spec.loop_rate_hz
+    t = replay.time
+    ref = replay.scenario.reference(t)
+    reference = np.ascontiguousarray(np.column_stack([ref[k] for k in REFERENCE]))
+    opt = options_vector(cv, plant_name, rate, float(t[-1] + 1 / rate), options,
+                         vehicle.spec.sensors.gyro_cutoff_hz)
+    opt[O_ANGLE_LIM] = options.angle_limit_rad
+    g = gains_array(vehicle, gains)
+    draws = np.random.default_rng(seed).standard_normal((len(t), N_CHANNELS))
+    sd = noise_sd(cv, plant_name, options)
+    return cv, plant_name, reference, opt, g, draws, sd
+
+
+def run_replay(vehicle: Vehicle, replay: Replay, gains=None, *,
+               options: SimOptions = SimOptions(), seed: int = 0,
+               duty: np.ndarray | None = None, opt_override: np.ndarray | None = None,
+               notes: tuple = ()) -> Trajectory:
+    """Simulate a replay from its recorded initial state.
+
+    Parameters
+    ----------
+    duty : (n, motors), optional
+        Open-loop duties (the controller and mixer bypassed), e.g. a recorded command.
+    opt_override : (N_OPTIONS,), optional
+        A ready options vector (calibration candidates).
+    """
+    cv, plant_name, reference, opt, g, draws, sd = prepare(vehicle, replay, gains, options, seed)
+    if opt_override is not None:
+        opt = opt_override
+    n = len(replay.time)
+    duty_in = np.zeros((0, cv.n_motors)) if duty is None else np.ascontiguousarray(duty, float)
+    if duty is not None and duty_in.shape != (n, cv.n_motors):
+        raise InputError(f"open-loop duties need shape ({n}, {cv.n_motors}), got "
+                         f"{duty_in.shape}")
+    meas = np.zeros((n, N_CHANNELS))
+    true = np.zeros((n, N_CHANNELS))
+    rec_duty = np.zeros((n, cv.n_motors))
+    thrust = np.zeros((n, cv.n_units))
+    volt = np.zeros(n)
+    sat = np.zeros(n, dtype=np.int8)
+    steps, stable, effort, cmd_noise, _ = run(plant_arrays(cv), g, opt, reference, draws, sd,
+                                              replay.state0, duty_in, meas, true, rec_duty,
+                                              thrust, volt, sat)
+    cut = slice(0, steps)
+    return Trajectory(
+        time=replay.time[cut], reference={k: reference[cut, i] for i, k in enumerate(REFERENCE)},
+        measured={k: meas[cut, i] for i, k in enumerate(CHANNELS)},
+        true={k: true[cut, i] for i, k in enumerate(CHANNELS)}, duty=rec_duty[cut],
+        thrust=thrust[cut], voltage=volt[cut], saturated=sat[cut].astype(bool),
+        stable=bool(stable), plant=plant_name, seed=seed, vehicle=vehicle.name,
+        scenario=replay.scenario.name, unit_names=tuple(u.name for u in vehicle.units),
+        effort=float(effort), command_noise=float(cmd_noise),
+        notes=tuple(replay.notes) + tuple(notes))
+
+
+def simulated_response(tr: Trajectory, axis: str, n: int) -> np.ndarray:
+    """The true response of one axis (rad, or m up), padded with NaN to `n` samples where
+    the run stopped early."""
+    y = np.full(n, np.nan)
+    v = tr.true[_MEASURED[axis][0]]
+    y[: len(v)] = v
+    return y
