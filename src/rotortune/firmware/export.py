@@ -1,0 +1,137 @@
+"""``rotortune export``: a tuned gains file plus the vehicle's derived parameters, checked,
+as the firmware's parameter file.
+"""
+from __future__ import annotations
+
+import hashlib
+from dataclasses import dataclass, field
+from datetime import datetime, timezone
+from pathlib import Path
+
+from .._yaml import read_yaml
+from ..errors import InputError
+from ..vehicle import Vehicle, load_vehicle
+from .derive import Derived, derive
+from .files import write_params
+from .params import _firmware, check
+
+SUFFIX = {"px4": ".params", "ardupilot": ".param"}
+
+
+@dataclass(frozen=True)
+class Export:
+    """What `export` wrote.
+
+    Attributes
+    ----------
+    firmware : str
+    params : dict
+        Everything written: derived vehicle parameters merged with the gains, checked.
+    derived : Derived
+    path : Path
+    script : Path or None
+        The ArduPilot scripting-matrix Lua script, written beside the file when needed.
+    warnings : list of str
+    """
+
+    firmware: str
+    params: dict[str, float]
+    derived: Derived
+    path: Path
+    script: Path | None
+    warnings: list[str] = field(default_factory=list)
+
+    def to_dict(self) -> dict:
+        return {"firmware": self.firmware, "file": str(self.path),
+                "script": None if self.script is None else str(self.script),
+                "params": dict(self.params), "derived": self.derived.to_dict(),
+                "warnings": list(self.warnings)}
+
+
+def _sha256(path: Path) -> str:
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def _vehicle_of(gains: Path, doc: dict, vehicle) -> tuple[Vehicle, list[str]]:
+    if vehicle is not None:
+        return (vehicle if isinstance(vehicle, Vehicle) else load_vehicle(vehicle)), []
+    prov = (doc.get("provenance") or {}).get("vehicle") or {}
+    file = prov.get("file")
+    if not file:
+        raise InputError("the gains file names no vehicle (provenance.vehicle.file): give "
+                         "--vehicle", file=gains)
+    path = Path(file) if Path(file).is_absolute() else gains.parent / file
+    if not path.exists():
+        raise InputError(f"the vehicle the gains were tuned for, {file}, is not there: give "
+                         "--vehicle", file=gains, field="provenance.vehicle.file")
+    v = load_vehicle(path)
+    warn = []
+    if prov.get("sha256") and prov["sha256"] != _sha256(path):
+        warn.append(f"vehicle file {path} changed since tuning (sha256 differs)")
+    return v, warn
+
+
+def export(gains: str | Path, firmware: str, *, vehicle=None, out: str | Path | None = None,
+           clamp: bool = False) -> Export:
+    """Write the firmware parameter file of a gains file tuned in the firmware's structure.
+
+    Parameters
+    ----------
+    gains : path
+        Gains file with ``controller.structure`` ``px4`` or ``ardupilot`` and its ``params``.
+    firmware : {"px4", "ardupilot"}
+    vehicle : path, bundled name or Vehicle, optional
+        Default: the gains file's ``provenance.vehicle.file``.
+    out : path, optional
+        Default: the gains file with suffix ``.params`` (PX4) or ``.param`` (ArduPilot).
+    clamp : bool
+        Clamp values outside the documented ranges (with warnings) instead of refusing.
+
+    Raises
+    ------
+    InputError
+        A cascade gains file (its SI gains mean nothing to a firmware), a structure of the
+        other firmware, no vehicle, or a value outside its documented range.
+    """
+    from ..sim import load_gains
+
+    firmware = _firmware(firmware)
+    gains = Path(gains)
+    controller = load_gains(gains)
+    doc, _ = read_yaml(gains, "gains file not found")
+    if controller.structure == "cascade":
+        raise InputError(f"these gains are for rotortune's cascade structure (SI torques), "
+                         f"which {firmware} does not run: tune with the {firmware} structure "
+                         f"(controller.structure: {firmware}) and export that gains file",
+                         file=gains, field="controller.structure")
+    if controller.structure != firmware:
+        raise InputError(f"these gains are {controller.structure} parameters; export them "
+                         f"with --format {controller.structure}", file=gains,
+                         field="controller.structure")
+    v, warnings = _vehicle_of(gains, doc, vehicle)
+    tuned = dict(controller.params or {})
+    derived = derive(v, firmware, tuned)
+    merged = dict(derived.params)
+    for name, value in tuned.items():
+        if name in merged and abs(merged[name] - value) > 1e-9 * max(1.0, abs(value)):
+            warnings.append(f"{name}: the gains file's {value:g} replaces the derived "
+                            f"{merged[name]:g}")
+        merged[name] = value
+    merged, check_warnings = check(firmware, merged, clamp=clamp, source=gains)
+    warnings += check_warnings
+    target = Path(out) if out is not None else gains.with_suffix(SUFFIX[firmware])
+    from .. import __version__
+
+    header = [f"rotortune {__version__} export for {firmware}: {v.name}",
+              f"created {datetime.now(timezone.utc).isoformat(timespec='seconds')}",
+              f"gains {gains} sha256 {_sha256(gains)}",
+              f"vehicle {v.path} sha256 {_sha256(v.path)}",
+              *derived.notes, *warnings]
+    path = write_params(target, firmware, merged, header)
+    script = None
+    if derived.script is not None:
+        from .._files import write_text_atomic
+
+        script = write_text_atomic(target.with_name(target.stem + "-motors.lua"),
+                                   derived.script)
+    return Export(firmware, merged, derived, path, script, warnings)

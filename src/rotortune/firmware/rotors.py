@@ -1,0 +1,102 @@
+"""Per-motor thrust and torque coefficients from the unit models, for firmware mixers.
+
+PX4 and ArduPilot mix per *motor*; rotortune models per *unit* (a coaxial unit is one model of
+two rotors). This module splits every unit into its motors once, for both firmware paths.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..effectiveness import torque_ratio
+from ..units import G0
+from ..vehicle import Unit, Vehicle
+
+
+@dataclass(frozen=True)
+class Rotor:
+    """One motor as a firmware sees it.
+
+    Attributes
+    ----------
+    index : int
+        Motor output (0-based), as in the vehicle file's ``motors``.
+    unit : str
+        Name of the unit it belongs to.
+    position : {"single", "upper", "lower"}
+    arm_m : ndarray (3,)
+        Position from the centre of mass, body FRD, m.
+    axis : ndarray (3,)
+        Thrust direction, body FRD (unit vector).
+    spin_sign : float
+        +1 cw, -1 ccw (seen from above); reaction torque = spin_sign * Q * axis.
+    full_thrust_n : float
+        Thrust of this motor at full duty at the reference voltage (PX4's CT: T = CT u²).
+    torque_ratio_m : float
+        Reaction torque per thrust, Q / T >= 0, at the hover thrust (m).
+    """
+
+    index: int
+    unit: str
+    position: str
+    arm_m: np.ndarray
+    axis: np.ndarray
+    spin_sign: float
+    full_thrust_n: float
+    torque_ratio_m: float
+
+
+def reference_voltage(vehicle: Vehicle) -> float:
+    """Middle of the battery range (V): where the per-motor coefficients are taken."""
+    bat = vehicle.spec.battery
+    return 0.5 * (bat.voltage_full_v + bat.voltage_empty_v)
+
+
+def rotors(vehicle: Vehicle, voltage_v: float | None = None) -> tuple[Rotor, ...]:
+    """Every motor of the vehicle with its coefficients, ordered by motor output.
+
+    A single unit's motor: full thrust T(1, V) and Q/T at its share of the hover thrust.
+    A coaxial unit's two motors: the unit's full thrust T(1, 1) split between upper and lower
+    in proportion to each rotor's marginal contribution at full duty (T(1,1) - T(0,1) and
+    T(1,1) - T(1,0)), so the pair's total is exact at full duty and a separable model
+    (T = k_u du² + k_l dl²) gives k_u and k_l exactly. Each rotor's Q/T is its marginal torque
+    over its marginal thrust at the equal duty that carries the unit's hover share.
+    """
+    v = reference_voltage(vehicle) if voltage_v is None else float(voltage_v)
+    units = vehicle.units
+    t_max = np.array([float(u.model.thrust(np.ones(u.model.n_motors), v)[0]) for u in units])
+    share = vehicle.mass_kg * G0 * t_max / t_max.sum()
+    out: list[Rotor] = []
+    for u, t_full, t_hover in zip(units, t_max, share):
+        if u.kind == "single":
+            out.append(Rotor(u.spec.motors[0], u.name, "single", u.arm_m, u.axis,
+                             float(u.spin_sign[0]), float(t_full),
+                             abs(torque_ratio(u, float(t_hover), v))))
+        else:
+            out.extend(_coaxial_rotors(u, v, float(t_hover)))
+    return tuple(sorted(out, key=lambda r: r.index))
+
+
+def _coaxial_rotors(u: Unit, v: float, t_hover: float) -> list[Rotor]:
+    m = u.model
+
+    def thrust(du, dl):
+        return float(m.thrust(np.array([[du, dl]]), v)[0])
+
+    def torque(du, dl):
+        return float(m.torque(np.array([[du, dl]]), v)[0]) if "torque_nm" in m.outputs else 0.0
+
+    full = thrust(1, 1)
+    mu, ml = full - thrust(0, 1), full - thrust(1, 0)
+    total = max(mu + ml, 1e-12)
+    ct = (full * mu / total, full * ml / total)
+    d = float(m.duty_for_thrust(t_hover, v, lower_ratio=1.0)[0, 0])
+    # Marginal contributions at the hover duty; the net torque is along spin_sign[upper].
+    t_u, t_l = thrust(d, d) - thrust(0, d), thrust(d, d) - thrust(d, 0)
+    c_u, c_l = torque(d, d) - torque(0, d), torque(d, d) - torque(d, 0)
+    s_u, s_l = float(u.spin_sign[0]), float(u.spin_sign[1])
+    q_u, q_l = c_u, c_l * s_u / s_l  # magnitudes along each rotor's own spin direction
+    ratio = (abs(q_u) / max(t_u, 1e-9), abs(q_l) / max(t_l, 1e-9))
+    return [Rotor(u.spec.motors[k], u.name, ("upper", "lower")[k], u.arm_m, u.axis,
+                  float(u.spin_sign[k]), float(ct[k]), float(ratio[k])) for k in range(2)]
