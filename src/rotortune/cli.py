@@ -811,6 +811,102 @@ def report_cmd(
     _run(body)
 
 
+# ------------------------------------------------------------------------------- export
+class FirmwareFormat(str, Enum):
+    px4 = "px4"
+    ardupilot = "ardupilot"
+
+
+@app.command("export")
+def export_cmd(
+    gains: Path = typer.Argument(..., help="Gains file tuned in the px4 or ardupilot structure."),
+    fmt: FirmwareFormat = typer.Option(..., "--format", help="px4 (QGroundControl .params) or "
+                                       "ardupilot (.param)."),
+    vehicle: Optional[str] = typer.Option(None, help="Vehicle file or bundled name; default "
+                                          "the gains file's provenance.vehicle."),
+    out_path: Optional[Path] = typer.Option(None, "--out", help="File to write [default: the "
+                                            "gains file with .params / .param]."),
+    clamp: bool = typer.Option(False, help="Clamp values outside the firmware's documented "
+                               "ranges (with a warning) instead of refusing them."),
+    as_json: bool = typer.Option(False, "--json", help="Print one JSON summary on stdout."),
+) -> None:
+    """Write the firmware parameter file: tuned gains plus the vehicle's derived parameters.
+
+    Derived: rotor geometry and CT/KM (PX4) or frame and motor factors (ArduPilot), the one
+    global thrust curve with each unit's remaining error, battery compensation, hover.
+
+    Examples:
+
+      rotortune export kruk-px4-gains.yaml --format px4 --out kruk.params
+
+      rotortune export gains.yaml --format ardupilot --vehicle vehicle.yaml --json
+    """
+    def body():
+        from .firmware import export
+
+        result = export(gains, fmt.value, vehicle=vehicle, out=out_path, clamp=clamp)
+        if as_json:
+            _emit_json(result.to_dict())
+            return
+        fit = result.derived.fit
+        t = Table(title=f"{fit.parameter} = {fit.value:.3f}: remaining error per unit")
+        for col in ("unit", "kind", "RMS", "max", f"own {fit.parameter}"):
+            t.add_column(col, justify="left" if col in ("unit", "kind") else "right")
+        for u in fit.units:
+            t.add_row(u.unit, u.kind,
+                      f"{u.rms_n:.3f} N ({u.rms_pct:.1f} %)",
+                      f"{u.max_n:.3f} N ({u.max_pct:.1f} %)", f"{u.own_value:.3f}")
+        out.print(t)
+        _print_notes(result.derived.notes)
+        for w in result.warnings:
+            out.print(f"[yellow]warning:[/] {escape(w)}", highlight=False, soft_wrap=True)
+        out.print(f"{len(result.params)} parameters written to {result.path}"
+                  + (f", motor matrix script to {result.script}" if result.script else ""))
+
+    _run(body)
+
+
+@app.command("params")
+def params_cmd(
+    file: Path = typer.Argument(..., help="A .params (QGroundControl), .param (ArduPilot, "
+                                "Mission Planner) file, or a .ulg / .bin log."),
+    all_: bool = typer.Option(False, "--all", help="Every parameter, not only those "
+                              "rotortune reads."),
+    as_json: bool = typer.Option(False, "--json", help="Print one JSON summary on stdout."),
+) -> None:
+    """Show the firmware parameters in a parameter file or a log, checked against the ranges.
+
+    Examples:
+
+      rotortune params flight.ulg
+
+      rotortune params copter.param --all --json
+    """
+    def body():
+        from .firmware import read_params, spec
+
+        firmware, params = read_params(file)
+        known = {k: v for k, v in params.items() if spec(firmware, k) is not None}
+        shown = params if all_ else known
+        outside = [k for k, v in known.items() if not spec(firmware, k).in_range(v)]
+        if as_json:
+            _emit_json({"file": str(file), "firmware": firmware, "count": len(params),
+                        "params": shown, "outside_range": outside})
+            return
+        t = Table(title=f"{file.name}: {firmware}, {len(params)} parameters, "
+                  f"{len(known)} known to rotortune")
+        for col in ("name", "value", "range", "description"):
+            t.add_column(col)
+        for k in sorted(shown):
+            s = spec(firmware, k)
+            t.add_row(k, f"{shown[k]:g}", "" if s is None else s.range_text(),
+                      "" if s is None else s.description + (" [OUTSIDE RANGE]"
+                                                             if k in outside else ""))
+        out.print(t)
+
+    _run(body)
+
+
 def main() -> None:
     """Entry point of the ``rotortune`` script."""
     app()

@@ -136,7 +136,7 @@ PX4: tuple[ParamSpec, ...] = (
 def _ap_rate(axis: str, p, p_rng, i, i_rng, d, d_max, fltt, flte, fltd, fltt_rng, flte_max,
              fltd_rng) -> list[ParamSpec]:
     # ArduPilot libraries/AC_AttitudeControl/AC_AttitudeControl_Multi.cpp (@Range)
-    a = axis.lower()
+    a = {"RLL": "roll", "PIT": "pitch", "YAW": "yaw"}[axis]
     return [
         ParamSpec(f"ATC_RAT_{axis}_P", p, *p_rng, "", f"{a} rate P (motor output per rad/s)"),
         ParamSpec(f"ATC_RAT_{axis}_I", i, *i_rng, "", f"{a} rate I"),
