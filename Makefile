@@ -3,7 +3,7 @@ PYTHON ?= python3
 VENV   ?= .venv
 PY     := $(VENV)/bin/python
 
-.PHONY: demo test bench clean clean-cache
+.PHONY: demo test bench clean clean-cache chromium
 
 $(VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -14,8 +14,15 @@ $(VENV)/.installed: pyproject.toml
 demo: $(VENV)/.installed  ## the method on the bundled Kruk vehicle -> ./rotortune-demo/
 	$(VENV)/bin/rotortune demo --vehicle kruk --out rotortune-demo
 
-test: $(VENV)/.installed  ## the test suite
+test: $(VENV)/.installed chromium  ## the test suite
 	OPENBLAS_NUM_THREADS=1 $(PY) -m pytest -q  # small solves: BLAS threads only contend
+
+chromium:  ## headless Chromium for the report's browser test (Debian package; needs root)
+	@if [ ! -x /usr/bin/chromium ] && command -v apt-get >/dev/null 2>&1 && [ "$$(id -u)" = 0 ]; then \
+	  echo "installing chromium (apt-get) for the report's browser test"; \
+	  (apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium \
+	   >/dev/null) || echo "could not install chromium: the browser test will be skipped"; \
+	fi
 
 bench: $(VENV)/.installed  ## speed benchmarks, ratios against a reference measured in the same run
 	$(PY) benchmarks/run.py

@@ -1,0 +1,120 @@
+"""rotortune report: one self-contained HTML file, rendered in headless Chromium."""
+from __future__ import annotations
+
+import json
+import re
+import shutil
+import subprocess
+from html.parser import HTMLParser
+from pathlib import Path
+
+import numpy as np
+import pytest
+from typer.testing import CliRunner
+
+from rotortune.cli import app
+from rotortune.errors import InputError
+from rotortune.report import build_report, collect
+
+runner = CliRunner()
+CHROMIUM = Path("/usr/bin/chromium")
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory):
+    """A demo folder (budget 0), plus what `verify` and `export` would add beside it."""
+    root = tmp_path_factory.mktemp("runs")
+    r = runner.invoke(app, ["demo", "--vehicle", "falcon-v5", "--budget", "0", "--out",
+                            str(root), "--json"])
+    assert r.exit_code == 0, r.output
+    ver = root / "verify"
+    ver.mkdir()
+    (ver / "verify.json").write_text(json.dumps(
+        {"log": "logs/stand.csv", "rmse": {"pitch_deg": 1.25}, "note": "<b>&escaped</b>"}))
+    shutil.copyfile(root / "figures" / "full-manoeuvre-tuned-gains.png", ver / "pitch.png")
+    (root / "gains.params").write_text("1\t1\tMC_ROLLRATE_P\t0.15\t9\n")
+    return root
+
+
+class _Tags(HTMLParser):
+    def __init__(self):
+        super().__init__()
+        self.refs, self.imgs = [], 0
+
+    def handle_starttag(self, tag, attrs):
+        self.imgs += tag == "img"
+        self.refs += [v for k, v in attrs if k in ("src", "href") and v is not None]
+
+
+def test_report_sections_and_self_contained(runs, tmp_path):
+    out = tmp_path / "report.html"
+    r = runner.invoke(app, ["report", str(runs), "--out", str(out), "--json"])
+    assert r.exit_code == 0, r.output
+    s = json.loads(r.stdout)["sections"]
+    assert s["vehicle"] and s["fits"] == 1 and s["tunings"] == 1 and s["runs"] == 1
+    assert s["verifications"] == 1 and s["params"] == 1 and s["simulations"] == 2
+    html = out.read_text()
+    tags = _Tags()
+    tags.feed(html)
+    assert all(ref.startswith(("data:image/png;base64,", "#")) for ref in tags.refs)
+    assert tags.imgs >= 1 + 1 + 10 + 2 + 1  # geometry, fit, stages, manoeuvres, verify
+    assert "MC_ROLLRATE_P" in html and "&lt;b&gt;&amp;escaped&lt;/b&gt;" in html
+    assert "<b>&escaped" not in html
+    for text in ("Falcon V5", "thrust / weight", "gain margin [dB]", "pitch.rate", "top view"):
+        assert text in html, text
+
+
+def test_report_of_nothing_and_of_a_stale_run(runs, tmp_path):
+    with pytest.raises(InputError, match="no rotortune outputs"):
+        collect(tmp_path)
+    with pytest.raises(InputError, match="not a folder"):
+        collect(tmp_path / "missing")
+    copy = tmp_path / "copy"
+    shutil.copytree(runs, copy)
+    doc = json.loads((copy / "run.json").read_text())
+    doc["inputs"][0]["sha256"] = "0" * 64  # as if the vehicle file changed since
+    (copy / "run.json").write_text(json.dumps(doc))
+    assert any("changed or gone" in n for n in collect(copy).notes)
+    assert build_report(copy) == copy / "report.html"
+
+
+_CHECK = """<script>
+window.addEventListener("load", function () {
+  var imgs = Array.prototype.slice.call(document.images);
+  var bad = imgs.filter(function (i) { return !(i.complete && i.naturalWidth > 0); });
+  var d = document.createElement("div");
+  d.id = "rt-check";
+  d.textContent = "images=" + imgs.length + " broken=" + bad.length;
+  document.body.appendChild(d);
+});
+</script></body>"""
+
+
+def _chromium(*args, profile: Path) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [str(CHROMIUM), "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic",
+         "--no-first-run", "--disable-background-networking", "--disable-component-update",
+         "--disable-sync", "--hide-scrollbars", f"--user-data-dir={profile}",
+         "--virtual-time-budget=10000", *args],
+        capture_output=True, text=True, timeout=120)
+
+
+@pytest.mark.skipif(not CHROMIUM.exists(), reason="Chromium is not installed at "
+                    "/usr/bin/chromium (make test installs it with apt-get when run as root)")
+def test_report_figures_show_in_chromium(runs, tmp_path):
+    from matplotlib.image import imread
+
+    html = build_report(runs, tmp_path / "report.html").read_text()
+    checked = tmp_path / "checked.html"
+    checked.write_text(html.replace("</body>", _CHECK, 1))
+    dom = _chromium("--dump-dom", checked.as_uri(), profile=tmp_path / "profile")
+    m = re.search(r'<div id="rt-check">images=(\d+) broken=(\d+)</div>', dom.stdout)
+    assert m, dom.stderr[-2000:]
+    assert int(m.group(1)) >= 15 and int(m.group(2)) == 0
+    shot = tmp_path / "shot.png"
+    _chromium(f"--screenshot={shot}", "--window-size=1200,2400", checked.as_uri(),
+              profile=tmp_path / "profile")
+    pixels = imread(shot)[..., :3]
+    assert pixels.shape[0] >= 2000 and pixels.shape[1] >= 1100
+    ink = (pixels.mean(axis=2) < 0.9).mean()  # share of pixels that are not (near) white
+    assert 0.01 < ink < 0.9 and np.std(pixels) > 0.05
