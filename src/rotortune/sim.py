@@ -83,11 +83,11 @@ def resolve_gains(vehicle: Vehicle, gains) -> np.ndarray:
         if vehicle.spec.controller is None:
             raise InputError("no gains: the vehicle file has no controller section; give "
                              "--gains", file=vehicle.path, field="controller")
-        return gains_vector(vehicle.spec.controller)
+        return gains_vector(vehicle.spec.controller, vehicle)
     if isinstance(gains, Controller):
-        return gains_vector(gains)
+        return gains_vector(gains, vehicle)
     if isinstance(gains, (str, Path)):
-        return gains_vector(load_gains(gains))
+        return gains_vector(load_gains(gains), vehicle)
     g = np.asarray(gains, dtype=float)
     if g.shape != (N_GAINS,):
         raise InputError(f"a gains vector has {N_GAINS} values, got shape {g.shape}")

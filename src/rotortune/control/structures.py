@@ -18,8 +18,11 @@ from ..dynamics.layout import (F0, F_ACC_LIM, F_BAT_MAX, F_BAT_MIN, F_CURVE, F_F
                                 F_YAW_HEADROOM, G_CUTOFF, G_D, G_FF, G_I, G_ILIM, G_MID, G_OLIM,
                                 G_OUTER,
                                 G_P, LOOPS, N_GAIN, N_GAINS, NO_LIMIT, STRUCTURE_IDS)
+from ..firmware.derive import derive
 from ..firmware.params import defaults
+from ..propulsion.compiled import unit_forces_at
 from ..units import G0
+from . import ardupilot, px4
 
 #: PX4 parameter names per loop (rate loops: P, I, D scaled by K as MulticopterRateControl does)
 PX4_LOOPS = {
@@ -50,16 +53,22 @@ AP_IMAX_SCALE = 0.001
 _AP_ACCEL_BOUNDS = {"roll": (40.0, 720.0), "pitch": (40.0, 720.0), "yaw": (10.0, 120.0)}
 
 
-def _merged(structure: str, params: dict | None) -> dict[str, float]:
+def _merged(structure: str, params: dict | None, vehicle=None) -> dict[str, float]:
     p = defaults(structure)
+    if vehicle is not None:
+        p.update(derive(vehicle, structure, params).params)
     p.update(params or {})
     return p
 
 
-def firmware_gains(structure: str, params: dict | None) -> np.ndarray:
-    """The kernel gains vector (`N_GAINS`,) of a PX4 or ArduPilot parameter set (the
-    firmware's defaults where a parameter is not given)."""
-    p = _merged(structure, params)
+def firmware_gains(structure: str, params: dict | None, vehicle=None) -> np.ndarray:
+    """The kernel gains vector (`N_GAINS`,) of a PX4 or ArduPilot parameter set.
+
+    Parameters not given take, in order, what `rotortune.firmware.derive` sets up for
+    `vehicle` (thrust curve, hover collective, battery compensation, ...) and the
+    firmware's defaults.
+    """
+    p = _merged(structure, params, vehicle)
     g = np.zeros(N_GAINS)
     g[G_ILIM:F0:N_GAIN] = NO_LIMIT
     g[G_OLIM:F0:N_GAIN] = NO_LIMIT
@@ -135,3 +144,56 @@ def firmware_params(structure: str, g: np.ndarray, template: dict | None = None)
             p[names["ff"]] = float(g[b + G_FF])
     return p
 
+
+
+def _duties(cv, g: np.ndarray, demand: np.ndarray, voltage_v: float) -> np.ndarray:
+    """Motor duties a firmware structure's output path gives for the loops' outputs."""
+    fw = g[F0:]
+    out = np.zeros(cv.n_motors)
+    flags = np.zeros(4)
+    if fw[F_STRUCTURE] == STRUCTURE_IDS["px4"]:
+        hover = fw[F_HOVER]
+        control = np.array([demand[0], demand[1], demand[2],
+                            max(min(demand[3] * hover / G0 - hover, -fw[F_THR_MIN]),
+                                -fw[F_THR_MAX])])
+        px4.allocate(cv.px4_mix, cv.px4_alloc, control, out, flags)
+        return np.array([px4.command_for_thrust(u, fw[F_CURVE]) for u in out])
+    batt = 1.0
+    if fw[F_BAT_MAX] > 0:
+        batt = min(max(voltage_v / fw[F_BAT_MAX], fw[F_BAT_MIN] / fw[F_BAT_MAX]), 1.0)
+    throttle = fw[F_HOVER] + demand[3]
+    avg = max(throttle, throttle * (1 - fw[F_THR_MIX]) + fw[F_HOVER] * fw[F_THR_MIX])
+    ardupilot.mix(cv.ap_factors, demand[0], demand[1], demand[2], throttle, avg,
+                  1.0 / ardupilot.lift_max(fw[F_CURVE], batt), fw[F_YAW_HEADROOM], out, flags)
+    return np.array([ardupilot.actuator_for_thrust(t, fw[F_CURVE], batt, fw[F_SPIN_MIN],
+                                                   fw[F_SPIN_MAX]) for t in out])
+
+
+def _wrench(cv, duty: np.ndarray, voltage_v: float) -> np.ndarray:
+    """(roll, pitch, yaw moment [N·m], thrust along -z [N]) of the units at these duties."""
+    w = np.zeros(4)
+    for j in range(cv.n_units):
+        du = duty[cv.unit_motors[j, 0]]
+        dl = duty[cv.unit_motors[j, 1]] if cv.unit_coaxial[j] else 0.0
+        t, q, _ = unit_forces_at(cv.unit_params, cv.unit_offset[j], du, dl, voltage_v)
+        axis, arm = cv.unit_axis[j], cv.unit_arm[j]
+        w[:3] += t * np.cross(arm, axis) + cv.unit_spin[j] * q * axis
+        w[3] -= t * axis[2]
+    return w
+
+
+def output_scale(cv, g: np.ndarray, voltage_v: float, step: float = 0.02) -> np.ndarray:
+    """What one unit of each loop's output does at hover, (4,): N·m per unit of the roll,
+    pitch and yaw outputs, N of thrust per unit of the vertical loop's output; ones for the
+    cascade, whose outputs are N·m and N already. Central differences of the structure's
+    output path and the unit models."""
+    if g[F0 + F_STRUCTURE] == STRUCTURE_IDS["cascade"]:
+        return np.ones(4)
+    k = np.zeros(4)
+    for a in range(4):
+        d = np.zeros(4)
+        d[a] = step
+        hi = _wrench(cv, _duties(cv, g, d, voltage_v), voltage_v)
+        lo = _wrench(cv, _duties(cv, g, -d, voltage_v), voltage_v)
+        k[a] = abs(hi[a] - lo[a]) / (2 * step)
+    return k

@@ -184,12 +184,13 @@ def firmware_mixers(vehicle: Vehicle) -> tuple[np.ndarray, np.ndarray, np.ndarra
     return mix, np.linalg.pinv(mix), np.ascontiguousarray(ardupilot.motor_factors(vehicle))
 
 
-def gains_vector(controller: Controller | None) -> np.ndarray:
+def gains_vector(controller: Controller | None, vehicle: Vehicle | None = None) -> np.ndarray:
     """The (`N_GAINS`,) gains vector of a controller section: the cascade's loops (loops not
-    given are zero, off) or a firmware structure's parameters (`control.structures`)."""
+    given are zero, off) or a firmware structure's parameters (`control.structures`; what
+    they leave out is derived for `vehicle`, else the firmware's default)."""
     if controller is not None and controller.structure != "cascade":
         from ..control.structures import firmware_gains  # firmware tables load on use
-        return firmware_gains(controller.structure, controller.params)
+        return firmware_gains(controller.structure, controller.params, vehicle)
     g = np.zeros(N_GAINS)
     g[G_ILIM:F0:N_GAIN] = NO_LIMIT
     g[G_OLIM:F0:N_GAIN] = NO_LIMIT

@@ -165,6 +165,14 @@ ARDUPILOT: tuple[ParamSpec, ...] = (
     ParamSpec("ATC_RATE_R_MAX", 0.0, 0.0, 1080.0, "deg/s", "roll rate limit (0: none)"),
     ParamSpec("ATC_RATE_P_MAX", 0.0, 0.0, 1080.0, "deg/s", "pitch rate limit (0: none)"),
     ParamSpec("ATC_RATE_Y_MAX", 0.0, 0.0, 1080.0, "deg/s", "yaw rate limit (0: none)"),
+    ParamSpec("ATC_ACCEL_R_MAX", 110000.0, 0.0, 180000.0, "cdeg/s²",
+              "roll acceleration limit; half of it shapes the angle loop (0: linear P)"),
+    ParamSpec("ATC_ACCEL_P_MAX", 110000.0, 0.0, 180000.0, "cdeg/s²",
+              "pitch acceleration limit; half of it shapes the angle loop (0: linear P)"),
+    ParamSpec("ATC_ACCEL_Y_MAX", 27000.0, 0.0, 72000.0, "cdeg/s²",
+              "yaw acceleration limit; half of it shapes the angle loop (0: linear P)"),
+    ParamSpec("ATC_THR_MIX_MAX", 0.5, 0.5, 0.9, "",
+              "throttle vs attitude priority in flight (throttle_avg_max mix)"),
     # libraries/AP_InertialSensor/AP_InertialSensor.cpp
     ParamSpec("INS_GYRO_FILTER", 20.0, 0.0, 256.0, "Hz", "gyro low-pass cutoff"),
     # libraries/AP_Motors/AP_Motors_Thrust_Linearization.cpp, AP_MotorsMulticopter.cpp
@@ -177,19 +185,27 @@ ARDUPILOT: tuple[ParamSpec, ...] = (
               "(0: off)", special=(0.0,)),
     ParamSpec("MOT_BAT_VOLT_MIN", 0.0, 6.0, 42.0, "V", "battery compensation: empty voltage "
               "(0: off)", special=(0.0,)),
+    ParamSpec("MOT_YAW_HEADROOM", 200, 0, 500, "PWM",
+              "yaw headroom kept when roll/pitch saturate (1/1000 of the range)", "int"),
     ParamSpec("MOT_PWM_MIN", 0, 0, 2000, "us", "ESC pulse of output 0 (0: from RC3)", "int"),
     ParamSpec("MOT_PWM_MAX", 0, 0, 2000, "us", "ESC pulse of output 1 (0: from RC3)", "int"),
     # libraries/AC_AttitudeControl/AC_PosControl.cpp
     ParamSpec("PSC_POSZ_P", 1.0, 1.0, 3.0, "1/s", "altitude P: climb rate per m"),
     ParamSpec("PSC_VELZ_P", 5.0, 1.0, 8.0, "1/s", "climb rate P: acceleration per m/s"),
-    ParamSpec("PSC_ACCZ_P", 0.5, 0.2, 1.5, "", "vertical acceleration P (throttle per m/s²)"),
+    ParamSpec("PSC_ACCZ_P", 0.5, 0.2, 1.5, "",
+              "vertical acceleration P (1/1000 throttle per cm/s²)"),
     ParamSpec("PSC_ACCZ_I", 1.0, 0.0, 3.0, "", "vertical acceleration I"),
     ParamSpec("PSC_ACCZ_D", 0.0, 0.0, 0.4, "", "vertical acceleration D"),
     ParamSpec("PSC_ACCZ_IMAX", 800.0, 0.0, 1000.0, "d%", "vertical acceleration I limit"),
+    ParamSpec("PSC_ACCZ_FLTT", 0.0, 1.0, 100.0, "Hz", "vertical acceleration target filter",
+              special=(0.0,)),
     ParamSpec("PSC_ACCZ_FLTE", 20.0, 1.0, 100.0, "Hz", "vertical acceleration error filter",
               special=(0.0,)),
     ParamSpec("PSC_ACCZ_FLTD", 0.0, 1.0, 100.0, "Hz", "vertical acceleration D filter",
               special=(0.0,)),
+    # ArduCopter/Parameters.cpp: climb and descent rate limits of the altitude modes
+    ParamSpec("PILOT_SPEED_UP", 250.0, 50.0, 500.0, "cm/s", "maximum climb rate"),
+    ParamSpec("PILOT_SPEED_DN", 0.0, 0.0, 500.0, "cm/s", "maximum descent rate (0: as up)"),
     # ArduCopter/Parameters.cpp, libraries/AP_Motors/AP_Motors_Class.h
     ParamSpec("FRAME_CLASS", 1, 0, 17, "", "frame class (1 quad, 2 hexa, 4 octaquad, 15 "
               "scripting matrix)", "int"),
