@@ -495,7 +495,12 @@ def tune_cmd(
     gains: Optional[Path] = typer.Option(None, help="Start from these gains (a 'controller:' "
                                          "file) instead of the vehicle file's."),
     set_: Optional[List[str]] = typer.Option(None, "--set", help="Override a starting gain, "
-                                             "e.g. --set roll.rate.p=0.12 (repeat)."),
+                                             "e.g. --set roll.rate.p=0.12, or a firmware "
+                                             "parameter, --set MC_ROLLRATE_P=0.12 (repeat)."),
+    structure: Optional[str] = typer.Option(None, help="Controller structure to tune in: "
+                                            "cascade, px4 or ardupilot [default: the vehicle "
+                                            "file's]; px4/ardupilot give firmware parameters "
+                                            "for rotortune export."),
     out_path: Path = typer.Option(Path("gains.yaml"), "--out", help="Gains file to write."),
     report: Optional[Path] = typer.Option(None, help="Folder for the tuning report "
                                           "[default: <out>-report/]."),
@@ -510,13 +515,15 @@ def tune_cmd(
       rotortune tune vehicle.yaml --stage axis --axis roll --budget 20 --json
 
       rotortune tune kruk --set roll.rate.p=3.5 --budget 0      # score hand-set gains
+
+      rotortune tune kruk --structure px4 --out px4-gains.yaml  # then: rotortune export
     """
     def body():
         from rich.progress import Progress
 
-        from .dynamics.compile import gains_vector
         from .sim import load_gains
         from .tune.output import apply_overrides, summary, write_gains, write_report
+        from .vehicle import Controller
         from .runs import Run, vehicle_inputs
         from .tune.procedure import tune
         from .vehicle import load_vehicle
@@ -528,11 +535,16 @@ def tune_cmd(
             if lp not in ("roll", "pitch", "yaw", "vertical"):
                 raise InputError(f"unknown loop '{lp}' (roll, pitch, yaw, vertical)",
                                  field="--axis")
+        if structure not in (None, "cascade", "px4", "ardupilot"):
+            raise InputError("expected cascade, px4 or ardupilot", field="--structure")
         v = load_vehicle(vehicle)
         start = None
         if gains is not None or set_:
             ctl = load_gains(gains) if gains is not None else v.spec.controller
-            start = gains_vector(apply_overrides(ctl, set_ or []))
+            if ctl is None or (structure and ctl.structure != structure):
+                ctl = Controller(structure=structure or "cascade",
+                                 params={} if structure not in (None, "cascade") else None)
+            start = apply_overrides(ctl, set_ or [])
         with Progress(console=err, transient=True) as bar:
             task = bar.add_task("tuning", total=None)
 
@@ -540,7 +552,8 @@ def tune_cmd(
                 bar.update(task, description=f"{name}: generation {k}, best cost {cost:.4g}")
 
             result = tune(v, stages=stage.value, loops=loops, budget=budget, seed=seed,
-                          robust=robust, start=start, quantile=quantile, progress=progress)
+                          robust=robust, start=start, quantile=quantile, structure=structure,
+                          progress=progress)
         folder = report or out_path.with_name(out_path.stem + "-report")
         run = Run(folder, "tune", {"vehicle": vehicle, "stage": stage, "axis": list(loops),
                                    "budget": budget, "seed": seed, "robust": robust,

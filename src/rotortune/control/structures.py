@@ -197,3 +197,25 @@ def output_scale(cv, g: np.ndarray, voltage_v: float, step: float = 0.02) -> np.
         lo = _wrench(cv, _duties(cv, g, -d, voltage_v), voltage_v)
         k[a] = abs(hi[a] - lo[a]) / (2 * step)
     return k
+
+
+def param_range(structure: str, loop: str, key: str, template: dict | None = None
+                ) -> tuple[float, float] | None:
+    """The documented range of the parameter behind one gain (``outer``, ``mid``, ``p``,
+    ``i``, ``d``) of a firmware loop, in the kernel's units (PX4's K applied); None when
+    the structure has no such parameter."""
+    from ..firmware.params import spec
+
+    names = (PX4_LOOPS if structure == "px4" else AP_LOOPS)[loop]
+    if key not in names:
+        return None
+    s = spec(structure, names[key])
+    unit = 1.0
+    if key in "pid":
+        if "k" in names:
+            unit = _merged(structure, template)[names["k"]]
+        elif structure == "ardupilot" and loop == "vertical":
+            unit = AP_ACCZ_SCALE
+    lo = 0.0 if s.min is None else s.min
+    hi = np.inf if s.max is None else s.max
+    return lo * unit, hi * unit

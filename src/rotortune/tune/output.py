@@ -43,13 +43,25 @@ def _clean(obj):
     return obj
 
 
+def _loop_gains(controller: Controller, loop: str) -> dict | None:
+    """One loop's gains: its cascade section, or its firmware parameters by name."""
+    if controller.structure == "cascade":
+        section = getattr(controller, loop)
+        return None if section is None else section.model_dump(exclude_none=True)
+    from ..control.structures import AP_LOOPS, PX4_LOOPS
+
+    names = (PX4_LOOPS if controller.structure == "px4" else AP_LOOPS)[loop].values()
+    return {n: controller.params[n] for n in names if n in controller.params}
+
+
 def summary(result: TuneResult) -> dict:
     """Plain, JSON-ready summary: per loop gains, cost, margins and stability; stages."""
     c = result.controller.model_dump(exclude_none=True)
     loops = {}
     for loop in ("roll", "pitch", "yaw", "vertical"):
         stages = [s for s in result.stages if s.name.startswith(loop + ".")]
-        loops[loop] = {"gains": c.get(loop), "margins": result.margins.get(loop),
+        loops[loop] = {"gains": _loop_gains(result.controller, loop),
+                       "margins": result.margins.get(loop),
                        "cost": stages[-1].cost if stages else None,
                        "stable": all(s.stable_everywhere for s in stages) if stages else None}
     return _clean({
@@ -125,8 +137,11 @@ _SET = re.compile(r"^(roll|pitch|yaw|vertical)\.(angle|rate|altitude|velocity)\.
 
 
 def apply_overrides(controller: Controller | None, overrides: list[str]) -> Controller:
-    """A controller with ``loop.part.gain=value`` overrides (e.g. ``roll.rate.p=0.12``)."""
+    """A controller with ``loop.part.gain=value`` overrides (e.g. ``roll.rate.p=0.12``), or
+    for a firmware structure ``NAME=value`` parameter overrides (``MC_ROLLRATE_P=0.12``)."""
     doc = {} if controller is None else controller.model_dump(exclude_none=True)
+    if doc.get("structure", "cascade") != "cascade":
+        return _set_params(controller, overrides)
     for item in overrides:
         m = _SET.match(item.strip())
         if not m:
@@ -150,3 +165,20 @@ def apply_overrides(controller: Controller | None, overrides: list[str]) -> Cont
     except ValidationError as exc:
         err = exc.errors()[0]
         raise InputError(err["msg"], field="--set " + ".".join(map(str, err["loc"]))) from None
+
+
+def _set_params(controller: Controller, overrides: list[str]) -> Controller:
+    from ..firmware.params import check
+
+    params = dict(controller.params or {})
+    for item in overrides:
+        name, sep, value = item.strip().partition("=")
+        try:
+            params[name.strip().upper()] = float(value)
+        except ValueError:
+            raise InputError(f"'{item}' is not NAME=VALUE with a number (e.g. "
+                             "MC_ROLLRATE_P=0.12)", field="--set") from None
+        if not sep or not name.strip():
+            raise InputError(f"'{item}' is not NAME=VALUE", field="--set")
+    params, _ = check(controller.structure, params, source="--set")
+    return Controller(structure=controller.structure, params=params)

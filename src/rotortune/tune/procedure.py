@@ -19,7 +19,9 @@ from typing import Callable
 import numpy as np
 
 from ..dynamics.compile import SimOptions, gains_vector, options_vector
-from ..dynamics.layout import G_CUTOFF, G_D, G_I, G_ILIM, G_OUTER, G_P, LOOPS, N_GAIN, NO_LIMIT
+from ..control import structures
+from ..dynamics.layout import (F0, F_GYRO_HZ, F_STRUCTURE, G_CUTOFF, G_D, G_I, G_ILIM, G_MID,
+                               G_OUTER, G_P, LOOPS, N_GAIN, NO_LIMIT, STRUCTURE_IDS)
 from ..dynamics.kernel import N_CHANNELS, run_variations
 from ..signals import Scenario, load_scenario
 from ..sim import (REFERENCE, _response_columns, compiled, hover_state, noise_draws, noise_sd,
@@ -67,27 +69,71 @@ def _set(indices):
     return to_gains
 
 
-def axis_stages(vehicle: Vehicle, loop: str, base: np.ndarray) -> list[Stage]:
-    """The inner then outer stage of one loop, bounds scaled by its inertia (or mass)."""
+def structure_of(g: np.ndarray) -> str:
+    """The controller structure a gains vector is in."""
+    return {v: k for k, v in STRUCTURE_IDS.items()}[int(g[F0 + F_STRUCTURE])]
+
+
+def plant_scale(vehicle: Vehicle, g: np.ndarray) -> np.ndarray:
+    """Inertia (roll, pitch, yaw) and mass (vertical) as the loops' outputs see them: divided
+    by what one unit of output does (`control.structures.output_scale`), so that bounds and
+    margins are those of the cascade's N·m and N whatever the structure's output units."""
+    bat = vehicle.spec.battery
+    k = structures.output_scale(compiled(vehicle), g,
+                                0.5 * (bat.voltage_full_v + bat.voltage_empty_v))
+    return np.append(np.diag(vehicle.inertia), vehicle.mass_kg) / k
+
+
+_KEY_INDEX = {"outer": G_OUTER, "mid": G_MID, "p": G_P, "i": G_I, "d": G_D}
+
+
+def _bounds(g: np.ndarray, loop: str, keys, physical, template=None):
+    """`physical` bounds (in the kernel's units) widened to hold the starting gains and,
+    for a firmware structure, kept within the firmware's documented ranges."""
+    structure = structure_of(g)
+    b = LOOPS.index(loop) * N_GAIN
+    out = []
+    for key, (lo, hi) in zip(keys, physical):
+        start = g[b + _KEY_INDEX[key]]
+        lo, hi = min(lo, start), max(hi, start)
+        rng = None if structure == "cascade" else structures.param_range(structure, loop, key,
+                                                                          template)
+        if rng is not None:
+            lo, hi = (max(lo, rng[0]), min(hi, rng[1])) if max(lo, rng[0]) < min(hi, rng[1]) \
+                else rng
+        out.append((lo, hi))
+    return tuple(out)
+
+
+def axis_stages(vehicle: Vehicle, loop: str, base: np.ndarray,
+                template: dict | None = None) -> list[Stage]:
+    """The inner then outer stage of one loop, bounds scaled by its inertia (or mass) as the
+    loop's output sees it, within the firmware's ranges for a firmware structure."""
     k = LOOPS.index(loop)
     b = k * N_GAIN
+    scale = plant_scale(vehicle, base)
+    ardupilot = structure_of(base) == "ardupilot"
     if loop == "vertical":
-        m = vehicle.mass_kg
+        m = scale[3]
+        keys, idx = ("p", "i"), (b + G_P, b + G_I)
+        physical = ((0.5 * m, 10.0 * m), (min(_I_FLOOR * base[b + G_I], 5.0 * m), 5.0 * m))
+        if ardupilot:  # velocity P, then the acceleration PID (throttle per m/s²)
+            keys, idx = ("mid", "p", "i"), (b + G_MID, b + G_P, b + G_I)
+            physical = ((1.0, 8.0), (0.2 * m, 5.0 * m), (_I_FLOOR * base[b + G_I], 5.0 * m))
         inner = Stage(
             "vertical.velocity", loop, "vertical",
             _scenario("climb-rate doublet", 3.0, {"altitude": {
                 "type": "doublet", "t0_s": 0.3, "width_s": 1.0, "amplitude_m": 1.0}}, axis="vertical"),
-            True, ("vertical",), ("p", "i"),
-            ((0.5 * m, 10.0 * m), (min(_I_FLOOR * base[b + G_I], 5.0 * m), 5.0 * m)),
-            _set((b + G_P, b + G_I)), base[[b + G_P, b + G_I]])
+            True, ("vertical",), tuple("velocity_p" if x == "mid" else x for x in keys),
+            _bounds(base, loop, keys, physical, template), _set(idx), base[list(idx)])
         outer = Stage(
             "vertical.altitude", loop, "vertical",
             _scenario("altitude step", 4.0, {"altitude": {
                 "type": "step", "t0_s": 0.3, "amplitude_m": 1.0}}, axis="vertical"),
-            False, ("vertical",), ("p",), ((0.3, 3.0),), _set((b + G_OUTER,)),
-            base[[b + G_OUTER]], margin="outer")
+            False, ("vertical",), ("p",), _bounds(base, loop, ("outer",), ((0.3, 3.0),)),
+            _set((b + G_OUTER,)), base[[b + G_OUTER]], margin="outer")
         return [inner, outer]
-    inertia = vehicle.inertia[k, k]
+    inertia = scale[k]
     yaw = loop == "yaw"
     # yaw authority is small (reaction torques only): tune it in its linear range
     rate_amp, width, dur = (15.0, 0.6, 2.0) if yaw else (57.3, 0.4, 1.5)
@@ -97,6 +143,7 @@ def axis_stages(vehicle: Vehicle, loop: str, base: np.ndarray) -> list[Stage]:
               (min(_I_FLOOR * base[b + G_I], 40.0 * inertia), 40.0 * inertia))
     if not yaw:
         bounds += ((0.0, 0.6 * inertia),)
+    bounds = _bounds(base, loop, names, bounds, template)
     inner = Stage(f"{loop}.rate", loop, loop,
                   _scenario(f"{loop}-rate doublet", dur, {loop: {
                       "type": "doublet", "t0_s": 0.2, "width_s": width, "amplitude_deg": rate_amp}},
@@ -106,8 +153,8 @@ def axis_stages(vehicle: Vehicle, loop: str, base: np.ndarray) -> list[Stage]:
     outer = Stage(f"{loop}.angle", loop, loop,
                   _scenario(f"{loop} step", dur, {loop: {
                       "type": "step", "t0_s": 0.2, "amplitude_deg": step}}, axis=loop),
-                  False, (loop,), ("p",), ((1.0, 15.0),), _set((b + G_OUTER,)),
-                  base[[b + G_OUTER]], margin="outer")
+                  False, (loop,), ("p",), _bounds(base, loop, ("outer",), ((1.0, 15.0),)),
+                  _set((b + G_OUTER,)), base[[b + G_OUTER]], margin="outer")
     return [inner, outer]
 
 
@@ -160,6 +207,7 @@ class StageEvaluator:
         self.perturbations = perturbations
         lag = cv.motor_lag_s if opts.motor_lag and cv.motor_lag_s else None
         self.lag = None if lag is None else 0.5 * (lag[0] + lag[1])
+        self.scale = plant_scale(vehicle, base)
 
     def simulate(self, gains: np.ndarray):
         """Run every candidate on every variation in one parallel call: (true (c, v, n, 8),
@@ -213,14 +261,12 @@ class StageEvaluator:
 
     def margin_penalty(self, gains: np.ndarray) -> np.ndarray:
         loop = self.stage.loop
-        if loop is None or not self.margins:
+        if loop is None or not self.margins or not _has_margins(self.base, loop):
             return np.zeros(len(gains))
-        scale = self.vehicle.mass_kg if loop == "vertical" else self.vehicle.inertia[
-            LOOPS.index(loop), LOOPS.index(loop)]
         out = np.zeros(len(gains))
         for i, g in enumerate(gains):
-            m = loop_margins(scale, g, loop, dt=self.dt, lag_s=self.lag,
-                             gyro_cutoff_hz=self.vehicle.spec.sensors.gyro_cutoff_hz,
+            m = loop_margins(self.scale[LOOPS.index(loop)], g, loop, dt=self.dt, lag_s=self.lag,
+                             gyro_cutoff_hz=_gyro_cutoff(self.vehicle, g),
                              compute_delay=self.options.compute_delay, which=self.stage.margin)
             out[i] = MARGIN_PENALTY * (max(0.0, REQUIRED_GM_DB - m.gain_margin_db) / REQUIRED_GM_DB
                                        + max(0.0, REQUIRED_PM_DEG - m.phase_margin_deg)
@@ -274,7 +320,14 @@ class TuneResult:
 
 
 def controller_from_vector(g: np.ndarray, template: Controller | None) -> Controller:
-    """A Controller with the gains of a vector (filters and limits as in the vector)."""
+    """A Controller with the gains of a vector (filters and limits as in the vector); for a
+    firmware structure, `template`'s parameters with the tuned gains."""
+    structure = structure_of(g)
+    if structure != "cascade":
+        params = template.params if template is not None and template.structure == structure \
+            else None
+        return Controller(structure=structure,
+                          params=structures.firmware_params(structure, g, params))
     doc = {"structure": "cascade"}
     for k, loop in enumerate(LOOPS):
         b = k * N_GAIN
@@ -294,11 +347,18 @@ def controller_from_vector(g: np.ndarray, template: Controller | None) -> Contro
     return Controller.model_validate(doc)
 
 
-def starting_gains(vehicle: Vehicle) -> np.ndarray:
-    """The vehicle file's gains, or conservative ones scaled by inertia and mass."""
-    if vehicle.spec.controller is not None:
-        g = gains_vector(vehicle.spec.controller)
-        missing = [lp for lp in LOOPS if getattr(vehicle.spec.controller, lp) is None]
+def starting_gains(vehicle: Vehicle, structure: str | None = None) -> np.ndarray:
+    """The vehicle file's gains, or conservative ones scaled by inertia and mass; in another
+    structure than the vehicle file's, the firmware's defaults (with the parameters derived
+    for the vehicle)."""
+    ctl = vehicle.spec.controller
+    structure = structure or (ctl.structure if ctl is not None else "cascade")
+    if structure != "cascade":
+        params = ctl.params if ctl is not None and ctl.structure == structure else {}
+        return gains_vector(Controller(structure=structure, params=params), vehicle)
+    if ctl is not None and ctl.structure == "cascade":
+        g = gains_vector(ctl)
+        missing = [lp for lp in LOOPS if getattr(ctl, lp) is None]
     else:
         g, missing = gains_vector(None), list(LOOPS)
     for loop in missing:
@@ -318,8 +378,8 @@ def starting_gains(vehicle: Vehicle) -> np.ndarray:
 
 def tune(vehicle: Vehicle, *, stages: str = "all", loops=LOOPS, budget: int = 8,
          seed: int = 0, robust: str = "cautious", noise_inflation: float = 1.2,
-         start: np.ndarray | None = None, weights: costs.CostWeights = costs.CostWeights(),
-         quantile: float = 1.0,
+         start: np.ndarray | Controller | None = None, weights: costs.CostWeights = costs.CostWeights(),
+         quantile: float = 1.0, structure: str | None = None,
          progress: Callable[[str, int, float], None] | None = None) -> TuneResult:
     """Tune a vehicle's gains by the sequential procedure.
 
@@ -330,14 +390,24 @@ def tune(vehicle: Vehicle, *, stages: str = "all", loops=LOOPS, budget: int = 8,
     budget : generations of the global search per stage (0: only score the start gains)
     robust : ``cautious`` (worst case over the robust set) or ``nominal``
     noise_inflation : noise factor of the merged stage
-    start : starting gains vector (default the vehicle file's)
+    start : starting gains: a vector or a Controller (default the vehicle file's)
     quantile : how a candidate's costs over the robust set are summarised: 1.0 the worst
         case, e.g. 0.9 the 90 % quantile
+    structure : {"cascade", "px4", "ardupilot"}, the controller structure to tune in (default
+        the vehicle file's); a firmware structure starts from the firmware's defaults unless
+        the vehicle file's controller is in it, and its result is the firmware's parameters
     progress : called with (stage, generation, best cost)
     """
     t0 = time.perf_counter()
     perts = robust_set(robust)
-    g0 = starting_gains(vehicle) if start is None else np.asarray(start, dtype=float)
+    ctl = start if isinstance(start, Controller) else vehicle.spec.controller
+    if start is None:
+        g0 = starting_gains(vehicle, structure)
+    elif isinstance(start, Controller):
+        g0 = gains_vector(start, vehicle)
+    else:
+        g0 = np.asarray(start, dtype=float)
+    template = ctl if ctl is not None and ctl.structure == structure_of(g0) else None
     g = g0.copy()
     result = TuneResult(gains=g, start=g0, controller=None, robust=[p.name for p in perts])
     plan = []
@@ -347,7 +417,8 @@ def tune(vehicle: Vehicle, *, stages: str = "all", loops=LOOPS, budget: int = 8,
     if stages in ("full", "all"):
         plan.append(("full", None, 0))
     for kind, loop, i in plan:
-        stage = axis_stages(vehicle, loop, g)[i] if kind == "axis" else merged_stage(g, noise_inflation)
+        stage = (axis_stages(vehicle, loop, g, template and template.params)[i] if kind == "axis"
+                 else merged_stage(g, noise_inflation))
         ev = StageEvaluator(vehicle, stage, g, perts, seed=seed, weights=weights,
                             quantile=quantile)
         ts = time.perf_counter()
@@ -376,7 +447,10 @@ def tune(vehicle: Vehicle, *, stages: str = "all", loops=LOOPS, budget: int = 8,
     if stages in ("stand", "all") and vehicle.spec.stand is not None:
         result.stand = _stand(vehicle, g, seed)
     result.gains = g
-    result.controller = controller_from_vector(g, vehicle.spec.controller)
+    result.controller = controller_from_vector(g, template)
+    if not _has_margins(g, "vertical"):
+        result.notes.append("ArduPilot's vertical loops (PSC_*) are tuned in simulation only: "
+                            "their acceleration loop is not linearised, no margins are given")
     result.comparison = compare(vehicle, g0, g, plan, perts, seed, weights, noise_inflation)
     result.margins = all_margins(vehicle, g)
     for loop, m in result.margins.items():
@@ -440,17 +514,31 @@ def _fmt(v):
     return "inf" if v is None else f"{v:.1f}"
 
 
+def _has_margins(g: np.ndarray, loop: str) -> bool:
+    """Whether `loop_margins` models the loop: not ArduPilot's vertical, whose acceleration
+    loop on the accelerometer it does not linearise."""
+    return not (loop == "vertical" and structure_of(g) == "ardupilot")
+
+
+def _gyro_cutoff(vehicle: Vehicle, g: np.ndarray) -> float | None:
+    """The gyro low-pass the loop runs with: the firmware's parameter, else the vehicle's."""
+    if structure_of(g) != "cascade" and g[F0 + F_GYRO_HZ] > 0:
+        return float(g[F0 + F_GYRO_HZ])
+    return vehicle.spec.sensors.gyro_cutoff_hz
+
+
 def all_margins(vehicle: Vehicle, g: np.ndarray) -> dict:
-    """Inner and outer margins of every loop that has gains."""
+    """Inner and outer margins of every loop that has gains (and that `loop_margins`
+    models)."""
     cv = compiled(vehicle)
     lag = None if cv.motor_lag_s is None else 0.5 * sum(cv.motor_lag_s)
+    scale = plant_scale(vehicle, g)
     out = {}
     for k, loop in enumerate(LOOPS):
-        if g[k * N_GAIN + G_P] <= 0:
+        if g[k * N_GAIN + G_P] <= 0 or not _has_margins(g, loop):
             continue
-        scale = vehicle.mass_kg if loop == "vertical" else vehicle.inertia[k, k]
-        inner, outer = loop_margins(scale, g, loop, dt=1 / vehicle.spec.loop_rate_hz, lag_s=lag,
-                                    gyro_cutoff_hz=vehicle.spec.sensors.gyro_cutoff_hz)
+        inner, outer = loop_margins(scale[k], g, loop, dt=1 / vehicle.spec.loop_rate_hz,
+                                    lag_s=lag, gyro_cutoff_hz=_gyro_cutoff(vehicle, g))
         out[loop] = {"inner": inner.to_dict(), "outer": outer.to_dict()}
     return out
 
