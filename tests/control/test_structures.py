@@ -1,0 +1,199 @@
+"""The PX4 and ArduPilot structures in the compiled loop, against independent references.
+
+- PX4's sequential desaturation against a plain re-implementation of the firmware's
+  ``mixAirmodeDisabled`` written out below; the THR_MDL_FAC and MOT_THST_EXPO curves
+  against `rotortune.firmware`'s (numpy) versions; ArduPilot's mixer on hand-computed cases.
+- A single-axis PX4 rate/attitude loop against python-control: with square-law units and
+  THR_MDL_FAC = 1 the output path is exactly linear, so the kernel must reproduce the
+  discrete loop PX4 runs (P on the error, the integrator updated after the output, D on the
+  measured rate through the LowPassFilter2p biquad).
+"""
+from __future__ import annotations
+
+import control as ct
+import numpy as np
+import pytest
+
+from cases import quad_x_doc, square_law_single, write_vehicle
+from rotortune.control import ardupilot, px4
+from rotortune.control.structures import firmware_gains, firmware_params, output_scale
+from rotortune.dynamics.compile import SimOptions, gains_vector
+from rotortune.dynamics.kernel import butterworth2, sqrt_controller
+from rotortune.dynamics.layout import F0, F_CURVE, G_D, G_I, G_OUTER, G_P, N_GAIN
+from rotortune.firmware import ardupilot as ap_params
+from rotortune.firmware import px4 as px4_params
+from rotortune.sim import compiled, simulate
+from rotortune.vehicle import Controller, load_vehicle
+
+DT = 1 / 400.0
+
+
+def _oracle_px4(mix, c):
+    """mixAirmodeDisabled + mixYaw of ControlAllocationSequentialDesaturation, plainly."""
+    def gain(col, u, hi):
+        k_min = k_max = 0.0
+        for i in range(len(u)):
+            if abs(col[i]) < 0.2:
+                continue
+            for bound, out in ((0.0, u[i] < 0.0), (hi, u[i] > hi)):
+                if out:
+                    k = (bound - u[i]) / col[i]
+                    k_min, k_max = min(k_min, k), max(k_max, k)
+        return k_min + k_max
+
+    def desat(u, col, increase_only=False, hi=1.0):
+        g = gain(col, u, hi)
+        if increase_only and g < 0:
+            return u
+        u = u + g * col
+        return u + 0.5 * gain(col, u, hi) * col
+
+    u = mix[:, 0] * c[0] + mix[:, 1] * c[1] + mix[:, 3] * c[3]
+    u = desat(u, mix[:, 3], True)
+    u = desat(u, mix[:, 0])
+    u = desat(u, mix[:, 1])
+    u = u + mix[:, 2] * c[2]
+    u = desat(u, mix[:, 2], hi=1.15)
+    u = desat(u, mix[:, 3], True)
+    return np.clip(u, 0.0, 1.0)
+
+
+@pytest.mark.parametrize("name", ["falcon-v5", "kruk"])
+def test_px4_desaturation_matches_the_firmware_sequence(name):
+    cv = compiled(load_vehicle(name))
+    rng = np.random.default_rng(3)
+    out, unalloc = np.zeros(cv.n_motors), np.zeros(4)
+    for _ in range(300):
+        c = np.array([*rng.uniform(-0.8, 0.8, 3), -rng.uniform(0.05, 1.0)])
+        px4.allocate(cv.px4_mix, cv.px4_alloc, c, out, unalloc)
+        np.testing.assert_allclose(out, _oracle_px4(cv.px4_mix, c), atol=1e-12)
+
+
+def test_px4_unsaturated_allocation_delivers_the_demand():
+    cv = compiled(load_vehicle("kruk"))
+    out, unalloc = np.zeros(cv.n_motors), np.zeros(4)
+    c = np.array([0.05, -0.04, 0.02, -0.5])
+    assert not px4.allocate(cv.px4_mix, cv.px4_alloc, c, out, unalloc)
+    np.testing.assert_allclose(out, cv.px4_mix @ c, atol=1e-12)
+    np.testing.assert_allclose(unalloc, 0.0, atol=1e-9)
+    # a roll demand beyond reach is reported as unallocated in its own direction
+    c = np.array([3.0, 0.0, 0.0, -0.5])
+    assert px4.allocate(cv.px4_mix, cv.px4_alloc, c, out, unalloc)
+    assert unalloc[0] > 0.5 and 0.0 <= out.min() and out.max() <= 1.0
+
+
+@pytest.mark.parametrize("fac", [0.0, 0.3, 0.7, 1.0])
+def test_thrust_curves_match_the_parameter_side(fac):
+    t = np.linspace(0.0, 1.0, 41)
+    np.testing.assert_allclose([px4.command_for_thrust(x, fac) for x in t],
+                               px4_params.thrust_to_command(fac, t), atol=1e-12)
+    for volts in (25.2, 23.0, 21.0):
+        batt = volts / 25.2
+        mine = [ardupilot.actuator_for_thrust(x, fac, batt, 0.15, 0.95) for x in t]
+        np.testing.assert_allclose(mine, ap_params.thrust_to_actuator(
+            t, fac, volts, 25.2, 21.0, 0.15, 0.95), atol=1e-12)
+
+
+def test_ardupilot_mixer_hand_computed_quad_x():
+    # AP_MotorsMatrix quad X (motors 1..4 at 45, -135, -45, 135 deg), factors normalised to 0.5
+    f = np.array([[-0.5, 0.5, 0.5, 1.0], [0.5, -0.5, 0.5, 1.0],
+                  [0.5, 0.5, -0.5, 1.0], [-0.5, -0.5, -0.5, 1.0]])
+    out, lim = np.zeros(4), np.zeros(4)
+    # in range: throttle + factor-weighted demands, nothing limited
+    assert not ardupilot.mix(f, 0.1, -0.05, 0.02, 0.4, 0.45, 1.0, 0.2, out, lim)
+    np.testing.assert_allclose(out, 0.4 + f[:, :3] @ [0.1, -0.05, 0.02], atol=1e-12)
+    # yaw beyond the room left at the best throttle (0.5 +- 0.05 roll): limited to 0.45 / 0.5
+    assert ardupilot.mix(f, 0.1, 0.0, 2.0, 0.5, 0.5, 1.0, 0.2, out, lim)
+    assert lim[2] == 1.0
+    yaw = (out - 0.5 - f[:, 0] * 0.1) / f[:, 2]
+    np.testing.assert_allclose(yaw, 0.9, atol=1e-12)
+    # roll + pitch wider than the range: scaled to fit 0..1, all three axes flagged
+    ardupilot.mix(f, 1.5, 1.5, 0.0, 0.5, 0.5, 1.0, 0.2, out, lim)
+    assert lim[0] == lim[1] == 1.0 and out.min() == pytest.approx(0.0) \
+        and out.max() == pytest.approx(1.0)
+
+
+def test_sqrt_controller_hand_values():
+    p, limit = 4.5, np.deg2rad(550.0)
+    linear = limit / p**2
+    assert sqrt_controller(0.5 * linear, p, limit, DT) == pytest.approx(0.5 * linear * p)
+    e = 2.0 * linear
+    assert sqrt_controller(e, p, limit, DT) == pytest.approx(np.sqrt(2 * limit * (e - linear / 2)))
+    assert sqrt_controller(-e, p, limit, DT) == pytest.approx(-np.sqrt(2 * limit * (e - linear / 2)))
+    assert sqrt_controller(0.3, p, 0.0, DT) == pytest.approx(1.35)
+    assert sqrt_controller(1e-6, 1e6, 0.0, DT) == pytest.approx(1e-6 / DT)  # one period at most
+
+
+def test_parameters_round_trip_through_the_gains_vector():
+    params = {"MC_ROLLRATE_K": 2.0, "MC_ROLLRATE_P": 0.1, "MC_ROLLRATE_I": 0.05,
+              "MC_ROLLRATE_D": 0.002, "MC_ROLL_P": 7.0, "THR_MDL_FAC": 0.4}
+    g = firmware_gains("px4", params)
+    assert (g[G_P], g[G_I], g[G_D], g[G_OUTER]) == pytest.approx((0.2, 0.1, 0.004, 7.0))
+    assert g[F0 + F_CURVE] == pytest.approx(0.4)
+    back = firmware_params("px4", g, params)
+    for name, value in params.items():
+        assert back[name] == pytest.approx(value)
+    ap = {"PSC_ACCZ_P": 0.6, "PSC_ACCZ_I": 1.2, "PSC_VELZ_P": 4.0, "ATC_RAT_YAW_P": 0.3}
+    g = firmware_gains("ardupilot", ap)
+    b = 3 * N_GAIN
+    assert (g[b + G_P], g[b + G_I]) == pytest.approx((0.06, 0.12))  # 0.001 / cm -> per m
+    back = firmware_params("ardupilot", g, ap)
+    assert {k: back[k] for k in ap} == pytest.approx(ap)
+
+
+def _python_control_px4_step(inertia, k_torque, kth, kp, ki, kd, fc, n, step):
+    plant = ct.c2d(ct.ss([[0, 1], [0, 0]], [[0], [k_torque / inertia]], np.eye(2), 0), DT, "zoh")
+    plant = ct.ss(plant.A, plant.B, plant.C, plant.D, DT, inputs="u",
+                  outputs=["theta", "omega"])
+    z = ct.tf([1, 0], [1], DT)
+    c = np.zeros(5)
+    butterworth2(DT, fc, c)
+    biquad = ct.tf([c[0], c[1], c[2]], [1, c[3], c[4]], DT)
+    pi = kp + ki * DT / (z - 1)                  # the output uses last period's integrator
+    d = -kd * biquad * (z - 1) / (DT * z)        # on the measured rate
+    c_r = ct.tf2ss(ct.minreal(pi * kth, verbose=False))
+    c_w = ct.tf2ss(ct.minreal(-pi + d, verbose=False))
+    c_r = ct.ss(c_r.A, c_r.B, c_r.C, c_r.D, DT, inputs="e_theta", outputs="u_r")
+    c_w = ct.ss(c_w.A, c_w.B, c_w.C, c_w.D, DT, inputs="omega", outputs="u_w")
+    err = ct.summing_junction(inputs=["r", "-theta"], output="e_theta", dt=DT)
+    add = ct.summing_junction(inputs=["u_r", "u_w"], output="u", dt=DT)
+    loop = ct.interconnect([plant, c_r, c_w, err, add], inputs="r", outputs="theta", dt=DT)
+    return ct.forced_response(loop, np.arange(n) * DT, np.full(n, step)).outputs
+
+
+@pytest.mark.parametrize("kth, kp, ki, kd, fc", [(6.5, 0.15, 0.2, 0.003, 30.0),
+                                                 (4.0, 0.25, 0.0, 0.002, 60.0)])
+def test_px4_roll_step_matches_python_control(tmp_path, kth, kp, ki, kd, fc):
+    vehicle = load_vehicle(write_vehicle(tmp_path, quad_x_doc(), {"single": square_law_single(40.0, 0.8)}))
+    params = {"MC_ROLL_P": kth, "MC_ROLLRATE_P": kp, "MC_ROLLRATE_I": ki, "MC_ROLLRATE_D": kd,
+              "IMU_DGYRO_CUTOFF": fc, "THR_MDL_FAC": 1.0, "MPC_THR_HOVER": 0.35,
+              "MC_ROLLRATE_MAX": 1800.0, "IMU_GYRO_CUTOFF": 0.0}
+    ctl = Controller(structure="px4", params=params)
+    n, step = 800, 0.005  # small: PX4's integrator fade (1 - (e / 400 deg/s)²) stays ~1
+    scenario = tmp_path / "step.yaml"
+    scenario.write_text(f"name: unit-step\nduration_s: {n * DT}\nplant: axis\naxis: roll\n"
+                        f"signals:\n  roll: {{type: step, t0_s: 0.0, "
+                        f"amplitude_deg: {float(np.rad2deg(step))!r}}}\n")
+    tr = simulate(vehicle, scenario, ctl, plant="axis", axis="roll",
+                  options=SimOptions(noise=False, motor_lag=False, gyro_cutoff_hz=0.0))
+    assert tr.stable and not tr.saturated.any()
+    g = gains_vector(ctl, vehicle)
+    k_torque = output_scale(compiled(vehicle), g, vehicle.spec.battery.voltage_full_v)[0]
+    ref = _python_control_px4_step(vehicle.inertia[0, 0], k_torque, kth, kp, ki, kd, fc, n, step)
+    np.testing.assert_allclose(tr.true["roll_rad"], ref, atol=2e-4 * step)
+
+
+@pytest.mark.parametrize("structure", ["px4", "ardupilot"])
+@pytest.mark.parametrize("name", ["falcon-v5", "kruk"])
+def test_firmware_defaults_fly_the_reference_vehicles(structure, name):
+    vehicle = load_vehicle(name)
+    tr = simulate(vehicle, "full-manoeuvre", Controller(structure=structure, params={}),
+                  plant="full", seed=2)
+    assert tr.stable
+    for axis in ("roll", "pitch"):
+        ref, y = tr.response(axis)
+        late = tr.time > tr.time[-1] - 0.5
+        assert np.abs(ref[late] - y[late]).max() < np.deg2rad(2.0)
+    # the derived hover collective holds the altitude
+    ref, y = tr.response("vertical")
+    assert abs(ref[-1] - y[-1]) < 0.15
