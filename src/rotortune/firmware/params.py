@@ -269,6 +269,7 @@ def check(firmware: str, params: dict[str, float], *, clamp: bool = False,
         non-integer value for an integer parameter; the message names the parameter, the
         value and the range.
     """
+    firmware = _firmware(firmware)
     out, warnings = {}, []
     for name, value in params.items():
         value = float(value)
