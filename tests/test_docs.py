@@ -7,9 +7,11 @@ import pytest
 
 import rotortune
 import rotortune.bench.table
+import rotortune.runs
 import rotortune.sim
 
-@pytest.mark.parametrize("module", [rotortune, rotortune.bench.table, rotortune.sim])
+@pytest.mark.parametrize("module", [rotortune, rotortune.bench.table, rotortune.sim,
+                                    rotortune.runs])
 def test_docstring_examples(module):
     result = doctest.testmod(module, optionflags=doctest.ELLIPSIS)
     assert result.attempted > 0 and result.failed == 0

@@ -26,6 +26,9 @@ Logs (step 10)
 Tuning (steps 4-9)
     `tune`                          -- the sequential procedure over the robust set
                                        (imported on first use: it brings python-control)
+Projects and reports
+    `init_project`                  -- a project folder from a bundled vehicle or a template
+    `build_report`                  -- one self-contained HTML report of a folder of runs
 Errors
     `InputError`                    -- a problem with the user's input, located
 
@@ -50,6 +53,8 @@ from .propulsion.fit import fit_unit
 from .propulsion.model import UnitModel
 from .propulsion.model_file import load_model, save_model
 from .propulsion.polynomial import PolynomialModel
+from .project import init_project
+from .report import build_report
 from .propulsion.takagi_sugeno import TakagiSugenoModel
 from .signals import Scenario, load_scenario
 from .sim import BatchResult, Trajectory, load_gains, simulate, simulate_batch
@@ -60,9 +65,9 @@ __version__ = "0.1.0"
 __all__ = [
     "BatchResult", "BenchData", "ColumnMap", "InputError", "Log", "PolynomialModel", "Scenario",
     "SimOptions", "TakagiSugenoModel", "Trajectory", "UnitModel", "Vehicle",
-    "effectiveness_matrix", "estimate_noise", "fit_motor_lag", "fit_unit", "load_bench",
-    "load_gains", "load_model", "load_scenario", "load_vehicle", "read_bench_file", "read_log",
-    "save_model", "simulate", "simulate_batch", "summarize", "tune",
+    "build_report", "effectiveness_matrix", "estimate_noise", "fit_motor_lag", "fit_unit",
+    "init_project", "load_bench", "load_gains", "load_model", "load_scenario", "load_vehicle",
+    "read_bench_file", "read_log", "save_model", "simulate", "simulate_batch", "summarize", "tune",
 ]
 
 
