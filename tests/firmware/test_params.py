@@ -33,3 +33,13 @@ def test_clamp_unknown_special_and_int():
         check("ardupilot", {"FRAME_CLASS": 1.5})
     with pytest.raises(InputError, match="unknown firmware"):
         check("betaflight", {})
+
+
+def test_docstring_examples():
+    import doctest
+    import importlib
+
+    for name in ("params", "px4", "derive"):  # modules, not the functions of the same name
+        module = importlib.import_module(f"rotortune.firmware.{name}")
+        result = doctest.testmod(module)
+        assert result.attempted > 0 and result.failed == 0
