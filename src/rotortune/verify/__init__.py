@@ -1,7 +1,17 @@
 """Verification against recorded stand and flight logs (steps 10-11 of the method).
 
-`replay_scenario`, `Replay`, `run_replay` -- a log's setpoints and initial state, simulated
-`compare`, `Comparison`                   -- RMSE, squared error, correlation, delay, overshoot
-`calibrate`, `Calibration`                -- friction, inertia, motor lag, noise fitted to a log
 `verify`, `VerifyResult`                  -- the whole of ``rotortune verify``
+`replay_scenario`, `Replay`, `run_replay` -- a log's setpoints and initial state, simulated
+`compare`, `Comparison`, `AxisMetrics`    -- RMSE, squared error, correlation, delay, overshoot
+`calibrate`, `Calibration`, `PARAMS`      -- friction, inertia, motor lag, noise fitted to a log
+`replay_efrei`, `efrei_vehicle_path`      -- the EFREI 1-DOF bench and its recordings
 """
+from .calibrate import PARAMS, Calibration, calibrate
+from .compare import AxisMetrics, Comparison, compare
+from .efrei import efrei_vehicle_path, replay_efrei
+from .replay import Replay, replay_scenario, run_replay
+from .session import VerifyResult, verify
+
+__all__ = ["PARAMS", "AxisMetrics", "Calibration", "Comparison", "Replay", "VerifyResult",
+           "calibrate", "compare", "efrei_vehicle_path", "replay_efrei", "replay_scenario",
+           "run_replay", "verify"]

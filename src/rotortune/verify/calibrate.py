@@ -188,7 +188,6 @@ def calibrate(vehicle, log: Log, params=PARAMS, *, gains=None, plant: str = "sta
     if replay is None:
         replay = replay_scenario(log, vehicle, plant=plant, axis=axis, window=window)
     quiet = replace(options, noise=False, motor_lag=True)
-    cv, plant_name, reference, opt0, g, draws, sd = prepare(vehicle, replay, gains, quiet)
     nominal = _vehicle_values(vehicle, options)
     notes = []
 
@@ -221,62 +220,14 @@ def calibrate(vehicle, log: Log, params=PARAMS, *, gains=None, plant: str = "sta
     scale = np.maximum(np.abs(x0), [0.02 if n.startswith(("visc", "coul")) else 0.01
                                     for n in names]) if len(names) else np.ones(0)
 
-    # what is compared: angle (and rate) of each replayed axis, weighted by its noise level
-    channels = []
-    alpha = 1.0
-    if opt0[O_GYRO_HZ] > 0:
-        dt = 1.0 / vehicle.spec.loop_rate_hz
-        alpha = dt / (dt + 1.0 / (2 * math.pi * opt0[O_GYRO_HZ]))
-    from .replay import _MEASURED
-
-    for a in replay.axes:
-        meas_name, rate_name = _MEASURED[a]
-        y = replay.measured[a]
-        channels.append((meas_name, y, max(hf_noise_sd(y), 1e-5)))
-        if a in replay.rate:
-            r = replay.rate[a]
-            channels.append((rate_name, r, max(hf_noise_sd(r, alpha), 1e-4)))
-    n = len(replay.time)
-    from ..sim import CHANNELS
-
-    col = {c: CHANNELS.index(c) for c, _, _ in channels}
-    counter = [0]
-
-    def options_of(x):
-        o = opt0.copy()
-        v = dict(zip(names, x))
-        if "viscous_nms_rad" in v:
-            o[O_VISCOUS], o[O_COULOMB] = v["viscous_nms_rad"], v["coulomb_nm"]
-        if "inertia_scale" in v:
-            o[O_INERTIA_SCALE] = v["inertia_scale"]
-        if "rise_s" in v:
-            o[O_LAG], o[O_RISE], o[O_FALL] = 1.0, v["rise_s"], v["fall_s"]
-        return o
-
-    from ..dynamics.kernel import N_CHANNELS, run
-    from ..sim import plant_arrays
-
-    arrays = plant_arrays(cv)
-    empty = np.zeros((0, 0))
-    duty_in = np.zeros((0, cv.n_motors)) if duty is None else np.ascontiguousarray(duty, float)
-    rec = np.zeros((n, N_CHANNELS))
-    zero_sd = np.zeros(N_CHANNELS)
+    ev = ReplayEvaluator(vehicle, replay, gains, quiet, duty)
+    counter = ev.counter
 
     def residual(x):
-        counter[0] += 1
-        rec[:] = 0.0
-        steps, stable, *_ = run(arrays, g, options_of(x), reference, draws, zero_sd,
-                                replay.state0, duty_in, empty, rec, empty, empty,
-                                np.zeros(0), np.zeros(0, dtype=np.int8))
-        out = []
-        for c, y, s in channels:
-            e = (y - rec[:, col[c]]) / s
-            if steps < n:
-                e[steps:] = _BIG
-            out.append(e)
-        return np.concatenate(out) / math.sqrt(n)
+        return ev.residual(dict(zip(names, x)))
 
     r0 = residual(x0)
+    n = ev.n
     cost_before = float(np.sum(r0 ** 2) * n)
     values = dict(nominal)
     if names:
@@ -292,17 +243,17 @@ def calibrate(vehicle, log: Log, params=PARAMS, *, gains=None, plant: str = "sta
                              "it down, or it lies outside the search range")
     else:
         cost_after = cost_before
-    x_best = np.array([values[nm] for nm in names])
     if "noise" in params:
-        residual(x_best)
+        rec = ev.simulate({nm: values[nm] for nm in names})
         scale_stand = 1.0
-        if plant_name.startswith("stand") and cv.stand is not None and cv.stand[5] > 0:
+        cv = ev.cv
+        if ev.plant.startswith("stand") and cv.stand is not None and cv.stand[5] > 0:
             scale_stand = float(cv.stand[5])
         att, rate = [], []
-        for c, y, _ in channels:
-            r = y - rec[:, col[c]]
+        for c, y, _ in ev.channels:
+            r = y - rec[:, ev.col[c]]
             if c.endswith("_rate_rad_s"):
-                rate.append(hf_noise_sd(r, alpha))
+                rate.append(hf_noise_sd(r, ev.alpha))
             elif c.endswith("_rad"):
                 att.append(hf_noise_sd(r))
         if att:
@@ -325,6 +276,83 @@ def calibrate(vehicle, log: Log, params=PARAMS, *, gains=None, plant: str = "sta
     after = _comparison(new, replay, gains, options, "calibrated", duty)
     return Calibration(new, values, nominal, before, after, cost_before, cost_after,
                        counter[0], _time.perf_counter() - start, path, params, tuple(notes))
+
+
+class ReplayEvaluator:
+    """Runs one replay many times with changed plant parameters, noise off, recording the
+    true outputs only, and gives the weighted residual against the recording.
+
+    `values` may hold ``viscous_nms_rad``, ``coulomb_nm``, ``inertia_scale``, ``rise_s``,
+    ``fall_s``; anything else is left as the vehicle has it. Each compared channel (angle,
+    and rate where the log has it) is divided by its noise level (`hf_noise_sd` of the
+    recording) and the whole by sqrt(samples).
+    """
+
+    def __init__(self, vehicle: Vehicle, replay: Replay, gains, options: SimOptions,
+                 duty: np.ndarray | None = None):
+        from ..dynamics.kernel import N_CHANNELS
+        from ..sim import CHANNELS, plant_arrays
+        from .replay import _MEASURED
+
+        self.cv, self.plant, self.reference, self.opt0, self.g, self.draws, _ = prepare(
+            vehicle, replay, gains, replace(options, noise=False))
+        self.replay = replay
+        self.arrays = plant_arrays(self.cv)
+        self.n = len(replay.time)
+        self.duty = (np.zeros((0, self.cv.n_motors)) if duty is None
+                     else np.ascontiguousarray(duty, float))
+        self.rec = np.zeros((self.n, N_CHANNELS))
+        self.zero_sd = np.zeros(N_CHANNELS)
+        self.alpha = 1.0
+        if self.opt0[O_GYRO_HZ] > 0:
+            dt = 1.0 / vehicle.spec.loop_rate_hz
+            self.alpha = dt / (dt + 1.0 / (2 * math.pi * self.opt0[O_GYRO_HZ]))
+        self.channels = []
+        for a in replay.axes:
+            meas_name, rate_name = _MEASURED[a]
+            y = replay.measured[a]
+            self.channels.append((meas_name, y, max(hf_noise_sd(y), 1e-5)))
+            if a in replay.rate:
+                r = replay.rate[a]
+                self.channels.append((rate_name, r, max(hf_noise_sd(r, self.alpha), 1e-4)))
+        self.col = {c: CHANNELS.index(c) for c, _, _ in self.channels}
+        self.counter = [0]
+        self.steps = self.n
+
+    def options_of(self, values: dict) -> np.ndarray:
+        o = self.opt0.copy()
+        if "viscous_nms_rad" in values:
+            o[O_VISCOUS] = values["viscous_nms_rad"]
+        if "coulomb_nm" in values:
+            o[O_COULOMB] = values["coulomb_nm"]
+        if "inertia_scale" in values:
+            o[O_INERTIA_SCALE] = values["inertia_scale"]
+        if "rise_s" in values:
+            o[O_LAG], o[O_RISE], o[O_FALL] = 1.0, values["rise_s"], values["fall_s"]
+        return o
+
+    def simulate(self, values: dict, duty: np.ndarray | None = None) -> np.ndarray:
+        """True outputs (n, 8) of one run (rows after a divergence stay zero)."""
+        from ..dynamics.kernel import run
+
+        self.counter[0] += 1
+        self.rec[:] = 0.0
+        empty = np.zeros((0, 0))
+        d = self.duty if duty is None else np.ascontiguousarray(duty, float)
+        self.steps, *_ = run(self.arrays, self.g, self.options_of(values), self.reference,
+                             self.draws, self.zero_sd, self.replay.state0, d, empty, self.rec,
+                             empty, empty, np.zeros(0), np.zeros(0, dtype=np.int8))
+        return self.rec
+
+    def residual(self, values: dict, duty: np.ndarray | None = None) -> np.ndarray:
+        rec = self.simulate(values, duty)
+        out = []
+        for c, y, s in self.channels:
+            e = (y - rec[:, self.col[c]]) / s
+            if self.steps < self.n:
+                e[self.steps:] = _BIG
+            out.append(e)
+        return np.concatenate(out) / math.sqrt(self.n)
 
 
 def _comparison(vehicle, replay, gains, options, label, duty=None) -> Comparison:

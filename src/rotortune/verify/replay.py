@@ -7,7 +7,6 @@ on the same base, the initial state); `run_replay` simulates it and returns a `T
 """
 from __future__ import annotations
 
-import hashlib
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -19,6 +18,7 @@ from ..dynamics.kernel import N_CHANNELS, run
 from ..errors import InputError
 from ..logs import Log
 from ..logs.log import AXIS_PAIRS
+from ..runs import sha256
 from ..signals import Scenario
 from ..sim import (CHANNELS, REFERENCE, Trajectory, compiled, noise_sd, plant_arrays,
                    resolve_gains, resolve_plant)
@@ -65,15 +65,6 @@ class Replay:
     source: Path
     sha256: str
     notes: tuple = ()
-
-
-def file_sha256(path: str | Path) -> str:
-    """Hex SHA-256 of a file's bytes."""
-    h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for block in iter(lambda: fh.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
 
 
 def parse_window(text: str | None) -> tuple[float | None, float | None] | None:
@@ -212,7 +203,7 @@ def replay_scenario(log: Log, vehicle: Vehicle, *, plant: str = "stand",
     state0 = _state0(log, start, measured, rate)
     return Replay(scenario=scenario, time=time, setpoint=setpoint, measured=measured,
                   rate=rate, axes=axes, plant=plant, state0=state0, t0_s=start,
-                  source=Path(log.source), sha256=file_sha256(log.source), notes=tuple(notes))
+                  source=Path(log.source), sha256=sha256(log.source), notes=tuple(notes))
 
 
 def _initial(log: Log, name: str, t: float) -> float:
