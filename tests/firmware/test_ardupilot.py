@@ -15,9 +15,19 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from rotortune.firmware import actuator_to_thrust, ardupilot_mixer, motor_factors, thrust_to_actuator
-from rotortune.firmware.ardupilot import (_demand_matrix, detect_frame, frame_factors,
-                                          geometry_factors, normalise_rpy_factors)
+from rotortune.firmware import (
+    actuator_to_thrust,
+    ardupilot_mixer,
+    motor_factors,
+    thrust_to_actuator,
+)
+from rotortune.firmware.ardupilot import (
+    _demand_matrix,
+    detect_frame,
+    frame_factors,
+    geometry_factors,
+    normalise_rpy_factors,
+)
 from rotortune.firmware.rotors import rotors
 from rotortune.vehicle import load_vehicle
 

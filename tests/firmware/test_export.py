@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 from typer.testing import CliRunner
 
@@ -28,7 +29,7 @@ def test_px4_export_writes_gains_and_vehicle(tmp_path):
     firmware, p = read_params(s["file"])
     assert firmware == "px4" and p["MC_ROLLRATE_P"] == 0.12 and p["CA_ROTOR_COUNT"] == 8
     assert 0 <= p["THR_MDL_FAC"] <= 1 and 0.1 < p["MPC_THR_HOVER"] < 0.8
-    text = open(s["file"]).read()
+    text = Path(s["file"]).read_text()
     assert "# rotortune" in text and "sha256" in text
 
 
@@ -37,7 +38,7 @@ def test_ardupilot_export_of_kruk_writes_the_script(tmp_path):
     out = tmp_path / "kruk.param"
     r = runner.invoke(app, ["export", str(g), "--format", "ardupilot", "--out", str(out)])
     assert r.exit_code == 0, r.output
-    firmware, p = read_params(out)
+    _firmware, p = read_params(out)
     assert p["FRAME_CLASS"] == 15 and p["MOT_BAT_VOLT_MAX"] == 25.2
     assert (tmp_path / "kruk-motors.lua").exists()
 

@@ -2,8 +2,8 @@
 from __future__ import annotations
 
 import pytest
-
 from cases import shared_data
+
 from rotortune.errors import InputError
 from rotortune.firmware import check, read_params, write_params
 

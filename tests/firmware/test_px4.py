@@ -18,7 +18,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from rotortune.firmware import command_to_thrust, px4_allocation, rotor_params, thrust_to_command
+from rotortune.firmware import (
+    command_to_thrust,
+    px4_allocation,
+    rotor_params,
+    thrust_to_command,
+)
 from rotortune.vehicle import load_vehicle
 
 H = np.sqrt(2) / 2
@@ -91,7 +96,9 @@ def test_kruk_against_an_independent_computation():
     n = p["CA_ROTOR_COUNT"]
     b = np.zeros((6, n))
     for i in range(n):
-        g = lambda k: p[f"CA_ROTOR{i}_{k}"]  # noqa: E731
+        def g(k, i=i):
+            return p[f"CA_ROTOR{i}_{k}"]
+
         ax = np.array([g("AX"), g("AY"), g("AZ")])
         ax = ax / np.linalg.norm(ax)
         pos = np.array([g("PX"), g("PY"), g("PZ")])

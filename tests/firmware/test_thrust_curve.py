@@ -3,8 +3,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
 from cases import quad_x_doc, write_vehicle
+
 from rotortune.firmware import fit_thrust_curve
 from rotortune.propulsion.model import ValidityBox
 from rotortune.propulsion.polynomial import PolynomialModel

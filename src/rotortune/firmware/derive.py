@@ -93,8 +93,8 @@ def derive(vehicle: Vehicle, firmware: str, params: dict[str, float] | None = No
         fit = fit_thrust_curve(vehicle, "ardupilot", spin_min=smin, spin_max=smax)
         out.update({"MOT_THST_EXPO": fit.value, "MOT_BAT_VOLT_MAX": bat.voltage_full_v,
                     "MOT_BAT_VOLT_MIN": bat.voltage_empty_v,
-                    "MOT_PWM_MIN": int(round(vehicle.spec.pwm_us.min)),
-                    "MOT_PWM_MAX": int(round(vehicle.spec.pwm_us.max))})
+                    "MOT_PWM_MIN": round(vehicle.spec.pwm_us.min),
+                    "MOT_PWM_MAX": round(vehicle.spec.pwm_us.max)})
         chain = {**given, **out}
         hover = {k: hover_throttle(vehicle, "ardupilot", chain, v) for k, v in volts.items()}
         if hover["reference"] is not None:

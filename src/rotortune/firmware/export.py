@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import hashlib
 from dataclasses import dataclass, field
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
 
 from .._yaml import read_yaml
@@ -123,7 +123,7 @@ def export(gains: str | Path, firmware: str, *, vehicle=None, out: str | Path | 
     from .. import __version__
 
     header = [f"rotortune {__version__} export for {firmware}: {v.name}",
-              f"created {datetime.now(timezone.utc).isoformat(timespec='seconds')}",
+              f"created {datetime.now(UTC).isoformat(timespec='seconds')}",
               f"gains {gains} sha256 {_sha256(gains)}",
               f"vehicle {v.path} sha256 {_sha256(v.path)}",
               *derived.notes, *warnings]

@@ -19,7 +19,7 @@ LOG_SUFFIXES = (".ulg", ".bin", ".log")
 
 
 def _number(value: float, kind: str) -> str:
-    return str(int(round(value))) if kind == "int" else repr(float(value))
+    return str(round(value)) if kind == "int" else repr(float(value))
 
 
 def params_text(firmware: str, params: dict[str, float], header: list[str] | None = None,

@@ -280,10 +280,9 @@ def check(firmware: str, params: dict[str, float], *, clamp: bool = False,
             warnings.append(f"{name} is not in rotortune's {firmware} table: written unchecked")
             out[name] = value
             continue
-        if s.type == "int":
-            if value != round(value):
-                raise InputError(f"{name} = {value:g} must be an integer", file=source,
-                                 field=name)
+        if s.type == "int" and value != round(value):
+            raise InputError(f"{name} = {value:g} must be an integer", file=source,
+                             field=name)
         if not s.in_range(value):
             if not clamp:
                 raise InputError(f"{name} = {value:g} is outside the documented range "
@@ -294,7 +293,7 @@ def check(firmware: str, params: dict[str, float], *, clamp: bool = False,
             new = min(max(value, lo), hi)
             warnings.append(f"{name} = {value:g} clamped to {new:g} (range {s.range_text()})")
             value = new
-        out[name] = int(round(value)) if s.type == "int" else value
+        out[name] = round(value) if s.type == "int" else value
     return out, warnings
 
 
