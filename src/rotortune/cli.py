@@ -907,6 +907,111 @@ def params_cmd(
     _run(body)
 
 
+# ------------------------------------------------------------------------------- verify
+class ReplayPlant(str, Enum):
+    stand = "stand"
+    full = "full"
+
+
+@app.command("verify")
+def verify_cmd(
+    vehicle: str = typer.Argument(..., help="vehicle.yaml, or a bundled name: kruk, falcon-v5."),
+    log: Path = typer.Option(..., "--log", help="The recording: PX4 .ulg, ArduPilot .bin or CSV."),
+    gains: Optional[Path] = typer.Option(None, help="Gains file the vehicle flew (a "
+                                         "'controller:' section); default the log's "
+                                         "parameters, else the vehicle file's."),
+    plant: ReplayPlant = typer.Option(ReplayPlant.stand, help="Replay on the stand or the "
+                                      "full plant."),
+    axis: Optional[str] = typer.Option(None, help="Axis to compare (roll, pitch, yaw, "
+                                       "vertical); default every replayed axis."),
+    window: Optional[str] = typer.Option(None, help="Part of the log, T0:T1 in seconds."),
+    calibrate: Optional[str] = typer.Option(None, help="Fit these to the log: "
+                                            "noise,friction,inertia,lag; writes "
+                                            "<vehicle>.calibrated.yaml beside the vehicle file."),
+    columns: Optional[str] = typer.Option(None, help="Column mapping of a CSV log."),
+    seed: int = typer.Option(0, help="Noise seed of the simulation."),
+    out_dir: Path = typer.Option(Path("runs/verify"), "--out", help="Folder for "
+                                 "comparison.csv, comparison.png and verify.json."),
+    as_json: bool = typer.Option(False, "--json", help="Print verify.json on stdout."),
+) -> None:
+    """Replay a stand or flight log in simulation and compare; optionally calibrate.
+
+    Examples:
+
+      rotortune verify kruk --log stand.csv --columns "time=t:s,pitch_sp=sp:deg,pitch=p:deg"
+
+      rotortune verify vehicle.yaml --log flight.ulg --gains gains.yaml --plant full --window 10:40
+
+      rotortune verify vehicle.yaml --log stand.csv --columns ... --calibrate friction,lag,noise
+    """
+    def body():
+        from .runs import Run, vehicle_inputs
+        from .verify import verify
+        from .verify.calibrate import parse_params
+        from .verify.replay import parse_window
+
+        v = load_vehicle_arg(vehicle)
+        params = parse_params(calibrate)
+        run = Run(out_dir, "verify", {"vehicle": vehicle, "log": log, "gains": gains,
+                                      "plant": plant, "axis": axis, "window": window,
+                                      "calibrate": calibrate, "columns": columns,
+                                      "seed": seed},
+                  vehicle_inputs(v) + [log] + ([gains] if gains is not None else []))
+        with err.status("replaying" + (" and calibrating" if params else "")):
+            result = verify(v, log, gains=gains, plant=plant.value, axis=axis,
+                            window=parse_window(window), calibrate=params, columns=columns,
+                            seed=seed, out=out_dir)
+        with run:
+            run.step("verify", outputs=result.write(out_dir))
+        d = result.to_dict()
+        run.finish({"stable": d["comparison"]["stable"], "axes": d["comparison"]["axes"]})
+        if as_json:
+            _emit_json(d)
+            return
+        c = result.comparison
+        state = "[green]stable[/]" if c.stable else "[bold red]UNSTABLE: diverged, stopped early[/]"
+        out.print(f"{v.name} replaying {log.name} on the {d['plant']} plant: {state}, "
+                  f"{c.steps} of {len(c.time)} steps", highlight=False)
+        t = Table(title="real against simulated")
+        for col in ("axis", "RMSE", "correlation", "delay ms", "overshoot real / sim"):
+            t.add_column(col)
+
+        def pct(x):
+            return "-" if x is None else f"{100 * x:.1f} %"
+
+        for a, m in d["comparison"]["axes"].items():
+            unit = "m" if a == "vertical" else "deg"
+            t.add_row(a, f"{m['rmse_' + unit]:.3g} {unit}" if m["rmse"] is not None else "-",
+                      "-" if m["correlation"] is None else f"{m['correlation']:.3f}",
+                      "-" if m["delay_s"] is None else f"{1e3 * m['delay_s']:.0f}",
+                      f"{pct(m['overshoot_real'])} / {pct(m['overshoot_simulated'])}")
+        out.print(t)
+        cal = d.get("calibration")
+        if cal:
+            out.print(f"calibrated ({', '.join(cal['params'])}) in {cal['wall_s']:.1f} s, "
+                      f"{cal['evaluations']} simulations:", highlight=False)
+            for k, val in cal["values"].items():
+                out.print(f"  {k}: {cal['nominal'][k]} -> {val}", highlight=False)
+            for a in cal["after"]:
+                unit = "m" if a == "vertical" else "deg"
+                out.print(f"  {a} RMSE (no noise) {cal['before'][a]['rmse_' + unit]:.3g} -> "
+                          f"{cal['after'][a]['rmse_' + unit]:.3g} {unit}", highlight=False)
+            out.print(f"calibrated vehicle: {cal['vehicle_file']}", highlight=False)
+            _print_notes(cal["notes"])
+        _print_notes(d["notes"])
+        out.print(f"comparison: {out_dir / 'comparison.csv'}, figure: "
+                  f"{out_dir / 'comparison.png'}, numbers: {out_dir / 'verify.json'}")
+
+    _run(body)
+
+
+def load_vehicle_arg(vehicle: str):
+    """The vehicle a command names (file or bundled name)."""
+    from .vehicle import load_vehicle
+
+    return load_vehicle(vehicle)
+
+
 def main() -> None:
     """Entry point of the ``rotortune`` script."""
     app()
