@@ -117,9 +117,11 @@ def _vehicle(c: ReportContent, files: list[Path]) -> None:
         if ins and doc.get("command") != "demo":
             candidates.append(Path(ins[0]["path"]))
     for p in candidates:
+        if p.suffix not in (".yaml", ".yml"):
+            continue
         try:
             c.vehicle = load_vehicle(p)
-        except (InputError, OSError):
+        except (InputError, OSError, ValueError):  # not (or no longer) a vehicle file
             continue
         summary = p.parent / "vehicle-summary.json"
         c.vehicle_summary = _read_json(summary) if summary.is_file() else None
