@@ -952,15 +952,15 @@ def verify_cmd(
 
         v = load_vehicle_arg(vehicle)
         params = parse_params(calibrate)
+        with err.status("replaying" + (" and calibrating" if params else "")):
+            result = verify(v, log, gains=gains, plant=plant.value, axis=axis,
+                            window=parse_window(window), calibrate=params, columns=columns,
+                            seed=seed, out=out_dir)
         run = Run(out_dir, "verify", {"vehicle": vehicle, "log": log, "gains": gains,
                                       "plant": plant, "axis": axis, "window": window,
                                       "calibrate": calibrate, "columns": columns,
                                       "seed": seed},
                   vehicle_inputs(v) + [log] + ([gains] if gains is not None else []))
-        with err.status("replaying" + (" and calibrating" if params else "")):
-            result = verify(v, log, gains=gains, plant=plant.value, axis=axis,
-                            window=parse_window(window), calibrate=params, columns=columns,
-                            seed=seed, out=out_dir)
         with run:
             run.step("verify", outputs=result.write(out_dir))
         d = result.to_dict()

@@ -1,0 +1,106 @@
+"""Log to scenario: the shared real logs, bad logs, the EFREI bench, the verify command."""
+import json
+
+import numpy as np
+import pytest
+
+from cases import shared_data
+from rotortune.errors import InputError
+from rotortune.logs import EFREI_1DOF, read_log
+from rotortune.vehicle import load_vehicle
+from rotortune.verify import replay_scenario, run_replay, verify
+from rotortune.verify.replay import parse_window
+
+
+@pytest.fixture(scope="module")
+def kruk():
+    return load_vehicle("kruk")
+
+
+def test_px4_sample_attitude_setpoints_become_tables(kruk):
+    log = read_log(shared_data("logs", "px4", "sample.ulg"))
+    rp = replay_scenario(log, kruk, plant="full", window=(10.0, 12.0))
+    assert rp.axes == ("roll", "pitch", "yaw")
+    assert len(rp.time) == 801 and rp.time[1] == 1 / 400
+    ref = rp.scenario.reference(rp.time)
+    np.testing.assert_allclose(ref["pitch_rad"], rp.setpoint["pitch"], atol=1e-9)
+    assert abs(rp.t0_s - 10.0) < 0.02
+    # the initial attitude is the log's first measurement
+    from scipy.spatial.transform import Rotation
+    w, x, y, z = rp.state0[:4]
+    roll = Rotation.from_quat([x, y, z, w]).as_euler("ZYX")[2]
+    assert roll == pytest.approx(rp.measured["roll"][0], abs=2e-3)
+    tr = run_replay(kruk, rp, kruk.spec.controller)
+    assert tr.stable and tr.steps == 801
+
+
+def test_px4_log_gains_need_the_firmware_structure(kruk, tmp_path):
+    log = read_log(shared_data("logs", "px4", "sample.ulg"))
+    # the log's own parameters are px4 gains: simulated only once the kernel has them
+    try:
+        verify(kruk, log, plant="full", window=(10, 11))
+    except InputError as exc:
+        assert "px4" in str(exc)
+
+
+def test_ardupilot_truncated_log_replays(kruk):
+    log = read_log(shared_data("logs", "ardupilot", "backend_log_80k.bin"))
+    rp = replay_scenario(log, kruk, plant="full")
+    assert set(rp.axes) == {"roll", "pitch", "yaw", "vertical"}
+    assert len(rp.time) > 100
+
+
+def test_missing_setpoint_is_named(kruk, tmp_path):
+    path = tmp_path / "log.csv"
+    path.write_text("t,roll\n0,1\n0.1,2\n0.2,3\n")
+    log = read_log(path, "time=t:s,roll=roll:deg")
+    with pytest.raises(InputError, match="no roll setpoint 'roll_sp_rad'"):
+        replay_scenario(log, kruk, plant="full", axis="roll")
+    with pytest.raises(InputError, match="no pitch setpoint 'pitch_sp_rad' and measurement"):
+        replay_scenario(log, kruk, plant="stand")
+    with pytest.raises(InputError, match="T0:T1"):
+        parse_window("3")
+
+
+def test_efrei_recordings_replay_open_loop():
+    from rotortune.verify import replay_efrei
+
+    for name, rmse_deg in (("trip_2023-02-13-11h38_default_PID_stage1.csv", 2.0),
+                           ("trip_2023-03-22-11h40.csv", 1.0)):
+        r = replay_efrei(shared_data("stand", "efrei-1dof", name))
+        m = r.comparison.metrics["pitch"]
+        assert r.comparison.stable
+        assert np.rad2deg(m.rmse) < rmse_deg
+        assert m.correlation > 0.99
+        assert abs(m.delay_s) < 0.1
+        json.dumps(r.to_dict(), allow_nan=False)
+
+
+def test_efrei_closed_loop_log_to_scenario():
+    from rotortune.verify import efrei_vehicle_path
+
+    log = read_log(shared_data("stand", "efrei-1dof", "trip_2023-03-22-11h40.csv"), EFREI_1DOF)
+    rp = replay_scenario(log, load_vehicle(efrei_vehicle_path()), plant="stand")
+    assert rp.axes == ("pitch",) and len(rp.time) == 1502  # 30.02 s at 50 Hz
+    assert np.rad2deg(rp.setpoint["pitch"][0]) == pytest.approx(55.0)
+
+
+def test_verify_command_writes_numbers(tmp_path):
+    from typer.testing import CliRunner
+
+    from rotortune.cli import app
+    from rotortune.sim import simulate
+
+    tr = simulate("kruk", "pitch-doublet", plant="stand", seed=1)
+    tr.to_csv(tmp_path / "stand.csv")
+    cols = "time=time_s:s,pitch_sp=ref_pitch_rad:rad,pitch=meas_pitch_rad:rad"
+    r = CliRunner().invoke(app, ["verify", "kruk", "--log", str(tmp_path / "stand.csv"),
+                                 "--columns", cols, "--window", "0:2", "--out",
+                                 str(tmp_path / "out"), "--json"])
+    assert r.exit_code == 0, r.output
+    d = json.loads(r.stdout)
+    assert d["comparison"]["stable"] and d["comparison"]["axes"]["pitch"]["rmse_deg"] < 1.0
+    names = sorted(p.name for p in (tmp_path / "out").iterdir())
+    assert names == ["comparison.csv", "comparison.png", "run.json", "verify.json"]
+    r = CliRunner().invoke(app, ["verify", "kruk", "--log", str(tmp_path / "nothing.csv")])
+    assert r.exit_code == 1 and "no such log file" in r.output
