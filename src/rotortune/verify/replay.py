@@ -7,7 +7,7 @@ on the same base, the initial state); `run_replay` simulates it and returns a `T
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -224,7 +224,7 @@ def start_value(y: np.ndarray, k: int = 10) -> float:
     if len(y) < 3:
         return float(y[0])
     t = np.arange(len(y))
-    slope, icept = np.polyfit(t, y, 1)
+    _, icept = np.polyfit(t, y, 1)
     return float(icept)
 
 

@@ -6,7 +6,6 @@ import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import numpy as np
 
 from .._files import write_text_atomic
 from ..dynamics.compile import SimOptions
