@@ -804,7 +804,7 @@ def report_cmd(
       rotortune report runs/ --out report.html --json
     """
     def body():
-        from .report import build_report, collect, render
+        from .report import collect, render
         from ._files import write_text_atomic
 
         with err.status("collecting runs and rendering the report"):

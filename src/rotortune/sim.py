@@ -244,7 +244,8 @@ class Trajectory:
 
 def simulate(vehicle, scenario, gains=None, *, plant: str | None = None,
              axis: str | None = None, seed: int = 0, options: SimOptions = SimOptions(),
-             duration_s: float | None = None) -> Trajectory:
+             duration_s: float | None = None, state0: np.ndarray | None = None,
+             duty: np.ndarray | None = None) -> Trajectory:
     """Simulate one gain set on a plant.
 
     Parameters
@@ -256,6 +257,9 @@ def simulate(vehicle, scenario, gains=None, *, plant: str | None = None,
     axis : for the axis plant: roll, pitch, yaw or vertical (default the scenario's)
     seed : noise seed; the same seed gives the same run
     options : SimOptions
+    state0 : (9,) initial full-plant state [qw, qx, qy, qz, p, q, r, z, vz] (default at rest,
+        level, at the reference's initial altitude)
+    duty : (n, motors) open-loop duties: the controller and mixer are bypassed
 
     Examples
     --------
@@ -267,27 +271,45 @@ def simulate(vehicle, scenario, gains=None, *, plant: str | None = None,
     vehicle, scenario, cv, plant_name, t, reference, opt = _setup(
         vehicle, scenario, plant, axis, options, duration_s)
     g = resolve_gains(vehicle, gains)
-    n = len(t)
-    draws, sd = _noise(cv, plant_name, n, seed, options)
+    draws, sd = _noise(cv, plant_name, len(t), seed, options)
+    s0 = hover_state(reference, options.inner_only) if state0 is None else state0
+    return run_trajectory(vehicle, plant_name, t, reference, g, opt, draws, sd, s0, duty,
+                          scenario=scenario.name, seed=seed, notes=_notes(cv, options),
+                          inner_only=options.inner_only)
+
+
+def run_trajectory(vehicle: Vehicle, plant: str, time: np.ndarray, reference: np.ndarray,
+                   gains: np.ndarray, options: np.ndarray, draws: np.ndarray, sd: np.ndarray,
+                   state0: np.ndarray, duty: np.ndarray | None = None, *, scenario: str,
+                   seed: int, notes: tuple = (), inner_only: bool = False) -> Trajectory:
+    """One kernel run from prepared arrays (kernel plant name, reference (n, 4), gains and
+    options vectors, noise draws and levels, initial state, optional open-loop duties
+    (n, motors)) into a `Trajectory`; `simulate` and log replay both end here."""
+    cv = compiled(vehicle)
+    n = len(time)
+    duty_in = np.zeros((0, cv.n_motors)) if duty is None else np.ascontiguousarray(duty, float)
+    if duty is not None and duty_in.shape != (n, cv.n_motors):
+        raise InputError(f"open-loop duties need shape ({n}, {cv.n_motors}), got "
+                         f"{duty_in.shape}")
     meas = np.zeros((n, N_CHANNELS))
     true = np.zeros((n, N_CHANNELS))
-    duty = np.zeros((n, cv.n_motors))
+    rec_duty = np.zeros((n, cv.n_motors))
     thrust = np.zeros((n, cv.n_units))
     volt = np.zeros(n)
     sat = np.zeros(n, dtype=np.int8)
-    steps, stable, effort, noise, _ = run(plant_arrays(cv), g, opt, reference, draws, sd,
-                                          hover_state(reference, options.inner_only), np.zeros((0, cv.n_motors)),
-                                          meas, true, duty, thrust, volt, sat)
+    steps, stable, effort, noise, _ = run(plant_arrays(cv), gains, options, reference, draws, sd,
+                                          np.asarray(state0, float), duty_in, meas, true,
+                                          rec_duty, thrust, volt, sat)
     cut = slice(0, steps)
     return Trajectory(
-        time=t[cut], reference={k: reference[cut, i] for i, k in enumerate(REFERENCE)},
+        time=time[cut], reference={k: reference[cut, i] for i, k in enumerate(REFERENCE)},
         measured={k: meas[cut, i] for i, k in enumerate(CHANNELS)},
-        true={k: true[cut, i] for i, k in enumerate(CHANNELS)}, duty=duty[cut],
+        true={k: true[cut, i] for i, k in enumerate(CHANNELS)}, duty=rec_duty[cut],
         thrust=thrust[cut], voltage=volt[cut], saturated=sat[cut].astype(bool),
-        stable=bool(stable), plant=plant_name, seed=seed, vehicle=vehicle.name,
-        scenario=scenario.name, unit_names=tuple(u.name for u in vehicle.units),
-        effort=float(effort), command_noise=float(noise), notes=_notes(cv, options),
-        inner_only=options.inner_only)
+        stable=bool(stable), plant=plant, seed=seed, vehicle=vehicle.name,
+        scenario=scenario, unit_names=tuple(u.name for u in vehicle.units),
+        effort=float(effort), command_noise=float(noise), notes=tuple(notes),
+        inner_only=inner_only)
 
 
 def _notes(cv: CompiledVehicle, opts: SimOptions) -> tuple:

@@ -56,7 +56,6 @@ def _loop_gains(controller: Controller, loop: str) -> dict | None:
 
 def summary(result: TuneResult) -> dict:
     """Plain, JSON-ready summary: per loop gains, cost, margins and stability; stages."""
-    c = result.controller.model_dump(exclude_none=True)
     loops = {}
     for loop in ("roll", "pitch", "yaw", "vertical"):
         stages = [s for s in result.stages if s.name.startswith(loop + ".")]

@@ -290,7 +290,7 @@ class ReplayEvaluator:
 
     def __init__(self, vehicle: Vehicle, replay: Replay, gains, options: SimOptions,
                  duty: np.ndarray | None = None):
-        from ..dynamics.kernel import N_CHANNELS
+        from ..dynamics.kernel import N_CHANNELS, N_NOISE
         from ..sim import CHANNELS, plant_arrays
         from .replay import _MEASURED
 
@@ -302,7 +302,7 @@ class ReplayEvaluator:
         self.duty = (np.zeros((0, self.cv.n_motors)) if duty is None
                      else np.ascontiguousarray(duty, float))
         self.rec = np.zeros((self.n, N_CHANNELS))
-        self.zero_sd = np.zeros(N_CHANNELS)
+        self.zero_sd = np.zeros(N_NOISE)
         self.alpha = 1.0
         if self.opt0[O_GYRO_HZ] > 0:
             dt = 1.0 / vehicle.spec.loop_rate_hz

@@ -16,6 +16,7 @@ from pathlib import Path
 import numpy as np
 
 from ..dynamics.compile import SimOptions
+from ..dynamics.layout import N_GAINS
 from ..errors import InputError
 from ..logs import EFREI_1DOF, read_log
 from ..text_table import decode_table, split_table
@@ -166,7 +167,7 @@ def replay_efrei(path: str | Path, *, vehicle: Vehicle | str | Path | None = Non
         return (gate * np.clip((cmd - x0) / span, 0.0, 1.0) ** power)[:, None]
 
     opts = SimOptions(noise=False, voltage_v=v_bench, angle_limit_rad=np.deg2rad(179.0))
-    ev = ReplayEvaluator(vehicle, rp, np.zeros(32), opts)
+    ev = ReplayEvaluator(vehicle, rp, np.zeros(N_GAINS), opts)  # open loop: no gains
     nominal = {"viscous_nms_rad": spec.stand.viscous_nms_rad, "coulomb_nm": spec.stand.coulomb_nm,
                "inertia_scale": 1.0, "rise_s": spec.motor_lag.rise_s if spec.motor_lag else 0.05,
                "fall_s": spec.motor_lag.fall_s if spec.motor_lag else 0.05}

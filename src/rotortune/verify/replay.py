@@ -12,16 +12,15 @@ from pathlib import Path
 
 import numpy as np
 
-from ..dynamics.compile import (G_D, G_I, G_OUTER, G_P, N_GAIN, O_ANGLE_LIM, SimOptions,
-                               options_vector)
-from ..dynamics.kernel import N_CHANNELS, run
+from ..dynamics.compile import SimOptions, options_vector
+from ..dynamics.layout import O_ANGLE_LIM
 from ..errors import InputError
 from ..logs import Log
 from ..logs.log import AXIS_PAIRS
 from ..runs import sha256
 from ..signals import Scenario
-from ..sim import (CHANNELS, REFERENCE, Trajectory, compiled, noise_sd, plant_arrays,
-                   resolve_gains, resolve_plant)
+from ..sim import (REFERENCE, Trajectory, compiled, noise_draws, noise_sd, resolve_gains,
+                   resolve_plant, run_trajectory)
 from ..vehicle import Controller, Vehicle
 
 #: axis -> the reference channel of its setpoint, and the file unit of its table
@@ -277,28 +276,6 @@ def flown_gains(vehicle: Vehicle, log: Log, gains=None) -> tuple[object, tuple]:
     return None, (note,)
 
 
-def gains_array(vehicle: Vehicle, gains) -> np.ndarray:
-    """The (32,) kernel gains of `gains` (see `sim.resolve_gains`).
-
-    A firmware structure (px4, ardupilot) goes through the same call; where the kernel does
-    not simulate it yet that gives no loop gains at all, and this says so rather than
-    simulating an open loop.
-    """
-    g = resolve_gains(vehicle, gains)
-    controller = gains if isinstance(gains, Controller) else (
-        vehicle.spec.controller if gains is None else None)
-    if isinstance(gains, (str, Path)):
-        from ..sim import load_gains
-
-        controller = load_gains(gains)
-    if controller is not None and controller.structure != "cascade" and not np.any(
-            g[[k * N_GAIN + j for k in range(4) for j in (G_OUTER, G_P, G_I, G_D)]]):
-        raise InputError(f"the {controller.structure} controller structure is not simulated "
-                         "yet (the kernel gives its parameters no loop gains): give cascade "
-                         "gains with --gains", field="controller.structure")
-    return g
-
-
 # -------------------------------------------------------------------------------- runs
 def replay_options(replay: Replay, options: SimOptions) -> SimOptions:
     """`options` with the divergence limit opened to the recording's own angles (a stand
@@ -323,8 +300,8 @@ def prepare(vehicle: Vehicle, replay: Replay, gains, options: SimOptions, seed: 
     opt = options_vector(cv, plant_name, rate, float(t[-1] + 1 / rate), options,
                          vehicle.spec.sensors.gyro_cutoff_hz)
     opt[O_ANGLE_LIM] = options.angle_limit_rad
-    g = gains_array(vehicle, gains)
-    draws = np.random.default_rng(seed).standard_normal((len(t), N_CHANNELS))
+    g = resolve_gains(vehicle, gains)
+    draws = noise_draws(seed, len(t))
     sd = noise_sd(cv, plant_name, options)
     return cv, plant_name, reference, opt, g, draws, sd
 
@@ -343,32 +320,10 @@ def run_replay(vehicle: Vehicle, replay: Replay, gains=None, *,
         A ready options vector (calibration candidates).
     """
     cv, plant_name, reference, opt, g, draws, sd = prepare(vehicle, replay, gains, options, seed)
-    if opt_override is not None:
-        opt = opt_override
-    n = len(replay.time)
-    duty_in = np.zeros((0, cv.n_motors)) if duty is None else np.ascontiguousarray(duty, float)
-    if duty is not None and duty_in.shape != (n, cv.n_motors):
-        raise InputError(f"open-loop duties need shape ({n}, {cv.n_motors}), got "
-                         f"{duty_in.shape}")
-    meas = np.zeros((n, N_CHANNELS))
-    true = np.zeros((n, N_CHANNELS))
-    rec_duty = np.zeros((n, cv.n_motors))
-    thrust = np.zeros((n, cv.n_units))
-    volt = np.zeros(n)
-    sat = np.zeros(n, dtype=np.int8)
-    steps, stable, effort, cmd_noise, _ = run(plant_arrays(cv), g, opt, reference, draws, sd,
-                                              replay.state0, duty_in, meas, true, rec_duty,
-                                              thrust, volt, sat)
-    cut = slice(0, steps)
-    return Trajectory(
-        time=replay.time[cut], reference={k: reference[cut, i] for i, k in enumerate(REFERENCE)},
-        measured={k: meas[cut, i] for i, k in enumerate(CHANNELS)},
-        true={k: true[cut, i] for i, k in enumerate(CHANNELS)}, duty=rec_duty[cut],
-        thrust=thrust[cut], voltage=volt[cut], saturated=sat[cut].astype(bool),
-        stable=bool(stable), plant=plant_name, seed=seed, vehicle=vehicle.name,
-        scenario=replay.scenario.name, unit_names=tuple(u.name for u in vehicle.units),
-        effort=float(effort), command_noise=float(cmd_noise),
-        notes=tuple(replay.notes) + tuple(notes))
+    return run_trajectory(vehicle, plant_name, replay.time, reference, g,
+                          opt if opt_override is None else opt_override, draws, sd,
+                          replay.state0, duty, scenario=replay.scenario.name, seed=seed,
+                          notes=tuple(replay.notes) + tuple(notes))
 
 
 def simulated_response(tr: Trajectory, axis: str, n: int) -> np.ndarray:
