@@ -25,7 +25,6 @@ Logs (step 10)
     `read_log`, `Log`               -- PX4 ULog, ArduPilot DataFlash or CSV as named SI streams
 Tuning (steps 4-9)
     `tune`                          -- the sequential procedure over the robust set
-                                       (imported on first use: it brings python-control)
 Projects and reports
     `init_project`                  -- a project folder from a bundled vehicle or a template
     `build_report`                  -- one self-contained HTML report of a folder of runs
@@ -58,6 +57,7 @@ from .report import build_report
 from .propulsion.takagi_sugeno import TakagiSugenoModel
 from .signals import Scenario, load_scenario
 from .sim import BatchResult, Trajectory, load_gains, simulate, simulate_batch
+from .tune.procedure import tune  # after the subpackage import binds rotortune.tune: the function wins
 from .vehicle import Vehicle, load_vehicle
 
 __version__ = "0.1.0"
@@ -70,10 +70,3 @@ __all__ = [
     "read_bench_file", "read_log", "save_model", "simulate", "simulate_batch", "summarize", "tune",
 ]
 
-
-def __getattr__(name: str):
-    if name == "tune":
-        from .tune.procedure import tune
-
-        return tune
-    raise AttributeError(f"module 'rotortune' has no attribute '{name}'")
