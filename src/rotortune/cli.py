@@ -607,53 +607,70 @@ def tune_cmd(
 def demo(
     vehicle: str = typer.Option("kruk", help="Bundled vehicle: kruk or falcon-v5."),
     out_dir: Path = typer.Option(Path("rotortune-demo"), "--out", help="Output folder."),
-    budget: int = typer.Option(8, min=0, max=200, help="Tuning budget (generations per stage)."),
+    firmware: str = typer.Option("px4", help="Flight stack to tune for and export to: px4 or "
+                                 "ardupilot."),
+    budget: int = typer.Option(8, min=0, max=200, help="Tuning budget (generations per stage); "
+                               "the re-tune after calibration takes half."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON summary on stdout."),
 ) -> None:
-    """Run the method, as far as it is built, on a bundled reference vehicle.
+    """Run the whole method on a bundled reference vehicle.
 
     Fits every unit model from the vehicle's bundled bench files (with residual figures),
-    estimates sensor noise and motor lag, shows the vehicle built from the new models,
-    simulates the full manoeuvre with the vehicle file's gains, tunes (per axis, stand,
-    merged) and simulates the tuned gains on the same manoeuvre.
+    estimates sensor noise and motor lag, builds the vehicle from the new models, simulates
+    the full manoeuvre with the flight stack's stock gains, tunes in the flight stack's own
+    controller structure (per axis, stand, merged), verifies against the bundled stand log
+    (synthetic: a "true" vehicle that differs from the nominal one), calibrates, re-tunes the
+    calibrated vehicle, exports the parameter file and writes the HTML report.
 
     Example:
 
-      rotortune demo --vehicle falcon-v5 --out falcon-demo
+      rotortune demo --vehicle falcon-v5 --firmware ardupilot --out falcon-demo
     """
     def body():
+        import numpy as np
+
         from .bench.data import load_bench
         from .bench.lag import fit_motor_lag
         from .bench.noise import estimate_noise, write_noise_yaml
         from .bench.table import read_bench_file
         from ._files import write_text_atomic
         from .effectiveness import summarize
+        from .firmware.export import export
         from .propulsion.figure import residual_figure
         from .propulsion.fit import fit_unit
         from .propulsion.model_file import save_model
-        from .reference import bench_files, reference_folder, reference_spec
+        from .reference import bench_files, reference_folder, reference_spec, stand_log_path
+        from .report import collect, render
         from .runs import Run
-        from .vehicle import BUNDLED, load_vehicle
+        from .sim import simulate
+        from .tune.output import summary as tune_summary, write_gains, write_report
+        from .tune.procedure import tune
+        from .vehicle import BUNDLED, Controller, load_vehicle
+        from .verify.session import verify
 
         if vehicle not in BUNDLED:
             raise InputError(f"no bundled vehicle '{vehicle}' (bundled: {', '.join(BUNDLED)})",
                              field="--vehicle")
+        if firmware not in ("px4", "ardupilot"):
+            raise InputError("expected px4 or ardupilot", field="--firmware")
         src = reference_folder(vehicle)
         spec = reference_spec(vehicle)
         bench = src / "bench"
-        run = Run(out_dir, "demo", {"vehicle": vehicle, "budget": budget},
-                  [src / "vehicle.yaml", src / "synthetic.yaml"])
+        log_path, log_columns = stand_log_path(vehicle)
+        run = Run(out_dir, "demo", {"vehicle": vehicle, "firmware": firmware, "budget": budget},
+                  [src / "vehicle.yaml", src / "synthetic.yaml", log_path])
+        steps = 10
         with run:
             fits = {}
             for unit in spec["units"]:
                 paths = [bench / f for f in bench_files(spec, unit)]
                 done = run.step_done(f"fit-{unit}", [*paths, src / "synthetic.yaml"])
                 if done is not None:  # a rerun: same bench files, model and figure still there
-                    err.print(f"[1/7] unit model '{unit}': unchanged since the last run")
+                    err.print(f"[1/{steps}] unit model '{unit}': unchanged since the last run")
                     run.reuse(f"fit-{unit}", done)
                     fits[unit] = done["summary"]
                     continue
-                err.print(f"[1/7] fitting unit model '{unit}' from {len(paths)} bench files")
+                err.print(f"[1/{steps}] fitting unit model '{unit}' from {len(paths)} bench files")
                 data = load_bench(paths)
                 model = fit_unit(data, seed=spec["seed"])
                 target = save_model(model, out_dir / "models" / f"{unit}.json")
@@ -661,15 +678,15 @@ def demo(
                 fits[unit] = fit_summary(model, target, fig)
                 run.step(f"fit-{unit}", [*paths, src / "synthetic.yaml"], [target, fig],
                          fits[unit])
-            err.print("[2/7] estimating sensor noise from bench/vibration.csv")
+            err.print(f"[2/{steps}] estimating sensor noise from bench/vibration.csv")
             noise = estimate_noise(read_bench_file(bench / "vibration.csv", require=()))
             run.step("noise", [bench / "vibration.csv"],
                      [write_noise_yaml(noise, out_dir / "noise.yaml")], noise.sensor_noise())
-            err.print("[3/7] fitting motor lag from bench/lag.csv")
+            err.print(f"[3/{steps}] fitting motor lag from bench/lag.csv")
             lag = fit_motor_lag(read_bench_file(bench / "lag.csv", require=("time",)))
             run.step("lag", [bench / "lag.csv"], [],
                      {"rise_s": lag.rise_s, "fall_s": lag.fall_s})
-            err.print("[4/7] loading the vehicle with the new models")
+            err.print(f"[4/{steps}] loading the vehicle with the new models")
             write_text_atomic(out_dir / "vehicle.yaml",
                               (src / "vehicle.yaml").read_text(encoding="utf-8"))
             demo_vehicle = load_vehicle(out_dir / "vehicle.yaml")
@@ -678,41 +695,74 @@ def demo(
                               json.dumps(summary.to_dict(), indent=1) + "\n")
             run.step("vehicle", [src / "vehicle.yaml"],
                      [out_dir / "vehicle.yaml", out_dir / "vehicle-summary.json"])
-            from .sim import simulate
-            from .tune.output import summary as tune_summary, write_gains, write_report
-            from .tune.procedure import tune
 
-            err.print("[5/7] simulating the full manoeuvre with the vehicle file's gains")
-            before = simulate(demo_vehicle, "full-manoeuvre", seed=1)
-            before_fig = out_dir / "figures" / "full-manoeuvre-file-gains.png"
+            err.print(f"[5/{steps}] simulating the full manoeuvre with {firmware}'s stock gains")
+            stock = Controller(structure=firmware, params={})
+            before = simulate(demo_vehicle, "full-manoeuvre", stock, seed=1)
+            before_fig = out_dir / "figures" / "full-manoeuvre-stock-gains.png"
             before.plot(before_fig)
-            run.step("simulate-file-gains", outputs=[before_fig])
-            with err.status(f"[6/7] tuning: per axis, stand, merged (budget {budget})"):
-                tuned = tune(demo_vehicle, budget=budget, seed=0)
-            gains_file = write_gains(tuned, demo_vehicle, out_dir / "gains.yaml", seed=0,
-                                     budget=budget, robust="cautious")
-            run.step("tune", outputs=[gains_file, *write_report(tuned, demo_vehicle,
-                                                                out_dir / "tuning-report")])
-            err.print("[7/7] simulating the full manoeuvre with the tuned gains")
-            after = simulate(demo_vehicle, "full-manoeuvre", tuned.gains, seed=1)
-            after.plot(out_dir / "figures" / "full-manoeuvre-tuned-gains.png")
+            run.step("simulate-stock-gains", outputs=[before_fig])
+
+            with err.status(f"[6/{steps}] tuning in {firmware}'s structure: per axis, stand, "
+                            f"merged (budget {budget})"):
+                tuned = tune(demo_vehicle, budget=budget, seed=0, structure=firmware)
+            first = write_gains(tuned, demo_vehicle, out_dir / "gains-nominal.yaml", seed=0,
+                                budget=budget, robust="cautious")
+            run.step("tune", outputs=[first, *write_report(tuned, demo_vehicle,
+                                                           out_dir / "tuning-report")])
+
+            err.print(f"[7/{steps}] verifying against the bundled stand log ({log_path.name}, "
+                      "synthetic: a \"true\" vehicle other than the nominal one) and "
+                      "calibrating")
+            checked = verify(demo_vehicle, log_path, columns=log_columns,
+                             calibrate=("noise", "friction", "inertia", "lag"), seed=0)
+            run.step("verify", [log_path], checked.write(out_dir / "verify"),
+                     checked.calibration.to_dict())
+            calibrated = load_vehicle(checked.calibration.path)
+
+            retune_budget = max(1, budget // 2) if budget else 0
+            with err.status(f"[8/{steps}] re-tuning the calibrated vehicle from the first "
+                            f"result (budget {retune_budget})"):
+                retuned = tune(calibrated, budget=retune_budget, seed=0, structure=firmware,
+                               start=tuned.controller)
+            gains_file = write_gains(retuned, calibrated, out_dir / "gains.yaml", seed=0,
+                                     budget=retune_budget, robust="cautious")
+            run.step("re-tune", [checked.calibration.path],
+                     [gains_file, *write_report(retuned, calibrated,
+                                                out_dir / "tuning-report-calibrated")])
+
+            err.print(f"[9/{steps}] exporting the {firmware} parameter file")
+            exported = export(gains_file, firmware, vehicle=calibrated)
+            run.step("export", [gains_file], [p for p in (exported.path, exported.script) if p],
+                     {"warnings": exported.warnings})
+
+            err.print(f"[10/{steps}] simulating the full manoeuvre with the tuned gains; "
+                      "writing the report")
+            after = simulate(calibrated, "full-manoeuvre", retuned.controller, seed=1)
+            stock_cal = simulate(calibrated, "full-manoeuvre", stock, seed=1)
+            after_fig = out_dir / "figures" / "full-manoeuvre-tuned-gains.png"
+            after.plot(after_fig)
             run.step("simulate-tuned-gains", outputs=[
-                out_dir / "figures" / "full-manoeuvre-tuned-gains.png",
-                after.to_csv(out_dir / "full-manoeuvre-tuned.csv")])
+                after_fig, after.to_csv(out_dir / "full-manoeuvre-tuned.csv")])
             axes = ("roll", "pitch", "yaw", "vertical")
-            result = {"vehicle": vehicle, "out": str(out_dir), "fits": fits,
-                      "noise": noise.sensor_noise(),
+            result = {"vehicle": vehicle, "firmware": firmware, "out": str(out_dir),
+                      "fits": fits, "noise": noise.sensor_noise(),
                       "lag": {"rise_s": lag.rise_s, "fall_s": lag.fall_s},
                       "summary": summary.to_dict(),
-                      "full_manoeuvre_ise": {"file_gains": {a: before.ise(a) for a in axes},
-                                             "tuned_gains": {a: after.ise(a) for a in axes},
-                                             "stable": [before.stable, after.stable]},
-                      "tuning": tune_summary(tuned)}
+                      "verify": checked.to_dict(),
+                      "full_manoeuvre_ise": {
+                          "stock_gains": {a: stock_cal.ise(a) for a in axes},
+                          "tuned_gains": {a: after.ise(a) for a in axes},
+                          "stable": [stock_cal.stable, after.stable]},
+                      "tuning": tune_summary(tuned), "retuning": tune_summary(retuned),
+                      "export": {"path": str(exported.path), "warnings": exported.warnings}}
             write_text_atomic(out_dir / "demo.json", json.dumps(result, indent=1) + "\n")
             run.add_output(out_dir / "demo.json")
             run.finish({"full_manoeuvre_ise": result["full_manoeuvre_ise"],
                         "margins_ok": all(m["inner"]["ok"] and m["outer"]["ok"]
-                                          for m in tuned.margins.values())})
+                                          for m in retuned.margins.values())})
+        report = write_text_atomic(out_dir / "report.html", render(collect(out_dir)))
+        result["report"] = str(report)
         if as_json:
             _emit_json(result)
             return
@@ -725,21 +775,31 @@ def demo(
         out.print(f"motor lag: rise {lag.rise_s * 1000:.1f} ms, fall {lag.fall_s * 1000:.1f} ms")
         out.rule("vehicle")
         print_vehicle(summary)
+        out.rule("verification on the stand (synthetic log of a \"true\" vehicle)")
+        cal = checked.calibration
+        axis = checked.replay.axes[0]
+        out.print(f"{axis} RMSE against the log: {np.rad2deg(cal.before.metrics[axis].rmse):.2f}"
+                  f" deg before calibration, {np.rad2deg(cal.after.metrics[axis].rmse):.2f} deg "
+                  "after; calibrated: " + ", ".join(f"{k} {v:.3g}" for k, v in cal.values.items()))
         out.rule("tuning")
-        t = Table(title=f"full manoeuvre, ISE (noise seed 1); tuned in {tuned.seconds:.0f} s "
-                  f"over {len(tuned.robust)} plant variations")
-        for col in ("axis", "vehicle file's gains", "tuned gains", "change"):
+        t = Table(title=f"full manoeuvre on the calibrated vehicle, ISE (noise seed 1); tuned "
+                  f"in {tuned.seconds + retuned.seconds:.0f} s over {len(tuned.robust)} plant "
+                  "variations")
+        for col in ("axis", f"{firmware} stock gains", "tuned gains", "change"):
             t.add_column(col, justify="right" if col != "axis" else "left")
         for a in axes:
-            b, c = before.ise(a), after.ise(a)
+            b, c = stock_cal.ise(a), after.ise(a)
             unit = "m²·s" if a == "vertical" else "rad²·s"
             t.add_row(a, f"{b:.4g} {unit}", f"{c:.4g} {unit}", f"{100 * (c / b - 1):+.0f} %")
         out.print(t)
-        ok = all(m["inner"]["ok"] and m["outer"]["ok"] for m in tuned.margins.values())
+        ok = all(m["inner"]["ok"] and m["outer"]["ok"] for m in retuned.margins.values())
         out.print(f"margins GM >= 6 dB and PM >= 45 deg on every loop: {'yes' if ok else 'NO'}")
-        for n in tuned.notes:
+        for n in retuned.notes:
             out.print(f"[yellow]note:[/] {escape(n)}", highlight=False)
-        out.print(f"\nall outputs in {out_dir}/ (gains.yaml, tuning-report/, figures/, models/)")
+        out.print(f"\n{firmware} parameters: {exported.path}")
+        out.print(f"report: {report}")
+        out.print(f"all outputs in {out_dir}/ (gains.yaml, verify/, tuning-report*/, figures/, "
+                  "models/)")
 
     _run(body)
 

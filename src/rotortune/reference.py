@@ -1,8 +1,10 @@
-"""The bundled reference vehicles' bench data and unit models, and how they are made.
+"""The bundled reference vehicles' bench data, unit models and stand log, and how they are made.
 
 Each reference vehicle folder (``rotortune/data/<name>/``) has a ``synthetic.yaml`` with the
 physical parameters of its propulsion; `build_reference` turns it into bench CSV files and
-fits the unit models from them, exactly as a user's data would be. Run
+fits the unit models from them, exactly as a user's data would be, and records a stand log
+of a "true" vehicle that differs from the nominal one (other friction, inertia, lag and
+noise; ``logs/README.md`` says so) for the demo to verify and calibrate against. Run
 ``python -m rotortune.reference kruk`` to regenerate a folder.
 """
 from __future__ import annotations
@@ -16,9 +18,14 @@ import yaml
 from .bench.data import load_bench
 from .bench.synthetic import (MotorPropeller, Noise, lag_test, step_test, vibration_test,
                               write_tyto_csv)
+from ._files import write_text_atomic
 from .propulsion.fit import fit_unit
 from .propulsion.model_file import save_model
-from .vehicle import BUNDLED
+from .vehicle import BUNDLED, load_vehicle
+
+#: the column mapping of the bundled stand logs (``rotortune verify --columns``)
+STAND_LOG_COLUMNS = ("time=time_s:s,{axis}_sp={axis}_sp_deg:deg,{axis}={axis}_deg:deg,"
+                     "{axis}_rate={axis}_rate_deg_s:deg/s")
 
 
 def reference_folder(name: str) -> Path:
@@ -81,7 +88,56 @@ def build_reference(name: str, out: Path | None = None, *, fit: bool = True) -> 
     rec = lag_test(unit_motors(spec, lag["unit"])[0], lag["battery_v"], rise_s=lag["rise_s"],
                    fall_s=lag["fall_s"], seed=spec["seed"])
     written.append(write_tyto_csv(out / "bench" / "lag.csv", rec, pwm_us=pwm))
+    if "stand_log" in spec:
+        written += build_stand_log(name, out)
     return written
+
+
+def stand_log_path(name: str, folder: Path | None = None) -> tuple[Path, str]:
+    """The bundled stand log of a reference vehicle and its column mapping."""
+    folder = folder or reference_folder(name)
+    axis = load_vehicle(folder / "vehicle.yaml").spec.stand.axis
+    return folder / "logs" / f"stand-{axis}.csv", STAND_LOG_COLUMNS.format(axis=axis)
+
+
+def build_stand_log(name: str, out: Path | None = None) -> list[Path]:
+    """Record the stand log of the "true" vehicle of ``synthetic.yaml``'s ``stand_log``: the
+    nominal vehicle with other friction, inertia, lag and noise, flying the vehicle file's
+    gains on its stand, its setpoint and measured angle and rate written as a CSV log."""
+    import numpy as np
+
+    from .signals import Scenario
+    from .sim import simulate
+    from .verify.calibrate import calibrated_vehicle
+
+    src = reference_folder(name)
+    out = Path(out) if out is not None else src
+    log = reference_spec(name, src)["stand_log"]
+    nominal = load_vehicle(src / "vehicle.yaml")
+    axis = nominal.spec.stand.axis
+    true = calibrated_vehicle(nominal, log["true_vehicle"], ("noise", "friction", "inertia", "lag"))
+    sc = Scenario.from_dict({"name": "stand recording", "duration_s": log["duration_s"],
+                             "signals": {axis: log["signal"]}})
+    tr = simulate(true, sc, plant="stand", seed=log["seed"])
+    rows = ["time_s,{0}_sp_deg,{0}_deg,{0}_rate_deg_s".format(axis)]
+    ref, meas = tr.reference[f"{axis}_rad"], tr.measured[f"{axis}_rad"]
+    rate = tr.measured[f"{axis}_rate_rad_s"]
+    for k in range(len(tr.time)):
+        rows.append(f"{tr.time[k]:.4f},{np.rad2deg(ref[k]):.5f},{np.rad2deg(meas[k]):.5f},"
+                    f"{np.rad2deg(rate[k]):.4f}")
+    path, _ = stand_log_path(name, src)
+    target = out / "logs" / path.name
+    true_text = ", ".join(f"{k} {v:g}" for k, v in log["true_vehicle"].items())
+    readme = (f"# {nominal.name}: stand log (synthetic)\n\n"
+              f"`{path.name}` is **not a recording of real hardware**. It was simulated by "
+              f"`python -m rotortune.reference {name}` from a \"true\" {nominal.name} that "
+              f"differs from the nominal vehicle file on purpose ({true_text}), flying the "
+              f"vehicle file's gains on its {axis} stand with seed {log['seed']}, so that "
+              "`rotortune verify --calibrate` has something to find. Columns: time (s), "
+              f"{axis} setpoint, measured {axis} angle (deg) and rate (deg/s); the mapping is "
+              f"`{STAND_LOG_COLUMNS.format(axis=axis)}`.\n")
+    return [write_text_atomic(target, "\n".join(rows) + "\n"),
+            write_text_atomic(target.parent / "README.md", readme)]
 
 
 def main(argv: list[str]) -> int:

@@ -159,7 +159,16 @@ def axis_stages(vehicle: Vehicle, loop: str, base: np.ndarray,
 
 
 def merged_stage(base: np.ndarray, noise_scale: float = 1.2) -> Stage:
-    """Per-loop scale factors (inner PID, outer P) of the per-axis gains, full plant."""
+    """Per-loop scale factors (inner PID, outer P) of the per-axis gains, full plant; a
+    firmware structure's scaled gains stay within the firmware's documented ranges."""
+    structure = structure_of(base)
+    ranges = {}
+    for k, loop in enumerate(LOOPS):
+        for key in ("outer", "p", "i", "d"):
+            rng = None if structure == "cascade" else structures.param_range(structure, loop, key)
+            if rng is not None:
+                ranges[k * N_GAIN + _KEY_INDEX[key]] = rng
+
     def to_gains(x, base_g):
         g = np.repeat(base_g[None, :], len(x), axis=0)
         for k in range(4):
@@ -167,6 +176,8 @@ def merged_stage(base: np.ndarray, noise_scale: float = 1.2) -> Stage:
             for gi in (G_P, G_I, G_D):
                 g[:, b + gi] = base_g[b + gi] * x[:, 2 * k]
             g[:, b + G_OUTER] = base_g[b + G_OUTER] * x[:, 2 * k + 1]
+        for i, (lo, hi) in ranges.items():
+            g[:, i] = np.clip(g[:, i], lo, hi)
         return g
     params = tuple(f"{lp}.{part}_scale" for lp in LOOPS for part in ("inner", "outer"))
     return Stage("merged", None, "full", load_scenario("full-manoeuvre"), False,
