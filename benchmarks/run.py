@@ -25,6 +25,7 @@ import numpy as np
 from numba import njit
 
 from rotortune.dynamics.compile import SimOptions, gains_vector
+from rotortune.dynamics.layout import F0
 from rotortune.propulsion.compiled import duty_for_thrust_path, pack, unit_output
 from rotortune.sim import simulate, simulate_batch
 from rotortune.signals import Scenario
@@ -81,7 +82,9 @@ def closed_loop() -> dict:
     full = n / _best(_kernel_only(kruk, long))
     axis = n / _best(lambda: simulate(kruk, long, plant="axis", axis="roll", options=plain))
     g = gains_vector(kruk.spec.controller)
-    cands = g * np.random.default_rng(0).uniform(0.8, 1.2, (1000, 32))
+    cands = np.tile(g, (1000, 1))
+    # the loops' gains varied; the structure block (after F0) as it is
+    cands[:, :F0] *= np.random.default_rng(0).uniform(0.8, 1.2, (1000, F0))
     short = _manoeuvre(3.0)
     simulate_batch(kruk, short, cands[:2], duration_s=0.1)
     res = {}
