@@ -18,7 +18,7 @@ from numba import njit, prange
 
 from ..control import ardupilot, px4
 from ..control.mixer import mix
-from ..propulsion.compiled import unit_forces_at
+from ..propulsion.compiled import reduce_at_voltage, unit_forces_at, unit_forces_reduced
 from ..units import G0
 from .layout import (F0, F_ACC_LIM, F_BAT_MAX, F_BAT_MIN, F_CURVE, F_FLTE, F_FLTT, F_GYRO_HZ,
                       F_HOVER, F_RATE_MAX, F_SPIN_MAX, F_SPIN_MIN, F_STRUCTURE, F_THR_MAX,
@@ -270,6 +270,9 @@ def run(plant_arrays, gains, options, reference, noise, noise_sd, state0, duty_i
     v0, v1, rint = options[O_V0], options[O_V1], options[O_RINT]
     voltage = v0
     current = 0.0
+    # constant battery voltage: the unit models' voltage terms evaluated once for the run
+    fixed_v = vmode == 0
+    reduced = reduce_at_voltage(uparams, uoff, v0 if fixed_v else 0.0)
     tmax_now = np.zeros(n_units)
     act = np.zeros(n_act)
     demand = np.zeros(4)
@@ -491,7 +494,11 @@ def run(plant_arrays, gains, options, reference, noise, noise_sd, state0, duty_i
                 for j in range(n_units):
                     du = d_act[umotors[j, 0]]
                     dl = d_act[umotors[j, 1]] if ucoax[j] == 1 else 0.0
-                    t, q, i_a = unit_forces_at(uparams, uoff[j], du, dl, voltage)
+                    if fixed_v:
+                        t, q, i_a = unit_forces_reduced(reduced, j, uparams, uoff[j], du, dl,
+                                                        voltage)
+                    else:
+                        t, q, i_a = unit_forces_at(uparams, uoff[j], du, dl, voltage)
                     if record_full and sub == 0:
                         rec_thrust[k, j] = t
                     current += i_a

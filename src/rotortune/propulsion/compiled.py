@@ -169,6 +169,104 @@ def unit_forces(p, du, dl, v):
     return unit_forces_at(p, 0, du, dl, v)
 
 
+# ---- models reduced at a fixed voltage (kernels whose battery voltage is constant)
+# One row per unit: [kind, count, values...]. kind 0: single polynomial unit, count = duty
+# order + 1, then (thrust, torque, current) coefficients of every duty power, low to high, its
+# voltage polynomial already evaluated; kind 1: Takagi-Sugeno, count = rules, then per rule
+# (centre_u, centre_l, 1/width_u, 1/width_l) and per output (a_u, a_l, a_v * dv, a_0); kind 2:
+# evaluated in full (`unit_forces_at`). The reduced evaluation gives the full one's values to
+# rounding (same operations, the voltage products taken once).
+RED_HEAD = 2
+TS_RULE = 16
+
+
+@njit(cache=True, error_model="numpy")
+def _reduced_length(p, o):
+    if p[o] == 0.0:
+        if int(p[o + HEADER + 1]) != 0:
+            return RED_HEAD
+        return RED_HEAD + 3 * (int(p[o + HEADER]) + 1)
+    return RED_HEAD + TS_RULE * int(p[o + HEADER])
+
+
+@njit(cache=True, error_model="numpy")
+def reduce_at_voltage(params, offsets, v):
+    """(units, L) rows of the packed models (`offsets`: units + 1 starts) at voltage v, for
+    `unit_forces_reduced`."""
+    n = offsets.shape[0] - 1
+    width = RED_HEAD
+    for j in range(n):
+        width = max(width, _reduced_length(params, offsets[j]))
+    red = np.zeros((n, width))
+    for j in range(n):
+        p, o = params, offsets[j]
+        if p[o] == 0.0:
+            o0, o1, o2 = int(p[o + HEADER]), int(p[o + HEADER + 1]), int(p[o + HEADER + 2])
+            if o1 != 0:
+                red[j, 0] = 2.0
+                continue
+            nc = (o0 + 1) * (o1 + 1) * (o2 + 1)
+            red[j, 1] = o0 + 1
+            for i in range(o0 + 1):
+                base = o + HEADER + 3 + i * (o2 + 1)
+                ct = cq = cc = 0.0
+                for k in range(o2, -1, -1):
+                    ct = ct * v + p[base + k]
+                    cq = cq * v + p[base + nc + k]
+                    cc = cc * v + p[base + 2 * nc + k]
+                red[j, RED_HEAD + 3 * i] = ct
+                red[j, RED_HEAD + 3 * i + 1] = cq
+                red[j, RED_HEAD + 3 * i + 2] = cc
+            continue
+        r = int(p[o + HEADER])
+        red[j, 0], red[j, 1] = 1.0, r
+        c0 = o + HEADER + 2
+        w0 = c0 + 2 * r
+        q0 = w0 + 2 * r
+        dv = v - p[o + HEADER + 1]
+        for i in range(r):
+            b = RED_HEAD + TS_RULE * i
+            red[j, b], red[j, b + 1] = p[c0 + 2 * i], p[c0 + 2 * i + 1]
+            red[j, b + 2], red[j, b + 3] = p[w0 + 2 * i], p[w0 + 2 * i + 1]
+            for out in range(3):
+                k = q0 + 4 * i + 4 * r * out
+                bo = b + 4 + 4 * out
+                red[j, bo], red[j, bo + 1] = p[k], p[k + 1]
+                red[j, bo + 2], red[j, bo + 3] = p[k + 2] * dv, p[k + 3]
+    return red
+
+
+@njit(cache=True, error_model="numpy")
+def unit_forces_reduced(red, j, params, offset, du, dl, v):
+    """`unit_forces_at` of unit j from its row of `reduce_at_voltage(params, ..., v)` (to
+    rounding), with the voltage terms evaluated once; the full evaluation where every
+    Takagi-Sugeno membership underflows."""
+    kind = red[j, 0]
+    if kind == 0.0:
+        t = q = c = 0.0
+        for i in range(int(red[j, 1]) - 1, -1, -1):
+            b = RED_HEAD + 3 * i
+            t = t * du + red[j, b]
+            q = q * du + red[j, b + 1]
+            c = c * du + red[j, b + 2]
+        return t, q, c
+    if kind == 1.0:
+        total = t = q = c = 0.0
+        for i in range(int(red[j, 1])):
+            b = RED_HEAD + TS_RULE * i
+            a = (du - red[j, b]) * red[j, b + 2]
+            bb = (dl - red[j, b + 1]) * red[j, b + 3]
+            mu = np.exp(-0.5 * (a * a + bb * bb))
+            total += mu
+            t += mu * (red[j, b + 4] * du + red[j, b + 5] * dl + red[j, b + 6] + red[j, b + 7])
+            q += mu * (red[j, b + 8] * du + red[j, b + 9] * dl + red[j, b + 10] + red[j, b + 11])
+            c += mu * (red[j, b + 12] * du + red[j, b + 13] * dl + red[j, b + 14]
+                       + red[j, b + 15])
+        if total > 1e-200:
+            return t / total, q / total, c / total
+    return unit_forces_at(params, offset, du, dl, v)
+
+
 @njit(cache=True, error_model="numpy")
 def duty_for_thrust_path(p, thrust, v, au, al):
     """Path parameter s in [0, 1] with thrust(s*au, s*al, v) = thrust.
