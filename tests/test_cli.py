@@ -106,10 +106,25 @@ def test_demo_writes_its_outputs(tmp_path):
     assert set(s["fits"]) == {"coaxial"}
     for name in ("vehicle.yaml", "vehicle-summary.json", "noise.yaml", "demo.json",
                  "models/coaxial.json", "figures/fit-coaxial.png", "gains.yaml",
-                 "tuning-report/tuning.json", "figures/full-manoeuvre-tuned-gains.png"):
+                 "tuning-report/tuning.json", "figures/full-manoeuvre-tuned-gains.png",
+                 "verify/verify.json", "verify/comparison.png", "vehicle.calibrated.yaml",
+                 "tuning-report-calibrated/tuning.json", "gains.params", "report.html"):
         assert (tmp_path / "d" / name).exists(), name
     assert s["summary"]["battery_full"]["can_hover"]
     assert s["full_manoeuvre_ise"]["stable"] == [True, True]
+    # the calibration finds the bundled log's "true" vehicle (logs/README.md): 1.2 x inertia
+    cal = s["verify"]["calibration"]
+    assert cal["values"]["inertia_scale"] == pytest.approx(1.2, rel=0.05)
+    assert cal["cost_after"] < 0.2 * cal["cost_before"]
+    # the exported file holds the tuned gains the re-tune wrote
+    from rotortune.firmware.files import read_params
+    from rotortune.sim import load_gains
+
+    firmware, params = read_params(tmp_path / "d" / "gains.params")
+    tuned = load_gains(tmp_path / "d" / "gains.yaml")
+    assert firmware == "px4" and tuned.structure == "px4"
+    for name, value in tuned.params.items():
+        assert params[name] == pytest.approx(value, rel=1e-6), name
     assert invoke("demo", "--vehicle", "nope").exit_code == 1
 
 

@@ -22,17 +22,17 @@ CHROMIUM = Path("/usr/bin/chromium")
 
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory):
-    """A demo folder (budget 0), plus what `verify` and `export` would add beside it."""
+    """A demo folder (budget 0: it verifies and exports too), plus a verification folder
+    whose text needs escaping."""
     root = tmp_path_factory.mktemp("runs")
     r = runner.invoke(app, ["demo", "--vehicle", "falcon-v5", "--budget", "0", "--out",
                             str(root), "--json"])
     assert r.exit_code == 0, r.output
-    ver = root / "verify"
+    ver = root / "verify-by-hand"
     ver.mkdir()
     (ver / "verify.json").write_text(json.dumps(
         {"log": "logs/stand.csv", "rmse": {"pitch_deg": 1.25}, "note": "<b>&escaped</b>"}))
     shutil.copyfile(root / "figures" / "full-manoeuvre-tuned-gains.png", ver / "pitch.png")
-    (root / "gains.params").write_text("1\t1\tMC_ROLLRATE_P\t0.15\t9\n")
     return root
 
 
@@ -51,8 +51,8 @@ def test_report_sections_and_self_contained(runs, tmp_path):
     r = runner.invoke(app, ["report", str(runs), "--out", str(out), "--json"])
     assert r.exit_code == 0, r.output
     s = json.loads(r.stdout)["sections"]
-    assert s["vehicle"] and s["fits"] == 1 and s["tunings"] == 1 and s["runs"] == 1
-    assert s["verifications"] == 1 and s["params"] == 1 and s["simulations"] == 2
+    assert s["vehicle"] and s["fits"] == 1 and s["tunings"] == 2 and s["runs"] == 1
+    assert s["verifications"] == 2 and s["params"] == 1 and s["simulations"] == 2
     html = out.read_text()
     tags = _Tags()
     tags.feed(html)

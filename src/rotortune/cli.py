@@ -609,8 +609,7 @@ def demo(
     out_dir: Path = typer.Option(Path("rotortune-demo"), "--out", help="Output folder."),
     firmware: str = typer.Option("px4", help="Flight stack to tune for and export to: px4 or "
                                  "ardupilot."),
-    budget: int = typer.Option(8, min=0, max=200, help="Tuning budget (generations per stage); "
-                               "the re-tune after calibration takes half."),
+    budget: int = typer.Option(8, min=0, max=200, help="Tuning budget (generations per stage)."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON summary on stdout."),
 ) -> None:
     """Run the whole method on a bundled reference vehicle.
@@ -620,7 +619,8 @@ def demo(
     the full manoeuvre with the flight stack's stock gains, tunes in the flight stack's own
     controller structure (per axis, stand, merged), verifies against the bundled stand log
     (synthetic: a "true" vehicle that differs from the nominal one), calibrates, re-tunes the
-    calibrated vehicle, exports the parameter file and writes the HTML report.
+    calibrated vehicle (the merged refinement of the per-axis result, in the full plant),
+    exports the parameter file and writes the HTML report.
 
     Example:
 
@@ -720,13 +720,12 @@ def demo(
                      checked.calibration.to_dict())
             calibrated = load_vehicle(checked.calibration.path)
 
-            retune_budget = max(1, budget // 2) if budget else 0
-            with err.status(f"[8/{steps}] re-tuning the calibrated vehicle from the first "
-                            f"result (budget {retune_budget})"):
-                retuned = tune(calibrated, budget=retune_budget, seed=0, structure=firmware,
-                               start=tuned.controller)
+            with err.status(f"[8/{steps}] re-tuning the calibrated vehicle: merged refinement "
+                            f"of the first result (budget {budget})"):
+                retuned = tune(calibrated, stages="full", budget=budget, seed=0,
+                               structure=firmware, start=tuned.controller)
             gains_file = write_gains(retuned, calibrated, out_dir / "gains.yaml", seed=0,
-                                     budget=retune_budget, robust="cautious")
+                                     budget=budget, robust="cautious")
             run.step("re-tune", [checked.calibration.path],
                      [gains_file, *write_report(retuned, calibrated,
                                                 out_dir / "tuning-report-calibrated")])
