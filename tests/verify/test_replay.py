@@ -34,13 +34,19 @@ def test_px4_sample_attitude_setpoints_become_tables(kruk):
     assert tr.stable and tr.steps == 801
 
 
-def test_px4_log_gains_need_the_firmware_structure(kruk, tmp_path):
+def test_px4_log_flies_its_own_parameters(kruk):
+    from rotortune.dynamics.compile import gains_vector
+    from rotortune.dynamics.layout import G_OUTER, G_P
+    from rotortune.verify.replay import flown_gains
+
     log = read_log(shared_data("logs", "px4", "sample.ulg"))
-    # the log's own parameters are px4 gains: simulated only once the kernel has them
-    try:
-        verify(kruk, log, plant="full", window=(10, 11))
-    except InputError as exc:
-        assert "px4" in str(exc)
+    ctl, notes = flown_gains(kruk, log)
+    assert ctl.structure == "px4" and "px4 parameters" in notes[0]
+    g = gains_vector(ctl, kruk)  # the log's MC_ROLLRATE_P 0.14 and MC_ROLL_P 6.5 (README)
+    assert g[G_P] == pytest.approx(0.14 * ctl.params.get("MC_ROLLRATE_K", 1.0))
+    assert g[G_OUTER] == pytest.approx(6.5)
+    r = verify(kruk, log, plant="full", window=(10, 11))
+    assert r.comparison.stable and "gains from the log's px4 parameters" in r.notes
 
 
 def test_ardupilot_truncated_log_replays(kruk):

@@ -250,26 +250,20 @@ def _state0(log: Log, t: float, measured: dict, rate: dict) -> np.ndarray:
 def flown_gains(vehicle: Vehicle, log: Log, gains=None) -> tuple[object, tuple]:
     """The gains the vehicle flew, and a note saying where they came from.
 
-    `gains` (a gains file, Controller or vector) wins; else the log's own parameters through
-    ``rotortune.firmware.params_from_log`` when that exists and the log carries parameters
-    (a px4/ardupilot `Controller`); else the vehicle file's controller section.
+    `gains` (a gains file, Controller or vector) wins; else the log's own parameters (a PX4
+    or ArduPilot log: that firmware's structure with them, `rotortune.firmware.params_from_log`);
+    else the vehicle file's controller section.
     """
+    from ..firmware import params_from_log
+
     if gains is not None:
         return gains, (f"gains from {gains}" if isinstance(gains, (str, Path))
                        else "gains as given",)
     if log.parameters:
-        try:
-            from ..firmware import params_from_log  # built by the firmware-structure work
-        except ImportError:
-            note = (f"the log carries {len(log.parameters)} firmware parameters but "
-                    "rotortune.firmware (params_from_log) is not available yet: using the "
-                    "vehicle file's controller")
-        else:
-            structure, params = params_from_log(log)
-            return (Controller(structure=structure, params=params),
-                    (f"gains from the log's {structure} parameters",))
-    else:
-        note = "gains from the vehicle file's controller section"
+        structure, params = params_from_log(log)
+        return (Controller(structure=structure, params=params),
+                (f"gains from the log's {structure} parameters",))
+    note = "gains from the vehicle file's controller section"
     if vehicle.spec.controller is None:
         raise InputError("no gains: the vehicle file has no controller section and the log "
                          "gives none; give --gains", file=vehicle.path, field="controller")
