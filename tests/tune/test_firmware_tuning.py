@@ -1,0 +1,58 @@
+"""Tuning in the PX4 and ArduPilot structures: firmware parameters out, within their documented
+ranges, better than the firmware's stock gains on the stage's run, and exportable."""
+from __future__ import annotations
+
+import pytest
+from typer.testing import CliRunner
+
+from rotortune.cli import app
+from rotortune.firmware.files import read_params
+from rotortune.firmware.params import check
+from rotortune.sim import load_gains
+from rotortune.tune.procedure import tune
+from rotortune.vehicle import load_vehicle
+
+
+def test_px4_roll_tuning_gives_px4_parameters():
+    falcon = load_vehicle("falcon-v5")
+    r = tune(falcon, structure="px4", stages="axis", loops=("roll",), budget=2, seed=0)
+    assert r.controller.structure == "px4"
+    params = r.controller.params
+    assert {"MC_ROLL_P", "MC_ROLLRATE_P", "MC_ROLLRATE_I", "MC_ROLLRATE_D"} <= set(params)
+    check("px4", params)  # raises when a value is outside its documented range
+    for s in r.stages:
+        assert s.stable_everywhere and s.cost <= s.cost_start
+    assert r.margins["roll"]["inner"]["ok"] and r.margins["roll"]["outer"]["ok"]
+
+
+def test_ardupilot_vertical_tunes_the_acceleration_loop_without_margins():
+    kruk = load_vehicle("kruk")
+    r = tune(kruk, structure="ardupilot", stages="axis", loops=("vertical",), budget=1, seed=0)
+    params = r.controller.params
+    assert {"PSC_POSZ_P", "PSC_VELZ_P", "PSC_ACCZ_P", "PSC_ACCZ_I"} <= set(params)
+    check("ardupilot", params)
+    assert "vertical" not in r.margins
+    assert any("not linearised" in n for n in r.notes)
+    assert r.stages[0].ise["vertical"] <= r.stages[0].ise_start["vertical"] * 1.001
+
+
+@pytest.mark.parametrize("firmware, suffix", [("px4", ".params"), ("ardupilot", ".param")])
+def test_tune_then_export_through_the_command_line(tmp_path, firmware, suffix):
+    runner = CliRunner()
+    gains = tmp_path / f"{firmware}.yaml"
+    r = runner.invoke(app, ["tune", "kruk", "--structure", firmware, "--stage", "axis",
+                            "--axis", "yaw", "--budget", "0", "--out", str(gains)])
+    assert r.exit_code == 0, r.output
+    r = runner.invoke(app, ["export", str(gains), "--format", firmware, "--vehicle", "kruk"])
+    assert r.exit_code == 0, r.output
+    fw, params = read_params(gains.with_suffix(suffix))
+    assert fw == firmware
+    for name, value in load_gains(gains).params.items():
+        assert params[name] == pytest.approx(value, rel=1e-6), name
+    if firmware == "ardupilot":  # Kruk is no standard frame: scripting matrix and its script
+        assert params["FRAME_CLASS"] == 15
+        assert (tmp_path / f"{firmware}-motors.lua").exists()
+    # the other firmware's structure is refused with one message
+    other = "ardupilot" if firmware == "px4" else "px4"
+    r = runner.invoke(app, ["export", str(gains), "--format", other, "--vehicle", "kruk"])
+    assert r.exit_code == 1 and "export them with --format" in r.output
