@@ -134,3 +134,18 @@ def test_stand_refuses_a_scenario_on_another_axis():
     with pytest.raises(InputError, match="stand turns about pitch"):
         simulate("kruk", "roll-step", plant="stand")
     assert simulate("kruk", "pitch-doublet", plant="stand").plant == "stand-pitch"
+
+
+def test_gains_from_a_firmware_parameter_file(tmp_path):
+    from rotortune.dynamics.layout import G_OUTER, G_P, N_GAIN
+    from rotortune.firmware.files import write_params
+
+    path = write_params(tmp_path / "flown.params", "px4",
+                        {"MC_PITCHRATE_P": 0.11, "MC_PITCHRATE_K": 2.0, "MC_PITCH_P": 5.5})
+    ctl = load_gains(path)
+    assert ctl.structure == "px4"
+    vehicle = load_vehicle("kruk")
+    g = gains_vector(ctl, vehicle)
+    assert g[N_GAIN + G_P] == pytest.approx(0.22) and g[N_GAIN + G_OUTER] == pytest.approx(5.5)
+    tr = simulate(vehicle, "pitch-doublet", path, seed=0)
+    assert tr.stable

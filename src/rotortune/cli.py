@@ -402,8 +402,10 @@ def sim(
     vehicle: str = typer.Argument(..., help="vehicle.yaml, or a bundled name: kruk, falcon-v5."),
     scenario: str = typer.Option(..., help="Builtin scenario (roll-step, pitch-doublet, "
                                  "yaw-step, climb-step, full-manoeuvre) or a scenario file."),
-    gains: Optional[Path] = typer.Option(None, help="Gains file (a 'controller:' section); "
-                                         "default the vehicle file's."),
+    gains: Optional[Path] = typer.Option(None, help="Gains file (a 'controller:' section), "
+                                         "or the gains a vehicle flew: a PX4/ArduPilot "
+                                         ".params/.param file or a .ulg/.bin log; default "
+                                         "the vehicle file's."),
     plant: Optional[Plant] = typer.Option(None, help="Plant; default the scenario's, else axis."),
     axis: Optional[str] = typer.Option(None, help="Axis of the axis plant: roll, pitch, yaw, "
                                        "vertical; default the scenario's."),

@@ -94,13 +94,23 @@ def resolve_gains(vehicle: Vehicle, gains) -> np.ndarray:
     return g
 
 
+PARAMETER_SUFFIXES = (".params", ".param", ".parm", ".ulg", ".bin")
+
+
 def load_gains(path: str | Path) -> Controller:
-    """Read a gains file: a YAML mapping with a ``controller`` section as in vehicle files."""
+    """Read a gains file: a YAML mapping with a ``controller`` section as in vehicle files,
+    or the gains a vehicle flew: a PX4/ArduPilot parameter file (``.params``, ``.param``) or
+    the parameters in a log (``.ulg``, ``.bin``), in that firmware's structure."""
     from pydantic import ValidationError
 
     from ._yaml import _field_path, _line_of, _message, read_yaml
 
     path = Path(path)
+    if path.suffix.lower() in PARAMETER_SUFFIXES:
+        from .firmware.files import read_params
+
+        firmware, params = read_params(path)
+        return Controller(structure=firmware, params=params)
     doc, root = read_yaml(path, "gains file not found")
     if not isinstance(doc, dict) or "controller" not in doc:
         raise InputError("expected a mapping with a 'controller' section", file=path)
