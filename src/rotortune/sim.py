@@ -50,17 +50,24 @@ def plant_arrays(cv: CompiledVehicle) -> tuple:
             cv.ap_factors)
 
 
+def stand_axis(vehicle: Vehicle, axis: str | None = None) -> str:
+    """The axis the vehicle's stand turns about; an error without a stand section or when
+    `axis` names another."""
+    if vehicle.spec.stand is None:
+        raise InputError("the stand plant needs a 'stand' section in the vehicle file",
+                         file=vehicle.path, field="stand")
+    turns = vehicle.spec.stand.axis
+    if axis not in (None, turns):
+        raise InputError(f"the stand turns about {turns}, not {axis}", field="--axis")
+    return turns
+
+
 def resolve_plant(vehicle: Vehicle, plant: str, axis: str | None, scenario: Scenario) -> str:
     """The kernel plant name for (plant, axis): roll/pitch/yaw/vertical, stand-*, full."""
     if plant == "full":
         return "full"
     if plant == "stand":
-        if vehicle.spec.stand is None:
-            raise InputError("the stand plant needs a 'stand' section in the vehicle file",
-                             file=vehicle.path, field="stand")
-        turns = vehicle.spec.stand.axis
-        if axis not in (None, turns):
-            raise InputError(f"the stand turns about {turns}, not {axis}", field="--axis")
+        turns = stand_axis(vehicle, axis)
         moved = [c for c, spec in scenario.signals.items() if c != turns]
         if moved and turns not in scenario.signals:
             raise InputError(f"scenario '{scenario.name}' moves {', '.join(moved)} but the "

@@ -387,8 +387,6 @@ def write_vehicle_with_noise(source: str | Path, out: str | Path,
     """
     import os
 
-    from ._files import write_text_atomic
-
     src = resolve_vehicle_path(source)
     out = Path(out)
     if out.resolve() == src.resolve():
@@ -403,6 +401,14 @@ def write_vehicle_with_noise(source: str | Path, out: str | Path,
     sensors["noise"] = {**(sensors.get("noise") or {}), **{k: float(v) for k, v in noise.items()}}
     text = (f"# {doc.get('name', 'vehicle')}: copy of {src.name} with sensors.noise from the "
             "bench (rotortune bench noise)\n" + yaml.safe_dump(doc, sort_keys=False))
+    return write_vehicle_text(out, text)
+
+
+def write_vehicle_text(out: Path, text: str) -> Path:
+    """Write a vehicle file atomically, only once `text` loads as a valid vehicle where it
+    will stand (relative model paths resolve from `out`'s folder)."""
+    from ._files import write_text_atomic
+
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_name(f".{out.name}.check.yaml")
     try:

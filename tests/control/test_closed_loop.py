@@ -12,7 +12,7 @@ import control as ct
 import numpy as np
 import pytest
 
-from cases import quad_x_doc, square_law_single, write_vehicle
+from cases import python_control_cascade, quad_x_doc, square_law_single, write_vehicle
 from rotortune.dynamics.compile import SimOptions
 from rotortune.sim import simulate
 from rotortune.vehicle import Controller, load_vehicle
@@ -21,23 +21,11 @@ DT = 1 / 400.0
 
 
 def python_control_step(inertia, kth, kp, ki, kd, fc, n):
-    plant = ct.c2d(ct.ss([[0, 1], [0, 0]], [[0], [1 / inertia]], np.eye(2), 0), DT, "zoh")
-    plant = ct.ss(plant.A, plant.B, plant.C, plant.D, DT, inputs="u",
-                  outputs=["theta", "omega"])
     z = ct.tf([1, 0], [1], DT)
     alpha = DT / (DT + 1 / (2 * np.pi * fc))
     pi = kp + ki * DT * z / (z - 1)                     # I_k = I_(k-1) + Ki dt e_k
     d = -kd * alpha * (z - 1) / (DT * (z - (1 - alpha)))  # on the measured rate
-    # u = PI (kth (r - theta) - omega) + D omega
-    c_r = ct.tf2ss(ct.minreal(pi * kth, verbose=False))
-    c_w = ct.tf2ss(ct.minreal(-pi + d, verbose=False))
-    c_r = ct.ss(c_r.A, c_r.B, c_r.C, c_r.D, DT, inputs="e_theta", outputs="u_r")
-    c_w = ct.ss(c_w.A, c_w.B, c_w.C, c_w.D, DT, inputs="omega", outputs="u_w")
-    err = ct.summing_junction(inputs=["r", "-theta"], output="e_theta", dt=DT)
-    add = ct.summing_junction(inputs=["u_r", "u_w"], output="u", dt=DT)
-    loop = ct.interconnect([plant, c_r, c_w, err, add], inputs="r", outputs="theta", dt=DT)
-    t = np.arange(n) * DT
-    return ct.forced_response(loop, t, np.full(n, 0.1)).outputs
+    return python_control_cascade(1 / inertia, kth, pi, d, DT, n, 0.1)
 
 
 @pytest.mark.parametrize("kth, kp, ki, kd, fc", [(6.0, 0.4, 0.3, 0.01, 40.0),

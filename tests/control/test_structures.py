@@ -14,7 +14,7 @@ import control as ct
 import numpy as np
 import pytest
 
-from cases import quad_x_doc, square_law_single, write_vehicle
+from cases import python_control_cascade, quad_x_doc, square_law_single, write_vehicle
 from rotortune.control import ardupilot, px4
 from rotortune.control.structures import firmware_gains, firmware_params, output_scale
 from rotortune.dynamics.compile import SimOptions, gains_vector
@@ -142,23 +142,13 @@ def test_parameters_round_trip_through_the_gains_vector():
 
 
 def _python_control_px4_step(inertia, k_torque, kth, kp, ki, kd, fc, n, step):
-    plant = ct.c2d(ct.ss([[0, 1], [0, 0]], [[0], [k_torque / inertia]], np.eye(2), 0), DT, "zoh")
-    plant = ct.ss(plant.A, plant.B, plant.C, plant.D, DT, inputs="u",
-                  outputs=["theta", "omega"])
     z = ct.tf([1, 0], [1], DT)
     c = np.zeros(5)
     butterworth2(DT, fc, c)
     biquad = ct.tf([c[0], c[1], c[2]], [1, c[3], c[4]], DT)
     pi = kp + ki * DT / (z - 1)                  # the output uses last period's integrator
     d = -kd * biquad * (z - 1) / (DT * z)        # on the measured rate
-    c_r = ct.tf2ss(ct.minreal(pi * kth, verbose=False))
-    c_w = ct.tf2ss(ct.minreal(-pi + d, verbose=False))
-    c_r = ct.ss(c_r.A, c_r.B, c_r.C, c_r.D, DT, inputs="e_theta", outputs="u_r")
-    c_w = ct.ss(c_w.A, c_w.B, c_w.C, c_w.D, DT, inputs="omega", outputs="u_w")
-    err = ct.summing_junction(inputs=["r", "-theta"], output="e_theta", dt=DT)
-    add = ct.summing_junction(inputs=["u_r", "u_w"], output="u", dt=DT)
-    loop = ct.interconnect([plant, c_r, c_w, err, add], inputs="r", outputs="theta", dt=DT)
-    return ct.forced_response(loop, np.arange(n) * DT, np.full(n, step)).outputs
+    return python_control_cascade(k_torque / inertia, kth, pi, d, DT, n, step)
 
 
 @pytest.mark.parametrize("kth, kp, ki, kd, fc", [(6.5, 0.15, 0.2, 0.003, 30.0),

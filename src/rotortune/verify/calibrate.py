@@ -18,12 +18,13 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from .._files import write_text_atomic
-from ..dynamics.compile import (O_COULOMB, O_FALL, O_GYRO_HZ, O_INERTIA_SCALE, O_LAG, O_RISE,
-                                O_VISCOUS, SimOptions)
+from ..dynamics.compile import SimOptions
+from ..dynamics.layout import (O_COULOMB, O_FALL, O_GYRO_HZ, O_INERTIA_SCALE, O_LAG, O_RISE,
+                               O_VISCOUS)
 from ..errors import InputError
 from ..logs import Log
-from ..vehicle import Inertia, MotorLag, SensorNoise, Vehicle, load_vehicle, resolve_vehicle_path
+from ..vehicle import (Inertia, MotorLag, SensorNoise, Vehicle, load_vehicle,
+                       resolve_vehicle_path, write_vehicle_text)
 from .compare import Comparison, compare
 from .replay import Replay, prepare, replay_scenario, run_replay, simulated_response
 
@@ -418,11 +419,4 @@ def write_calibrated(source: Vehicle, new: Vehicle, params, values: dict, replay
             f"# calibrated: {', '.join(what) or 'nothing'}; from the log {replay.source.name} "
             f"({replay.t0_s:.3f}-{end:.3f} s, {replay.plant} plant)\n"
             f"# log sha256: {replay.sha256}\n" + yaml.safe_dump(doc, sort_keys=False))
-    out.parent.mkdir(parents=True, exist_ok=True)
-    check = out.with_name(f".{out.name}.check.yaml")
-    try:
-        check.write_text(text, encoding="utf-8")
-        load_vehicle(check)
-    finally:
-        check.unlink(missing_ok=True)
-    return write_text_atomic(out, text)
+    return write_vehicle_text(out, text)

@@ -20,7 +20,7 @@ from ..logs.log import AXIS_PAIRS
 from ..runs import sha256
 from ..signals import Scenario
 from ..sim import (REFERENCE, Trajectory, compiled, noise_draws, noise_sd, resolve_gains,
-                   resolve_plant, run_trajectory)
+                   resolve_plant, run_trajectory, stand_axis)
 from ..vehicle import Controller, Vehicle
 
 #: axis -> the reference channel of its setpoint, and the file unit of its table
@@ -138,13 +138,7 @@ def replay_scenario(log: Log, vehicle: Vehicle, *, plant: str = "stand",
         raise InputError("the log is empty: no samples in any stream", file=log.source)
     notes = []
     if plant == "stand":
-        if vehicle.spec.stand is None:
-            raise InputError("the stand plant needs a 'stand' section in the vehicle file",
-                             file=vehicle.path, field="stand")
-        turns = vehicle.spec.stand.axis
-        if axis not in (None, turns):
-            raise InputError(f"the stand turns about {turns}, not {axis}", field="--axis")
-        axes = (turns,)
+        axes = (stand_axis(vehicle, axis),)
     else:
         if axis is not None:
             _pair(log, axis)
