@@ -104,7 +104,7 @@ def build_inverse_tables(models, voltage_range_v: tuple[float, float],
     return InverseTables(volts, tmax, single, coax, qrange, base)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _volt_index(volts, v):
     n = volts.shape[0]
     x = (v - volts[0]) / (volts[n - 1] - volts[0]) * (n - 1)
@@ -120,7 +120,7 @@ def unit_thrust_max(volts, tmax, j, v):
     return tmax[j, i] * (1 - f) + tmax[j, i + 1] * f
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _thrust_node(t, tm):
     u = np.sqrt(min(max(t / tm, 0.0), 1.0)) if tm > 0 else 0.0
     x = u * (N_THRUST - 1)
@@ -128,32 +128,32 @@ def _thrust_node(t, tm):
     return k, x - k
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _single_at(table, j, i, f, k, g):
     lo = table[j, i, k] * (1 - g) + table[j, i, k + 1] * g
     hi = table[j, i + 1, k] * (1 - g) + table[j, i + 1, k + 1] * g
     return lo * (1 - f) + hi * f
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _range_at(qrange, j, i, f, k, g, side):
     lo = qrange[j, i, k, side] * (1 - g) + qrange[j, i, k + 1, side] * g
     hi = qrange[j, i + 1, k, side] * (1 - g) + qrange[j, i + 1, k + 1, side] * g
     return lo * (1 - f) + hi * f
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _coax_pair(table, j, i, f, k, g, n, h):
     """(upper, lower) duty read at once: both sides share every interpolation weight."""
     w00, w01, w10, w11 = (1 - g) * (1 - h), (1 - g) * h, g * (1 - h), g * h
     up = lo = 0.0
-    for ii, wv in ((i, 1.0 - f), (i + 1, f)):
-        a = table[j, ii, k, n]
-        b = table[j, ii, k, n + 1]
-        c = table[j, ii, k + 1, n]
-        d = table[j, ii, k + 1, n + 1]
-        up += wv * (w00 * a[0] + w01 * b[0] + w10 * c[0] + w11 * d[0])
-        lo += wv * (w00 * a[1] + w01 * b[1] + w10 * c[1] + w11 * d[1])
+    for s in range(2):  # scalar reads: no array views (each would be reference-counted)
+        ii = i + s
+        wv = 1.0 - f if s == 0 else f
+        up += wv * (w00 * table[j, ii, k, n, 0] + w01 * table[j, ii, k, n + 1, 0]
+                    + w10 * table[j, ii, k + 1, n, 0] + w11 * table[j, ii, k + 1, n + 1, 0])
+        lo += wv * (w00 * table[j, ii, k, n, 1] + w01 * table[j, ii, k, n + 1, 1]
+                    + w10 * table[j, ii, k + 1, n, 1] + w11 * table[j, ii, k + 1, n + 1, 1])
     return up, lo
 
 
@@ -193,7 +193,7 @@ def _torque_node(torque, lo, hi):
     return n, x - n
 
 
-_torque_node = njit(cache=True, error_model="numpy")(_torque_node)
+_torque_node = njit(cache=True, error_model="numpy", inline="always")(_torque_node)
 
 
 @njit(cache=True, error_model="numpy")
@@ -210,7 +210,7 @@ def coax_duty(volts, tmax, qrange, table, j, thrust, torque, v):
     return _coax_at(table, j, i, f, k, g, n, h, 0), _coax_at(table, j, i, f, k, g, n, h, 1)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def _collective_interval(pinv, act_unit, act_torque, tmax_now, demand, alpha):
     """Collective thrusts that keep every thrust actuator in [0, max] with the attitude
     demand scaled by alpha; empty (lo > hi) when there is none."""
@@ -229,7 +229,7 @@ def _collective_interval(pinv, act_unit, act_torque, tmax_now, demand, alpha):
     return lo, hi
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def allocate(pinv, act_unit, act_torque, tmax_now, demand, out):
     """Actuator values for a demand [L, M, N, T], attitude before collective.
 
@@ -274,7 +274,7 @@ def allocate(pinv, act_unit, act_torque, tmax_now, demand, out):
     return saturated
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def mix(pinv, act_unit, act_torque, umotors, ucoax, volts, tmax, single_tab, coax_tab, qrange,
         coax_base, demand, voltage, tmax_now, act, thrust, duty):
     """Demand [L, M, N, T] at `voltage` to the duty of every motor; returns 1 if saturated.

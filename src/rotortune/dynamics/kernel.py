@@ -281,6 +281,7 @@ def run(plant_arrays, gains, options, reference, noise, noise_sd, state0, duty_i
     thrust = np.zeros(n_units)
     meas = np.zeros(N_CHANNELS)
     last = np.zeros(N_CHANNELS)
+    use = np.zeros(N_CHANNELS)
     true = np.zeros(N_CHANNELS)
     k1 = np.zeros(9)
     k2 = np.zeros(9)
@@ -321,9 +322,10 @@ def run(plant_arrays, gains, options, reference, noise, noise_sd, state0, duty_i
             gyro[c] = meas[3 + c] if first else gyro[c] + alpha_g * (meas[3 + c] - gyro[c])
             meas[3 + c] = gyro[c]
         acc_meas = acc_up + noise_sd[8] * noise[k, 8]
-        use = meas
-        if options[O_DELAY] > 0.0 and not first:
-            use = last
+        # the values the controller uses (copied: an aliased array is reference-counted)
+        delayed = options[O_DELAY] > 0.0 and not first
+        for c in range(N_CHANNELS):
+            use[c] = last[c] if delayed else meas[c]
         # ---------------------------------------------------------------- controller
         saved_integ[:] = integ
         for lp in range(4):
@@ -494,10 +496,10 @@ def run(plant_arrays, gains, options, reference, noise, noise_sd, state0, duty_i
                 for j in range(n_units):
                     du = d_act[umotors[j, 0]]
                     dl = d_act[umotors[j, 1]] if ucoax[j] == 1 else 0.0
+                    t = np.nan
                     if fixed_v:
-                        t, q, i_a = unit_forces_reduced(reduced, j, uparams, uoff[j], du, dl,
-                                                        voltage)
-                    else:
+                        t, q, i_a = unit_forces_reduced(reduced, j, du, dl)
+                    if t != t:  # varying voltage, or the reduced form defers (NaN)
                         t, q, i_a = unit_forces_at(uparams, uoff[j], du, dl, voltage)
                     if record_full and sub == 0:
                         rec_thrust[k, j] = t

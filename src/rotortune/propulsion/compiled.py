@@ -236,11 +236,13 @@ def reduce_at_voltage(params, offsets, v):
     return red
 
 
-@njit(cache=True, error_model="numpy")
-def unit_forces_reduced(red, j, params, offset, du, dl, v):
-    """`unit_forces_at` of unit j from its row of `reduce_at_voltage(params, ..., v)` (to
-    rounding), with the voltage terms evaluated once; the full evaluation where every
-    Takagi-Sugeno membership underflows."""
+@njit(cache=True, error_model="numpy", inline="always")
+def unit_forces_reduced(red, j, du, dl):
+    """`unit_forces_at` of unit j from its row of `reduce_at_voltage` (the same values to
+    rounding), with the voltage terms evaluated once; (nan, nan, nan) where the full
+    evaluation is needed instead (a unit kept whole, or every Takagi-Sugeno membership
+    underflowing). Calls nothing and is inlined: kernels call it in their inner loop, and a
+    call with array arguments costs more than the evaluation (reference counting)."""
     kind = red[j, 0]
     if kind == 0.0:
         t = q = c = 0.0
@@ -264,7 +266,7 @@ def unit_forces_reduced(red, j, params, offset, du, dl, v):
                        + red[j, b + 15])
         if total > 1e-200:
             return t / total, q / total, c / total
-    return unit_forces_at(params, offset, du, dl, v)
+    return np.nan, np.nan, np.nan
 
 
 @njit(cache=True, error_model="numpy")
