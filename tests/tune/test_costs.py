@@ -59,3 +59,18 @@ def test_diverged_runs_cost_infinity_and_batches_vectorise():
     assert np.isinf(j[2]) and j[0] < j[1]
     assert j[0] == pytest.approx(costs.ise(r, y, DT)[0] / (np.sum(r ** 2) * DT))
     assert costs.settling_time(r, np.zeros_like(y), DT)[0] == np.inf  # never settles
+
+
+def test_run_terms_are_counted_once_per_run():
+    """Noise, saturation and effort belong to the run: the composite of one axis is its
+    tracking terms plus `run_terms`, and the merged stage adds them once, not per axis."""
+    r, y = step_and_first_order()
+    w = costs.CostWeights(overshoot=0.05, command_noise=50.0, saturation=0.1, effort=0.2)
+    kw = {"effort": np.array([3.0]), "command_noise": np.array([0.4]),
+          "saturated_steps": np.array([30])}
+    n = len(r)
+    j = costs.composite(r, y, DT, steps=None, n_motors=4, weights=w, **kw)[0]
+    tracking = costs.ise(r, y, DT)[0] / (np.sum(r ** 2) * DT) + 0.05 * costs.overshoot(r, y, DT)[0]
+    run = costs.run_terms(n, 4, weights=w, **kw)[0]
+    assert run == pytest.approx(50 * 0.4 / (4 * n) + 0.1 * 30 / n + 0.2 * 3.0 / (4 * n))
+    assert j == pytest.approx(tracking + run)

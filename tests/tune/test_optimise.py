@@ -65,3 +65,22 @@ def test_robust_aggregation_worst_case_or_quantile():
     np.testing.assert_array_equal(worst, [10.0, 2.0, np.inf])  # unstable anywhere: inf
     q = StageEvaluator.aggregate(SimpleNamespace(quantile=0.5), m)
     np.testing.assert_array_equal(q, [2.5, 2.0, np.inf])  # a quantile never hides instability
+
+
+def test_tracking_constraint_ranks_worse_tracking_below_the_start(linear_axis):
+    """A candidate that tracks worse than the start on the nominal run costs more than any
+    that does not; the start itself and better-tracking candidates are not penalised."""
+    from rotortune.tune.procedure import TRACKING_PENALTY
+
+    ev, stage = linear_axis
+    start = np.array([[8 * ev.vehicle.inertia[0, 0], 0.0]])
+    free = ev(start)[0]
+    ev.ise_limit = {"roll": ev.score(stage.to_gains(start, ev.base))[0]["ise"]["roll"]}
+    try:
+        assert ev(start)[0] == free  # the start keeps within its own limit
+        slow, fast = np.array([[3 * ev.vehicle.inertia[0, 0], 0.0]]), 2 * start
+        assert ev(slow)[0] >= TRACKING_PENALTY > ev(fast)[0]
+        slower = np.array([[2 * ev.vehicle.inertia[0, 0], 0.0]])
+        assert ev(slower)[0] > ev(slow)[0]  # the further beyond, the costlier
+    finally:
+        ev.ise_limit = {}

@@ -25,15 +25,17 @@ def test_tuned_gains_are_stable_everywhere_and_beat_the_defaults(tuned):
     merged = next(c for c in result.comparison if c["stage"] == "merged")
     # the result against the vehicle file's gains on the merged run (the tuning's objective)
     assert merged["worst_cost_tuned"] < merged["worst_cost_start"]
+    assert set(merged["ise_tuned"]) == {"roll", "pitch", "yaw", "vertical"}
+    # the acceptance check: on every stage's run, the merged full manoeuvre included, the
+    # tuned gains are stable on every variation and track better than the vehicle file's
+    # on every axis (nominal ISE: the tracking constraint; yaw included)
     for c in result.comparison:
-        assert c["stable_tuned"]
-        for axis in ("roll", "pitch", "vertical"):
+        assert c["stable_start"] and c["stable_tuned"], c["stage"]
+        for axis in c["ise_tuned"]:
+            assert c["ise_tuned"][axis] < c["ise_start"][axis], (c["stage"], axis)
+        for axis in ("roll", "pitch", "vertical"):  # and, with room to spare, the worst case
             if axis in c["ise_tuned"]:
-                assert c["ise_tuned"][axis] < c["ise_start"][axis], (c["stage"], axis)
                 assert c["worst_ise_tuned"][axis] < c["worst_ise_start"][axis], (c["stage"], axis)
-        if "yaw" in c["ise_tuned"]:  # yaw: better tracking, or (Kruk) far quieter motors
-            assert (c["ise_tuned"]["yaw"] < c["ise_start"]["yaw"]
-                    or c["command_noise_tuned"] < c["command_noise_start"]), c["stage"]
     for loop, m in result.margins.items():
         assert m["inner"]["ok"] and m["outer"]["ok"], loop
     assert result.stand is not None and result.stand["stable"]
@@ -85,3 +87,22 @@ def test_a_new_vehicle_without_gains_stand_or_lag(tmp_path):
     assert r.stand is None and len(r.stages) == 9
     assert all(s.stable_everywhere and s.cost < s.cost_start for s in r.stages)
     assert simulate(v, "full-manoeuvre", r.gains).stable
+
+
+def test_merged_stage_counts_the_motor_noise_once():
+    """The merged run scores four axes but has one set of motor commands: its noise term
+    weighs as in an axis stage, once, not once per scored axis."""
+    from rotortune.tune.costs import CostWeights
+    from rotortune.tune.procedure import StageEvaluator, merged_stage, starting_gains
+    from rotortune.tune.robust import robust_set
+
+    v = load_vehicle("falcon-v5")
+    g = starting_gains(v)
+    stage = merged_stage(g)
+    quiet, noisy = (StageEvaluator(v, stage, g, robust_set("nominal"),
+                                   weights=CostWeights(command_noise=w)) for w in (0.0, 50.0))
+    _, out = noisy.simulate(g[None])
+    noise = out[3][0, 0] / (len(noisy.reference) * noisy.cv.n_motors)
+    assert noise > 0
+    assert noisy.cost_matrix(g[None])[0, 0] - quiet.cost_matrix(g[None])[0, 0] == \
+        pytest.approx(50.0 * noise)

@@ -116,10 +116,19 @@ def composite(r, y, dt, *, steps, n_motors: int, effort, command_noise, saturate
     n = y.shape[1]
     energy = max(float(np.sum((r - r[0]) ** 2) * dt), 1e-12)
     j = ise(r, y, dt, steps) / energy + weights.overshoot * overshoot(r, y, dt, steps)
-    j = j + weights.command_noise * np.asarray(command_noise) / (n * n_motors)
-    j = j + weights.saturation * np.asarray(saturated_steps) / n
-    j = j + weights.effort * np.asarray(effort) / (n * n_motors)
+    j = j + run_terms(n, n_motors, effort=effort, command_noise=command_noise,
+                      saturated_steps=saturated_steps, weights=weights)
     return np.where(np.isfinite(j), j, UNSTABLE)
+
+
+def run_terms(n: int, n_motors: int, *, effort, command_noise, saturated_steps,
+              weights: CostWeights = CostWeights()) -> np.ndarray:
+    """The composite's terms that belong to the whole run rather than to one tracked axis:
+    motor-command noise, time in saturation and effort, for a run of `n` steps. A run that
+    scores several axes (the merged stage) counts them once."""
+    return (weights.command_noise * np.asarray(command_noise, dtype=float) / (n * n_motors)
+            + weights.saturation * np.asarray(saturated_steps, dtype=float) / n
+            + weights.effort * np.asarray(effort, dtype=float) / (n * n_motors))
 
 
 def report(r, y, dt) -> dict:

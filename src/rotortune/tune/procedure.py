@@ -9,6 +9,9 @@
    (default x1.2), refining per-loop scale factors of the per-axis gains.
 Every candidate is scored over the robust set by its worst case, plus a penalty when its
 linearised loop misses GM >= 6 dB or PM >= 45 deg; the margins of the result are reported.
+No stage hands back gains whose nominal ISE on a scored axis is worse than that of the gains
+the tuning started from (the tracking constraint, `_ise_limit`), unless the start is unstable
+on the robust set or misses the margins.
 """
 from __future__ import annotations
 
@@ -33,6 +36,10 @@ from .optimise import search
 from .robust import Perturbation, perturb, robust_set
 
 MARGIN_PENALTY = 2.0
+# Above any cost a candidate that tracks as well as the start can have (composite costs are
+# of order 1, the margin penalty at most 4): the tracking constraint ranks every candidate
+# that tracks worse than the start below every one that does not.
+TRACKING_PENALTY = 100.0
 # Short tuning manoeuvres cannot reward the integrator's rejection of steady disturbances
 # (asymmetry, battery sag, wind), so it is kept at no less than this share of its start.
 _I_FLOOR = 0.5
@@ -192,9 +199,11 @@ class StageEvaluator:
     def __init__(self, vehicle: Vehicle, stage: Stage, base: np.ndarray,
                  perturbations: list[Perturbation], *, seed: int = 0,
                  weights: costs.CostWeights = costs.CostWeights(), options: SimOptions | None = None,
-                 quantile: float = 1.0, margins: bool = True):
+                 quantile: float = 1.0, margins: bool = True, ise_limit: dict | None = None):
         self.vehicle, self.stage, self.base, self.weights = vehicle, stage, base, weights
         self.margins = margins
+        # nominal ISE per scored axis a candidate must not exceed (see `tracking_penalty`)
+        self.ise_limit = dict(ise_limit or {})
         self.quantile = quantile
         cv = compiled(vehicle)
         self.cv = cv
@@ -233,42 +242,61 @@ class StageEvaluator:
 
     def cost_matrix(self, gains: np.ndarray) -> np.ndarray:
         """Composite cost of every candidate on every variation, (c, v)."""
-        return self._costs(*self.simulate(gains))
+        return self._costs(*self.simulate(gains))[0]
 
     def score(self, gains: np.ndarray) -> list[dict]:
         """Per candidate, from one simulation: the cost on every variation, the ISE per
         scored axis on the nominal variation and the worst over the set (inf when
         unstable), and the nominal mean squared change of the motor commands."""
         true, out = self.simulate(gains)
-        steps, stable, _, noise, _ = out
-        mats = self._costs(true, out)
-        scores = []
-        for c in range(len(gains)):
-            ise = {}
-            for axis in self.stage.axes:
-                rc, oc, sign = _response_columns(axis, self.stage.inner_only)
-                ise[axis] = [float(costs.ise(self.reference[:, rc], sign * true[c, j, :, oc],
-                                             self.dt, steps[c, j])[0])
-                             if stable[c, j] else float("inf") for j in range(true.shape[1])]
-            scores.append({"cost": mats[c], "ise": {a: v[0] for a, v in ise.items()},
-                           "worst_ise": {a: max(v) for a, v in ise.items()},
-                           "command_noise": float(noise[c, 0] / (len(self.reference)
-                                                                 * self.cv.n_motors))})
-        return scores
+        noise = out[3]
+        mats, ise = self._costs(true, out)
+        return [{"cost": mats[c], "ise": {a: float(v[c, 0]) for a, v in ise.items()},
+                 "worst_ise": {a: float(v[c].max()) for a, v in ise.items()},
+                 "command_noise": float(noise[c, 0] / (len(self.reference) * self.cv.n_motors))}
+                for c in range(len(gains))]
 
-    def _costs(self, true, out) -> np.ndarray:
+    def _costs(self, true, out) -> tuple[np.ndarray, dict]:
+        """(composite cost (c, v), ISE per scored axis (c, v), inf where unstable). The
+        tracking terms are summed over the scored axes; the run's motor-command noise,
+        saturation and effort are counted once per run, however many axes it scores (one
+        loop's noise weighs the same in its axis stage and in the merged run)."""
         steps, stable, eff, noise, sat = out
-        total = np.zeros(steps.shape)
+        c, v = steps.shape
+        total = np.zeros((c, v))
+        ise = {}
+        zero = np.zeros(c)
         for axis in self.stage.axes:
             rc, oc, sign = _response_columns(axis, self.stage.inner_only)
             r = self.reference[:, rc]
-            for j in range(len(self.options_v)):
+            ise[axis] = np.zeros((c, v))
+            for j in range(v):
+                y = sign * true[:, j, :, oc]
+                ise[axis][:, j] = costs.ise(r, y, self.dt, steps[:, j])
                 total[:, j] += costs.composite(
-                    r, sign * true[:, j, :, oc], self.dt, steps=steps[:, j],
-                    n_motors=self.cv.n_motors, effort=eff[:, j], command_noise=noise[:, j],
-                    saturated_steps=sat[:, j], weights=self.weights)
-        total[~stable.astype(bool)] = np.inf
-        return total
+                    r, y, self.dt, steps=steps[:, j], n_motors=self.cv.n_motors, effort=zero,
+                    command_noise=zero, saturated_steps=zero,
+                    weights=costs.CostWeights(overshoot=self.weights.overshoot, command_noise=0.0,
+                                              saturation=0.0, effort=0.0))
+        total += costs.run_terms(len(self.reference), self.cv.n_motors, effort=eff,
+                                 command_noise=noise, saturated_steps=sat, weights=self.weights)
+        bad = ~stable.astype(bool)
+        total[bad] = np.inf
+        for a in ise:
+            ise[a][bad] = np.inf
+        return total, ise
+
+    def tracking_penalty(self, ise: dict) -> np.ndarray:
+        """The tracking constraint: a candidate whose nominal ISE on a scored axis exceeds
+        `ise_limit` (the starting gains', see `tune`) costs more than any candidate that
+        keeps within it, the more the further it goes beyond."""
+        out = np.zeros(len(next(iter(ise.values()))))
+        for axis, limit in self.ise_limit.items():
+            if limit is None or not np.isfinite(limit) or axis not in ise:
+                continue
+            excess = np.maximum(ise[axis][:, 0] / max(limit, 1e-300) - 1.0, 0.0)
+            out += np.where(excess > 0, TRACKING_PENALTY * (1.0 + excess), 0.0)
+        return out
 
     def margin_penalty(self, gains: np.ndarray) -> np.ndarray:
         loop = self.stage.loop
@@ -293,7 +321,9 @@ class StageEvaluator:
 
     def __call__(self, x: np.ndarray) -> np.ndarray:
         gains = self.stage.to_gains(np.atleast_2d(x), self.base)
-        return self.aggregate(self.cost_matrix(gains)) + self.margin_penalty(gains)
+        matrix, ise = self._costs(*self.simulate(gains))
+        return (self.aggregate(matrix) + self.margin_penalty(gains)
+                + self.tracking_penalty(ise))
 
 
 @dataclass
@@ -427,12 +457,14 @@ def tune(vehicle: Vehicle, *, stages: str = "all", loops=LOOPS, budget: int = 8,
             plan += [("axis", loop, i) for i in range(2)]
     if stages in ("full", "all"):
         plan.append(("full", None, 0))
+    start_margins = all_margins(vehicle, g0)
     for kind, loop, i in plan:
         stage = (axis_stages(vehicle, loop, g, template and template.params)[i] if kind == "axis"
                  else merged_stage(g, noise_inflation))
         ev = StageEvaluator(vehicle, stage, g, perts, seed=seed, weights=weights,
                             quantile=quantile)
         ts = time.perf_counter()
+        ev.ise_limit = _ise_limit(ev, g0, start_margins)
         start_cost = float(ev(stage.start[None])[0])
         if budget > 0:
             merged = kind == "full"
@@ -446,8 +478,11 @@ def tune(vehicle: Vehicle, *, stages: str = "all", loops=LOOPS, budget: int = 8,
         else:
             x, cost, hist, nev = stage.start, start_cost, [], 1
         new = stage.to_gains(x[None], g)[0]
-        if kind == "full":
+        if kind == "full" and budget > 0:
             x, new = _keep_margins(vehicle, stage, g, x, result.notes)
+            cost = float(ev(x[None])[0])
+            if not cost < start_cost:  # pulled back, it tracks worse than the start
+                x, cost, new = stage.start, start_cost, g.copy()
         before, after = ev.score(np.vstack([g, new]))
         unstable = [p.name for p, c in zip(perts, after["cost"]) if not np.isfinite(c)]
         result.stages.append(StageResult(
@@ -476,6 +511,24 @@ def tune(vehicle: Vehicle, *, stages: str = "all", loops=LOOPS, budget: int = 8,
             result.notes.append(f"stage {s.name}: unstable on {', '.join(s.unstable_variations)}")
     result.seconds = time.perf_counter() - t0
     return result
+
+
+def _ise_limit(ev: StageEvaluator, g0: np.ndarray, start_margins: dict) -> dict:
+    """The tracking constraint of a stage: on every scored axis, the nominal ISE the tuning's
+    starting gains reach on the stage's run. A cautious tuner never hands back gains that
+    track worse than those it started from, unless the start is unstable somewhere on the
+    robust set or its loop misses the required margins (then tracking may be traded for
+    stability). The composite cost chooses among the gains that keep within it."""
+    ref = ev.score(g0[None])[0]
+    if not np.isfinite(ref["cost"]).all():
+        return {}
+    out = {}
+    for axis in ev.stage.axes:
+        m = start_margins.get(axis)
+        if m is not None and not (m["inner"]["ok"] and m["outer"]["ok"]):
+            continue
+        out[axis] = ref["ise"][axis]
+    return out
 
 
 def _keep_margins(vehicle, stage, base, x, notes):
