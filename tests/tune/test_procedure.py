@@ -106,3 +106,21 @@ def test_merged_stage_counts_the_motor_noise_once():
     assert noise > 0
     assert noisy.cost_matrix(g[None])[0, 0] - quiet.cost_matrix(g[None])[0, 0] == \
         pytest.approx(50.0 * noise)
+
+
+def test_merged_refinement_recovers_margins_its_start_misses():
+    """Starting gains whose rate loops miss PM >= 45 deg (as after calibrating a vehicle that
+    turned out heavier and slower): the merged stage lowers those loops until they hold."""
+    from rotortune.dynamics.compile import gains_vector
+    from rotortune.dynamics.layout import G_D, G_P, N_GAIN
+    from rotortune.tune.procedure import all_margins
+
+    falcon = load_vehicle("falcon-v5")
+    g = gains_vector(falcon.spec.controller)
+    g[G_P] *= 2.5          # roll rate P
+    g[G_D] *= 0.2
+    assert not all_margins(falcon, g)["roll"]["inner"]["ok"]
+    r = tune(falcon, stages="full", budget=1, seed=0, start=g)
+    assert r.margins["roll"]["inner"]["ok"] and r.margins["roll"]["outer"]["ok"]
+    assert r.gains[G_P] < g[G_P] and any("recover the margins" in n for n in r.notes)
+    assert r.gains[N_GAIN + G_P] == pytest.approx(g[N_GAIN + G_P], rel=0.5)  # pitch kept its own

@@ -479,9 +479,9 @@ def tune(vehicle: Vehicle, *, stages: str = "all", loops=LOOPS, budget: int = 8,
             x, cost, hist, nev = stage.start, start_cost, [], 1
         new = stage.to_gains(x[None], g)[0]
         if kind == "full" and budget > 0:
-            x, new = _keep_margins(vehicle, stage, g, x, result.notes)
+            x, new, recovered = _keep_margins(vehicle, stage, g, x, result.notes)
             cost = float(ev(x[None])[0])
-            if not cost < start_cost:  # pulled back, it tracks worse than the start
+            if not cost < start_cost and not recovered:  # pulled back, tracks worse than the start
                 x, cost, new = stage.start, start_cost, g.copy()
         before, after = ev.score(np.vstack([g, new]))
         unstable = [p.name for p, c in zip(perts, after["cost"]) if not np.isfinite(c)]
@@ -533,14 +533,23 @@ def _ise_limit(ev: StageEvaluator, g0: np.ndarray, start_margins: dict) -> dict:
 
 def _keep_margins(vehicle, stage, base, x, notes):
     """Pull merged scale factors back towards 1 (the per-axis gains, whose margins were
-    checked) for every loop whose margins the merged result loses."""
+    checked) for every loop whose margins the merged result loses; where the gains it
+    started from miss the margins already (e.g. re-tuning a calibrated vehicle), lower the
+    loop's factors until they hold. Returns (x, gains, whether margins were recovered)."""
     x = np.array(x, dtype=float)
     before = all_margins(vehicle, base)
+
+    def margins(k):
+        return all_margins(vehicle, stage.to_gains(x[None], base)[0]).get(LOOPS[k])
+
+    recovered = False
     for k, loop in enumerate(LOOPS):
-        ok_before = loop in before and before[loop]["inner"]["ok"] and before[loop]["outer"]["ok"]
+        if loop not in before:
+            continue
+        ok_before = before[loop]["inner"]["ok"] and before[loop]["outer"]["ok"]
         pulled = False
         for _ in range(8):
-            m = all_margins(vehicle, stage.to_gains(x[None], base)[0]).get(loop)
+            m = margins(k)
             if m is None or not ok_before or (m["inner"]["ok"] and m["outer"]["ok"]):
                 break
             x[2 * k:2 * k + 2] = 1.0 + 0.5 * (x[2 * k:2 * k + 2] - 1.0)
@@ -550,7 +559,19 @@ def _keep_margins(vehicle, stage, base, x, notes):
         if pulled:
             notes.append(f"merged refinement of {loop} pulled back towards the per-axis gains "
                          "to keep its margins")
-    return x, stage.to_gains(x[None], base)[0]
+        if ok_before:
+            continue
+        for _ in range(10):  # the start misses them: lower the loop that does
+            m = margins(k)
+            if m["inner"]["ok"] and m["outer"]["ok"]:
+                notes.append(f"merged refinement lowered {loop}'s gains (inner x{x[2 * k]:.2f}, "
+                             f"outer x{x[2 * k + 1]:.2f}) to recover the margins the gains it "
+                             "started from miss")
+                recovered = True
+                break
+            x[2 * k] *= 0.85 if not m["inner"]["ok"] else 1.0
+            x[2 * k + 1] *= 0.85 if not m["outer"]["ok"] else 1.0
+    return x, stage.to_gains(x[None], base)[0], recovered
 
 
 def compare(vehicle, start, tuned, plan, perts, seed, weights, noise_inflation) -> list[dict]:
