@@ -26,6 +26,12 @@ def test_bundled_files_are_reproduced_by_the_generator(name, tmp_path):
                     np.testing.assert_allclose(left[k], right[k], rtol=1e-7, atol=1e-9)
             else:
                 np.testing.assert_allclose(left, right, rtol=1e-7, atol=1e-9)
+    # the stand log of the "true" vehicle: the same recording (to its printed digits), and
+    # labelled as synthetic
+    log = next((src / "logs").glob("stand-*.csv"))
+    np.testing.assert_allclose(np.loadtxt(tmp_path / "logs" / log.name, delimiter=",", skiprows=1),
+                               np.loadtxt(log, delimiter=",", skiprows=1), atol=2e-4)
+    assert "not a recording of real hardware" in (src / "logs" / "README.md").read_text()
 
 
 @pytest.mark.parametrize("name", ["kruk", "falcon-v5"])

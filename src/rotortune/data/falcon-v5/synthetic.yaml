@@ -27,6 +27,6 @@ lag:
 stand_log:     # a "true" vehicle, other than the nominal one, flying the file's gains on its stand
   true_vehicle: {viscous_nms_rad: 0.05, coulomb_nm: 0.03, inertia_scale: 1.2, rise_s: 0.05, fall_s: 0.07,
          attitude_rad: 0.005, rate_rad_s: 0.045}
-  signal: {type: prbs, t0_s: 0.2, amplitude_deg: 8, bit_s: 0.25, order: 5}
-  duration_s: 6.0
+  signal: {type: prbs, t0_s: 0.2, amplitude_deg: 8, bit_s: 0.6, order: 4}
+  duration_s: 8.0
   seed: 5

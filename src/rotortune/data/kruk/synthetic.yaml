@@ -34,6 +34,6 @@ lag:
 stand_log:     # a "true" vehicle, other than the nominal one, flying the file's gains on its stand
   true_vehicle: {viscous_nms_rad: 0.3, coulomb_nm: 0.08, inertia_scale: 1.2, rise_s: 0.08, fall_s: 0.11,
          attitude_rad: 0.006, rate_rad_s: 0.06}
-  signal: {type: prbs, t0_s: 0.2, amplitude_deg: 8, bit_s: 0.25, order: 5}
-  duration_s: 6.0
+  signal: {type: prbs, t0_s: 0.2, amplitude_deg: 8, bit_s: 0.6, order: 4}
+  duration_s: 8.0
   seed: 5
