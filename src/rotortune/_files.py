@@ -45,3 +45,16 @@ def _umask() -> int:
     mask = os.umask(0)
     os.umask(mask)
     return mask
+
+
+def write_figure_atomic(fig, target: str | Path, dpi: int = 110) -> Path:
+    """Save a matplotlib figure as PNG to `target` atomically, then close it (also on
+    failure: pyplot would keep the figure alive); returns the target path."""
+    import matplotlib.pyplot as plt
+
+    try:
+        with atomic_path(target) as tmp:
+            fig.savefig(tmp, format="png", dpi=dpi)
+    finally:
+        plt.close(fig)
+    return Path(target)

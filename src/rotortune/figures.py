@@ -16,7 +16,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from ._files import atomic_path  # noqa: E402
+from ._files import write_figure_atomic  # noqa: E402
 
 COLOURS = {"setpoint": "black", "real": "tab:blue", "measured": "tab:blue",
            "simulated": "tab:orange", "sensed": "0.6"}
@@ -64,9 +64,7 @@ def trajectory_figure(tr, path: str | Path | None = None, axes: Sequence[str] | 
                  fontsize=10 if len(axes) > 1 else 8)
     fig.tight_layout()
     if path is not None:
-        with atomic_path(path) as tmp:
-            fig.savefig(tmp, format="png", dpi=110)
-        plt.close(fig)
+        write_figure_atomic(fig, path)
     return fig
 
 
@@ -86,10 +84,7 @@ def history_figure(histories: dict, path: str | Path) -> Path:
         ax.text(0.5, 0.5, "no search (budget 0): the starting gains were scored",
                 ha="center", va="center", transform=ax.transAxes)
     fig.tight_layout()
-    with atomic_path(path) as tmp:
-        fig.savefig(tmp, format="png", dpi=110)
-    plt.close(fig)
-    return Path(path)
+    return write_figure_atomic(fig, path)
 
 
 def geometry_figure(vehicle, path: str | Path | None = None):
@@ -149,7 +144,5 @@ def geometry_figure(vehicle, path: str | Path | None = None):
                  "(positions from the centre of mass)", fontsize=9)
     fig.tight_layout()
     if path is not None:
-        with atomic_path(path) as tmp:
-            fig.savefig(tmp, format="png", dpi=110)
-        plt.close(fig)
+        write_figure_atomic(fig, path)
     return fig

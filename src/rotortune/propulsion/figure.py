@@ -14,7 +14,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
-from .._files import atomic_path  # noqa: E402
+from .._files import write_figure_atomic  # noqa: E402
 from ..bench.data import BenchData  # noqa: E402
 from .model import UnitModel  # noqa: E402
 
@@ -69,9 +69,4 @@ def residual_figure(model: UnitModel, data: BenchData, path: str | Path) -> Path
         top.legend(fontsize=8, title="battery", title_fontsize=8)
     fig.suptitle(f"{model.kind} unit, {model.family} model, {len(data)} bench points")
     fig.tight_layout()
-    try:
-        with atomic_path(path) as tmp:
-            fig.savefig(tmp, format="png", dpi=110)
-    finally:
-        plt.close(fig)  # also on failure: pyplot would keep the figure alive
-    return Path(path)
+    return write_figure_atomic(fig, path)

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .._files import atomic_path
+from .._files import atomic_path, write_figure_atomic
 
 
 # ------------------------------------------------------------------------------ metrics
@@ -210,9 +210,7 @@ class Comparison:
         fig.suptitle(f"{self.label}{state}", fontsize=9)
         fig.tight_layout()
         if path is not None:
-            with atomic_path(path) as tmp:
-                fig.savefig(tmp, format="png", dpi=110)
-            plt.close(fig)
+            write_figure_atomic(fig, path)
         return fig
 
 
