@@ -95,10 +95,10 @@ that carries out each (run them from this folder):
 | 3b | Sensor noise and motor lag from bench recordings | `rotortune bench noise bench/vibration.csv --out noise.yaml`, `rotortune bench lag bench/lag.csv` |
 | 4 | Check what the vehicle can do: maximum thrust, hover duty, authority per axis | `rotortune vehicle show vehicle.yaml` |
 | 5 | Simulate the vehicle file's gains | `rotortune sim vehicle.yaml --scenario full-manoeuvre --out runs/sim` |
-| 6-9 | Tune: per axis, on the stand, merged with inflated noise, over a robust set of plant variations, margins checked | `rotortune tune vehicle.yaml --out gains.yaml` (report in `gains-report/`) |
+| 6-9 | Tune: per axis, on the stand, merged with inflated noise, over a robust set of plant variations, margins checked, in your flight stack's own controller structure | `rotortune tune vehicle.yaml --structure px4 --out gains.yaml` (or `--structure ardupilot`; report in `gains-report/`) |
 | 10 | Stand and flight logs | put them in `logs/`; `rotortune log info logs/FILE` |
-| 10-11 | Replay the logs, compare, calibrate | `rotortune verify vehicle.yaml --log logs/FILE --gains gains.yaml --out runs/verify` |
-| 12 | Parameters for the flight controller | `rotortune export gains.yaml --format px4 --out gains.params` |
+| 10-11 | Replay the logs, compare, calibrate, tune again | `rotortune verify vehicle.yaml --log logs/FILE --gains gains.yaml --calibrate noise,friction,inertia,lag --out runs/verify`, then `rotortune tune vehicle.calibrated.yaml --structure px4 --out gains.yaml` |
+| 12 | Parameters for the flight controller | `rotortune export gains.yaml --format px4 --out gains.params` (ArduPilot: `--format ardupilot --out gains.param`) |
 | - | Everything in one HTML file | `rotortune report . --out report.html` |
 
 Every command has `--help` with examples and `--json`. Output folders carry a `run.json`
