@@ -187,3 +187,75 @@ def test_firmware_defaults_fly_the_reference_vehicles(structure, name):
     # the derived hover collective holds the altitude
     ref, y = tr.response("vertical")
     assert abs(ref[-1] - y[-1]) < 0.15
+
+
+@pytest.mark.parametrize("accz_p, accz_i, accz_d, flte", [(0.5, 1.0, 0.0, 20.0),
+                                                          (1.0, 2.0, 0.0, 10.0)])
+def test_ardupilot_vertical_loops_match_python_control(tmp_path, accz_p, accz_i, accz_d, flte):
+    """AC_PosControl on a square-law quad with MOT_THST_EXPO 1 and spin 0..1: the throttle
+    is then linear in thrust, and the kernel's altitude step must be python-control's loop:
+    altitude P -> climb rate, velocity P -> acceleration target, the acceleration PID (error
+    filter, I updated before the output, D on the filtered error) on the accelerometer, which
+    reads the previous period's acceleration."""
+    k, mass = 30.0, 2.0
+    vehicle = load_vehicle(write_vehicle(tmp_path, quad_x_doc(mass=mass),
+                                         {"single": square_law_single(k, 0.8)}))
+    hover = mass * 9.80665 / (4 * k)
+    params = {"PSC_POSZ_P": 1.0, "PSC_VELZ_P": 5.0, "PSC_ACCZ_P": accz_p, "PSC_ACCZ_I": accz_i,
+              "PSC_ACCZ_D": accz_d, "PSC_ACCZ_FLTE": flte, "PSC_ACCZ_FLTD": 0.0,
+              "MOT_THST_EXPO": 1.0, "MOT_SPIN_MIN": 0.0, "MOT_SPIN_MAX": 1.0,
+              "MOT_THST_HOVER": hover, "MOT_BAT_VOLT_MAX": 0.0}
+    n, step = 1600, 0.2
+    scenario = tmp_path / "climb.yaml"
+    scenario.write_text(f"name: climb\nduration_s: {n * DT}\nplant: axis\naxis: vertical\n"
+                        f"signals:\n  altitude: {{type: step, t0_s: 0.05, amplitude_m: {step}}}\n")
+    tr = simulate(vehicle, scenario, Controller(structure="ardupilot", params=params),
+                  plant="axis", axis="vertical", options=SimOptions(noise=False, motor_lag=False))
+    assert tr.stable and not tr.saturated.any()
+
+    gain = 4 * k / mass                           # m/s² per unit throttle
+    plant = ct.ss([[1, DT, 0], [0, 1, 0], [0, 0, 0]], [[DT * DT / 2 * gain], [DT * gain], [1]],
+                  [[0, 0, gain], [0, 1, 0], [1, 0, 0]], np.zeros((3, 1)), DT,
+                  inputs="u", outputs=["acc", "vel", "alt"])
+    z = ct.tf([1, 0], [1], DT)
+    alpha = DT / (DT + 1 / (2 * np.pi * flte))
+    pid = 0.1 * (accz_p + accz_i * DT * z / (z - 1) + accz_d * (z - 1) / (DT * z))
+    c = ct.tf2ss(ct.minreal(alpha * z / (z - (1 - alpha)) * pid, verbose=False))
+    blocks = [plant, ct.ss(c.A, c.B, c.C, c.D, DT, inputs="e", outputs="u"),
+              ct.summing_junction(inputs=["r", "-alt"], output="aerr", dt=DT),
+              ct.ss([], [], [], [[1.0]], DT, inputs="aerr", outputs="vt"),
+              ct.summing_junction(inputs=["vt", "-vel"], output="verr", dt=DT),
+              ct.ss([], [], [], [[5.0]], DT, inputs="verr", outputs="at"),
+              ct.summing_junction(inputs=["at", "-acc"], output="e", dt=DT)]
+    loop = ct.interconnect(blocks, inputs="r", outputs="alt", dt=DT)
+    r = np.where(np.arange(n) * DT >= 0.05, step, 0.0)
+    ref = ct.forced_response(loop, np.arange(n) * DT, r).outputs
+    np.testing.assert_allclose(tr.true["altitude_m"], ref, atol=1e-6 * step)
+
+
+def test_ardupilot_vertical_gain_margin_is_where_the_kernel_starts_to_oscillate(tmp_path):
+    """The linearised margins of ArduPilot's vertical loops (tune.margins) against the kernel:
+    the acceleration PID scaled by 0.8x the predicted gain margin settles, by 1.25x it
+    oscillates (the loop is linear up to the throttle limits here, see above)."""
+    from rotortune.tune.margins import loop_margins
+    from rotortune.tune.procedure import plant_scale
+
+    k, mass = 30.0, 2.0
+    vehicle = load_vehicle(write_vehicle(tmp_path, quad_x_doc(mass=mass),
+                                         {"single": square_law_single(k, 0.8)}))
+    base = {"PSC_ACCZ_P": 0.5, "PSC_ACCZ_I": 1.0, "PSC_ACCZ_FLTE": 20.0,
+            "MOT_THST_EXPO": 1.0, "MOT_SPIN_MIN": 0.0, "MOT_SPIN_MAX": 1.0,
+            "MOT_THST_HOVER": mass * 9.80665 / (4 * k), "MOT_BAT_VOLT_MAX": 0.0}
+    ctl = Controller(structure="ardupilot", params=base)
+    g = gains_vector(ctl, vehicle)
+    inner, _ = loop_margins(plant_scale(vehicle, g)[3], g, "vertical", dt=DT)
+    factor = 10 ** (inner.gain_margin_db / 20)
+    assert 1.5 < factor < 10 and inner.phase_margin_deg > 45
+    swing = {}
+    for f in (0.8, 1.25):
+        scaled = {**base, "PSC_ACCZ_P": 0.5 * f * factor, "PSC_ACCZ_I": 1.0 * f * factor}
+        tr = simulate(vehicle, "climb-step", Controller(structure="ardupilot", params=scaled),
+                      plant="axis", axis="vertical",
+                      options=SimOptions(noise=False, motor_lag=False))
+        swing[f] = np.ptp(tr.duty[-200:, 0])  # the last half second
+    assert swing[0.8] < 1e-3 < 0.1 < swing[1.25]

@@ -25,14 +25,14 @@ def test_px4_roll_tuning_gives_px4_parameters():
     assert r.margins["roll"]["inner"]["ok"] and r.margins["roll"]["outer"]["ok"]
 
 
-def test_ardupilot_vertical_tunes_the_acceleration_loop_without_margins():
+def test_ardupilot_vertical_tunes_the_acceleration_loop_with_its_margins():
     kruk = load_vehicle("kruk")
     r = tune(kruk, structure="ardupilot", stages="axis", loops=("vertical",), budget=1, seed=0)
     params = r.controller.params
     assert {"PSC_POSZ_P", "PSC_VELZ_P", "PSC_ACCZ_P", "PSC_ACCZ_I"} <= set(params)
     check("ardupilot", params)
-    assert "vertical" not in r.margins
-    assert any("not linearised" in n for n in r.notes)
+    m = r.margins["vertical"]  # AC_PosControl's three loops, linearised
+    assert m["inner"]["ok"] and m["outer"]["ok"]
     assert r.stages[0].ise["vertical"] <= r.stages[0].ise_start["vertical"] * 1.001
 
 

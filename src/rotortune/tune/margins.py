@@ -18,7 +18,8 @@ import control as ct
 import numpy as np
 from scipy.signal import BadCoefficients
 
-from ..dynamics.layout import G_CUTOFF, G_D, G_I, G_OUTER, G_P, LOOPS, N_GAIN
+from ..dynamics.layout import (F0, F_FLTE, F_STRUCTURE, G_CUTOFF, G_D, G_I, G_MID, G_OUTER, G_P,
+                               LOOPS, N_GAIN, STRUCTURE_IDS)
 
 REQUIRED_GM_DB = 6.0
 REQUIRED_PM_DEG = 45.0
@@ -152,11 +153,15 @@ def _loop_margins(scale: float, gains: np.ndarray, loop: str, *, dt: float,
 
     Parameters
     ----------
-    scale : the axis' inertia (kg·m²) or, for ``vertical``, the mass (kg)
-    gains : (32,) gains vector; loop : roll, pitch, yaw or vertical
+    scale : the axis' inertia (kg·m²) or, for ``vertical``, the mass (kg), as the loop's
+        output sees them (divided by what one unit of output does)
+    gains : (N_GAINS,) gains vector; loop : roll, pitch, yaw or vertical
     dt : control period; lag_s : motor time constant; gyro_cutoff_hz : feedback low-pass
     which : "both" (a tuple), "inner" or "outer" (one `Margins`)
     """
+    if loop == "vertical" and gains[F0 + F_STRUCTURE] == STRUCTURE_IDS["ardupilot"]:
+        return _ardupilot_vertical(scale, gains, dt=dt, lag_s=lag_s,
+                                   compute_delay=compute_delay, which=which)
     base = LOOPS.index(loop) * N_GAIN
     g = gains[base:base + N_GAIN]
     p = plant(scale, dt, lag_s)
@@ -185,6 +190,64 @@ def _loop_margins(scale: float, gains: np.ndarray, loop: str, *, dt: float,
     outer = ct.ss2tf(closed) * g[G_OUTER]
     if compute_delay:
         outer = outer / z
+    if which == "outer":
+        return _margins(outer)
+    return _margins(inner), _margins(outer)
+
+
+def _lowpass(dt, cutoff_hz):
+    """The kernel's first-order filter y += alpha (x - y) as a transfer function."""
+    z = ct.tf([1, 0], [1], dt)
+    if not cutoff_hz:
+        return ct.tf([1], [1], dt)
+    a = dt / (dt + 1 / (2 * np.pi * cutoff_hz))
+    return a * z / (z - (1 - a))
+
+
+def _ardupilot_vertical(scale, gains, *, dt, lag_s, compute_delay, which):
+    """ArduPilot's vertical loops (AC_PosControl): altitude P -> climb rate, velocity P ->
+    acceleration target, the acceleration PID (error filter FLTE, D on the error through
+    FLTD) on the measured acceleration -> throttle; `scale` is the mass per unit of
+    throttle's thrust (kg per N/throttle), the motors first-order. Inner margins with the
+    loop broken at the throttle, outer at the climb-rate target."""
+    b = LOOPS.index("vertical") * N_GAIN
+    g = gains[b:b + N_GAIN]
+    # outputs: the acceleration the controller measures (that of the period before, as the
+    # kernel's accelerometer), climb rate, altitude
+    if lag_s:  # states: altitude, climb rate, lagged throttle
+        a = [[0, 1, 0], [0, 0, 1 / scale], [0, 0, -1 / lag_s]]
+        bb = [[0], [0], [1 / lag_s]]
+        c = [[0, 0, 1 / scale], [0, 1, 0], [1, 0, 0]]
+        p = ct.c2d(ct.ss(a, bb, c, np.zeros((3, 1))), dt, "zoh")
+    else:  # states: altitude, climb rate, last period's throttle
+        a = [[1, dt, 0], [0, 1, 0], [0, 0, 0]]
+        bb = [[dt * dt / (2 * scale)], [dt / scale], [1]]
+        c = [[0, 0, 1 / scale], [0, 1, 0], [1, 0, 0]]
+        p = ct.ss(a, bb, c, np.zeros((3, 1)), dt)
+    z = ct.tf([1, 0], [1], dt)
+    pid = ct.tf([g[G_P]], [1], dt)
+    if g[G_I] > 0:
+        pid = pid + g[G_I] * dt * z / (z - 1)
+    if g[G_D] > 0:
+        pid = pid + g[G_D] * _lowpass(dt, g[G_CUTOFF]) * (z - 1) / (dt * z)
+    c_acc = _lowpass(dt, gains[F0 + F_FLTE + 3]) * pid  # on the filtered error
+    delay = 1 / z if compute_delay else ct.tf([1], [1], dt)
+    # what the acceleration PID's error sees of the throttle, VELZ_P v + a, on the states
+    # without the altitude (its integrator is outside this loop)
+    keep = slice(1, None)
+    feedback = ct.ss(p.A[keep, keep], p.B[keep], g[G_MID] * p.C[1, keep] + p.C[0, keep],
+                     g[G_MID] * p.D[1] + p.D[0], dt)
+    inner = c_acc * delay * ct.ss2tf(feedback)
+    if which == "inner":
+        return _margins(inner)
+    # u = C (VELZ_P (v_t - v) - a): from the climb-rate target to the altitude
+    blocks = [ct.ss(p.A, p.B, p.C, p.D, dt, inputs="u", outputs=["acc", "vel", "alt"]),
+              _io(c_acc * delay, "e", "u"),
+              _io(ct.tf([g[G_MID]], [1], dt), "verr", "acc_t"),
+              ct.summing_junction(inputs=["r", "-vel"], output="verr", dt=dt),
+              ct.summing_junction(inputs=["acc_t", "-acc"], output="e", dt=dt)]
+    closed = ct.interconnect(blocks, inputs="r", outputs="alt", dt=dt)
+    outer = ct.ss2tf(closed) * g[G_OUTER] * delay
     if which == "outer":
         return _margins(outer)
     return _margins(inner), _margins(outer)

@@ -300,7 +300,7 @@ class StageEvaluator:
 
     def margin_penalty(self, gains: np.ndarray) -> np.ndarray:
         loop = self.stage.loop
-        if loop is None or not self.margins or not _has_margins(self.base, loop):
+        if loop is None or not self.margins:
             return np.zeros(len(gains))
         out = np.zeros(len(gains))
         for i, g in enumerate(gains):
@@ -494,9 +494,6 @@ def tune(vehicle: Vehicle, *, stages: str = "all", loops=LOOPS, budget: int = 8,
         result.stand = _stand(vehicle, g, seed)
     result.gains = g
     result.controller = controller_from_vector(g, template)
-    if not _has_margins(g, "vertical"):
-        result.notes.append("ArduPilot's vertical loops (PSC_*) are tuned in simulation only: "
-                            "their acceleration loop is not linearised, no margins are given")
     result.comparison = compare(vehicle, g0, g, plan, perts, seed, weights, noise_inflation)
     result.margins = all_margins(vehicle, g)
     for loop, m in result.margins.items():
@@ -599,12 +596,6 @@ def _fmt(v):
     return "inf" if v is None else f"{v:.1f}"
 
 
-def _has_margins(g: np.ndarray, loop: str) -> bool:
-    """Whether `loop_margins` models the loop: not ArduPilot's vertical, whose acceleration
-    loop on the accelerometer it does not linearise."""
-    return not (loop == "vertical" and structure_of(g) == "ardupilot")
-
-
 def _gyro_cutoff(vehicle: Vehicle, g: np.ndarray) -> float | None:
     """The gyro low-pass the loop runs with: the firmware's parameter, else the vehicle's."""
     if structure_of(g) != "cascade" and g[F0 + F_GYRO_HZ] > 0:
@@ -613,14 +604,13 @@ def _gyro_cutoff(vehicle: Vehicle, g: np.ndarray) -> float | None:
 
 
 def all_margins(vehicle: Vehicle, g: np.ndarray) -> dict:
-    """Inner and outer margins of every loop that has gains (and that `loop_margins`
-    models)."""
+    """Inner and outer margins of every loop that has gains."""
     cv = compiled(vehicle)
     lag = None if cv.motor_lag_s is None else 0.5 * sum(cv.motor_lag_s)
     scale = plant_scale(vehicle, g)
     out = {}
     for k, loop in enumerate(LOOPS):
-        if g[k * N_GAIN + G_P] <= 0 or not _has_margins(g, loop):
+        if g[k * N_GAIN + G_P] <= 0:
             continue
         inner, outer = loop_margins(scale[k], g, loop, dt=1 / vehicle.spec.loop_rate_hz,
                                     lag_s=lag, gyro_cutoff_hz=_gyro_cutoff(vehicle, g))
