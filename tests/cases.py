@@ -62,18 +62,20 @@ def write_vehicle(folder: Path, doc: dict, models: dict[str, PolynomialModel]) -
 
 
 def python_control_cascade(gain_per_inertia: float, kth: float, pi, d, dt: float, n: int,
-                           step: float) -> np.ndarray:
+                           step: float, rate_filter=None) -> np.ndarray:
     """Angle response to a step of `step` of the discrete single-axis cascade built with
     python-control: the plant theta'' = gain_per_inertia u held over each period (ZOH), and
-    u = PI (kth (r - theta) - omega) + D omega with `pi` and `d` (on the measured rate) given
-    as discrete transfer functions. The independent reference of the kernel's axis loop."""
+    u = PI (kth (r - theta) - F omega) + D F omega with `pi` and `d` (on the measured rate)
+    given as discrete transfer functions and F the gyro filter `rate_filter` (default none).
+    The independent reference of the kernel's axis loop."""
     import control as ct
 
     plant = ct.c2d(ct.ss([[0, 1], [0, 0]], [[0], [gain_per_inertia]], np.eye(2), 0), dt, "zoh")
     plant = ct.ss(plant.A, plant.B, plant.C, plant.D, dt, inputs="u",
                   outputs=["theta", "omega"])
     c_r = ct.tf2ss(ct.minreal(pi * kth, verbose=False))
-    c_w = ct.tf2ss(ct.minreal(-pi + d, verbose=False))
+    c_w = ct.tf2ss(ct.minreal((-pi + d) * (1 if rate_filter is None else rate_filter),
+                              verbose=False))
     c_r = ct.ss(c_r.A, c_r.B, c_r.C, c_r.D, dt, inputs="e_theta", outputs="u_r")
     c_w = ct.ss(c_w.A, c_w.B, c_w.C, c_w.D, dt, inputs="omega", outputs="u_w")
     err = ct.summing_junction(inputs=["r", "-theta"], output="e_theta", dt=dt)

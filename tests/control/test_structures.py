@@ -141,23 +141,29 @@ def test_parameters_round_trip_through_the_gains_vector():
     assert {k: back[k] for k in ap} == pytest.approx(ap)
 
 
-def _python_control_px4_step(inertia, k_torque, kth, kp, ki, kd, fc, n, step):
-    z = ct.tf([1, 0], [1], DT)
+def _lpf2p(cutoff_hz):
+    """PX4's / ArduPilot's LowPassFilter2p as a transfer function."""
     c = np.zeros(5)
-    butterworth2(DT, fc, c)
-    biquad = ct.tf([c[0], c[1], c[2]], [1, c[3], c[4]], DT)
+    butterworth2(DT, cutoff_hz, c)
+    return ct.tf([c[0], c[1], c[2]], [1, c[3], c[4]], DT)
+
+
+def _python_control_px4_step(inertia, k_torque, kth, kp, ki, kd, fc, n, step, gyro_hz=0.0):
+    z = ct.tf([1, 0], [1], DT)
     pi = kp + ki * DT / (z - 1)                  # the output uses last period's integrator
-    d = -kd * biquad * (z - 1) / (DT * z)        # on the measured rate
-    return python_control_cascade(k_torque / inertia, kth, pi, d, DT, n, step)
+    d = -kd * _lpf2p(fc) * (z - 1) / (DT * z)    # on the measured rate
+    return python_control_cascade(k_torque / inertia, kth, pi, d, DT, n, step,
+                                  _lpf2p(gyro_hz) if gyro_hz else None)
 
 
-@pytest.mark.parametrize("kth, kp, ki, kd, fc", [(6.5, 0.15, 0.2, 0.003, 30.0),
-                                                 (4.0, 0.25, 0.0, 0.002, 60.0)])
-def test_px4_roll_step_matches_python_control(tmp_path, kth, kp, ki, kd, fc):
+@pytest.mark.parametrize("kth, kp, ki, kd, fc, gyro_hz", [(6.5, 0.15, 0.2, 0.003, 30.0, 0.0),
+                                                          (4.0, 0.25, 0.0, 0.002, 60.0, 0.0),
+                                                          (5.0, 0.05, 0.05, 0.0005, 30.0, 80.0)])
+def test_px4_roll_step_matches_python_control(tmp_path, kth, kp, ki, kd, fc, gyro_hz):
     vehicle = load_vehicle(write_vehicle(tmp_path, quad_x_doc(), {"single": square_law_single(40.0, 0.8)}))
     params = {"MC_ROLL_P": kth, "MC_ROLLRATE_P": kp, "MC_ROLLRATE_I": ki, "MC_ROLLRATE_D": kd,
               "IMU_DGYRO_CUTOFF": fc, "THR_MDL_FAC": 1.0, "MPC_THR_HOVER": 0.35,
-              "MC_ROLLRATE_MAX": 1800.0, "IMU_GYRO_CUTOFF": 0.0}
+              "MC_ROLLRATE_MAX": 1800.0, "IMU_GYRO_CUTOFF": gyro_hz}
     ctl = Controller(structure="px4", params=params)
     n, step = 800, 0.005  # small: PX4's integrator fade (1 - (e / 400 deg/s)²) stays ~1
     scenario = tmp_path / "step.yaml"
@@ -169,7 +175,8 @@ def test_px4_roll_step_matches_python_control(tmp_path, kth, kp, ki, kd, fc):
     assert tr.stable and not tr.saturated.any()
     g = gains_vector(ctl, vehicle)
     k_torque = output_scale(compiled(vehicle), g, vehicle.spec.battery.voltage_full_v)[0]
-    ref = _python_control_px4_step(vehicle.inertia[0, 0], k_torque, kth, kp, ki, kd, fc, n, step)
+    ref = _python_control_px4_step(vehicle.inertia[0, 0], k_torque, kth, kp, ki, kd, fc, n, step,
+                                   gyro_hz)
     np.testing.assert_allclose(tr.true["roll_rad"], ref, atol=2e-4 * step)
 
 

@@ -4,14 +4,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from rotortune.dynamics.layout import G_OUTER, G_P, N_GAIN
+from rotortune.dynamics.layout import G_OUTER, G_P, N_GAINS
 from rotortune.tune.margins import loop_margins
 
 DT = 1 / 400.0
 
 
 def gains(kp, kth=0.0):
-    g = np.zeros(4 * N_GAIN)
+    g = np.zeros(N_GAINS)  # the cascade: no firmware block
     g[G_P], g[G_OUTER] = kp, kth
     return g
 

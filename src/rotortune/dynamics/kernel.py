@@ -230,6 +230,12 @@ def run(plant_arrays, gains, options, reference, noise, noise_sd, state0, duty_i
     structure = int(fw[F_STRUCTURE])
     gyro_hz = fw[F_GYRO_HZ] if structure != 0 and fw[F_GYRO_HZ] > 0.0 else options[O_GYRO_HZ]
     alpha_g = _alpha(dt, gyro_hz)
+    # the firmwares low-pass the gyro with a second-order Butterworth (LowPassFilter2p)
+    gyro_biquad = structure != 0 and gyro_hz > 0.0
+    gc = np.zeros(5)
+    butterworth2(dt, gyro_hz, gc)
+    g1 = np.zeros(3)
+    g2 = np.zeros(3)
     alpha_d = np.ones(4)
     alpha_t = np.ones(4)     # ArduPilot AC_PID target and error filters
     alpha_e = np.ones(4)
@@ -319,7 +325,16 @@ def run(plant_arrays, gains, options, reference, noise, noise_sd, state0, duty_i
             last[c] = meas[c]
             meas[c] = true[c] + noise_sd[c] * noise[k, c]
         for c in range(3):
-            gyro[c] = meas[3 + c] if first else gyro[c] + alpha_g * (meas[3 + c] - gyro[c])
+            x = meas[3 + c]
+            if gyro_biquad:  # PX4/ArduPilot LowPassFilter2p, reset to the first sample
+                if first:
+                    g1[c] = g2[c] = x / (gc[0] + gc[1] + gc[2])
+                d0 = x - g1[c] * gc[3] - g2[c] * gc[4]
+                gyro[c] = d0 * gc[0] + g1[c] * gc[1] + g2[c] * gc[2]
+                g2[c] = g1[c]
+                g1[c] = d0
+            else:
+                gyro[c] = x if first else gyro[c] + alpha_g * (x - gyro[c])
             meas[3 + c] = gyro[c]
         acc_meas = acc_up + noise_sd[8] * noise[k, 8]
         # the values the controller uses (copied: an aliased array is reference-counted)

@@ -4,7 +4,8 @@ The plant of an axis is torque -> rate -> angle (1 / (I s), then 1 / s), of the 
 thrust -> climb rate -> altitude (1 / (m s), then 1 / s), with the motors' first-order lag,
 held over each control period (zero-order hold). The controllers are the kernel's discrete
 ones: P + forward-Euler I + D on the measurement through a first-order filter, the gyro
-low-pass in the feedback and an optional one-sample compute delay. Margins of the inner loop
+low-pass in the feedback (second-order for the PX4 and ArduPilot structures, as they run it)
+and an optional one-sample compute delay. Margins of the inner loop
 are taken with the loop broken at the plant input, those of the outer loop at the inner
 loop's setpoint with the inner loop closed.
 """
@@ -18,6 +19,7 @@ import control as ct
 import numpy as np
 from scipy.signal import BadCoefficients
 
+from ..dynamics.kernel import butterworth2
 from ..dynamics.layout import (F0, F_FLTE, F_STRUCTURE, G_CUTOFF, G_D, G_I, G_MID, G_OUTER, G_P,
                                LOOPS, N_GAIN, STRUCTURE_IDS)
 
@@ -169,8 +171,13 @@ def _loop_margins(scale: float, gains: np.ndarray, loop: str, *, dt: float,
     z = ct.tf([1, 0], [1], dt)
     feedback = ct.tf([1], [1], dt)
     if gyro_cutoff_hz and loop != "vertical":
-        a = dt / (dt + 1 / (2 * np.pi * gyro_cutoff_hz))
-        feedback = a * z / (z - (1 - a))
+        if gains[F0 + F_STRUCTURE] != STRUCTURE_IDS["cascade"]:  # the firmwares' biquad
+            c = np.zeros(5)
+            butterworth2(dt, gyro_cutoff_hz, c)
+            feedback = ct.tf(c[:3], [1.0, c[3], c[4]], dt)
+        else:
+            a = dt / (dt + 1 / (2 * np.pi * gyro_cutoff_hz))
+            feedback = a * z / (z - (1 - a))
     if compute_delay:
         feedback = feedback / z
     if lag_s:  # the rate alone (no angle state: no pole-zero pair at z = 1 to cancel)
