@@ -266,3 +266,45 @@ def test_ardupilot_vertical_gain_margin_is_where_the_kernel_starts_to_oscillate(
                       options=SimOptions(noise=False, motor_lag=False))
         swing[f] = np.ptp(tr.duty[-200:, 0])  # the last half second
     assert swing[0.8] < 1e-3 < 0.1 < swing[1.25]
+
+
+def _px4_attitude_oracle(q, qd, gains, yaw_weight):
+    """PX4's AttitudeControl::update with scipy rotations: the shortest rotation of the thrust
+    axis first, then the yaw error scaled by the weight, the error as 2 sin(angle / 2) axis."""
+    from scipy.spatial.transform import Rotation
+
+    ez, ezd = q.apply([0, 0, 1]), qd.apply([0, 0, 1])
+    axis = np.cross(ez, ezd)
+    s = np.linalg.norm(axis)
+    red = Rotation.from_rotvec(axis / s * np.arctan2(s, ez @ ezd)) if s > 1e-12 \
+        else Rotation.identity()
+    qd_red = red * q
+    yaw_err = (qd_red.inv() * qd).as_rotvec()[2]   # a rotation about z: the axes agree
+    e = (q.inv() * qd_red * Rotation.from_rotvec([0, 0, yaw_weight * yaw_err])).as_rotvec()
+    angle = np.linalg.norm(e)
+    eq = 2 * np.sin(angle / 2) * e / angle if angle > 0 else e
+    return eq * np.array([gains[0], gains[1], gains[2] / yaw_weight])
+
+
+def test_px4_attitude_law_matches_an_independent_implementation():
+    from scipy.spatial.transform import Rotation
+
+    rng = np.random.default_rng(4)
+    out = np.zeros(3)
+    gains = (6.5, 6.0, 2.8)
+    for _ in range(200):
+        a = np.r_[rng.uniform(-1.0, 1.0, 2), rng.uniform(-np.pi, np.pi)]
+        b = np.r_[rng.uniform(-1.0, 1.0, 2), rng.uniform(-np.pi, np.pi)]
+        w = rng.uniform(0.2, 1.0)
+        qm = px4.euler_quaternion(*a)
+        qd = px4.euler_quaternion(*b)
+        px4.attitude_rates(*qm, *qd, *gains, w, out)
+        # scipy's extrinsic xyz = intrinsic ZYX; scalar-last quaternions
+        q_ref, qd_ref = (Rotation.from_euler("ZYX", x[::-1]) for x in (a, b))
+        np.testing.assert_allclose(np.r_[qm[1:], qm[0]], q_ref.as_quat() * np.sign(
+            q_ref.as_quat()[3] * qm[0]), atol=1e-12)
+        np.testing.assert_allclose(out, _px4_attitude_oracle(q_ref, qd_ref, gains, w), atol=1e-9)
+    # small errors: per axis P (yaw too: the weight is compensated in the gain)
+    px4.attitude_rates(*px4.euler_quaternion(0, 0, 0), *px4.euler_quaternion(1e-4, -2e-4, 3e-4),
+                       *gains, 0.4, out)
+    np.testing.assert_allclose(out, np.array(gains) * [1e-4, -2e-4, 3e-4], rtol=1e-3)

@@ -13,11 +13,11 @@ from __future__ import annotations
 import numpy as np
 
 from ..dynamics.layout import (F0, F_ACC_LIM, F_BAT_MAX, F_BAT_MIN, F_CURVE, F_FLTE, F_FLTT,
-                                F_GYRO_HZ, F_HOVER, F_RATE_MAX, F_SPIN_MAX, F_SPIN_MIN,
-                                F_STRUCTURE, F_THR_MAX, F_THR_MIN, F_THR_MIX, F_VZ_DOWN, F_VZ_UP,
-                                F_YAW_HEADROOM, G_CUTOFF, G_D, G_FF, G_I, G_ILIM, G_MID, G_OLIM,
-                                G_OUTER,
-                                G_P, LOOPS, N_GAIN, N_GAINS, NO_LIMIT, STRUCTURE_IDS)
+                               F_GYRO_HZ, F_HOVER, F_RATE_MAX, F_SPIN_MAX, F_SPIN_MIN,
+                               F_STRUCTURE, F_THR_MAX, F_THR_MIN, F_THR_MIX, F_VZ_DOWN, F_VZ_UP,
+                               F_YAW_HEADROOM, F_YAW_WEIGHT, G_CUTOFF, G_D, G_FF, G_I, G_ILIM,
+                               G_MID, G_OLIM, G_OUTER, G_P, LOOPS, N_GAIN, N_GAINS, NO_LIMIT,
+                               STRUCTURE_IDS)
 from ..firmware.derive import derive
 from ..firmware.params import defaults
 from ..propulsion.compiled import unit_forces_at
@@ -93,6 +93,7 @@ def firmware_gains(structure: str, params: dict | None, vehicle=None) -> np.ndar
         fw[F_THR_MIN], fw[F_THR_MAX] = p["MPC_THR_MIN"], p["MPC_THR_MAX"]
         fw[F_GYRO_HZ] = p["IMU_GYRO_CUTOFF"]
         fw[F_VZ_UP], fw[F_VZ_DOWN] = p["MPC_Z_VEL_MAX_UP"], p["MPC_Z_VEL_MAX_DN"]
+        fw[F_YAW_WEIGHT] = p["MC_YAW_WEIGHT"]
         return g
     for k, loop in enumerate(LOOPS):
         names, b = AP_LOOPS[loop], k * N_GAIN

@@ -22,7 +22,8 @@ from ..propulsion.compiled import reduce_at_voltage, unit_forces_at, unit_forces
 from ..units import G0
 from .layout import (F0, F_ACC_LIM, F_BAT_MAX, F_BAT_MIN, F_CURVE, F_FLTE, F_FLTT, F_GYRO_HZ,
                       F_HOVER, F_RATE_MAX, F_SPIN_MAX, F_SPIN_MIN, F_STRUCTURE, F_THR_MAX,
-                      F_THR_MIN, F_THR_MIX, F_VZ_DOWN, F_VZ_UP, F_YAW_HEADROOM, G_MID,
+                      F_THR_MIN, F_THR_MIX, F_VZ_DOWN, F_VZ_UP, F_YAW_HEADROOM, F_YAW_WEIGHT,
+                      G_MID,
                       G_CUTOFF, G_D, G_FF, G_I, G_ILIM, G_OLIM, G_OUTER, G_P, N_GAIN, O_ANGLE_LIM,
                       O_COULOMB, O_DELAY, O_DT, O_DURATION, O_FALL, O_GYRO_HZ, O_LAG, O_PIVOT_X,
                       O_INERTIA_SCALE, O_INNER_ONLY, O_MASS_SCALE, O_PLANT, O_RATE_LIM,
@@ -257,6 +258,9 @@ def run(plant_arrays, gains, options, reference, noise, noise_sd, state0, duty_i
             if fw[F_RATE_MAX + k] > 0.0:
                 rate_lim[k] = fw[F_RATE_MAX + k]
             acc_lim[k] = fw[F_ACC_LIM + k]
+    px4_attitude = structure == PX4 and plant == FULL and not inner_only
+    att_rates = np.zeros(3)
+    yaw_w = min(max(fw[F_YAW_WEIGHT], 1e-4), 1.0)
     vz_up = fw[F_VZ_UP] if structure != 0 and fw[F_VZ_UP] > 0.0 else options[O_VZ_SP_LIM]
     vz_down = fw[F_VZ_DOWN] if structure != 0 and fw[F_VZ_DOWN] > 0.0 else options[O_VZ_SP_LIM]
     # saturation seen by the previous step's allocation: +1 / -1 per loop (anti-windup)
@@ -343,6 +347,12 @@ def run(plant_arrays, gains, options, reference, noise, noise_sd, state0, duty_i
             use[c] = last[c] if delayed else meas[c]
         # ---------------------------------------------------------------- controller
         saved_integ[:] = integ
+        if px4_attitude:  # PX4's quaternion attitude law on all three axes at once
+            qm = px4.euler_quaternion(use[0], use[1], use[2])
+            qd = px4.euler_quaternion(reference[k, 0], reference[k, 1], reference[k, 2])
+            px4.attitude_rates(qm[0], qm[1], qm[2], qm[3], qd[0], qd[1], qd[2], qd[3],
+                               gains[G_OUTER], gains[N_GAIN + G_OUTER],
+                               gains[2 * N_GAIN + G_OUTER], fw[F_YAW_WEIGHT], att_rates)
         for lp in range(4):
             demand[lp] = 0.0
             if not active[lp]:
@@ -355,6 +365,11 @@ def run(plant_arrays, gains, options, reference, noise, noise_sd, state0, duty_i
                     e_angle = _wrap(reference[k, lp] - use[lp])
                     if structure == ARDUPILOT:
                         sp = sqrt_controller(e_angle, gains[g0 + G_OUTER], acc_lim[lp], dt)
+                    elif px4_attitude:
+                        sp = att_rates[lp]
+                    elif structure == PX4:  # the same law with one axis moving
+                        w = yaw_w if lp == 2 else 1.0
+                        sp = gains[g0 + G_OUTER] / w * 2.0 * np.sin(0.5 * w * e_angle)
                     else:
                         sp = gains[g0 + G_OUTER] * e_angle
                 sp = min(max(sp, -rate_lim[lp]), rate_lim[lp])

@@ -25,7 +25,8 @@ F_FLTT = 14          # AC_PID target filter, Hz (4 loops)
 F_FLTE = 18          # AC_PID error filter, Hz (4 loops)
 F_ACC_LIM = 22       # ArduPilot angular acceleration limits of the angle loops, rad/s² (3)
 F_RATE_MAX = 25      # rate setpoint limits, rad/s (3)
-N_FIRMWARE = 28
+F_YAW_WEIGHT = 28    # PX4 MC_YAW_WEIGHT: the yaw share of the attitude error
+N_FIRMWARE = 29
 N_GAINS = F0 + N_FIRMWARE  # length of a gains vector
 
 # ---- plants

@@ -93,6 +93,8 @@ PX4: tuple[ParamSpec, ...] = (
     ParamSpec("MC_ROLL_P", 6.5, 0.0, 12.0, "1/s", "roll angle gain: rate demand per rad"),
     ParamSpec("MC_PITCH_P", 6.5, 0.0, 12.0, "1/s", "pitch angle gain: rate demand per rad"),
     ParamSpec("MC_YAW_P", 2.8, 0.0, 5.0, "1/s", "yaw angle gain: rate demand per rad"),
+    ParamSpec("MC_YAW_WEIGHT", 0.4, 0.0, 1.0, "",
+              "yaw share of the attitude error (roll and pitch first)"),
     ParamSpec("MC_ROLLRATE_MAX", 220.0, 0.0, 1800.0, "deg/s", "roll rate limit"),
     ParamSpec("MC_PITCHRATE_MAX", 220.0, 0.0, 1800.0, "deg/s", "pitch rate limit"),
     ParamSpec("MC_YAWRATE_MAX", 200.0, 0.0, 1800.0, "deg/s", "yaw rate limit"),
