@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from cases import python_control_cascade, quad_x_doc, square_law_single, write_vehicle
-from rotortune.control import ardupilot, px4
+from rotortune.control import ardupilot, attitude, px4
 from rotortune.control.structures import firmware_gains, firmware_params, output_scale
 from rotortune.dynamics.compile import SimOptions, gains_vector
 from rotortune.dynamics.kernel import butterworth2, sqrt_controller
@@ -296,15 +296,38 @@ def test_px4_attitude_law_matches_an_independent_implementation():
         a = np.r_[rng.uniform(-1.0, 1.0, 2), rng.uniform(-np.pi, np.pi)]
         b = np.r_[rng.uniform(-1.0, 1.0, 2), rng.uniform(-np.pi, np.pi)]
         w = rng.uniform(0.2, 1.0)
-        qm = px4.euler_quaternion(*a)
-        qd = px4.euler_quaternion(*b)
-        px4.attitude_rates(*qm, *qd, *gains, w, out)
+        qm = attitude.euler_quaternion(*a)
+        qd = attitude.euler_quaternion(*b)
+        attitude.px4_rates(*qm, *qd, *gains, w, out)
         # scipy's extrinsic xyz = intrinsic ZYX; scalar-last quaternions
         q_ref, qd_ref = (Rotation.from_euler("ZYX", x[::-1]) for x in (a, b))
         np.testing.assert_allclose(np.r_[qm[1:], qm[0]], q_ref.as_quat() * np.sign(
             q_ref.as_quat()[3] * qm[0]), atol=1e-12)
         np.testing.assert_allclose(out, _px4_attitude_oracle(q_ref, qd_ref, gains, w), atol=1e-9)
     # small errors: per axis P (yaw too: the weight is compensated in the gain)
-    px4.attitude_rates(*px4.euler_quaternion(0, 0, 0), *px4.euler_quaternion(1e-4, -2e-4, 3e-4),
+    attitude.px4_rates(*attitude.euler_quaternion(0, 0, 0), *attitude.euler_quaternion(1e-4, -2e-4, 3e-4),
                        *gains, 0.4, out)
     np.testing.assert_allclose(out, np.array(gains) * [1e-4, -2e-4, 3e-4], rtol=1e-3)
+
+
+def test_ardupilot_attitude_error_matches_an_independent_implementation():
+    """thrust_heading_rotation_angles with scipy rotations: the thrust vector's shortest
+    rotation (in the body frame) gives x, y; the heading left after it gives z, limited."""
+    from scipy.spatial.transform import Rotation
+
+    rng = np.random.default_rng(5)
+    out = np.zeros(3)
+    for _ in range(200):
+        a = np.r_[rng.uniform(-1.0, 1.0, 2), rng.uniform(-np.pi, np.pi)]
+        b = np.r_[rng.uniform(-1.0, 1.0, 2), rng.uniform(-np.pi, np.pi)]
+        limit = rng.choice([0.0, 0.3])
+        attitude.ardupilot_error(*attitude.euler_quaternion(*a), *attitude.euler_quaternion(*b),
+                                 limit, out)
+        q, qd = (Rotation.from_euler("ZYX", x[::-1]) for x in (a, b))
+        up_b, up_t = q.apply([0, 0, -1]), qd.apply([0, 0, -1])
+        axis = np.cross(up_b, up_t)
+        angle = np.arccos(np.clip(up_b @ up_t, -1, 1))
+        corr = Rotation.from_rotvec(q.inv().apply(axis / np.linalg.norm(axis)) * angle)
+        ez = (corr.inv() * q.inv() * qd).as_rotvec()[2]
+        want = np.r_[corr.as_rotvec()[:2], np.clip(ez, -limit, limit) if limit else ez]
+        np.testing.assert_allclose(out, want, atol=1e-9)

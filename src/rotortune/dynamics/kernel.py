@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-from ..control import ardupilot, px4
+from ..control import ardupilot, attitude, px4
 from ..control.mixer import mix
 from ..propulsion.compiled import reduce_at_voltage, unit_forces_at, unit_forces_reduced
 from ..units import G0
@@ -258,8 +258,12 @@ def run(plant_arrays, gains, options, reference, noise, noise_sd, state0, duty_i
             if fw[F_RATE_MAX + k] > 0.0:
                 rate_lim[k] = fw[F_RATE_MAX + k]
             acc_lim[k] = fw[F_ACC_LIM + k]
-    px4_attitude = structure == PX4 and plant == FULL and not inner_only
+    quaternion_attitude = structure != 0 and plant == FULL and not inner_only
     att_rates = np.zeros(3)
+    att_err = np.zeros(3)
+    # ArduPilot limits the heading error to what the yaw P turns at 120 deg/s
+    p_yaw = gains[2 * N_GAIN + G_OUTER]
+    ap_yaw_limit = np.deg2rad(120.0) / p_yaw if structure == ARDUPILOT and p_yaw > 0.0 else 0.0
     yaw_w = min(max(fw[F_YAW_WEIGHT], 1e-4), 1.0)
     vz_up = fw[F_VZ_UP] if structure != 0 and fw[F_VZ_UP] > 0.0 else options[O_VZ_SP_LIM]
     vz_down = fw[F_VZ_DOWN] if structure != 0 and fw[F_VZ_DOWN] > 0.0 else options[O_VZ_SP_LIM]
@@ -347,12 +351,16 @@ def run(plant_arrays, gains, options, reference, noise, noise_sd, state0, duty_i
             use[c] = last[c] if delayed else meas[c]
         # ---------------------------------------------------------------- controller
         saved_integ[:] = integ
-        if px4_attitude:  # PX4's quaternion attitude law on all three axes at once
-            qm = px4.euler_quaternion(use[0], use[1], use[2])
-            qd = px4.euler_quaternion(reference[k, 0], reference[k, 1], reference[k, 2])
-            px4.attitude_rates(qm[0], qm[1], qm[2], qm[3], qd[0], qd[1], qd[2], qd[3],
-                               gains[G_OUTER], gains[N_GAIN + G_OUTER],
-                               gains[2 * N_GAIN + G_OUTER], fw[F_YAW_WEIGHT], att_rates)
+        if quaternion_attitude:  # the firmware's attitude law on all three axes at once
+            qm = attitude.euler_quaternion(use[0], use[1], use[2])
+            qd = attitude.euler_quaternion(reference[k, 0], reference[k, 1], reference[k, 2])
+            if structure == PX4:
+                attitude.px4_rates(qm[0], qm[1], qm[2], qm[3], qd[0], qd[1], qd[2], qd[3],
+                                   gains[G_OUTER], gains[N_GAIN + G_OUTER],
+                                   gains[2 * N_GAIN + G_OUTER], fw[F_YAW_WEIGHT], att_rates)
+            else:
+                attitude.ardupilot_error(qm[0], qm[1], qm[2], qm[3], qd[0], qd[1], qd[2],
+                                         qd[3], ap_yaw_limit, att_err)
         for lp in range(4):
             demand[lp] = 0.0
             if not active[lp]:
@@ -364,8 +372,12 @@ def run(plant_arrays, gains, options, reference, noise, noise_sd, state0, duty_i
                 else:
                     e_angle = _wrap(reference[k, lp] - use[lp])
                     if structure == ARDUPILOT:
+                        if quaternion_attitude:
+                            e_angle = att_err[lp]
+                        elif lp == 2 and ap_yaw_limit > 0.0:
+                            e_angle = min(max(e_angle, -ap_yaw_limit), ap_yaw_limit)
                         sp = sqrt_controller(e_angle, gains[g0 + G_OUTER], acc_lim[lp], dt)
-                    elif px4_attitude:
+                    elif quaternion_attitude:
                         sp = att_rates[lp]
                     elif structure == PX4:  # the same law with one axis moving
                         w = yaw_w if lp == 2 else 1.0
