@@ -143,7 +143,7 @@ def unit_models() -> dict:
 def tuning() -> dict:
     """Wall time of the whole sequential tuning of Kruk (four axes, stand, merged) at the
     default budget, on all cores (target: under 60 s on 2 cores)."""
-    from rotortune.tune.procedure import tune
+    from rotortune.tuning.procedure import tune
 
     kruk = load_vehicle("kruk")
     tune(kruk, stages="axis", loops=("roll",), budget=1)  # compile

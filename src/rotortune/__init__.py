@@ -57,7 +57,7 @@ from .report import build_report
 from .propulsion.takagi_sugeno import TakagiSugenoModel
 from .signals import Scenario, load_scenario
 from .sim import BatchResult, Trajectory, load_gains, simulate, simulate_batch
-from .tune.procedure import tune  # after the subpackage import binds rotortune.tune: the function wins
+from .tuning.procedure import tune
 from .vehicle import Vehicle, load_vehicle
 
 __version__ = "0.1.0"

@@ -524,10 +524,10 @@ def tune_cmd(
         from rich.progress import Progress
 
         from .sim import load_gains
-        from .tune.output import apply_overrides, summary, write_gains, write_report
+        from .tuning.output import apply_overrides, summary, write_gains, write_report
         from .vehicle import Controller
         from .runs import Run, vehicle_inputs
-        from .tune.procedure import tune
+        from .tuning.procedure import tune
         from .vehicle import load_vehicle
 
         if robust not in ("cautious", "nominal"):
@@ -645,8 +645,8 @@ def demo(
         from .report import collect, render
         from .runs import Run
         from .sim import simulate
-        from .tune.output import summary as tune_summary, write_gains, write_report
-        from .tune.procedure import tune
+        from .tuning.output import summary as tune_summary, write_gains, write_report
+        from .tuning.procedure import tune
         from .vehicle import BUNDLED, Controller, load_vehicle
         from .verify.session import verify
 

@@ -241,11 +241,11 @@ def test_ardupilot_vertical_loops_match_python_control(tmp_path, accz_p, accz_i,
 
 
 def test_ardupilot_vertical_gain_margin_is_where_the_kernel_starts_to_oscillate(tmp_path):
-    """The linearised margins of ArduPilot's vertical loops (tune.margins) against the kernel:
+    """The linearised margins of ArduPilot's vertical loops (tuning.margins) against the kernel:
     the acceleration PID scaled by 0.8x the predicted gain margin settles, by 1.25x it
     oscillates (the loop is linear up to the throttle limits here, see above)."""
-    from rotortune.tune.margins import loop_margins
-    from rotortune.tune.procedure import plant_scale
+    from rotortune.tuning.margins import loop_margins
+    from rotortune.tuning.procedure import plant_scale
 
     k, mass = 30.0, 2.0
     vehicle = load_vehicle(write_vehicle(tmp_path, quad_x_doc(mass=mass),

@@ -239,7 +239,7 @@ def options_vector(cv: CompiledVehicle, plant: str, loop_rate_hz: float, duratio
     o[O_RATE_SP_LIM] = opts.rate_setpoint_limit_rad_s
     o[O_VZ_SP_LIM] = opts.vertical_speed_limit_m_s
     o[O_INNER_ONLY] = 1.0 if opts.inner_only else 0.0
-    o[O_MASS_SCALE] = 1.0      # plant variations (tune.robust): the controller keeps the
+    o[O_MASS_SCALE] = 1.0      # plant variations (tuning.robust): the controller keeps the
     o[O_INERTIA_SCALE] = 1.0   # nominal hover thrust and mixer
     if plant.startswith("stand"):
         if cv.stand is None:

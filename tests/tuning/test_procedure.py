@@ -6,8 +6,8 @@ import pytest
 import yaml
 
 from rotortune.errors import InputError
-from rotortune.tune.output import apply_overrides, summary, write_gains, write_report
-from rotortune.tune.procedure import tune
+from rotortune.tuning.output import apply_overrides, summary, write_gains, write_report
+from rotortune.tuning.procedure import tune
 from rotortune.vehicle import load_vehicle
 
 
@@ -92,9 +92,9 @@ def test_a_new_vehicle_without_gains_stand_or_lag(tmp_path):
 def test_merged_stage_counts_the_motor_noise_once():
     """The merged run scores four axes but has one set of motor commands: its noise term
     weighs as in an axis stage, once, not once per scored axis."""
-    from rotortune.tune.costs import CostWeights
-    from rotortune.tune.procedure import StageEvaluator, merged_stage, starting_gains
-    from rotortune.tune.robust import robust_set
+    from rotortune.tuning.costs import CostWeights
+    from rotortune.tuning.procedure import StageEvaluator, merged_stage, starting_gains
+    from rotortune.tuning.robust import robust_set
 
     v = load_vehicle("falcon-v5")
     g = starting_gains(v)
@@ -113,7 +113,7 @@ def test_merged_refinement_recovers_margins_its_start_misses():
     turned out heavier and slower): the merged stage lowers those loops until they hold."""
     from rotortune.dynamics.compile import gains_vector
     from rotortune.dynamics.layout import G_D, G_P, N_GAIN
-    from rotortune.tune.procedure import all_margins
+    from rotortune.tuning.procedure import all_margins
 
     falcon = load_vehicle("falcon-v5")
     g = gains_vector(falcon.spec.controller)

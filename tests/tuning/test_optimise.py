@@ -7,10 +7,10 @@ import pytest
 from cases import quad_x_doc, square_law_single, write_vehicle
 from rotortune.dynamics.compile import SimOptions
 from rotortune.dynamics.layout import G_D, G_P
-from rotortune.tune.costs import CostWeights
-from rotortune.tune.optimise import search
-from rotortune.tune.procedure import Stage, StageEvaluator, _scenario, _set, starting_gains
-from rotortune.tune.robust import robust_set
+from rotortune.tuning.costs import CostWeights
+from rotortune.tuning.optimise import search
+from rotortune.tuning.procedure import Stage, StageEvaluator, _scenario, _set, starting_gains
+from rotortune.tuning.robust import robust_set
 from rotortune.vehicle import load_vehicle
 
 
@@ -70,7 +70,7 @@ def test_robust_aggregation_worst_case_or_quantile():
 def test_tracking_constraint_ranks_worse_tracking_below_the_start(linear_axis):
     """A candidate that tracks worse than the start on the nominal run costs more than any
     that does not; the start itself and better-tracking candidates are not penalised."""
-    from rotortune.tune.procedure import TRACKING_PENALTY
+    from rotortune.tuning.procedure import TRACKING_PENALTY
 
     ev, stage = linear_axis
     start = np.array([[8 * ev.vehicle.inertia[0, 0], 0.0]])
@@ -84,3 +84,14 @@ def test_tracking_constraint_ranks_worse_tracking_below_the_start(linear_axis):
         assert ev(slower)[0] > ev(slow)[0]  # the further beyond, the costlier
     finally:
         ev.ise_limit = {}
+
+
+def test_a_start_on_a_bound_is_accepted():
+    """differential_evolution rescales the start to [0, 1]; one exactly on a bound (the
+    tuner widens bounds to hold the starting gains) must not be refused for rounding."""
+    from rotortune.tuning.optimise import search
+
+    bounds = [(0.18, 2.5), (0.01, 1.0)]
+    res = search(lambda x: np.sum((np.atleast_2d(x) - 0.5) ** 2, axis=1), bounds, seed=0,
+                 maxiter=2, x0=np.array([0.18, 0.018]))
+    assert np.all(res.x >= [0.18, 0.01]) and res.cost < np.sum((np.array([0.18, 0.018]) - 0.5) ** 2)

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from rotortune.dynamics.layout import G_OUTER, G_P, N_GAINS
-from rotortune.tune.margins import loop_margins
+from rotortune.tuning.margins import loop_margins
 
 DT = 1 / 400.0
 

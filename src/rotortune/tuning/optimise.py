@@ -59,8 +59,10 @@ def search(evaluate: Evaluator, bounds, *, seed: int = 0, popsize: int = 6,
 
     lo = np.array([b[0] for b in bounds])
     hi = np.array([b[1] for b in bounds])
-    if x0 is not None:
-        x0 = np.clip(np.asarray(x0, dtype=float), lo, hi)
+    if x0 is not None:  # inside by a hair: differential_evolution rescales to [0, 1] and
+        # refuses a start on a bound that the rounding puts a few ulp outside
+        pad = 1e-9 * (hi - lo)
+        x0 = np.clip(np.asarray(x0, dtype=float), lo + pad, hi - pad)
     res = differential_evolution(batch, bounds, vectorized=True, updating="deferred",
                                  seed=seed, popsize=popsize, maxiter=maxiter, tol=tol,
                                  polish=False, init="sobol", x0=x0, callback=callback)

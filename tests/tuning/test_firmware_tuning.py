@@ -9,7 +9,7 @@ from rotortune.cli import app
 from rotortune.firmware.files import read_params
 from rotortune.firmware.params import check
 from rotortune.sim import load_gains
-from rotortune.tune.procedure import tune
+from rotortune.tuning.procedure import tune
 from rotortune.vehicle import load_vehicle
 
 
