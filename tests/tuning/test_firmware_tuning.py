@@ -56,3 +56,21 @@ def test_tune_then_export_through_the_command_line(tmp_path, firmware, suffix):
     other = "ardupilot" if firmware == "px4" else "px4"
     r = runner.invoke(app, ["export", str(gains), "--format", other, "--vehicle", "kruk"])
     assert r.exit_code == 1 and "export them with --format" in r.output
+
+
+def test_outer_loop_at_its_documented_floor_gets_a_faster_inner_loop():
+    """ArduPilot's stock yaw gains on Kruk: the angle loop misses PM >= 45 deg and
+    ATC_ANG_YAW_P is at its documented minimum (3), so the merged refinement speeds up the yaw
+    rate loop instead, until both loops keep their margins."""
+    from rotortune.dynamics.compile import gains_vector
+    from rotortune.tuning.procedure import all_margins
+    from rotortune.vehicle import Controller
+
+    kruk = load_vehicle("kruk")
+    start = Controller(structure="ardupilot", params={})
+    assert not all_margins(kruk, gains_vector(start, kruk))["yaw"]["outer"]["ok"]
+    r = tune(kruk, structure="ardupilot", stages="full", budget=1, seed=0, start=start)
+    assert r.margins["yaw"]["inner"]["ok"] and r.margins["yaw"]["outer"]["ok"]
+    assert r.controller.params["ATC_ANG_YAW_P"] == pytest.approx(3.0)
+    assert r.controller.params["ATC_RAT_YAW_P"] > 0.18
+    check("ardupilot", r.controller.params)

@@ -558,16 +558,25 @@ def _keep_margins(vehicle, stage, base, x, notes):
                          "to keep its margins")
         if ok_before:
             continue
-        for _ in range(10):  # the start misses them: lower the loop that does
+        b = LOOPS.index(loop) * N_GAIN
+        for _ in range(24):  # the start misses them: lower the loop that does
             m = margins(k)
             if m["inner"]["ok"] and m["outer"]["ok"]:
-                notes.append(f"merged refinement lowered {loop}'s gains (inner x{x[2 * k]:.2f}, "
-                             f"outer x{x[2 * k + 1]:.2f}) to recover the margins the gains it "
-                             "started from miss")
+                g = stage.to_gains(x[None], base)[0]
+                notes.append(f"merged refinement rescaled {loop}'s gains (inner P "
+                             f"x{g[b + G_P] / base[b + G_P]:.2f}, outer P "
+                             f"x{g[b + G_OUTER] / base[b + G_OUTER]:.2f}) to recover the "
+                             "margins the gains it started from miss")
                 recovered = True
                 break
-            x[2 * k] *= 0.85 if not m["inner"]["ok"] else 1.0
-            x[2 * k + 1] *= 0.85 if not m["outer"]["ok"] else 1.0
+            if not m["inner"]["ok"]:
+                x[2 * k] *= 0.85
+            elif not m["outer"]["ok"]:
+                was = stage.to_gains(x[None], base)[0][b + G_OUTER]
+                x[2 * k + 1] *= 0.85
+                if stage.to_gains(x[None], base)[0][b + G_OUTER] >= was:  # at its floor:
+                    x[2 * k + 1] /= 0.85
+                    x[2 * k] *= 1.15  # a faster inner loop gives the outer one its phase
     return x, stage.to_gains(x[None], base)[0], recovered
 
 
