@@ -82,3 +82,15 @@ def python_control_cascade(gain_per_inertia: float, kth: float, pi, d, dt: float
     add = ct.summing_junction(inputs=["u_r", "u_w"], output="u", dt=dt)
     loop = ct.interconnect([plant, c_r, c_w, err, add], inputs="r", outputs="theta", dt=dt)
     return ct.forced_response(loop, np.arange(n) * dt, np.full(n, step)).outputs
+
+
+def step_scenario(axis: str, amplitude: float, duration_s: float, t0_s: float = 0.0):
+    """A single-axis step scenario (rad, or m for ``vertical``) on the axis plant."""
+    from rotortune.signals import Scenario
+
+    channel, key = (("altitude", "amplitude_m") if axis == "vertical"
+                    else (axis, "amplitude_deg"))
+    value = amplitude if axis == "vertical" else float(np.rad2deg(amplitude))
+    return Scenario.from_dict({"name": f"{axis} step", "duration_s": duration_s, "plant": "axis",
+                               "axis": axis, "signals": {channel: {
+                                   "type": "step", "t0_s": t0_s, key: value}}})

@@ -12,7 +12,8 @@ import control as ct
 import numpy as np
 import pytest
 
-from cases import python_control_cascade, quad_x_doc, square_law_single, write_vehicle
+from cases import (python_control_cascade, quad_x_doc, square_law_single, step_scenario,
+                   write_vehicle)
 from rotortune.dynamics.compile import SimOptions
 from rotortune.sim import simulate
 from rotortune.vehicle import Controller, load_vehicle
@@ -37,11 +38,7 @@ def test_roll_step_matches_python_control(tmp_path, kth, kp, ki, kd, fc):
     ctl = Controller.model_validate({"roll": {"angle": {"p": kth}, "rate": {
         "p": kp, "i": ki, "d": kd, "d_cutoff_hz": fc}}})
     n = 800
-    scenario = tmp_path / "step.yaml"
-    scenario.write_text(f"name: unit-step\nduration_s: {n * DT}\nplant: axis\naxis: roll\n"
-                        f"signals:\n  roll: {{type: step, t0_s: 0.0, "
-                        f"amplitude_deg: {float(np.rad2deg(0.1))!r}}}\n")
-    tr = simulate(vehicle, scenario, ctl, plant="axis", axis="roll",
+    tr = simulate(vehicle, step_scenario("roll", 0.1, n * DT), ctl, plant="axis", axis="roll",
                   options=SimOptions(noise=False, motor_lag=False, rate_setpoint_limit_rad_s=1e9))
     assert tr.stable and not tr.saturated.any()
     ref = python_control_step(vehicle.inertia[0, 0], kth, kp, ki, kd, fc, n)

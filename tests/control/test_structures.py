@@ -14,7 +14,8 @@ import control as ct
 import numpy as np
 import pytest
 
-from cases import python_control_cascade, quad_x_doc, square_law_single, write_vehicle
+from cases import (python_control_cascade, quad_x_doc, square_law_single, step_scenario,
+                   write_vehicle)
 from rotortune.control import ardupilot, attitude, px4
 from rotortune.control.structures import firmware_gains, firmware_params, output_scale
 from rotortune.dynamics.compile import SimOptions, gains_vector
@@ -166,11 +167,7 @@ def test_px4_roll_step_matches_python_control(tmp_path, kth, kp, ki, kd, fc, gyr
               "MC_ROLLRATE_MAX": 1800.0, "IMU_GYRO_CUTOFF": gyro_hz}
     ctl = Controller(structure="px4", params=params)
     n, step = 800, 0.005  # small: PX4's integrator fade (1 - (e / 400 deg/s)²) stays ~1
-    scenario = tmp_path / "step.yaml"
-    scenario.write_text(f"name: unit-step\nduration_s: {n * DT}\nplant: axis\naxis: roll\n"
-                        f"signals:\n  roll: {{type: step, t0_s: 0.0, "
-                        f"amplitude_deg: {float(np.rad2deg(step))!r}}}\n")
-    tr = simulate(vehicle, scenario, ctl, plant="axis", axis="roll",
+    tr = simulate(vehicle, step_scenario("roll", step, n * DT), ctl, plant="axis", axis="roll",
                   options=SimOptions(noise=False, motor_lag=False, gyro_cutoff_hz=0.0))
     assert tr.stable and not tr.saturated.any()
     g = gains_vector(ctl, vehicle)
@@ -213,10 +210,7 @@ def test_ardupilot_vertical_loops_match_python_control(tmp_path, accz_p, accz_i,
               "MOT_THST_EXPO": 1.0, "MOT_SPIN_MIN": 0.0, "MOT_SPIN_MAX": 1.0,
               "MOT_THST_HOVER": hover, "MOT_BAT_VOLT_MAX": 0.0}
     n, step = 1600, 0.2
-    scenario = tmp_path / "climb.yaml"
-    scenario.write_text(f"name: climb\nduration_s: {n * DT}\nplant: axis\naxis: vertical\n"
-                        f"signals:\n  altitude: {{type: step, t0_s: 0.05, amplitude_m: {step}}}\n")
-    tr = simulate(vehicle, scenario, Controller(structure="ardupilot", params=params),
+    tr = simulate(vehicle, step_scenario("vertical", step, n * DT, t0_s=0.05), Controller(structure="ardupilot", params=params),
                   plant="axis", axis="vertical", options=SimOptions(noise=False, motor_lag=False))
     assert tr.stable and not tr.saturated.any()
 

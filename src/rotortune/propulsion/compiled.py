@@ -105,6 +105,18 @@ def unit_output(p, du, dl, v, out):
     return unit_forces_at(p, 0, du, dl, v)[out]
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def _voltage_terms(p, base, nc, o2, v):
+    """Thrust, torque and current coefficients of one duty power: Horner in voltage over the
+    three outputs' blocks (each `nc` long) of a single unit's packed polynomial."""
+    ct = cq = cc = 0.0
+    for k in range(o2, -1, -1):
+        ct = ct * v + p[base + k]
+        cq = cq * v + p[base + nc + k]
+        cc = cc * v + p[base + 2 * nc + k]
+    return ct, cq, cc
+
+
 @njit(cache=True, error_model="numpy")
 def _polynomial_all(p, o, du, dl, v):
     o0, o1, o2 = int(p[o + HEADER]), int(p[o + HEADER + 1]), int(p[o + HEADER + 2])
@@ -113,12 +125,7 @@ def _polynomial_all(p, o, du, dl, v):
         # single unit: Horner in duty over coefficients that are polynomials in voltage
         t = q = c = 0.0
         for i in range(o0, -1, -1):
-            base = o + HEADER + 3 + i * (o2 + 1)
-            ct = cq = cc = 0.0
-            for k in range(o2, -1, -1):
-                ct = ct * v + p[base + k]
-                cq = cq * v + p[base + nc + k]
-                cc = cc * v + p[base + 2 * nc + k]
+            ct, cq, cc = _voltage_terms(p, o + HEADER + 3 + i * (o2 + 1), nc, o2, v)
             t = t * du + ct
             q = q * du + cq
             c = c * du + cc
@@ -208,12 +215,7 @@ def reduce_at_voltage(params, offsets, v):
             nc = (o0 + 1) * (o1 + 1) * (o2 + 1)
             red[j, 1] = o0 + 1
             for i in range(o0 + 1):
-                base = o + HEADER + 3 + i * (o2 + 1)
-                ct = cq = cc = 0.0
-                for k in range(o2, -1, -1):
-                    ct = ct * v + p[base + k]
-                    cq = cq * v + p[base + nc + k]
-                    cc = cc * v + p[base + 2 * nc + k]
+                ct, cq, cc = _voltage_terms(p, o + HEADER + 3 + i * (o2 + 1), nc, o2, v)
                 red[j, RED_HEAD + 3 * i] = ct
                 red[j, RED_HEAD + 3 * i + 1] = cq
                 red[j, RED_HEAD + 3 * i + 2] = cc
