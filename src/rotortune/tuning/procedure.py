@@ -537,7 +537,7 @@ def _keep_margins(vehicle, stage, base, x, notes):
     before = all_margins(vehicle, base)
 
     def margins(k):
-        return all_margins(vehicle, stage.to_gains(x[None], base)[0]).get(LOOPS[k])
+        return all_margins(vehicle, stage.to_gains(x[None], base)[0], (LOOPS[k],)).get(LOOPS[k])
 
     recovered = False
     for k, loop in enumerate(LOOPS):
@@ -612,14 +612,14 @@ def _gyro_cutoff(vehicle: Vehicle, g: np.ndarray) -> float | None:
     return vehicle.spec.sensors.gyro_cutoff_hz
 
 
-def all_margins(vehicle: Vehicle, g: np.ndarray) -> dict:
-    """Inner and outer margins of every loop that has gains."""
+def all_margins(vehicle: Vehicle, g: np.ndarray, loops=LOOPS) -> dict:
+    """Inner and outer margins of every loop (of `loops`) that has gains."""
     cv = compiled(vehicle)
     lag = None if cv.motor_lag_s is None else 0.5 * sum(cv.motor_lag_s)
     scale = plant_scale(vehicle, g)
     out = {}
     for k, loop in enumerate(LOOPS):
-        if g[k * N_GAIN + G_P] <= 0:
+        if loop not in loops or g[k * N_GAIN + G_P] <= 0:
             continue
         inner, outer = loop_margins(scale[k], g, loop, dt=1 / vehicle.spec.loop_rate_hz,
                                     lag_s=lag, gyro_cutoff_hz=_gyro_cutoff(vehicle, g))
