@@ -101,9 +101,6 @@ def resolve_gains(vehicle: Vehicle, gains) -> np.ndarray:
     return g
 
 
-PARAMETER_SUFFIXES = (".params", ".param", ".parm", ".ulg", ".bin")
-
-
 def load_gains(path: str | Path) -> Controller:
     """Read a gains file: a YAML mapping with a ``controller`` section as in vehicle files,
     or the gains a vehicle flew: a PX4/ArduPilot parameter file (``.params``, ``.param``) or
@@ -112,10 +109,10 @@ def load_gains(path: str | Path) -> Controller:
 
     from ._yaml import _field_path, _line_of, _message, read_yaml
 
+    from .firmware.files import PARAMETER_SUFFIXES, read_params
+
     path = Path(path)
     if path.suffix.lower() in PARAMETER_SUFFIXES:
-        from .firmware.files import read_params
-
         firmware, params = read_params(path)
         return Controller(structure=firmware, params=params)
     doc, root = read_yaml(path, "gains file not found")

@@ -19,7 +19,7 @@ from ..dynamics.layout import (F0, F_ACC_LIM, F_BAT_MAX, F_BAT_MIN, F_CURVE, F_F
                                G_MID, G_OLIM, G_OUTER, G_P, LOOPS, N_GAIN, N_GAINS, NO_LIMIT,
                                STRUCTURE_IDS)
 from ..firmware.derive import derive
-from ..firmware.params import defaults
+from ..firmware.params import defaults, spec
 from ..propulsion.compiled import unit_forces_at
 from ..units import G0
 from . import ardupilot, px4
@@ -205,8 +205,6 @@ def param_range(structure: str, loop: str, key: str, template: dict | None = Non
     """The documented range of the parameter behind one gain (``outer``, ``mid``, ``p``,
     ``i``, ``d``) of a firmware loop, in the kernel's units (PX4's K applied); None when
     the structure has no such parameter."""
-    from ..firmware.params import spec
-
     names = (PX4_LOOPS if structure == "px4" else AP_LOOPS)[loop]
     if key not in names:
         return None

@@ -16,6 +16,8 @@ from .params import TABLES, param_type, spec
 
 QGC_REAL32, QGC_INT32 = 9, 6  # MAV_PARAM_TYPE
 LOG_SUFFIXES = (".ulg", ".bin", ".log")
+#: what `read_params` reads: parameter files and logs
+PARAMETER_SUFFIXES = (".params", ".param", ".parm") + LOG_SUFFIXES
 
 
 def _number(value: float, kind: str) -> str:
