@@ -10,9 +10,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from rotortune.control.layout import F0, N_GAIN
+from rotortune.core.units import G0
 from rotortune.dynamics.compile import compile_vehicle, gains_vector
-from rotortune.dynamics.layout import F0, N_GAIN
-from rotortune.units import G0
 
 
 class NumpyFullPlant:

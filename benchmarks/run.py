@@ -24,12 +24,12 @@ from pathlib import Path
 import numpy as np
 from numba import njit
 
+from rotortune.airframe.vehicle import load_vehicle
+from rotortune.control.layout import F0
 from rotortune.dynamics.compile import SimOptions, gains_vector
-from rotortune.dynamics.layout import F0
 from rotortune.propulsion.compiled import duty_for_thrust_path, pack, unit_output
-from rotortune.sim import simulate, simulate_batch
-from rotortune.signals import Scenario
-from rotortune.vehicle import load_vehicle
+from rotortune.sim.run import simulate, simulate_batch
+from rotortune.sim.signals import Scenario
 
 sys.path.insert(0, str(Path(__file__).parent))
 from numpy_reference import NumpyFullPlant  # noqa: E402
@@ -56,7 +56,7 @@ def _kernel_only(vehicle, scenario):
     """The compiled closed loop alone, recording the whole trajectory (what `simulate`
     does without its set-up: scenario sampling, noise draws, result objects)."""
     from rotortune.dynamics.kernel import run
-    from rotortune.sim import _noise, _setup, hover_state, plant_arrays
+    from rotortune.sim.run import _noise, _setup, hover_state, plant_arrays
 
     plain = SimOptions(motor_lag=False)
     _, _, cv, plant, t, ref, opt = _setup(vehicle, scenario, None, None, plain, None)

@@ -86,7 +86,7 @@ def python_control_cascade(gain_per_inertia: float, kth: float, pi, d, dt: float
 
 def step_scenario(axis: str, amplitude: float, duration_s: float, t0_s: float = 0.0):
     """A single-axis step scenario (rad, or m for ``vertical``) on the axis plant."""
-    from rotortune.signals import Scenario
+    from rotortune.sim.signals import Scenario
 
     channel, key = (("altitude", "amplitude_m") if axis == "vertical"
                     else (axis, "amplitude_deg"))

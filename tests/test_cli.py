@@ -8,7 +8,7 @@ from typer.testing import CliRunner
 
 from cases import shared_data
 from rotortune.cli import app
-from rotortune.reference import reference_folder
+from rotortune.pipeline.reference import reference_folder
 
 runner = CliRunner()
 
@@ -118,7 +118,7 @@ def test_demo_writes_its_outputs(tmp_path):
     assert cal["cost_after"] < 0.2 * cal["cost_before"]
     # the exported file holds the tuned gains the re-tune wrote
     from rotortune.firmware.files import read_params
-    from rotortune.sim import load_gains
+    from rotortune.control.gains import load_gains
 
     firmware, params = read_params(tmp_path / "d" / "gains.params")
     tuned = load_gains(tmp_path / "d" / "gains.yaml")
@@ -134,7 +134,7 @@ def test_noise_written_into_a_copy_of_the_vehicle_file(tmp_path):
     assert invoke("bench", "noise", bench / "vibration.csv", "--vehicle", "falcon-v5").exit_code == 1
     r = invoke("bench", "noise", bench / "vibration.csv", "--vehicle", "falcon-v5", "--out", new)
     assert r.exit_code == 0, r.output
-    from rotortune.vehicle import load_vehicle
+    from rotortune.airframe.vehicle import load_vehicle
 
     v, ref = load_vehicle(new), load_vehicle("falcon-v5")
     est = json.loads(invoke("bench", "noise", bench / "vibration.csv", "--json").stdout)

@@ -1,17 +1,29 @@
-"""The examples in the public docstrings run and print what they say."""
+"""The examples in every module's docstrings run and print what they say."""
 from __future__ import annotations
 
 import doctest
+import importlib
+from pathlib import Path
 
 import pytest
 
-import rotortune
-import rotortune.bench.table
-import rotortune.runs
-import rotortune.sim
+PACKAGE = Path(__file__).resolve().parents[1] / "src" / "rotortune"
 
-@pytest.mark.parametrize("module", [rotortune, rotortune.bench.table, rotortune.sim,
-                                    rotortune.runs])
-def test_docstring_examples(module):
-    result = doctest.testmod(module, optionflags=doctest.ELLIPSIS)
-    assert result.attempted > 0 and result.failed == 0
+
+def _modules() -> list[str]:
+    names = []
+    for p in sorted(PACKAGE.rglob("*.py")):
+        parts = list(p.relative_to(PACKAGE.parent).with_suffix("").parts)
+        if parts[-1] == "__init__":
+            parts.pop()
+        if parts[-1] == "__main__":
+            continue
+        names.append(".".join(parts))
+    return names
+
+
+@pytest.mark.parametrize("name", _modules())
+def test_docstring_examples(name):
+    module = importlib.import_module(name)
+    result = doctest.testmod(module, optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE)
+    assert result.failed == 0, f"{name}: {result.failed} of {result.attempted} examples failed"

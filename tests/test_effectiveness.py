@@ -5,10 +5,14 @@ import numpy as np
 import pytest
 
 from cases import quad_x_doc, square_law_coaxial, square_law_single, write_vehicle
-from rotortune.effectiveness import (control_effectiveness, effectiveness_matrix,
-                                     operating_point, summarize)
-from rotortune.units import G0
-from rotortune.vehicle import load_vehicle
+from rotortune.airframe.effectiveness import (
+    control_effectiveness,
+    effectiveness_matrix,
+    operating_point,
+    summarize,
+)
+from rotortune.airframe.vehicle import load_vehicle
+from rotortune.core.units import G0
 
 K, Q = 20.0, 0.4  # thrust = K d² (N), torque = Q d² (N·m): torque per thrust 0.02 m
 

@@ -5,7 +5,8 @@ import matplotlib.colors as mcolors
 from matplotlib.patches import Circle
 
 import rotortune as rt
-from rotortune.figures import COLOURS, geometry_figure
+from rotortune.airframe.figure import geometry_figure
+from rotortune.core.plotting import COLOURS
 
 
 def test_tracking_figure_uses_the_fixed_colours_and_units():

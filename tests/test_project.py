@@ -6,10 +6,10 @@ import json
 import pytest
 from typer.testing import CliRunner
 
+from rotortune.airframe.vehicle import load_vehicle
 from rotortune.cli import app
-from rotortune.errors import InputError
-from rotortune.project import init_project
-from rotortune.vehicle import load_vehicle
+from rotortune.core.errors import InputError
+from rotortune.pipeline.project import init_project
 
 runner = CliRunner()
 

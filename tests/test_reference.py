@@ -4,11 +4,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from rotortune.airframe.vehicle import load_vehicle
 from rotortune.bench.noise import estimate_noise
 from rotortune.bench.table import read_bench_file
+from rotortune.pipeline.reference import build_reference, reference_folder
 from rotortune.propulsion.model_file import load_model
-from rotortune.reference import build_reference, reference_folder
-from rotortune.vehicle import load_vehicle
 
 
 @pytest.mark.parametrize("name", ["kruk", "falcon-v5"])

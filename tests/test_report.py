@@ -13,8 +13,8 @@ import pytest
 from typer.testing import CliRunner
 
 from rotortune.cli import app
-from rotortune.errors import InputError
-from rotortune.report import build_report, collect
+from rotortune.core.errors import InputError
+from rotortune.report.html import build_report, collect
 
 runner = CliRunner()
 CHROMIUM = Path("/usr/bin/chromium")

@@ -10,8 +10,8 @@ import time
 
 import pytest
 
-from rotortune._files import write_text_atomic
-from rotortune.runs import MANIFEST, Run, find_runs, read_manifest, sha256, stale_inputs
+from rotortune.core.files import write_text_atomic
+from rotortune.core.runs import MANIFEST, Run, find_runs, read_manifest, sha256, stale_inputs
 
 
 def _make(tmp_path, text="a,b\n1,2\n"):

@@ -7,11 +7,25 @@ import textwrap
 import numpy as np
 import pytest
 
-from rotortune import signals
-from rotortune.errors import InputError
-from rotortune.signals import (PRESETS, Scenario, builtin_scenarios, chirp, doublet, load_scenario,
-                               prbs, ramp, sine, square, staircase, step, table)
-from rotortune.signals import _ANGLE_KINDS, _METRE_KINDS
+from rotortune.core.errors import InputError
+from rotortune.sim import signals
+from rotortune.sim.signals import (
+    _ANGLE_KINDS,
+    _METRE_KINDS,
+    PRESETS,
+    Scenario,
+    builtin_scenarios,
+    chirp,
+    doublet,
+    load_scenario,
+    prbs,
+    ramp,
+    sine,
+    square,
+    staircase,
+    step,
+    table,
+)
 
 BELOW = -np.inf  # np.nextafter(x, BELOW): the largest float below x
 

@@ -4,9 +4,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from rotortune.airframe.vehicle import load_vehicle
+from rotortune.control.gains import load_gains
 from rotortune.dynamics.compile import SimOptions, gains_vector
-from rotortune.sim import load_gains, simulate, simulate_batch
-from rotortune.vehicle import load_vehicle
+from rotortune.sim.run import simulate, simulate_batch
 
 
 @pytest.fixture(scope="module", params=["kruk", "falcon-v5"])
@@ -111,7 +112,7 @@ def test_outputs_csv_and_figure(vehicle, tmp_path):
 def test_gains_file(tmp_path, vehicle):
     p = tmp_path / "gains.yaml"
     p.write_text("controller:\n  roll: {angle: {p: 5.0}, rate: {p: 0.5, i: 0.1, dd: 1}}\n")
-    from rotortune.errors import InputError
+    from rotortune.core.errors import InputError
 
     with pytest.raises(InputError) as info:
         load_gains(p)
@@ -129,7 +130,7 @@ def test_sag_without_current_falls_back_to_linear_discharge(tmp_path):
 
 
 def test_stand_refuses_a_scenario_on_another_axis():
-    from rotortune.errors import InputError
+    from rotortune.core.errors import InputError
 
     with pytest.raises(InputError, match="stand turns about pitch"):
         simulate("kruk", "roll-step", plant="stand")
@@ -137,7 +138,7 @@ def test_stand_refuses_a_scenario_on_another_axis():
 
 
 def test_gains_from_a_firmware_parameter_file(tmp_path):
-    from rotortune.dynamics.layout import G_OUTER, G_P, N_GAIN
+    from rotortune.control.layout import G_OUTER, G_P, N_GAIN
     from rotortune.firmware.files import write_params
 
     path = write_params(tmp_path / "flown.params", "px4",

@@ -8,8 +8,8 @@ import pytest
 import yaml
 
 from cases import quad_x_doc, square_law_coaxial, square_law_single, write_vehicle
-from rotortune.errors import InputError
-from rotortune.vehicle import load_vehicle
+from rotortune.airframe.vehicle import load_vehicle
+from rotortune.core.errors import InputError
 
 
 @pytest.fixture

@@ -17,7 +17,7 @@ from rich.console import Console
 from rich.markup import escape
 from rich.table import Table
 
-from .errors import InputError
+from rotortune.core.errors import InputError
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
                   help="Pre-flight PID tuning for multirotors with single and coaxial units.")
@@ -80,7 +80,7 @@ def _numbers(text: str, n: int, field: str, kind=float) -> tuple:
 
 
 def _columns(text: Optional[str]):
-    from .bench.table import ColumnMap
+    from rotortune.bench.table import ColumnMap
 
     return None if text is None else ColumnMap.parse(text)
 
@@ -115,9 +115,9 @@ def bench_fit(
       rotortune bench fit coax_*.csv --kind coaxial --report coax-fit.png --json
     """
     def body():
-        from .bench.data import load_bench
-        from .propulsion.fit import fit_unit
-        from .propulsion.model_file import save_model
+        from rotortune.bench.data import load_bench
+        from rotortune.propulsion.fit import fit_unit
+        from rotortune.propulsion.model_file import save_model
 
         pwm = _numbers(pwm_range, 2, "--pwm-range")
         order_t = _numbers(orders, len(orders.split(",")), "--orders", int) if orders else None
@@ -129,7 +129,7 @@ def bench_fit(
         target = out_path or Path(f"{files[0].stem}.model.json")
         save_model(model, target)
         if report is not None:
-            from .propulsion.figure import residual_figure
+            from rotortune.propulsion.figure import residual_figure
 
             residual_figure(model, data, report)
         summary = fit_summary(model, target, report)
@@ -206,9 +206,9 @@ def bench_noise(
       rotortune bench noise bench/vibration.csv --vehicle vehicle.yaml --out vehicle-noise.yaml
     """
     def body():
-        from .bench.noise import estimate_noise, write_noise_yaml
-        from .bench.table import read_bench_file
-        from .vehicle import write_vehicle_with_noise
+        from rotortune.bench.noise import estimate_noise, write_noise_yaml
+        from rotortune.bench.table import read_bench_file
+        from rotortune.airframe.vehicle import write_vehicle_with_noise
 
         if vehicle is not None and out_path is None:
             raise InputError("--vehicle needs --out: the vehicle file is never overwritten",
@@ -255,8 +255,8 @@ def bench_lag(
       rotortune bench lag bench/steps.csv --json
     """
     def body():
-        from .bench.lag import fit_motor_lag
-        from .bench.table import read_bench_file
+        from rotortune.bench.lag import fit_motor_lag
+        from rotortune.bench.table import read_bench_file
 
         lag = fit_motor_lag(read_bench_file(file, _columns(columns), require=("time",)),
                             signal=signal)
@@ -291,8 +291,8 @@ def vehicle_show(
       rotortune vehicle show my-uav/vehicle.yaml --json
     """
     def body():
-        from .effectiveness import summarize
-        from .vehicle import load_vehicle
+        from rotortune.airframe.effectiveness import summarize
+        from rotortune.airframe.vehicle import load_vehicle
 
         summary = summarize(load_vehicle(file))
         if as_json:
@@ -365,7 +365,7 @@ def log_info(
       rotortune log info stand.csv --columns "time=t:ms,pitch_sp=sp:deg,pitch=angle:deg" --json
     """
     def body():
-        from .logs import read_log
+        from rotortune.logs import read_log
 
         log = read_log(file, columns)
         d = log.to_dict()
@@ -427,10 +427,10 @@ def sim(
       rotortune sim vehicle.yaml --scenario my-test.yaml --gains gains.yaml --plant full --json
     """
     def body():
-        from .dynamics.compile import SimOptions
-        from .runs import Run, vehicle_inputs
-        from .sim import simulate
-        from .vehicle import load_vehicle
+        from rotortune.dynamics.compile import SimOptions
+        from rotortune.core.runs import Run, vehicle_inputs
+        from rotortune.sim.run import simulate
+        from rotortune.airframe.vehicle import load_vehicle
 
         if voltage not in ("constant", "sag", "linear"):
             raise InputError("expected constant, sag or linear", field="--voltage")
@@ -523,12 +523,12 @@ def tune_cmd(
     def body():
         from rich.progress import Progress
 
-        from .sim import load_gains
-        from .tuning.output import apply_overrides, summary, write_gains, write_report
-        from .vehicle import Controller
-        from .runs import Run, vehicle_inputs
-        from .tuning.procedure import tune
-        from .vehicle import load_vehicle
+        from rotortune.control.gains import load_gains
+        from rotortune.tuning.output import apply_overrides, summary, write_gains, write_report
+        from rotortune.airframe.vehicle import Controller
+        from rotortune.core.runs import Run, vehicle_inputs
+        from rotortune.tuning.procedure import tune
+        from rotortune.airframe.vehicle import load_vehicle
 
         if robust not in ("cautious", "nominal"):
             raise InputError("expected cautious or nominal", field="--robust")
@@ -631,24 +631,25 @@ def demo(
     def body():
         import numpy as np
 
-        from .bench.data import load_bench
-        from .bench.lag import fit_motor_lag
-        from .bench.noise import estimate_noise, write_noise_yaml
-        from .bench.table import read_bench_file
-        from ._files import write_text_atomic
-        from .effectiveness import summarize
-        from .firmware.export import export
-        from .propulsion.figure import residual_figure
-        from .propulsion.fit import fit_unit
-        from .propulsion.model_file import save_model
-        from .reference import bench_files, reference_folder, reference_spec, stand_log_path
-        from .report import collect, render
-        from .runs import Run
-        from .sim import simulate
-        from .tuning.output import summary as tune_summary, write_gains, write_report
-        from .tuning.procedure import tune
-        from .vehicle import BUNDLED, Controller, load_vehicle
-        from .verify.session import verify
+        from rotortune.bench.data import load_bench
+        from rotortune.bench.lag import fit_motor_lag
+        from rotortune.bench.noise import estimate_noise, write_noise_yaml
+        from rotortune.bench.table import read_bench_file
+        from rotortune.core.files import write_text_atomic
+        from rotortune.airframe.effectiveness import summarize
+        from rotortune.export import export
+        from rotortune.propulsion.figure import residual_figure
+        from rotortune.propulsion.fit import fit_unit
+        from rotortune.propulsion.model_file import save_model
+        from rotortune.pipeline.reference import (bench_files, reference_folder, reference_spec,
+                                                  stand_log_path)
+        from rotortune.report.html import collect, render
+        from rotortune.core.runs import Run
+        from rotortune.sim.run import simulate
+        from rotortune.tuning.output import summary as tune_summary, write_gains, write_report
+        from rotortune.tuning.procedure import tune
+        from rotortune.airframe.vehicle import BUNDLED, Controller, load_vehicle
+        from rotortune.verify.session import verify
 
         if vehicle not in BUNDLED:
             raise InputError(f"no bundled vehicle '{vehicle}' (bundled: {', '.join(BUNDLED)})",
@@ -829,7 +830,7 @@ def init_cmd(
       rotortune init my-uav            # blank template: fill in every FILL IN
     """
     def body():
-        from .project import init_project
+        from rotortune.pipeline.project import init_project
 
         made = init_project(folder, source.value)
         files = sorted(p.relative_to(made).as_posix() for p in made.rglob("*") if p.is_file())
@@ -865,8 +866,8 @@ def report_cmd(
       rotortune report runs/ --out report.html --json
     """
     def body():
-        from .report import collect, render
-        from ._files import write_text_atomic
+        from rotortune.report.html import collect, render
+        from rotortune.core.files import write_text_atomic
 
         with err.status("collecting runs and rendering the report"):
             content = collect(runs)
@@ -916,7 +917,7 @@ def export_cmd(
       rotortune export gains.yaml --format ardupilot --vehicle vehicle.yaml --json
     """
     def body():
-        from .firmware import export
+        from rotortune import export
 
         result = export(gains, fmt.value, vehicle=vehicle, out=out_path, clamp=clamp)
         if as_json:
@@ -957,7 +958,7 @@ def params_cmd(
       rotortune params copter.param --all --json
     """
     def body():
-        from .firmware import read_params, spec
+        from rotortune.firmware import read_params, spec
 
         firmware, params = read_params(file)
         known = {k: v for k, v in params.items() if spec(firmware, k) is not None}
@@ -1019,10 +1020,10 @@ def verify_cmd(
       rotortune verify vehicle.yaml --log stand.csv --columns ... --calibrate friction,lag,noise
     """
     def body():
-        from .runs import Run, vehicle_inputs
-        from .verify import verify
-        from .verify.calibrate import parse_params
-        from .verify.replay import parse_window
+        from rotortune.core.runs import Run, vehicle_inputs
+        from rotortune.verify import verify
+        from rotortune.verify.calibrate import parse_params
+        from rotortune.verify.replay import parse_window
 
         v = load_vehicle_arg(vehicle)
         params = parse_params(calibrate)
@@ -1081,7 +1082,7 @@ def verify_cmd(
 
 def load_vehicle_arg(vehicle: str):
     """The vehicle a command names (file or bundled name)."""
-    from .vehicle import load_vehicle
+    from rotortune.airframe.vehicle import load_vehicle
 
     return load_vehicle(vehicle)
 

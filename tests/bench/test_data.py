@@ -16,7 +16,7 @@ import pytest
 from rotortune.bench import synthetic as syn
 from rotortune.bench.data import BenchData, iter_levels, load_bench
 from rotortune.bench.table import ColumnMap
-from rotortune.errors import InputError
+from rotortune.core.errors import InputError
 
 GF = 9.80665e-3  # N per gram-force
 SHARED_DATA = Path(__file__).resolve().parents[3] / "shared" / "data"

@@ -11,7 +11,7 @@ import pytest
 
 from rotortune.bench.lag import fit_motor_lag
 from rotortune.bench.table import BenchTable, ColumnMap, read_bench_file
-from rotortune.errors import InputError
+from rotortune.core.errors import InputError
 
 SIM_HZ = 2000
 RISE, FALL, DEAD = 0.05, 0.08, 0.010  # s

@@ -13,7 +13,7 @@ from scipy.signal import lfilter
 
 from rotortune.bench.noise import estimate_noise, write_noise_yaml
 from rotortune.bench.table import ColumnMap, read_bench_file
-from rotortune.errors import InputError
+from rotortune.core.errors import InputError
 
 G = 9.80665
 FS = 100.0  # Hz

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from rotortune.bench.table import ColumnMap, ColumnSpec, read_bench_file
-from rotortune.errors import InputError
+from rotortune.core.errors import InputError
 
 # The full Tyto Robotics / RCbenchmark / Flight Stand header, trailing comma included.
 FULL_HEADER = (

@@ -15,8 +15,8 @@ import pytest
 from cases import (python_control_cascade, quad_x_doc, square_law_single, step_scenario,
                    write_vehicle)
 from rotortune.dynamics.compile import SimOptions
-from rotortune.sim import simulate
-from rotortune.vehicle import Controller, load_vehicle
+from rotortune.sim.run import simulate
+from rotortune.airframe.vehicle import Controller, load_vehicle
 
 DT = 1 / 400.0
 

@@ -8,11 +8,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from rotortune.airframe.effectiveness import summarize
+from rotortune.airframe.vehicle import load_vehicle
 from rotortune.control.mixer import mix_for
+from rotortune.core.units import G0
 from rotortune.dynamics.compile import compile_vehicle
-from rotortune.effectiveness import summarize
-from rotortune.units import G0
-from rotortune.vehicle import load_vehicle
 
 
 @pytest.fixture(scope="module", params=["kruk", "falcon-v5"])
@@ -92,7 +92,7 @@ def test_attitude_scaled_keeping_its_direction(vehicle):
 def test_ratio_split_holds_the_duty_ratio_and_yaws_differentially(tmp_path):
     import yaml
 
-    from rotortune.reference import reference_folder
+    from rotortune.pipeline.reference import reference_folder
 
     src = reference_folder("falcon-v5")
     doc = yaml.safe_load((src / "vehicle.yaml").read_text())

@@ -10,21 +10,26 @@
 """
 from __future__ import annotations
 
-import control as ct
 import numpy as np
 import pytest
 
-from cases import (python_control_cascade, quad_x_doc, square_law_single, step_scenario,
-                   write_vehicle)
+import control as ct
+from cases import (
+    python_control_cascade,
+    quad_x_doc,
+    square_law_single,
+    step_scenario,
+    write_vehicle,
+)
+from rotortune.airframe.vehicle import Controller, load_vehicle
 from rotortune.control import ardupilot, attitude, px4
+from rotortune.control.layout import F0, F_CURVE, G_D, G_I, G_OUTER, G_P, N_GAIN
 from rotortune.control.structures import firmware_gains, firmware_params, output_scale
 from rotortune.dynamics.compile import SimOptions, gains_vector
 from rotortune.dynamics.kernel import butterworth2, sqrt_controller
-from rotortune.dynamics.layout import F0, F_CURVE, G_D, G_I, G_OUTER, G_P, N_GAIN
 from rotortune.firmware import ardupilot as ap_params
 from rotortune.firmware import px4 as px4_params
-from rotortune.sim import compiled, simulate
-from rotortune.vehicle import Controller, load_vehicle
+from rotortune.sim.run import compiled, simulate
 
 DT = 1 / 400.0
 

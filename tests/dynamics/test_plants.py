@@ -12,12 +12,12 @@ from scipy.integrate import solve_ivp
 from scipy.spatial.transform import Rotation
 
 from rotortune.dynamics.compile import SimOptions, compile_vehicle, options_vector
-from rotortune.dynamics.layout import N_GAINS
+from rotortune.control.layout import N_GAINS
 from rotortune.dynamics.kernel import run
-from rotortune.effectiveness import operating_point
-from rotortune.sim import plant_arrays
-from rotortune.units import G0
-from rotortune.vehicle import load_vehicle
+from rotortune.airframe.effectiveness import operating_point
+from rotortune.sim.run import plant_arrays
+from rotortune.core.units import G0
+from rotortune.airframe.vehicle import load_vehicle
 
 RATE = 400.0
 N = 400  # 1 s

@@ -7,11 +7,11 @@ from scipy.spatial.transform import Rotation
 
 from cases import quad_x_doc, square_law_single, write_vehicle
 from rotortune.dynamics.compile import SimOptions, compile_vehicle, options_vector
-from rotortune.dynamics.layout import N_GAINS
+from rotortune.control.layout import N_GAINS
 from rotortune.dynamics.kernel import full_derivative, run
-from rotortune.sim import plant_arrays
-from rotortune.units import G0
-from rotortune.vehicle import load_vehicle
+from rotortune.sim.run import plant_arrays
+from rotortune.core.units import G0
+from rotortune.airframe.vehicle import load_vehicle
 
 INERTIA = np.array([[0.30, 0.00, 0.02], [0.00, 0.40, 0.00], [0.02, 0.00, 0.65]])
 

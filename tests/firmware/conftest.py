@@ -4,9 +4,9 @@ from __future__ import annotations
 import copy
 
 import pytest
-from cases import quad_x_doc, square_law_coaxial, square_law_single, write_vehicle
 
-from rotortune.vehicle import load_vehicle
+from cases import quad_x_doc, square_law_coaxial, square_law_single, write_vehicle
+from rotortune.airframe.vehicle import load_vehicle
 
 K, Q, WAKE, ARM = 10.0, 0.2, 0.8, 0.2
 

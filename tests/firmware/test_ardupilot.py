@@ -15,6 +15,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from rotortune.airframe.vehicle import load_vehicle
 from rotortune.firmware import (
     actuator_to_thrust,
     ardupilot_mixer,
@@ -29,7 +30,6 @@ from rotortune.firmware.ardupilot import (
     normalise_rpy_factors,
 )
 from rotortune.firmware.rotors import rotors
-from rotortune.vehicle import load_vehicle
 
 QUAD_X = np.array([[-0.5, 0.5, 0.5, 1], [0.5, -0.5, 0.5, 1], [0.5, 0.5, -0.5, 1],
                    [-0.5, -0.5, -0.5, 1]])

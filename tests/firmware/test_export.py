@@ -6,9 +6,9 @@ from pathlib import Path
 
 from typer.testing import CliRunner
 
+from rotortune.airframe.vehicle import bundled_vehicle_path
 from rotortune.cli import app
 from rotortune.firmware import read_params
-from rotortune.vehicle import bundled_vehicle_path
 
 runner = CliRunner()
 

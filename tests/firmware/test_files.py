@@ -2,9 +2,9 @@
 from __future__ import annotations
 
 import pytest
-from cases import shared_data
 
-from rotortune.errors import InputError
+from cases import shared_data
+from rotortune.core.errors import InputError
 from rotortune.firmware import check, read_params, write_params
 
 

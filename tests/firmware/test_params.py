@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import pytest
 
-from rotortune.errors import InputError
+from rotortune.core.errors import InputError
 from rotortune.firmware import check, defaults, spec
 
 

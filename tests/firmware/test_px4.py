@@ -18,13 +18,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from rotortune.firmware import (
-    command_to_thrust,
-    px4_allocation,
-    rotor_params,
-    thrust_to_command,
-)
-from rotortune.vehicle import load_vehicle
+from rotortune.airframe.vehicle import load_vehicle
+from rotortune.firmware import command_to_thrust, px4_allocation, rotor_params, thrust_to_command
 
 H = np.sqrt(2) / 2
 K, Q, WAKE, ARM = 10.0, 0.2, 0.8, 0.2  # the square-law units of conftest.py

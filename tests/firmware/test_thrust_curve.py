@@ -3,12 +3,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from cases import quad_x_doc, write_vehicle
 
+from cases import quad_x_doc, write_vehicle
+from rotortune.airframe.vehicle import load_vehicle
 from rotortune.firmware import fit_thrust_curve
 from rotortune.propulsion.model import ValidityBox
 from rotortune.propulsion.polynomial import PolynomialModel
-from rotortune.vehicle import load_vehicle
 
 V_FULL = 16.8  # quad_x_doc's battery: 14.0-16.8 V
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from rotortune.errors import InputError
+from rotortune.core.errors import InputError
 from rotortune.logs import Log, LogColumns, Stream, detect_format, read_log
 
 

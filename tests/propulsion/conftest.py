@@ -12,8 +12,14 @@ from pathlib import Path
 import pytest
 
 from rotortune.bench.data import BenchData, load_bench
-from rotortune.bench.synthetic import (BenchTruth, MotorPropeller, Noise, step_test, unit_truth,
-                                       write_tyto_csv)
+from rotortune.bench.synthetic import (
+    BenchTruth,
+    MotorPropeller,
+    Noise,
+    step_test,
+    unit_truth,
+    write_tyto_csv,
+)
 from rotortune.propulsion.fit import fit_unit
 
 KRUK_MOTOR = MotorPropeller(kv_rpm_per_v=400, resistance_ohm=0.08, no_load_current_a=0.8,

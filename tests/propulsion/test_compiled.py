@@ -10,8 +10,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from rotortune.propulsion.compiled import (HEADER, duty_for_thrust_many, evaluate_many, pack,
-                                           unit_output)
+from rotortune.propulsion.compiled import (
+    HEADER,
+    duty_for_thrust_many,
+    evaluate_many,
+    pack,
+    unit_output,
+)
+from rotortune.propulsion.inverse import duty_for_thrust
 from rotortune.propulsion.model import OUTPUTS, UnitModel, ValidityBox
 from rotortune.propulsion.polynomial import PolynomialModel
 from rotortune.propulsion.takagi_sugeno import TakagiSugenoModel
@@ -170,7 +176,7 @@ def test_inverse_of_linear_model_is_closed_form():
     m = PolynomialModel("single", SINGLE_BOX, {}, (1, 1), {"thrust_n": coef})
     for v in (10.0, 12.0, 14.0):
         t = np.linspace(0.001, 0.999, 25) * 0.1 * v
-        np.testing.assert_allclose(m.duty_for_thrust(t, v), t / (0.1 * v), rtol=1e-9)
+        np.testing.assert_allclose(duty_for_thrust(m, t, v), t / (0.1 * v), rtol=1e-9)
 
 
 @pytest.mark.parametrize("volts", [10.0, 12.0, 14.0])
@@ -178,7 +184,7 @@ def test_single_inverse_puts_thrust_back(volts):
     m = monotone_single()
     t_min, t_max = m.thrust([0.0, 1.0], volts)
     t = np.linspace(t_min, t_max, 203)[1:-1]
-    d = m.duty_for_thrust(t, volts)
+    d = duty_for_thrust(m, t, volts)
     assert d.shape == t.shape
     assert np.all((d > 0) & (d < 1))
     np.testing.assert_allclose(m.thrust(d, volts), t, rtol=1e-8, atol=0)
@@ -190,7 +196,7 @@ def test_inverse_with_a_voltage_per_point():
     rng = np.random.default_rng(5)
     v = rng.uniform(10.0, 14.0, 300)
     t = rng.uniform(0.12, 0.99, 300) * m.thrust([1.0], 10.0)
-    d = m.duty_for_thrust(t, v)
+    d = duty_for_thrust(m, t, v)
     np.testing.assert_allclose(m.thrust(d, v), t, rtol=1e-8, atol=0)
     p = pack(m)
     np.testing.assert_array_equal(duty_for_thrust_many(p, t, v), d)
@@ -198,12 +204,12 @@ def test_inverse_with_a_voltage_per_point():
 
 def test_inverse_saturates_at_the_path_ends():
     m = monotone_single()  # 0.1 N at duty 0, 0.1 + 0.1 V at full
-    d = m.duty_for_thrust([0.0, 0.05, 0.1, 1.3, 2.0, 50.0], 12.0)
+    d = duty_for_thrust(m, [0.0, 0.05, 0.1, 1.3, 2.0, 50.0], 12.0)
     np.testing.assert_array_equal(d, [0.0, 0.0, 0.0, 1.0, 1.0, 1.0])
     c = monotone_coaxial()
     for ratio, full in ((1.0, [1.0, 1.0]), (0.5, [1.0, 0.5]), (2.0, [0.5, 1.0]),
                         (0.0, [1.0, 0.0])):
-        got = c.duty_for_thrust([-1.0, 0.0, 1e3], 12.0, lower_ratio=ratio)
+        got = duty_for_thrust(c, [-1.0, 0.0, 1e3], 12.0, lower_ratio=ratio)
         assert got.shape == (3, 2)
         np.testing.assert_array_equal(got, [[0.0, 0.0], [0.0, 0.0], full])
 
@@ -215,7 +221,7 @@ def test_coaxial_inverse_follows_the_lower_ratio(ratio):
         au, al = (1.0, ratio) if ratio <= 1 else (1 / ratio, 1.0)
         t_max = float(m.thrust(np.array([[au, al]]), v)[0])
         t = np.linspace(0.0, t_max, 102)[1:-1]
-        d = m.duty_for_thrust(t, v, lower_ratio=ratio)
+        d = duty_for_thrust(m, t, v, lower_ratio=ratio)
         assert d.shape == (100, 2)
         assert np.all(d >= 0) and np.all(d <= 1)
         if ratio <= 1:
@@ -239,5 +245,5 @@ def test_inverse_of_fitted_models(single_fit, coaxial_ts_fit):
                 [[0.0, 0.0], [1.0, 1.0]])
             t0, t1 = m.thrust(ends, v)
             t = np.linspace(max(t0, 0.0), t1, 60)[1:-1]
-            d = m.duty_for_thrust(t, v)
+            d = duty_for_thrust(m, t, v)
             np.testing.assert_allclose(m.thrust(d, v), t, rtol=1e-8, atol=0)

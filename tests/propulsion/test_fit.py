@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from rotortune.bench.data import load_bench
-from rotortune.errors import InputError
+from rotortune.core.errors import InputError
 from rotortune.propulsion.fit import fit_unit
 from rotortune.propulsion.polynomial import PolynomialModel
 from rotortune.propulsion.takagi_sugeno import TakagiSugenoModel

@@ -10,10 +10,16 @@ import json
 import numpy as np
 import pytest
 
-from rotortune.errors import InputError
+from rotortune.core.errors import InputError
 from rotortune.propulsion.model import ValidityBox
-from rotortune.propulsion.model_file import (SCHEMA, SCHEMA_VERSION, load_model, model_from_dict,
-                                             model_to_dict, save_model)
+from rotortune.propulsion.model_file import (
+    SCHEMA,
+    SCHEMA_VERSION,
+    load_model,
+    model_from_dict,
+    model_to_dict,
+    save_model,
+)
 from rotortune.propulsion.polynomial import PolynomialModel
 from rotortune.propulsion.takagi_sugeno import TakagiSugenoModel
 

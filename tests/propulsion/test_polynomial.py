@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from rotortune.bench.data import BenchData
-from rotortune.errors import InputError
+from rotortune.core.errors import InputError
 from rotortune.propulsion.fit import fit_polynomial, fit_unit
 from rotortune.propulsion.model import ValidityBox
 from rotortune.propulsion.polynomial import PolynomialModel, design_matrix, exponents

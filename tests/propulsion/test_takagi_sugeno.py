@@ -9,11 +9,10 @@ import numpy as np
 import pytest
 
 from rotortune.bench.data import BenchData
-from rotortune.errors import InputError
+from rotortune.core.errors import InputError
 from rotortune.propulsion.fit import fit_takagi_sugeno, fit_unit
 from rotortune.propulsion.model import ValidityBox
-from rotortune.propulsion.takagi_sugeno import (TakagiSugenoModel, firing, fuzzy_c_means,
-                                                regressors)
+from rotortune.propulsion.takagi_sugeno import TakagiSugenoModel, firing, fuzzy_c_means, regressors
 
 CENTRES = np.array([[0.1, 0.2], [0.5, 0.5], [0.9, 0.3], [0.3, 0.9]])
 WIDTHS = np.array([[0.1, 0.2], [0.15, 0.15], [0.05, 0.3], [0.2, 0.1]])

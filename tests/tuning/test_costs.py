@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from rotortune.tuning import costs
+from rotortune.sim import costs
 
 DT = 0.01
 

@@ -5,12 +5,12 @@ from __future__ import annotations
 import pytest
 from typer.testing import CliRunner
 
+from rotortune.airframe.vehicle import load_vehicle
 from rotortune.cli import app
+from rotortune.control.gains import load_gains
 from rotortune.firmware.files import read_params
 from rotortune.firmware.params import check
-from rotortune.sim import load_gains
 from rotortune.tuning.procedure import tune
-from rotortune.vehicle import load_vehicle
 
 
 def test_px4_roll_tuning_gives_px4_parameters():
@@ -62,9 +62,9 @@ def test_outer_loop_at_its_documented_floor_gets_a_faster_inner_loop():
     """ArduPilot's stock yaw gains on Kruk: the angle loop misses PM >= 45 deg and
     ATC_ANG_YAW_P is at its documented minimum (3), so the merged refinement speeds up the yaw
     rate loop instead, until both loops keep their margins."""
+    from rotortune.airframe.vehicle import Controller
     from rotortune.dynamics.compile import gains_vector
     from rotortune.tuning.procedure import all_margins
-    from rotortune.vehicle import Controller
 
     kruk = load_vehicle("kruk")
     start = Controller(structure="ardupilot", params={})

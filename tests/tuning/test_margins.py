@@ -4,7 +4,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from rotortune.dynamics.layout import G_OUTER, G_P, N_GAINS
+from rotortune.control.layout import G_OUTER, G_P, N_GAINS
 from rotortune.tuning.margins import loop_margins
 
 DT = 1 / 400.0

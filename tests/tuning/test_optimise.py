@@ -5,13 +5,13 @@ import numpy as np
 import pytest
 
 from cases import quad_x_doc, square_law_single, write_vehicle
+from rotortune.airframe.vehicle import load_vehicle
+from rotortune.control.layout import G_D, G_P
 from rotortune.dynamics.compile import SimOptions
-from rotortune.dynamics.layout import G_D, G_P
-from rotortune.tuning.costs import CostWeights
+from rotortune.sim.costs import CostWeights
 from rotortune.tuning.optimise import search
 from rotortune.tuning.procedure import Stage, StageEvaluator, _scenario, _set, starting_gains
 from rotortune.tuning.robust import robust_set
-from rotortune.vehicle import load_vehicle
 
 
 @pytest.fixture(scope="module")

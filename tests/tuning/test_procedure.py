@@ -5,10 +5,10 @@ import numpy as np
 import pytest
 import yaml
 
-from rotortune.errors import InputError
+from rotortune.airframe.vehicle import load_vehicle
+from rotortune.core.errors import InputError
 from rotortune.tuning.output import apply_overrides, summary, write_gains, write_report
 from rotortune.tuning.procedure import tune
-from rotortune.vehicle import load_vehicle
 
 
 @pytest.fixture(scope="module", params=["kruk", "falcon-v5"])
@@ -49,7 +49,8 @@ def test_gains_file_has_provenance_and_loads_as_a_controller(tuned, tmp_path):
     prov = doc["provenance"]
     assert prov["vehicle"]["sha256"] and set(prov["models"]) == {u.spec.model for u in vehicle.units}
     assert prov["seed"] == 0 and len(prov["robust_set"]) == 10 and "margins" in prov
-    from rotortune.sim import load_gains, simulate
+    from rotortune.control.gains import load_gains
+    from rotortune.sim.run import simulate
 
     ctl = load_gains(path)
     assert ctl.roll.rate.p == pytest.approx(result.controller.roll.rate.p)
@@ -80,7 +81,7 @@ def test_budget_zero_scores_the_start():
 
 def test_a_new_vehicle_without_gains_stand_or_lag(tmp_path):
     from cases import quad_x_doc, square_law_single, write_vehicle
-    from rotortune.sim import simulate
+    from rotortune.sim.run import simulate
 
     v = load_vehicle(write_vehicle(tmp_path, quad_x_doc(), {"single": square_law_single(30.0, 0.5)}))
     r = tune(v, budget=2)
@@ -92,7 +93,7 @@ def test_a_new_vehicle_without_gains_stand_or_lag(tmp_path):
 def test_merged_stage_counts_the_motor_noise_once():
     """The merged run scores four axes but has one set of motor commands: its noise term
     weighs as in an axis stage, once, not once per scored axis."""
-    from rotortune.tuning.costs import CostWeights
+    from rotortune.sim.costs import CostWeights
     from rotortune.tuning.procedure import StageEvaluator, merged_stage, starting_gains
     from rotortune.tuning.robust import robust_set
 
@@ -111,8 +112,8 @@ def test_merged_stage_counts_the_motor_noise_once():
 def test_merged_refinement_recovers_margins_its_start_misses():
     """Starting gains whose rate loops miss PM >= 45 deg (as after calibrating a vehicle that
     turned out heavier and slower): the merged stage lowers those loops until they hold."""
+    from rotortune.control.layout import G_D, G_P, N_GAIN
     from rotortune.dynamics.compile import gains_vector
-    from rotortune.dynamics.layout import G_D, G_P, N_GAIN
     from rotortune.tuning.procedure import all_margins
 
     falcon = load_vehicle("falcon-v5")

@@ -4,10 +4,10 @@ import time
 
 import pytest
 
+from rotortune.airframe.vehicle import load_vehicle
 from rotortune.logs import read_log
-from rotortune.signals import Scenario
-from rotortune.sim import simulate
-from rotortune.vehicle import load_vehicle
+from rotortune.sim.run import simulate
+from rotortune.sim.signals import Scenario
 from rotortune.verify.calibrate import calibrate, calibrated_vehicle
 
 TRUE = {"viscous_nms_rad": 0.4, "coulomb_nm": 0.1, "inertia_scale": 1.25, "rise_s": 0.08,
@@ -51,8 +51,8 @@ def test_round_trip_recovers_the_true_vehicle(stand_log, tmp_path):
 
 
 def test_never_over_the_source(stand_log, tmp_path):
-    from rotortune.errors import InputError
-    from rotortune.vehicle import bundled_vehicle_path
+    from rotortune.airframe.vehicle import bundled_vehicle_path
+    from rotortune.core.errors import InputError
 
     nominal, log = stand_log
     with pytest.raises(InputError, match="will not overwrite"):
@@ -60,7 +60,7 @@ def test_never_over_the_source(stand_log, tmp_path):
 
 
 def test_friction_needs_the_stand(stand_log):
-    from rotortune.errors import InputError
+    from rotortune.core.errors import InputError
 
     nominal, log = stand_log
     with pytest.raises(InputError, match="stand"):

@@ -5,9 +5,9 @@ import numpy as np
 import pytest
 
 from cases import shared_data
-from rotortune.errors import InputError
+from rotortune.airframe.vehicle import load_vehicle
+from rotortune.core.errors import InputError
 from rotortune.logs import EFREI_1DOF, read_log
-from rotortune.vehicle import load_vehicle
 from rotortune.verify import replay_scenario, run_replay, verify
 from rotortune.verify.replay import parse_window
 
@@ -35,8 +35,8 @@ def test_px4_sample_attitude_setpoints_become_tables(kruk):
 
 
 def test_px4_log_flies_its_own_parameters(kruk):
+    from rotortune.control.layout import G_OUTER, G_P
     from rotortune.dynamics.compile import gains_vector
-    from rotortune.dynamics.layout import G_OUTER, G_P
     from rotortune.verify.replay import flown_gains
 
     log = read_log(shared_data("logs", "px4", "sample.ulg"))
@@ -95,7 +95,7 @@ def test_verify_command_writes_numbers(tmp_path):
     from typer.testing import CliRunner
 
     from rotortune.cli import app
-    from rotortune.sim import simulate
+    from rotortune.sim.run import simulate
 
     tr = simulate("kruk", "pitch-doublet", plant="stand", seed=1)
     tr.to_csv(tmp_path / "stand.csv")

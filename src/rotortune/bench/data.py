@@ -6,14 +6,15 @@ saturated load cell), removes a tare offset, and combines everything into one `B
 """
 from __future__ import annotations
 
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Iterable, Literal, Sequence
+from typing import Literal
 
 import numpy as np
 
-from ..errors import InputError
-from .table import BenchTable, ColumnMap, read_bench_file
+from rotortune.bench.table import BenchTable, ColumnMap, read_bench_file
+from rotortune.core.errors import InputError
 
 Kind = Literal["single", "coaxial"]
 
@@ -96,7 +97,7 @@ class BenchData:
                             for k in range(sorted_level[-1] + 1)])
         return level, level_v
 
-    def select(self, mask: np.ndarray) -> "BenchData":
+    def select(self, mask: np.ndarray) -> BenchData:
         """The rows where `mask` is true."""
         pick = lambda a: None if a is None else a[mask]  # noqa: E731
         return replace(self, duty=self.duty[mask], voltage_v=self.voltage_v[mask],

@@ -11,8 +11,8 @@ from typing import Literal
 import numpy as np
 from scipy.optimize import least_squares
 
-from ..errors import InputError
-from .table import BenchTable
+from rotortune.bench.table import BenchTable
+from rotortune.core.errors import InputError
 
 MIN_RATE_HZ = 20.0
 #: response columns in order of preference for ``signal="auto"``

@@ -12,10 +12,10 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from .._files import write_text_atomic
-from ..errors import InputError
-from ..units import G0
-from .table import BenchTable
+from rotortune.bench.table import BenchTable
+from rotortune.core.errors import InputError
+from rotortune.core.files import write_text_atomic
+from rotortune.core.units import G0
 
 ACC = ("acc_x_m_s2", "acc_y_m_s2", "acc_z_m_s2")
 GYRO = ("gyro_x_rad_s", "gyro_y_rad_s", "gyro_z_rad_s")

@@ -9,13 +9,13 @@ pair the lower rotor loses about 20 % of its thrust in the upper rotor's wake.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
-from typing import Sequence
 
 import numpy as np
 
-from .._files import atomic_path
+from rotortune.core.files import atomic_path
 
 
 @dataclass(frozen=True)
@@ -66,7 +66,7 @@ class MotorPropeller:
         d_eff = np.clip((np.asarray(duty) - self.dead_zone) / (1 - self.dead_zone), 0.0, 1.0)
         return motor * d_eff
 
-    def scaled_to(self, max_thrust_n: float, voltage_v: float) -> "MotorPropeller":
+    def scaled_to(self, max_thrust_n: float, voltage_v: float) -> MotorPropeller:
         """The same motor with thrust and torque coefficients scaled (their ratio kept) so that
         full duty at `voltage_v` gives `max_thrust_n`."""
         lo, hi = 1e-3, 1e3

@@ -8,16 +8,16 @@ from __future__ import annotations
 
 import math
 import re
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Mapping
 
 import numpy as np
 
-from .._yaml import read_yaml
-from ..text_table import decode_table, is_number, split_table
-from ..errors import InputError
-from ..units import SI_UNIT, factor_to_si, known_units
+from rotortune.core.errors import InputError
+from rotortune.core.text_table import decode_table, is_number, split_table
+from rotortune.core.units import SI_UNIT, factor_to_si, known_units
+from rotortune.core.yamlfile import read_yaml
 
 #: canonical quantity -> (dimension, SI column name)
 QUANTITIES: dict[str, tuple[str, str]] = {
@@ -92,7 +92,7 @@ class ColumnMap:
     decimal: str = "."
 
     @classmethod
-    def parse(cls, text: str, *, source: str = "--columns") -> "ColumnMap":
+    def parse(cls, text: str, *, source: str = "--columns") -> ColumnMap:
         """Parse ``qty=COLUMN[:UNIT],...`` or the path of a YAML mapping file.
 
         Examples
@@ -116,7 +116,7 @@ class ColumnMap:
         return cls(_checked(columns, source))
 
     @classmethod
-    def from_yaml(cls, path: str | Path) -> "ColumnMap":
+    def from_yaml(cls, path: str | Path) -> ColumnMap:
         """Read a mapping file: ``columns: {thrust: {column: F, unit: kgf}, ...}``."""
         path = Path(path)
         doc, _ = read_yaml(path, "column mapping file not found")

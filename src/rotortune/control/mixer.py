@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 from numba import njit
 
-from ..propulsion.compiled import coaxial_splits, duty_for_thrust_path, pack, unit_forces
+from rotortune.propulsion.compiled import coaxial_splits, duty_for_thrust_path, pack, unit_forces
 
 N_VOLT = 7      # voltage levels of the inverse tables
 N_THRUST = 65   # thrust nodes, uniform in sqrt(thrust / max thrust): duty ~ sqrt(thrust)
@@ -87,7 +87,7 @@ def build_inverse_tables(models, voltage_range_v: tuple[float, float],
     `lower_ratios`: per unit, None (split by torque) or the lower/upper duty ratio of a
     unit that splits by ratio.
     """
-    from ..propulsion.model import path_direction
+    from rotortune.propulsion.model import path_direction
 
     volts = np.linspace(voltage_range_v[0], voltage_range_v[1], N_VOLT)
     n = len(models)

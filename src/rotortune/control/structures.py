@@ -12,17 +12,47 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..dynamics.layout import (F0, F_ACC_LIM, F_BAT_MAX, F_BAT_MIN, F_CURVE, F_FLTE, F_FLTT,
-                               F_GYRO_HZ, F_HOVER, F_RATE_MAX, F_SPIN_MAX, F_SPIN_MIN,
-                               F_STRUCTURE, F_THR_MAX, F_THR_MIN, F_THR_MIX, F_VZ_DOWN, F_VZ_UP,
-                               F_YAW_HEADROOM, F_YAW_WEIGHT, G_CUTOFF, G_D, G_FF, G_I, G_ILIM,
-                               G_MID, G_OLIM, G_OUTER, G_P, LOOPS, N_GAIN, N_GAINS, NO_LIMIT,
-                               STRUCTURE_IDS)
-from ..firmware.derive import derive
-from ..firmware.params import defaults, spec
-from ..propulsion.compiled import unit_forces_at
-from ..units import G0
-from . import ardupilot, px4
+from rotortune.control import ardupilot, px4
+from rotortune.control.layout import (
+    F0,
+    F_ACC_LIM,
+    F_BAT_MAX,
+    F_BAT_MIN,
+    F_CURVE,
+    F_FLTE,
+    F_FLTT,
+    F_GYRO_HZ,
+    F_HOVER,
+    F_RATE_MAX,
+    F_SPIN_MAX,
+    F_SPIN_MIN,
+    F_STRUCTURE,
+    F_THR_MAX,
+    F_THR_MIN,
+    F_THR_MIX,
+    F_VZ_DOWN,
+    F_VZ_UP,
+    F_YAW_HEADROOM,
+    F_YAW_WEIGHT,
+    G_CUTOFF,
+    G_D,
+    G_FF,
+    G_I,
+    G_ILIM,
+    G_MID,
+    G_OLIM,
+    G_OUTER,
+    G_P,
+    LOOPS,
+    N_GAIN,
+    N_GAINS,
+    NO_LIMIT,
+    STRUCTURE_IDS,
+)
+from rotortune.core.units import G0
+from rotortune.firmware.derive import derive
+from rotortune.firmware.params import defaults, spec
+from rotortune.propulsion.compiled import unit_forces_at
 
 #: PX4 parameter names per loop (rate loops: P, I, D scaled by K as MulticopterRateControl does)
 PX4_LOOPS = {

@@ -9,19 +9,22 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..control.mixer import InverseTables, build_inverse_tables
-from ..effectiveness import (control_effectiveness, effectiveness_matrix, operating_point,
-                             torque_ratio)
-from ..propulsion.compiled import pack
-from ..units import G0
-from ..vehicle import Controller, Vehicle
+from rotortune.control.structures import firmware_gains
+from rotortune.control.mixer import InverseTables, build_inverse_tables
+from rotortune.airframe.effectiveness import (control_effectiveness, effectiveness_matrix,
+                                              operating_point, torque_ratio)
+from rotortune.propulsion.compiled import pack
+from rotortune.core.units import G0
+from rotortune.airframe.vehicle import Controller, Vehicle
 
-from .layout import (F0, G_CUTOFF, G_D, G_FF, G_I, G_ILIM, G_OLIM, G_OUTER, G_P, LOOPS, N_GAIN,
-                     N_GAINS, N_OPTIONS, NO_LIMIT, O_DELAY, O_DT, O_DURATION, O_FALL, O_GYRO_HZ,
-                     O_INERTIA_SCALE, O_INNER_ONLY, O_LAG, O_MASS_SCALE, O_PIVOT_X, O_PIVOT_Z,
-                     O_PLANT, O_RATE_LIM, O_RATE_SP_LIM, O_RINT, O_RISE, O_STAND_I, O_SUBSTEPS,
-                     O_V0, O_V1, O_VISCOUS, O_COULOMB, O_VMODE, O_VZ_SP_LIM, O_ANGLE_LIM, PLANTS,
-                     VOLTAGE_MODES)
+from rotortune.control.layout import (F0, G_CUTOFF, G_D, G_FF, G_I, G_ILIM, G_OLIM, G_OUTER, G_P,
+                                      LOOPS, N_GAIN, N_GAINS, NO_LIMIT)
+from rotortune.dynamics.layout import (N_OPTIONS, O_DELAY, O_DT, O_DURATION, O_FALL, O_GYRO_HZ,
+                                       O_INERTIA_SCALE, O_INNER_ONLY, O_LAG, O_MASS_SCALE,
+                                       O_PIVOT_X, O_PIVOT_Z, O_PLANT, O_RATE_LIM, O_RATE_SP_LIM,
+                                       O_RINT, O_RISE, O_STAND_I, O_SUBSTEPS, O_V0, O_V1,
+                                       O_VISCOUS, O_COULOMB, O_VMODE, O_VZ_SP_LIM, O_ANGLE_LIM,
+                                       PLANTS, VOLTAGE_MODES)
 
 
 @dataclass(frozen=True)
@@ -178,24 +181,31 @@ def firmware_mixers(vehicle: Vehicle) -> tuple[np.ndarray, np.ndarray, np.ndarra
     """PX4's normalised mix (motors, 4) and its left inverse (4, motors), and ArduPilot's
     motor factors (motors, 4), for the vehicle's real geometry as the firmware would be set
     up for it (`rotortune.firmware`)."""
-    from ..firmware import ardupilot, px4
+    from rotortune.firmware import ardupilot, px4
 
     mix = np.ascontiguousarray(px4.allocation(px4.rotor_params(vehicle)).mix[:, [0, 1, 2, 5]])
     return mix, np.linalg.pinv(mix), np.ascontiguousarray(ardupilot.motor_factors(vehicle))
 
 
-def gains_vector(controller: Controller | None, vehicle: Vehicle | None = None) -> np.ndarray:
-    """The (`N_GAINS`,) gains vector of a controller section: the cascade's loops (loops not
-    given are zero, off) or a firmware structure's parameters (`control.structures`; what
-    they leave out is derived for `vehicle`, else the firmware's default)."""
-    if controller is not None and controller.structure != "cascade":
-        from ..control.structures import firmware_gains  # firmware tables load on use
+def gains_vector(controller: Controller, vehicle: Vehicle | None = None) -> np.ndarray:
+    """The (`N_GAINS`,) gains vector of a `Controller` (gains in any other form are resolved
+    into one first: `rotortune.control.gains.resolve_controller`): the cascade's loops
+    (loops not given are zero, off) or a firmware structure's parameters
+    (`control.structures`; what they leave out is derived for `vehicle`, else the
+    firmware's default).
+
+    Examples
+    --------
+    >>> from rotortune.airframe.vehicle import Controller
+    >>> g = gains_vector(Controller())  # a cascade with every loop off
+    >>> g.shape, float(g[:F0].max())
+    ((65,), 1e+30)
+    """
+    if controller.structure != "cascade":
         return firmware_gains(controller.structure, controller.params, vehicle)
     g = np.zeros(N_GAINS)
     g[G_ILIM:F0:N_GAIN] = NO_LIMIT
     g[G_OLIM:F0:N_GAIN] = NO_LIMIT
-    if controller is None:
-        return g
     for k, name in enumerate(LOOPS):
         loops = getattr(controller, name)
         if loops is None:

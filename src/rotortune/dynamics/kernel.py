@@ -16,19 +16,20 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-from ..control import ardupilot, attitude, px4
-from ..control.mixer import mix
-from ..propulsion.compiled import reduce_at_voltage, unit_forces_at, unit_forces_reduced
-from ..units import G0
-from .layout import (F0, F_ACC_LIM, F_BAT_MAX, F_BAT_MIN, F_CURVE, F_FLTE, F_FLTT, F_GYRO_HZ,
-                      F_HOVER, F_RATE_MAX, F_SPIN_MAX, F_SPIN_MIN, F_STRUCTURE, F_THR_MAX,
-                      F_THR_MIN, F_THR_MIX, F_VZ_DOWN, F_VZ_UP, F_YAW_HEADROOM, F_YAW_WEIGHT,
-                      G_MID,
-                      G_CUTOFF, G_D, G_FF, G_I, G_ILIM, G_OLIM, G_OUTER, G_P, N_GAIN, O_ANGLE_LIM,
-                      O_COULOMB, O_DELAY, O_DT, O_DURATION, O_FALL, O_GYRO_HZ, O_LAG, O_PIVOT_X,
-                      O_INERTIA_SCALE, O_INNER_ONLY, O_MASS_SCALE, O_PLANT, O_RATE_LIM,
-                      O_RATE_SP_LIM, O_RINT, O_RISE,
-                      O_STAND_I, O_SUBSTEPS, O_V0, O_V1, O_VISCOUS, O_VMODE, O_VZ_SP_LIM)
+from rotortune.control import ardupilot, attitude, px4
+from rotortune.control.mixer import mix
+from rotortune.propulsion.compiled import reduce_at_voltage, unit_forces_at, unit_forces_reduced
+from rotortune.core.units import G0
+from rotortune.control.layout import (F0, F_ACC_LIM, F_BAT_MAX, F_BAT_MIN, F_CURVE, F_FLTE, F_FLTT,
+                                      F_GYRO_HZ, F_HOVER, F_RATE_MAX, F_SPIN_MAX, F_SPIN_MIN,
+                                      F_STRUCTURE, F_THR_MAX, F_THR_MIN, F_THR_MIX, F_VZ_DOWN,
+                                      F_VZ_UP, F_YAW_HEADROOM, F_YAW_WEIGHT, G_MID, G_CUTOFF, G_D,
+                                      G_FF, G_I, G_ILIM, G_OLIM, G_OUTER, G_P, N_GAIN)
+from rotortune.dynamics.layout import (O_ANGLE_LIM, O_COULOMB, O_DELAY, O_DT, O_DURATION, O_FALL,
+                                       O_GYRO_HZ, O_LAG, O_PIVOT_X, O_INERTIA_SCALE, O_INNER_ONLY,
+                                       O_MASS_SCALE, O_PLANT, O_RATE_LIM, O_RATE_SP_LIM, O_RINT,
+                                       O_RISE, O_STAND_I, O_SUBSTEPS, O_V0, O_V1, O_VISCOUS,
+                                       O_VMODE, O_VZ_SP_LIM)
 
 _FAST = {"contract", "arcp", "reassoc", "afn"}  # never nnan/ninf: divergence checks need NaN
 N_CHANNELS = 8  # roll, pitch, yaw [rad], p, q, r [rad/s], altitude [m, up], vz [m/s, NED]

@@ -1,37 +1,21 @@
-"""The layouts of the kernel's flat vectors: the gains vector and the options vector, by name.
+"""The layout of the kernel's options vector and its plants, by name.
 
-The gains vector holds `N_GAIN` values per loop (roll, pitch, yaw, vertical) and then the
-controller structure's fixed parameters (the firmware block); the options vector says how
-one run goes (plant, step, limits, variations). Offsets are named here once.
+The options vector says how one run goes (plant, step, sub-steps, motor lag, battery,
+limits, the stand, plant variations); the gains vector's layout is `rotortune.control.layout`.
+
+Examples
+--------
+>>> N_OPTIONS, PLANTS["full"] == PLANT_FULL
+(27, True)
 """
 from __future__ import annotations
 
-# ---- gains vector: N_GAIN values per loop, loops roll, pitch, yaw (angle P + rate PID) and
-# vertical (altitude P + vertical-speed PID; ArduPilot adds its acceleration loop: G_MID is
-# then the velocity P and the PID acts on vertical acceleration), then the controller
-# structure's fixed parameters (firmware block, `F_*`, zero for the cascade).
-LOOPS = ("roll", "pitch", "yaw", "vertical")
-G_OUTER, G_P, G_I, G_D, G_FF, G_CUTOFF, G_ILIM, G_OLIM, G_MID = range(9)
-N_GAIN = 9
-GAIN_NAMES = ("outer_p", "p", "i", "d", "ff", "d_cutoff_hz", "i_limit", "output_limit", "mid_p")
-NO_LIMIT = 1e30
-STRUCTURE_IDS = {"cascade": 0, "px4": 1, "ardupilot": 2}
-F0 = N_GAIN * len(LOOPS)
-# firmware block, offsets from F0; per-loop entries take 4 slots (roll, pitch, yaw, vertical),
-# per-axis ones 3; 0 means "off" for filters and limits
-(F_STRUCTURE, F_CURVE, F_HOVER, F_THR_MIN, F_THR_MAX, F_SPIN_MIN, F_SPIN_MAX, F_BAT_MAX,
- F_BAT_MIN, F_YAW_HEADROOM, F_THR_MIX, F_GYRO_HZ, F_VZ_UP, F_VZ_DOWN) = range(14)
-F_FLTT = 14          # AC_PID target filter, Hz (4 loops)
-F_FLTE = 18          # AC_PID error filter, Hz (4 loops)
-F_ACC_LIM = 22       # ArduPilot angular acceleration limits of the angle loops, rad/s² (3)
-F_RATE_MAX = 25      # rate setpoint limits, rad/s (3)
-F_YAW_WEIGHT = 28    # PX4 MC_YAW_WEIGHT: the yaw share of the attitude error
-N_FIRMWARE = 29
-N_GAINS = F0 + N_FIRMWARE  # length of a gains vector
-
 # ---- plants
-PLANTS = {"roll": 0, "pitch": 1, "yaw": 2, "vertical": 3, "stand-roll": 4, "stand-pitch": 5,
-          "full": 6}
+(PLANT_ROLL, PLANT_PITCH, PLANT_YAW, PLANT_VERTICAL, PLANT_STAND_ROLL, PLANT_STAND_PITCH,
+ PLANT_FULL) = range(7)
+PLANTS = {"roll": PLANT_ROLL, "pitch": PLANT_PITCH, "yaw": PLANT_YAW,
+          "vertical": PLANT_VERTICAL, "stand-roll": PLANT_STAND_ROLL,
+          "stand-pitch": PLANT_STAND_PITCH, "full": PLANT_FULL}
 
 # ---- options vector
 (O_PLANT, O_DT, O_SUBSTEPS, O_LAG, O_RISE, O_FALL, O_VMODE, O_V0, O_V1, O_RINT, O_GYRO_HZ,

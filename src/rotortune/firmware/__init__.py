@@ -9,26 +9,29 @@ PX4 (`px4`)
 ArduPilot (`ardupilot`)
     `motor_factors`, `ardupilot_mixer`    -- roll/pitch/yaw/throttle factors, frame, Lua script
     `thrust_to_actuator`, `actuator_to_thrust` -- MOT_THST_EXPO with battery compensation
-Derived and exported
+Derived
     `fit_thrust_curve`                    -- the one global curve and its per-unit error
     `derive`, `Derived`                   -- everything the firmware needs besides gains
-    `export`, `Export`                    -- gains file + derived, checked, written
-Files
+Files (exporting a gains file: `rotortune.export`)
     `write_params`, `read_params`, `params_from_log`
 """
-from .ardupilot import actuator_to_thrust, motor_factors, thrust_to_actuator
-from .ardupilot import mixer as ardupilot_mixer
-from .derive import Derived, derive
-from .export import Export, export
-from .files import params_from_log, read_params, write_params
-from .params import check, defaults, spec
-from .px4 import Px4Allocation, command_to_thrust, rotor_params, thrust_to_command
-from .px4 import allocation as px4_allocation
-from .thrust_curve import ThrustCurveFit, fit_thrust_curve, hover_throttle
+from rotortune.firmware.ardupilot import actuator_to_thrust, motor_factors, thrust_to_actuator
+from rotortune.firmware.ardupilot import mixer as ardupilot_mixer
+from rotortune.firmware.derive import Derived, derive
+from rotortune.firmware.files import params_from_log, read_params, write_params
+from rotortune.firmware.params import check, defaults, spec
+from rotortune.firmware.px4 import (
+                                    Px4Allocation,
+                                    command_to_thrust,
+                                    rotor_params,
+                                    thrust_to_command,
+)
+from rotortune.firmware.px4 import allocation as px4_allocation
+from rotortune.firmware.thrust_curve import ThrustCurveFit, fit_thrust_curve, hover_throttle
 
 __all__ = [
-    "Derived", "Export", "Px4Allocation", "ThrustCurveFit", "actuator_to_thrust",
-    "ardupilot_mixer", "check", "command_to_thrust", "defaults", "derive", "export",
+    "Derived", "Px4Allocation", "ThrustCurveFit", "actuator_to_thrust",
+    "ardupilot_mixer", "check", "command_to_thrust", "defaults", "derive",
     "fit_thrust_curve", "hover_throttle", "motor_factors", "params_from_log", "px4_allocation",
     "read_params", "rotor_params", "spec", "thrust_to_actuator", "thrust_to_command",
     "write_params",

@@ -15,8 +15,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..vehicle import Vehicle
-from .rotors import Rotor, rotors
+from rotortune.airframe.vehicle import Vehicle
+from rotortune.firmware.rotors import Rotor, rotors
 
 CW, CCW = -1.0, 1.0  # AP_MOTORS_MATRIX_YAW_FACTOR_*
 SCRIPTING_MATRIX = 15

@@ -8,11 +8,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from ..vehicle import Vehicle
-from . import ardupilot, px4
-from .params import _firmware, defaults
-from .rotors import reference_voltage
-from .thrust_curve import ThrustCurveFit, fit_thrust_curve, hover_throttle
+from rotortune.airframe.vehicle import Vehicle
+from rotortune.firmware import ardupilot, px4
+from rotortune.firmware.params import _firmware, defaults
+from rotortune.firmware.rotors import reference_voltage
+from rotortune.firmware.thrust_curve import ThrustCurveFit, fit_thrust_curve, hover_throttle
 
 
 @dataclass(frozen=True)

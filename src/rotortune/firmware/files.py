@@ -10,9 +10,9 @@ from pathlib import Path
 
 import numpy as np
 
-from .._files import write_text_atomic
-from ..errors import InputError
-from .params import TABLES, param_type, spec
+from rotortune.core.errors import InputError
+from rotortune.core.files import write_text_atomic
+from rotortune.firmware.params import TABLES, param_type, spec
 
 QGC_REAL32, QGC_INT32 = 9, 6  # MAV_PARAM_TYPE
 LOG_SUFFIXES = (".ulg", ".bin", ".log")
@@ -90,7 +90,7 @@ def read_params(path: str | Path) -> tuple[str, dict[str, float]]:
     """
     path = Path(path)
     if path.suffix.lower() in LOG_SUFFIXES:
-        from ..logs import read_log
+        from rotortune.logs import read_log
 
         return params_from_log(read_log(path))
     try:

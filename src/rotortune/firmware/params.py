@@ -11,7 +11,7 @@ import re
 from dataclasses import dataclass
 from pathlib import Path
 
-from ..errors import InputError
+from rotortune.core.errors import InputError
 
 FIRMWARES = ("px4", "ardupilot")
 PX4_MAX_ROTORS = 12        # CA_ROTOR0..11 (PX4 v1.14+; v1.13 had 8)

@@ -14,9 +14,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..vehicle import Vehicle
-from .params import PX4_MAX_ROTORS, defaults, spec
-from .rotors import rotors
+from rotortune.airframe.vehicle import Vehicle
+from rotortune.firmware.params import PX4_MAX_ROTORS, defaults, spec
+from rotortune.firmware.rotors import rotors
 
 FLT_EPSILON = float(np.finfo(np.float32).eps)
 #: rows of PX4's effectiveness matrix and columns of its mix
@@ -34,7 +34,7 @@ def rotor_params(vehicle: Vehicle, *, voltage_v: float | None = None) -> dict[st
     """
     rs = rotors(vehicle, voltage_v)
     if len(rs) > PX4_MAX_ROTORS:
-        from ..errors import InputError
+        from rotortune.core.errors import InputError
 
         raise InputError(f"{len(rs)} motors: PX4 allocates at most {PX4_MAX_ROTORS} rotors")
     out: dict[str, float] = {"CA_ROTOR_COUNT": len(rs)}

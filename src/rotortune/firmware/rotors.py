@@ -9,9 +9,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..effectiveness import torque_ratio
-from ..units import G0
-from ..vehicle import Unit, Vehicle
+from rotortune.airframe.effectiveness import torque_ratio
+from rotortune.airframe.vehicle import Unit, Vehicle
+from rotortune.core.units import G0
+from rotortune.propulsion.inverse import duty_for_thrust
 
 
 @dataclass(frozen=True)
@@ -91,7 +92,7 @@ def _coaxial_rotors(u: Unit, v: float, t_hover: float) -> list[Rotor]:
     mu, ml = full - thrust(0, 1), full - thrust(1, 0)
     total = max(mu + ml, 1e-12)
     ct = (full * mu / total, full * ml / total)
-    d = float(m.duty_for_thrust(t_hover, v, lower_ratio=1.0)[0, 0])
+    d = float(duty_for_thrust(m, t_hover, v, lower_ratio=1.0)[0, 0])
     # Marginal contributions at the hover duty; the net torque is along spin_sign[upper].
     t_u, t_l = thrust(d, d) - thrust(0, d), thrust(d, d) - thrust(d, 0)
     c_u, c_l = torque(d, d) - torque(0, d), torque(d, d) - torque(d, 0)

@@ -14,9 +14,9 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import brentq
 
-from ..units import G0
-from ..vehicle import Vehicle
-from . import ardupilot, px4
+from rotortune.airframe.vehicle import Vehicle
+from rotortune.core.units import G0
+from rotortune.firmware import ardupilot, px4
 
 N_DUTY = 41
 N_VOLT = 5

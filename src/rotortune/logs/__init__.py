@@ -9,11 +9,11 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from ..errors import InputError
-from .dataflash import read_dataflash
-from .log import AXIS_PAIRS, Log, Stream
-from .table import EFREI_1DOF, LogColumns, read_table_log
-from .ulog import read_ulog
+from rotortune.core.errors import InputError
+from rotortune.logs.dataflash import read_dataflash
+from rotortune.logs.log import AXIS_PAIRS, Log, Stream
+from rotortune.logs.table import EFREI_1DOF, LogColumns, read_table_log
+from rotortune.logs.ulog import read_ulog
 
 __all__ = [
     "AXIS_PAIRS", "EFREI_1DOF", "Log", "LogColumns", "Stream", "detect_format", "read_dataflash",

@@ -12,8 +12,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import InputError
-from .log import Log, Stream
+from rotortune.core.errors import InputError
+from rotortune.logs.log import Log, Stream
 
 DEG = math.pi / 180.0
 

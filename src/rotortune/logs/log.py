@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import InputError
+from rotortune.core.errors import InputError
 
 #: axis -> (setpoint field, measured field) pairs, the first found wins
 AXIS_PAIRS: dict[str, tuple[tuple[str, str], ...]] = {

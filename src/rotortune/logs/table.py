@@ -12,10 +12,10 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import InputError
-from ..text_table import decode_table, split_table
-from ..units import factor_to_si, known_units
-from .log import Log, Stream
+from rotortune.core.errors import InputError
+from rotortune.core.text_table import decode_table, split_table
+from rotortune.core.units import factor_to_si, known_units
+from rotortune.logs.log import Log, Stream
 
 #: mapping quantity -> (canonical field, unit quantity of rotortune.units, default unit)
 QUANTITIES: dict[str, tuple[str, str, str]] = {

@@ -8,8 +8,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import InputError
-from .log import Log, Stream
+from rotortune.core.errors import InputError
+from rotortune.logs.log import Log, Stream
 
 
 def _euler_from_q(w, x, y, z) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

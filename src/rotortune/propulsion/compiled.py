@@ -22,9 +22,9 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .model import OUTPUTS, UnitModel, path_direction
-from .polynomial import PolynomialModel
-from .takagi_sugeno import TakagiSugenoModel
+from rotortune.propulsion.model import OUTPUTS, UnitModel, path_direction
+from rotortune.propulsion.polynomial import PolynomialModel
+from rotortune.propulsion.takagi_sugeno import TakagiSugenoModel
 
 HEADER = 11
 THRUST, TORQUE, CURRENT = 0, 1, 2

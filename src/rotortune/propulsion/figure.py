@@ -8,15 +8,11 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib
+import numpy as np
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import numpy as np  # noqa: E402
-
-from .._files import write_figure_atomic  # noqa: E402
-from ..bench.data import BenchData  # noqa: E402
-from .model import UnitModel  # noqa: E402
+from rotortune.bench.data import BenchData
+from rotortune.core.plotting import new_figure, write_figure_atomic
+from rotortune.propulsion.model import UnitModel
 
 _LABEL = {"thrust_n": "thrust [N]", "torque_nm": "reaction torque [N·m]",
           "current_a": "current [A]"}
@@ -26,12 +22,13 @@ _UNIT = {"thrust_n": "N", "torque_nm": "N·m", "current_a": "A"}
 def residual_figure(model: UnitModel, data: BenchData, path: str | Path) -> Path:
     """Draw the fit of every output and its residuals; save as PNG at `path`."""
     outputs = [k for k in data.outputs() if k in model.outputs]
-    fig, axes = plt.subplots(2, len(outputs), figsize=(4.6 * len(outputs), 6.4),
-                             sharex="col" if data.kind == "single" else False,
-                             squeeze=False,
-                             gridspec_kw={"height_ratios": [2.2, 1]})
+    fig = new_figure((4.6 * len(outputs), 6.4))
+    axes = fig.subplots(2, len(outputs), sharex="col" if data.kind == "single" else False,
+                        squeeze=False, gridspec_kw={"height_ratios": [2.2, 1]})
     level, level_v = data.voltage_levels()
-    colours = plt.cm.viridis(np.linspace(0.05, 0.85, len(level_v)))
+    from matplotlib import colormaps
+
+    colours = colormaps["viridis"](np.linspace(0.05, 0.85, len(level_v)))
     x = data.inputs()
     for j, name in enumerate(outputs):
         top, bottom = axes[0, j], axes[1, j]

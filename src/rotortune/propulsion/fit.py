@@ -8,16 +8,17 @@ every assumption made on the way.
 from __future__ import annotations
 
 import hashlib
+from collections.abc import Callable
 from pathlib import Path
-from typing import Any, Callable, Literal
+from typing import Any, Literal
 
 import numpy as np
 
-from ..bench.data import BenchData
-from ..errors import InputError
-from .model import ValidityBox, UnitModel
-from .polynomial import PolynomialModel, design_matrix
-from .takagi_sugeno import TakagiSugenoModel
+from rotortune.bench.data import BenchData
+from rotortune.core.errors import InputError
+from rotortune.propulsion.model import UnitModel, ValidityBox
+from rotortune.propulsion.polynomial import PolynomialModel, design_matrix
+from rotortune.propulsion.takagi_sugeno import TakagiSugenoModel
 
 Family = Literal["auto", "polynomial", "takagi-sugeno"]
 DEFAULT_ORDERS = {"single": (3, 1), "coaxial": (3, 3, 1)}

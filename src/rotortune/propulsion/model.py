@@ -25,7 +25,7 @@ class ValidityBox:
     upper: tuple[float, ...]
 
     @classmethod
-    def of(cls, x: np.ndarray) -> "ValidityBox":
+    def of(cls, x: np.ndarray) -> ValidityBox:
         """The box spanned by the rows of `x` (n, n_inputs)."""
         return cls(tuple(map(float, x.min(axis=0))), tuple(map(float, x.max(axis=0))))
 
@@ -105,29 +105,6 @@ class UnitModel(ABC):
     def extrapolated(self, duty, voltage_v) -> np.ndarray:
         """True where (duty, voltage) lies outside the bench data's validity box."""
         return self.validity.outside(self._x(duty, voltage_v))
-
-    def duty_for_thrust(self, thrust_n, voltage_v, *, lower_ratio: float = 1.0) -> np.ndarray:
-        """Duty that gives `thrust_n` at `voltage_v`: the inverse model.
-
-        The duty moves along a path from 0 to full: a single unit's duty, or for a coaxial
-        unit the upper duty with the lower at ``lower_ratio`` times it (the larger of the two
-        reaching 1 at full). Thrust below the path's least (or above its greatest) gives the
-        end of the path, so the result is always a valid duty. Solved by a bracketed
-        secant (Illinois) search on the compiled model.
-
-        Returns
-        -------
-        ndarray, shape (n,) for single units, (n, 2) for coaxial units.
-        """
-        from .compiled import duty_for_thrust_many, pack
-
-        t = np.atleast_1d(np.asarray(thrust_n, dtype=float))
-        v = np.broadcast_to(np.asarray(voltage_v, dtype=float), t.shape).copy()
-        s = duty_for_thrust_many(pack(self), t.ravel(), v.ravel(), float(lower_ratio))
-        if self.kind == "single":
-            return s.reshape(t.shape)
-        au, al = path_direction(lower_ratio)
-        return np.stack([s * au, s * al], axis=-1).reshape(t.shape + (2,))
 
 
 def path_direction(lower_ratio: float) -> tuple[float, float]:

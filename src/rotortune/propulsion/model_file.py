@@ -12,11 +12,11 @@ from typing import Any
 
 import numpy as np
 
-from .._files import write_text_atomic
-from ..errors import InputError
-from .model import ValidityBox, UnitModel
-from .polynomial import PolynomialModel
-from .takagi_sugeno import TakagiSugenoModel
+from rotortune.core.errors import InputError
+from rotortune.core.files import write_text_atomic
+from rotortune.propulsion.model import UnitModel, ValidityBox
+from rotortune.propulsion.polynomial import PolynomialModel
+from rotortune.propulsion.takagi_sugeno import TakagiSugenoModel
 
 SCHEMA = "rotortune.unit-model"
 SCHEMA_VERSION = 1

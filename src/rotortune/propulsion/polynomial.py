@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from .model import UnitModel
+from rotortune.propulsion.model import UnitModel
 
 
 def exponents(orders: tuple[int, ...]) -> np.ndarray:
@@ -59,7 +59,7 @@ class PolynomialModel(UnitModel):
                 "coefficients": {k: v.tolist() for k, v in self.coefficients.items()}}
 
     @classmethod
-    def from_dict(cls, kind, validity, report, d: dict[str, Any]) -> "PolynomialModel":
+    def from_dict(cls, kind, validity, report, d: dict[str, Any]) -> PolynomialModel:
         orders = tuple(int(o) for o in d["orders"])
         shape = tuple(o + 1 for o in orders)
         coef = {k: np.asarray(v, dtype=float).reshape(shape) for k, v in d["coefficients"].items()}

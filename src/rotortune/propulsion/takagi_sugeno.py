@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 from scipy.optimize import least_squares
 
-from .model import UnitModel
+from rotortune.propulsion.model import UnitModel
 
 _RIDGE = 1e-8  # keeps the consequent solve well posed where a rule sees few points
 
@@ -108,7 +108,7 @@ class TakagiSugenoModel(UnitModel):
                 "consequents": {k: v.tolist() for k, v in self.consequents.items()}}
 
     @classmethod
-    def from_dict(cls, kind, validity, report, d: dict[str, Any]) -> "TakagiSugenoModel":
+    def from_dict(cls, kind, validity, report, d: dict[str, Any]) -> TakagiSugenoModel:
         centres = np.asarray(d["centres"], dtype=float).reshape(-1, 2)
         r = len(centres)
         return cls(kind, validity, report, centres,
@@ -119,7 +119,7 @@ class TakagiSugenoModel(UnitModel):
 
     @classmethod
     def fit(cls, x: np.ndarray, outputs: dict[str, np.ndarray], validity, *, rules: int = 6,
-            seed: int = 0) -> "TakagiSugenoModel":
+            seed: int = 0) -> TakagiSugenoModel:
         """Fit centres, widths and consequents to bench points.
 
         Parameters

@@ -19,9 +19,9 @@ import control as ct
 import numpy as np
 from scipy.signal import BadCoefficients
 
-from ..dynamics.kernel import butterworth2
-from ..dynamics.layout import (F0, F_FLTE, F_STRUCTURE, G_CUTOFF, G_D, G_I, G_MID, G_OUTER, G_P,
-                               LOOPS, N_GAIN, STRUCTURE_IDS)
+from rotortune.dynamics.kernel import butterworth2
+from rotortune.control.layout import (F0, F_FLTE, F_STRUCTURE, G_CUTOFF, G_D, G_I, G_MID, G_OUTER,
+                                      G_P, LOOPS, N_GAIN, STRUCTURE_IDS)
 
 REQUIRED_GM_DB = 6.0
 REQUIRED_PM_DEG = 45.0

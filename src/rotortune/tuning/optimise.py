@@ -7,8 +7,8 @@ Powell's bounded local search. Seeded, so reproducible.
 """
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable
 
 import numpy as np
 from scipy.optimize import differential_evolution, minimize

@@ -17,12 +17,12 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from .. import __version__
-from .._files import write_text_atomic
-from ..dynamics.compile import SimOptions
-from ..errors import InputError
-from ..vehicle import Controller, Vehicle
-from .procedure import TuneResult
+from rotortune._version import __version__
+from rotortune.core.files import write_text_atomic
+from rotortune.dynamics.compile import SimOptions
+from rotortune.core.errors import InputError
+from rotortune.airframe.vehicle import Controller, Vehicle
+from rotortune.tuning.procedure import TuneResult
 
 
 def _sha256(path: Path) -> str:
@@ -48,7 +48,7 @@ def _loop_gains(controller: Controller, loop: str) -> dict | None:
     if controller.structure == "cascade":
         section = getattr(controller, loop)
         return None if section is None else section.model_dump(exclude_none=True)
-    from ..control.structures import AP_LOOPS, PX4_LOOPS
+    from rotortune.control.structures import AP_LOOPS, PX4_LOOPS
 
     names = (PX4_LOOPS if controller.structure == "px4" else AP_LOOPS)[loop].values()
     return {n: controller.params[n] for n in names if n in controller.params}
@@ -99,9 +99,9 @@ def write_gains(result: TuneResult, vehicle: Vehicle, path: str | Path, *, seed:
 
 def write_report(result: TuneResult, vehicle: Vehicle, folder: str | Path) -> list[Path]:
     """Figures of every stage (tuned gains, nominal plant) and the cost history."""
-    from ..figures import history_figure
-    from ..sim import simulate
-    from .procedure import axis_stages, merged_stage
+    from rotortune.sim.figures import history_figure
+    from rotortune.sim.run import simulate
+    from rotortune.tuning.procedure import axis_stages, merged_stage
 
     folder = Path(folder)
     written = []
@@ -157,17 +157,13 @@ def apply_overrides(controller: Controller | None, overrides: list[str]) -> Cont
         except ValueError:
             raise InputError(f"'{value}' is not a number", field=f"--set {loop}.{part}.{gain}") from None
         doc.setdefault(loop, {}).setdefault(part, {})[gain] = number
-    from pydantic import ValidationError
+    from rotortune.core.yamlfile import validate
 
-    try:
-        return Controller.model_validate(doc)
-    except ValidationError as exc:
-        err = exc.errors()[0]
-        raise InputError(err["msg"], field="--set " + ".".join(map(str, err["loc"]))) from None
+    return validate(Controller, doc, field_prefix="--set ")
 
 
 def _set_params(controller: Controller, overrides: list[str]) -> Controller:
-    from ..firmware.params import check
+    from rotortune.firmware.params import check
 
     params = dict(controller.params or {})
     for item in overrides:

@@ -16,24 +16,39 @@ on the robust set or misses the margins.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Callable
 
 import numpy as np
 
-from ..dynamics.compile import SimOptions, gains_vector, options_vector
-from ..control import structures
-from ..dynamics.layout import (F0, F_GYRO_HZ, F_STRUCTURE, G_CUTOFF, G_D, G_I, G_ILIM, G_MID,
-                               G_OUTER, G_P, LOOPS, N_GAIN, NO_LIMIT, STRUCTURE_IDS)
-from ..dynamics.kernel import N_CHANNELS, run_variations
-from ..signals import Scenario, load_scenario
-from ..sim import (REFERENCE, _response_columns, compiled, hover_state, noise_draws, noise_sd,
-                   plant_arrays)
-from ..vehicle import Controller, Vehicle
-from . import costs
-from .margins import REQUIRED_GM_DB, REQUIRED_PM_DEG, loop_margins
-from .optimise import search
-from .robust import Perturbation, perturb, robust_set
+from rotortune.airframe.vehicle import Controller, Vehicle
+from rotortune.control import structures
+from rotortune.control.layout import (
+    F0,
+    F_GYRO_HZ,
+    F_STRUCTURE,
+    G_CUTOFF,
+    G_D,
+    G_I,
+    G_ILIM,
+    G_MID,
+    G_OUTER,
+    G_P,
+    LOOPS,
+    N_GAIN,
+    NO_LIMIT,
+    STRUCTURE_IDS,
+)
+from rotortune.dynamics.compile import SimOptions, gains_vector, options_vector
+from rotortune.dynamics.kernel import N_CHANNELS, run_variations
+from rotortune.sim import costs
+from rotortune.sim.channels import REFERENCE
+from rotortune.sim.channels import response_columns as _response_columns
+from rotortune.sim.run import compiled, hover_state, noise_draws, noise_sd, plant_arrays
+from rotortune.sim.signals import Scenario, load_scenario
+from rotortune.tuning.margins import REQUIRED_GM_DB, REQUIRED_PM_DEG, loop_margins
+from rotortune.tuning.optimise import search
+from rotortune.tuning.robust import Perturbation, perturb, robust_set
 
 MARGIN_PENALTY = 2.0
 # Above any cost a candidate that tracks as well as the start can have (composite costs are
@@ -401,7 +416,7 @@ def starting_gains(vehicle: Vehicle, structure: str | None = None) -> np.ndarray
         g = gains_vector(ctl)
         missing = [lp for lp in LOOPS if getattr(ctl, lp) is None]
     else:
-        g, missing = gains_vector(None), list(LOOPS)
+        g, missing = gains_vector(Controller()), list(LOOPS)
     for loop in missing:
         k = LOOPS.index(loop)
         b = k * N_GAIN
@@ -629,7 +644,7 @@ def all_margins(vehicle: Vehicle, g: np.ndarray, loops=LOOPS) -> dict:
 
 def _stand(vehicle: Vehicle, g: np.ndarray, seed: int) -> dict:
     """The predicted stand tracking of the tuned gains: a step on the stand's axis."""
-    from ..sim import simulate
+    from rotortune.sim.run import simulate
 
     axis = vehicle.spec.stand.axis
     sc = _scenario(f"stand {axis} step", 4.0, {axis: {"type": "step", "t0_s": 0.5,

@@ -11,8 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..dynamics.compile import CompiledVehicle
-from ..dynamics.layout import O_FALL, O_INERTIA_SCALE, O_LAG, O_MASS_SCALE, O_RISE, O_V0
+from rotortune.dynamics.compile import CompiledVehicle
+from rotortune.dynamics.layout import O_FALL, O_INERTIA_SCALE, O_LAG, O_MASS_SCALE, O_RISE, O_V0
 
 
 @dataclass(frozen=True)

@@ -6,11 +6,11 @@
 `calibrate`, `Calibration`, `PARAMS`      -- friction, inertia, motor lag, noise fitted to a log
 `replay_efrei`, `efrei_vehicle_path`      -- the EFREI 1-DOF bench and its recordings
 """
-from .calibrate import PARAMS, Calibration, calibrate
-from .compare import AxisMetrics, Comparison, compare
-from .efrei import efrei_vehicle_path, replay_efrei
-from .replay import Replay, replay_scenario, run_replay
-from .session import VerifyResult, verify
+from rotortune.verify.calibrate import PARAMS, Calibration, calibrate
+from rotortune.verify.compare import AxisMetrics, Comparison, compare
+from rotortune.verify.efrei import efrei_vehicle_path, replay_efrei
+from rotortune.verify.replay import Replay, replay_scenario, run_replay
+from rotortune.verify.session import VerifyResult, verify
 
 __all__ = ["PARAMS", "AxisMetrics", "Calibration", "Comparison", "Replay", "VerifyResult",
            "calibrate", "compare", "efrei_vehicle_path", "replay_efrei", "replay_scenario",

@@ -18,15 +18,16 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from ..dynamics.compile import SimOptions
-from ..dynamics.layout import (O_COULOMB, O_FALL, O_GYRO_HZ, O_INERTIA_SCALE, O_LAG, O_RISE,
-                               O_VISCOUS)
-from ..errors import InputError
-from ..logs import Log
-from ..vehicle import (Inertia, MotorLag, SensorNoise, Vehicle, load_vehicle,
-                       resolve_vehicle_path, write_vehicle_text)
-from .compare import Comparison, compare
-from .replay import Replay, prepare, replay_scenario, run_replay, simulated_response
+from rotortune.dynamics.compile import SimOptions
+from rotortune.dynamics.layout import (O_COULOMB, O_FALL, O_GYRO_HZ, O_INERTIA_SCALE, O_LAG,
+                                       O_RISE, O_VISCOUS)
+from rotortune.core.errors import InputError
+from rotortune.logs import Log
+from rotortune.airframe.vehicle import (Inertia, MotorLag, SensorNoise, Vehicle, load_vehicle,
+                                        resolve_vehicle_path, write_vehicle_text)
+from rotortune.verify.compare import Comparison, compare
+from rotortune.verify.replay import (Replay, prepare, replay_scenario, run_replay,
+                                     simulated_response)
 
 PARAMS = ("noise", "friction", "inertia", "lag")
 _BIG = 10.0  # residual (in noise levels) of each sample after a candidate diverged
@@ -66,7 +67,7 @@ class Calibration:
     notes: tuple = field(default_factory=tuple)
 
     def to_dict(self) -> dict:
-        from .compare import _num
+        from rotortune.verify.compare import _num
 
         return {"params": list(self.params),
                 "values": {k: _num(v, 8) for k, v in self.values.items()},
@@ -291,9 +292,10 @@ class ReplayEvaluator:
 
     def __init__(self, vehicle: Vehicle, replay: Replay, gains, options: SimOptions,
                  duty: np.ndarray | None = None):
-        from ..dynamics.kernel import N_CHANNELS, N_NOISE
-        from ..sim import CHANNELS, plant_arrays
-        from .replay import _MEASURED
+        from rotortune.dynamics.kernel import N_CHANNELS, N_NOISE
+        from rotortune.sim.channels import CHANNELS
+        from rotortune.sim.run import plant_arrays
+        from rotortune.verify.replay import _MEASURED
 
         self.cv, self.plant, self.reference, self.opt0, self.g, self.draws, _ = prepare(
             vehicle, replay, gains, replace(options, noise=False))
@@ -334,7 +336,7 @@ class ReplayEvaluator:
 
     def simulate(self, values: dict, duty: np.ndarray | None = None) -> np.ndarray:
         """True outputs (n, 8) of one run (rows after a divergence stay zero)."""
-        from ..dynamics.kernel import run
+        from rotortune.dynamics.kernel import run
 
         self.counter[0] += 1
         self.rec[:] = 0.0

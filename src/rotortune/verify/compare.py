@@ -14,7 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
-from .._files import atomic_path, write_figure_atomic
+from rotortune.core.files import atomic_path
+from rotortune.core.plotting import write_figure_atomic
 
 
 # ------------------------------------------------------------------------------ metrics
@@ -177,11 +178,12 @@ class Comparison:
     def plot(self, path: str | Path | None = None):
         """The method's Fig. 4: per axis setpoint, real and simulated response, with the
         squared error of each (against the setpoint) below. Saves a PNG if `path`."""
-        from ..figures import COLOURS, plt
+        from rotortune.core.plotting import COLOURS, new_figure
 
         axes = list(self.axes)
-        fig, grid = plt.subplots(2, len(axes), figsize=(5.2 * len(axes), 5.8), squeeze=False,
-                                 sharex=True, gridspec_kw={"height_ratios": [2.2, 1]})
+        fig = new_figure((5.2 * len(axes), 5.8))
+        grid = fig.subplots(2, len(axes), squeeze=False, sharex=True,
+                            gridspec_kw={"height_ratios": [2.2, 1]})
         for j, a in enumerate(axes):
             factor, unit = DISPLAY[a]
             top, bottom = grid[0, j], grid[1, j]

@@ -15,15 +15,15 @@ from pathlib import Path
 
 import numpy as np
 
-from ..dynamics.compile import SimOptions
-from ..dynamics.layout import N_GAINS
-from ..errors import InputError
-from ..logs import EFREI_1DOF, read_log
-from ..text_table import decode_table, split_table
-from ..units import G0
-from ..vehicle import Vehicle, load_vehicle
-from .compare import Comparison, compare
-from .replay import replay_scenario, start_value
+from rotortune.dynamics.compile import SimOptions
+from rotortune.control.layout import N_GAINS
+from rotortune.core.errors import InputError
+from rotortune.logs import EFREI_1DOF, read_log
+from rotortune.core.text_table import decode_table, split_table
+from rotortune.core.units import G0
+from rotortune.airframe.vehicle import Vehicle, load_vehicle
+from rotortune.verify.compare import Comparison, compare
+from rotortune.verify.replay import replay_scenario, start_value
 
 #: The bench firmware's default PID gains (on the angle in degrees, per 20 ms sample).
 PID_DEFAULTS = {"kp": 0.001, "ki": 0.018, "kd": 0.1}
@@ -97,7 +97,7 @@ class EfreiReplay:
     notes: tuple = field(default_factory=tuple)
 
     def to_dict(self) -> dict:
-        from .compare import _num
+        from rotortune.verify.compare import _num
 
         return {"values": {k: _num(v, 6) for k, v in self.values.items()},
                 "offset_deg": _num(self.offset_deg, 3),
@@ -125,7 +125,7 @@ def replay_efrei(path: str | Path, *, vehicle: Vehicle | str | Path | None = Non
 
     from scipy.optimize import least_squares
 
-    from .calibrate import ReplayEvaluator
+    from rotortune.verify.calibrate import ReplayEvaluator
 
     start = time.perf_counter()
     vehicle = load_vehicle(vehicle or efrei_vehicle_path()) if not isinstance(

@@ -12,16 +12,18 @@ from pathlib import Path
 
 import numpy as np
 
-from ..dynamics.compile import SimOptions, options_vector
-from ..dynamics.layout import O_ANGLE_LIM
-from ..errors import InputError
-from ..logs import Log
-from ..logs.log import AXIS_PAIRS
-from ..runs import sha256
-from ..signals import Scenario
-from ..sim import (REFERENCE, Trajectory, compiled, noise_draws, noise_sd, resolve_gains,
-                   resolve_plant, run_trajectory, stand_axis)
-from ..vehicle import Controller, Vehicle
+from rotortune.dynamics.compile import SimOptions, options_vector
+from rotortune.dynamics.layout import O_ANGLE_LIM
+from rotortune.core.errors import InputError
+from rotortune.logs import Log
+from rotortune.logs.log import AXIS_PAIRS
+from rotortune.core.runs import sha256
+from rotortune.sim.signals import Scenario
+from rotortune.sim.channels import REFERENCE
+from rotortune.sim.trajectory import Trajectory
+from rotortune.sim.run import (compiled, noise_draws, noise_sd, compiled_gains as resolve_gains,
+                               resolve_plant, run_trajectory, stand_axis)
+from rotortune.airframe.vehicle import Controller, Vehicle
 
 #: axis -> the reference channel of its setpoint, and the file unit of its table
 _CHANNEL = {"roll": ("roll", "deg"), "pitch": ("pitch", "deg"), "yaw": ("yaw", "deg"),
@@ -248,7 +250,7 @@ def flown_gains(vehicle: Vehicle, log: Log, gains=None) -> tuple[object, tuple]:
     or ArduPilot log: that firmware's structure with them, `rotortune.firmware.params_from_log`);
     else the vehicle file's controller section.
     """
-    from ..firmware import params_from_log
+    from rotortune.firmware import params_from_log
 
     if gains is not None:
         return gains, (f"gains from {gains}" if isinstance(gains, (str, Path))

@@ -7,13 +7,15 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 
-from .._files import write_text_atomic
-from ..dynamics.compile import SimOptions
-from ..logs import Log, read_log
-from ..vehicle import Vehicle, load_vehicle
-from .calibrate import Calibration, calibrate as _calibrate, default_calibrated_path
-from .compare import Comparison, compare
-from .replay import Replay, flown_gains, replay_scenario, run_replay, simulated_response
+from rotortune.core.files import write_text_atomic
+from rotortune.dynamics.compile import SimOptions
+from rotortune.logs import Log, read_log
+from rotortune.airframe.vehicle import Vehicle, load_vehicle
+from rotortune.verify.calibrate import (Calibration, calibrate as _calibrate,
+                                        default_calibrated_path)
+from rotortune.verify.compare import Comparison, compare
+from rotortune.verify.replay import (Replay, flown_gains, replay_scenario, run_replay,
+                                     simulated_response)
 
 
 @dataclass(frozen=True)

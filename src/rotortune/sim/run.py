@@ -1,4 +1,4 @@
-"""Running simulations: `simulate` one gain set, `simulate_batch` many, `Trajectory` results.
+"""Running simulations: `simulate` one gain set, `simulate_batch` many controllers at once.
 
 A run takes a vehicle, a scenario (reference signals and duration), gains, a plant and a
 seed; it returns a self-describing `Trajectory` with named signals, `.plot()` and `.to_csv()`.
@@ -6,26 +6,22 @@ A run that diverges stops early and is marked unstable; in a batch that never ra
 """
 from __future__ import annotations
 
-import csv
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Sequence
 
 import numpy as np
 
-from ._files import atomic_path
-from .dynamics.compile import (CompiledVehicle, SimOptions, compile_vehicle, gains_vector,
-                               options_vector)
-from .dynamics.kernel import N_CHANNELS, N_NOISE, run, run_batch
-from .dynamics.layout import N_GAINS
-from .errors import InputError
-from .signals import Scenario, load_scenario
-from .vehicle import Controller, Vehicle, load_vehicle
+from rotortune.airframe.vehicle import Controller, Vehicle, load_vehicle
+from rotortune.control.gains import GainsSource, resolve_controller
+from rotortune.control.layout import N_GAINS
+from rotortune.core.errors import InputError
+from rotortune.dynamics.compile import (CompiledVehicle, SimOptions, compile_vehicle, gains_vector,
+                                        options_vector)
+from rotortune.dynamics.kernel import N_CHANNELS, N_NOISE, run, run_batch
+from rotortune.sim.channels import AXES, CHANNELS, REFERENCE
+from rotortune.sim.signals import Scenario, load_scenario
+from rotortune.sim.trajectory import BatchResult, Trajectory
 
-CHANNELS = ("roll_rad", "pitch_rad", "yaw_rad", "roll_rate_rad_s", "pitch_rate_rad_s",
-            "yaw_rate_rad_s", "altitude_m", "vertical_speed_m_s")
-REFERENCE = ("roll_rad", "pitch_rad", "yaw_rad", "altitude_m")
-AXES = ("roll", "pitch", "yaw", "vertical")
 _COMPILED: dict[int, tuple[Vehicle, CompiledVehicle]] = {}
 
 
@@ -83,48 +79,15 @@ def resolve_plant(vehicle: Vehicle, plant: str, axis: str | None, scenario: Scen
     raise InputError(f"unknown plant '{plant}' (axis, stand, full)", field="--plant")
 
 
-def resolve_gains(vehicle: Vehicle, gains) -> np.ndarray:
-    """A (`N_GAINS`,) gains vector from None (the vehicle file's), a Controller, a gains file or an
-    array."""
-    if gains is None:
-        if vehicle.spec.controller is None:
-            raise InputError("no gains: the vehicle file has no controller section; give "
-                             "--gains", file=vehicle.path, field="controller")
-        return gains_vector(vehicle.spec.controller, vehicle)
-    if isinstance(gains, Controller):
-        return gains_vector(gains, vehicle)
-    if isinstance(gains, (str, Path)):
-        return gains_vector(load_gains(gains), vehicle)
-    g = np.asarray(gains, dtype=float)
-    if g.shape != (N_GAINS,):
-        raise InputError(f"a gains vector has {N_GAINS} values, got shape {g.shape}")
-    return g
-
-
-def load_gains(path: str | Path) -> Controller:
-    """Read a gains file: a YAML mapping with a ``controller`` section as in vehicle files,
-    or the gains a vehicle flew: a PX4/ArduPilot parameter file (``.params``, ``.param``) or
-    the parameters in a log (``.ulg``, ``.bin``), in that firmware's structure."""
-    from pydantic import ValidationError
-
-    from ._yaml import _field_path, _line_of, _message, read_yaml
-
-    from .firmware.files import PARAMETER_SUFFIXES, read_params
-
-    path = Path(path)
-    if path.suffix.lower() in PARAMETER_SUFFIXES:
-        firmware, params = read_params(path)
-        return Controller(structure=firmware, params=params)
-    doc, root = read_yaml(path, "gains file not found")
-    if not isinstance(doc, dict) or "controller" not in doc:
-        raise InputError("expected a mapping with a 'controller' section", file=path)
-    try:
-        return Controller.model_validate(doc["controller"])
-    except ValidationError as exc:
-        err = exc.errors()[0]
-        loc = ("controller",) + tuple(err["loc"])
-        raise InputError(_message(err), file=path, line=_line_of(root, loc),
-                         field=_field_path(loc)) from None
+def compiled_gains(vehicle: Vehicle, gains: GainsSource | np.ndarray) -> np.ndarray:
+    """The kernel's (`N_GAINS`,) gains vector of `gains`: any form `resolve_controller` takes,
+    compiled once; or a vector already compiled (the tuner's candidates), checked."""
+    if isinstance(gains, np.ndarray):
+        g = np.asarray(gains, dtype=float)
+        if g.shape != (N_GAINS,):
+            raise InputError(f"a gains vector has {N_GAINS} values, got shape {g.shape}")
+        return g
+    return gains_vector(resolve_controller(vehicle, gains), vehicle)
 
 
 def noise_sd(cv: CompiledVehicle, plant: str, opts: SimOptions) -> np.ndarray:
@@ -149,11 +112,16 @@ def _noise(cv: CompiledVehicle, plant: str, n: int, seed: int, opts: SimOptions)
     return noise_draws(seed, n), noise_sd(cv, plant, opts)
 
 
-def _setup(vehicle, scenario, plant, axis, opts, duration_s):
+def _loaded(vehicle, scenario) -> tuple[Vehicle, Scenario]:
     if isinstance(vehicle, (str, Path)):
         vehicle = load_vehicle(vehicle)
     if isinstance(scenario, (str, Path)):
         scenario = load_scenario(scenario)
+    return vehicle, scenario
+
+
+def _setup(vehicle, scenario, plant, axis, opts, duration_s):
+    vehicle, scenario = _loaded(vehicle, scenario)
     cv = compiled(vehicle)
     plant_name = resolve_plant(vehicle, plant or scenario.plant or "axis", axis, scenario)
     rate = vehicle.spec.loop_rate_hz
@@ -174,88 +142,6 @@ def hover_state(reference: np.ndarray, inner_only: bool = False) -> np.ndarray:
     return s
 
 
-@dataclass(frozen=True)
-class Trajectory:
-    """One simulation run with named signals (SI units, body FRD / world NED).
-
-    Attributes
-    ----------
-    time : (n,) s, k * dt
-    reference : dict name -> (n,)   roll/pitch/yaw [rad], altitude [m, up]
-    measured, true : dict name -> (n,)  see `CHANNELS`; measured is what the controller saw
-    duty : (n, motors) commanded duty of every motor
-    thrust : (n, units) thrust of every unit (N)
-    voltage : (n,) V
-    saturated : (n,) bool, the mixer could not meet the demand
-    stable : bool; False when the run diverged and stopped early (arrays end there)
-    plant, axis, seed, vehicle, scenario : what was run
-    """
-
-    time: np.ndarray
-    reference: dict
-    measured: dict
-    true: dict
-    duty: np.ndarray
-    thrust: np.ndarray
-    voltage: np.ndarray
-    saturated: np.ndarray
-    stable: bool
-    plant: str
-    seed: int
-    vehicle: str
-    scenario: str
-    unit_names: tuple
-    effort: float
-    command_noise: float
-    notes: tuple = ()
-    inner_only: bool = False
-
-    @property
-    def steps(self) -> int:
-        return len(self.time)
-
-    def response(self, axis: str) -> tuple[np.ndarray, np.ndarray]:
-        """(reference, true response) of one axis: roll, pitch, yaw or vertical; with
-        `inner_only` the rate (or climb rate, up) its inner loop tracks."""
-        ref_col, out_col, sign = _response_columns(axis, self.inner_only)
-        return self.reference[REFERENCE[ref_col]], sign * self.true[CHANNELS[out_col]]
-
-    def ise(self, axis: str) -> float:
-        """Integral of the squared tracking error of one axis (rad²·s or m²·s)."""
-        ref, y = self.response(axis)
-        dt = self.time[1] - self.time[0] if len(self.time) > 1 else 0.0
-        return float(np.sum((ref - y) ** 2) * dt)
-
-    def axes(self) -> tuple[str, ...]:
-        """The axes this plant moves."""
-        return {"roll": ("roll",), "pitch": ("pitch",), "yaw": ("yaw",),
-                "vertical": ("vertical",), "stand-roll": ("roll",), "stand-pitch": ("pitch",),
-                "full": ("roll", "pitch", "yaw", "vertical")}[self.plant]
-
-    def to_csv(self, path: str | Path) -> Path:
-        """Write every signal as a CSV column (atomically); the header names carry units."""
-        cols = {"time_s": self.time}
-        cols.update({f"ref_{k}": v for k, v in self.reference.items()})
-        cols.update({f"meas_{k}": v for k, v in self.measured.items()})
-        cols.update({f"true_{k}": v for k, v in self.true.items()})
-        cols.update({f"duty_{m}": self.duty[:, m] for m in range(self.duty.shape[1])})
-        cols.update({f"thrust_{u}_n": self.thrust[:, j] for j, u in enumerate(self.unit_names)})
-        cols["voltage_v"] = self.voltage
-        cols["saturated"] = self.saturated.astype(int)
-        with atomic_path(path) as tmp, open(tmp, "w", newline="") as fh:
-            w = csv.writer(fh)
-            w.writerow(cols)
-            for row in zip(*cols.values()):
-                w.writerow([f"{v:.9g}" for v in row])
-        return Path(path)
-
-    def plot(self, path: str | Path | None = None, axes: Sequence[str] | None = None):
-        """Reference against response per axis, squared error below; save if `path`."""
-        from .figures import trajectory_figure
-
-        return trajectory_figure(self, path, axes)
-
-
 def simulate(vehicle, scenario, gains=None, *, plant: str | None = None,
              axis: str | None = None, seed: int = 0, options: SimOptions = SimOptions(),
              duration_s: float | None = None, state0: np.ndarray | None = None,
@@ -266,7 +152,9 @@ def simulate(vehicle, scenario, gains=None, *, plant: str | None = None,
     ----------
     vehicle : Vehicle, path or bundled name
     scenario : Scenario, builtin name or scenario file
-    gains : None (the vehicle file's controller), Controller, gains file or (`N_GAINS`,) vector
+    gains : None (the vehicle file's controller), a Controller, a gains file, a PX4/ArduPilot
+        parameter file or log (`rotortune.control.gains.resolve_controller`); or a gains
+        vector already compiled (`rotortune.dynamics.compile.gains_vector`)
     plant : {"axis", "stand", "full"}; default the scenario's, else "axis"
     axis : for the axis plant: roll, pitch, yaw or vertical (default the scenario's)
     seed : noise seed; the same seed gives the same run
@@ -284,7 +172,7 @@ def simulate(vehicle, scenario, gains=None, *, plant: str | None = None,
     """
     vehicle, scenario, cv, plant_name, t, reference, opt = _setup(
         vehicle, scenario, plant, axis, options, duration_s)
-    g = resolve_gains(vehicle, gains)
+    g = compiled_gains(vehicle, gains)
     draws, sd = _noise(cv, plant_name, len(t), seed, options)
     s0 = hover_state(reference, options.inner_only) if state0 is None else state0
     return run_trajectory(vehicle, plant_name, t, reference, g, opt, draws, sd, s0, duty,
@@ -323,7 +211,7 @@ def run_trajectory(vehicle: Vehicle, plant: str, time: np.ndarray, reference: np
         stable=bool(stable), plant=plant, seed=seed, vehicle=vehicle.name,
         scenario=scenario, unit_names=tuple(u.name for u in vehicle.units),
         effort=float(effort), command_noise=float(noise), notes=tuple(notes),
-        inner_only=inner_only)
+        inner_only=inner_only, planned_steps=n)
 
 
 def _notes(cv: CompiledVehicle, opts: SimOptions) -> tuple:
@@ -334,53 +222,39 @@ def _notes(cv: CompiledVehicle, opts: SimOptions) -> tuple:
     return tuple(notes)
 
 
-@dataclass(frozen=True)
-class BatchResult:
-    """Many candidates on one scenario: true responses and per-candidate summaries.
-
-    Attributes
-    ----------
-    time : (n,) ; reference : (n, 4) roll, pitch, yaw [rad], altitude [m up]
-    true : (candidates, n, 8) true outputs (`CHANNELS`); rows after `steps` are zero
-    steps : (candidates,) steps run; stable : (candidates,) bool
-    effort, command_noise : (candidates,) sum of duty² and of squared duty changes
-    saturated_steps : (candidates,)
-    """
-
-    time: np.ndarray
-    reference: np.ndarray
-    true: np.ndarray
-    steps: np.ndarray
-    stable: np.ndarray
-    effort: np.ndarray
-    command_noise: np.ndarray
-    saturated_steps: np.ndarray
-    plant: str
-    inner_only: bool = False
-
-    def response(self, axis: str) -> tuple[np.ndarray, np.ndarray]:
-        """(reference (n,), true responses (candidates, n)) of one axis; with `inner_only`
-        the rate (or climb rate) the inner loop tracks."""
-        ref_col, out_col, sign = _response_columns(axis, self.inner_only)
-        return self.reference[:, ref_col], sign * self.true[:, :, out_col]
-
-
-def _response_columns(axis: str, inner_only: bool) -> tuple[int, int, float]:
-    """(reference column, output channel, sign) of an axis' tracked signal."""
-    k = AXES.index(axis)
-    if k < 3:
-        return k, (3 + k if inner_only else k), 1.0
-    return 3, (7 if inner_only else 6), (-1.0 if inner_only else 1.0)
-
-
-def simulate_batch(vehicle, scenario, gains: np.ndarray, *, plant: str | None = None,
-                   axis: str | None = None, seed: int = 0, options: SimOptions = SimOptions(),
+def simulate_batch(vehicle, scenario, controllers: Sequence[Controller | str | Path], *,
+                   plant: str | None = None, axis: str | None = None, seed: int = 0,
+                   options: SimOptions = SimOptions(),
                    duration_s: float | None = None) -> BatchResult:
-    """Simulate every row of `gains` (candidates, `N_GAINS`) in one compiled, parallel call.
+    """Simulate every controller of `controllers` in one compiled, parallel call.
 
-    All candidates see the same noise (common random numbers), so their differences are
-    the gains'. Never raises for a diverging candidate: it is marked unstable.
+    Each entry is what `simulate` takes as gains (a `Controller`, a gains file, a parameter
+    file or log). All candidates see the same noise (common random numbers), so their
+    differences are the gains'. Never raises for a diverging candidate: it is marked
+    unstable.
+
+    Examples
+    --------
+    >>> import rotortune as rt
+    >>> kruk = rt.load_vehicle("kruk")
+    >>> soft = kruk.spec.controller.model_copy(deep=True)
+    >>> soft.roll.rate.p *= 0.5
+    >>> batch = rt.simulate_batch(kruk, "roll-step", [kruk.spec.controller, soft])
+    >>> batch.stable.tolist()
+    [True, True]
     """
+    vehicle, scenario = _loaded(vehicle, scenario)
+    g = np.array([gains_vector(resolve_controller(vehicle, c), vehicle) for c in controllers])
+    return run_candidates(vehicle, scenario, g.reshape(-1, N_GAINS), plant=plant, axis=axis,
+                          seed=seed, options=options, duration_s=duration_s)
+
+
+def run_candidates(vehicle: Vehicle, scenario: Scenario, gains: np.ndarray, *,
+                   plant: str | None = None, axis: str | None = None, seed: int = 0,
+                   options: SimOptions = SimOptions(),
+                   duration_s: float | None = None) -> BatchResult:
+    """`simulate_batch` of compiled gain vectors (candidates, `N_GAINS`), as the tuner and
+    the benchmarks make them."""
     vehicle, scenario, cv, plant_name, t, reference, opt = _setup(
         vehicle, scenario, plant, axis, options, duration_s)
     g = np.ascontiguousarray(np.atleast_2d(np.asarray(gains, dtype=float)))

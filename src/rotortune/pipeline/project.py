@@ -12,8 +12,8 @@ import shutil
 import tempfile
 from pathlib import Path
 
-from ._files import _umask
-from .errors import InputError
+from rotortune.core.files import _umask
+from rotortune.core.errors import InputError
 
 SOURCES = ("kruk", "falcon-v5", "blank")
 
@@ -128,7 +128,7 @@ def init_project(folder: str | Path, source: str = "blank") -> Path:
     InputError
         An unknown source, or `folder` exists and is not empty (nothing is written).
     """
-    from .reference import reference_folder
+    from rotortune.pipeline.reference import reference_folder
 
     folder = Path(folder)
     if source not in SOURCES:

@@ -8,12 +8,12 @@ from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from pathlib import Path
 
-from .._yaml import read_yaml
-from ..errors import InputError
-from ..vehicle import Vehicle, load_vehicle
-from .derive import Derived, derive
-from .files import write_params
-from .params import _firmware, check
+from rotortune.airframe.vehicle import Vehicle, load_vehicle
+from rotortune.core.errors import InputError
+from rotortune.core.yamlfile import read_yaml
+from rotortune.firmware.derive import Derived, derive
+from rotortune.firmware.files import write_params
+from rotortune.firmware.params import _firmware, check
 
 SUFFIX = {"px4": ".params", "ardupilot": ".param"}
 
@@ -93,7 +93,7 @@ def export(gains: str | Path, firmware: str, *, vehicle=None, out: str | Path | 
         A cascade gains file (its SI gains mean nothing to a firmware), a structure of the
         other firmware, no vehicle, or a value outside its documented range.
     """
-    from ..sim import load_gains
+    from rotortune.control.gains import load_gains
 
     firmware = _firmware(firmware)
     gains = Path(gains)
@@ -120,7 +120,7 @@ def export(gains: str | Path, firmware: str, *, vehicle=None, out: str | Path | 
     merged, check_warnings = check(firmware, merged, clamp=clamp, source=gains)
     warnings += check_warnings
     target = Path(out) if out is not None else gains.with_suffix(SUFFIX[firmware])
-    from .. import __version__
+    from rotortune._version import __version__
 
     header = [f"rotortune {__version__} export for {firmware}: {v.name}",
               f"created {datetime.now(UTC).isoformat(timespec='seconds')}",
@@ -130,7 +130,7 @@ def export(gains: str | Path, firmware: str, *, vehicle=None, out: str | Path | 
     path = write_params(target, firmware, merged, header)
     script = None
     if derived.script is not None:
-        from .._files import write_text_atomic
+        from rotortune.core.files import write_text_atomic
 
         script = write_text_atomic(target.with_name(target.stem + "-motors.lua"),
                                    derived.script)

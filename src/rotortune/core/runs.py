@@ -12,11 +12,11 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-from datetime import datetime, timezone
+from collections.abc import Iterable
+from datetime import UTC, datetime
 from pathlib import Path
-from typing import Iterable
 
-from ._files import write_text_atomic
+from rotortune.core.files import write_text_atomic
 
 MANIFEST = "run.json"
 SCHEMA = 1
@@ -32,7 +32,7 @@ def sha256(path: str | Path) -> str:
 
 
 def _now() -> str:
-    return datetime.now(timezone.utc).isoformat(timespec="seconds")
+    return datetime.now(UTC).isoformat(timespec="seconds")
 
 
 def read_manifest(folder: str | Path) -> dict | None:
@@ -96,7 +96,7 @@ class Run:
 
     def __init__(self, folder: str | Path, command: str, arguments: dict | None = None,
                  inputs: Iterable[str | Path] = ()):
-        from . import __version__
+        from rotortune._version import __version__
 
         self.folder = Path(folder)
         self.previous = read_manifest(self.folder)
@@ -176,7 +176,7 @@ class Run:
         return write_text_atomic(self.folder / MANIFEST,
                                  json.dumps(self.doc, indent=1, allow_nan=False) + "\n")
 
-    def __enter__(self) -> "Run":
+    def __enter__(self) -> Run:
         return self
 
     def __exit__(self, kind, exc, tb) -> bool:
@@ -203,6 +203,6 @@ def _plain(obj):
         return obj if obj == obj and abs(obj) != float("inf") else None
     if hasattr(obj, "item") and callable(obj.item):  # numpy scalars
         return _plain(obj.item())
-    if hasattr(obj, "value") and isinstance(getattr(obj, "value"), str):  # enums
+    if hasattr(obj, "value") and isinstance(obj.value, str):  # enums
         return obj.value
     return obj

@@ -14,12 +14,12 @@ from typing import Literal
 
 import numpy as np
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
 
-from ._yaml import _field_path, _line_of, _message, read_yaml
-from .errors import InputError
-from .propulsion.model import UnitModel
-from .propulsion.model_file import load_model
+from rotortune.core.errors import InputError
+from rotortune.core.yamlfile import line_of, read_yaml, validate
+from rotortune.propulsion.model import UnitModel
+from rotortune.propulsion.model_file import load_model
 
 BUNDLED = ("kruk", "falcon-v5")
 Spin = Literal["cw", "ccw"]
@@ -348,17 +348,7 @@ def load_vehicle(path_or_name: str | Path) -> Vehicle:
                                 f"{', '.join(BUNDLED)})")
     if not isinstance(doc, dict):
         raise InputError("expected a YAML mapping of vehicle fields", file=path)
-    try:
-        spec = VehicleSpec.model_validate(doc)
-    except ValidationError as exc:
-        err = exc.errors()[0]
-        loc = err["loc"]
-        if err["type"] == "missing" and loc and isinstance(loc[-1], int):
-            loc = loc[:-1]  # a short vector: name the vector, not its missing element
-            err = dict(err, type="short", msg=f"expected {loc[-1]} to have more elements "
-                       f"(element {err['loc'][-1]} is missing)")
-        raise InputError(_message(err), file=path, line=_line_of(root, loc),
-                         field=_field_path(loc)) from None
+    spec = validate(VehicleSpec, doc, file=path, root=root)
     units = []
     cm = np.asarray(spec.center_of_mass_m)
     for i, u in enumerate(spec.units):
@@ -367,11 +357,11 @@ def load_vehicle(path_or_name: str | Path) -> Vehicle:
             model = load_model(model_path)
         except InputError as exc:
             raise InputError(f"unit model: {exc}", file=path, field=f"units[{i}].model",
-                             line=_line_of(root, ("units", i, "model"))) from None
+                             line=line_of(root, ("units", i, "model"))) from None
         if model.kind != u.kind:
             raise InputError(f"unit is {u.kind} but its model {u.model} is {model.kind}",
                              file=path, field=f"units[{i}].model",
-                             line=_line_of(root, ("units", i, "model")))
+                             line=line_of(root, ("units", i, "model")))
         units.append(Unit(u, model, np.asarray(u.position_m) - cm, np.asarray(u.axis),
                           np.array([1.0 if s == "cw" else -1.0 for s in u.spins])))
     return Vehicle(spec, tuple(units), path)
@@ -407,7 +397,7 @@ def write_vehicle_with_noise(source: str | Path, out: str | Path,
 def write_vehicle_text(out: Path, text: str) -> Path:
     """Write a vehicle file atomically, only once `text` loads as a valid vehicle where it
     will stand (relative model paths resolve from `out`'s folder)."""
-    from ._files import write_text_atomic
+    from rotortune.core.files import write_text_atomic
 
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_name(f".{out.name}.check.yaml")

@@ -9,7 +9,7 @@ import io
 import re
 from pathlib import Path
 
-from .errors import InputError
+from rotortune.core.errors import InputError
 
 
 def decode_table(path: Path, notes: list[str], what: str = "a text table") -> str:

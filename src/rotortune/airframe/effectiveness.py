@@ -12,9 +12,10 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import linprog
 
-from .propulsion.compiled import coaxial_splits, pack
-from .units import G0
-from .vehicle import Unit, Vehicle
+from rotortune.airframe.vehicle import Unit, Vehicle
+from rotortune.core.units import G0
+from rotortune.propulsion.compiled import coaxial_splits, pack
+from rotortune.propulsion.inverse import duty_for_thrust
 
 WRENCH = ("roll_nm", "pitch_nm", "yaw_nm", "thrust_n")
 _SPLITS = 91  # coaxial duty splits swept, upper-only .. lower-only
@@ -22,7 +23,7 @@ _SPLITS = 91  # coaxial duty splits swept, upper-only .. lower-only
 
 def torque_ratio(unit: Unit, thrust_n: float, voltage_v: float) -> float:
     """Reaction torque per thrust (m) of a single unit at the duty giving `thrust_n`."""
-    d = unit.model.duty_for_thrust(thrust_n, voltage_v)
+    d = duty_for_thrust(unit.model, thrust_n, voltage_v)
     if "torque_nm" not in unit.model.outputs:
         return 0.0
     t = float(unit.model.thrust(d, voltage_v)[0])
@@ -129,7 +130,7 @@ def operating_point(vehicle: Vehicle, voltage_v: float) -> OperatingPoint:
     for i, u in enumerate(units):
         t = float(np.clip(hover_t[i], 0, t_max[i]))
         if u.kind == "single":
-            d = (float(u.model.duty_for_thrust(t, voltage_v)[0]),)
+            d = (float(duty_for_thrust(u.model, t, voltage_v)[0]),)
             rows.append(UnitAtHover(u.name, u.kind, float(hover_t[i]), float(t_max[i]), d, None,
                                     None, bool(u.model.extrapolated(d, voltage_v)[0])))
         else:

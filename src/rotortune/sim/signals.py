@@ -19,18 +19,19 @@ array([ 0.,  2.,  2., -2.,  0.])
 """
 from __future__ import annotations
 
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 from types import MappingProxyType
-from typing import Annotated, Any, Callable, ClassVar, Literal, Mapping, Union, get_args
+from typing import Annotated, Any, ClassVar, Literal, Union, get_args
 
 import numpy as np
 import scipy.signal
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, ConfigDict, Field
 
-from .errors import InputError
-from ._yaml import _field_path, _line_of, _message, read_yaml
+from rotortune.core.errors import InputError
+from rotortune.core.yamlfile import error_message, field_path, line_of, read_yaml, validate
 
 CHANNELS = ("roll", "pitch", "yaw", "altitude")
 """Reference channels: three angles (rad inside, degrees in files) and altitude (m, up)."""
@@ -541,15 +542,8 @@ class Scenario:
 def _scenario(doc, path: Path | None, root) -> Scenario:
     if not isinstance(doc, Mapping):
         raise InputError("expected a YAML mapping of scenario fields", file=path)
-    try:
-        spec = _ScenarioFile.model_validate(dict(doc))
-    except ValidationError as exc:
-        errors = exc.errors()
-        # A misspelt field also shows up as a missing one; the spelling is the cause.
-        err = next((e for e in errors if e["type"] == "extra_forbidden"), errors[0])
-        message, loc = _describe(err, doc)
-        raise InputError(message, file=path, line=_line_of(root, loc),
-                         field=_field_path(loc)) from None
+    spec = validate(_ScenarioFile, dict(doc), file=path, root=root,
+                    describe_error=lambda err: _describe(err, doc))
     signals = {ch: getattr(spec.signals, ch) for ch in CHANNELS
                if getattr(spec.signals, ch) is not None}
     for ch, sig in signals.items():
@@ -557,12 +551,12 @@ def _scenario(doc, path: Path | None, root) -> Scenario:
             sig.evaluate(np.zeros(1))
         except InputError as exc:
             loc = ("signals", ch) + ((sig.file_field(exc.field),) if exc.field else ())
-            raise InputError(exc.message, file=path, line=_line_of(root, loc),
-                             field=_field_path(loc)) from None
+            raise InputError(exc.message, file=path, line=line_of(root, loc),
+                             field=field_path(loc)) from None
     problem = _mismatch(spec, signals)
     if problem is not None:
         message, loc = problem
-        raise InputError(message, file=path, line=_line_of(root, loc), field=_field_path(loc))
+        raise InputError(message, file=path, line=line_of(root, loc), field=field_path(loc))
     return Scenario(name=spec.name, duration_s=spec.duration_s, plant=spec.plant,
                     axis=spec.axis, signals=MappingProxyType(signals),
                     description=spec.description)
@@ -591,7 +585,7 @@ def _describe(err, doc) -> tuple[str, tuple]:
                     f"{', '.join(names)})", loc)
     if err["type"] in ("model_type", "model_attributes_type"):
         return f"expected a mapping of fields (got {err['input']!r})", loc
-    return _message(err), loc
+    return error_message(err), loc
 
 
 def _mismatch(spec: _ScenarioFile, signals: dict) -> tuple[str, tuple] | None:

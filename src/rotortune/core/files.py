@@ -7,9 +7,9 @@ from __future__ import annotations
 
 import os
 import tempfile
+from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
-from typing import Iterator
 
 
 @contextmanager
@@ -45,16 +45,3 @@ def _umask() -> int:
     mask = os.umask(0)
     os.umask(mask)
     return mask
-
-
-def write_figure_atomic(fig, target: str | Path, dpi: int = 110) -> Path:
-    """Save a matplotlib figure as PNG to `target` atomically, then close it (also on
-    failure: pyplot would keep the figure alive); returns the target path."""
-    import matplotlib.pyplot as plt
-
-    try:
-        with atomic_path(target) as tmp:
-            fig.savefig(tmp, format="png", dpi=dpi)
-    finally:
-        plt.close(fig)
-    return Path(target)

@@ -5,7 +5,7 @@ physical parameters of its propulsion; `build_reference` turns it into bench CSV
 fits the unit models from them, exactly as a user's data would be, and records a stand log
 of a "true" vehicle that differs from the nominal one (other friction, inertia, lag and
 noise; ``logs/README.md`` says so) for the demo to verify and calibrate against. Run
-``python -m rotortune.reference kruk`` to regenerate a folder.
+``python -m rotortune.pipeline.reference kruk`` to regenerate a folder.
 """
 from __future__ import annotations
 
@@ -15,13 +15,13 @@ from pathlib import Path
 
 import yaml
 
-from .bench.data import load_bench
-from .bench.synthetic import (MotorPropeller, Noise, lag_test, step_test, vibration_test,
-                              write_tyto_csv)
-from ._files import write_text_atomic
-from .propulsion.fit import fit_unit
-from .propulsion.model_file import save_model
-from .vehicle import BUNDLED, load_vehicle
+from rotortune.bench.data import load_bench
+from rotortune.bench.synthetic import (MotorPropeller, Noise, lag_test, step_test, vibration_test,
+                                       write_tyto_csv)
+from rotortune.core.files import write_text_atomic
+from rotortune.propulsion.fit import fit_unit
+from rotortune.propulsion.model_file import save_model
+from rotortune.airframe.vehicle import BUNDLED, load_vehicle
 
 #: the column mapping of the bundled stand logs (``rotortune verify --columns``)
 STAND_LOG_COLUMNS = ("time=time_s:s,{axis}_sp={axis}_sp_deg:deg,{axis}={axis}_deg:deg,"
@@ -106,9 +106,9 @@ def build_stand_log(name: str, out: Path | None = None) -> list[Path]:
     gains on its stand, its setpoint and measured angle and rate written as a CSV log."""
     import numpy as np
 
-    from .signals import Scenario
-    from .sim import simulate
-    from .verify.calibrate import calibrated_vehicle
+    from rotortune.sim.signals import Scenario
+    from rotortune.sim.run import simulate
+    from rotortune.verify.calibrate import calibrated_vehicle
 
     src = reference_folder(name)
     out = Path(out) if out is not None else src
@@ -130,7 +130,7 @@ def build_stand_log(name: str, out: Path | None = None) -> list[Path]:
     true_text = ", ".join(f"{k} {v:g}" for k, v in log["true_vehicle"].items())
     readme = (f"# {nominal.name}: stand log (synthetic)\n\n"
               f"`{path.name}` is **not a recording of real hardware**. It was simulated by "
-              f"`python -m rotortune.reference {name}` from a \"true\" {nominal.name} that "
+              f"`python -m rotortune.pipeline.reference {name}` from a \"true\" {nominal.name} that "
               f"differs from the nominal vehicle file on purpose ({true_text}), flying the "
               f"vehicle file's gains on its {axis} stand with seed {log['seed']}, so that "
               "`rotortune verify --calibrate` has something to find. Columns: time (s), "

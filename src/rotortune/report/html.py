@@ -19,8 +19,8 @@ from string import Template
 
 import yaml
 
-from .errors import InputError
-from .runs import find_runs, stale_inputs
+from rotortune.core.errors import InputError
+from rotortune.core.runs import find_runs, stale_inputs
 
 PARAM_SUFFIXES = (".params", ".param", ".parm")
 
@@ -109,7 +109,7 @@ def collect(root: str | Path) -> ReportContent:
 
 
 def _vehicle(c: ReportContent, files: list[Path]) -> None:
-    from .vehicle import load_vehicle
+    from rotortune.airframe.vehicle import load_vehicle
 
     candidates = [p for p in files if p.name == "vehicle.yaml"]
     for _, doc in c.runs:  # vehicle_inputs() records the vehicle file first
@@ -126,7 +126,7 @@ def _vehicle(c: ReportContent, files: list[Path]) -> None:
         summary = p.parent / "vehicle-summary.json"
         c.vehicle_summary = _read_json(summary) if summary.is_file() else None
         if c.vehicle_summary is None:
-            from .effectiveness import summarize
+            from rotortune.airframe.effectiveness import summarize
 
             c.vehicle_summary = summarize(c.vehicle).to_dict()
         return
@@ -217,13 +217,8 @@ def _img(data: bytes, alt: str) -> str:
 
 
 def _fig_png(fig) -> bytes:
-    import matplotlib.pyplot as plt
-
     buf = io.BytesIO()
-    try:
-        fig.savefig(buf, format="png", dpi=110)
-    finally:
-        plt.close(fig)
+    fig.savefig(buf, format="png", dpi=110)
     return buf.getvalue()
 
 
@@ -324,7 +319,7 @@ def _vehicle_html(c: ReportContent) -> str:
     for w in d.get("warnings", []):
         parts.append(f'<p class="note">warning: {escape(w)}</p>')
     if c.vehicle is not None:
-        from .figures import geometry_figure
+        from rotortune.airframe.figure import geometry_figure
 
         parts.append("<h3>Geometry</h3>" + _img(_fig_png(geometry_figure(c.vehicle)),
                                                  "top view of the units"))
@@ -486,7 +481,7 @@ def _params_html(c: ReportContent) -> str:
 
 def render(c: ReportContent) -> str:
     """The report of `c` as one HTML document (a string)."""
-    from . import __version__
+    from rotortune._version import __version__
 
     sections = [_section("runs", "Runs", _runs_html(c))]
     if c.vehicle_summary is not None:
@@ -512,7 +507,7 @@ def render(c: ReportContent) -> str:
 def build_report(root: str | Path, out: str | Path | None = None) -> Path:
     """Write the HTML report of the runs under `root` to `out` (default
     ``<root>/report.html``), atomically, and return its path."""
-    from ._files import write_text_atomic
+    from rotortune.core.files import write_text_atomic
 
     c = collect(root)
     out = Path(out) if out is not None else Path(root) / "report.html"

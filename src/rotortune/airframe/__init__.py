@@ -1,0 +1,1 @@
+"""The airframe: the validated vehicle file and what its geometry and units can do."""

@@ -1,0 +1,1 @@
+"""The lowest layer: errors, units, atomic files, YAML, text tables, run manifests."""

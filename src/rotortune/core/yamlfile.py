@@ -1,0 +1,133 @@
+"""YAML documents read with the location of every field, for errors that name the line.
+
+One reader for every YAML file rotortune takes (vehicle, scenario, gains): the document and
+its node tree. One translation of a pydantic validation error into a located `InputError`
+(`validate`, `validation_error`): the field path, the line of that field, a message in the
+file's terms.
+
+Examples
+--------
+>>> from pydantic import BaseModel, ConfigDict
+>>> class Battery(BaseModel):
+...     model_config = ConfigDict(extra="forbid")
+...     cells: int
+>>> text = "battery:\n  celss: 6\n"
+>>> try:
+...     validate(Battery, yaml.safe_load(text)["battery"], file="v.yaml",
+...              root=yaml.compose(text), prefix=("battery",))
+... except InputError as exc:
+...     print(exc)
+v.yaml, line 2, field battery.celss: unknown field (check its spelling against docs/file-formats.md)
+"""
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any, TypeVar
+
+import yaml
+
+from rotortune.core.errors import InputError
+
+Model = TypeVar("Model")
+
+
+def read_yaml(path: Path, missing: str):
+    """(document, node tree) of a YAML file; InputError (with the line) when it cannot be."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise InputError(missing, file=path) from None
+    except (IsADirectoryError, UnicodeDecodeError) as exc:
+        raise InputError(f"cannot read the file ({exc})", file=path) from None
+    try:
+        return yaml.safe_load(text), yaml.compose(text)
+    except yaml.YAMLError as exc:
+        mark = getattr(exc, "problem_mark", None)
+        raise InputError(f"not valid YAML: {getattr(exc, 'problem', exc)}", file=path,
+                         line=None if mark is None else mark.line + 1) from None
+
+
+def field_path(loc: Sequence) -> str:
+    """A pydantic error location as the file's field path: ``units[2].position_m``."""
+    out = ""
+    for part in loc:
+        if isinstance(part, int):
+            out += f"[{part}]"
+        elif part in ("function-after", "tagged-union") or "[" in str(part):
+            continue
+        else:
+            out += ("." if out else "") + str(part)
+    return out or "(top)"
+
+
+def error_message(err: dict) -> str:
+    """A pydantic error as a message in the file's terms (what was expected, what was got)."""
+    msg = err["msg"]
+    if msg.startswith("Value error, "):
+        msg = msg[len("Value error, "):]
+    if err["type"] == "extra_forbidden":
+        return "unknown field (check its spelling against docs/file-formats.md)"
+    if err["type"] == "missing":
+        return "required field is missing"
+    got = err.get("input")
+    if err["type"] not in ("missing",) and not isinstance(got, (dict, list)):
+        msg += f" (got {got!r})"
+    return msg
+
+
+def line_of(node: Any, loc: Sequence) -> int | None:
+    """1-based line of the field at `loc` (its key's line), or of its deepest existing parent."""
+    line = None if node is None else node.start_mark.line + 1
+    for part in loc:
+        if isinstance(node, yaml.MappingNode) and isinstance(part, str):
+            pair = next(((k, v) for k, v in node.value if k.value == part), None)
+            if pair is None:
+                break
+            line, node = pair[0].start_mark.line + 1, pair[1]
+        elif isinstance(node, yaml.SequenceNode) and isinstance(part, int):
+            if part >= len(node.value):
+                break
+            node = node.value[part]
+            line = node.start_mark.line + 1
+    return line
+
+
+def describe(err: dict) -> tuple[str, tuple]:
+    """(message, location) of one pydantic error; a short vector names the vector."""
+    loc = tuple(err["loc"])
+    if err["type"] == "missing" and loc and isinstance(loc[-1], int):
+        return (f"expected {loc[-2] if len(loc) > 1 else 'the vector'} to have more elements "
+                f"(element {loc[-1]} is missing)", loc[:-1])
+    return error_message(err), loc
+
+
+def validation_error(exc: Any, *, file: str | Path | None = None, root: Any = None,
+                     prefix: Sequence = (), field_prefix: str = "",
+                     describe_error: Callable[[dict], tuple[str, tuple]] = describe
+                     ) -> InputError:
+    """The one `InputError` a pydantic ``ValidationError`` becomes: its first error (a
+    misspelt field first: it also shows up as a missing one, and the spelling is the cause),
+    with the field path under `prefix` and, given the YAML node tree `root`, the line."""
+    errors = exc.errors()
+    err = next((e for e in errors if e["type"] == "extra_forbidden"), errors[0])
+    message, loc = describe_error(err)
+    loc = tuple(prefix) + tuple(loc)
+    return InputError(message, file=file, line=None if root is None else line_of(root, loc),
+                      field=field_prefix + field_path(loc))
+
+
+def validate(model: type[Model], doc: Any, *, file: str | Path | None = None, root: Any = None,
+             prefix: Sequence = (), field_prefix: str = "",
+             describe_error: Callable[[dict], tuple[str, tuple]] = describe) -> Model:
+    """`model.model_validate(doc)`, a validation error raised as one located `InputError`
+    (see `validation_error`)."""
+    from pydantic import ValidationError
+
+    try:
+        return model.model_validate(doc)  # type: ignore[attr-defined,no-any-return]
+    except ValidationError as exc:
+        raise validation_error(exc, file=file, root=root, prefix=prefix,
+                               field_prefix=field_prefix, describe_error=describe_error
+                               ) from None

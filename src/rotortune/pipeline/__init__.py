@@ -1,0 +1,1 @@
+"""What the demo and the folder-writing commands do, as library calls."""

@@ -1,0 +1,137 @@
+"""The results of simulations: one run (`Trajectory`) and a batch of candidates (`BatchResult`).
+
+Both carry named signals (SI units, body FRD / world NED); costs come from
+`rotortune.sim.costs`, figures from `rotortune.sim.figures`.
+"""
+from __future__ import annotations
+
+import csv
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from rotortune.core.files import atomic_path
+from rotortune.sim import costs  # noqa: F401  (the module)
+from rotortune.sim.channels import CHANNELS, PLANT_AXES, REFERENCE, response_columns
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """One simulation run with named signals (SI units, body FRD / world NED).
+
+    Attributes
+    ----------
+    time : (n,) s, k * dt
+    reference : dict name -> (n,)   roll/pitch/yaw [rad], altitude [m, up]
+    measured, true : dict name -> (n,)  see `CHANNELS`; measured is what the controller saw
+    duty : (n, motors) commanded duty of every motor
+    thrust : (n, units) thrust of every unit (N)
+    voltage : (n,) V
+    saturated : (n,) bool, the mixer could not meet the demand
+    stable : bool; False when the run diverged and stopped early (arrays end there)
+    plant, axis, seed, vehicle, scenario : what was run
+    """
+
+    time: np.ndarray
+    reference: dict
+    measured: dict
+    true: dict
+    duty: np.ndarray
+    thrust: np.ndarray
+    voltage: np.ndarray
+    saturated: np.ndarray
+    stable: bool
+    plant: str
+    seed: int
+    vehicle: str
+    scenario: str
+    unit_names: tuple
+    effort: float
+    command_noise: float
+    notes: tuple = ()
+    inner_only: bool = False
+    planned_steps: int = 0  # steps the run was to take (0: as recorded)
+
+    @property
+    def steps(self) -> int:
+        return len(self.time)
+
+    def response(self, axis: str) -> tuple[np.ndarray, np.ndarray]:
+        """(reference, true response) of one axis: roll, pitch, yaw or vertical; with
+        `inner_only` the rate (or climb rate, up) its inner loop tracks."""
+        ref_col, out_col, sign = response_columns(axis, self.inner_only)
+        return self.reference[REFERENCE[ref_col]], sign * self.true[CHANNELS[out_col]]
+
+    def ise(self, axis: str) -> float:
+        """Integral of the squared tracking error of one axis (rad²·s or m²·s); infinite
+        for a run that diverged (`rotortune.sim.costs.ise`)."""
+        ref, y = self.response(axis)
+        n = max(self.planned_steps, self.steps)
+        r_full, y_full = np.zeros(n), np.zeros(n)
+        r_full[: self.steps], y_full[: self.steps] = ref, y
+        dt = self.time[1] - self.time[0] if len(self.time) > 1 else 0.0
+        return float(costs.ise(r_full, y_full, dt, [self.steps])[0])
+
+    def axes(self) -> tuple[str, ...]:
+        """The axes this plant moves."""
+        return PLANT_AXES[self.plant]
+
+    def to_csv(self, path: str | Path) -> Path:
+        """Write every signal as a CSV column (atomically); the header names carry units."""
+        cols = {"time_s": self.time}
+        cols.update({f"ref_{k}": v for k, v in self.reference.items()})
+        cols.update({f"meas_{k}": v for k, v in self.measured.items()})
+        cols.update({f"true_{k}": v for k, v in self.true.items()})
+        cols.update({f"duty_{m}": self.duty[:, m] for m in range(self.duty.shape[1])})
+        cols.update({f"thrust_{u}_n": self.thrust[:, j] for j, u in enumerate(self.unit_names)})
+        cols["voltage_v"] = self.voltage
+        cols["saturated"] = self.saturated.astype(int)
+        with atomic_path(path) as tmp, open(tmp, "w", newline="") as fh:
+            w = csv.writer(fh)
+            w.writerow(cols)
+            for row in zip(*cols.values()):
+                w.writerow([f"{v:.9g}" for v in row])
+        return Path(path)
+
+    def plot(self, path: str | Path | None = None, axes: Sequence[str] | None = None):
+        """Reference against response per axis, squared error below; save if `path`."""
+        from rotortune.sim.figures import trajectory_figure
+
+        return trajectory_figure(self, path, axes)
+
+
+
+
+@dataclass(frozen=True)
+class BatchResult:
+    """Many candidates on one scenario: true responses and per-candidate summaries.
+
+    Attributes
+    ----------
+    time : (n,) ; reference : (n, 4) roll, pitch, yaw [rad], altitude [m up]
+    true : (candidates, n, 8) true outputs (`CHANNELS`); rows after `steps` are zero
+    steps : (candidates,) steps run; stable : (candidates,) bool
+    effort, command_noise : (candidates,) sum of duty² and of squared duty changes
+    saturated_steps : (candidates,)
+    """
+
+    time: np.ndarray
+    reference: np.ndarray
+    true: np.ndarray
+    steps: np.ndarray
+    stable: np.ndarray
+    effort: np.ndarray
+    command_noise: np.ndarray
+    saturated_steps: np.ndarray
+    plant: str
+    inner_only: bool = False
+
+    def response(self, axis: str) -> tuple[np.ndarray, np.ndarray]:
+        """(reference (n,), true responses (candidates, n)) of one axis; with `inner_only`
+        the rate (or climb rate) the inner loop tracks."""
+        ref_col, out_col, sign = response_columns(axis, self.inner_only)
+        return self.reference[:, ref_col], sign * self.true[:, :, out_col]
+
+
