@@ -3,7 +3,7 @@ PYTHON ?= python3
 VENV   ?= .venv
 PY     := $(VENV)/bin/python
 
-.PHONY: demo test bench clean clean-cache chromium
+.PHONY: demo test test-fast bench clean clean-cache chromium
 
 $(VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -14,8 +14,13 @@ $(VENV)/.installed: pyproject.toml
 demo: $(VENV)/.installed  ## the method on the bundled Kruk vehicle -> ./rotortune-demo/
 	$(VENV)/bin/rotortune demo --vehicle kruk --out rotortune-demo
 
-test: $(VENV)/.installed chromium  ## the test suite
+test: $(VENV)/.installed chromium  ## lint, type check, then the test suite (slow tests included)
+	$(VENV)/bin/ruff check src tests benchmarks
+	$(VENV)/bin/mypy
 	OPENBLAS_NUM_THREADS=1 $(PY) -m pytest -q  # small solves: BLAS threads only contend
+
+test-fast: $(VENV)/.installed  ## the suite without the slow end-to-end tests
+	OPENBLAS_NUM_THREADS=1 $(PY) -m pytest -q -m "not slow"
 
 chromium:  ## headless Chromium for the report's browser test (Debian package; needs root)
 	@if [ ! -x /usr/bin/chromium ] && command -v apt-get >/dev/null 2>&1 && [ "$$(id -u)" = 0 ]; then \

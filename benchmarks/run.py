@@ -28,7 +28,7 @@ from rotortune.airframe.vehicle import load_vehicle
 from rotortune.control.layout import F0
 from rotortune.dynamics.compile import SimOptions, gains_vector
 from rotortune.propulsion.compiled import duty_for_thrust_path, pack, unit_output
-from rotortune.sim.run import simulate, simulate_batch
+from rotortune.sim.run import run_candidates, simulate
 from rotortune.sim.signals import Scenario
 
 sys.path.insert(0, str(Path(__file__).parent))
@@ -86,11 +86,11 @@ def closed_loop() -> dict:
     # the loops' gains varied; the structure block (after F0) as it is
     cands[:, :F0] *= np.random.default_rng(0).uniform(0.8, 1.2, (1000, F0))
     short = _manoeuvre(3.0)
-    simulate_batch(kruk, short, cands[:2], duration_s=0.1)
+    run_candidates(kruk, short, cands[:2], duration_s=0.1)
     res = {}
 
     def batch():
-        res["b"] = simulate_batch(kruk, short, cands, options=plain)
+        res["b"] = run_candidates(kruk, short, cands, options=plain)
 
     batch_rate = 1000 * int(3.0 * kruk.spec.loop_rate_hz) / _best(batch, repeats=3)
     ref = NumpyFullPlant(kruk)

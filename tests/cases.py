@@ -12,13 +12,18 @@ from rotortune.propulsion.model_file import save_model
 from rotortune.propulsion.polynomial import PolynomialModel
 
 SHARED_DATA = Path(__file__).resolve().parents[2] / "shared" / "data"
+#: the reason every real-data test gives when ../shared/data is absent (the run's summary
+#: counts them: tests/conftest.py)
+SHARED_DATA_ABSENT = f"shared real recordings not available: {SHARED_DATA} is absent"
+needs_shared_data = pytest.mark.skipif(not SHARED_DATA.is_dir(), reason=SHARED_DATA_ABSENT)
 
 
 def shared_data(*parts: str) -> Path:
     """A path under ../shared/data, or skip the test with the reason when it is absent."""
     path = SHARED_DATA.joinpath(*parts)
     if not path.exists():
-        pytest.skip(f"shared real recordings not available: {path} is absent")
+        pytest.skip(SHARED_DATA_ABSENT if not SHARED_DATA.is_dir() else
+                    f"shared real recording not available: {path} is absent")
     return path
 
 

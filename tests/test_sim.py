@@ -7,7 +7,8 @@ import pytest
 from rotortune.airframe.vehicle import load_vehicle
 from rotortune.control.gains import load_gains
 from rotortune.dynamics.compile import SimOptions, gains_vector
-from rotortune.sim.run import simulate, simulate_batch
+from rotortune.sim.run import run_candidates, simulate, simulate_batch
+from rotortune.sim.signals import load_scenario
 
 
 @pytest.fixture(scope="module", params=["kruk", "falcon-v5"])
@@ -42,19 +43,34 @@ def test_builtin_scenarios_track(vehicle):
     assert tr.stable and tr.plant == "full"
 
 
+def _scaled(ctl, factor, loop="roll"):
+    """`ctl` with the rate PID of `loop` multiplied by `factor` (unvalidated: a negative
+    factor makes positive feedback, which a vehicle file would refuse)."""
+    loops = getattr(ctl, loop)
+    rate = loops.rate.model_copy(update={k: factor * getattr(loops.rate, k) for k in "pid"})
+    return ctl.model_copy(update={loop: loops.model_copy(update={"rate": rate})})
+
+
 def test_batch_rows_equal_single_runs_and_divergence_never_raises(vehicle):
-    g = gains_vector(vehicle.spec.controller)
-    wild = g.copy()
-    wild[1] = -5.0 * g[1]  # positive feedback on the roll rate: diverges
-    candidates = np.array([g, 1.2 * g, wild])
-    batch = simulate_batch(vehicle, "roll-step", candidates, seed=5)
-    one = simulate(vehicle, "roll-step", g, seed=5)
+    ctl = vehicle.spec.controller
+    wild = _scaled(ctl, -5.0)  # positive feedback on the roll rate: diverges
+    batch = simulate_batch(vehicle, "roll-step", [ctl, _scaled(ctl, 1.2), wild], seed=5)
+    one = simulate(vehicle, "roll-step", ctl, seed=5)
     np.testing.assert_array_equal(batch.true[0, :, 0], one.true["roll_rad"])
     assert batch.stable.tolist() == [True, True, False]
     assert batch.steps[2] < len(batch.time) and np.all(np.isfinite(batch.true))
     bad = simulate(vehicle, "roll-step", wild, seed=5)
     assert not bad.stable and bad.steps == batch.steps[2]
     assert all(np.all(np.isfinite(v)) for v in bad.true.values())
+    assert bad.ise("roll") == np.inf  # a diverged run costs infinity, as the cost module says
+
+
+def test_batch_of_compiled_vectors_equals_the_batch_of_controllers(vehicle):
+    ctl = vehicle.spec.controller
+    by_controller = simulate_batch(vehicle, "roll-step", [ctl], seed=2)
+    by_vector = run_candidates(vehicle, load_scenario("roll-step"),
+                               gains_vector(ctl, vehicle)[None], seed=2)
+    np.testing.assert_array_equal(by_controller.true, by_vector.true)
 
 
 def test_seeded_noise(vehicle):

@@ -1,5 +1,36 @@
 """``rotortune export``: a tuned gains file plus the vehicle's derived parameters, checked,
 as the firmware's parameter file.
+
+Examples
+--------
+>>> import tempfile
+>>> from pathlib import Path
+>>> from rotortune.firmware.files import read_params
+>>> with tempfile.TemporaryDirectory() as tmp:
+...     gains = Path(tmp) / "tuned.yaml"
+...     _ = gains.write_text("controller:\\n  structure: px4\\n"
+...                          "  params: {MC_ROLLRATE_P: 0.12, MC_ROLL_P: 6.0}\\n")
+...     e = export(gains, "px4", vehicle="falcon-v5")
+...     firmware, written = read_params(e.path)
+...     print(e.path.name, firmware, len(written), e.warnings)
+tuned.params px4 70 []
+>>> written["MC_ROLLRATE_P"], written["CA_ROTOR_COUNT"], round(written["MPC_THR_HOVER"], 3)
+(0.12, 8.0, 0.458)
+
+A gain outside the firmware's documented range is refused, or clamped on request:
+
+>>> with tempfile.TemporaryDirectory() as tmp:
+...     gains = Path(tmp) / "tuned.yaml"
+...     _ = gains.write_text("controller:\\n  structure: px4\\n  params: {MC_ROLLRATE_P: 9.0}\\n")
+...     try:
+...         export(gains, "px4", vehicle="falcon-v5")
+...     except InputError as exc:
+...         print(exc)
+...     e = export(gains, "px4", vehicle="falcon-v5", clamp=True)
+/...tuned.yaml, field 'MC_ROLLRATE_P': MC_ROLLRATE_P = 9 is outside the documented range
+[0.01, 0.5] (...); fix it or export with --clamp
+>>> e.params["MC_ROLLRATE_P"], e.warnings
+(0.5, ['MC_ROLLRATE_P = 9 clamped to 0.5 (range [0.01, 0.5])'])
 """
 from __future__ import annotations
 
@@ -13,7 +44,7 @@ from rotortune.core.errors import InputError
 from rotortune.core.yamlfile import read_yaml
 from rotortune.firmware.derive import Derived, derive
 from rotortune.firmware.files import write_params
-from rotortune.firmware.params import _firmware, check
+from rotortune.firmware.params import checked_firmware, check
 
 SUFFIX = {"px4": ".params", "ardupilot": ".param"}
 
@@ -95,7 +126,7 @@ def export(gains: str | Path, firmware: str, *, vehicle=None, out: str | Path | 
     """
     from rotortune.control.gains import load_gains
 
-    firmware = _firmware(firmware)
+    firmware = checked_firmware(firmware)
     gains = Path(gains)
     controller = load_gains(gains)
     doc, _ = read_yaml(gains, "gains file not found")

@@ -10,8 +10,9 @@ import pytest
 
 from rotortune.logs import EFREI_1DOF, read_log
 
-DATA = Path(__file__).resolve().parents[3] / "shared" / "data"
-needs_data = pytest.mark.skipif(not DATA.is_dir(), reason=f"shared real logs not found at {DATA}")
+from cases import SHARED_DATA as DATA
+from cases import needs_shared_data as needs_data
+
 PX4 = DATA / "logs" / "px4" / "sample.ulg"
 ARDU = DATA / "logs" / "ardupilot" / "backend_log_80k.bin"
 EFREI = DATA / "stand" / "efrei-1dof"

@@ -17,8 +17,8 @@ from rotortune.propulsion.fit import fit_unit
 from rotortune.propulsion.polynomial import PolynomialModel
 from rotortune.propulsion.takagi_sugeno import TakagiSugenoModel
 
-REAL_BENCH = (Path(__file__).resolve().parents[3] / "shared" / "data" / "bench"
-              / "rcbenchmark-1520")
+from cases import shared_data
+
 
 
 def rmse(e) -> float:
@@ -165,9 +165,8 @@ def test_fit_unit_rejects_takagi_sugeno_for_single_units(single_bench):
 
 @pytest.mark.parametrize("unit", ["a1", "c3", "k6"])
 def test_rcbenchmark_1520_real_data(unit):
-    if not REAL_BENCH.is_dir():
-        pytest.skip(f"real bench data not found at {REAL_BENCH} (shared data folder absent)")
-    files = [REAL_BENCH / f"{unit}_7.csv", REAL_BENCH / f"{unit}_11.csv"]
+    real_bench = shared_data("bench", "rcbenchmark-1520")
+    files = [real_bench / f"{unit}_7.csv", real_bench / f"{unit}_11.csv"]
     data = load_bench(files)
     assert data.kind == "single"
     model = fit_unit(data)

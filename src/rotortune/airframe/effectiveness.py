@@ -4,6 +4,19 @@ The effectiveness (allocation) matrix maps unit thrusts (and coaxial units' net 
 torques) to the body wrench. The summary of a vehicle (maximum thrust, hover duty of every
 unit, thrust-to-weight ratio, torque authority per axis at hover) is computed from it and
 the unit models, at full and at empty battery.
+
+Examples
+--------
+>>> from rotortune.airframe.vehicle import load_vehicle
+>>> kruk = load_vehicle("kruk")
+>>> b = control_effectiveness(effectiveness_matrix(kruk))  # rows [L, M, N, T]
+>>> b.shape, effectiveness_columns(kruk)[0], b[:, 0].round(3)
+((4, 8), 'front.thrust_n', array([0.   , 0.485, 0.   , 1.   ]))
+>>> s = summarize(kruk)
+>>> round(s.full.thrust_to_weight, 2), round(s.empty.thrust_to_weight, 2), s.full.can_hover
+(2.3, 1.63, True)
+>>> {k: tuple(round(x, 2) for x in v) for k, v in s.full.authority_nm.items()}
+{'roll': (-20.64, 20.64), 'pitch': (-29.71, 26.93), 'yaw': (-1.65, 1.65)}
 """
 from __future__ import annotations
 
@@ -129,6 +142,7 @@ def operating_point(vehicle: Vehicle, voltage_v: float) -> OperatingPoint:
     rows, bounds = [], []
     for i, u in enumerate(units):
         t = float(np.clip(hover_t[i], 0, t_max[i]))
+        d: tuple[float, ...]
         if u.kind == "single":
             d = (float(duty_for_thrust(u.model, t, voltage_v)[0]),)
             rows.append(UnitAtHover(u.name, u.kind, float(hover_t[i]), float(t_max[i]), d, None,
@@ -140,10 +154,10 @@ def operating_point(vehicle: Vehicle, voltage_v: float) -> OperatingPoint:
             rows.append(UnitAtHover(u.name, u.kind, float(hover_t[i]), float(t_max[i]), d, q,
                                     rng, bool(u.model.extrapolated(d, voltage_v)[0])))
             bounds.append(rng if rng else (0.0, 0.0))
-    authority = {}
+    authority: dict[str, tuple[float | None, float | None]] = {}
     for k, axis in enumerate(("roll", "pitch", "yaw")):
-        authority[axis] = tuple(_max_torque(b, k, weight, t_max, bounds, sign)
-                                for sign in (-1.0, 1.0))
+        authority[axis] = (_max_torque(b, k, weight, t_max, bounds, -1.0),
+                           _max_torque(b, k, weight, t_max, bounds, 1.0))
     return OperatingPoint(voltage_v, float(t_max.sum()), float(t_max.sum() / weight),
                           can_hover, b, tuple(rows), authority)
 

@@ -15,6 +15,15 @@ def geometry_figure(vehicle, path: str | Path | None = None):
     Body FRD seen from above: x (forward) points up the page, y (right) to the right, so
     a clockwise arrow on the page is clockwise seen from above. Returns the figure; with
     `path`, saves it (PNG, atomically).
+
+    Examples
+    --------
+    >>> from rotortune.airframe.vehicle import load_vehicle
+    >>> fig = geometry_figure(load_vehicle("kruk"))
+    >>> fig.axes[0].get_title()
+    'Kruk: top view, 8 motors in 6 units (positions from the centre of mass)'
+    >>> len(fig.axes[0].patches)  # a ring and a spin arrow per motor
+    16
     """
     from matplotlib.patches import Circle, FancyArrowPatch
 

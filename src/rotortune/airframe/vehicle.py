@@ -63,8 +63,8 @@ class Inertia(_Strict):
 class PwmRange(_Strict):
     """ESC pulse width of duty 0 and duty 1, microseconds."""
 
-    min: float = Field(1000.0, ge=500, le=2500)
-    max: float = Field(2000.0, ge=500, le=2500)
+    min: float = Field(default=1000.0, ge=500, le=2500)
+    max: float = Field(default=2000.0, ge=500, le=2500)
 
     @model_validator(mode="after")
     def _order(self):
@@ -79,8 +79,8 @@ class Battery(_Strict):
     cells: int = Field(ge=1, le=24)
     voltage_full_v: float = Field(gt=0)
     voltage_empty_v: float = Field(gt=0)
-    internal_resistance_ohm: float = Field(0.0, ge=0)
-    capacity_ah: float | None = Field(None, gt=0)
+    internal_resistance_ohm: float = Field(default=0.0, ge=0)
+    capacity_ah: float | None = Field(default=None, gt=0)
 
     @model_validator(mode="after")
     def _check(self):
@@ -97,28 +97,29 @@ class Battery(_Strict):
 class SensorNoise(_Strict):
     """Standard deviations of measurement noise, SI units."""
 
-    attitude_rad: float = Field(0.0, ge=0)
-    rate_rad_s: float = Field(0.0, ge=0)
-    altitude_m: float = Field(0.0, ge=0)
-    vertical_speed_m_s: float = Field(0.0, ge=0)
-    vertical_accel_m_s2: float = Field(0.0, ge=0)  # accelerometer, for ArduPilot's accel loop
+    attitude_rad: float = Field(default=0.0, ge=0)
+    rate_rad_s: float = Field(default=0.0, ge=0)
+    altitude_m: float = Field(default=0.0, ge=0)
+    vertical_speed_m_s: float = Field(default=0.0, ge=0)
+    # accelerometer, for ArduPilot's accel loop
+    vertical_accel_m_s2: float = Field(default=0.0, ge=0)
 
 
 class Sensors(_Strict):
     noise: SensorNoise = SensorNoise()
-    gyro_cutoff_hz: float | None = Field(None, gt=0)
+    gyro_cutoff_hz: float | None = Field(default=None, gt=0)
 
 
 class PidGains(_Strict):
     """One PID loop: gains, derivative filter cutoff, integrator and output limits."""
 
     p: float = Field(ge=0)
-    i: float = Field(0.0, ge=0)
-    d: float = Field(0.0, ge=0)
-    ff: float = Field(0.0, ge=0)
-    d_cutoff_hz: float | None = Field(None, gt=0)
-    i_limit: float | None = Field(None, gt=0)
-    output_limit: float | None = Field(None, gt=0)
+    i: float = Field(default=0.0, ge=0)
+    d: float = Field(default=0.0, ge=0)
+    ff: float = Field(default=0.0, ge=0)
+    d_cutoff_hz: float | None = Field(default=None, gt=0)
+    i_limit: float | None = Field(default=None, gt=0)
+    output_limit: float | None = Field(default=None, gt=0)
 
 
 class PGain(_Strict):
@@ -177,10 +178,10 @@ class Stand(_Strict):
 
     axis: Literal["roll", "pitch"]
     pivot_offset_m: Vec3 = (0.0, 0.0, 0.0)
-    viscous_nms_rad: float = Field(0.0, ge=0)
-    coulomb_nm: float = Field(0.0, ge=0)
-    added_inertia_kgm2: float = Field(0.0, ge=0)
-    noise_scale: float = Field(1.0, ge=0)
+    viscous_nms_rad: float = Field(default=0.0, ge=0)
+    coulomb_nm: float = Field(default=0.0, ge=0)
+    added_inertia_kgm2: float = Field(default=0.0, ge=0)
+    noise_scale: float = Field(default=1.0, ge=0)
 
 
 class UnitSpec(_Strict):
@@ -194,7 +195,7 @@ class UnitSpec(_Strict):
     motors: list[int]
     spin: Spin | list[Spin]
     split: Literal["torque", "ratio"] = "torque"
-    lower_ratio: float = Field(1.0, ge=0, le=10)
+    lower_ratio: float = Field(default=1.0, ge=0, le=10)
 
     @field_validator("axis")
     @classmethod
@@ -230,7 +231,7 @@ class VehicleSpec(_Strict):
     mass_kg: float = Field(gt=0, le=1000)
     inertia_kgm2: Inertia
     center_of_mass_m: Vec3 = (0.0, 0.0, 0.0)
-    loop_rate_hz: float = Field(400.0, ge=20, le=20000)
+    loop_rate_hz: float = Field(default=400.0, ge=20, le=20000)
     pwm_us: PwmRange = PwmRange()
     battery: Battery
     units: list[UnitSpec] = Field(min_length=1)
@@ -342,6 +343,19 @@ def load_vehicle(path_or_name: str | Path) -> Vehicle:
     InputError
         Naming the file, the field path (e.g. ``units[2].position_m``), its line, and what
         was expected.
+
+    Examples
+    --------
+    >>> kruk = load_vehicle("kruk")
+    >>> kruk.name, kruk.n_motors, [u.kind for u in kruk.units]
+    ('Kruk', 8, ['coaxial', 'single', 'single', 'coaxial', 'single', 'single'])
+    >>> kruk.units[0].name, kruk.units[0].arm_m.round(3), kruk.units[0].spin_sign
+    ('front', array([ 0.485,  0.   , -0.08 ]), array([ 1., -1.]))
+    >>> try:
+    ...     load_vehicle("hawk")
+    ... except InputError as exc:
+    ...     print(exc)
+    hawk: vehicle file not found (or give a bundled name: kruk, falcon-v5)
     """
     path = resolve_vehicle_path(path_or_name)
     doc, root = read_yaml(path, "vehicle file not found (or give a bundled name: "

@@ -134,6 +134,23 @@ def load_bench(
     ------
     InputError
         Unreadable files, a signal outside the PWM range, a missing voltage, mixed kinds.
+
+    Examples
+    --------
+    >>> from rotortune.pipeline.reference import reference_folder
+    >>> bench = reference_folder("kruk") / "bench"
+    >>> data = load_bench(sorted(bench.glob("single_*.csv")))  # three battery voltages
+    >>> data.kind, len(data), data.inputs().shape, sorted(data.outputs())
+    ('single', 63, (63, 2), ['current_a', 'thrust_n', 'torque_nm'])
+    >>> data.voltage_levels()[1].round(2)
+    array([20.96, 23.06, 25.15])
+    >>> load_bench(sorted(bench.glob("coaxial_*.csv"))).duty.shape  # upper, lower
+    (243, 2)
+    >>> try:
+    ...     load_bench(bench / "single_25.2v.csv", kind="coaxial")
+    ... except InputError as exc:
+    ...     print(exc)
+    /...single_25.2v.csv: --kind coaxial needs two ESC signals (upper, lower); the file(s) have one
     """
     if isinstance(paths, (str, Path)):
         paths = [paths]
@@ -181,15 +198,16 @@ def _clean(table: BenchTable, run: int, pwm_us, settle_s: float):
     c = table.columns
     notes = list(table.notes)
     path = table.path
-    duty = [_duty(table, "esc_us", "duty", pwm_us)]
+    duties = [_duty(table, "esc_us", "duty", pwm_us)]
     if table.coaxial:
-        duty.append(_duty(table, "esc_lower_us", "duty_lower", pwm_us))
-    duty = np.column_stack(duty)
+        duties.append(_duty(table, "esc_lower_us", "duty_lower", pwm_us))
+    duty = np.column_stack(duties)
     if "voltage_v" not in c:
         raise InputError("missing column: expected 'Voltage (V)'; the (duty, voltage) unit "
                          "models need the supply voltage", file=path,
                          line=table.header_line)
-    cols = {"duty": duty, "voltage_v": c["voltage_v"], "thrust_n": c["thrust_n"].copy(),
+    cols: dict[str, np.ndarray | None] = {
+            "duty": duty, "voltage_v": c["voltage_v"], "thrust_n": c["thrust_n"].copy(),
             "torque_nm": c["torque_nm"].copy() if "torque_nm" in c else None,
             "current_a": c.get("current_a"), "lines": table.lines,
             "time_s": c.get("time_s", np.arange(len(table), dtype=float))}
@@ -334,6 +352,8 @@ def _broke_off(cols, keep: np.ndarray, notes: list[str]) -> np.ndarray:
 
 def _coaxial_torque_sign(data: BenchData) -> BenchData:
     """Net coaxial torque is taken positive when it opposes the upper rotor."""
+    if data.torque_nm is None:  # the caller checks: a recording with a torque column
+        raise AssertionError("coaxial torque sign without torque data")
     du, dl = data.duty[:, 0], data.duty[:, 1]
     upper_led = du > dl + 0.15
     lower_led = dl > du + 0.15

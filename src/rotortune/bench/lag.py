@@ -105,6 +105,21 @@ def fit_motor_lag(table: BenchTable, *, signal: str = "auto") -> MotorLag:
         No time column, time not increasing, a sample rate below 20 Hz, no ESC signal, no
         response column, no step change, or no step that could be fitted; the message
         names the file.
+
+    Examples
+    --------
+    The bundled lag test of Kruk was made with rise 0.06 s and fall 0.09 s:
+
+    >>> from rotortune.bench.table import read_bench_file
+    >>> from rotortune.pipeline.reference import reference_folder
+    >>> lag = fit_motor_lag(read_bench_file(reference_folder("kruk") / "bench" / "lag.csv"))
+    >>> lag.response, len(lag.steps), round(lag.sample_rate_hz)
+    ('rpm', 4, 200)
+    >>> round(lag.rise_s, 3), round(lag.fall_s, 3)
+    (0.06, 0.09)
+    >>> s = lag.steps[0]
+    >>> s.direction, s.signal_from, s.signal_to, round(s.y_to)
+    ('up', 1200.0, 1700.0, 6567)
     """
     notes: list[str] = []
     t, rate = _time(table)
@@ -117,7 +132,8 @@ def fit_motor_lag(table: BenchTable, *, signal: str = "auto") -> MotorLag:
         notes.append(f"coaxial recording: steps of the upper motor's {drive_name} only")
     u = table.columns[drive_name]
     span = float(np.ptp(u))
-    change = np.flatnonzero(np.abs(np.diff(u)) > 0.02 * span) + 1 if span > 0 else []
+    change: np.ndarray | list[int] = (np.flatnonzero(np.abs(np.diff(u)) > 0.02 * span) + 1
+                                      if span > 0 else [])
     if len(change) == 0:
         raise InputError(f"no step change: {drive_name} stays at {u[0]:g}; a lag fit needs "
                          "steps of the ESC signal", file=table.path, column=drive_name)

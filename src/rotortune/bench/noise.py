@@ -8,6 +8,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 from pathlib import Path
+from typing import cast
 
 import numpy as np
 import yaml
@@ -169,7 +170,7 @@ def estimate_noise(table: BenchTable, *, min_samples: int = 20,
             _segment_sum(x[lo:hi], table.columns[c][lo:hi], noise=c != VIBRATION)
             for c in keys])
         sums[key] = sums.get(key, 0.0) + row
-    total = sum(sums.values())
+    total = cast(np.ndarray, sum(sums.values()))  # `segments` is not empty, nor is `sums`
     by_throttle: tuple[ThrottleLevel, ...] = ()
     if len(sums) >= 2:
         order = sorted(sums, key=lambda k: (max(k), k))

@@ -5,6 +5,25 @@ ESC with a dead zone scales the battery voltage; a DC motor (Kv, winding resista
 current) drives a propeller whose thrust and torque grow with rotor speed squared; the
 battery sags with its internal resistance; the load cell adds Gaussian noise. In a coaxial
 pair the lower rotor loses about 20 % of its thrust in the upper rotor's wake.
+
+Examples
+--------
+>>> import tempfile
+>>> from pathlib import Path
+>>> from rotortune.bench.data import load_bench
+>>> motor = MotorPropeller(kv_rpm_per_v=400, resistance_ohm=0.1, no_load_current_a=0.8,
+...                        thrust_coeff=2e-5, torque_coeff=3e-7)
+>>> round(float(motor.speed(1.0, 25.2)), 1), float(motor.speed(0.04, 25.2))  # dead zone
+(999.6, 0.0)
+>>> rec = step_test([motor], 25.2, seed=1)
+>>> rec["duty"].shape, round(float(rec["truth_thrust_n"][-1]), 2)
+((21, 1), 19.59)
+>>> with tempfile.TemporaryDirectory() as tmp:
+...     data = load_bench(write_tyto_csv(Path(tmp) / "single_25.2v.csv", rec))
+>>> data.kind, len(data), round(float(data.thrust_n.max()), 2)
+('single', 21, 19.58)
+>>> wake_factor(np.array([0.0, 500.0]), np.array([500.0, 500.0]))
+array([1. , 0.8])
 """
 from __future__ import annotations
 
@@ -12,6 +31,7 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
+from typing import cast
 
 import numpy as np
 
@@ -109,7 +129,9 @@ def unit_truth(motors: Sequence[MotorPropeller], duty, voltage_v) -> BenchTruth:
         duty = duty.T
     v = np.broadcast_to(np.asarray(voltage_v, dtype=float), duty.shape[:1])
     w = [m.speed(duty[:, i], v) for i, m in enumerate(motors)]
-    current = sum(m.supply_current(duty[:, i], v) for i, m in enumerate(motors))
+    # one or two motors: the sum is an array, never the empty sum's 0
+    current = cast(np.ndarray,
+                   sum(m.supply_current(duty[:, i], v) for i, m in enumerate(motors)))
     if len(motors) == 1:
         m = motors[0]
         thrust, torque = m.thrust_coeff * w[0] ** 2, m.torque_coeff * w[0] ** 2

@@ -109,6 +109,7 @@ class ColumnMap:
             if "=" not in item:
                 raise InputError(f"'{item}' is not QUANTITY=COLUMN[:UNIT]", field=source)
             qty, _, rest = item.partition("=")
+            unit: str | None
             col, sep, unit = rest.rpartition(":")
             if not sep:
                 col, unit = rest, None
@@ -328,7 +329,7 @@ def _parse_cells(path: Path, header, rows, located, decimal: str, notes: list[st
     Returns the SI columns, the line of every row and SI name -> column text.
     """
     n_cols = len(header) if header is not None else None
-    values = {q: [] for q in located}
+    values: dict[str, list[float]] = {q: [] for q in located}
     lines = []
     skipped = 0
     for line_no, fields in rows:
@@ -405,6 +406,8 @@ def _normalise_signs(table: BenchTable) -> None:
         return
     if table.coaxial:
         lower = c.get("esc_lower_us", c.get("duty_lower"))
+        if lower is None:  # `coaxial` means one of the two is present
+            raise AssertionError("coaxial table without a lower-motor signal")
         drive = np.maximum(drive, lower)
     high = drive >= np.quantile(drive, 0.7)
     if np.median(c["thrust_n"][high]) < 0:

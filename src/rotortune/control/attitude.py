@@ -3,8 +3,9 @@
 PX4's ``AttitudeControl::update`` (the reduced attitude first, the yaw share weighted,
 2 Im(q^-1 q_sp) times the gains) and ArduPilot's ``thrust_heading_rotation_angles`` (the thrust
 vector's rotation, then the heading's, as axis angles, the heading error limited), both with
-body-to-world quaternions (w, x, y, z). Compiled: the kernel calls them each control step in
-the full plant.
+body-to-world quaternions (w, x, y, z). Compiled: the kernel calls the scalar forms
+(`px4_rate_setpoints`, `ardupilot_attitude_error`) each control step in the full plant; the
+forms writing into an array are for callers from Python.
 """
 from __future__ import annotations
 
@@ -30,11 +31,24 @@ def euler_quaternion(roll, pitch, yaw):
 
 
 @njit(cache=True, error_model="numpy")
-def px4_rates(q0, q1, q2, q3, d0, d1, d2, d3, p_roll, p_pitch, p_yaw, yaw_weight, out):
-    """Body-rate setpoints (rad/s) into `out` (3,) of PX4's AttitudeControl::update: the
-    reduced attitude (the shortest rotation of the thrust axis onto the desired one) first,
-    the yaw error weighted by MC_YAW_WEIGHT, the error 2 Im(q^-1 qd) (canonical) times the
-    angle gains, the yaw gain divided by the weight (setProportionalGain)."""
+def px4_rate_setpoints(q0, q1, q2, q3, d0, d1, d2, d3, p_roll, p_pitch, p_yaw, yaw_weight):
+    """Body-rate setpoints (roll, pitch, yaw; rad/s) of PX4's AttitudeControl::update.
+
+    The reduced attitude (the shortest rotation of the thrust axis onto the desired one)
+    first, the yaw error weighted by MC_YAW_WEIGHT, the error 2 Im(q^-1 qd) (canonical) times
+    the angle gains, the yaw gain divided by the weight (setProportionalGain).
+
+    Parameters
+    ----------
+    q0, q1, q2, q3 : the attitude, body to world (w, x, y, z)
+    d0, d1, d2, d3 : the desired attitude
+    p_roll, p_pitch, p_yaw : the angle gains (1/s)
+    yaw_weight : MC_YAW_WEIGHT, in [0, 1]
+
+    Returns
+    -------
+    (float, float, float)
+    """
     # thrust axes (third columns of the rotation matrices)
     ex = 2.0 * (q1 * q3 + q0 * q2)
     ey = 2.0 * (q2 * q3 - q0 * q1)
@@ -61,9 +75,14 @@ def px4_rates(q0, q1, q2, q3, d0, d1, d2, d3, p_roll, p_pitch, p_yaw, yaw_weight
     e0, e1, e2, e3 = _qmul(q0, -q1, -q2, -q3, t0, t1, t2, t3)  # q^-1 qd
     if e0 < 0.0:
         e1, e2, e3 = -e1, -e2, -e3
-    out[0] = 2.0 * e1 * p_roll
-    out[1] = 2.0 * e2 * p_pitch
-    out[2] = 2.0 * e3 * (p_yaw / w if w > 1e-4 else p_yaw)
+    return 2.0 * e1 * p_roll, 2.0 * e2 * p_pitch, 2.0 * e3 * (p_yaw / w if w > 1e-4 else p_yaw)
+
+
+@njit(cache=True, error_model="numpy")
+def px4_rates(q0, q1, q2, q3, d0, d1, d2, d3, p_roll, p_pitch, p_yaw, yaw_weight, out):
+    """`px4_rate_setpoints` into `out` (3,)."""
+    out[0], out[1], out[2] = px4_rate_setpoints(q0, q1, q2, q3, d0, d1, d2, d3, p_roll,
+                                                p_pitch, p_yaw, yaw_weight)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -87,11 +106,23 @@ def _axis_angle(q0, q1, q2, q3):
 
 
 @njit(cache=True, error_model="numpy")
-def ardupilot_error(q0, q1, q2, q3, d0, d1, d2, d3, yaw_limit, out):
-    """ArduPilot's attitude error (rad, body axes) into `out` (3,):
+def ardupilot_attitude_error(q0, q1, q2, q3, d0, d1, d2, d3, yaw_limit):
+    """ArduPilot's attitude error (x, y, z; rad, body axes).
+
     ``thrust_vector_rotation_angles`` (the rotation of the thrust vector onto the target's,
     as an axis angle in the body frame, gives x and y; what then remains of the heading gives
-    z), the heading error limited to `yaw_limit` (``thrust_heading_rotation_angles``)."""
+    z), the heading error limited to `yaw_limit` (``thrust_heading_rotation_angles``).
+
+    Parameters
+    ----------
+    q0, q1, q2, q3 : the attitude, body to world (w, x, y, z)
+    d0, d1, d2, d3 : the target attitude
+    yaw_limit : the largest heading error (rad); 0 for none
+
+    Returns
+    -------
+    (float, float, float)
+    """
     bx, by, bz = _rotate(q0, q1, q2, q3, 0.0, 0.0, -1.0)   # thrust vectors, world frame
     tx, ty, tz = _rotate(d0, d1, d2, d3, 0.0, 0.0, -1.0)
     angle = np.arccos(min(max(bx * tx + by * ty + bz * tz, -1.0), 1.0))
@@ -108,6 +139,11 @@ def ardupilot_error(q0, q1, q2, q3, d0, d1, d2, d3, yaw_limit, out):
     r0, r1, r2, r3 = _qmul(q0, -q1, -q2, -q3, d0, d1, d2, d3)
     h0, h1, h2, h3 = _qmul(v0, -v1, -v2, -v3, r0, r1, r2, r3)  # the heading still to turn
     _, _, ez = _axis_angle(h0, h1, h2, h3)
-    out[0] = ex
-    out[1] = ey
-    out[2] = min(max(ez, -yaw_limit), yaw_limit) if yaw_limit > 0.0 else ez
+    return ex, ey, (min(max(ez, -yaw_limit), yaw_limit) if yaw_limit > 0.0 else ez)
+
+
+@njit(cache=True, error_model="numpy")
+def ardupilot_error(q0, q1, q2, q3, d0, d1, d2, d3, yaw_limit, out):
+    """`ardupilot_attitude_error` into `out` (3,)."""
+    out[0], out[1], out[2] = ardupilot_attitude_error(q0, q1, q2, q3, d0, d1, d2, d3,
+                                                      yaw_limit)

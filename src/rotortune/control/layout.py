@@ -12,6 +12,8 @@ True
 """
 from __future__ import annotations
 
+from typing import Literal
+
 # ---- gains vector: N_GAIN values per loop, loops roll, pitch, yaw (angle P + rate PID) and
 # vertical (altitude P + vertical-speed PID; ArduPilot adds its acceleration loop: G_MID is
 # then the velocity P and the PID acts on vertical acceleration), then the controller
@@ -22,8 +24,10 @@ N_GAIN = 9
 GAIN_NAMES = ("outer_p", "p", "i", "d", "ff", "d_cutoff_hz", "i_limit", "output_limit", "mid_p")
 NO_LIMIT = 1e30
 STRUCTURE_CASCADE, STRUCTURE_PX4, STRUCTURE_ARDUPILOT = 0, 1, 2
-STRUCTURE_IDS = {"cascade": STRUCTURE_CASCADE, "px4": STRUCTURE_PX4,
-                 "ardupilot": STRUCTURE_ARDUPILOT}
+Structure = Literal["cascade", "px4", "ardupilot"]
+STRUCTURE_NAMES: dict[int, Structure] = {STRUCTURE_CASCADE: "cascade", STRUCTURE_PX4: "px4",
+                                         STRUCTURE_ARDUPILOT: "ardupilot"}
+STRUCTURE_IDS: dict[str, int] = {name: k for k, name in STRUCTURE_NAMES.items()}
 F0 = N_GAIN * len(LOOPS)
 # firmware block, offsets from F0; per-loop entries take 4 slots (roll, pitch, yaw, vertical),
 # per-axis ones 3; 0 means "off" for filters and limits

@@ -321,6 +321,23 @@ def mix_for(cv, demand, voltage_v: float):
     cv : CompiledVehicle
     demand : (4,) roll, pitch, yaw torque (N·m) and collective thrust (N)
     voltage_v : battery voltage
+
+    Examples
+    --------
+    >>> from rotortune.airframe.vehicle import load_vehicle
+    >>> from rotortune.dynamics.compile import compile_vehicle
+    >>> cv = compile_vehicle(load_vehicle("kruk"))
+    >>> duty, act, saturated = mix_for(cv, [0.0, 0.0, 0.0, cv.hover_thrust_n], 23.1)
+    >>> duty.round(3), saturated
+    (array([0.742, 0.741, 0.728, 0.703, 0.69 , 0.689, 0.703, 0.728]), False)
+    >>> round(float(act[:cv.n_units].sum()), 3), round(cv.hover_thrust_n, 3)  # unit thrusts
+    (77.473, 77.473)
+
+    A roll torque beyond the authority: the collective gives way, then the roll demand.
+
+    >>> duty, act, saturated = mix_for(cv, [50.0, 0.0, 0.0, cv.hover_thrust_n], 23.1)
+    >>> duty.round(3), saturated, round(float(act[:cv.n_units].sum()), 3)
+    (array([0.71 , 0.739, 0.   , 0.13 , 0.687, 0.658, 0.961, 1.   ]), True, 73.746)
     """
     t = cv.tables
     act = np.zeros(cv.pinv.shape[0])

@@ -7,6 +7,10 @@ collective only reduced, then roll, pitch, then yaw against a 15 % inflated uppe
 each rotor's normalised thrust becomes its motor command through ``THR_MDL_FAC``
 (``FunctionMotors``). The parameter side (the matrices from ``CA_ROTORn_*``) is in
 `rotortune.firmware.px4`; its Python thrust curve is the test oracle of `command_for_thrust`.
+
+`allocate` and its loops are inlined into the kernel (``inline="always"``), so no call that
+takes arrays is left there; their arithmetic is in scalar helpers compiled without fastmath,
+so the kernel's allocation is bit-identical to `allocate` called on its own.
 """
 from __future__ import annotations
 
@@ -15,67 +19,109 @@ from numba import njit
 
 MINIMUM_YAW_MARGIN = 0.15  # ControlAllocationSequentialDesaturation.hpp
 _WEAK = 0.2                # actuators with |column| below this do not desaturate
+# the columns of the normalised mix
+ROLL, PITCH, YAW, THRUST = 0, 1, 2, 3
 
 
 @njit(cache=True, error_model="numpy")
-def _gain(column, u, hi):
+def _axpy(y, a, x):
+    """y + a x, out of the kernel's fastmath (no fused multiply-add)."""
+    return y + a * x
+
+
+@njit(cache=True, error_model="numpy")
+def _minus(a, b):
+    """a - b, out of the kernel's fastmath."""
+    return a - b
+
+
+@njit(cache=True, error_model="numpy")
+def _tilt_thrust(m_roll, m_pitch, m_thrust, roll, pitch, thrust):
+    """One rotor's share of roll, pitch and collective (yaw comes after desaturation)."""
+    return m_roll * roll + m_pitch * pitch + m_thrust * thrust
+
+
+@njit(cache=True, error_model="numpy")
+def _widen(k_min, k_max, column_i, u_i, hi):
+    """(k_min, k_max) widened by the gain along the column that brings one output back into
+    [0, hi]; actuators with a weak column do not count."""
+    if abs(column_i) < _WEAK:
+        return k_min, k_max
+    if u_i < 0.0:
+        k = -u_i / column_i
+        k_min = min(k_min, k)
+        k_max = max(k_max, k)
+    if u_i > hi:
+        k = (hi - u_i) / column_i
+        k_min = min(k_min, k)
+        k_max = max(k_max, k)
+    return k_min, k_max
+
+
+@njit(cache=True, error_model="numpy")
+def _net_gain(k_min, k_max, share):
+    return share * (k_min + k_max)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _gain(mix, col, u, hi, share):
     k_min = 0.0
     k_max = 0.0
     for i in range(u.shape[0]):
-        if abs(column[i]) < _WEAK:
-            continue
-        if u[i] < 0.0:
-            k = -u[i] / column[i]
-            k_min = min(k_min, k)
-            k_max = max(k_max, k)
-        if u[i] > hi:
-            k = (hi - u[i]) / column[i]
-            k_min = min(k_min, k)
-            k_max = max(k_max, k)
-    return k_min + k_max
+        k_min, k_max = _widen(k_min, k_max, mix[i, col], u[i], hi)
+    return _net_gain(k_min, k_max, share)
 
 
-@njit(cache=True, error_model="numpy")
-def _desaturate(u, column, increase, hi):
-    """Slide `u` along `column` to reduce saturation, twice (the second pass by half);
-    `increase` False forbids moving the way that raises outputs (a negative gain)."""
-    g = _gain(column, u, hi)
+@njit(cache=True, error_model="numpy", inline="always")
+def _desaturate(u, mix, col, increase, hi):
+    """Slide `u` along column `col` of `mix` to reduce saturation, twice (the second pass by
+    half); `increase` False forbids moving the way that raises outputs (a negative gain)."""
+    g = _gain(mix, col, u, hi, 1.0)
     if g < 0.0 and not increase:
         return
     for i in range(u.shape[0]):
-        u[i] += g * column[i]
-    g = 0.5 * _gain(column, u, hi)
+        u[i] = _axpy(u[i], g, mix[i, col])
+    g = _gain(mix, col, u, hi, 0.5)
     for i in range(u.shape[0]):
-        u[i] += g * column[i]
+        u[i] = _axpy(u[i], g, mix[i, col])
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def allocate(mix, alloc, control, u, unallocated):
-    """Normalised rotor thrusts `u` (n,) for `control` = (roll, pitch, yaw, thrust_z).
+    """Normalised rotor thrusts for a normalised control demand, PX4's sequence.
 
+    Parameters
+    ----------
     mix : (n, 4) normalised pseudo-inverse columns roll, pitch, yaw, thrust z (negative up)
     alloc : (4, n) its left inverse: the control a thrust vector delivers
+    control : (4,) roll, pitch, yaw, thrust z demand
+    u : (n,) out, the normalised rotor thrusts in [0, 1]
     unallocated : (4,) out, demanded minus delivered control after clipping to [0, 1]
-    Returns True when some output was clipped or the demand not met.
+
+    Returns
+    -------
+    bool
+        True when some output was clipped or the demand not met.
     """
     n = u.shape[0]
     for i in range(n):
-        u[i] = mix[i, 0] * control[0] + mix[i, 1] * control[1] + mix[i, 3] * control[3]
-    _desaturate(u, mix[:, 3], False, 1.0)
-    _desaturate(u, mix[:, 0], True, 1.0)
-    _desaturate(u, mix[:, 1], True, 1.0)
+        u[i] = _tilt_thrust(mix[i, ROLL], mix[i, PITCH], mix[i, THRUST], control[ROLL],
+                            control[PITCH], control[THRUST])
+    _desaturate(u, mix, THRUST, False, 1.0)
+    _desaturate(u, mix, ROLL, True, 1.0)
+    _desaturate(u, mix, PITCH, True, 1.0)
     for i in range(n):
-        u[i] += mix[i, 2] * control[2]
-    _desaturate(u, mix[:, 2], True, 1.0 + MINIMUM_YAW_MARGIN)
-    _desaturate(u, mix[:, 3], False, 1.0)
+        u[i] = _axpy(u[i], control[YAW], mix[i, YAW])
+    _desaturate(u, mix, YAW, True, 1.0 + MINIMUM_YAW_MARGIN)
+    _desaturate(u, mix, THRUST, False, 1.0)
     for i in range(n):
         u[i] = min(max(u[i], 0.0), 1.0)
     short = False
     for a in range(4):
         got = 0.0
         for i in range(n):
-            got += alloc[a, i] * u[i]
-        unallocated[a] = control[a] - got
+            got = _axpy(got, u[i], alloc[a, i])
+        unallocated[a] = _minus(control[a], got)
         short = short or abs(unallocated[a]) > 1e-4
     return short
 
@@ -90,4 +136,3 @@ def command_for_thrust(thrust, factor):
         return thrust
     b = 1.0 - factor
     return -b / (2.0 * factor) + np.sqrt(b * b / (4.0 * factor * factor) + thrust / factor)
-

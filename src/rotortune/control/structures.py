@@ -7,6 +7,19 @@ kernel computes in (rad, rad/s, m, m/s, normalised outputs); `firmware_params` t
 (tuned) vector back into parameters. Which parameter means what is the firmware's source:
 PX4 ``MulticopterRateControl``, ``AttitudeControl``, ``PositionControl``; ArduPilot
 ``AC_AttitudeControl``, ``AC_PID``, ``AC_PosControl``, ``AP_MotorsMulticopter``.
+
+Examples
+--------
+>>> g = firmware_gains("px4", {"MC_ROLLRATE_P": 0.2, "MC_ROLLRATE_K": 1.5})
+>>> g.shape, round(float(g[G_P]), 3), float(g[G_OUTER])  # roll: K * P; MC_ROLL_P default
+((65,), 0.3, 6.5)
+>>> round(firmware_params("px4", g, {"MC_ROLLRATE_K": 1.5})["MC_ROLLRATE_P"], 3)
+0.2
+>>> tuple(round(x, 3) for x in param_range("px4", "roll", "p", {"MC_ROLLRATE_K": 1.5}))
+(0.015, 0.75)
+>>> ap = firmware_gains("ardupilot", {"PSC_ACCZ_P": 0.5})  # AC_PosControl works in cm
+>>> round(float(ap[LOOPS.index("vertical") * N_GAIN + G_P]), 3)
+0.05
 """
 from __future__ import annotations
 
@@ -51,7 +64,7 @@ from rotortune.control.layout import (
 )
 from rotortune.core.units import G0
 from rotortune.firmware.derive import derive
-from rotortune.firmware.params import defaults, spec
+from rotortune.firmware.params import defaults, documented
 from rotortune.propulsion.compiled import unit_forces_at
 
 #: PX4 parameter names per loop (rate loops: P, I, D scaled by K as MulticopterRateControl does)
@@ -238,7 +251,7 @@ def param_range(structure: str, loop: str, key: str, template: dict | None = Non
     names = (PX4_LOOPS if structure == "px4" else AP_LOOPS)[loop]
     if key not in names:
         return None
-    s = spec(structure, names[key])
+    s = documented(structure, names[key])
     unit = 1.0
     if key in "pid":
         if "k" in names:

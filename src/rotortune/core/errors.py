@@ -2,6 +2,15 @@
 
 Every input problem becomes one `InputError` that names where it is (file, line, column or
 field path) and what was expected; the command line prints it without a traceback.
+
+Examples
+--------
+>>> str(InputError("expected a number", file="kruk.yaml", line=12, field="mass_kg"))
+"kruk.yaml:12, field 'mass_kg': expected a number"
+>>> raise InputError("no such column", file="bench.csv", column="thrust_N")
+Traceback (most recent call last):
+    ...
+rotortune.core.errors.InputError: bench.csv, column 'thrust_N': no such column
 """
 from __future__ import annotations
 

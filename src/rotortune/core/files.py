@@ -2,6 +2,21 @@
 
 Outputs go to a temporary file in the target folder and are renamed over the target only
 once complete, so an interrupted or failing command leaves no half-written file behind.
+
+Examples
+--------
+>>> import tempfile
+>>> from pathlib import Path
+>>> with tempfile.TemporaryDirectory() as tmp:
+...     target = write_text_atomic(Path(tmp) / "out" / "gains.txt", "P 0.15\\n")
+...     try:
+...         with atomic_path(target) as part:
+...             _ = part.write_text("half a file")
+...             raise RuntimeError("interrupted")
+...     except RuntimeError:
+...         pass
+...     print(repr(target.read_text()), sorted(p.name for p in target.parent.iterdir()))
+'P 0.15\\n' ['gains.txt']
 """
 from __future__ import annotations
 
@@ -26,7 +41,7 @@ def atomic_path(target: str | Path) -> Iterator[Path]:
         tmp_path = Path(tmp)
         os.close(fd)
         yield tmp_path
-        os.chmod(tmp_path, 0o666 & ~_umask())  # mkstemp makes 0600; give the usual mode
+        os.chmod(tmp_path, 0o666 & ~umask())  # mkstemp makes 0600; give the usual mode
         os.replace(tmp_path, target)
     except BaseException:
         if tmp_path is not None:
@@ -41,7 +56,8 @@ def write_text_atomic(target: str | Path, text: str) -> Path:
     return Path(target)
 
 
-def _umask() -> int:
+def umask() -> int:
+    """The process's file-creation mask (read without changing it)."""
     mask = os.umask(0)
     os.umask(mask)
     return mask

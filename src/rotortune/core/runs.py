@@ -15,6 +15,7 @@ import os
 from collections.abc import Iterable
 from datetime import UTC, datetime
 from pathlib import Path
+from typing import Literal
 
 from rotortune.core.files import write_text_atomic
 
@@ -179,7 +180,7 @@ class Run:
     def __enter__(self) -> Run:
         return self
 
-    def __exit__(self, kind, exc, tb) -> bool:
+    def __exit__(self, kind, exc, tb) -> Literal[False]:
         if kind is not None and self.doc["status"] == "running" and (
                 self.doc["steps"] or self.doc["outputs"]):
             status = "interrupted" if issubclass(kind, KeyboardInterrupt) else "failed"

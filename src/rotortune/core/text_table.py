@@ -1,6 +1,20 @@
 """Text tables as files carry them: decoding, line endings, separators, header and rows.
 
 Shared by the bench-file reader and the log-table reader, which then read their own columns.
+
+Examples
+--------
+>>> from pathlib import Path
+>>> notes = []
+>>> text = "# bench run\\nthrottle;thrust_N\\n0,5;3,1\\n1,0;9,8\\n"
+>>> split_table(Path("run.csv"), text, None, notes)
+(2, ['throttle', 'thrust_N'], [(3, ['0,5', '3,1']), (4, ['1,0', '9,8'])], ';')
+>>> notes
+["separator ';'"]
+>>> split_table(Path("run.csv"), "throttle\\n0.5\\n", None, [])
+Traceback (most recent call last):
+    ...
+rotortune.core.errors.InputError: run.csv:1: not a table: the first row has fewer than two columns
 """
 from __future__ import annotations
 

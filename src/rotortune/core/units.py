@@ -3,6 +3,19 @@
 Inside rotortune everything is SI (N, N·m, V, A, s, rad, rad/s, m/s²); this module is the one
 place where the units found in bench files, logs and column mappings are recognised and
 turned into SI factors.
+
+Examples
+--------
+>>> normalise_unit("µs"), normalise_unit("N-m"), normalise_unit("m/s^2")
+('us', 'n·m', 'm/s²')
+>>> round(factor_to_si("force", "kgf"), 5), factor_to_si("torque", "N.mm")
+(9.80665, 0.001)
+>>> round(factor_to_si("rate", "deg/s"), 6)
+0.017453
+>>> factor_to_si("voltage", "kV")
+Traceback (most recent call last):
+    ...
+KeyError: "unit 'kV' is not a known voltage unit (known: mv, v)"
 """
 from __future__ import annotations
 

@@ -23,13 +23,16 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import TYPE_CHECKING, Any, TypeVar
 
 import yaml
 
 from rotortune.core.errors import InputError
 
-Model = TypeVar("Model")
+if TYPE_CHECKING:
+    from pydantic import BaseModel
+
+Model = TypeVar("Model", bound="BaseModel")
 
 
 def read_yaml(path: Path, missing: str):
@@ -126,7 +129,7 @@ def validate(model: type[Model], doc: Any, *, file: str | Path | None = None, ro
     from pydantic import ValidationError
 
     try:
-        return model.model_validate(doc)  # type: ignore[attr-defined,no-any-return]
+        return model.model_validate(doc)
     except ValidationError as exc:
         raise validation_error(exc, file=file, root=root, prefix=prefix,
                                field_prefix=field_prefix, describe_error=describe_error

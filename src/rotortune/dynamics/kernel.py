@@ -1,46 +1,86 @@
-"""The compiled closed loop: sensors, cascade PIDs, mixer, propulsion and rigid body.
+"""The compiled closed loop: sensors, controllers, mixers, propulsion and plant, all in numba.
 
-One function, `run`, steps a plant for one gain candidate: the control law at the loop
-rate, physics in fixed sub-steps inside each control period with the duties held, RK4 on the
-rigid body with the unit forces of the sub-step. `run_batch` runs many candidates in
-parallel (numba prange). Everything is flat arrays; the layouts are in `dynamics.compile`.
-
-Plants (option O_PLANT): 0/1/2 single axis roll/pitch/yaw (alpha = tau / I_axis, collective
-holding the weight); 3 vertical (m z'' = m g - T, attitude level); 4/5 rotary stand about
-roll/pitch (stand inertia, pivot offset gravity torque, viscous and Coulomb friction);
-6 full (Euler's equation with the full inertia tensor, quaternion attitude, vertical
-translation).
+`run` steps one candidate through a reference; `run_batch` and `run_variations` many in parallel.
 """
 from __future__ import annotations
+
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit, prange
 
 from rotortune.control import ardupilot, attitude, px4
-from rotortune.control.mixer import mix
-from rotortune.propulsion.compiled import reduce_at_voltage, unit_forces_at, unit_forces_reduced
-from rotortune.core.units import G0
 from rotortune.control.layout import (F0, F_ACC_LIM, F_BAT_MAX, F_BAT_MIN, F_CURVE, F_FLTE, F_FLTT,
                                       F_GYRO_HZ, F_HOVER, F_RATE_MAX, F_SPIN_MAX, F_SPIN_MIN,
                                       F_STRUCTURE, F_THR_MAX, F_THR_MIN, F_THR_MIX, F_VZ_DOWN,
-                                      F_VZ_UP, F_YAW_HEADROOM, F_YAW_WEIGHT, G_MID, G_CUTOFF, G_D,
-                                      G_FF, G_I, G_ILIM, G_OLIM, G_OUTER, G_P, N_GAIN)
+                                      F_VZ_UP, F_YAW_HEADROOM, F_YAW_WEIGHT, G_CUTOFF, G_D, G_FF,
+                                      G_I, G_ILIM, G_MID, G_OLIM, G_OUTER, G_P, N_GAIN,
+                                      STRUCTURE_ARDUPILOT, STRUCTURE_CASCADE, STRUCTURE_PX4)
+from rotortune.control.mixer import mix
+from rotortune.core.units import G0
 from rotortune.dynamics.layout import (O_ANGLE_LIM, O_COULOMB, O_DELAY, O_DT, O_DURATION, O_FALL,
-                                       O_GYRO_HZ, O_LAG, O_PIVOT_X, O_INERTIA_SCALE, O_INNER_ONLY,
-                                       O_MASS_SCALE, O_PLANT, O_RATE_LIM, O_RATE_SP_LIM, O_RINT,
-                                       O_RISE, O_STAND_I, O_SUBSTEPS, O_V0, O_V1, O_VISCOUS,
-                                       O_VMODE, O_VZ_SP_LIM)
+                                       O_GYRO_HZ, O_INERTIA_SCALE, O_INNER_ONLY, O_LAG,
+                                       O_MASS_SCALE, O_PIVOT_X, O_PLANT, O_RATE_LIM,
+                                       O_RATE_SP_LIM, O_RINT, O_RISE, O_STAND_I, O_SUBSTEPS, O_V0,
+                                       O_V1, O_VISCOUS, O_VMODE, O_VZ_SP_LIM, PLANT_FULL,
+                                       PLANT_ROLL, PLANT_STAND_PITCH, PLANT_STAND_ROLL,
+                                       PLANT_VERTICAL, PLANT_YAW, VOLTAGE_MODES)
+from rotortune.propulsion.compiled import reduce_at_voltage, unit_forces_at, unit_forces_reduced
 
 _FAST = {"contract", "arcp", "reassoc", "afn"}  # never nnan/ninf: divergence checks need NaN
+# the loop's scalar helpers: inlined at numba IR level, so they are the loop's own code
+_INLINE = dict(cache=True, fastmath=_FAST, error_model="numpy", inline="always")
 N_CHANNELS = 8  # roll, pitch, yaw [rad], p, q, r [rad/s], altitude [m, up], vz [m/s, NED]
 N_NOISE = 9     # the channels and the vertical acceleration [m/s², up] (ArduPilot's accel loop)
-FULL = 6
-VERTICAL = 3
-PX4 = 1
-ARDUPILOT = 2
+# channels (and reference columns 0-2): the angles, then the rates of the same axes
+C_ROLL, C_PITCH, C_YAW, C_RATE, C_ALT, C_VZ, C_ACC = 0, 1, 2, 3, 6, 7, 8
+R_ALT = 3       # the reference's altitude column [m, up]
+# full-plant state [qw, qx, qy, qz, p, q, r, z, vz] (NED z and vz)
+S_QW, S_QX, S_QY, S_QZ, S_P, S_Z, S_VZ = 0, 1, 2, 3, 4, 7, 8
+N_STATE = 9
+L_YAW, L_VERTICAL = 2, 3  # loops: roll, pitch, yaw (angle + rate), vertical
+VOLTAGE_CONSTANT = VOLTAGE_MODES["constant"]
+VOLTAGE_SAG = VOLTAGE_MODES["sag"]
+VOLTAGE_LINEAR = VOLTAGE_MODES["linear"]
+_VZ_DIVERGED = 100.0  # m/s: a vertical speed no run that converges reaches
 _I_FACTOR_RATE = np.deg2rad(400.0)  # PX4 RateControl: the integrator fades at large errors
+_AP_YAW_RATE = np.deg2rad(120.0)    # ArduPilot: the heading error the yaw P turns at this rate
 
 
+class PlantArrays(NamedTuple):
+    """The vehicle's arrays the kernels take (from `rotortune.sim.run.plant_arrays`).
+
+    The fields are `CompiledVehicle`'s (and its inverse tables') of the same names; numba
+    types the tuple by its fields, so callers pass it as one argument.
+    """
+
+    mass_kg: float
+    inertia: np.ndarray         # (3, 3)
+    inertia_inv: np.ndarray     # (3, 3)
+    unit_params: np.ndarray     # packed unit models, concatenated
+    unit_offset: np.ndarray     # (units + 1,)
+    unit_motors: np.ndarray     # (units, 2)
+    unit_coaxial: np.ndarray    # (units,)
+    unit_arm: np.ndarray        # (units, 3) from the centre of mass, FRD
+    unit_axis: np.ndarray       # (units, 3)
+    unit_spin: np.ndarray       # (units,)
+    pinv: np.ndarray            # (actuators, 4)
+    act_unit: np.ndarray        # (actuators,)
+    act_torque: np.ndarray      # (actuators,)
+    voltage_v: np.ndarray       # inverse tables: voltage levels
+    thrust_max: np.ndarray      # (units, levels)
+    single_duty: np.ndarray
+    coax_duty: np.ndarray
+    coax_range: np.ndarray
+    coax_base: np.ndarray
+    hover_thrust_n: float
+    n_motors: int
+    px4_mix: np.ndarray         # (motors, 4)
+    px4_alloc: np.ndarray       # (4, motors)
+    ap_factors: np.ndarray      # (motors, 4)
+
+
+# ------------------------------------------------------------------------ rigid body
 @njit(cache=True, fastmath=_FAST, error_model="numpy")
 def quat_to_euler(qw, qx, qy, qz):
     """ZYX Euler angles (roll, pitch, yaw) of a unit quaternion (body to world)."""
@@ -75,24 +115,59 @@ def full_derivative(s, force, moment, inertia, inertia_inv, mass, ds):
     ds[8] = G0 + fz_world / mass
 
 
-@njit(cache=True, fastmath=_FAST, error_model="numpy", inline="always")
-def axis_derivative(s, moment_axis, inertia_axis, stand, ds):
-    """d/dt of [angle, rate] of a one-degree-of-freedom plant.
+@njit(**_INLINE)
+def vertical_accel_up(qw, qx, qy, qz, fx, fy, fz, mass):
+    """What the accelerometer reads along the world vertical (up) under a body force (FRD)."""
+    return -(G0 + (2.0 * (qx * qz - qw * qy) * fx + 2.0 * (qy * qz + qw * qx) * fy
+                   + (1.0 - 2.0 * (qx * qx + qy * qy)) * fz) / mass)
 
-    stand = (is_stand, axis 0 roll / 1 pitch, mass * g, CoM-from-pivot x, y, z, viscous,
-    Coulomb): the stand adds the pivot's gravity torque and bearing friction.
+
+@njit(**_INLINE)
+def vertical_step(z, vz, acc, h):
+    """(z, vz) after a sub-step `h` at constant acceleration (NED), exact."""
+    return z + (h * vz + 0.5 * h * h * acc), vz + h * acc
+
+
+@njit(**_INLINE)
+def axis_derivative(angle, rate, moment, inertia_axis, stand, stand_axis, mg, cx, cy, cz,
+                    viscous, coulomb):
+    """d/dt of (angle, rate) of a one-degree-of-freedom plant.
+
+    On the stand (`stand` True; `stand_axis` 0 roll, 1 pitch) the pivot adds the gravity
+    torque of the centre of mass at (cx, cy, cz) from it (weight `mg`) and the bearing's
+    viscous and Coulomb friction.
     """
-    th, w = s[0], s[1]
-    tau = moment_axis
-    if stand[0] > 0.0:
-        mg, cx, cy, cz = stand[2], stand[3], stand[4], stand[5]
-        if stand[1] == 0.0:   # roll: gravity in body (0, g sin, g cos)
-            tau += cy * mg * np.cos(th) - cz * mg * np.sin(th)
+    tau = moment
+    if stand:
+        if stand_axis == 0:   # roll: gravity in body (0, g sin, g cos)
+            tau += cy * mg * np.cos(angle) - cz * mg * np.sin(angle)
         else:                 # pitch: gravity in body (-g sin, 0, g cos)
-            tau += cz * (-mg * np.sin(th)) - cx * mg * np.cos(th)
-        tau -= stand[6] * w + stand[7] * np.tanh(w / 0.01)
-    ds[0] = w
-    ds[1] = tau / inertia_axis
+            tau += cz * (-mg * np.sin(angle)) - cx * mg * np.cos(angle)
+        tau -= viscous * rate + coulomb * np.tanh(rate / 0.01)
+    return rate, tau / inertia_axis
+
+
+@njit(**_INLINE)
+def axis_rk4(angle, rate, moment, h, inertia_axis, stand, stand_axis, mg, cx, cy, cz, viscous,
+             coulomb):
+    """(angle, rate) of a one-degree-of-freedom plant after one RK4 sub-step `h`."""
+    a1, w1 = axis_derivative(angle, rate, moment, inertia_axis, stand, stand_axis, mg, cx, cy,
+                             cz, viscous, coulomb)
+    a2, w2 = axis_derivative(angle + 0.5 * h * a1, rate + 0.5 * h * w1, moment, inertia_axis,
+                             stand, stand_axis, mg, cx, cy, cz, viscous, coulomb)
+    a3, w3 = axis_derivative(angle + 0.5 * h * a2, rate + 0.5 * h * w2, moment, inertia_axis,
+                             stand, stand_axis, mg, cx, cy, cz, viscous, coulomb)
+    a4, w4 = axis_derivative(angle + h * a3, rate + h * w3, moment, inertia_axis, stand,
+                             stand_axis, mg, cx, cy, cz, viscous, coulomb)
+    return (angle + h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4),
+            rate + h / 6.0 * (w1 + 2.0 * w2 + 2.0 * w3 + w4))
+
+
+# ------------------------------------------------------------------ filters and laws
+@njit(**_INLINE)
+def clamp(x, lo, hi):
+    """x limited to [lo, hi]."""
+    return min(max(x, lo), hi)
 
 
 @njit(cache=True, fastmath=_FAST, error_model="numpy")
@@ -103,6 +178,50 @@ def _wrap(a):
     while a < -np.pi:
         a += 2.0 * np.pi
     return a
+
+
+@njit(cache=True, fastmath=_FAST, error_model="numpy")
+def _alpha(dt, cutoff_hz):
+    """First-order low-pass coefficient; 1 (no filter) for a cutoff of 0."""
+    return dt / (dt + 1.0 / (2.0 * np.pi * cutoff_hz)) if cutoff_hz > 0.0 else 1.0
+
+
+@njit(**_INLINE)
+def low_pass(y, x, alpha):
+    """The first-order low-pass' output after input `x`: y + alpha (x - y)."""
+    return y + alpha * (x - y)
+
+
+@njit(cache=True, fastmath=_FAST, error_model="numpy")
+def butterworth2_coefficients(dt, cutoff_hz):
+    """Coefficients (b0, b1, b2, a1, a2) of PX4's LowPassFilter2p; pass-through for a cutoff
+    of 0 or above the Nyquist frequency."""
+    if cutoff_hz <= 0.0 or cutoff_hz >= 0.5 / dt:
+        return 1.0, 0.0, 0.0, 0.0, 0.0
+    ohm = np.tan(np.pi * cutoff_hz * dt)
+    k = 1.0 + 2.0 * np.cos(np.pi / 4.0) * ohm + ohm * ohm
+    b0 = ohm * ohm / k
+    return (b0, 2.0 * b0, b0, 2.0 * (ohm * ohm - 1.0) / k,
+            (1.0 - 2.0 * np.cos(np.pi / 4.0) * ohm + ohm * ohm) / k)
+
+
+@njit(cache=True, fastmath=_FAST, error_model="numpy")
+def butterworth2(dt, cutoff_hz, c):
+    """`butterworth2_coefficients` into `c` (5,)."""
+    c[0], c[1], c[2], c[3], c[4] = butterworth2_coefficients(dt, cutoff_hz)
+
+
+@njit(**_INLINE)
+def butterworth2_step(x, z1, z2, b0, b1, b2, a1, a2):
+    """(output, z1, z2) of LowPassFilter2p (direct form II) after input `x`."""
+    d0 = x - z1 * a1 - z2 * a2
+    return d0 * b0 + z1 * b1 + z2 * b2, d0, z1
+
+
+@njit(**_INLINE)
+def butterworth2_reset(x, b0, b1, b2):
+    """The delay elements (both) that make LowPassFilter2p's output `x` at once."""
+    return x / (b0 + b1 + b2)
 
 
 @njit(cache=True, fastmath=_FAST, error_model="numpy")
@@ -124,60 +243,252 @@ def sqrt_controller(error, p, limit, dt):
     return min(max(rate, -abs(error) / dt), abs(error) / dt)
 
 
-@njit(cache=True, fastmath=_FAST, error_model="numpy")
-def _alpha(dt, cutoff_hz):
-    """First-order low-pass coefficient; 1 (no filter) for a cutoff of 0."""
-    return dt / (dt + 1.0 / (2.0 * np.pi * cutoff_hz)) if cutoff_hz > 0.0 else 1.0
+@njit(**_INLINE)
+def px4_angle_law(p, weight, error):
+    """PX4's attitude law with one axis moving: 2 sin(w e / 2) p / w (w the yaw weight on
+    the yaw axis, else 1)."""
+    return p / weight * 2.0 * np.sin(0.5 * weight * error)
 
 
-@njit(cache=True, fastmath=_FAST, error_model="numpy")
-def butterworth2(dt, cutoff_hz, c):
-    """Coefficients (b0, b1, b2, a1, a2) of PX4's LowPassFilter2p into `c`; pass-through
-    for a cutoff of 0 or above the Nyquist frequency."""
-    if cutoff_hz <= 0.0 or cutoff_hz >= 0.5 / dt:
-        c[0], c[1], c[2], c[3], c[4] = 1.0, 0.0, 0.0, 0.0, 0.0
-        return
-    ohm = np.tan(np.pi * cutoff_hz * dt)
-    k = 1.0 + 2.0 * np.cos(np.pi / 4.0) * ohm + ohm * ohm
-    c[0] = ohm * ohm / k
-    c[1] = 2.0 * c[0]
-    c[2] = c[0]
-    c[3] = 2.0 * (ohm * ohm - 1.0) / k
-    c[4] = (1.0 - 2.0 * np.cos(np.pi / 4.0) * ohm + ohm * ohm) / k
+@njit(**_INLINE)
+def angle_law(structure, error, p, acc_limit, yaw_weight, dt):
+    """The rate setpoint of an angle loop from its error, one axis at a time: ArduPilot's
+    sqrt controller, PX4's law, or the cascade's P."""
+    if structure == STRUCTURE_ARDUPILOT:
+        return sqrt_controller(error, p, acc_limit, dt)
+    if structure == STRUCTURE_PX4:
+        return px4_angle_law(p, yaw_weight, error)
+    return p * error
 
 
+@njit(**_INLINE)
+def integrate(integ, i, err, dt, limit):
+    """The forward-Euler integrator after one period, within +-limit."""
+    return clamp(integ + i * err * dt, -limit, limit)
+
+
+@njit(**_INLINE)
+def pid_output(p, err, integ, d, dterm, ff, sp):
+    """The PID's output: P on the error, the integral, D on its filtered derivative term and
+    feed-forward of the setpoint."""
+    return p * err + integ + d * dterm + ff * sp
+
+
+@njit(**_INLINE)
+def cascade_pid(sp, y, prev_y, integ, dfilt, p, i, d, ff, i_limit, alpha_d, dt):
+    """One period of the cascade's PID (D on the measurement, first-order filtered):
+    (output, integral, filtered derivative)."""
+    err = sp - y
+    rate_dot = -(y - prev_y) / dt
+    integ = integrate(integ, i, err, dt, i_limit)
+    dfilt = low_pass(dfilt, rate_dot, alpha_d)
+    return pid_output(p, err, integ, d, dfilt, ff, sp), integ, dfilt
+
+
+@njit(**_INLINE)
+def px4_integrator(integ, err, i, i_limit, limited, attitude_loop, dt):
+    """PX4 RateControl's integrator after the output: no integration further into an output
+    at its limit (`limited` +1 / -1), on the attitude loops fading at large errors."""
+    factor = 1.0
+    if attitude_loop:
+        if limited > 0.0:
+            err = min(err, 0.0)
+        elif limited < 0.0:
+            err = max(err, 0.0)
+        factor = max(0.0, 1.0 - (err / _I_FACTOR_RATE) ** 2)
+    elif limited * err > 0.0:  # NED: collective at a limit
+        err = 0.0
+    return integrate(integ, factor * i, err, dt, i_limit)
+
+
+@njit(**_INLINE)
+def px4_rate_pid(sp, y, prev_y, integ, z1, z2, b0, b1, b2, a1, a2, p, i, d, ff, i_limit,
+                 limited, attitude_loop, dt):
+    """One period of PX4's RateControl (D on the measurement through LowPassFilter2p, the
+    output before the integrator): (output, integral, D filter's z1, z2)."""
+    err = sp - y
+    rate_dot = -(y - prev_y) / dt
+    dterm, z1, z2 = butterworth2_step(rate_dot, z1, z2, b0, b1, b2, a1, a2)
+    u = pid_output(p, err, integ, d, dterm, ff, sp)
+    return u, px4_integrator(integ, err, i, i_limit, limited, attitude_loop, dt), z1, z2
+
+
+@njit(**_INLINE)
+def ac_pid(sp, y, first, target, err_f, dfilt, integ, p, i, d, ff, i_limit, limited, alpha_t,
+           alpha_e, alpha_d, dt):
+    """One period of ArduPilot's AC_PID (filtered target and error, D on the error, the
+    integrator held while the output is limited unless it unwinds): (output, target, error,
+    filtered derivative, integral)."""
+    if first:
+        target = sp
+        err_f = sp - y
+        dfilt = 0.0
+    else:
+        last_err = err_f
+        target = low_pass(target, sp, alpha_t)
+        err_f = low_pass(err_f, target - y, alpha_e)
+        dfilt = low_pass(dfilt, (err_f - last_err) / dt, alpha_d)
+    if i == 0.0:
+        integ = 0.0
+    elif limited == 0.0 or integ * err_f < 0.0:
+        integ = integrate(integ, i, err_f, dt, i_limit)
+    return pid_output(p, err_f, integ, d, dfilt, ff, target), target, err_f, dfilt, integ
+
+
+# ------------------------------------------------------------------ output paths
+@njit(**_INLINE)
+def cascade_collective(hover_thrust, demand, tilt, vertical):
+    """The cascade's collective thrust [N]: the hover thrust less the vertical loop's demand
+    (NED) over the tilt, or the hover thrust without a vertical loop."""
+    if vertical:
+        return (hover_thrust - demand) / max(tilt, 0.5)
+    return hover_thrust
+
+
+@njit(**_INLINE)
+def px4_collective(demand, hover, tilt, vertical, thr_min, thr_max):
+    """PositionControl's normalised thrust (NED, negative up): the vertical acceleration
+    demand with the hover thrust giving 1 g, on the body axis, within MPC_THR_MIN/MAX."""
+    collective = -hover
+    if vertical:
+        collective = (demand * hover / G0 - hover) / max(tilt, 0.1)
+    return max(min(collective, -thr_min), -thr_max)
+
+
+@njit(**_INLINE)
+def limit_sign(unallocated, tol):
+    """+1 / -1 where an axis got less / more than demanded beyond `tol`, else 0."""
+    return 1.0 if unallocated > tol else (-1.0 if unallocated < -tol else 0.0)
+
+
+@njit(**_INLINE)
+def collective_limit(collective, thr_min, thr_max):
+    """+1 at the least thrust, -1 at the most (NED), else 0."""
+    return 1.0 if collective >= -thr_min else (-1.0 if collective <= -thr_max else 0.0)
+
+
+@njit(**_INLINE)
+def ardupilot_throttle(hover, demand, vertical, boost, tilt):
+    """The throttle (0..1): hover plus the vertical loop's demand, with AC_AttitudeControl's
+    angle boost when `boost`."""
+    throttle = hover + demand if vertical else hover
+    if boost:
+        throttle *= min(max(10.0 * tilt, 0.0), 1.0) / min(max(tilt, 0.1), 1.0)
+    return throttle
+
+
+@njit(**_INLINE)
+def ardupilot_battery_ratio(voltage, rint, current, volt_max, volt_min):
+    """The resting voltage over MOT_BAT_VOLT_MAX (1 without battery compensation)."""
+    if volt_max > 0.0:
+        return min(max((voltage + rint * current) / volt_max, volt_min / volt_max), 1.0)
+    return 1.0
+
+
+@njit(**_INLINE)
+def ardupilot_avg_max(throttle, hover, thr_mix):
+    """The highest average throttle the mixer may use for attitude (MOT_THR_MIX_MAX)."""
+    return max(throttle, throttle * (1.0 - thr_mix) + hover * thr_mix)
+
+
+# -------------------------------------------------------------- motors, battery, checks
+@njit(**_INLINE)
+def motor_lag(actual, command, k_rise, k_fall):
+    """The motor's duty after one sub-step of its first-order lag, rising and falling at
+    their own rates."""
+    return actual + (command - actual) * (k_rise if command > actual else k_fall)
+
+
+@njit(**_INLINE)
+def battery_voltage(mode, v0, v1, r_int, current, t, duration):
+    """The battery's voltage at time `t`: constant, sagging with the current through its
+    internal resistance, or falling linearly from v0 to v1 over the run."""
+    if mode == VOLTAGE_SAG:
+        return v0 - r_int * current
+    if mode == VOLTAGE_LINEAR:
+        return v0 + (v1 - v0) * min(t / duration, 1.0)
+    return v0
+
+
+@njit(**_INLINE)
+def axis_diverged(angle, rate, yaw, angle_limit, rate_limit):
+    """A one-axis plant beyond its limits (NaN counts as beyond; yaw has no angle limit)."""
+    return not (abs(rate) < rate_limit) or (not yaw and not (abs(angle) < angle_limit))
+
+
+@njit(**_INLINE)
+def attitude_diverged(roll, pitch, p, q, r, angle_limit, rate_limit):
+    """The full plant's attitude or rates beyond their limits (NaN counts as beyond)."""
+    bad = not (abs(roll) < angle_limit and abs(pitch) < angle_limit)
+    bad = bad or not (abs(p) < rate_limit)
+    bad = bad or not (abs(q) < rate_limit)
+    return bad or not (abs(r) < rate_limit)
+
+
+# ---------------------------------------------------------------------- the loop
 @njit(cache=True, fastmath=_FAST, error_model="numpy")
 def run(plant_arrays, gains, options, reference, noise, noise_sd, state0, duty_in,
         rec_meas, rec_true, rec_duty, rec_thrust, rec_volt, rec_sat):
-    """Step one candidate through the whole reference; return (steps run, stable, effort,
-    command noise, saturated steps).
+    """Step one candidate through the whole reference.
+
+    The control law runs at the loop rate; the physics in `O_SUBSTEPS` sub-steps per
+    control period with the duties held, RK4 on the rigid body with the sub-step's unit
+    forces. Plants (option `O_PLANT`, `rotortune.dynamics.layout`): single axis roll, pitch,
+    yaw (alpha = tau / I_axis, the collective holding the weight); vertical (m z'' = m g - T,
+    attitude level); the rotary stand about roll or pitch (stand inertia, the pivot's
+    gravity torque, viscous and Coulomb friction); full (Euler's equation with the full
+    inertia tensor, quaternion attitude, vertical translation).
 
     Parameters
     ----------
-    plant_arrays : tuple
-        (mass, inertia, inertia_inv, unit_params, unit_offset, unit_motors, unit_coaxial,
-        unit_arm, unit_axis, unit_spin, pinv, act_unit, act_torque, volts, tmax, single,
-        coax, qrange, coax_base, hover_thrust, n_motors, px4_mix, px4_alloc, ap_factors)
-        from `CompiledVehicle`.
-    gains : (N_GAINS,) the loops' gains and the structure's block (`dynamics.compile`);
-    options : (N_OPTIONS,) ; reference : (n, 4) roll, pitch, yaw [rad], altitude [m up] ;
-    noise : (n, N_NOISE) standard normal draws ; noise_sd : (N_NOISE,)
-    state0 : (9,) full-plant state [qw, qx, qy, qz, p, q, r, z, vz]; one-axis plants use the
-        axis' Euler angle (from the quaternion) and rate.
-    duty_in : (n, motors) duties for an open-loop run (controller and mixer bypassed), or
-        0 rows for the closed loop.
-    rec_* : output arrays with n rows, or 0 rows not to record them.
+    plant_arrays : PlantArrays
+        The vehicle's arrays (`rotortune.sim.run.plant_arrays`).
+    gains : (N_GAINS,) float
+        The loops' gains and the structure's block (`rotortune.control.layout`).
+    options : (N_OPTIONS,) float
+        How the run goes (`rotortune.dynamics.layout`).
+    reference : (n, 4) float
+        Roll, pitch, yaw [rad], altitude [m up] (with `O_INNER_ONLY`: body rates [rad/s]
+        and climb rate [m/s up]).
+    noise : (n, N_NOISE) float
+        Standard normal draws.
+    noise_sd : (N_NOISE,) float
+        Their standard deviations.
+    state0 : (9,) float
+        Full-plant state [qw, qx, qy, qz, p, q, r, z, vz]; one-axis plants use the axis'
+        Euler angle (from the quaternion) and rate.
+    duty_in : (n, motors) float
+        Duties for an open-loop run (controller and mixer bypassed), or 0 rows for the
+        closed loop.
+    rec_meas, rec_true, rec_duty, rec_thrust, rec_volt, rec_sat : arrays with n rows
+        Written with what the controller used, the true outputs (n, N_CHANNELS), the
+        duties, the unit thrusts, the voltage and the saturation flags; 0 rows not to
+        record them (rec_meas's rows decide for all but rec_true).
+
+    Returns
+    -------
+    steps : int
+        Control steps run (fewer than n when the run diverged).
+    stable : int
+        1 unless the run diverged.
+    effort, command_noise : float
+        Sum of squared duties; sum of squared duty changes between steps.
+    saturated_steps : int
+        Steps on which the mixer changed the demand.
+    state : (9,) float
+        The plant's state after the last step, in `state0`'s form (one-axis plants: the
+        axis' angle in the quaternion with the other angles as in `state0`, its rate).
     """
-    (mass, inertia, inertia_inv, uparams, uoff, umotors, ucoax, uarm, uaxis, uspin, pinv,
-     act_unit, act_torque, volts, tmax, single_tab, coax_tab, qrange, coax_base, hover_thrust,
-     n_motors, px4_mix, px4_alloc, ap_factors) = plant_arrays
+    pa = plant_arrays
     # plant variations: the true mass and inertia, not what the controller assumes
-    mass = mass * options[O_MASS_SCALE]
-    inertia = inertia * options[O_INERTIA_SCALE]
-    inertia_inv = inertia_inv / options[O_INERTIA_SCALE]
+    mass = pa.mass_kg * options[O_MASS_SCALE]
+    inertia = pa.inertia * options[O_INERTIA_SCALE]
+    inertia_inv = pa.inertia_inv / options[O_INERTIA_SCALE]
+    umotors, ucoax, uaxis, uspin = pa.unit_motors, pa.unit_coaxial, pa.unit_axis, pa.unit_spin
+    n_motors = pa.n_motors
     n = reference.shape[0]
     n_units = ucoax.shape[0]
-    n_act = pinv.shape[0]
+    n_act = pa.pinv.shape[0]
     plant = int(options[O_PLANT])
     dt = options[O_DT]
     nsub = int(options[O_SUBSTEPS])
@@ -186,88 +497,90 @@ def run(plant_arrays, gains, options, reference, noise, noise_sd, state0, duty_i
     inner_only = options[O_INNER_ONLY] > 0.0
     open_loop = duty_in.shape[0] > 0
     record_true = rec_true.shape[0] > 0
-    one_axis = plant <= 2 or plant == 4 or plant == 5
-    axis = plant if plant <= 2 else (plant - 4 if plant >= 4 and plant <= 5 else -1)
+    on_stand = plant == PLANT_STAND_ROLL or plant == PLANT_STAND_PITCH
+    one_axis = plant <= PLANT_YAW or on_stand
+    full = plant == PLANT_FULL
+    # the loop (and channel) an axis plant moves: roll, pitch or yaw
+    axis = plant - PLANT_ROLL if plant <= PLANT_YAW else (
+        plant - PLANT_STAND_ROLL if on_stand else -1)
     active = np.zeros(4, dtype=np.bool_)
-    if plant == FULL:
+    if full:
         active[:] = True
-    elif plant == VERTICAL:
-        active[3] = True
+    elif plant == PLANT_VERTICAL:
+        active[L_VERTICAL] = True
     else:
         active[axis] = True
-    # stand geometry: moments about the pivot
-    arm = uarm.copy()
-    stand = np.zeros(8)
+    # stand geometry: moments about the pivot, the centre of mass seen from it
+    arm = pa.unit_arm.copy()
+    mg = cx = cy = cz = viscous = coulomb = 0.0
     inertia_axis = 1.0
-    if plant == 4 or plant == 5:
+    if on_stand:
         piv = options[O_PIVOT_X:O_PIVOT_X + 3]
         for j in range(n_units):
             arm[j, 0] -= piv[0]
             arm[j, 1] -= piv[1]
             arm[j, 2] -= piv[2]
-        stand[0] = 1.0
-        stand[1] = float(axis)
-        stand[2] = mass * G0
-        stand[3], stand[4], stand[5] = -piv[0], -piv[1], -piv[2]
-        stand[6], stand[7] = options[O_VISCOUS], options[O_COULOMB]
+        mg = mass * G0
+        cx, cy, cz = -piv[0], -piv[1], -piv[2]
+        viscous, coulomb = options[O_VISCOUS], options[O_COULOMB]
         perp = piv[1] ** 2 + piv[2] ** 2 if axis == 0 else piv[0] ** 2 + piv[2] ** 2
         inertia_axis = inertia[axis, axis] + options[O_STAND_I] + mass * perp
     elif one_axis:
         inertia_axis = inertia[axis, axis]
     # state
     s = state0.copy()
-    a1 = np.zeros(2)
+    euler0 = quat_to_euler(s[S_QW], s[S_QX], s[S_QY], s[S_QZ])
+    angle = rate = 0.0  # a one-axis plant's
     if one_axis:
-        e = quat_to_euler(s[0], s[1], s[2], s[3])
-        a1[0] = e[axis]
-        a1[1] = s[4 + axis]
-    # controller state
+        angle = euler0[axis]
+        rate = s[S_P + axis]
+    # controller state, per loop
     integ = np.zeros(4)
     saved_integ = np.zeros(4)
     dfilt = np.zeros(4)
     prev_y = np.zeros(4)
+    target = np.zeros(4)     # ArduPilot AC_PID's filtered target and error
+    err_f = np.zeros(4)
+    bq1 = np.zeros(4)        # PX4's D-term low-pass (IMU_DGYRO_CUTOFF) delay elements
+    bq2 = np.zeros(4)
     first = True
-    gyro = np.zeros(3)
     fw = gains[F0:]
     structure = int(fw[F_STRUCTURE])
-    gyro_hz = fw[F_GYRO_HZ] if structure != 0 and fw[F_GYRO_HZ] > 0.0 else options[O_GYRO_HZ]
+    firmware = structure != STRUCTURE_CASCADE
+    gyro_hz = fw[F_GYRO_HZ] if firmware and fw[F_GYRO_HZ] > 0.0 else options[O_GYRO_HZ]
     alpha_g = _alpha(dt, gyro_hz)
     # the firmwares low-pass the gyro with a second-order Butterworth (LowPassFilter2p)
-    gyro_biquad = structure != 0 and gyro_hz > 0.0
-    gc = np.zeros(5)
-    butterworth2(dt, gyro_hz, gc)
+    gyro_biquad = firmware and gyro_hz > 0.0
+    gb0, gb1, gb2, ga1, ga2 = butterworth2_coefficients(dt, gyro_hz)
+    gyro = np.zeros(3)
     g1 = np.zeros(3)
     g2 = np.zeros(3)
     alpha_d = np.ones(4)
-    alpha_t = np.ones(4)     # ArduPilot AC_PID target and error filters
+    alpha_t = np.ones(4)
     alpha_e = np.ones(4)
-    biquad = np.zeros((4, 5))  # PX4's D-term low-pass (IMU_DGYRO_CUTOFF)
-    bq1 = np.zeros(4)
-    bq2 = np.zeros(4)
-    target = np.zeros(4)
-    err_f = np.zeros(4)
+    biquad = np.zeros((4, 5))
     rate_lim = np.full(3, options[O_RATE_SP_LIM])
     acc_lim = np.zeros(3)
-    for k in range(4):
-        alpha_d[k] = _alpha(dt, gains[k * N_GAIN + G_CUTOFF])
-        butterworth2(dt, gains[k * N_GAIN + G_CUTOFF], biquad[k])
-        if structure == ARDUPILOT:
-            alpha_t[k] = _alpha(dt, fw[F_FLTT + k])
-            alpha_e[k] = _alpha(dt, fw[F_FLTE + k])
-    if structure != 0:
-        for k in range(3):
-            if fw[F_RATE_MAX + k] > 0.0:
-                rate_lim[k] = fw[F_RATE_MAX + k]
-            acc_lim[k] = fw[F_ACC_LIM + k]
-    quaternion_attitude = structure != 0 and plant == FULL and not inner_only
-    att_rates = np.zeros(3)
-    att_err = np.zeros(3)
-    # ArduPilot limits the heading error to what the yaw P turns at 120 deg/s
-    p_yaw = gains[2 * N_GAIN + G_OUTER]
-    ap_yaw_limit = np.deg2rad(120.0) / p_yaw if structure == ARDUPILOT and p_yaw > 0.0 else 0.0
+    for lp in range(4):
+        alpha_d[lp] = _alpha(dt, gains[lp * N_GAIN + G_CUTOFF])
+        (biquad[lp, 0], biquad[lp, 1], biquad[lp, 2], biquad[lp, 3],
+         biquad[lp, 4]) = butterworth2_coefficients(dt, gains[lp * N_GAIN + G_CUTOFF])
+        if structure == STRUCTURE_ARDUPILOT:
+            alpha_t[lp] = _alpha(dt, fw[F_FLTT + lp])
+            alpha_e[lp] = _alpha(dt, fw[F_FLTE + lp])
+    if firmware:
+        for a in range(3):
+            if fw[F_RATE_MAX + a] > 0.0:
+                rate_lim[a] = fw[F_RATE_MAX + a]
+            acc_lim[a] = fw[F_ACC_LIM + a]
+    quaternion_attitude = firmware and full and not inner_only
+    att = np.zeros(3)  # the quaternion attitude law's: PX4 rate setpoints, ArduPilot errors
+    p_yaw = gains[L_YAW * N_GAIN + G_OUTER]
+    ap_yaw_limit = _AP_YAW_RATE / p_yaw if structure == STRUCTURE_ARDUPILOT and p_yaw > 0.0 \
+        else 0.0
     yaw_w = min(max(fw[F_YAW_WEIGHT], 1e-4), 1.0)
-    vz_up = fw[F_VZ_UP] if structure != 0 and fw[F_VZ_UP] > 0.0 else options[O_VZ_SP_LIM]
-    vz_down = fw[F_VZ_DOWN] if structure != 0 and fw[F_VZ_DOWN] > 0.0 else options[O_VZ_SP_LIM]
+    vz_up = fw[F_VZ_UP] if firmware and fw[F_VZ_UP] > 0.0 else options[O_VZ_SP_LIM]
+    vz_down = fw[F_VZ_DOWN] if firmware and fw[F_VZ_DOWN] > 0.0 else options[O_VZ_SP_LIM]
     # saturation seen by the previous step's allocation: +1 / -1 per loop (anti-windup)
     limited = np.zeros(4)
     unallocated = np.zeros(4)
@@ -286,8 +599,8 @@ def run(plant_arrays, gains, options, reference, noise, noise_sd, state0, duty_i
     voltage = v0
     current = 0.0
     # constant battery voltage: the unit models' voltage terms evaluated once for the run
-    fixed_v = vmode == 0
-    reduced = reduce_at_voltage(uparams, uoff, v0 if fixed_v else 0.0)
+    fixed_v = vmode == VOLTAGE_CONSTANT
+    reduced = reduce_at_voltage(pa.unit_params, pa.unit_offset, v0 if fixed_v else 0.0)
     tmax_now = np.zeros(n_units)
     act = np.zeros(n_act)
     demand = np.zeros(4)
@@ -298,16 +611,11 @@ def run(plant_arrays, gains, options, reference, noise, noise_sd, state0, duty_i
     last = np.zeros(N_CHANNELS)
     use = np.zeros(N_CHANNELS)
     true = np.zeros(N_CHANNELS)
-    k1 = np.zeros(9)
-    k2 = np.zeros(9)
-    k3 = np.zeros(9)
-    k4 = np.zeros(9)
-    tmp = np.zeros(9)
-    b1 = np.zeros(2)
-    b2 = np.zeros(2)
-    b3 = np.zeros(2)
-    b4 = np.zeros(2)
-    btmp = np.zeros(2)
+    k1 = np.zeros(N_STATE)
+    k2 = np.zeros(N_STATE)
+    k3 = np.zeros(N_STATE)
+    k4 = np.zeros(N_STATE)
+    tmp = np.zeros(N_STATE)
     effort = 0.0
     cmd_noise = 0.0
     sat_steps = 0
@@ -318,34 +626,30 @@ def run(plant_arrays, gains, options, reference, noise, noise_sd, state0, duty_i
         # ---------------------------------------------------------------- true outputs
         if one_axis:
             true[:] = 0.0
-            true[axis] = a1[0]
-            true[3 + axis] = a1[1]
-            true[6] = -s[7]
-            true[7] = s[8]
+            true[axis] = angle
+            true[C_RATE + axis] = rate
         else:
             if k == 0:
-                euler = quat_to_euler(s[0], s[1], s[2], s[3])
-            true[0], true[1], true[2] = euler[0], euler[1], euler[2]
-            true[3], true[4], true[5] = s[4], s[5], s[6]
-            true[6] = -s[7]
-            true[7] = s[8]
+                euler = quat_to_euler(s[S_QW], s[S_QX], s[S_QY], s[S_QZ])
+            true[C_ROLL], true[C_PITCH], true[C_YAW] = euler[0], euler[1], euler[2]
+            true[C_RATE], true[C_RATE + 1], true[C_RATE + 2] = s[S_P], s[S_P + 1], s[S_P + 2]
+        true[C_ALT] = -s[S_Z]
+        true[C_VZ] = s[S_VZ]
         # ------------------------------------------------------------------- sensors
         for c in range(N_CHANNELS):
             last[c] = meas[c]
             meas[c] = true[c] + noise_sd[c] * noise[k, c]
         for c in range(3):
-            x = meas[3 + c]
+            x = meas[C_RATE + c]
             if gyro_biquad:  # PX4/ArduPilot LowPassFilter2p, reset to the first sample
                 if first:
-                    g1[c] = g2[c] = x / (gc[0] + gc[1] + gc[2])
-                d0 = x - g1[c] * gc[3] - g2[c] * gc[4]
-                gyro[c] = d0 * gc[0] + g1[c] * gc[1] + g2[c] * gc[2]
-                g2[c] = g1[c]
-                g1[c] = d0
+                    g1[c] = g2[c] = butterworth2_reset(x, gb0, gb1, gb2)
+                gyro[c], g1[c], g2[c] = butterworth2_step(x, g1[c], g2[c], gb0, gb1, gb2, ga1,
+                                                          ga2)
             else:
-                gyro[c] = x if first else gyro[c] + alpha_g * (x - gyro[c])
-            meas[3 + c] = gyro[c]
-        acc_meas = acc_up + noise_sd[8] * noise[k, 8]
+                gyro[c] = x if first else low_pass(gyro[c], x, alpha_g)
+            meas[C_RATE + c] = gyro[c]
+        acc_meas = acc_up + noise_sd[C_ACC] * noise[k, C_ACC]
         # the values the controller uses (copied: an aliased array is reference-counted)
         delayed = options[O_DELAY] > 0.0 and not first
         for c in range(N_CHANNELS):
@@ -353,154 +657,107 @@ def run(plant_arrays, gains, options, reference, noise, noise_sd, state0, duty_i
         # ---------------------------------------------------------------- controller
         saved_integ[:] = integ
         if quaternion_attitude:  # the firmware's attitude law on all three axes at once
-            qm = attitude.euler_quaternion(use[0], use[1], use[2])
+            qm = attitude.euler_quaternion(use[C_ROLL], use[C_PITCH], use[C_YAW])
             qd = attitude.euler_quaternion(reference[k, 0], reference[k, 1], reference[k, 2])
-            if structure == PX4:
-                attitude.px4_rates(qm[0], qm[1], qm[2], qm[3], qd[0], qd[1], qd[2], qd[3],
-                                   gains[G_OUTER], gains[N_GAIN + G_OUTER],
-                                   gains[2 * N_GAIN + G_OUTER], fw[F_YAW_WEIGHT], att_rates)
+            if structure == STRUCTURE_PX4:
+                att[0], att[1], att[2] = attitude.px4_rate_setpoints(
+                    qm[0], qm[1], qm[2], qm[3], qd[0], qd[1], qd[2], qd[3], gains[G_OUTER],
+                    gains[N_GAIN + G_OUTER], gains[L_YAW * N_GAIN + G_OUTER], fw[F_YAW_WEIGHT])
             else:
-                attitude.ardupilot_error(qm[0], qm[1], qm[2], qm[3], qd[0], qd[1], qd[2],
-                                         qd[3], ap_yaw_limit, att_err)
+                att[0], att[1], att[2] = attitude.ardupilot_attitude_error(
+                    qm[0], qm[1], qm[2], qm[3], qd[0], qd[1], qd[2], qd[3], ap_yaw_limit)
         for lp in range(4):
             demand[lp] = 0.0
             if not active[lp]:
                 continue
-            g0 = lp * N_GAIN
-            if lp < 3:
+            b = lp * N_GAIN
+            if lp < L_VERTICAL:  # angle -> rate
                 if inner_only:
                     sp = reference[k, lp]
+                elif quaternion_attitude and structure == STRUCTURE_PX4:
+                    sp = att[lp]
                 else:
                     e_angle = _wrap(reference[k, lp] - use[lp])
-                    if structure == ARDUPILOT:
-                        if quaternion_attitude:
-                            e_angle = att_err[lp]
-                        elif lp == 2 and ap_yaw_limit > 0.0:
-                            e_angle = min(max(e_angle, -ap_yaw_limit), ap_yaw_limit)
-                        sp = sqrt_controller(e_angle, gains[g0 + G_OUTER], acc_lim[lp], dt)
-                    elif quaternion_attitude:
-                        sp = att_rates[lp]
-                    elif structure == PX4:  # the same law with one axis moving
-                        w = yaw_w if lp == 2 else 1.0
-                        sp = gains[g0 + G_OUTER] / w * 2.0 * np.sin(0.5 * w * e_angle)
-                    else:
-                        sp = gains[g0 + G_OUTER] * e_angle
-                sp = min(max(sp, -rate_lim[lp]), rate_lim[lp])
-                y = use[3 + lp]
-            else:
+                    if quaternion_attitude:
+                        e_angle = att[lp]
+                    elif structure == STRUCTURE_ARDUPILOT and lp == L_YAW and ap_yaw_limit > 0.0:
+                        e_angle = clamp(e_angle, -ap_yaw_limit, ap_yaw_limit)
+                    sp = angle_law(structure, e_angle, gains[b + G_OUTER], acc_lim[lp],
+                                   yaw_w if lp == L_YAW else 1.0, dt)
+                sp = clamp(sp, -rate_lim[lp], rate_lim[lp])
+                y = use[C_RATE + lp]
+            else:                # altitude -> vertical speed (NED)
                 if inner_only:
-                    sp = -reference[k, 3]  # climb rate up -> NED vertical speed
+                    sp = -reference[k, R_ALT]  # climb rate up -> NED vertical speed
                 else:
-                    sp = -gains[g0 + G_OUTER] * (reference[k, 3] - use[6])
-                sp = min(max(sp, -vz_up), vz_down)
-                y = use[7]
-                if structure == ARDUPILOT:  # velocity P -> acceleration target, both up
-                    sp = gains[g0 + G_MID] * (y - sp)
+                    sp = -gains[b + G_OUTER] * (reference[k, R_ALT] - use[C_ALT])
+                sp = clamp(sp, -vz_up, vz_down)
+                y = use[C_VZ]
+                if structure == STRUCTURE_ARDUPILOT:  # velocity P -> acceleration target, up
+                    sp = gains[b + G_MID] * (y - sp)
                     y = acc_meas
-            ilim = gains[g0 + G_ILIM]
             if first:
                 prev_y[lp] = y
-            if structure == ARDUPILOT:  # AC_PID: filtered target and error, D on the error
-                if first:
-                    target[lp] = sp
-                    err_f[lp] = sp - y
-                    dfilt[lp] = 0.0
-                else:
-                    last_err = err_f[lp]
-                    target[lp] += alpha_t[lp] * (sp - target[lp])
-                    err_f[lp] += alpha_e[lp] * ((target[lp] - y) - err_f[lp])
-                    dfilt[lp] += alpha_d[lp] * ((err_f[lp] - last_err) / dt - dfilt[lp])
-                e = err_f[lp]
-                if gains[g0 + G_I] == 0.0:
-                    integ[lp] = 0.0
-                elif limited[lp] == 0.0 or integ[lp] * e < 0.0:
-                    integ[lp] = min(max(integ[lp] + gains[g0 + G_I] * e * dt, -ilim), ilim)
-                u = gains[g0 + G_P] * e + integ[lp] + gains[g0 + G_D] * dfilt[lp] \
-                    + gains[g0 + G_FF] * target[lp]
+            if structure == STRUCTURE_ARDUPILOT:
+                u, target[lp], err_f[lp], dfilt[lp], integ[lp] = ac_pid(
+                    sp, y, first, target[lp], err_f[lp], dfilt[lp], integ[lp], gains[b + G_P],
+                    gains[b + G_I], gains[b + G_D], gains[b + G_FF], gains[b + G_ILIM],
+                    limited[lp], alpha_t[lp], alpha_e[lp], alpha_d[lp], dt)
+            elif structure == STRUCTURE_PX4:
+                u, integ[lp], bq1[lp], bq2[lp] = px4_rate_pid(
+                    sp, y, prev_y[lp], integ[lp], bq1[lp], bq2[lp], biquad[lp, 0],
+                    biquad[lp, 1], biquad[lp, 2], biquad[lp, 3], biquad[lp, 4], gains[b + G_P],
+                    gains[b + G_I], gains[b + G_D], gains[b + G_FF], gains[b + G_ILIM],
+                    limited[lp], lp < L_VERTICAL, dt)
             else:
-                err = sp - y
-                rate_dot = -(y - prev_y[lp]) / dt
-                prev_y[lp] = y
-                if structure == PX4:  # RateControl: output first, then the integrator
-                    c = biquad[lp]
-                    d0 = rate_dot - bq1[lp] * c[3] - bq2[lp] * c[4]
-                    dterm = d0 * c[0] + bq1[lp] * c[1] + bq2[lp] * c[2]
-                    bq2[lp] = bq1[lp]
-                    bq1[lp] = d0
-                    u = gains[g0 + G_P] * err + integ[lp] + gains[g0 + G_D] * dterm \
-                        + gains[g0 + G_FF] * sp
-                    factor = 1.0
-                    if lp < 3:
-                        if limited[lp] > 0.0:
-                            err = min(err, 0.0)
-                        elif limited[lp] < 0.0:
-                            err = max(err, 0.0)
-                        factor = max(0.0, 1.0 - (err / _I_FACTOR_RATE) ** 2)
-                    elif limited[lp] * err > 0.0:  # NED: collective at a limit
-                        err = 0.0
-                    integ[lp] = min(max(integ[lp] + factor * gains[g0 + G_I] * err * dt,
-                                        -ilim), ilim)
-                else:
-                    integ[lp] = min(max(integ[lp] + gains[g0 + G_I] * err * dt, -ilim), ilim)
-                    dfilt[lp] += alpha_d[lp] * (rate_dot - dfilt[lp])
-                    u = gains[g0 + G_P] * err + integ[lp] + gains[g0 + G_D] * dfilt[lp] \
-                        + gains[g0 + G_FF] * sp
-            olim = gains[g0 + G_OLIM]
-            demand[lp] = min(max(u, -olim), olim)
+                u, integ[lp], dfilt[lp] = cascade_pid(
+                    sp, y, prev_y[lp], integ[lp], dfilt[lp], gains[b + G_P], gains[b + G_I],
+                    gains[b + G_D], gains[b + G_FF], gains[b + G_ILIM], alpha_d[lp], dt)
+            prev_y[lp] = y
+            demand[lp] = clamp(u, -gains[b + G_OLIM], gains[b + G_OLIM])
         first = False
-        tilt = 1.0
-        if plant == FULL:
-            tilt = np.cos(use[0]) * np.cos(use[1])
+        tilt = np.cos(use[C_ROLL]) * np.cos(use[C_PITCH]) if full else 1.0
         # -------------------------------------------------------------------- mixer
         if open_loop:
             sat = 0
             for m in range(n_motors):
                 d_cmd[m] = duty_in[k, m]
-        elif structure == 0:
-            if active[3]:
-                demand[3] = (hover_thrust - demand[3]) / max(tilt, 0.5)
-            else:
-                demand[3] = hover_thrust
-            sat = mix(pinv, act_unit, act_torque, umotors, ucoax, volts, tmax, single_tab,
-                      coax_tab, qrange, coax_base, demand, voltage, tmax_now, act, thrust, d_cmd)
+        elif structure == STRUCTURE_CASCADE:
+            demand[L_VERTICAL] = cascade_collective(pa.hover_thrust_n, demand[L_VERTICAL], tilt,
+                                                    active[L_VERTICAL])
+            sat = mix(pa.pinv, pa.act_unit, pa.act_torque, umotors, ucoax, pa.voltage_v,
+                      pa.thrust_max, pa.single_duty, pa.coax_duty, pa.coax_range, pa.coax_base,
+                      demand, voltage, tmax_now, act, thrust, d_cmd)
             if sat:
                 integ[:] = saved_integ  # anti-windup: no integration while saturated
-        elif structure == PX4:
-            hover = fw[F_HOVER]
-            # PositionControl: acceleration -> NED thrust, hover thrust giving 1 g, on the body
-            collective = -hover
-            if active[3]:
-                collective = (demand[3] * hover / G0 - hover) / max(tilt, 0.1)
-            collective = max(min(collective, -fw[F_THR_MIN]), -fw[F_THR_MAX])
-            control[0], control[1], control[2], control[3] = demand[0], demand[1], demand[2], collective
-            sat = px4.allocate(px4_mix, px4_alloc, control, out, unallocated)
+        elif structure == STRUCTURE_PX4:
+            collective = px4_collective(demand[L_VERTICAL], fw[F_HOVER], tilt,
+                                        active[L_VERTICAL], fw[F_THR_MIN], fw[F_THR_MAX])
+            control[0], control[1], control[2] = demand[0], demand[1], demand[2]
+            control[3] = collective
+            sat = px4.allocate(pa.px4_mix, pa.px4_alloc, control, out, unallocated)
             for a in range(3):
-                limited[a] = 1.0 if unallocated[a] > 1e-6 else (-1.0 if unallocated[a] < -1e-6 else 0.0)
+                limited[a] = limit_sign(unallocated[a], 1e-6)
             # collective at its limit: block integration that pushes further (NED errors)
-            limited[3] = 1.0 if collective >= -fw[F_THR_MIN] else (
-                -1.0 if collective <= -fw[F_THR_MAX] else 0.0)
+            limited[L_VERTICAL] = collective_limit(collective, fw[F_THR_MIN], fw[F_THR_MAX])
             for m in range(n_motors):
                 d_cmd[m] = px4.command_for_thrust(out[m], fw[F_CURVE])
         else:
             hover = fw[F_HOVER]
-            throttle = hover + demand[3] if active[3] else hover
-            if plant == FULL:  # AC_AttitudeControl angle boost
-                throttle *= min(max(10.0 * tilt, 0.0), 1.0) / min(max(tilt, 0.1), 1.0)
-            batt = 1.0
-            if fw[F_BAT_MAX] > 0.0:
-                batt = min(max((voltage + rint * current) / fw[F_BAT_MAX],
-                               fw[F_BAT_MIN] / fw[F_BAT_MAX]), 1.0)
+            throttle = ardupilot_throttle(hover, demand[L_VERTICAL], active[L_VERTICAL], full,
+                                          tilt)
+            batt = ardupilot_battery_ratio(voltage, rint, current, fw[F_BAT_MAX], fw[F_BAT_MIN])
             comp = 1.0 / ardupilot.lift_max(fw[F_CURVE], batt)
-            avg_max = max(throttle, throttle * (1.0 - fw[F_THR_MIX]) + hover * fw[F_THR_MIX])
-            sat = ardupilot.mix(ap_factors, demand[0], demand[1], demand[2], throttle, avg_max,
-                                comp, fw[F_YAW_HEADROOM], out, limited)
+            sat = ardupilot.mix(pa.ap_factors, demand[0], demand[1], demand[2], throttle,
+                                ardupilot_avg_max(throttle, hover, fw[F_THR_MIX]), comp,
+                                fw[F_YAW_HEADROOM], out, limited)
             for m in range(n_motors):
                 d_cmd[m] = ardupilot.actuator_for_thrust(out[m], fw[F_CURVE], batt,
                                                          fw[F_SPIN_MIN], fw[F_SPIN_MAX])
         if sat:
             sat_steps += 1
         for m in range(n_motors):
-            d_cmd[m] = min(max(d_cmd[m], 0.0), 1.0)
+            d_cmd[m] = clamp(d_cmd[m], 0.0, 1.0)
             effort += d_cmd[m] * d_cmd[m]
             if k > 0:
                 cmd_noise += (d_cmd[m] - d_prev[m]) ** 2
@@ -521,18 +778,10 @@ def run(plant_arrays, gains, options, reference, noise, noise_sd, state0, duty_i
             d_act[:] = d_cmd  # the run starts with the motors at their first command (hover)
         for sub in range(nsub):
             for m in range(n_motors):
-                if lag:
-                    kk = k_rise if d_cmd[m] > d_act[m] else k_fall
-                    d_act[m] += (d_cmd[m] - d_act[m]) * kk
-                else:
-                    d_act[m] = d_cmd[m]
-            if vmode == 1:
-                voltage = v0 - rint * current
-            elif vmode == 2:
-                voltage = v0 + (v1 - v0) * min((k * nsub + sub) * h / options[O_DURATION], 1.0)
-            else:
-                voltage = v0
-            if sub == 0 or lag or vmode != 0:
+                d_act[m] = motor_lag(d_act[m], d_cmd[m], k_rise, k_fall) if lag else d_cmd[m]
+            voltage = battery_voltage(vmode, v0, v1, rint, current, (k * nsub + sub) * h,
+                                      options[O_DURATION])
+            if sub == 0 or lag or vmode != VOLTAGE_CONSTANT:
                 force[:] = 0.0
                 moment[:] = 0.0
                 current = 0.0
@@ -543,7 +792,8 @@ def run(plant_arrays, gains, options, reference, noise, noise_sd, state0, duty_i
                     if fixed_v:
                         t, q, i_a = unit_forces_reduced(reduced, j, du, dl)
                     if t != t:  # varying voltage, or the reduced form defers (NaN)
-                        t, q, i_a = unit_forces_at(uparams, uoff[j], du, dl, voltage)
+                        t, q, i_a = unit_forces_at(pa.unit_params, pa.unit_offset[j], du, dl,
+                                                   voltage)
                     if record_full and sub == 0:
                         rec_thrust[k, j] = t
                     current += i_a
@@ -556,76 +806,68 @@ def run(plant_arrays, gains, options, reference, noise, noise_sd, state0, duty_i
                     moment[0] += t * (ry * az - rz * ay) + sq * ax
                     moment[1] += t * (rz * ax - rx * az) + sq * ay
                     moment[2] += t * (rx * ay - ry * ax) + sq * az
-            if plant == FULL:
+            if full:
                 full_derivative(s, force, moment, inertia, inertia_inv, mass, k1)
-                for i in range(9):
+                for i in range(N_STATE):
                     tmp[i] = s[i] + 0.5 * h * k1[i]
                 full_derivative(tmp, force, moment, inertia, inertia_inv, mass, k2)
-                for i in range(9):
+                for i in range(N_STATE):
                     tmp[i] = s[i] + 0.5 * h * k2[i]
                 full_derivative(tmp, force, moment, inertia, inertia_inv, mass, k3)
-                for i in range(9):
+                for i in range(N_STATE):
                     tmp[i] = s[i] + h * k3[i]
                 full_derivative(tmp, force, moment, inertia, inertia_inv, mass, k4)
-                for i in range(9):
+                for i in range(N_STATE):
                     s[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
                 if sub == nsub - 1:  # RK4 keeps |q| to ~1e-12 per sub-step: once a period
                     nq = 1.0 / np.sqrt(s[0] ** 2 + s[1] ** 2 + s[2] ** 2 + s[3] ** 2)
                     for i in range(4):
                         s[i] *= nq
-            elif plant == VERTICAL:
-                acc = G0 + force[2] / mass
-                s[7] += h * s[8] + 0.5 * h * h * acc
-                s[8] += h * acc
+            elif plant == PLANT_VERTICAL:
+                s[S_Z], s[S_VZ] = vertical_step(s[S_Z], s[S_VZ], G0 + force[2] / mass, h)
             else:
-                mom = moment[axis]
-                axis_derivative(a1, mom, inertia_axis, stand, b1)
-                btmp[0], btmp[1] = a1[0] + 0.5 * h * b1[0], a1[1] + 0.5 * h * b1[1]
-                axis_derivative(btmp, mom, inertia_axis, stand, b2)
-                btmp[0], btmp[1] = a1[0] + 0.5 * h * b2[0], a1[1] + 0.5 * h * b2[1]
-                axis_derivative(btmp, mom, inertia_axis, stand, b3)
-                btmp[0], btmp[1] = a1[0] + h * b3[0], a1[1] + h * b3[1]
-                axis_derivative(btmp, mom, inertia_axis, stand, b4)
-                a1[0] += h / 6.0 * (b1[0] + 2.0 * b2[0] + 2.0 * b3[0] + b4[0])
-                a1[1] += h / 6.0 * (b1[1] + 2.0 * b2[1] + 2.0 * b3[1] + b4[1])
+                angle, rate = axis_rk4(angle, rate, moment[axis], h, inertia_axis, on_stand,
+                                       axis, mg, cx, cy, cz, viscous, coulomb)
         # accelerometer (vertical, up) for the next step's ArduPilot acceleration loop
-        if plant == FULL:
-            acc_up = -(G0 + (2.0 * (s[1] * s[3] - s[0] * s[2]) * force[0]
-                             + 2.0 * (s[2] * s[3] + s[0] * s[1]) * force[1]
-                             + (1.0 - 2.0 * (s[1] * s[1] + s[2] * s[2])) * force[2]) / mass)
-        elif plant == VERTICAL:
+        if full:
+            acc_up = vertical_accel_up(s[S_QW], s[S_QX], s[S_QY], s[S_QZ], force[0], force[1],
+                                       force[2], mass)
+        elif plant == PLANT_VERTICAL:
             acc_up = -(G0 + force[2] / mass)
         # -------------------------------------------------------------- divergence
-        bad = False
         if one_axis:
-            bad = not (abs(a1[1]) < options[O_RATE_LIM]) or (
-                axis != 2 and not (abs(a1[0]) < options[O_ANGLE_LIM]))
+            bad = axis_diverged(angle, rate, axis == L_YAW, options[O_ANGLE_LIM],
+                                options[O_RATE_LIM])
         else:
             # also the next step's true attitude (the vertical plant stays level)
-            euler = quat_to_euler(s[0], s[1], s[2], s[3])
-            bad = not (abs(euler[0]) < options[O_ANGLE_LIM]
-                       and abs(euler[1]) < options[O_ANGLE_LIM])
-            for i in range(4, 7):
-                bad = bad or not (abs(s[i]) < options[O_RATE_LIM])
-        bad = bad or not (abs(s[8]) < 100.0)
-        if bad:
+            euler = quat_to_euler(s[S_QW], s[S_QX], s[S_QY], s[S_QZ])
+            bad = attitude_diverged(euler[0], euler[1], s[S_P], s[S_P + 1], s[S_P + 2],
+                                    options[O_ANGLE_LIM], options[O_RATE_LIM])
+        if bad or not (abs(s[S_VZ]) < _VZ_DIVERGED):
             stable = 0
             steps = k + 1
             break
-    return steps, stable, effort, cmd_noise, sat_steps
+    if one_axis:  # the axis' angle back into the quaternion, the other angles as they were
+        e = (angle if axis == 0 else euler0[0], angle if axis == 1 else euler0[1],
+             angle if axis == 2 else euler0[2])
+        s[S_QW], s[S_QX], s[S_QY], s[S_QZ] = attitude.euler_quaternion(e[0], e[1], e[2])
+        s[S_P + axis] = rate
+    return steps, stable, effort, cmd_noise, sat_steps, s
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
 def run_batch(plant_arrays, gains, options, reference, noise, noise_sd, state0, rec_true,
               steps, stable, effort, cmd_noise, sat_steps):
-    """`run` for every row of `gains` (candidates) in parallel; records true outputs only."""
+    """`run` for every row of `gains` (candidates) in parallel, into the outputs
+    (candidates,) and `rec_true` (candidates, n, N_CHANNELS); records true outputs only."""
     empty2 = np.zeros((0, 0))
     empty1 = np.zeros(0)
     empty_i = np.zeros(0, dtype=np.int8)
     for c in prange(gains.shape[0]):
-        r = run(plant_arrays, gains[c], options, reference, noise, noise_sd, state0, empty2,
-                empty2, rec_true[c], empty2, empty2, empty1, empty_i)
-        steps[c], stable[c], effort[c], cmd_noise[c], sat_steps[c] = r
+        st, ok, ef, cn, sa, _ = run(plant_arrays, gains[c], options, reference, noise, noise_sd,
+                                    state0, empty2, empty2, rec_true[c], empty2, empty2, empty1,
+                                    empty_i)
+        steps[c], stable[c], effort[c], cmd_noise[c], sat_steps[c] = st, ok, ef, cn, sa
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
@@ -639,6 +881,8 @@ def run_variations(plant_arrays, gains, options, reference, noise, noise_sd, sta
     nc, nv = gains.shape[0], options.shape[0]
     for job in prange(nc * nv):
         c, v = job // nv, job % nv
-        r = run(plant_arrays, gains[c], options[v], reference, noise[v], noise_sd, state0,
-                empty2, empty2, rec_true[c, v], empty2, empty2, empty1, empty_i)
-        steps[c, v], stable[c, v], effort[c, v], cmd_noise[c, v], sat_steps[c, v] = r
+        st, ok, ef, cn, sa, _ = run(plant_arrays, gains[c], options[v], reference, noise[v],
+                                    noise_sd, state0, empty2, empty2, rec_true[c, v], empty2,
+                                    empty2, empty1, empty_i)
+        steps[c, v], stable[c, v], effort[c, v], cmd_noise[c, v], sat_steps[c, v] = (
+            st, ok, ef, cn, sa)

@@ -14,6 +14,19 @@ Derived
     `derive`, `Derived`                   -- everything the firmware needs besides gains
 Files (exporting a gains file: `rotortune.export`)
     `write_params`, `read_params`, `params_from_log`
+
+Examples
+--------
+>>> import rotortune.firmware as fw
+>>> from rotortune.airframe.vehicle import load_vehicle
+>>> falcon = load_vehicle("falcon-v5")
+>>> fw.ardupilot_mixer(falcon).frame, fw.motor_factors(falcon).shape
+('octa-quad X8', (8, 4))
+>>> d = fw.derive(falcon, "px4")
+>>> d.params["CA_ROTOR_COUNT"], round(d.params["MPC_THR_HOVER"], 3)
+(8, 0.458)
+>>> fw.check("px4", {"MC_ROLLRATE_P": 0.6}, clamp=True)
+({'MC_ROLLRATE_P': 0.5}, ['MC_ROLLRATE_P = 0.6 clamped to 0.5 (range [0.01, 0.5])'])
 """
 from rotortune.firmware.ardupilot import actuator_to_thrust, motor_factors, thrust_to_actuator
 from rotortune.firmware.ardupilot import mixer as ardupilot_mixer

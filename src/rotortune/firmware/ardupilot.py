@@ -8,6 +8,25 @@ compensation. Formulas follow (not copied from) ArduPilot: libraries/AP_Motors/
 AP_MotorsMatrix.cpp (add_motor, normalise_rpy_factors, setup_*_matrix),
 AP_Motors_Thrust_Linearization.cpp (apply_thrust_curve_and_volt_scaling,
 update_lift_max_from_batt_voltage).
+
+Examples
+--------
+>>> from rotortune.airframe.vehicle import load_vehicle
+>>> frame_factors(1, 1)  # quad X: roll, pitch, yaw, throttle of motors 1..4
+array([[-0.5,  0.5,  0.5,  1. ],
+       [ 0.5, -0.5,  0.5,  1. ],
+       [ 0.5,  0.5, -0.5,  1. ],
+       [-0.5, -0.5, -0.5,  1. ]])
+>>> m = mixer(load_vehicle("falcon-v5"))
+>>> m.frame, m.motor_numbers, m.params["FRAME_CLASS"], m.params["SERVO2_FUNCTION"]
+('octa-quad X8', (1, 3, 2, 4, 6, 8, 5, 7), 4, 35)
+>>> k = mixer(load_vehicle("kruk"))  # no standard frame: the scripting matrix and its script
+>>> k.params, k.factors.shape, k.script.splitlines()[3]
+({'FRAME_CLASS': 15, 'FRAME_TYPE': 0}, (8, 4),
+ 'MotorsMatrix:add_motor_raw(0, -0.011009, 0.500000, -0.498728, 1)')
+>>> out = thrust_to_actuator([0.0, 0.5, 1.0], 0.65, 25.2, 25.2, 21.0, 0.15, 0.95)
+>>> out.round(4), actuator_to_thrust(out, 0.65, 25.2, 25.2, 21.0, 0.15, 0.95).round(6)
+(array([0.15  , 0.6686, 0.95  ]), array([0. , 0.5, 1. ]))
 """
 from __future__ import annotations
 

@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 
 from rotortune.airframe.vehicle import Vehicle
 from rotortune.firmware import ardupilot, px4
-from rotortune.firmware.params import _firmware, defaults
+from rotortune.firmware.params import checked_firmware, defaults
 from rotortune.firmware.rotors import reference_voltage
 from rotortune.firmware.thrust_curve import ThrustCurveFit, fit_thrust_curve, hover_throttle
 
@@ -64,7 +64,7 @@ def derive(vehicle: Vehicle, firmware: str, params: dict[str, float] | None = No
     >>> d.params["FRAME_CLASS"], d.params["FRAME_TYPE"]
     (4, 1)
     """
-    firmware = _firmware(firmware)
+    firmware = checked_firmware(firmware)
     given = {**defaults(firmware), **(params or {})}
     bat = vehicle.spec.battery
     volts = {"empty": bat.voltage_empty_v, "reference": reference_voltage(vehicle),

@@ -3,6 +3,32 @@
 Writes are atomic, with a ``#`` comment header of provenance. `read_params` reads either
 format (and Mission Planner's space-separated ``.param``) or the parameters inside a PX4 ULog
 or ArduPilot DataFlash log, so the gains a vehicle flew can go back into a simulation.
+
+Examples
+--------
+>>> import tempfile
+>>> from pathlib import Path
+>>> print(params_text("px4", {"MC_ROLLRATE_P": 0.15, "CA_ROTOR_COUNT": 8}, ["tuned"]), end="")
+# tuned
+# Onboard parameters for Vehicle 1
+#
+# Stack: PX4
+#
+# Vehicle-Id Component-Id Name Value Type
+1   1   CA_ROTOR_COUNT  8       6
+1   1   MC_ROLLRATE_P   0.15    9
+>>> with tempfile.TemporaryDirectory() as tmp:
+...     path = write_params(Path(tmp) / "kruk.param", "ardupilot", {"ATC_RAT_RLL_P": 0.135})
+...     print(path.read_text(), read_params(path))
+...     _ = path.write_text("ATC_RAT_RLL_P 0.12\\nATC_RAT_PIT_P\\n")  # Mission Planner style
+...     try:
+...         read_params(path)
+...     except InputError as exc:
+...         print(exc)
+ATC_RAT_RLL_P,0.135
+ ('ardupilot', {'ATC_RAT_RLL_P': 0.135})
+/...kruk.param:2: expected 'NAME,VALUE', 'NAME VALUE' or QGroundControl's
+'1<TAB>1<TAB>NAME<TAB>VALUE<TAB>TYPE', got 1 fields: 'ATC_RAT_PIT_P'
 """
 from __future__ import annotations
 
@@ -12,7 +38,7 @@ import numpy as np
 
 from rotortune.core.errors import InputError
 from rotortune.core.files import write_text_atomic
-from rotortune.firmware.params import TABLES, param_type, spec
+from rotortune.firmware.params import FIRMWARES, Firmware, param_type, spec
 
 QGC_REAL32, QGC_INT32 = 9, 6  # MAV_PARAM_TYPE
 LOG_SUFFIXES = (".ulg", ".bin", ".log")
@@ -56,21 +82,22 @@ def write_params(path: str | Path, firmware: str, params: dict[str, float],
     return write_text_atomic(path, params_text(firmware, params, header, style=style))
 
 
-def _guess_firmware(names, stack: str | None, style: str) -> str:
+def _guess_firmware(names, stack: str | None, style: str) -> Firmware:
     if stack:
         return "ardupilot" if "ardu" in stack.lower() else "px4"
-    hits = {fw: sum(spec(fw, n) is not None for n in names) for fw in TABLES}
+    hits = {fw: sum(spec(fw, n) is not None for n in names) for fw in FIRMWARES}
     if hits["px4"] != hits["ardupilot"]:
-        return max(hits, key=hits.get)
-    prefixes = {"px4": ("MC_", "MPC_", "CA_", "IMU_", "SYS_", "COM_", "EKF2_"),
-                "ardupilot": ("ATC_", "PSC_", "MOT_", "INS_", "SERVO", "FRAME_", "ARMING_")}
+        return max(hits, key=hits.__getitem__)
+    prefixes: dict[Firmware, tuple[str, ...]] = {
+        "px4": ("MC_", "MPC_", "CA_", "IMU_", "SYS_", "COM_", "EKF2_"),
+        "ardupilot": ("ATC_", "PSC_", "MOT_", "INS_", "SERVO", "FRAME_", "ARMING_")}
     count = {fw: sum(n.startswith(p) for n in names) for fw, p in prefixes.items()}
     if count["px4"] != count["ardupilot"]:
-        return max(count, key=count.get)
+        return max(count, key=count.__getitem__)
     return "px4" if style == "qgc" else "ardupilot"
 
 
-def read_params(path: str | Path) -> tuple[str, dict[str, float]]:
+def read_params(path: str | Path) -> tuple[Firmware, dict[str, float]]:
     """Read parameters from a ``.params``/``.param`` file or a flight log.
 
     Formats are recognised by content: QGroundControl's tab-separated five columns,
@@ -131,13 +158,14 @@ def read_params(path: str | Path) -> tuple[str, dict[str, float]]:
     return _guess_firmware(params, stack, style or "ardupilot"), params
 
 
-def params_from_log(log) -> tuple[str, dict[str, float]]:
+def params_from_log(log) -> tuple[Firmware, dict[str, float]]:
     """Firmware and parameters of a `rotortune.logs.Log` (PX4 ULog or ArduPilot DataFlash).
 
     Logs store parameters as 32-bit floats; values come back at float32's shortest decimal
     form (0.14, not 0.14000000059604645).
     """
-    firmware = {"ulog": "px4", "dataflash": "ardupilot"}.get(log.format)
+    by_format: dict[str, Firmware] = {"ulog": "px4", "dataflash": "ardupilot"}
+    firmware = by_format.get(log.format)
     if firmware is None:
         raise InputError(f"a {log.format} log carries no firmware parameters", file=log.source)
     if not log.parameters:

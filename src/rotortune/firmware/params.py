@@ -10,10 +10,12 @@ import math
 import re
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Literal
 
 from rotortune.core.errors import InputError
 
-FIRMWARES = ("px4", "ardupilot")
+Firmware = Literal["px4", "ardupilot"]
+FIRMWARES: tuple[Firmware, ...] = ("px4", "ardupilot")
 PX4_MAX_ROTORS = 12        # CA_ROTOR0..11 (PX4 v1.14+; v1.13 had 8)
 AP_MAX_MOTORS = 12         # MOT_1..12 of AP_MotorsMatrix
 AP_SERVO_OUTPUTS = 32      # SERVO1..32_FUNCTION
@@ -135,8 +137,10 @@ PX4: tuple[ParamSpec, ...] = (
 )
 
 
-def _ap_rate(axis: str, p, p_rng, i, i_rng, d, d_max, fltt, flte, fltd, fltt_rng, flte_max,
-             fltd_rng) -> list[ParamSpec]:
+def _ap_rate(axis: str, p: float, p_rng: tuple[float, float], i: float,
+             i_rng: tuple[float, float], d: float, d_max: float, fltt: float, flte: float,
+             fltd: float, fltt_rng: tuple[float, float], flte_max: float,
+             fltd_rng: tuple[float, float]) -> list[ParamSpec]:
     # ArduPilot libraries/AC_AttitudeControl/AC_AttitudeControl_Multi.cpp (@Range)
     a = {"RLL": "roll", "PIT": "pitch", "YAW": "yaw"}[axis]
     return [
@@ -230,7 +234,8 @@ def _index(firmware: str) -> tuple[dict[str, ParamSpec], list[tuple[re.Pattern, 
     return plain, patterns
 
 
-def _firmware(firmware: str) -> str:
+def checked_firmware(firmware: str) -> str:
+    """`firmware` if it is px4 or ardupilot, else an InputError naming the two."""
     if firmware not in FIRMWARES:
         raise InputError(f"unknown firmware '{firmware}' (expected px4 or ardupilot)")
     return firmware
@@ -238,7 +243,7 @@ def _firmware(firmware: str) -> str:
 
 def spec(firmware: str, name: str) -> ParamSpec | None:
     """The documented parameter `name` of `firmware` (instances resolved), or None."""
-    plain, patterns = _index(_firmware(firmware))
+    plain, patterns = _index(checked_firmware(firmware))
     if name in plain:
         return plain[name]
     for rx, s in patterns:
@@ -246,6 +251,14 @@ def spec(firmware: str, name: str) -> ParamSpec | None:
         if m and int(m.group(1)) in s.instances:
             return s
     return None
+
+
+def documented(firmware: str, name: str) -> ParamSpec:
+    """`spec` of a parameter rotortune knows is tabled; KeyError if it is not (a bug)."""
+    s = spec(firmware, name)
+    if s is None:
+        raise KeyError(f"{name} is not a tabled {firmware} parameter")
+    return s
 
 
 def defaults(firmware: str) -> dict[str, float]:
@@ -256,7 +269,7 @@ def defaults(firmware: str) -> dict[str, float]:
     >>> defaults("px4")["MC_ROLLRATE_P"]
     0.15
     """
-    plain, _ = _index(_firmware(firmware))
+    plain, _ = _index(checked_firmware(firmware))
     return {n: (int(s.default) if s.type == "int" else float(s.default)) for n, s in plain.items()}
 
 
@@ -287,7 +300,7 @@ def check(firmware: str, params: dict[str, float], *, clamp: bool = False,
         non-integer value for an integer parameter; the message names the parameter, the
         value and the range.
     """
-    firmware = _firmware(firmware)
+    firmware = checked_firmware(firmware)
     out, warnings = {}, []
     for name, value in params.items():
         value = float(value)

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from rotortune.airframe.vehicle import Vehicle
-from rotortune.firmware.params import PX4_MAX_ROTORS, defaults, spec
+from rotortune.firmware.params import PX4_MAX_ROTORS, defaults, documented
 from rotortune.firmware.rotors import rotors
 
 FLT_EPSILON = float(np.finfo(np.float32).eps)
@@ -83,7 +83,7 @@ def effectiveness(params: dict[str, float]) -> np.ndarray:
     with the axis a normalised; a rotor with a zero axis or zero CT has a zero column.
     """
     n = int(params.get("CA_ROTOR_COUNT", 0))
-    dflt = {k: spec("px4", f"CA_ROTOR0_{k}").default for k in
+    dflt = {k: documented("px4", f"CA_ROTOR0_{k}").default for k in
             ("PX", "PY", "PZ", "AX", "AY", "AZ", "CT", "KM")}
     b = np.zeros((6, n))
     for i in range(n):

@@ -63,6 +63,18 @@ def rotors(vehicle: Vehicle, voltage_v: float | None = None) -> tuple[Rotor, ...
     T(1,1) - T(1,0)), so the pair's total is exact at full duty and a separable model
     (T = k_u du² + k_l dl²) gives k_u and k_l exactly. Each rotor's Q/T is its marginal torque
     over its marginal thrust at the equal duty that carries the unit's hover share.
+
+    Examples
+    --------
+    >>> from rotortune.airframe.vehicle import load_vehicle
+    >>> kruk = load_vehicle("kruk")
+    >>> rs = rotors(kruk)  # at reference_voltage(kruk), 23.1 V
+    >>> [(r.index, r.unit, r.position, r.spin_sign) for r in rs[:3]]
+    [(0, 'front', 'upper', 1.0), (1, 'front', 'lower', -1.0), (2, 'front-right', 'single', -1.0)]
+    >>> [round(r.full_thrust_n, 2) for r in rs]
+    [18.02, 18.0, 20.04, 20.04, 18.02, 18.0, 20.04, 20.04]
+    >>> [round(r.torque_ratio_m, 4) for r in rs]
+    [0.0248, 0.025, 0.0201, 0.0201, 0.0248, 0.025, 0.0201, 0.0201]
     """
     v = reference_voltage(vehicle) if voltage_v is None else float(voltage_v)
     units = vehicle.units

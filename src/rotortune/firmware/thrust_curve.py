@@ -6,6 +6,23 @@ cannot fit them all; `fit_thrust_curve` finds the value that fits them best toge
 the battery range and reports the remaining error of every unit. `hover_throttle` solves the
 firmware's own chain for the collective that carries the weight (MPC_THR_HOVER,
 MOT_THST_HOVER).
+
+Examples
+--------
+>>> from rotortune.airframe.vehicle import load_vehicle
+>>> kruk = load_vehicle("kruk")
+>>> fit = fit_thrust_curve(kruk, "px4")  # least squares says 1.044: clipped to [0, 1]
+>>> fit.parameter, round(fit.value, 3), round(fit.unclipped, 3), len(fit.voltages_v)
+('THR_MDL_FAC', 1.0, 1.044, 5)
+>>> [(u.unit, round(u.rms_pct, 2)) for u in fit.units[:3]]  # % of full thrust
+[('front', 0.73), ('front-right', 0.81), ('rear-right', 0.81)]
+>>> ap = fit_thrust_curve(kruk, "ardupilot")
+>>> ap.parameter, round(ap.value, 3)
+('MOT_THST_EXPO', 0.734)
+>>> params = {"MOT_THST_EXPO": ap.value, "MOT_BAT_VOLT_MAX": 25.2, "MOT_BAT_VOLT_MIN": 21.0,
+...           "MOT_SPIN_MIN": 0.15, "MOT_SPIN_MAX": 0.95}
+>>> round(hover_throttle(kruk, "ardupilot", params, 23.1), 3)  # MOT_THST_HOVER
+0.523
 """
 from __future__ import annotations
 

@@ -47,6 +47,33 @@ def read_dataflash(path: str | Path) -> Log:
     Angles deg -> rad, rates deg/s -> rad/s, ``RCOU`` channels as ``motor_0..7`` in PWM us,
     ``CTUN`` climb rates (up, cm/s) -> ``vertical_speed[_sp]_m_s`` (NED, down, m/s). Only
     instance 0 of ``BAT``. Times are in s from the first record read.
+
+    Examples
+    --------
+    A log of one ``PARM`` and five ``ATT`` records at 400 Hz, written record by record (each
+    one ``0xA3 0x95``, its message id, its packed fields; ``FMT`` records define them):
+
+    >>> import struct, tempfile
+    >>> def record(msg_id, fmt, *values):
+    ...     return bytes.fromhex("a395") + bytes([msg_id]) + struct.pack("<" + fmt, *values)
+    >>> def fmt_record(msg_id, name, fmt, columns):
+    ...     length = 3 + struct.calcsize("<" + fmt.replace("N", "16s"))
+    ...     return record(128, "BB4s16s64s", msg_id, length, name, fmt.encode(), columns)
+    >>> data = (fmt_record(64, b"PARM", "QNf", b"TimeUS,Name,Value")
+    ...         + fmt_record(65, b"ATT", "Qff", b"TimeUS,Roll,DesRoll")
+    ...         + record(64, "Q16sf", 0, b"ATC_RAT_RLL_P", 0.135)
+    ...         + b"".join(record(65, "Qff", 1_000_000 + 2500 * k, 0.1 * k, 1.0)
+    ...                    for k in range(5)))
+    >>> with tempfile.TemporaryDirectory() as tmp:
+    ...     path = Path(tmp) / "00000001.BIN"
+    ...     _ = path.write_bytes(data)
+    ...     log = read_dataflash(path)
+    >>> log.format, list(log.streams), round(log.streams["ATT"].rate_hz, 3)
+    ('dataflash', ['ATT'], 400.0)
+    >>> log.axes()["roll"], round(log.parameters["ATC_RAT_RLL_P"], 3)
+    (('roll_sp_rad', 'roll_rad'), 0.135)
+    >>> log.streams["ATT"].fields["roll_rad"].round(5)  # 0.1 deg steps, in rad
+    array([0.     , 0.00175, 0.00349, 0.00524, 0.00698])
     """
     from pymavlink import DFReader
 
@@ -73,6 +100,7 @@ def _read(reader, path: Path) -> Log:
     params: dict[str, float] = {}
     first_us: float | None = None
     last_offset = -1
+    reader_note: str | None
     while True:
         try:
             msg = reader.recv_msg()

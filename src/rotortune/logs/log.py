@@ -2,6 +2,25 @@
 
 Readers (`ulog`, `dataflash`, `table`) build a `Log`; everything downstream (log info, replay,
 identification) reads only this object, never the file formats.
+
+Examples
+--------
+>>> t = np.array([0.0, 0.01, 0.02, 0.03, 0.10, 0.11])
+>>> att = Stream.from_arrays(t, {"roll_rad": 0.1 * t, "roll_sp_rad": np.full(6, 0.01)})
+>>> round(att.rate_hz, 3), att.gaps[0][0], round(att.gaps[0][1], 3)  # 70 ms without samples
+(100.0, 0.03, 0.07)
+>>> log = Log(Path("flight.ulg"), "ulog", {"vehicle_attitude": att},
+...           parameters={"MC_ROLLRATE_P": 0.15, "SYS_AUTOSTART": 4001.0})
+>>> log.axes(), log.gains(), log.duration_s
+({'roll': ('roll_sp_rad', 'roll_rad')}, {'MC_ROLLRATE_P': 0.15}, 0.11)
+>>> r = log.resample(50.0, fields=["roll_rad"])
+>>> r["time_s"], r["roll_rad"].round(4)
+(array([0.  , 0.02, 0.04, 0.06, 0.08, 0.1 ]), array([0.   , 0.002, 0.004, 0.006, 0.008, 0.01 ]))
+>>> try:
+...     log.resample(50.0, fields=["pitch_rad"])
+... except InputError as exc:
+...     print(exc)
+flight.ulg, field 'pitch_rad': no field 'pitch_rad' in this log (fields: roll_rad, roll_sp_rad)
 """
 from __future__ import annotations
 

@@ -147,7 +147,7 @@ def read_table_log(path: str | Path, columns: LogColumns | str) -> Log:
         name, factor = LogColumns.factor(qty, unit)
         picks.append((name, j, factor, col))
 
-    values = [[] for _ in picks]
+    values: list[list[float]] = [[] for _ in picks]
     lines = []
     for line, row in rows:
         lines.append(line)

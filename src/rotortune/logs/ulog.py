@@ -41,6 +41,31 @@ def read_ulog(path: str | Path) -> Log:
     thrust demands), ``battery_status`` (``voltage_v``), ``vehicle_local_position`` and
     ``vehicle_local_position_setpoint`` (``altitude[_sp]_m`` up, ``vertical_speed[_sp]_m_s``
     NED down). Times are in s from the log start.
+
+    Examples
+    --------
+    A ULog of six ``vehicle_attitude`` samples (rolled 0.1 rad) and one parameter, written
+    byte by byte (header, format, parameter, subscription, data messages):
+
+    >>> import math, struct, tempfile
+    >>> def message(kind, body):
+    ...     return struct.pack("<HB", len(body), ord(kind)) + body
+    >>> q = (math.cos(0.05), math.sin(0.05), 0.0, 0.0)
+    >>> data = (b"ULog" + bytes([1, 0x12, 0x35, 1]) + struct.pack("<Q", 0)
+    ...         + message("F", b"vehicle_attitude:uint64_t timestamp;float[4] q;")
+    ...         + message("P", bytes([19]) + b"float MC_ROLLRATE_P" + struct.pack("<f", 0.15))
+    ...         + message("A", struct.pack("<BH", 0, 0) + b"vehicle_attitude")
+    ...         + b"".join(message("D", struct.pack("<HQ4f", 0, 4000 * k, *q)) for k in range(6)))
+    >>> with tempfile.TemporaryDirectory() as tmp:
+    ...     path = Path(tmp) / "flight.ulg"
+    ...     _ = path.write_bytes(data)
+    ...     log = read_ulog(path)
+    >>> log.format, list(log.streams), round(log.streams["vehicle_attitude"].rate_hz, 3)
+    ('ulog', ['vehicle_attitude'], 250.0)
+    >>> log.streams["vehicle_attitude"].fields["roll_rad"].round(4)
+    array([0.1, 0.1, 0.1, 0.1, 0.1, 0.1])
+    >>> {k: round(v, 4) for k, v in log.parameters.items()}, log.notes[0]
+    ({'MC_ROLLRATE_P': 0.15}, 'topic vehicle_attitude_setpoint not in the log')
     """
     from pyulog import ULog
 

@@ -12,7 +12,7 @@ import shutil
 import tempfile
 from pathlib import Path
 
-from rotortune.core.files import _umask
+from rotortune.core.files import umask
 from rotortune.core.errors import InputError
 
 SOURCES = ("kruk", "falcon-v5", "blank")
@@ -127,6 +127,33 @@ def init_project(folder: str | Path, source: str = "blank") -> Path:
     ------
     InputError
         An unknown source, or `folder` exists and is not empty (nothing is written).
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from rotortune.airframe.vehicle import load_vehicle
+    >>> with tempfile.TemporaryDirectory() as tmp:
+    ...     folder = init_project(Path(tmp) / "my-kruk", "kruk")
+    ...     print(sorted(p.name for p in folder.iterdir()), len(list(folder.glob("bench/*"))))
+    ...     print(load_vehicle(folder / "vehicle.yaml").n_motors)
+    ...     try:
+    ...         init_project(folder, "kruk")
+    ...     except InputError as exc:
+    ...         print(exc.message)
+    ['README.md', 'bench', 'logs', 'models', 'vehicle.yaml'] 8
+    8
+    exists and is not an empty folder: give a new folder (init never writes into existing files)
+
+    The blank template fails validation at the first value still to fill in:
+
+    >>> with tempfile.TemporaryDirectory() as tmp:
+    ...     blank = init_project(Path(tmp) / "new", "blank")
+    ...     try:
+    ...         load_vehicle(blank / "vehicle.yaml")
+    ...     except InputError as exc:
+    ...         print(exc.line, exc.field, exc.message)
+    9 mass_kg Input should be a valid number, unable to parse string as a number
+    (got 'FILL IN: total mass in kg')
     """
     from rotortune.pipeline.reference import reference_folder
 
@@ -157,19 +184,24 @@ def init_project(folder: str | Path, source: str = "blank") -> Path:
                 shutil.copyfile(p, tmp / "bench" / p.name)
             for p in sorted((src / "models").glob("*.json")):
                 shutil.copyfile(p, tmp / "models" / p.name)
+            for p in sorted((src / "logs").iterdir()):
+                shutil.copyfile(p, tmp / "logs" / p.name)  # the stand log and what it is
             name = source
             vnote = f" (the bundled {source}'s; its models are in models/)"
             bnote = (" of the bundled vehicle (synthetic, illustrative): "
                      + ", ".join(f"`{p.name}`" for p in bench))
-        (tmp / "logs" / "README.md").write_text(
-            "Stand and flight logs of this vehicle: PX4 `.ulg`, ArduPilot `.bin`, or CSV "
-            "with a column mapping (`rotortune log info FILE`).\n", encoding="utf-8")
+        logs_readme = ("Stand and flight logs of this vehicle: PX4 `.ulg`, ArduPilot `.bin`, or "
+                       "CSV with a column mapping (`rotortune log info FILE`).\n")
+        bundled = tmp / "logs" / "README.md"
+        if bundled.exists():  # the bundled vehicle's: say what its synthetic log is, too
+            logs_readme += "\n" + bundled.read_text(encoding="utf-8")
+        bundled.write_text(logs_readme, encoding="utf-8")
         (tmp / "README.md").write_text(_README.format(
             name=name, folder=folder.name, source=source, vehicle_note=vnote,
             bench_note=bnote), encoding="utf-8")
         for p in tmp.rglob("*"):
-            os.chmod(p, 0o777 & ~_umask() if p.is_dir() else 0o666 & ~_umask())
-        os.chmod(tmp, 0o777 & ~_umask())
+            os.chmod(p, 0o777 & ~umask() if p.is_dir() else 0o666 & ~umask())
+        os.chmod(tmp, 0o777 & ~umask())
         if folder.exists():
             folder.rmdir()  # empty, checked above; the rename below replaces it
         os.rename(tmp, folder)

@@ -18,10 +18,11 @@ import yaml
 from rotortune.bench.data import load_bench
 from rotortune.bench.synthetic import (MotorPropeller, Noise, lag_test, step_test, vibration_test,
                                        write_tyto_csv)
+from rotortune.core.errors import InputError
 from rotortune.core.files import write_text_atomic
 from rotortune.propulsion.fit import fit_unit
 from rotortune.propulsion.model_file import save_model
-from rotortune.airframe.vehicle import BUNDLED, load_vehicle
+from rotortune.airframe.vehicle import BUNDLED, Vehicle, load_vehicle
 
 #: the column mapping of the bundled stand logs (``rotortune verify --columns``)
 STAND_LOG_COLUMNS = ("time=time_s:s,{axis}_sp={axis}_sp_deg:deg,{axis}={axis}_deg:deg,"
@@ -93,10 +94,17 @@ def build_reference(name: str, out: Path | None = None, *, fit: bool = True) -> 
     return written
 
 
+def _stand_axis(vehicle: Vehicle) -> str:
+    if vehicle.spec.stand is None:
+        raise InputError("a stand log needs a 'stand' section in the vehicle file",
+                         file=vehicle.path, field="stand")
+    return vehicle.spec.stand.axis
+
+
 def stand_log_path(name: str, folder: Path | None = None) -> tuple[Path, str]:
     """The bundled stand log of a reference vehicle and its column mapping."""
     folder = folder or reference_folder(name)
-    axis = load_vehicle(folder / "vehicle.yaml").spec.stand.axis
+    axis = _stand_axis(load_vehicle(folder / "vehicle.yaml"))
     return folder / "logs" / f"stand-{axis}.csv", STAND_LOG_COLUMNS.format(axis=axis)
 
 
@@ -114,7 +122,7 @@ def build_stand_log(name: str, out: Path | None = None) -> list[Path]:
     out = Path(out) if out is not None else src
     log = reference_spec(name, src)["stand_log"]
     nominal = load_vehicle(src / "vehicle.yaml")
-    axis = nominal.spec.stand.axis
+    axis = _stand_axis(nominal)
     true = calibrated_vehicle(nominal, log["true_vehicle"], ("noise", "friction", "inertia", "lag"))
     sc = Scenario.from_dict({"name": "stand recording", "duration_s": log["duration_s"],
                              "signals": {axis: log["signal"]}})

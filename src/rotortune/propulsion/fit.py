@@ -38,48 +38,48 @@ def fit_polynomial(data: BenchData, orders: tuple[int, ...] | None = None,
     """
     notes = [] if notes is None else notes
     x = data.inputs()
-    orders = list(DEFAULT_ORDERS[data.kind] if orders is None else orders)
-    if len(orders) != x.shape[1]:
+    fitted = list(DEFAULT_ORDERS[data.kind] if orders is None else orders)
+    if len(fitted) != x.shape[1]:
         raise InputError(f"a {data.kind} unit needs {x.shape[1]} orders "
-                         f"({', '.join(_input_names(data))}), got {len(orders)}",
+                         f"({', '.join(_input_names(data))}), got {len(fitted)}",
                          field="orders")
-    if any(o < 0 for o in orders):
+    if any(o < 0 for o in fitted):
         raise InputError("orders must be >= 0", field="orders")
     _, level_v = data.voltage_levels()
-    if orders[-1] > len(level_v) - 1:
+    if fitted[-1] > len(level_v) - 1:
         notes.append(f"data spans {len(level_v)} voltage level(s) "
                      f"({', '.join(f'{v:.2f}' for v in level_v)} V): voltage order "
-                     f"{orders[-1]} cannot be identified, fitted order {len(level_v) - 1}")
-        orders[-1] = len(level_v) - 1
+                     f"{fitted[-1]} cannot be identified, fitted order {len(level_v) - 1}")
+        fitted[-1] = len(level_v) - 1
     for duty_axis in range(x.shape[1] - 1):
         distinct = len(np.unique(np.round(x[:, duty_axis], 6)))
-        if orders[duty_axis] > distinct - 1:
+        if fitted[duty_axis] > distinct - 1:
             notes.append(f"only {distinct} distinct {_input_names(data)[duty_axis]} values: "
-                         f"order lowered from {orders[duty_axis]} to {distinct - 1}")
-            orders[duty_axis] = distinct - 1
+                         f"order lowered from {fitted[duty_axis]} to {distinct - 1}")
+            fitted[duty_axis] = distinct - 1
     while True:
-        a = design_matrix(x, tuple(orders))
+        a = design_matrix(x, tuple(fitted))
         if len(x) < a.shape[1]:
             raise InputError(f"{len(x)} bench points cannot fit {a.shape[1]} polynomial "
-                             f"coefficients (orders {tuple(orders)}): lower the orders or "
+                             f"coefficients (orders {tuple(fitted)}): lower the orders or "
                              "measure more steps", file=data.sources[0])
         norms = np.linalg.norm(a, axis=0)
         norms[norms == 0] = 1.0
         cond = np.linalg.cond(a / norms)
-        duty_orders = orders[:-1]
+        duty_orders = fitted[:-1]
         if cond <= MAX_CONDITION or max(duty_orders) <= 1:
             break
         k = int(np.argmax(duty_orders))
         notes.append(f"design ill-conditioned (condition {cond:.2g}): duty order lowered "
-                     f"from {orders[k]} to {orders[k] - 1}")
-        orders[k] -= 1
+                     f"from {fitted[k]} to {fitted[k] - 1}")
+        fitted[k] -= 1
     if cond > MAX_CONDITION:
         notes.append(f"warning: design matrix condition {cond:.2g} stays above "
                      f"{MAX_CONDITION:.0g}; coefficients are poorly determined")
-    shape = tuple(o + 1 for o in orders)
+    shape = tuple(o + 1 for o in fitted)
     coef = {k: (np.linalg.lstsq(a / norms, y, rcond=None)[0] / norms).reshape(shape)
             for k, y in data.outputs().items()}
-    return PolynomialModel(data.kind, ValidityBox.of(x), {}, tuple(orders), coef)
+    return PolynomialModel(data.kind, ValidityBox.of(x), {}, tuple(fitted), coef)
 
 
 def fit_takagi_sugeno(data: BenchData, rules: int = 6, seed: int = 0) -> TakagiSugenoModel:
@@ -224,10 +224,10 @@ def _report(data, model, held, validation, notes) -> dict[str, Any]:
         y = data.outputs()[k]
         e = model.evaluate(x, k) - y
         ss = float(np.sum((y - y.mean()) ** 2))
-        entry = {f"rmse_{sfx}": _rmse(e),
-                 "r2": 1.0 - float(np.sum(e * e)) / ss if ss > 0 else None,
-                 f"max_err_{sfx}": float(np.max(np.abs(e))),
-                 f"lovo_rmse_{sfx}": None}
+        entry: dict[str, Any] = {f"rmse_{sfx}": _rmse(e),
+                                 "r2": 1.0 - float(np.sum(e * e)) / ss if ss > 0 else None,
+                                 f"max_err_{sfx}": float(np.max(np.abs(e))),
+                                 f"lovo_rmse_{sfx}": None}
         if held is not None:
             eh = held[k] - y
             if lovo:

@@ -20,7 +20,8 @@ from rotortune.propulsion.takagi_sugeno import TakagiSugenoModel
 
 SCHEMA = "rotortune.unit-model"
 SCHEMA_VERSION = 1
-_FAMILIES = {"polynomial": PolynomialModel, "takagi-sugeno": TakagiSugenoModel}
+_FAMILIES: dict[str, type[PolynomialModel] | type[TakagiSugenoModel]] = {
+    "polynomial": PolynomialModel, "takagi-sugeno": TakagiSugenoModel}
 
 
 def model_to_dict(model: UnitModel) -> dict[str, Any]:

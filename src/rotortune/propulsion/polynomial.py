@@ -45,18 +45,25 @@ class PolynomialModel(UnitModel):
 
     family = "polynomial"
 
+    def _coefficients(self) -> dict[str, np.ndarray]:
+        # None is only the dataclass default (fields after `report` need one): a bug
+        if self.coefficients is None:
+            raise ValueError("PolynomialModel built without coefficients")
+        return self.coefficients
+
     @property
     def outputs(self) -> tuple[str, ...]:
-        return tuple(self.coefficients)
+        return tuple(self._coefficients())
 
     def evaluate(self, x: np.ndarray, output: str = "thrust_n") -> np.ndarray:
-        if output not in self.coefficients:
+        coefficients = self._coefficients()
+        if output not in coefficients:
             raise KeyError(f"this model has no {output} (fitted: {', '.join(self.outputs)})")
-        return design_matrix(x, self.orders) @ self.coefficients[output].ravel()
+        return design_matrix(x, self.orders) @ coefficients[output].ravel()
 
     def to_dict(self) -> dict[str, Any]:
         return {"orders": list(self.orders),
-                "coefficients": {k: v.tolist() for k, v in self.coefficients.items()}}
+                "coefficients": {k: v.tolist() for k, v in self._coefficients().items()}}
 
     @classmethod
     def from_dict(cls, kind, validity, report, d: dict[str, Any]) -> PolynomialModel:

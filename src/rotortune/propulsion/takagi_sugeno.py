@@ -86,26 +86,34 @@ class TakagiSugenoModel(UnitModel):
 
     family = "takagi-sugeno"
 
+    def _parameters(self) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
+        """(centres, widths, consequents); None is only the dataclass default: a bug."""
+        if self.centres is None or self.widths is None or self.consequents is None:
+            raise ValueError("TakagiSugenoModel built without centres, widths or consequents")
+        return self.centres, self.widths, self.consequents
+
     @property
     def rules(self) -> int:
         """Number of fuzzy rules."""
-        return len(self.centres)
+        return len(self._parameters()[0])
 
     @property
     def outputs(self) -> tuple[str, ...]:
-        return tuple(self.consequents)
+        return tuple(self._parameters()[2])
 
     def evaluate(self, x: np.ndarray, output: str = "thrust_n") -> np.ndarray:
-        if output not in self.consequents:
+        centres, widths, consequents = self._parameters()
+        if output not in consequents:
             raise KeyError(f"this model has no {output} (fitted: {', '.join(self.outputs)})")
         x = np.atleast_2d(np.asarray(x, dtype=float))
-        phi = regressors(x, self.centres, self.widths, self.voltage_ref_v)
-        return phi @ self.consequents[output].ravel()
+        phi = regressors(x, centres, widths, self.voltage_ref_v)
+        return phi @ consequents[output].ravel()
 
     def to_dict(self) -> dict[str, Any]:
-        return {"centres": self.centres.tolist(), "widths": self.widths.tolist(),
+        centres, widths, consequents = self._parameters()
+        return {"centres": centres.tolist(), "widths": widths.tolist(),
                 "voltage_ref_v": self.voltage_ref_v,
-                "consequents": {k: v.tolist() for k, v in self.consequents.items()}}
+                "consequents": {k: v.tolist() for k, v in consequents.items()}}
 
     @classmethod
     def from_dict(cls, kind, validity, report, d: dict[str, Any]) -> TakagiSugenoModel:

@@ -17,7 +17,7 @@ from rotortune.control.layout import N_GAINS
 from rotortune.core.errors import InputError
 from rotortune.dynamics.compile import (CompiledVehicle, SimOptions, compile_vehicle, gains_vector,
                                         options_vector)
-from rotortune.dynamics.kernel import N_CHANNELS, N_NOISE, run, run_batch
+from rotortune.dynamics.kernel import N_CHANNELS, N_NOISE, PlantArrays, run, run_batch
 from rotortune.sim.channels import AXES, CHANNELS, REFERENCE
 from rotortune.sim.signals import Scenario, load_scenario
 from rotortune.sim.trajectory import BatchResult, Trajectory
@@ -36,14 +36,28 @@ def compiled(vehicle: Vehicle) -> CompiledVehicle:
     return hit[1]
 
 
-def plant_arrays(cv: CompiledVehicle) -> tuple:
-    """The tuple `dynamics.kernel.run` takes."""
+def plant_arrays(cv: CompiledVehicle) -> PlantArrays:
+    """The vehicle's arrays as the kernels (`rotortune.dynamics.kernel.run`) take them.
+
+    Parameters
+    ----------
+    cv : CompiledVehicle
+
+    Returns
+    -------
+    PlantArrays
+        A named tuple of `cv`'s arrays (and its inverse tables'), by the same names.
+    """
     t = cv.tables
-    return (cv.mass_kg, cv.inertia, cv.inertia_inv, cv.unit_params, cv.unit_offset,
-            cv.unit_motors, cv.unit_coaxial, cv.unit_arm, cv.unit_axis, cv.unit_spin, cv.pinv,
-            cv.act_unit, cv.act_torque, t.voltage_v, t.thrust_max, t.single_duty, t.coax_duty,
-            t.coax_range, t.coax_base, cv.hover_thrust_n, cv.n_motors, cv.px4_mix, cv.px4_alloc,
-            cv.ap_factors)
+    return PlantArrays(
+        mass_kg=cv.mass_kg, inertia=cv.inertia, inertia_inv=cv.inertia_inv,
+        unit_params=cv.unit_params, unit_offset=cv.unit_offset, unit_motors=cv.unit_motors,
+        unit_coaxial=cv.unit_coaxial, unit_arm=cv.unit_arm, unit_axis=cv.unit_axis,
+        unit_spin=cv.unit_spin, pinv=cv.pinv, act_unit=cv.act_unit, act_torque=cv.act_torque,
+        voltage_v=t.voltage_v, thrust_max=t.thrust_max, single_duty=t.single_duty,
+        coax_duty=t.coax_duty, coax_range=t.coax_range, coax_base=t.coax_base,
+        hover_thrust_n=cv.hover_thrust_n, n_motors=cv.n_motors, px4_mix=cv.px4_mix,
+        px4_alloc=cv.px4_alloc, ap_factors=cv.ap_factors)
 
 
 def stand_axis(vehicle: Vehicle, axis: str | None = None) -> str:
@@ -199,7 +213,7 @@ def run_trajectory(vehicle: Vehicle, plant: str, time: np.ndarray, reference: np
     thrust = np.zeros((n, cv.n_units))
     volt = np.zeros(n)
     sat = np.zeros(n, dtype=np.int8)
-    steps, stable, effort, noise, _ = run(plant_arrays(cv), gains, options, reference, draws, sd,
+    steps, stable, effort, noise, *_ = run(plant_arrays(cv), gains, options, reference, draws, sd,
                                           np.asarray(state0, float), duty_in, meas, true,
                                           rec_duty, thrust, volt, sat)
     cut = slice(0, steps)

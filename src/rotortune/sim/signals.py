@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 from types import MappingProxyType
-from typing import Annotated, Any, ClassVar, Literal, Union, get_args
+from typing import TYPE_CHECKING, Annotated, Any, ClassVar, Literal, Union, get_args
 
 import numpy as np
 import scipy.signal
@@ -346,7 +346,7 @@ class SignalSpec(_Strict):
         """The signal at times `t` (s), in SI units (rad for angles, m for altitude)."""
         # Every preset is linear in its scaled parameters, so converting the output once is
         # exact: an angle reference is np.deg2rad of the signal in degrees.
-        return self.to_si(PRESETS[self.kind](t, **self.params()))
+        return type(self).to_si(PRESETS[self.kind](t, **self.params()))
 
     def file_field(self, param: str) -> str:
         """The file's name of a preset parameter (``amplitude`` -> ``amplitude_deg``)."""
@@ -420,8 +420,8 @@ class _Prbs(SignalSpec):
     amplitude: float
     bit_s: _Duration
     t0_s: _Time = 0.0
-    seed: int = Field(0, ge=0)
-    order: int = Field(7, ge=_PRBS_ORDERS[0], le=_PRBS_ORDERS[1])
+    seed: int = Field(default=0, ge=0)
+    order: int = Field(default=7, ge=_PRBS_ORDERS[0], le=_PRBS_ORDERS[1])
     scaled: ClassVar = ("amplitude",)
 
 
@@ -450,10 +450,16 @@ def _by_type(kinds) -> dict[str, type[SignalSpec]]:
 
 _ANGLE_KINDS = _by_type(_in_unit(k, "deg", np.deg2rad) for k in _KINDS)
 _METRE_KINDS = _by_type(_in_unit(k, "m", np.asarray) for k in _KINDS)
-_AngleSignal = Annotated[Union[tuple(_ANGLE_KINDS.values())],  # noqa: UP007
-                         Field(discriminator="type")]
-_MetreSignal = Annotated[Union[tuple(_METRE_KINDS.values())],  # noqa: UP007
-                         Field(discriminator="type")]
+if TYPE_CHECKING:
+    # The unions are built at run time from the generated kinds; statically each is one of
+    # the `SignalSpec` subclasses.
+    _AngleSignal = SignalSpec
+    _MetreSignal = SignalSpec
+else:
+    _AngleSignal = Annotated[Union[tuple(_ANGLE_KINDS.values())],  # noqa: UP007
+                             Field(discriminator="type")]
+    _MetreSignal = Annotated[Union[tuple(_METRE_KINDS.values())],  # noqa: UP007
+                             Field(discriminator="type")]
 
 
 class _Signals(_Strict):

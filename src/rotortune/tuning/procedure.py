@@ -16,8 +16,9 @@ on the robust set or misses the margins.
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 
@@ -37,13 +38,14 @@ from rotortune.control.layout import (
     LOOPS,
     N_GAIN,
     NO_LIMIT,
-    STRUCTURE_IDS,
+    STRUCTURE_NAMES,
+    Structure,
 )
 from rotortune.dynamics.compile import SimOptions, gains_vector, options_vector
 from rotortune.dynamics.kernel import N_CHANNELS, run_variations
 from rotortune.sim import costs
 from rotortune.sim.channels import REFERENCE
-from rotortune.sim.channels import response_columns as _response_columns
+from rotortune.sim.channels import response_columns
 from rotortune.sim.run import compiled, hover_state, noise_draws, noise_sd, plant_arrays
 from rotortune.sim.signals import Scenario, load_scenario
 from rotortune.tuning.margins import REQUIRED_GM_DB, REQUIRED_PM_DEG, loop_margins
@@ -91,9 +93,9 @@ def _set(indices):
     return to_gains
 
 
-def structure_of(g: np.ndarray) -> str:
+def structure_of(g: np.ndarray) -> Structure:
     """The controller structure a gains vector is in."""
-    return {v: k for k, v in STRUCTURE_IDS.items()}[int(g[F0 + F_STRUCTURE])]
+    return STRUCTURE_NAMES[int(g[F0 + F_STRUCTURE])]
 
 
 def plant_scale(vehicle: Vehicle, g: np.ndarray) -> np.ndarray:
@@ -109,12 +111,14 @@ def plant_scale(vehicle: Vehicle, g: np.ndarray) -> np.ndarray:
 _KEY_INDEX = {"outer": G_OUTER, "mid": G_MID, "p": G_P, "i": G_I, "d": G_D}
 
 
-def _bounds(g: np.ndarray, loop: str, keys, physical, template=None):
+def _bounds(g: np.ndarray, loop: str, keys: Sequence[str],
+            physical: Sequence[tuple[float, float]],
+            template: dict | None = None) -> tuple[tuple[float, float], ...]:
     """`physical` bounds (in the kernel's units) widened to hold the starting gains and,
     for a firmware structure, kept within the firmware's documented ranges."""
     structure = structure_of(g)
     b = LOOPS.index(loop) * N_GAIN
-    out = []
+    out: list[tuple[float, float]] = []
     for key, (lo, hi) in zip(keys, physical):
         start = g[b + _KEY_INDEX[key]]
         lo, hi = min(lo, start), max(hi, start)
@@ -135,6 +139,9 @@ def axis_stages(vehicle: Vehicle, loop: str, base: np.ndarray,
     b = k * N_GAIN
     scale = plant_scale(vehicle, base)
     ardupilot = structure_of(base) == "ardupilot"
+    keys: tuple[str, ...]
+    idx: tuple[int, ...]
+    physical: tuple[tuple[float, float], ...]
     if loop == "vertical":
         m = scale[3]
         keys, idx = ("p", "i"), (b + G_P, b + G_I)
@@ -161,8 +168,9 @@ def axis_stages(vehicle: Vehicle, loop: str, base: np.ndarray,
     rate_amp, width, dur = (15.0, 0.6, 2.0) if yaw else (57.3, 0.4, 1.5)
     names = ("p", "i") if yaw else ("p", "i", "d")
     idx = (b + G_P, b + G_I) if yaw else (b + G_P, b + G_I, b + G_D)
-    bounds = ((1.0 * inertia, 40.0 * inertia),
-              (min(_I_FLOOR * base[b + G_I], 40.0 * inertia), 40.0 * inertia))
+    bounds: tuple[tuple[float, float], ...] = (
+        (1.0 * inertia, 40.0 * inertia),
+        (min(_I_FLOOR * base[b + G_I], 40.0 * inertia), 40.0 * inertia))
     if not yaw:
         bounds += ((0.0, 0.6 * inertia),)
     bounds = _bounds(base, loop, names, bounds, template)
@@ -282,7 +290,7 @@ class StageEvaluator:
         ise = {}
         zero = np.zeros(c)
         for axis in self.stage.axes:
-            rc, oc, sign = _response_columns(axis, self.stage.inner_only)
+            rc, oc, sign = response_columns(axis, self.stage.inner_only)
             r = self.reference[:, rc]
             ise[axis] = np.zeros((c, v))
             for j in range(v):
@@ -384,7 +392,7 @@ def controller_from_vector(g: np.ndarray, template: Controller | None) -> Contro
             else None
         return Controller(structure=structure,
                           params=structures.firmware_params(structure, g, params))
-    doc = {"structure": "cascade"}
+    doc: dict[str, Any] = {"structure": "cascade"}
     for k, loop in enumerate(LOOPS):
         b = k * N_GAIN
         inner = {"p": float(g[b + G_P]), "i": float(g[b + G_I]), "d": float(g[b + G_D])}
@@ -411,7 +419,9 @@ def starting_gains(vehicle: Vehicle, structure: str | None = None) -> np.ndarray
     structure = structure or (ctl.structure if ctl is not None else "cascade")
     if structure != "cascade":
         params = ctl.params if ctl is not None and ctl.structure == structure else {}
-        return gains_vector(Controller(structure=structure, params=params), vehicle)
+        # `structure` is the caller's string: validated here as the constructor would
+        return gains_vector(Controller.model_validate({"structure": structure, "params": params}),
+                            vehicle)
     if ctl is not None and ctl.structure == "cascade":
         g = gains_vector(ctl)
         missing = [lp for lp in LOOPS if getattr(ctl, lp) is None]
@@ -465,7 +475,9 @@ def tune(vehicle: Vehicle, *, stages: str = "all", loops=LOOPS, budget: int = 8,
         g0 = np.asarray(start, dtype=float)
     template = ctl if ctl is not None and ctl.structure == structure_of(g0) else None
     g = g0.copy()
-    result = TuneResult(gains=g, start=g0, controller=None, robust=[p.name for p in perts])
+    template_params = template.params if template is not None else None
+    stage_results: list[StageResult] = []
+    notes: list[str] = []
     plan = []
     if stages in ("axis", "all"):
         for loop in loops:
@@ -474,7 +486,7 @@ def tune(vehicle: Vehicle, *, stages: str = "all", loops=LOOPS, budget: int = 8,
         plan.append(("full", None, 0))
     start_margins = all_margins(vehicle, g0)
     for kind, loop, i in plan:
-        stage = (axis_stages(vehicle, loop, g, template and template.params)[i] if kind == "axis"
+        stage = (axis_stages(vehicle, loop, g, template_params)[i] if kind == "axis"
                  else merged_stage(g, noise_inflation))
         ev = StageEvaluator(vehicle, stage, g, perts, seed=seed, weights=weights,
                             quantile=quantile)
@@ -486,7 +498,7 @@ def tune(vehicle: Vehicle, *, stages: str = "all", loops=LOOPS, budget: int = 8,
             res = search(ev, stage.bounds, seed=seed, maxiter=max(1, budget // 2) if merged else budget,
                          x0=stage.start, popsize=3 if merged else max(4, 12 // len(stage.bounds)),
                          polish_evaluations=20 if merged else 40,
-                         progress=(lambda k, c, n=stage.name: progress(n, k, c)) if progress else None)
+                         progress=_stage_progress(progress, stage.name))
             x, cost, hist, nev = res.x, res.cost, res.history, res.evaluations
             if not cost < start_cost:
                 x, cost = stage.start, start_cost  # never worse than where it started
@@ -494,21 +506,22 @@ def tune(vehicle: Vehicle, *, stages: str = "all", loops=LOOPS, budget: int = 8,
             x, cost, hist, nev = stage.start, start_cost, [], 1
         new = stage.to_gains(x[None], g)[0]
         if kind == "full" and budget > 0:
-            x, new, recovered = _keep_margins(vehicle, stage, g, x, result.notes)
+            x, new, recovered = _keep_margins(vehicle, stage, g, x, notes)
             cost = float(ev(x[None])[0])
             if not cost < start_cost and not recovered:  # pulled back, tracks worse than the start
                 x, cost, new = stage.start, start_cost, g.copy()
         before, after = ev.score(np.vstack([g, new]))
         unstable = [p.name for p, c in zip(perts, after["cost"]) if not np.isfinite(c)]
-        result.stages.append(StageResult(
+        stage_results.append(StageResult(
             stage.name, dict(zip(stage.params, map(float, x))), start_cost, float(cost),
             before["ise"], after["ise"], not unstable, unstable, hist, nev,
             time.perf_counter() - ts, stage.scenario.name))
         g = new
-    if stages in ("stand", "all") and vehicle.spec.stand is not None:
-        result.stand = _stand(vehicle, g, seed)
-    result.gains = g
-    result.controller = controller_from_vector(g, template)
+    stand = (_stand(vehicle, g, seed) if stages in ("stand", "all")
+             and vehicle.spec.stand is not None else None)
+    result = TuneResult(gains=g, start=g0, controller=controller_from_vector(g, template),
+                        stages=stage_results, stand=stand, notes=notes,
+                        robust=[p.name for p in perts])
     result.comparison = compare(vehicle, g0, g, plan, perts, seed, weights, noise_inflation)
     result.margins = all_margins(vehicle, g)
     for loop, m in result.margins.items():
@@ -523,6 +536,14 @@ def tune(vehicle: Vehicle, *, stages: str = "all", loops=LOOPS, budget: int = 8,
             result.notes.append(f"stage {s.name}: unstable on {', '.join(s.unstable_variations)}")
     result.seconds = time.perf_counter() - t0
     return result
+
+
+def _stage_progress(progress: Callable[[str, int, float], None] | None,
+                    name: str) -> Callable[[int, float], None] | None:
+    """`tune`'s progress callback bound to one stage's name, for `search`."""
+    if progress is None:
+        return None
+    return lambda k, c: progress(name, k, c)
 
 
 def _ise_limit(ev: StageEvaluator, g0: np.ndarray, start_margins: dict) -> dict:
@@ -644,9 +665,9 @@ def all_margins(vehicle: Vehicle, g: np.ndarray, loops=LOOPS) -> dict:
 
 def _stand(vehicle: Vehicle, g: np.ndarray, seed: int) -> dict:
     """The predicted stand tracking of the tuned gains: a step on the stand's axis."""
-    from rotortune.sim.run import simulate
+    from rotortune.sim.run import simulate, stand_axis
 
-    axis = vehicle.spec.stand.axis
+    axis = stand_axis(vehicle)  # an InputError without a stand section
     sc = _scenario(f"stand {axis} step", 4.0, {axis: {"type": "step", "t0_s": 0.5,
                                                       "amplitude_deg": 10.0}}, plant="stand",
                    axis=axis)

@@ -67,14 +67,14 @@ class Calibration:
     notes: tuple = field(default_factory=tuple)
 
     def to_dict(self) -> dict:
-        from rotortune.verify.compare import _num
+        from rotortune.verify.compare import json_number
 
         return {"params": list(self.params),
-                "values": {k: _num(v, 8) for k, v in self.values.items()},
-                "nominal": {k: _num(v, 8) for k, v in self.nominal.items()},
-                "cost_before": _num(self.cost_before), "cost_after": _num(self.cost_after),
+                "values": {k: json_number(v, 8) for k, v in self.values.items()},
+                "nominal": {k: json_number(v, 8) for k, v in self.nominal.items()},
+                "cost_before": json_number(self.cost_before), "cost_after": json_number(self.cost_after),
                 "before": self.before.to_dict()["axes"], "after": self.after.to_dict()["axes"],
-                "evaluations": self.evaluations, "wall_s": _num(self.wall_s, 3),
+                "evaluations": self.evaluations, "wall_s": json_number(self.wall_s, 3),
                 "vehicle_file": None if self.path is None else str(self.path),
                 "notes": list(self.notes)}
 

@@ -77,7 +77,7 @@ def overshoot(setpoint, response, min_move: float = 1e-9) -> float:
     return max(float(np.max(np.sign(move) * (y - b))) / abs(move), 0.0)
 
 
-def _num(x, digits: int = 6):
+def json_number(x, digits: int = 6):
     """A JSON number: rounded, None for nan/inf."""
     if x is None or not math.isfinite(float(x)):
         return None
@@ -110,10 +110,10 @@ class AxisMetrics:
 
     def to_dict(self) -> dict:
         factor, unit = DISPLAY[self.axis]
-        return {"rmse": _num(self.rmse), "unit": "m" if unit == "m" else "rad",
-                f"rmse_{unit}": _num(self.rmse * factor), "correlation": _num(self.correlation),
-                "delay_s": _num(self.delay_s), "overshoot_real": _num(self.overshoot_real),
-                "overshoot_simulated": _num(self.overshoot_simulated), "samples": self.samples}
+        return {"rmse": json_number(self.rmse), "unit": "m" if unit == "m" else "rad",
+                f"rmse_{unit}": json_number(self.rmse * factor), "correlation": json_number(self.correlation),
+                "delay_s": json_number(self.delay_s), "overshoot_real": json_number(self.overshoot_real),
+                "overshoot_simulated": json_number(self.overshoot_simulated), "samples": self.samples}
 
 
 @dataclass(frozen=True)
@@ -153,7 +153,7 @@ class Comparison:
     def to_dict(self) -> dict:
         """JSON-ready numbers (no NaN: missing values are null)."""
         return {"stable": self.stable, "steps": self.steps, "samples": len(self.time),
-                "duration_s": _num(len(self.time) * (self.time[1] - self.time[0])
+                "duration_s": json_number(len(self.time) * (self.time[1] - self.time[0])
                                    if len(self.time) > 1 else 0.0),
                 "axes": {a: m.to_dict() for a, m in self.metrics.items()},
                 "notes": list(self.notes)}

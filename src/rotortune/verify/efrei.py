@@ -57,12 +57,12 @@ def recorded_command(path: str | Path, gains: dict | None = None) -> tuple[np.nd
             raise InputError(f"no '{prefix}' column: not an EFREI bench recording "
                              f"(columns: {', '.join(header or [])})", file=path)
         cols[term] = j
-    values = {t: [] for t in cols}
+    values: dict[str, list[float]] = {t: [] for t in cols}
     for line, row in rows:
-        for t, j in cols.items():
+        for term, j in cols.items():
             cell = row[j].strip().replace(",", ".") if j < len(row) else ""
             try:
-                values[t].append(float(cell) if cell else math.nan)
+                values[term].append(float(cell) if cell else math.nan)
             except ValueError:
                 raise InputError(f"'{row[j]}' is not a number", file=path, line=line,
                                  column=header[j]) from None
@@ -97,13 +97,13 @@ class EfreiReplay:
     notes: tuple = field(default_factory=tuple)
 
     def to_dict(self) -> dict:
-        from rotortune.verify.compare import _num
+        from rotortune.verify.compare import json_number
 
-        return {"values": {k: _num(v, 6) for k, v in self.values.items()},
-                "offset_deg": _num(self.offset_deg, 3),
+        return {"values": {k: json_number(v, 6) for k, v in self.values.items()},
+                "offset_deg": json_number(self.offset_deg, 3),
                 "initial": self.initial.to_dict()["axes"],
                 "fitted": self.comparison.to_dict()["axes"],
-                "evaluations": self.evaluations, "wall_s": _num(self.wall_s, 2),
+                "evaluations": self.evaluations, "wall_s": json_number(self.wall_s, 2),
                 "notes": list(self.notes)}
 
 
@@ -145,9 +145,13 @@ def replay_efrei(path: str | Path, *, vehicle: Vehicle | str | Path | None = Non
 
     # starting guess: lift-off where the arm first leaves rest, span from the final hold
     spec = vehicle.spec
+    stand = spec.stand
+    if stand is None:  # replay_scenario has refused a vehicle without one
+        raise InputError("the stand plant needs a 'stand' section in the vehicle file",
+                         file=vehicle.path, field="stand")
     unit = vehicle.units[0]
-    lever = float(np.linalg.norm(unit.arm_m - np.asarray(spec.stand.pivot_offset_m)))
-    com = float(np.linalg.norm(spec.stand.pivot_offset_m))
+    lever = float(np.linalg.norm(unit.arm_m - np.asarray(stand.pivot_offset_m)))
+    com = float(np.linalg.norm(stand.pivot_offset_m))
     v_bench = spec.battery.voltage_full_v
     k_full = float(unit.model.thrust(np.ones(1), v_bench)[0])
     tail = slice(int(0.8 * len(y)), None)
@@ -168,7 +172,7 @@ def replay_efrei(path: str | Path, *, vehicle: Vehicle | str | Path | None = Non
 
     opts = SimOptions(noise=False, voltage_v=v_bench, angle_limit_rad=np.deg2rad(179.0))
     ev = ReplayEvaluator(vehicle, rp, np.zeros(N_GAINS), opts)  # open loop: no gains
-    nominal = {"viscous_nms_rad": spec.stand.viscous_nms_rad, "coulomb_nm": spec.stand.coulomb_nm,
+    nominal = {"viscous_nms_rad": stand.viscous_nms_rad, "coulomb_nm": stand.coulomb_nm,
                "inertia_scale": 1.0, "rise_s": spec.motor_lag.rise_s if spec.motor_lag else 0.05,
                "fall_s": spec.motor_lag.fall_s if spec.motor_lag else 0.05}
     names = ["command_offset", "command_span", "command_power", "command_start",
@@ -182,7 +186,7 @@ def replay_efrei(path: str | Path, *, vehicle: Vehicle | str | Path | None = Non
                       0.01 * torque, 0.1, 0.02, 0.02])
     # start well damped (damping ratio 0.7 about hanging): an undamped start swings the arm
     # over the top, where the fit finds no slope to follow back
-    i_pivot = spec.inertia_kgm2.yy + spec.stand.added_inertia_kgm2 + vehicle.mass_kg * com ** 2
+    i_pivot = spec.inertia_kgm2.yy + stand.added_inertia_kgm2 + vehicle.mass_kg * com ** 2
     visc0 = max(nominal["viscous_nms_rad"], 1.4 * math.sqrt(torque * i_pivot))
     starts = []
     # the command may map to thrust squared or linearly, from zero at the threshold where
@@ -213,6 +217,8 @@ def replay_efrei(path: str | Path, *, vehicle: Vehicle | str | Path | None = Non
                                 diff_step=1e-3, max_nfev=max_evaluations // len(starts))
             if best is None or res.cost < best.cost:
                 best = res
+        if best is None:  # `starts` holds four starts
+            raise AssertionError("no least-squares start")
         x_fit = best.x
         if not best.success:
             notes.append(f"least squares stopped: {best.message}")

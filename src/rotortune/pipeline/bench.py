@@ -1,0 +1,157 @@
+"""The bench commands as library calls: fit a unit model to files, estimate noise and lag.
+
+Each returns the JSON-able summary ``rotortune bench fit|noise|lag --json`` prints; the
+terminal and the report draw it with `rotortune.report.bench_summary`.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Sequence
+
+from rotortune.core.errors import InputError
+from rotortune.pipeline.progress import Progress, quiet
+
+
+def fit_summary(model, path: str | Path, figure: str | Path | None = None) -> dict:
+    """The ``bench fit --json`` object of a fitted model.
+
+    Parameters
+    ----------
+    model : UnitModel
+        A fitted model (its ``report`` holds the fit's numbers).
+    path : str or Path
+        Where the model file was written.
+    figure : str or Path, optional
+        Where its residual figure was drawn.
+
+    Returns
+    -------
+    dict
+        ``kind``, ``family``, ``rows``, ``voltages_v``; per output (``thrust``, ``torque``,
+        ``current``) RMSE, R², max error and leave-one-voltage-out RMSE, or None;
+        ``validation``, ``monotone``, ``validity``, ``candidates``, ``assumptions``,
+        ``model`` and ``figure``.
+    """
+    r = model.report
+    keys = {"thrust": "n", "torque": "nm", "current": "a"}
+    summary = {"kind": r["kind"], "family": r["family"], "rows": r["rows"],
+               "voltages_v": r["voltages_v"]}
+    for name, sfx in keys.items():
+        e = r.get(name)
+        summary[name] = None if e is None else {
+            f"rmse_{sfx}": e[f"rmse_{sfx}"], "r2": e["r2"], f"max_err_{sfx}": e[f"max_err_{sfx}"],
+            f"lovo_rmse_{sfx}": e[f"lovo_rmse_{sfx}"]}
+    summary.update({"validation": r["validation"], "monotone": r["monotone"],
+                    "validity": r["validity"], "candidates": r.get("candidates"),
+                    "assumptions": r["assumptions"], "model": str(path),
+                    "figure": None if figure is None else str(figure)})
+    return summary
+
+
+def fit_files(files: Sequence[str | Path], out: str | Path, *, kind: str | None = None,
+              family: str = "auto", orders: tuple | None = None, rules: int = 6,
+              pwm_us: tuple = (1000.0, 2000.0), columns=None, figure: str | Path | None = None,
+              seed: int = 0, progress: Progress | None = None) -> dict:
+    """Fit a unit model to bench files, write it (and its residual figure) and summarise.
+
+    Parameters
+    ----------
+    files : sequence of path
+        Bench files of one unit (one per battery voltage or run).
+    out : path
+        The model file to write.
+    kind, family, orders, rules, seed
+        As `rotortune.propulsion.fit.fit_unit` (`kind` detected when None).
+    pwm_us : (float, float)
+        ESC signal of duty 0 and 1, us.
+    columns : ColumnMap, optional
+        Column mapping of a non-Tyto table.
+    figure : path, optional
+        Draw the residual figure (PNG) there.
+    progress : callable, optional
+        ``progress(step, total, message)`` as each of the 2 steps starts.
+
+    Returns
+    -------
+    dict
+        `fit_summary` of the model.
+    """
+    from rotortune.bench.data import load_bench
+    from rotortune.propulsion.fit import fit_unit
+    from rotortune.propulsion.model_file import save_model
+
+    progress = progress or quiet
+    progress(1, 2, "reading bench files")
+    data = load_bench(list(files), kind=kind, pwm_us=pwm_us, columns=columns)
+    progress(2, 2, f"fitting {data.kind} unit ({len(data)} points)")
+    model = fit_unit(data, family=family, orders=orders, rules=rules, seed=seed)
+    target = Path(out)
+    save_model(model, target)
+    if figure is not None:
+        from rotortune.propulsion.figure import residual_figure
+
+        residual_figure(model, data, figure)
+    return fit_summary(model, target, figure)
+
+
+def noise_summary(estimate, file: str | Path, out: str | Path | None = None) -> dict:
+    """The ``bench noise --json`` object of a `NoiseEstimate` read from `file`."""
+    return {"file": str(file), "sensors": {"noise": estimate.sensor_noise()},
+            "std": estimate.std, "by_throttle": [
+                {"signal": lv.signal, "samples": lv.samples, "std": lv.std}
+                for lv in estimate.by_throttle],
+            "notes": list(estimate.notes), "out": None if out is None else str(out)}
+
+
+def noise_from_file(file: str | Path, *, columns=None, out: str | Path | None = None,
+                    vehicle: str | Path | None = None) -> dict:
+    """Estimate sensor noise from a file's IMU columns; write it as YAML to `out`, or with
+    `vehicle` a copy of that vehicle file with ``sensors.noise`` replaced, to `out`.
+
+    Returns
+    -------
+    dict
+        `noise_summary` of the estimate.
+
+    Raises
+    ------
+    InputError
+        `vehicle` without `out` (the vehicle file is never overwritten), or a file without
+        IMU columns.
+    """
+    from rotortune.airframe.vehicle import write_vehicle_with_noise
+    from rotortune.bench.noise import estimate_noise, write_noise_yaml
+    from rotortune.bench.table import read_bench_file
+
+    if vehicle is not None and out is None:
+        raise InputError("--vehicle needs --out: the vehicle file is never overwritten",
+                         field="--out")
+    est = estimate_noise(read_bench_file(file, columns, require=()))
+    if vehicle is not None:
+        write_vehicle_with_noise(vehicle, out, est.sensor_noise())
+    elif out is not None:
+        write_noise_yaml(est, out)
+    return noise_summary(est, file, out)
+
+
+def lag_from_file(file: str | Path, *, columns=None, signal: str = "auto") -> dict:
+    """Fit first-order motor/ESC rise and fall times to a step test file.
+
+    Returns
+    -------
+    dict
+        The ``bench lag --json`` object: ``rise_s``, ``fall_s``, ``dead_s``, ``response``,
+        ``sample_rate_hz``, ``steps`` (how many), ``notes`` and ``file``.
+    """
+    from rotortune.bench.lag import fit_motor_lag
+    from rotortune.bench.table import read_bench_file
+
+    lag = fit_motor_lag(read_bench_file(file, columns, require=("time",)), signal=signal)
+    return {"file": str(file), "rise_s": lag.rise_s, "fall_s": lag.fall_s,
+            "dead_s": lag.dead_s, "response": lag.response,
+            "sample_rate_hz": lag.sample_rate_hz, "steps": len(lag.steps),
+            "notes": list(lag.notes)}
+
+
+__all__ = ["fit_files", "fit_summary", "lag_from_file", "noise_from_file",
+           "noise_summary"]

@@ -1,0 +1,75 @@
+"""``rotortune sim`` as a library call: one simulation written to a folder with its manifest.
+
+The folder gets ``trajectory.csv``, ``trajectory.png`` and ``run.json``; the summary is what
+``rotortune sim --json`` prints.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+from rotortune.core.errors import InputError
+
+VOLTAGES = ("constant", "sag", "linear")
+
+
+def simulate_to_folder(vehicle: str | Path, scenario: str | Path, gains=None, *,
+                       out: str | Path = "runs/sim", plant: str | None = None,
+                       axis: str | None = None, seed: int = 0, noise: bool = True,
+                       substeps: int = 4, motor_lag: tuple[float, float] | None = None,
+                       voltage: str = "constant") -> dict:
+    """Simulate a vehicle with its gains on a scenario; write the trajectory and its figure.
+
+    Parameters
+    ----------
+    vehicle : str or Path
+        A vehicle file or a bundled name.
+    scenario : str or Path
+        A builtin scenario or a scenario file.
+    gains : path or Controller, optional
+        Gains file, parameter file or log; default the vehicle file's.
+    out : str or Path
+        Folder for ``trajectory.csv``, ``trajectory.png`` and ``run.json``.
+    plant, axis, seed
+        As `rotortune.sim.run.simulate`.
+    noise, substeps, motor_lag, voltage
+        As `rotortune.dynamics.compile.SimOptions` (`motor_lag`: rise and fall, s).
+
+    Returns
+    -------
+    dict
+        ``vehicle``, ``scenario``, ``plant``, ``seed``, ``stable``, ``steps``,
+        ``duration_s``, ``ise`` (per axis), ``saturated_steps``, ``notes`` and ``files``.
+    """
+    from rotortune.airframe.vehicle import load_vehicle
+    from rotortune.core.runs import Run, vehicle_inputs
+    from rotortune.dynamics.compile import SimOptions
+    from rotortune.sim.run import simulate
+
+    if voltage not in VOLTAGES:
+        raise InputError("expected constant, sag or linear", field="--voltage")
+    out = Path(out)
+    opts = SimOptions(substeps=substeps, motor_lag_s=motor_lag, voltage=voltage, noise=noise)
+    v = load_vehicle(vehicle)
+    inputs = vehicle_inputs(v) + [p for p in (Path(scenario), gains)
+                                  if isinstance(p, (str, Path)) and Path(p).is_file()]
+    run = Run(out, "sim", {"vehicle": vehicle, "scenario": scenario, "gains": gains,
+                           "plant": plant, "axis": axis, "seed": seed, "noise": noise,
+                           "substeps": substeps, "motor_lag": motor_lag, "voltage": voltage},
+              inputs)
+    tr = simulate(v, scenario, gains, plant=plant, axis=axis, seed=seed, options=opts)
+    with run:
+        csv_path = tr.to_csv(out / "trajectory.csv")
+        fig_path = out / "trajectory.png"
+        tr.plot(fig_path)
+        run.step("simulate", outputs=[csv_path, fig_path])
+    summary = {"vehicle": tr.vehicle, "scenario": tr.scenario, "plant": tr.plant,
+               "seed": seed, "stable": tr.stable, "steps": tr.steps,
+               "duration_s": float(tr.time[-1]) if tr.steps else 0.0,
+               "ise": {a: tr.ise(a) for a in tr.axes()},
+               "saturated_steps": int(tr.saturated.sum()), "notes": list(tr.notes),
+               "files": {"trajectory": str(csv_path), "figure": str(fig_path)}}
+    run.finish({k: summary[k] for k in ("stable", "steps", "ise", "saturated_steps")})
+    return summary
+
+
+__all__ = ["VOLTAGES", "simulate_to_folder"]

@@ -1,0 +1,56 @@
+"""``rotortune verify`` as a library call: a log replayed, compared, written to a folder.
+
+The folder gets ``comparison.csv``, ``comparison.png``, ``verify.json`` and ``run.json``
+(and the calibrated vehicle file when calibrating a bundled vehicle).
+"""
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Sequence
+
+
+def verify_to_folder(vehicle: str | Path, log: str | Path, *, out: str | Path = "runs/verify",
+                     gains: str | Path | None = None, plant: str = "stand",
+                     axis: str | None = None, window: tuple[float, float] | None = None,
+                     calibrate: Sequence[str] = (), columns: str | None = None,
+                     seed: int = 0):
+    """Replay a stand or flight log in simulation, compare, optionally calibrate, and write
+    the comparison and its manifest into `out`.
+
+    Parameters
+    ----------
+    vehicle : str or Path
+        A vehicle file or a bundled name.
+    log : str or Path
+        The recording: PX4 .ulg, ArduPilot .bin or CSV.
+    out : str or Path
+        The output folder.
+    gains, plant, axis, window, calibrate, columns, seed
+        As `rotortune.verify.session.verify` (`window`: (t0, t1) s of the log).
+
+    Returns
+    -------
+    VerifyResult
+        Its ``to_dict()`` is ``verify.json``.
+    """
+    from rotortune.airframe.vehicle import load_vehicle
+    from rotortune.core.runs import Run, vehicle_inputs
+    from rotortune.verify.session import verify
+
+    out, log = Path(out), Path(log)
+    v = load_vehicle(vehicle)
+    calibrate = tuple(calibrate)
+    result = verify(v, log, gains=gains, plant=plant, axis=axis, window=window,
+                    calibrate=calibrate, columns=columns, seed=seed, out=out)
+    run = Run(out, "verify", {"vehicle": vehicle, "log": log, "gains": gains, "plant": plant,
+                              "axis": axis, "window": window, "calibrate": list(calibrate),
+                              "columns": columns, "seed": seed},
+              vehicle_inputs(v) + [log] + ([gains] if gains is not None else []))
+    with run:
+        run.step("verify", outputs=result.write(out))
+    d = result.to_dict()
+    run.finish({"stable": d["comparison"]["stable"], "axes": d["comparison"]["axes"]})
+    return result
+
+
+__all__ = ["verify_to_folder"]

@@ -1,0 +1,177 @@
+"""What a folder of rotortune runs holds, found for the report: runs, vehicle, fits, tunings...
+
+`collect` walks a folder (a ``rotortune demo`` output, or any folder of runs), finds its runs
+through their ``run.json`` manifests and the files each command writes; `rotortune.report.html`
+renders what it found.
+"""
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import yaml
+
+from rotortune.core.errors import InputError
+from rotortune.core.runs import find_runs, stale_inputs
+
+PARAM_SUFFIXES = (".params", ".param", ".parm")
+
+
+@dataclass
+class ReportContent:
+    """What `collect` found under a folder, by section; paths are files that exist."""
+
+    root: Path
+    runs: list = field(default_factory=list)           # (folder, manifest)
+    vehicle: object = None                             # Vehicle, when one could be loaded
+    vehicle_summary: dict | None = None
+    fits: list = field(default_factory=list)           # (unit, fit summary | None, figure | None)
+    noise: list = field(default_factory=list)          # (source path, dict)
+    lag: dict | None = None
+    demo: dict | None = None                           # demo.json, in a demo folder
+    tunings: list = field(default_factory=list)        # (folder, tuning.json dict, gains path)
+    simulations: list = field(default_factory=list)    # (title, figure, summary dict | None)
+    verifications: list = field(default_factory=list)  # (folder, verify.json dict | None, figures)
+    params: list = field(default_factory=list)         # parameter files
+    notes: list = field(default_factory=list)
+
+    def sections(self) -> dict:
+        """Counts per section (the ``--json`` summary of ``rotortune report``)."""
+        return {"runs": len(self.runs), "vehicle": self.vehicle_summary is not None,
+                "fits": len(self.fits), "noise": len(self.noise), "tunings": len(self.tunings),
+                "simulations": len(self.simulations),
+                "verifications": len(self.verifications), "params": len(self.params)}
+
+
+def _read_json(path: Path) -> dict | None:
+    try:
+        doc = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+    return doc if isinstance(doc, dict) else None
+
+
+def _hidden(path: Path, root: Path) -> bool:
+    return any(part.startswith(".") for part in path.relative_to(root).parts)
+
+
+def collect(root: str | Path) -> ReportContent:
+    """Find the runs under `root` and what each left behind."""
+    root = Path(root)
+    if not root.is_dir():
+        raise InputError("not a folder of rotortune runs", file=root)
+    c = ReportContent(root=root, runs=find_runs(root))
+    files = sorted(p for p in root.rglob("*") if p.is_file() and not _hidden(p, root))
+    for folder, doc in c.runs:
+        if doc.get("status") != "complete":
+            c.notes.append(f"{folder}: the {doc.get('command')} run is {doc.get('status')} "
+                           "(interrupted or failed); its outputs may be incomplete")
+        stale = stale_inputs(doc)
+        if stale:
+            c.notes.append(f"{folder}: made from inputs that have changed or gone since: "
+                           + ", ".join(stale))
+    _vehicle(c, files)
+    _fits(c, files)
+    for p in files:
+        if p.name == "noise.yaml":
+            try:
+                c.noise.append((p, yaml.safe_load(p.read_text(encoding="utf-8")) or {}))
+            except (OSError, yaml.YAMLError):
+                c.notes.append(f"{p}: not readable YAML")
+        elif p.name == "tuning.json":
+            doc = _read_json(p)
+            if doc is not None:
+                c.tunings.append((p.parent, doc, _gains_for(c, p.parent)))
+        elif p.name == "verify.json" or (p.parent.name.startswith("verif") and
+                                         p.suffix == ".png"):
+            if all(v[0] != p.parent for v in c.verifications):
+                ver = p.parent / "verify.json"
+                c.verifications.append((p.parent, _read_json(ver) if ver.is_file() else None,
+                                        sorted(p.parent.glob("*.png"))))
+        elif p.suffix.lower() in PARAM_SUFFIXES:
+            c.params.append(p)
+        elif p.name == "demo.json" and c.demo is None:
+            c.demo = _read_json(p)
+            c.lag = (c.demo or {}).get("lag")
+    _simulations(c, files)
+    if not (c.runs or c.vehicle_summary or c.fits or c.tunings or c.verifications
+            or c.params):
+        raise InputError("no rotortune outputs found here (run.json, demo.json, tuning.json, "
+                         "verify.json, a .params file): give the folder of a 'rotortune demo "
+                         "--out DIR' or of other runs", file=root)
+    return c
+
+
+def _vehicle(c: ReportContent, files: list[Path]) -> None:
+    from rotortune.airframe.vehicle import load_vehicle
+
+    candidates = [p for p in files if p.name == "vehicle.yaml"]
+    for _, doc in c.runs:  # vehicle_inputs() records the vehicle file first
+        ins = doc.get("inputs") or []
+        if ins and doc.get("command") != "demo":
+            candidates.append(Path(ins[0]["path"]))
+    for p in candidates:
+        if p.suffix not in (".yaml", ".yml"):
+            continue
+        try:
+            c.vehicle = load_vehicle(p)
+        except (InputError, OSError, ValueError):  # not (or no longer) a vehicle file
+            continue
+        summary = p.parent / "vehicle-summary.json"
+        c.vehicle_summary = _read_json(summary) if summary.is_file() else None
+        if c.vehicle_summary is None:
+            from rotortune.airframe.effectiveness import summarize
+
+            c.vehicle_summary = summarize(c.vehicle).to_dict()
+        return
+    for p in files:  # no loadable vehicle file: the summary alone still says a lot
+        if p.name == "vehicle-summary.json":
+            c.vehicle_summary = _read_json(p)
+            return
+
+
+def _fits(c: ReportContent, files: list[Path]) -> None:
+    summaries = {}
+    for p in files:
+        if p.name == "demo.json":
+            summaries.update((_read_json(p) or {}).get("fits") or {})
+    for _, doc in c.runs:
+        for name, step in (doc.get("steps") or {}).items():
+            if name.startswith("fit-") and step.get("summary"):
+                summaries.setdefault(name[4:], step["summary"])
+    figures = {p.stem[4:]: p for p in files if p.name.startswith("fit-") and p.suffix == ".png"}
+    for unit in sorted(set(summaries) | set(figures)):
+        c.fits.append((unit, summaries.get(unit), figures.get(unit)))
+
+
+def _gains_for(c: ReportContent, folder: Path) -> Path | None:
+    for run_folder, doc in c.runs:
+        if run_folder == folder:
+            for out in doc.get("outputs", []):
+                p = (folder / out["path"])
+                if p.suffix in (".yaml", ".yml") and p.is_file():
+                    return p
+    guess = [folder.parent / "gains.yaml", folder.with_name(folder.name[:-len("-report")]
+                                                            + ".yaml")
+             if folder.name.endswith("-report") else None]
+    return next((g for g in guess if g is not None and g.is_file()), None)
+
+
+def _simulations(c: ReportContent, files: list[Path]) -> None:
+    for folder, doc in c.runs:
+        if doc.get("command") == "sim" and (folder / "trajectory.png").is_file():
+            a = doc.get("arguments", {})
+            c.simulations.append((f"{a.get('vehicle')}: {a.get('scenario')} ({folder.name})",
+                                  folder / "trajectory.png", doc.get("summary")))
+    ise = (c.demo or {}).get("full_manoeuvre_ise")
+    for p in files:
+        if p.parent.name == "figures" and p.name.startswith("full-manoeuvre"):
+            # demo.json's ISE is on the calibrated vehicle, as the tuned-gains figure is;
+            # the stock-gains figure is on the nominal vehicle, so it shows no ISE
+            tuned = "tuned" in p.name
+            c.simulations.append((f"full manoeuvre with {'tuned' if tuned else 'stock'} gains",
+                                  p, {"ise": ise.get("tuned_gains")} if ise and tuned else None))
+
+
+__all__ = ["PARAM_SUFFIXES", "ReportContent", "collect"]

@@ -1,0 +1,71 @@
+"""The demo's result as `Section` s: every step's summary and the stock-against-tuned outcome.
+
+Built from ``demo.json`` (`rotortune.pipeline.demo.run_demo`'s result; ``rotortune demo
+--json``), for the terminal after a demo and for the report of a demo folder.
+"""
+from __future__ import annotations
+
+from rotortune.report.bench_summary import fit_section, lag_line
+from rotortune.report.log_summary import calibration_line
+from rotortune.report.summary import Column, Line, Notes, Section, Table, code, ise_unit, mark
+from rotortune.report.tuning_summary import margins_ok
+from rotortune.report.vehicle_summary import vehicle_section
+
+AXES = ("roll", "pitch", "yaw", "vertical")
+
+
+def _change(before, after) -> str:
+    if before is None or after is None or before == 0:
+        return "-"
+    return f"{100 * (after / before - 1):+.0f} %"
+
+
+def _ise(v, axis: str) -> str:
+    return "unstable" if v is None else f"{v:.4g} {ise_unit(axis)}"
+
+
+def result_section(d: dict) -> Section:
+    """The outcome: the full manoeuvre's ISE on the calibrated vehicle with the flight
+    stack's stock gains against the tuned ones, whether the margins hold, the re-tune's
+    notes."""
+    ise = d["full_manoeuvre_ise"]
+    stock, tuned = ise["stock_gains"], ise["tuned_gains"]
+    seconds = sum((d.get(k) or {}).get("wall_s") or 0.0 for k in ("tuning", "retuning"))
+    variations = len((d.get("tuning") or {}).get("robust_set") or [])
+    sec = Section("tuning")
+    sec.add(Table(["axis", *(Column(c, True) for c in (
+        f"{d['firmware']} stock gains", "tuned gains", "change"))],
+        [[a, _ise(stock.get(a), a), _ise(tuned.get(a), a), _change(stock.get(a), tuned.get(a))]
+         for a in AXES if a in stock],
+        title=f"full manoeuvre on the calibrated vehicle, ISE (noise seed 1); tuned in "
+              f"{seconds:.0f} s over {variations} plant variations"))
+    retuning = d.get("retuning") or {}
+    ok = margins_ok(retuning.get("loops") or {})
+    if ok is not None:
+        sec.add(Line("margins GM >= 6 dB and PM >= 45 deg on every loop: ", mark(ok)))
+    return sec.add(Notes(list(retuning.get("notes") or []), kind="note"))
+
+
+def demo_sections(d: dict) -> list[Section]:
+    """Everything the demo found, in the order it ran: the unit models, noise and lag, the
+    vehicle, the verification, the outcome, and where the outputs are."""
+    sections = [fit_section(s, f"unit model: {unit}") for unit, s in d["fits"].items()]
+    noise = Section("sensor noise and motor lag")
+    noise.add(Line("sensors.noise: " + ", ".join(f"{k}: {v:.3g}" for k, v in d["noise"].items())),
+              lag_line(d["lag"]))
+    sections += [noise, vehicle_section(d["summary"])]
+    if (d.get("verify") or {}).get("calibration"):
+        sections.append(Section("verification on the stand (synthetic log of a \"true\" "
+                                "vehicle)", [calibration_line(d["verify"])]))
+    sections.append(result_section(d))
+    out = Section("outputs")
+    out.add(Line(f"{d['firmware']} parameters: ", code(d["export"]["path"])))
+    if d.get("report"):
+        out.add(Line("report: ", code(d["report"])))
+    out.add(Line("all outputs in ", code(f"{d['out']}/"), " (gains.yaml, verify/, "
+                 "tuning-report*/, figures/, models/)"))
+    sections.append(out)
+    return sections
+
+
+__all__ = ["demo_sections", "result_section"]

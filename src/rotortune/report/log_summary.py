@@ -1,0 +1,92 @@
+"""Logs and their replay as `Section` s: what a log holds, and a verification against it.
+
+Built from ``Log.to_dict()`` (``rotortune log info --json``) and ``VerifyResult.to_dict()``
+(``verify.json``), for ``log info``, ``verify``, the demo and the report.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+from rotortune.report.summary import Column, Line, Notes, Section, Table, code, num, stability
+
+
+def log_section(d: dict) -> Section:
+    """A log's format, duration, streams and rates, axes and the gains it carries."""
+    params = d.get("parameters") or {}
+    sec = Section(f"log: {Path(str(d.get('source'))).name}")
+    sec.add(Line(code(d.get("source")), f": {d.get('format')}, {num(d.get('duration_s'), '.1f')}"
+                 f" s, {params.get('count', 0)} parameters"))
+    sec.add(Table(["stream", *(Column(c, True) for c in ("samples", "rate (median) Hz", "gaps"))],
+                  [[name, str(st["samples"]), num(st.get("rate_hz"), ".1f"), str(len(st["gaps"]))]
+                   for name, st in (d.get("streams") or {}).items()], title="streams"))
+    sec.add(Line("axes with setpoint and measurement: " + (", ".join(d.get("axes") or {})
+                                                          or "none")))
+    gains = params.get("gains") or {}
+    if gains:
+        sec.add(Line("gains: " + ", ".join(f"{k}={v:g}" for k, v in sorted(gains.items()))))
+    return sec.add(Notes(list(d.get("notes") or [])))
+
+
+def _rmse(m: dict) -> str:
+    unit = "m" if m.get("unit") == "m" else "deg"
+    v = m.get(f"rmse_{unit}")
+    return "-" if v is None else f"{v:.3g} {unit}"
+
+
+def _pct(x) -> str:
+    return "-" if x is None else f"{100 * x:.1f} %"
+
+
+def comparison_table(axes: dict) -> Table:
+    """Real against simulated per axis: RMSE, correlation, delay, overshoot."""
+    return Table(["axis", *(Column(c, True) for c in (
+        "RMSE", "correlation", "delay ms", "overshoot real / sim"))],
+        [[a, _rmse(m), num(m.get("correlation"), ".3f"),
+          "-" if m.get("delay_s") is None else f"{1e3 * m['delay_s']:.0f}",
+          f"{_pct(m.get('overshoot_real'))} / {_pct(m.get('overshoot_simulated'))}"]
+         for a, m in axes.items()], title="real against simulated")
+
+
+def calibration_blocks(cal: dict) -> list:
+    """What a calibration fitted and how much closer the simulation came to the log."""
+    blocks = [Line(f"calibrated ({', '.join(cal['params'])}) in {num(cal.get('wall_s'), '.1f')}"
+                   f" s, {cal.get('evaluations')} simulations")]
+    blocks.append(Table(["parameter", Column("nominal", True), Column("calibrated", True)],
+                        [[k, num(cal["nominal"].get(k), ".6g"), num(v, ".6g")]
+                         for k, v in cal["values"].items()]))
+    blocks.append(Table(["axis", Column("RMSE before (no noise)", True),
+                         Column("RMSE after", True)],
+                        [[a, _rmse(cal["before"][a]), _rmse(cal["after"][a])]
+                         for a in cal["after"]]))
+    if cal.get("vehicle_file"):
+        blocks.append(Line("calibrated vehicle: ", code(cal["vehicle_file"])))
+    blocks.append(Notes(list(cal.get("notes") or [])))
+    return blocks
+
+
+def verification_section(d: dict, title: str = "verification") -> Section:
+    """A verification (``verify.json``) as a `Section`: the replay, the comparison table,
+    the calibration when there was one, and the notes."""
+    c = d["comparison"]
+    sec = Section(title)
+    sec.add(Line(f"{d.get('vehicle')} replaying {Path(str(d.get('log'))).name} on the "
+                 f"{d.get('plant')} plant: ", stability(bool(c.get("stable"))),
+                 f", {c.get('steps')} of {c.get('samples')} steps"))
+    sec.add(comparison_table(c.get("axes") or {}))
+    if d.get("calibration"):
+        sec.add(*calibration_blocks(d["calibration"]))
+    return sec.add(Notes(list(d.get("notes") or [])))
+
+
+def calibration_line(d: dict) -> Line:
+    """One line of a calibrated verification: the first axis's RMSE before and after, and
+    the calibrated values."""
+    cal = d["calibration"]
+    axis = d["axes"][0]
+    return Line(f"{axis} RMSE against the log: {_rmse(cal['before'][axis])} before "
+                f"calibration, {_rmse(cal['after'][axis])} after; calibrated: "
+                + ", ".join(f"{k} {v:.3g}" for k, v in cal["values"].items()))
+
+
+__all__ = ["calibration_blocks", "calibration_line", "comparison_table", "log_section",
+           "verification_section"]

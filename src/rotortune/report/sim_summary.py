@@ -1,0 +1,45 @@
+"""A simulation as a `Section`: stability, steps, saturation and the ISE of every axis.
+
+Built from the ``rotortune sim --json`` object, the summary its ``run.json`` keeps, or just
+``{"ise": {...}}``, for ``sim``, the demo and the report.
+"""
+from __future__ import annotations
+
+from rotortune.report.summary import Column, Line, Notes, Section, Table, ise_unit, stability
+
+
+def ise_table(ise: dict) -> Table:
+    """The integral of squared error per axis, with its unit."""
+    return Table(["axis", Column("ISE", True)],
+                 [[a, "unstable" if v is None else f"{v:.4g} {ise_unit(a)}"]
+                  for a, v in ise.items()])
+
+
+def simulation_section(s: dict, title: str | None = None) -> Section:
+    """A simulation summary as a `Section`.
+
+    Parameters
+    ----------
+    s : dict
+        Any of ``vehicle``, ``scenario``, ``plant``, ``stable``, ``steps``,
+        ``saturated_steps``, ``ise`` (axis -> ISE) and ``notes``.
+    title : str, optional
+        Default "VEHICLE: SCENARIO" or "simulation".
+
+    Returns
+    -------
+    Section
+        A line of what ran and whether it stayed stable, the ISE table and the notes.
+    """
+    named = s.get("vehicle") and s.get("scenario")
+    sec = Section(title or (f"{s['vehicle']}: {s['scenario']}" if named else "simulation"))
+    if "stable" in s:
+        what = f"{s['vehicle']}, {s['scenario']} on the {s.get('plant')} plant: " if named else ""
+        sec.add(Line(what, stability(bool(s["stable"])), f", {s.get('steps')} steps, "
+                     f"{s.get('saturated_steps')} saturated"))
+    if s.get("ise"):
+        sec.add(ise_table(s["ise"]))
+    return sec.add(Notes(list(s.get("notes") or [])))
+
+
+__all__ = ["ise_table", "simulation_section"]

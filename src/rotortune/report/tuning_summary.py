@@ -1,0 +1,101 @@
+"""A tuning as a `Section`: every stage's cost and ISE, start against tuned, and the margins.
+
+Built from `rotortune.tuning.output.summary` (what ``rotortune tune --json`` prints and the
+report folder's ``tuning.json`` holds), for ``tune``, the demo and the report.
+"""
+from __future__ import annotations
+
+from rotortune.report.summary import Column, Line, Notes, Section, Table, mark, num
+
+
+def _ise(stage: dict) -> str:
+    # a missing ISE is an unstable run (non-finite numbers are written as null)
+    start = stage.get("ise_start") or {}
+    return ", ".join(f"{k} {num(start.get(k), none='unstable')} → {num(v, none='unstable')}"
+                     for k, v in (stage.get("ise") or {}).items())
+
+
+def stages_table(stages: list[dict]) -> Table:
+    """Each stage: scenario, tuned parameters, cost and ISE from start to tuned, stability
+    over the robust set."""
+    rows = []
+    for st in stages:
+        params = ", ".join(f"{k}={v:.4g}" for k, v in (st.get("parameters") or {}).items())
+        unstable = ", ".join(st.get("unstable_on") or [])
+        rows.append([st["name"], num(st.get("scenario")), params,
+                     f"{num(st.get('cost_start'))} → {num(st.get('cost'))}", _ise(st),
+                     mark(bool(st.get("stable_everywhere")), no=f"no: {unstable}")])
+    return Table(["stage", "scenario", "tuned parameters", Column("cost start → tuned", True),
+                  Column("ISE start → tuned", True), Column("stable on all", True)], rows)
+
+
+def _margin(v, spec: str) -> str:
+    # a margin is written as null when it is infinite: the loop never reaches the crossing
+    return num(v, spec, none="inf")
+
+
+def margins_ok(loops: dict) -> bool | None:
+    """Whether every linearised loop meets GM >= 6 dB and PM >= 45 deg; None without any."""
+    found = [m for d in loops.values() if isinstance(d, dict) and (m := d.get("margins"))]
+    if not found:
+        return None
+    return all((m.get(p) or {}).get("ok") for m in found for p in ("inner", "outer"))
+
+
+def margins_table(loops: dict) -> Table | None:
+    """Gain, phase and delay margins and crossover of each loop's inner and outer part
+    (``loops``: the summary's ``loops``, each with its ``margins``); None without any."""
+    rows = []
+    for loop, d in loops.items():
+        m = d.get("margins") if isinstance(d, dict) else None
+        for part in ("inner", "outer") if m else ():
+            x = m.get(part) or {}
+            rows.append([f"{loop} {part}", _margin(x.get("gain_margin_db"), ".1f"),
+                         _margin(x.get("phase_margin_deg"), ".1f"),
+                         _margin(x.get("delay_margin_s"), ".3f"),
+                         num(x.get("crossover_hz"), ".2f"), mark(bool(x.get("ok")))])
+    if not rows:
+        return None
+    return Table(["loop", *(Column(c, True) for c in (
+        "gain margin [dB]", "phase margin [deg]", "delay margin [s]", "crossover [Hz]", "ok"))],
+        rows, title="Margins (loops linearised around hover)")
+
+
+def tuning_section(s: dict, *, title: str = "tuning", vehicle: str | None = None,
+                   robust: str | None = None) -> Section:
+    """A tuning summary as a `Section`.
+
+    Parameters
+    ----------
+    s : dict
+        `rotortune.tuning.output.summary` of a result (``stages``, ``loops``, ``robust_set``,
+        ``notes``, ``wall_s``), or a ``tuning.json`` document.
+    title : str
+    vehicle : str, optional
+        The vehicle's name, to lead the first line.
+    robust : str, optional
+        The robust-set mode (cautious, nominal), when known.
+
+    Returns
+    -------
+    Section
+        A line of stages, time and plant variations, the stage table, the margins with
+        whether every loop meets them, and the tuning's notes.
+    """
+    sec = Section(title)
+    stages = s.get("stages") or []
+    if s.get("wall_s") is not None:
+        sec.add(Line(f"{vehicle}: " if vehicle else "",
+                     f"{len(stages)} stages tuned in {num(s['wall_s'], '.1f')} s over "
+                     f"{len(s.get('robust_set') or [])} plant variations",
+                     f" (robust set: {robust})" if robust else ""))
+    sec.add(stages_table(stages))
+    loops = s.get("loops") or {}
+    sec.add(margins_table(loops))
+    ok = margins_ok(loops)
+    if ok is not None:
+        sec.add(Line("margins GM >= 6 dB and PM >= 45 deg on every loop: ", mark(ok)))
+    return sec.add(Notes(list(s.get("notes") or []), kind="note"))
+
+
+__all__ = ["margins_ok", "margins_table", "stages_table", "tuning_section"]
