@@ -31,6 +31,7 @@ def test_bench_fit_json_on_the_shared_rcbenchmark_files(tmp_path):
     assert any("supply current limit" in a for a in s["assumptions"])
 
 
+@pytest.mark.slow
 def test_bench_fit_bundled_coaxial(tmp_path):
     bench = reference_folder("falcon-v5") / "bench"
     files = sorted(bench.glob("coaxial_*.csv"))
@@ -95,21 +96,20 @@ def test_noise_and_lag_commands(tmp_path):
     r = invoke("bench", "lag", bench / "lag.csv", "--json")
     assert r.exit_code == 0, r.output
     s = json.loads(r.stdout)
-    assert s["rise_s"] == pytest.approx(0.06, rel=0.1) and s["fall_s"] == pytest.approx(0.09, rel=0.1)
+    assert s["rise_s"] == pytest.approx(0.06, rel=0.1)
+    assert s["fall_s"] == pytest.approx(0.09, rel=0.1)
 
 
-def test_demo_writes_its_outputs(tmp_path):
-    r = invoke("demo", "--vehicle", "falcon-v5", "--out", tmp_path / "d", "--budget", "1",
-               "--json")
-    assert r.exit_code == 0, r.output
-    s = json.loads(r.stdout)
+@pytest.mark.slow
+def test_demo_writes_its_outputs(demo_run):
+    s, folder = demo_run.result, demo_run.folder
     assert set(s["fits"]) == {"coaxial"}
     for name in ("vehicle.yaml", "vehicle-summary.json", "noise.yaml", "demo.json",
                  "models/coaxial.json", "figures/fit-coaxial.png", "gains.yaml",
                  "tuning-report/tuning.json", "figures/full-manoeuvre-tuned-gains.png",
                  "verify/verify.json", "verify/comparison.png", "vehicle.calibrated.yaml",
                  "tuning-report-calibrated/tuning.json", "gains.params", "report.html"):
-        assert (tmp_path / "d" / name).exists(), name
+        assert (folder / name).exists(), name
     assert s["summary"]["battery_full"]["can_hover"]
     assert s["full_manoeuvre_ise"]["stable"] == [True, True]
     # the calibration finds the bundled log's "true" vehicle (logs/README.md): 1.2 x inertia
@@ -117,21 +117,31 @@ def test_demo_writes_its_outputs(tmp_path):
     assert cal["values"]["inertia_scale"] == pytest.approx(1.2, rel=0.05)
     assert cal["cost_after"] < 0.2 * cal["cost_before"]
     # the exported file holds the tuned gains the re-tune wrote
-    from rotortune.firmware.files import read_params
     from rotortune.control.gains import load_gains
+    from rotortune.firmware.files import read_params
 
-    firmware, params = read_params(tmp_path / "d" / "gains.params")
-    tuned = load_gains(tmp_path / "d" / "gains.yaml")
+    firmware, params = read_params(folder / "gains.params")
+    tuned = load_gains(folder / "gains.yaml")
     assert firmware == "px4" and tuned.structure == "px4"
     for name, value in tuned.params.items():
         assert params[name] == pytest.approx(value, rel=1e-6), name
-    assert invoke("demo", "--vehicle", "nope").exit_code == 1
+    for step in range(1, 11):  # every step shown as it ran
+        assert f"[{step}/10] " in demo_run.stderr, step
+
+
+def test_demo_input_errors(tmp_path):
+    r = invoke("demo", "--vehicle", "nope", "--out", tmp_path / "d")
+    assert r.exit_code == 1 and "falcon-v5" in r.stderr  # lists the bundled vehicles
+    r = invoke("demo", "--firmware", "betaflight", "--out", tmp_path / "d")
+    assert r.exit_code == 1 and "--firmware" in r.stderr
+    assert list(tmp_path.iterdir()) == []
 
 
 def test_noise_written_into_a_copy_of_the_vehicle_file(tmp_path):
     bench = reference_folder("falcon-v5") / "bench"
     new = tmp_path / "sub" / "falcon-noise.yaml"
-    assert invoke("bench", "noise", bench / "vibration.csv", "--vehicle", "falcon-v5").exit_code == 1
+    r = invoke("bench", "noise", bench / "vibration.csv", "--vehicle", "falcon-v5")
+    assert r.exit_code == 1
     r = invoke("bench", "noise", bench / "vibration.csv", "--vehicle", "falcon-v5", "--out", new)
     assert r.exit_code == 0, r.output
     from rotortune.airframe.vehicle import load_vehicle
@@ -167,6 +177,7 @@ def test_sim_input_errors(tmp_path):
     assert list(tmp_path.iterdir()) == []
 
 
+@pytest.mark.slow
 def test_tune_one_loop_and_score_hand_gains(tmp_path):
     out = tmp_path / "g.yaml"
     r = invoke("tune", "falcon-v5", "--stage", "axis", "--axis", "roll", "--budget", "2",
@@ -197,7 +208,8 @@ def test_log_info_on_the_shared_logs(tmp_path):
     assert r.exit_code == 1 and str(bad) in r.stderr
     stand = shared_data("stand", "efrei-1dof", "trip_2023-03-22-11h40.csv")
     r = invoke("log", "info", stand, "--columns",
-               "time=Time (ms):ms,pitch_sp=Consigne Angle (°):deg,pitch=Position Angulaire X (°):deg",
+               "time=Time (ms):ms,pitch_sp=Consigne Angle (°):deg,"
+               "pitch=Position Angulaire X (°):deg",
                "--json")
     assert r.exit_code == 0, r.output
     assert list(json.loads(r.stdout)["axes"]) == ["pitch"]

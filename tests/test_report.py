@@ -21,13 +21,11 @@ CHROMIUM = Path("/usr/bin/chromium")
 
 
 @pytest.fixture(scope="module")
-def runs(tmp_path_factory):
-    """A demo folder (budget 0: it verifies and exports too), plus a verification folder
-    whose text needs escaping."""
+def runs(demo_run, tmp_path_factory):
+    """A copy of the session's demo folder (it verifies and exports too), plus a
+    verification folder whose text needs escaping."""
     root = tmp_path_factory.mktemp("runs")
-    r = runner.invoke(app, ["demo", "--vehicle", "falcon-v5", "--budget", "0", "--out",
-                            str(root), "--json"])
-    assert r.exit_code == 0, r.output
+    shutil.copytree(demo_run.folder, root, dirs_exist_ok=True)
     ver = root / "verify-by-hand"
     ver.mkdir()
     (ver / "verify.json").write_text(json.dumps(
@@ -46,6 +44,7 @@ class _Tags(HTMLParser):
         self.refs += [v for k, v in attrs if k in ("src", "href") and v is not None]
 
 
+@pytest.mark.slow
 def test_report_sections_and_self_contained(runs, tmp_path):
     out = tmp_path / "report.html"
     r = runner.invoke(app, ["report", str(runs), "--out", str(out), "--json"])
@@ -64,6 +63,7 @@ def test_report_sections_and_self_contained(runs, tmp_path):
         assert text in html, text
 
 
+@pytest.mark.slow
 def test_report_of_nothing_and_of_a_stale_run(runs, tmp_path):
     with pytest.raises(InputError, match="no rotortune outputs"):
         collect(tmp_path)
@@ -99,6 +99,7 @@ def _chromium(*args, profile: Path) -> subprocess.CompletedProcess:
         capture_output=True, text=True, timeout=120)
 
 
+@pytest.mark.slow
 @pytest.mark.skipif(not CHROMIUM.exists(), reason="Chromium is not installed at "
                     "/usr/bin/chromium (make test installs it with apt-get when run as root)")
 def test_report_figures_show_in_chromium(runs, tmp_path):

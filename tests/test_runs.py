@@ -74,6 +74,7 @@ def _whole(path):
         assert path.read_bytes().endswith(b"IEND\xaeB`\x82"), path
 
 
+@pytest.mark.slow
 def test_ctrl_c_leaves_no_half_written_output_and_a_rerun_completes(tmp_path):
     out = tmp_path / "demo"
     cmd = [sys.executable, "-m", "rotortune.cli", "demo", "--vehicle", "falcon-v5",

@@ -9,10 +9,11 @@ from __future__ import annotations
 
 import json
 import sys
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
-from enum import Enum
+from enum import StrEnum
 from pathlib import Path
-from typing import Any, Callable, Iterator, List, Optional
+from typing import Any
 
 import typer
 from rich.console import Console
@@ -36,12 +37,12 @@ out = Console(width=None if sys.stdout.isatty() else 160)
 err = Console(stderr=True)
 
 
-class Kind(str, Enum):
+class Kind(StrEnum):
     single = "single"
     coaxial = "coaxial"
 
 
-class Family(str, Enum):
+class Family(StrEnum):
     auto = "auto"
     polynomial = "polynomial"
     takagi_sugeno = "takagi-sugeno"
@@ -53,10 +54,10 @@ def _run(fn: Callable[[], Any]) -> None:
         fn()
     except InputError as exc:
         err.print(f"[bold red]error:[/] {escape(str(exc))}", highlight=False, soft_wrap=True)
-        raise typer.Exit(1)
+        raise typer.Exit(1) from None
     except KeyboardInterrupt:
         err.print("interrupted: no output was left half-written")
-        raise typer.Exit(130)
+        raise typer.Exit(130) from None
 
 
 def _emit_json(obj: dict) -> None:
@@ -96,7 +97,7 @@ def _numbers(text: str, n: int, field: str, kind=float) -> tuple:
     return values
 
 
-def _columns(text: Optional[str]):
+def _columns(text: str | None):
     from rotortune.bench.table import ColumnMap
 
     return None if text is None else ColumnMap.parse(text)
@@ -113,21 +114,21 @@ def _print_fit(s: dict, rule: bool = False) -> None:
 # ---------------------------------------------------------------------------- bench fit
 @bench_app.command("fit")
 def bench_fit(
-    files: List[Path] = typer.Argument(..., help="Bench CSV files of one unit (one per battery "
+    files: list[Path] = typer.Argument(..., help="Bench CSV files of one unit (one per battery "
                                        "voltage or run)."),
-    kind: Optional[Kind] = typer.Option(None, help="single or coaxial; detected if omitted."),
-    orders: Optional[str] = typer.Option(None, help="Polynomial orders, e.g. 3,1 (single) or "
+    kind: Kind | None = typer.Option(None, help="single or coaxial; detected if omitted."),
+    orders: str | None = typer.Option(None, help="Polynomial orders, e.g. 3,1 (single) or "
                                          "3,3,1 (coaxial)."),
     family: Family = typer.Option(Family.auto, help="Model family; auto picks by held-out "
                                   "error for coaxial units."),
     rules: int = typer.Option(6, min=2, max=16, help="Fuzzy rules of the Takagi-Sugeno model."),
-    columns: Optional[str] = typer.Option(None, help="Column mapping for non-Tyto tables: "
+    columns: str | None = typer.Option(None, help="Column mapping for non-Tyto tables: "
                                           "'esc=PWM:us,thrust=F:kgf,voltage=V:V' or a YAML "
                                           "file."),
     pwm_range: str = typer.Option("1000,2000", help="ESC signal of duty 0 and 1, us."),
-    out_path: Optional[Path] = typer.Option(None, "--out", help="Model file to write "
+    out_path: Path | None = typer.Option(None, "--out", help="Model file to write "
                                             "[default: <first file>.model.json here]."),
-    report: Optional[Path] = typer.Option(None, help="Also draw the residual figure (PNG)."),
+    report: Path | None = typer.Option(None, help="Also draw the residual figure (PNG)."),
     seed: int = typer.Option(0, help="Seed of the Takagi-Sugeno start and CV folds."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON summary on stdout."),
 ) -> None:
@@ -162,10 +163,10 @@ def bench_fit(
 @bench_app.command("noise")
 def bench_noise(
     file: Path = typer.Argument(..., help="Bench or stand log with IMU columns."),
-    columns: Optional[str] = typer.Option(None, help="Column mapping for non-Tyto tables."),
-    out_path: Optional[Path] = typer.Option(None, "--out", help="Write the noise as YAML "
+    columns: str | None = typer.Option(None, help="Column mapping for non-Tyto tables."),
+    out_path: Path | None = typer.Option(None, "--out", help="Write the noise as YAML "
                                             "(with --vehicle: the updated vehicle file)."),
-    vehicle: Optional[str] = typer.Option(None, help="Vehicle file (or bundled name) to copy "
+    vehicle: str | None = typer.Option(None, help="Vehicle file (or bundled name) to copy "
                                           "to --out with its sensors.noise replaced."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON summary on stdout."),
 ) -> None:
@@ -194,7 +195,7 @@ def bench_noise(
 @bench_app.command("lag")
 def bench_lag(
     file: Path = typer.Argument(..., help="ESC step test sampled at 20 Hz or more."),
-    columns: Optional[str] = typer.Option(None, help="Column mapping for non-Tyto tables."),
+    columns: str | None = typer.Option(None, help="Column mapping for non-Tyto tables."),
     signal: str = typer.Option("auto", help="Response column: auto, rpm, rpm_optical or "
                                "thrust_n."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON summary on stdout."),
@@ -250,7 +251,7 @@ def vehicle_show(
 @log_app.command("info")
 def log_info(
     file: Path = typer.Argument(..., help="A PX4 .ulg, an ArduPilot .bin or a CSV log."),
-    columns: Optional[str] = typer.Option(None, help="Column mapping of a CSV log, e.g. "
+    columns: str | None = typer.Option(None, help="Column mapping of a CSV log, e.g. "
                                           "'time=Time (ms):ms,pitch_sp=Consigne Angle (°):deg,"
                                           "pitch=Position Angulaire X (°):deg'."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON summary on stdout."),
@@ -277,7 +278,7 @@ def log_info(
 
 
 # ---------------------------------------------------------------------------------- sim
-class Plant(str, Enum):
+class Plant(StrEnum):
     axis = "axis"
     stand = "stand"
     full = "full"
@@ -288,17 +289,17 @@ def sim(
     vehicle: str = typer.Argument(..., help="vehicle.yaml, or a bundled name: kruk, falcon-v5."),
     scenario: str = typer.Option(..., help="Builtin scenario (roll-step, pitch-doublet, "
                                  "yaw-step, climb-step, full-manoeuvre) or a scenario file."),
-    gains: Optional[Path] = typer.Option(None, help="Gains file (a 'controller:' section), "
+    gains: Path | None = typer.Option(None, help="Gains file (a 'controller:' section), "
                                          "or the gains a vehicle flew: a PX4/ArduPilot "
                                          ".params/.param file or a .ulg/.bin log; default "
                                          "the vehicle file's."),
-    plant: Optional[Plant] = typer.Option(None, help="Plant; default the scenario's, else axis."),
-    axis: Optional[str] = typer.Option(None, help="Axis of the axis plant: roll, pitch, yaw, "
+    plant: Plant | None = typer.Option(None, help="Plant; default the scenario's, else axis."),
+    axis: str | None = typer.Option(None, help="Axis of the axis plant: roll, pitch, yaw, "
                                        "vertical; default the scenario's."),
     seed: int = typer.Option(0, help="Noise seed."),
     noise: bool = typer.Option(True, help="Add the vehicle's sensor noise."),
     substeps: int = typer.Option(4, min=1, max=64, help="Physics sub-steps per control step."),
-    motor_lag: Optional[str] = typer.Option(None, help="Motor lag 'RISE,FALL' in seconds."),
+    motor_lag: str | None = typer.Option(None, help="Motor lag 'RISE,FALL' in seconds."),
     voltage: str = typer.Option("constant", help="Battery: constant, sag or linear."),
     out_dir: Path = typer.Option(Path("runs/sim"), "--out", help="Folder for trajectory.csv "
                                  "and trajectory.png."),
@@ -333,7 +334,7 @@ def sim(
 
 
 # --------------------------------------------------------------------------------- tune
-class StageChoice(str, Enum):
+class StageChoice(StrEnum):
     axis = "axis"
     stand = "stand"
     full = "full"
@@ -344,7 +345,7 @@ class StageChoice(str, Enum):
 def tune_cmd(
     vehicle: str = typer.Argument(..., help="vehicle.yaml, or a bundled name: kruk, falcon-v5."),
     stage: StageChoice = typer.Option(StageChoice.all, help="axis, stand, full or all."),
-    axis: Optional[List[str]] = typer.Option(None, help="Loops of the axis stage (repeat): "
+    axis: list[str] | None = typer.Option(None, help="Loops of the axis stage (repeat): "
                                              "roll, pitch, yaw, vertical; default all."),
     budget: int = typer.Option(8, min=0, max=200, help="Generations of the global search per "
                                "stage; 0 scores the starting gains only (manual tuning)."),
@@ -353,17 +354,17 @@ def tune_cmd(
                                "or nominal."),
     quantile: float = typer.Option(1.0, min=0.5, max=1.0, help="Score candidates by this "
                                    "quantile of their costs over the robust set (1: worst)."),
-    gains: Optional[Path] = typer.Option(None, help="Start from these gains (a 'controller:' "
+    gains: Path | None = typer.Option(None, help="Start from these gains (a 'controller:' "
                                          "file) instead of the vehicle file's."),
-    set_: Optional[List[str]] = typer.Option(None, "--set", help="Override a starting gain, "
+    set_: list[str] | None = typer.Option(None, "--set", help="Override a starting gain, "
                                              "e.g. --set roll.rate.p=0.12, or a firmware "
                                              "parameter, --set MC_ROLLRATE_P=0.12 (repeat)."),
-    structure: Optional[str] = typer.Option(None, help="Controller structure to tune in: "
+    structure: str | None = typer.Option(None, help="Controller structure to tune in: "
                                             "cascade, px4 or ardupilot [default: the vehicle "
                                             "file's]; px4/ardupilot give firmware parameters "
                                             "for rotortune export."),
     out_path: Path = typer.Option(Path("gains.yaml"), "--out", help="Gains file to write."),
-    report: Optional[Path] = typer.Option(None, help="Folder for the tuning report "
+    report: Path | None = typer.Option(None, help="Folder for the tuning report "
                                           "[default: <out>-report/]."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON summary on stdout."),
 ) -> None:
@@ -442,7 +443,7 @@ def demo(
 
 
 # --------------------------------------------------------------------------------- init
-class Source(str, Enum):
+class Source(StrEnum):
     kruk = "kruk"
     falcon_v5 = "falcon-v5"
     blank = "blank"
@@ -485,7 +486,7 @@ def init_cmd(
 def report_cmd(
     runs: Path = typer.Argument(..., help="Folder of runs, e.g. a 'rotortune demo --out DIR' "
                                 "folder or a project's runs/."),
-    out_path: Optional[Path] = typer.Option(None, "--out", help="HTML file to write "
+    out_path: Path | None = typer.Option(None, "--out", help="HTML file to write "
                                             "[default: RUNS/report.html]."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON summary on stdout."),
 ) -> None:
@@ -523,7 +524,7 @@ def report_cmd(
 
 
 # ------------------------------------------------------------------------------- export
-class FirmwareFormat(str, Enum):
+class FirmwareFormat(StrEnum):
     px4 = "px4"
     ardupilot = "ardupilot"
 
@@ -533,9 +534,9 @@ def export_cmd(
     gains: Path = typer.Argument(..., help="Gains file tuned in the px4 or ardupilot structure."),
     fmt: FirmwareFormat = typer.Option(..., "--format", help="px4 (QGroundControl .params) or "
                                        "ardupilot (.param)."),
-    vehicle: Optional[str] = typer.Option(None, help="Vehicle file or bundled name; default "
+    vehicle: str | None = typer.Option(None, help="Vehicle file or bundled name; default "
                                           "the gains file's provenance.vehicle."),
-    out_path: Optional[Path] = typer.Option(None, "--out", help="File to write [default: the "
+    out_path: Path | None = typer.Option(None, "--out", help="File to write [default: the "
                                             "gains file with .params / .param]."),
     clamp: bool = typer.Option(False, help="Clamp values outside the firmware's documented "
                                "ranges (with a warning) instead of refusing them."),
@@ -595,7 +596,7 @@ def params_cmd(
 
 
 # ------------------------------------------------------------------------------- verify
-class ReplayPlant(str, Enum):
+class ReplayPlant(StrEnum):
     stand = "stand"
     full = "full"
 
@@ -604,18 +605,18 @@ class ReplayPlant(str, Enum):
 def verify_cmd(
     vehicle: str = typer.Argument(..., help="vehicle.yaml, or a bundled name: kruk, falcon-v5."),
     log: Path = typer.Option(..., "--log", help="The recording: PX4 .ulg, ArduPilot .bin or CSV."),
-    gains: Optional[Path] = typer.Option(None, help="Gains file the vehicle flew (a "
+    gains: Path | None = typer.Option(None, help="Gains file the vehicle flew (a "
                                          "'controller:' section); default the log's "
                                          "parameters, else the vehicle file's."),
     plant: ReplayPlant = typer.Option(ReplayPlant.stand, help="Replay on the stand or the "
                                       "full plant."),
-    axis: Optional[str] = typer.Option(None, help="Axis to compare (roll, pitch, yaw, "
+    axis: str | None = typer.Option(None, help="Axis to compare (roll, pitch, yaw, "
                                        "vertical); default every replayed axis."),
-    window: Optional[str] = typer.Option(None, help="Part of the log, T0:T1 in seconds."),
-    calibrate: Optional[str] = typer.Option(None, help="Fit these to the log: "
+    window: str | None = typer.Option(None, help="Part of the log, T0:T1 in seconds."),
+    calibrate: str | None = typer.Option(None, help="Fit these to the log: "
                                             "noise,friction,inertia,lag; writes "
                                             "<vehicle>.calibrated.yaml beside the vehicle file."),
-    columns: Optional[str] = typer.Option(None, help="Column mapping of a CSV log."),
+    columns: str | None = typer.Option(None, help="Column mapping of a CSV log."),
     seed: int = typer.Option(0, help="Noise seed of the simulation."),
     out_dir: Path = typer.Option(Path("runs/verify"), "--out", help="Folder for "
                                  "comparison.csv, comparison.png and verify.json."),

@@ -11,13 +11,14 @@ Examples
 >>> class Battery(BaseModel):
 ...     model_config = ConfigDict(extra="forbid")
 ...     cells: int
->>> text = "battery:\n  celss: 6\n"
+>>> text = "battery:\\n  celss: 6\\n"
 >>> try:
 ...     validate(Battery, yaml.safe_load(text)["battery"], file="v.yaml",
 ...              root=yaml.compose(text), prefix=("battery",))
 ... except InputError as exc:
 ...     print(exc)
-v.yaml, line 2, field battery.celss: unknown field (check its spelling against docs/file-formats.md)
+v.yaml:2, field 'battery.celss': unknown field (check its spelling against
+docs/file-formats.md)
 """
 from __future__ import annotations
 

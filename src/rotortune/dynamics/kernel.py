@@ -38,6 +38,10 @@ R_ALT = 3       # the reference's altitude column [m, up]
 # full-plant state [qw, qx, qy, qz, p, q, r, z, vz] (NED z and vz)
 S_QW, S_QX, S_QY, S_QZ, S_P, S_Z, S_VZ = 0, 1, 2, 3, 4, 7, 8
 N_STATE = 9
+# the stand vector: on (1) or not, axis (0 roll, 1 pitch), weight m g [N], the centre of mass
+# from the pivot (x, y, z) [m], bearing friction: viscous [N m s/rad], Coulomb [N m]
+ST_ON, ST_AXIS, ST_MG, ST_CX, ST_CY, ST_CZ, ST_VISCOUS, ST_COULOMB = range(8)
+N_STAND = 8
 L_YAW, L_VERTICAL = 2, 3  # loops: roll, pitch, yaw (angle + rate), vertical
 VOLTAGE_CONSTANT = VOLTAGE_MODES["constant"]
 VOLTAGE_SAG = VOLTAGE_MODES["sag"]
@@ -128,39 +132,24 @@ def vertical_step(z, vz, acc, h):
     return z + (h * vz + 0.5 * h * h * acc), vz + h * acc
 
 
-@njit(**_INLINE)
-def axis_derivative(angle, rate, moment, inertia_axis, stand, stand_axis, mg, cx, cy, cz,
-                    viscous, coulomb):
-    """d/dt of (angle, rate) of a one-degree-of-freedom plant.
+@njit(cache=True, fastmath=_FAST, error_model="numpy", inline="always")
+def axis_derivative(s, moment_axis, inertia_axis, stand, ds):
+    """d/dt of [angle, rate] of a one-degree-of-freedom plant into `ds`.
 
-    On the stand (`stand` True; `stand_axis` 0 roll, 1 pitch) the pivot adds the gravity
-    torque of the centre of mass at (cx, cy, cz) from it (weight `mg`) and the bearing's
-    viscous and Coulomb friction.
+    `stand` (N_STAND,): the rotary stand's pivot gravity torque and bearing friction, by the
+    `ST_*` offsets (ST_ON 0: no stand).
     """
-    tau = moment
-    if stand:
-        if stand_axis == 0:   # roll: gravity in body (0, g sin, g cos)
-            tau += cy * mg * np.cos(angle) - cz * mg * np.sin(angle)
-        else:                 # pitch: gravity in body (-g sin, 0, g cos)
-            tau += cz * (-mg * np.sin(angle)) - cx * mg * np.cos(angle)
-        tau -= viscous * rate + coulomb * np.tanh(rate / 0.01)
-    return rate, tau / inertia_axis
-
-
-@njit(**_INLINE)
-def axis_rk4(angle, rate, moment, h, inertia_axis, stand, stand_axis, mg, cx, cy, cz, viscous,
-             coulomb):
-    """(angle, rate) of a one-degree-of-freedom plant after one RK4 sub-step `h`."""
-    a1, w1 = axis_derivative(angle, rate, moment, inertia_axis, stand, stand_axis, mg, cx, cy,
-                             cz, viscous, coulomb)
-    a2, w2 = axis_derivative(angle + 0.5 * h * a1, rate + 0.5 * h * w1, moment, inertia_axis,
-                             stand, stand_axis, mg, cx, cy, cz, viscous, coulomb)
-    a3, w3 = axis_derivative(angle + 0.5 * h * a2, rate + 0.5 * h * w2, moment, inertia_axis,
-                             stand, stand_axis, mg, cx, cy, cz, viscous, coulomb)
-    a4, w4 = axis_derivative(angle + h * a3, rate + h * w3, moment, inertia_axis, stand,
-                             stand_axis, mg, cx, cy, cz, viscous, coulomb)
-    return (angle + h / 6.0 * (a1 + 2.0 * a2 + 2.0 * a3 + a4),
-            rate + h / 6.0 * (w1 + 2.0 * w2 + 2.0 * w3 + w4))
+    th, w = s[0], s[1]
+    tau = moment_axis
+    if stand[ST_ON] > 0.0:
+        mg, cx, cy, cz = stand[ST_MG], stand[ST_CX], stand[ST_CY], stand[ST_CZ]
+        if stand[ST_AXIS] == 0.0:   # roll: gravity in body (0, g sin, g cos)
+            tau += cy * mg * np.cos(th) - cz * mg * np.sin(th)
+        else:                       # pitch: gravity in body (-g sin, 0, g cos)
+            tau += cz * (-mg * np.sin(th)) - cx * mg * np.cos(th)
+        tau -= stand[ST_VISCOUS] * w + stand[ST_COULOMB] * np.tanh(w / 0.01)
+    ds[0] = w
+    ds[1] = tau / inertia_axis
 
 
 # ------------------------------------------------------------------ filters and laws
@@ -187,8 +176,8 @@ def _alpha(dt, cutoff_hz):
 
 
 @njit(**_INLINE)
-def low_pass(y, x, alpha):
-    """The first-order low-pass' output after input `x`: y + alpha (x - y)."""
+def low_pass(y, alpha, x):
+    """The first-order low-pass' output `y` moved a fraction `alpha` towards input `x`."""
     return y + alpha * (x - y)
 
 
@@ -212,8 +201,9 @@ def butterworth2(dt, cutoff_hz, c):
 
 
 @njit(**_INLINE)
-def butterworth2_step(x, z1, z2, b0, b1, b2, a1, a2):
-    """(output, z1, z2) of LowPassFilter2p (direct form II) after input `x`."""
+def butterworth2_step(x, z1, a1, z2, a2, b0, b1, b2):
+    """(output, z1, z2) of LowPassFilter2p (direct form II) after input `x`; the delay
+    elements z1, z2 with their feedback coefficients a1, a2, then the feed-forward ones."""
     d0 = x - z1 * a1 - z2 * a2
     return d0 * b0 + z1 * b1 + z2 * b2, d0, z1
 
@@ -251,17 +241,6 @@ def px4_angle_law(p, weight, error):
 
 
 @njit(**_INLINE)
-def angle_law(structure, error, p, acc_limit, yaw_weight, dt):
-    """The rate setpoint of an angle loop from its error, one axis at a time: ArduPilot's
-    sqrt controller, PX4's law, or the cascade's P."""
-    if structure == STRUCTURE_ARDUPILOT:
-        return sqrt_controller(error, p, acc_limit, dt)
-    if structure == STRUCTURE_PX4:
-        return px4_angle_law(p, yaw_weight, error)
-    return p * error
-
-
-@njit(**_INLINE)
 def integrate(integ, i, err, dt, limit):
     """The forward-Euler integrator after one period, within +-limit."""
     return clamp(integ + i * err * dt, -limit, limit)
@@ -269,70 +248,36 @@ def integrate(integ, i, err, dt, limit):
 
 @njit(**_INLINE)
 def pid_output(p, err, integ, d, dterm, ff, sp):
-    """The PID's output: P on the error, the integral, D on its filtered derivative term and
-    feed-forward of the setpoint."""
+    """The PID's output: P on the error, the integral, D times its (filtered) derivative
+    term, feed-forward of the setpoint."""
     return p * err + integ + d * dterm + ff * sp
 
 
 @njit(**_INLINE)
-def cascade_pid(sp, y, prev_y, integ, dfilt, p, i, d, ff, i_limit, alpha_d, dt):
-    """One period of the cascade's PID (D on the measurement, first-order filtered):
-    (output, integral, filtered derivative)."""
-    err = sp - y
-    rate_dot = -(y - prev_y) / dt
-    integ = integrate(integ, i, err, dt, i_limit)
-    dfilt = low_pass(dfilt, rate_dot, alpha_d)
-    return pid_output(p, err, integ, d, dfilt, ff, sp), integ, dfilt
-
-
-@njit(**_INLINE)
-def px4_integrator(integ, err, i, i_limit, limited, attitude_loop, dt):
-    """PX4 RateControl's integrator after the output: no integration further into an output
-    at its limit (`limited` +1 / -1), on the attitude loops fading at large errors."""
-    factor = 1.0
+def px4_integrator_input(err, limited, attitude_loop):
+    """(error, factor) PX4 RateControl integrates: nothing further into an output at its
+    limit (`limited` +1 / -1; the collective's in NED), on the attitude loops fading at large
+    errors."""
     if attitude_loop:
         if limited > 0.0:
             err = min(err, 0.0)
         elif limited < 0.0:
             err = max(err, 0.0)
-        factor = max(0.0, 1.0 - (err / _I_FACTOR_RATE) ** 2)
-    elif limited * err > 0.0:  # NED: collective at a limit
+        return err, max(0.0, 1.0 - (err / _I_FACTOR_RATE) ** 2)
+    if limited * err > 0.0:
         err = 0.0
-    return integrate(integ, factor * i, err, dt, i_limit)
+    return err, 1.0
 
 
 @njit(**_INLINE)
-def px4_rate_pid(sp, y, prev_y, integ, z1, z2, b0, b1, b2, a1, a2, p, i, d, ff, i_limit,
-                 limited, attitude_loop, dt):
-    """One period of PX4's RateControl (D on the measurement through LowPassFilter2p, the
-    output before the integrator): (output, integral, D filter's z1, z2)."""
-    err = sp - y
-    rate_dot = -(y - prev_y) / dt
-    dterm, z1, z2 = butterworth2_step(rate_dot, z1, z2, b0, b1, b2, a1, a2)
-    u = pid_output(p, err, integ, d, dterm, ff, sp)
-    return u, px4_integrator(integ, err, i, i_limit, limited, attitude_loop, dt), z1, z2
-
-
-@njit(**_INLINE)
-def ac_pid(sp, y, first, target, err_f, dfilt, integ, p, i, d, ff, i_limit, limited, alpha_t,
-           alpha_e, alpha_d, dt):
-    """One period of ArduPilot's AC_PID (filtered target and error, D on the error, the
-    integrator held while the output is limited unless it unwinds): (output, target, error,
-    filtered derivative, integral)."""
-    if first:
-        target = sp
-        err_f = sp - y
-        dfilt = 0.0
-    else:
-        last_err = err_f
-        target = low_pass(target, sp, alpha_t)
-        err_f = low_pass(err_f, target - y, alpha_e)
-        dfilt = low_pass(dfilt, (err_f - last_err) / dt, alpha_d)
+def ac_pid_integrator(i, limited, integ, err, i_limit, dt):
+    """AC_PID's integral: off without an I gain, held while the output is limited unless it
+    unwinds."""
     if i == 0.0:
-        integ = 0.0
-    elif limited == 0.0 or integ * err_f < 0.0:
-        integ = integrate(integ, i, err_f, dt, i_limit)
-    return pid_output(p, err_f, integ, d, dfilt, ff, target), target, err_f, dfilt, integ
+        return 0.0
+    if limited == 0.0 or integ * err < 0.0:
+        return integrate(integ, i, err, dt, i_limit)
+    return integ
 
 
 # ------------------------------------------------------------------ output paths
@@ -512,7 +457,7 @@ def run(plant_arrays, gains, options, reference, noise, noise_sd, state0, duty_i
         active[axis] = True
     # stand geometry: moments about the pivot, the centre of mass seen from it
     arm = pa.unit_arm.copy()
-    mg = cx = cy = cz = viscous = coulomb = 0.0
+    stand = np.zeros(N_STAND)
     inertia_axis = 1.0
     if on_stand:
         piv = options[O_PIVOT_X:O_PIVOT_X + 3]
@@ -520,9 +465,11 @@ def run(plant_arrays, gains, options, reference, noise, noise_sd, state0, duty_i
             arm[j, 0] -= piv[0]
             arm[j, 1] -= piv[1]
             arm[j, 2] -= piv[2]
-        mg = mass * G0
-        cx, cy, cz = -piv[0], -piv[1], -piv[2]
-        viscous, coulomb = options[O_VISCOUS], options[O_COULOMB]
+        stand[ST_ON] = 1.0
+        stand[ST_AXIS] = float(axis)
+        stand[ST_MG] = mass * G0
+        stand[ST_CX], stand[ST_CY], stand[ST_CZ] = -piv[0], -piv[1], -piv[2]
+        stand[ST_VISCOUS], stand[ST_COULOMB] = options[O_VISCOUS], options[O_COULOMB]
         perp = piv[1] ** 2 + piv[2] ** 2 if axis == 0 else piv[0] ** 2 + piv[2] ** 2
         inertia_axis = inertia[axis, axis] + options[O_STAND_I] + mass * perp
     elif one_axis:
@@ -530,10 +477,10 @@ def run(plant_arrays, gains, options, reference, noise, noise_sd, state0, duty_i
     # state
     s = state0.copy()
     euler0 = quat_to_euler(s[S_QW], s[S_QX], s[S_QY], s[S_QZ])
-    angle = rate = 0.0  # a one-axis plant's
+    a1 = np.zeros(2)  # a one-axis plant's angle and rate
     if one_axis:
-        angle = euler0[axis]
-        rate = s[S_P + axis]
+        a1[0] = euler0[axis]
+        a1[1] = s[S_P + axis]
     # controller state, per loop
     integ = np.zeros(4)
     saved_integ = np.zeros(4)
@@ -551,7 +498,8 @@ def run(plant_arrays, gains, options, reference, noise, noise_sd, state0, duty_i
     alpha_g = _alpha(dt, gyro_hz)
     # the firmwares low-pass the gyro with a second-order Butterworth (LowPassFilter2p)
     gyro_biquad = firmware and gyro_hz > 0.0
-    gb0, gb1, gb2, ga1, ga2 = butterworth2_coefficients(dt, gyro_hz)
+    gc = np.zeros(5)
+    butterworth2(dt, gyro_hz, gc)
     gyro = np.zeros(3)
     g1 = np.zeros(3)
     g2 = np.zeros(3)
@@ -616,6 +564,11 @@ def run(plant_arrays, gains, options, reference, noise, noise_sd, state0, duty_i
     k3 = np.zeros(N_STATE)
     k4 = np.zeros(N_STATE)
     tmp = np.zeros(N_STATE)
+    b1 = np.zeros(2)
+    b2 = np.zeros(2)
+    b3 = np.zeros(2)
+    b4 = np.zeros(2)
+    btmp = np.zeros(2)
     effort = 0.0
     cmd_noise = 0.0
     sat_steps = 0
@@ -626,8 +579,8 @@ def run(plant_arrays, gains, options, reference, noise, noise_sd, state0, duty_i
         # ---------------------------------------------------------------- true outputs
         if one_axis:
             true[:] = 0.0
-            true[axis] = angle
-            true[C_RATE + axis] = rate
+            true[axis] = a1[0]
+            true[C_RATE + axis] = a1[1]
         else:
             if k == 0:
                 euler = quat_to_euler(s[S_QW], s[S_QX], s[S_QY], s[S_QZ])
@@ -643,11 +596,11 @@ def run(plant_arrays, gains, options, reference, noise, noise_sd, state0, duty_i
             x = meas[C_RATE + c]
             if gyro_biquad:  # PX4/ArduPilot LowPassFilter2p, reset to the first sample
                 if first:
-                    g1[c] = g2[c] = butterworth2_reset(x, gb0, gb1, gb2)
-                gyro[c], g1[c], g2[c] = butterworth2_step(x, g1[c], g2[c], gb0, gb1, gb2, ga1,
-                                                          ga2)
+                    g1[c] = g2[c] = butterworth2_reset(x, gc[0], gc[1], gc[2])
+                gyro[c], g1[c], g2[c] = butterworth2_step(x, g1[c], gc[3], g2[c], gc[4], gc[0],
+                                                          gc[1], gc[2])
             else:
-                gyro[c] = x if first else low_pass(gyro[c], x, alpha_g)
+                gyro[c] = x if first else low_pass(gyro[c], alpha_g, x)
             meas[C_RATE + c] = gyro[c]
         acc_meas = acc_up + noise_sd[C_ACC] * noise[k, C_ACC]
         # the values the controller uses (copied: an aliased array is reference-counted)
@@ -666,6 +619,8 @@ def run(plant_arrays, gains, options, reference, noise, noise_sd, state0, duty_i
             else:
                 att[0], att[1], att[2] = attitude.ardupilot_attitude_error(
                     qm[0], qm[1], qm[2], qm[3], qd[0], qd[1], qd[2], qd[3], ap_yaw_limit)
+        # (under reassoc the order of the loads decides the rounding: the helpers' arguments
+        # are loaded in the order the expressions always read them)
         for lp in range(4):
             demand[lp] = 0.0
             if not active[lp]:
@@ -674,16 +629,21 @@ def run(plant_arrays, gains, options, reference, noise, noise_sd, state0, duty_i
             if lp < L_VERTICAL:  # angle -> rate
                 if inner_only:
                     sp = reference[k, lp]
-                elif quaternion_attitude and structure == STRUCTURE_PX4:
-                    sp = att[lp]
                 else:
                     e_angle = _wrap(reference[k, lp] - use[lp])
-                    if quaternion_attitude:
-                        e_angle = att[lp]
-                    elif structure == STRUCTURE_ARDUPILOT and lp == L_YAW and ap_yaw_limit > 0.0:
-                        e_angle = clamp(e_angle, -ap_yaw_limit, ap_yaw_limit)
-                    sp = angle_law(structure, e_angle, gains[b + G_OUTER], acc_lim[lp],
-                                   yaw_w if lp == L_YAW else 1.0, dt)
+                    if structure == STRUCTURE_ARDUPILOT:
+                        if quaternion_attitude:
+                            e_angle = att[lp]
+                        elif lp == L_YAW and ap_yaw_limit > 0.0:
+                            e_angle = clamp(e_angle, -ap_yaw_limit, ap_yaw_limit)
+                        sp = sqrt_controller(e_angle, gains[b + G_OUTER], acc_lim[lp], dt)
+                    elif quaternion_attitude:
+                        sp = att[lp]
+                    elif structure == STRUCTURE_PX4:
+                        sp = px4_angle_law(gains[b + G_OUTER], yaw_w if lp == L_YAW else 1.0,
+                                           e_angle)
+                    else:
+                        sp = gains[b + G_OUTER] * e_angle
                 sp = clamp(sp, -rate_lim[lp], rate_lim[lp])
                 y = use[C_RATE + lp]
             else:                # altitude -> vertical speed (NED)
@@ -696,24 +656,40 @@ def run(plant_arrays, gains, options, reference, noise, noise_sd, state0, duty_i
                 if structure == STRUCTURE_ARDUPILOT:  # velocity P -> acceleration target, up
                     sp = gains[b + G_MID] * (y - sp)
                     y = acc_meas
+            ilim = gains[b + G_ILIM]
             if first:
                 prev_y[lp] = y
-            if structure == STRUCTURE_ARDUPILOT:
-                u, target[lp], err_f[lp], dfilt[lp], integ[lp] = ac_pid(
-                    sp, y, first, target[lp], err_f[lp], dfilt[lp], integ[lp], gains[b + G_P],
-                    gains[b + G_I], gains[b + G_D], gains[b + G_FF], gains[b + G_ILIM],
-                    limited[lp], alpha_t[lp], alpha_e[lp], alpha_d[lp], dt)
-            elif structure == STRUCTURE_PX4:
-                u, integ[lp], bq1[lp], bq2[lp] = px4_rate_pid(
-                    sp, y, prev_y[lp], integ[lp], bq1[lp], bq2[lp], biquad[lp, 0],
-                    biquad[lp, 1], biquad[lp, 2], biquad[lp, 3], biquad[lp, 4], gains[b + G_P],
-                    gains[b + G_I], gains[b + G_D], gains[b + G_FF], gains[b + G_ILIM],
-                    limited[lp], lp < L_VERTICAL, dt)
-            else:
-                u, integ[lp], dfilt[lp] = cascade_pid(
-                    sp, y, prev_y[lp], integ[lp], dfilt[lp], gains[b + G_P], gains[b + G_I],
-                    gains[b + G_D], gains[b + G_FF], gains[b + G_ILIM], alpha_d[lp], dt)
-            prev_y[lp] = y
+            if structure == STRUCTURE_ARDUPILOT:  # AC_PID: filtered target and error, D on it
+                if first:
+                    target[lp] = sp
+                    err_f[lp] = sp - y
+                    dfilt[lp] = 0.0
+                else:
+                    last_err = err_f[lp]
+                    target[lp] = low_pass(target[lp], alpha_t[lp], sp)
+                    err_f[lp] = low_pass(err_f[lp], alpha_e[lp], target[lp] - y)
+                    dfilt[lp] = low_pass(dfilt[lp], alpha_d[lp], (err_f[lp] - last_err) / dt)
+                e = err_f[lp]
+                integ[lp] = ac_pid_integrator(gains[b + G_I], limited[lp], integ[lp], e, ilim, dt)
+                u = pid_output(gains[b + G_P], e, integ[lp], gains[b + G_D], dfilt[lp],
+                               gains[b + G_FF], target[lp])
+            else:                # D on the measurement
+                err = sp - y
+                rate_dot = -(y - prev_y[lp]) / dt
+                prev_y[lp] = y
+                if structure == STRUCTURE_PX4:  # RateControl: output first, then the integrator
+                    dterm, bq1[lp], bq2[lp] = butterworth2_step(
+                        rate_dot, bq1[lp], biquad[lp, 3], bq2[lp], biquad[lp, 4], biquad[lp, 0],
+                        biquad[lp, 1], biquad[lp, 2])
+                    u = pid_output(gains[b + G_P], err, integ[lp], gains[b + G_D], dterm,
+                                   gains[b + G_FF], sp)
+                    err, factor = px4_integrator_input(err, limited[lp], lp < L_VERTICAL)
+                    integ[lp] = integrate(integ[lp], factor * gains[b + G_I], err, dt, ilim)
+                else:
+                    integ[lp] = integrate(integ[lp], gains[b + G_I], err, dt, ilim)
+                    dfilt[lp] = low_pass(dfilt[lp], alpha_d[lp], rate_dot)
+                    u = pid_output(gains[b + G_P], err, integ[lp], gains[b + G_D], dfilt[lp],
+                                   gains[b + G_FF], sp)
             demand[lp] = clamp(u, -gains[b + G_OLIM], gains[b + G_OLIM])
         first = False
         tilt = np.cos(use[C_ROLL]) * np.cos(use[C_PITCH]) if full else 1.0
@@ -824,10 +800,19 @@ def run(plant_arrays, gains, options, reference, noise, noise_sd, state0, duty_i
                     for i in range(4):
                         s[i] *= nq
             elif plant == PLANT_VERTICAL:
-                s[S_Z], s[S_VZ] = vertical_step(s[S_Z], s[S_VZ], G0 + force[2] / mass, h)
+                acc = G0 + force[2] / mass
+                s[S_Z], s[S_VZ] = vertical_step(s[S_Z], s[S_VZ], acc, h)
             else:
-                angle, rate = axis_rk4(angle, rate, moment[axis], h, inertia_axis, on_stand,
-                                       axis, mg, cx, cy, cz, viscous, coulomb)
+                mom = moment[axis]
+                axis_derivative(a1, mom, inertia_axis, stand, b1)
+                btmp[0], btmp[1] = a1[0] + 0.5 * h * b1[0], a1[1] + 0.5 * h * b1[1]
+                axis_derivative(btmp, mom, inertia_axis, stand, b2)
+                btmp[0], btmp[1] = a1[0] + 0.5 * h * b2[0], a1[1] + 0.5 * h * b2[1]
+                axis_derivative(btmp, mom, inertia_axis, stand, b3)
+                btmp[0], btmp[1] = a1[0] + h * b3[0], a1[1] + h * b3[1]
+                axis_derivative(btmp, mom, inertia_axis, stand, b4)
+                a1[0] += h / 6.0 * (b1[0] + 2.0 * b2[0] + 2.0 * b3[0] + b4[0])
+                a1[1] += h / 6.0 * (b1[1] + 2.0 * b2[1] + 2.0 * b3[1] + b4[1])
         # accelerometer (vertical, up) for the next step's ArduPilot acceleration loop
         if full:
             acc_up = vertical_accel_up(s[S_QW], s[S_QX], s[S_QY], s[S_QZ], force[0], force[1],
@@ -836,7 +821,7 @@ def run(plant_arrays, gains, options, reference, noise, noise_sd, state0, duty_i
             acc_up = -(G0 + force[2] / mass)
         # -------------------------------------------------------------- divergence
         if one_axis:
-            bad = axis_diverged(angle, rate, axis == L_YAW, options[O_ANGLE_LIM],
+            bad = axis_diverged(a1[0], a1[1], axis == L_YAW, options[O_ANGLE_LIM],
                                 options[O_RATE_LIM])
         else:
             # also the next step's true attitude (the vertical plant stays level)
@@ -848,10 +833,10 @@ def run(plant_arrays, gains, options, reference, noise, noise_sd, state0, duty_i
             steps = k + 1
             break
     if one_axis:  # the axis' angle back into the quaternion, the other angles as they were
-        e = (angle if axis == 0 else euler0[0], angle if axis == 1 else euler0[1],
-             angle if axis == 2 else euler0[2])
+        e = (a1[0] if axis == 0 else euler0[0], a1[0] if axis == 1 else euler0[1],
+             a1[0] if axis == 2 else euler0[2])
         s[S_QW], s[S_QX], s[S_QY], s[S_QZ] = attitude.euler_quaternion(e[0], e[1], e[2])
-        s[S_P + axis] = rate
+        s[S_P + axis] = a1[1]
     return steps, stable, effort, cmd_noise, sat_steps, s
 
 

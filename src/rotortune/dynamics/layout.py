@@ -6,7 +6,7 @@ limits, the stand, plant variations); the gains vector's layout is `rotortune.co
 Examples
 --------
 >>> N_OPTIONS, PLANTS["full"] == PLANT_FULL
-(27, True)
+(26, True)
 """
 from __future__ import annotations
 

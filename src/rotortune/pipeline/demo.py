@@ -108,8 +108,15 @@ def run_demo(vehicle: str = "kruk", out_dir: str | Path = "rotortune-demo",
     >>> result.summary["full_manoeuvre_ise"]["stable"]  # doctest: +SKIP
     [True, True]
     """
+    from rotortune.airframe.vehicle import BUNDLED
+
+    if vehicle not in BUNDLED:
+        raise InputError(f"no bundled vehicle '{vehicle}' (bundled: {', '.join(BUNDLED)})",
+                         field="--vehicle")
+    if firmware not in FIRMWARES:
+        raise InputError("expected px4 or ardupilot", field="--firmware")
     from rotortune.airframe.effectiveness import summarize
-    from rotortune.airframe.vehicle import BUNDLED, Controller, load_vehicle
+    from rotortune.airframe.vehicle import Controller, load_vehicle
     from rotortune.bench.lag import fit_motor_lag
     from rotortune.bench.noise import estimate_noise, write_noise_yaml
     from rotortune.bench.table import read_bench_file
@@ -119,15 +126,11 @@ def run_demo(vehicle: str = "kruk", out_dir: str | Path = "rotortune-demo",
     from rotortune.pipeline.reference import reference_folder, reference_spec, stand_log_path
     from rotortune.report.html import collect, render
     from rotortune.sim.run import simulate
-    from rotortune.tuning.output import summary as tune_summary, write_gains, write_report
+    from rotortune.tuning.output import summary as tune_summary
+    from rotortune.tuning.output import write_gains, write_report
     from rotortune.tuning.procedure import tune
     from rotortune.verify.session import verify
 
-    if vehicle not in BUNDLED:
-        raise InputError(f"no bundled vehicle '{vehicle}' (bundled: {', '.join(BUNDLED)})",
-                         field="--vehicle")
-    if firmware not in FIRMWARES:
-        raise InputError("expected px4 or ardupilot", field="--firmware")
     progress = progress or quiet
     out_dir = Path(out_dir)
     src = reference_folder(vehicle)

@@ -4,7 +4,7 @@ The library never prints; the command line passes a callback that writes to stde
 """
 from __future__ import annotations
 
-from typing import Callable
+from collections.abc import Callable
 
 #: ``progress(step, total, message)``: step `step` of `total` starts (or reports again)
 Progress = Callable[[int, int, str], None]

@@ -6,6 +6,23 @@ fits the unit models from them, exactly as a user's data would be, and records a
 of a "true" vehicle that differs from the nominal one (other friction, inertia, lag and
 noise; ``logs/README.md`` says so) for the demo to verify and calibrate against. Run
 ``python -m rotortune.pipeline.reference kruk`` to regenerate a folder.
+
+Examples
+--------
+>>> spec = reference_spec("kruk")
+>>> list(spec["units"]), bench_files(spec, "coaxial")
+(['single', 'coaxial'], ['coaxial_25.2v.csv', 'coaxial_23.1v.csv', 'coaxial_21.0v.csv'])
+>>> [m.kv_rpm_per_v for m in unit_motors(spec, "coaxial")]  # upper, lower
+[400, 400]
+>>> sorted(p.name for p in (reference_folder("kruk") / "bench").glob("*.csv"))[:3]
+['coaxial_21.0v.csv', 'coaxial_23.1v.csv', 'coaxial_25.2v.csv']
+>>> path, columns = stand_log_path("kruk")
+>>> path.name, columns.split(",")[:2]
+('stand-pitch.csv', ['time=time_s:s', 'pitch_sp=pitch_sp_deg:deg'])
+>>> from rotortune.logs import read_log
+>>> log = read_log(path, columns)
+>>> log.axes(), round(log.duration_s, 2)
+({'pitch': ('pitch_sp_rad', 'pitch_rad')}, 8.0)
 """
 from __future__ import annotations
 

@@ -5,8 +5,8 @@ the summary is what ``rotortune tune --json`` prints.
 """
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
 from rotortune.core.errors import InputError
 from rotortune.pipeline.progress import Progress, quiet

@@ -5,8 +5,8 @@ The folder gets ``comparison.csv``, ``comparison.png``, ``verify.json`` and ``ru
 """
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
 
 def verify_to_folder(vehicle: str | Path, log: str | Path, *, out: str | Path = "runs/verify",

@@ -16,6 +16,27 @@ Packed layout (indices into the array)::
                  of (o_upper+1)(o_lower+1)(o_voltage+1) values in C order
     Takagi-Sugeno: 11 rules R, 12 v_ref, then centres (R*2), inverse widths 1/s (R*2),
                  then three consequent blocks of R*4 values
+
+Examples
+--------
+>>> from rotortune.pipeline.reference import reference_folder
+>>> from rotortune.propulsion.model_file import load_model
+>>> models = reference_folder("kruk") / "models"
+>>> single, coax = load_model(models / "single.json"), load_model(models / "coaxial.json")
+>>> p = pack(single)  # polynomial, one motor, orders (3, 0, 1)
+>>> p.shape, p[:2], int(p[HEADER]), int(p[HEADER + 2])
+((38,), array([0., 1.]), 3, 1)
+>>> t, q, c = unit_forces(p, 0.6, 0.0, 23.1)
+>>> round(t, 4), round(float(single.thrust(0.6, 23.1)[0]), 4)  # compiled, numpy reference
+(7.0366, 7.0366)
+>>> round(duty_for_thrust_path(p, t, 23.1, 1.0, 0.0), 6)
+0.6
+>>> pc = pack(coax)
+>>> x = np.array([[0.6, 0.4, 23.1], [1.0, 1.0, 25.2]])
+>>> evaluate_many(pc, x, THRUST).round(4), coax.evaluate(x).round(4)
+(array([ 9.2672, 42.0013]), array([ 9.2672, 42.0013]))
+>>> duty_for_thrust_many(pc, np.array([10.0, 20.0]), np.array([23.1, 23.1])).round(4)
+array([0.5354, 0.7456])
 """
 from __future__ import annotations
 

@@ -20,7 +20,22 @@ _UNIT = {"thrust_n": "N", "torque_nm": "N·m", "current_a": "A"}
 
 
 def residual_figure(model: UnitModel, data: BenchData, path: str | Path) -> Path:
-    """Draw the fit of every output and its residuals; save as PNG at `path`."""
+    """Draw the fit of every output and its residuals; save as PNG at `path`.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from rotortune.bench.data import load_bench
+    >>> from rotortune.pipeline.reference import reference_folder
+    >>> from rotortune.propulsion.model_file import load_model
+    >>> folder = reference_folder("kruk")
+    >>> data = load_bench(sorted((folder / "bench").glob("single_*.csv")))
+    >>> model = load_model(folder / "models" / "single.json")
+    >>> with tempfile.TemporaryDirectory() as tmp:
+    ...     png = residual_figure(model, data, Path(tmp) / "single.png")
+    ...     print(png.name, png.read_bytes()[1:4])
+    single.png b'PNG'
+    """
     outputs = [k for k in data.outputs() if k in model.outputs]
     fig = new_figure((4.6 * len(outputs), 6.4))
     axes = fig.subplots(2, len(outputs), sharex="col" if data.kind == "single" else False,

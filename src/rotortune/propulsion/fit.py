@@ -121,6 +121,26 @@ def fit_unit(
     -------
     UnitModel
         With ``model.report`` holding the fit report.
+
+    Examples
+    --------
+    >>> from rotortune.bench.data import load_bench
+    >>> from rotortune.pipeline.reference import reference_folder
+    >>> bench = reference_folder("kruk") / "bench"
+    >>> model = fit_unit(load_bench(sorted(bench.glob("single_*.csv"))))
+    >>> r = model.report
+    >>> model.family, model.orders, r["validation"], r["voltages_v"]
+    ('polynomial', (3, 1), 'leave-one-voltage-level-out', [20.958, 23.058, 25.153])
+    >>> thrust = r["thrust"]
+    >>> round(thrust["rmse_n"], 4), round(thrust["r2"], 5), round(thrust["lovo_rmse_n"], 4)
+    (0.0546, 0.99993, 0.1272)
+
+    One battery voltage cannot identify a voltage term; the order is lowered, and noted:
+
+    >>> notes = []
+    >>> fit_polynomial(load_bench(bench / "single_25.2v.csv"), notes=notes).orders, notes
+    ((3, 0), ['data spans 1 voltage level(s) (25.15 V): voltage order 1 cannot be identified,
+    fitted order 0'])
     """
     if family == "takagi-sugeno" and data.kind != "coaxial":
         raise InputError("the Takagi-Sugeno model is for coaxial units", field="family")

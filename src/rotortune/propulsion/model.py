@@ -4,6 +4,25 @@ A unit model maps the duty of its motor(s) and the supply voltage to thrust (N),
 torque (N·m) and current (A). The concrete families are `PolynomialModel` and
 `TakagiSugenoModel`; both are plain arrays underneath so they can be saved exactly and packed
 for the compiled simulation kernels.
+
+Examples
+--------
+>>> from rotortune.pipeline.reference import reference_folder
+>>> from rotortune.propulsion.model_file import load_model
+>>> coax = load_model(reference_folder("kruk") / "models" / "coaxial.json")
+>>> coax.kind, coax.family, coax.n_motors, coax.inputs
+('coaxial', 'takagi-sugeno', 2, ('duty_upper', 'duty_lower', 'voltage_v'))
+>>> coax.outputs, coax.validity.upper
+(('thrust_n', 'torque_nm', 'current_a'), (1.0, 1.0, 25.2067))
+>>> coax.thrust([[1.0, 1.0], [0.5, 0.5]], 25.2).round(2)
+array([42.  , 10.16])
+>>> x = [0.6, 0.4]
+>>> round(float(coax.torque(x, 23.1)[0]), 4), round(float(coax.current(x, 23.1)[0]), 2)
+(0.0825, 5.09)
+>>> coax.extrapolated([[0.5, 0.5], [0.5, 0.5]], [25.2, 30.0])  # 30 V: beyond the bench
+array([False,  True])
+>>> path_direction(0.5), path_direction(2.0)
+((1.0, 0.5), (0.5, 1.0))
 """
 from __future__ import annotations
 

@@ -2,6 +2,26 @@
 
 Floats are written with Python's shortest round-trip representation, so a model saved and
 loaded again evaluates bit for bit the same.
+
+Examples
+--------
+>>> import tempfile
+>>> from rotortune.pipeline.reference import reference_folder
+>>> single = load_model(reference_folder("kruk") / "models" / "single.json")
+>>> single.family, single.orders, model_to_dict(single)["inputs"]
+('polynomial', (3, 1), ['duty', 'voltage_v'])
+>>> with tempfile.TemporaryDirectory() as tmp:
+...     again = load_model(save_model(single, Path(tmp) / "single.json"))
+>>> again.thrust([0.3, 0.7], 23.0) - single.thrust([0.3, 0.7], 23.0)  # bit for bit
+array([0., 0.])
+>>> doc = model_to_dict(single)
+>>> doc["schema_version"] = 2
+>>> try:
+...     model_from_dict(doc, "single.json")
+... except InputError as exc:
+...     print(exc)
+single.json, field 'schema_version': expected an integer from 1 to 1 (got 2; a newer rotortune
+wrote it?)
 """
 from __future__ import annotations
 

@@ -3,6 +3,22 @@
 A single unit uses orders (duty, voltage), default (3, 1); the coaxial baseline uses orders
 (duty_upper, duty_lower, voltage), default (3, 3, 1). Terms are the full tensor product of the
 powers, coefficients are in the raw inputs (duty in [0, 1], volts) so they can be read.
+
+Examples
+--------
+>>> from rotortune.propulsion.model import ValidityBox
+>>> exponents((2, 1)).tolist()  # (duty power, voltage power) of each term
+[[0, 0], [0, 1], [1, 0], [1, 1], [2, 0], [2, 1]]
+>>> design_matrix(np.array([[0.5, 20.0]]), (2, 1))
+array([[ 1.  , 20.  ,  0.5 , 10.  ,  0.25,  5.  ]])
+>>> coef = {"thrust_n": np.array([[0.0, 0.0], [0.0, 0.0], [0.0, 1.0]])}  # T = duty² V
+>>> m = PolynomialModel("single", ValidityBox((0.0, 21.0), (1.0, 25.2)), {}, (2, 1), coef)
+>>> m.thrust([0.5, 1.0], 24.0), m.outputs, m.extrapolated([0.5, 0.5], [24.0, 30.0])
+(array([ 6., 24.]), ('thrust_n',), array([False,  True]))
+>>> m.torque(0.5, 24.0)
+Traceback (most recent call last):
+    ...
+KeyError: 'this model has no torque_nm (fitted: thrust_n)'
 """
 from __future__ import annotations
 

@@ -5,6 +5,26 @@ Gaussian membership functions on the two duties only; each rule's consequent is 
 bench data has only two or three voltages and memberships on voltage over-fit between them.
 Fitted by fuzzy c-means, then nonlinear least squares on centres and widths with the
 consequents re-solved by linear least squares at every step (variable projection).
+
+Examples
+--------
+>>> from rotortune.propulsion.model import ValidityBox
+>>> z, centres = np.array([[0.0, 0.0], [0.5, 0.5]]), np.array([[0.0, 0.0], [1.0, 1.0]])
+>>> firing(z, centres, np.full((2, 2), 0.5)).round(4)  # each row sums to 1
+array([[0.982, 0.018],
+       [0.5  , 0.5  ]])
+
+Three rules fitted to a 6 x 6 grid of a coaxial pair whose lower rotor gives 80 %:
+
+>>> g = np.linspace(0.0, 1.0, 6)
+>>> du, dl = (a.ravel() for a in np.meshgrid(g, g))
+>>> x = np.column_stack([du, dl, np.full(du.size, 24.0)])
+>>> m = TakagiSugenoModel.fit(x, {"thrust_n": 20 * du**2 + 16 * dl**2}, ValidityBox.of(x),
+...                           rules=3)
+>>> m.rules, m.outputs, m.centres.shape
+(3, ('thrust_n',), (3, 2))
+>>> m.thrust([[1.0, 1.0], [0.5, 0.0], [0.3, 0.7]], 24.0).round(2)  # 36, 5, 9.64
+array([36.  ,  5.  ,  9.64])
 """
 from __future__ import annotations
 

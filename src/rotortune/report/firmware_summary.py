@@ -8,7 +8,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from rotortune.firmware.params import spec
-from rotortune.report.summary import Column, Line, Notes, Section, Table, code, mark, num
+from rotortune.report.summary import Column, Line, Notes, Section, Table, code, mark
 
 
 def export_section(d: dict) -> Section:

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import base64
 import io
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from html import escape
 from pathlib import Path
 from string import Template
@@ -25,7 +25,6 @@ from rotortune.report.sim_summary import simulation_section
 from rotortune.report.summary import Column, Table, mark, num
 from rotortune.report.tuning_summary import tuning_section
 from rotortune.report.vehicle_summary import vehicle_section
-
 
 # ------------------------------------------------------------------------------- rendering
 _PAGE = Template("""<!DOCTYPE html>
@@ -225,7 +224,7 @@ def render(c: ReportContent) -> str:
     return _PAGE.substitute(
         title=escape(f"rotortune report: {name}"), root=escape(str(c.root)),
         version=escape(__version__),
-        created=escape(datetime.now(timezone.utc).isoformat(timespec="seconds")),
+        created=escape(datetime.now(UTC).isoformat(timespec="seconds")),
         nav="".join(s[0] for s in sections), body="\n".join(s[1] for s in sections))
 
 

@@ -14,8 +14,8 @@ Examples
 """
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Sequence, Union
 
 
 @dataclass(frozen=True)
@@ -101,7 +101,7 @@ class Notes:
     folded: bool = False
 
 
-Block = Union[Line, Table, Notes]
+Block = Line | Table | Notes
 
 
 @dataclass
@@ -111,7 +111,7 @@ class Section:
     title: str
     blocks: list = field(default_factory=list)
 
-    def add(self, *blocks: Block | None) -> "Section":
+    def add(self, *blocks: Block | None) -> Section:
         """Append blocks (None and empty notes are skipped); returns the section."""
         self.blocks += [b for b in blocks if b is not None
                         and not (isinstance(b, Notes) and not b.items)]

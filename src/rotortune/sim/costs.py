@@ -4,6 +4,27 @@ Every function takes the reference `r` (n,) and responses `y` (candidates, n) (o
 (n,)), the control period `dt`, and the steps each candidate ran (`steps`, shorter when it
 diverged); a diverging candidate costs infinity. Step-response measures (overshoot, rise and
 settling time) are taken on the reference's first step, up to its next change.
+
+Examples
+--------
+Two responses to a unit step at 0.5 s: a first-order lag (tau 0.1 s) and a second-order
+response (20 rad/s, damping 0.3: 37 % overshoot):
+
+>>> dt = 0.01
+>>> t = np.arange(300) * dt
+>>> s = np.maximum(t - 0.5, 0.0)  # time since the step
+>>> r = np.where(t >= 0.5, 1.0, 0.0)
+>>> lag = 1 - np.exp(-s / 0.1)
+>>> wd = 20 * np.sqrt(1 - 0.3**2)
+>>> ring = 1 - np.exp(-6 * s) * (np.cos(wd * s) + 6 / wd * np.sin(wd * s))
+>>> y = np.vstack([lag, ring])
+>>> overshoot(r, y, dt).round(3), rise_time(r, y, dt).round(3), settling_time(r, y, dt).round(3)
+(array([0.   , 0.371]), array([0.22, 0.06]), array([0.3 , 0.51]))
+>>> ise(r, y, dt).round(4), ise(r, y, dt, steps=[300, 120]).round(4)  # the second diverged
+(array([0.0552, 0.0617]), array([0.0552,    inf]))
+>>> {k: round(v, 4) for k, v in report(r, lag, dt).items()}
+{'ise': 0.0552, 'iae': 0.1051, 'itae': 0.0625, 'overshoot': 0.0, 'rise_time_s': 0.22,
+ 'settling_time_s': 0.3}
 """
 from __future__ import annotations
 

@@ -18,6 +18,17 @@ def trajectory_figure(tr, path: str | Path | None = None, axes: Sequence[str] | 
     """Draw a `Trajectory`: per axis, setpoint and response, and the squared error below.
 
     Returns the matplotlib figure; with `path`, also saves it (PNG, atomically).
+
+    Examples
+    --------
+    >>> from rotortune.sim.run import simulate
+    >>> fig = trajectory_figure(simulate("kruk", "roll-step", seed=0))
+    >>> fig.get_suptitle()
+    'Kruk: roll-step on the roll plant, seed 0, stable'
+    >>> [ax.get_ylabel() for ax in fig.axes]
+    ['roll [deg]', 'squared error [deg²]']
+    >>> [line.get_label() for line in fig.axes[0].get_lines()]
+    ['simulated sensor (with noise)', 'simulated', 'setpoint']
     """
     axes = list(axes or tr.axes())
     fig = new_figure((4.8 * len(axes), 5.6))

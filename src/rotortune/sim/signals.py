@@ -7,7 +7,7 @@ turns it into the SI reference arrays a simulation follows.
 Examples
 --------
 >>> import numpy as np
->>> from rotortune.signals import doublet, load_scenario
+>>> from rotortune.sim.signals import doublet, load_scenario
 >>> doublet(np.array([0.4, 0.5, 1.4, 1.5, 2.5]), t0_s=0.5, amplitude=2.0, width_s=1.0)
 array([ 0.,  2.,  2., -2.,  0.])
 >>> s = load_scenario("roll-step")
@@ -27,7 +27,6 @@ from types import MappingProxyType
 from typing import TYPE_CHECKING, Annotated, Any, ClassVar, Literal, Union, get_args
 
 import numpy as np
-import scipy.signal
 from pydantic import BaseModel, ConfigDict, Field
 
 from rotortune.core.errors import InputError
@@ -236,6 +235,8 @@ def chirp(t, *, amplitude: float, f0_hz: float, f1_hz: float, t0_s: float, t1_s:
             raise InputError(f"must be a frequency >= 0 Hz (got {f!r})", field=name)
     tau = t - t0_s
     # phi = -90 degrees turns scipy's cosine into a sine that starts at zero.
+    import scipy.signal  # on use: it takes seconds to import
+
     wave = amplitude * scipy.signal.chirp(tau, f0_hz, t1_s - t0_s, f1_hz, method=method,
                                           phi=-90.0)
     return np.where((t >= t0_s) & (t <= t1_s), wave, 0.0)
@@ -273,6 +274,8 @@ def prbs(t, *, amplitude: float, bit_s: float, t0_s: float = 0.0, seed: int = 0,
         raise InputError(f"must be an integer >= 0 (got {seed!r})", field="seed")
     order, n = int(order), 2 ** int(order) - 1
     state = (int(seed) % n) + 1
+    import scipy.signal  # on use: it takes seconds to import
+
     bits, _ = scipy.signal.max_len_seq(order, state=[(state >> i) & 1 for i in range(order)])
     k = _interval(t, t0_s, bit_s)
     idx = np.mod(np.where(k >= 0, k, 0), n).astype(int)

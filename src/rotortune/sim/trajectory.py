@@ -2,6 +2,37 @@
 
 Both carry named signals (SI units, body FRD / world NED); costs come from
 `rotortune.sim.costs`, figures from `rotortune.sim.figures`.
+
+Examples
+--------
+>>> import tempfile
+>>> from rotortune.airframe.vehicle import load_vehicle
+>>> from rotortune.sim.run import simulate, simulate_batch
+>>> kruk = load_vehicle("kruk")
+>>> tr = simulate(kruk, "roll-step", seed=0)
+>>> tr.plant, tr.axes(), tr.steps, tr.stable, tr.duty.shape, tr.thrust.shape
+('roll', ('roll',), 1600, True, (1600, 8), (1600, 6))
+>>> ref, y = tr.response("roll")  # rad
+>>> round(float(np.rad2deg(ref[-1])), 3), round(float(np.rad2deg(y[-1])), 2)
+(10.0, 9.98)
+>>> round(tr.ise("roll"), 6)
+0.005047
+>>> with tempfile.TemporaryDirectory() as tmp:
+...     header = tr.to_csv(Path(tmp) / "roll.csv").read_text().splitlines()[0].split(",")
+>>> header[:3], len(header)
+(['time_s', 'ref_roll_rad', 'ref_pitch_rad'], 37)
+
+A batch: the vehicle file's gains and the same with half the roll rate P.
+
+>>> c = kruk.spec.controller
+>>> rate = c.roll.rate.model_copy(update={"p": 0.5 * c.roll.rate.p})
+>>> soft = c.model_copy(update={"roll": c.roll.model_copy(update={"rate": rate})})
+>>> batch = simulate_batch(kruk, "roll-step", [c, soft])
+>>> batch.true.shape, batch.stable.tolist()
+((2, 1600, 8), [True, True])
+>>> ref, ys = batch.response("roll")
+>>> costs.ise(ref, ys, tr.time[1]).round(6)
+array([0.005047, 0.007756])
 """
 from __future__ import annotations
 

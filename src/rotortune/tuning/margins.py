@@ -160,6 +160,30 @@ def _loop_margins(scale: float, gains: np.ndarray, loop: str, *, dt: float,
     gains : (N_GAINS,) gains vector; loop : roll, pitch, yaw or vertical
     dt : control period; lag_s : motor time constant; gyro_cutoff_hz : feedback low-pass
     which : "both" (a tuple), "inner" or "outer" (one `Margins`)
+
+    Examples
+    --------
+    Kruk's roll loops (angle P 5, rate PID 4 / 2 / 0.08) at 400 Hz, motor lag 0.06 s:
+
+    >>> from rotortune.airframe.vehicle import load_vehicle
+    >>> from rotortune.dynamics.compile import gains_vector
+    >>> kruk = load_vehicle("kruk")
+    >>> g = gains_vector(kruk.spec.controller)
+    >>> i_xx = float(kruk.inertia[0, 0])
+    >>> inner, outer = loop_margins(i_xx, g, "roll", dt=1 / 400, lag_s=0.06)
+    >>> {k: round(v, 2) for k, v in inner.to_dict().items() if k != "ok"}
+    {'gain_margin_db': 41.64, 'phase_margin_deg': 65.37, 'delay_margin_s': 0.1,
+     'crossover_hz': 1.76}
+    >>> round(outer.gain_margin_db, 2), round(outer.phase_margin_deg, 2), inner.ok, outer.ok
+    (11.75, 59.44, True, True)
+
+    Twenty times the rate P: a faster loop, too little phase margin.
+
+    >>> fast = g.copy()
+    >>> fast[G_P] *= 20
+    >>> m = loop_margins(i_xx, fast, "roll", dt=1 / 400, lag_s=0.06, which="inner")
+    >>> round(m.phase_margin_deg, 2), round(m.crossover_hz, 2), m.ok
+    (12.7, 10.4, False)
     """
     if loop == "vertical" and gains[F0 + F_STRUCTURE] == STRUCTURE_IDS["ardupilot"]:
         return _ardupilot_vertical(scale, gains, dt=dt, lag_s=lag_s,

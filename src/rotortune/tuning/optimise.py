@@ -42,6 +42,14 @@ def search(evaluate: Evaluator, bounds, *, seed: int = 0, popsize: int = 6,
     maxiter : generations at most (the budget); early stop at relative spread `tol`
     x0 : a starting point put in the initial population (e.g. the current gains)
     progress : called with (generation, best cost) after every generation
+
+    Examples
+    --------
+    >>> def bowl(x):  # one call scores the whole population, shape (candidates, 2)
+    ...     return np.sum((x - [0.3, -1.2]) ** 2, axis=1)
+    >>> res = search(bowl, [(-2, 2), (-2, 2)], seed=1)
+    >>> res.x.round(3), round(res.cost, 8), res.evaluations, len(res.history)
+    (array([ 0.3, -1.2]), 0.0, 362, 21)
     """
     history: list[float] = []
     count = [0]

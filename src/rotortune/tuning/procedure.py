@@ -463,6 +463,28 @@ def tune(vehicle: Vehicle, *, stages: str = "all", loops=LOOPS, budget: int = 8,
         the vehicle file's); a firmware structure starts from the firmware's defaults unless
         the vehicle file's controller is in it, and its result is the firmware's parameters
     progress : called with (stage, generation, best cost)
+
+    Examples
+    --------
+    The roll loop's two stages, and the bounds of the first (rate P, I, D):
+
+    >>> from rotortune.airframe.vehicle import load_vehicle
+    >>> kruk = load_vehicle("kruk")
+    >>> g = starting_gains(kruk)  # the vehicle file's cascade gains
+    >>> [(s.name, s.params, s.scenario.name) for s in axis_stages(kruk, "roll", g)]
+    [('roll.rate', ('p', 'i', 'd'), 'roll-rate doublet'), ('roll.angle', ('p',), 'roll step')]
+    >>> [[round(float(x), 4) for x in b] for b in axis_stages(kruk, "roll", g)[0].bounds]
+    [[0.31, 12.4], [1.0, 12.4], [0.0, 0.186]]
+
+    With no search budget the start gains are only scored (a search takes minutes):
+
+    >>> r = tune(kruk, stages="axis", loops=("roll",), budget=0, robust="nominal")
+    >>> [(s.name, round(s.cost, 4), round(s.ise["roll"], 6)) for s in r.stages]
+    [('roll.rate', 0.6525, 0.514061), ('roll.angle', 0.1028, 0.005173)]
+    >>> r.controller.roll == kruk.spec.controller.roll, r.robust, r.notes
+    (True, ['nominal'], [])
+    >>> {k: round(v["inner"]["phase_margin_deg"], 1) for k, v in r.margins.items()}
+    {'roll': 59.0, 'pitch': 59.4, 'yaw': 65.6, 'vertical': 70.2}
     """
     t0 = time.perf_counter()
     perts = robust_set(robust)

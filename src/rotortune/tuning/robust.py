@@ -4,6 +4,30 @@ A cautious tuning does not rely on an exact model: each candidate runs on the no
 vehicle and on perturbed ones (mass +-10 %, inertia +-20 %, battery full to empty, motor lag
 +-50 %), each with its own noise seed, and is scored by its worst case. Only the plant is
 perturbed: the controller keeps the nominal hover thrust and mixer, as the real one would.
+
+Examples
+--------
+>>> [p.name for p in robust_set()][:4], len(robust_set()), len(robust_set("nominal"))
+(['nominal', 'mass +', 'mass -', 'inertia +'], 10, 1)
+>>> worst = robust_set()[-2]
+>>> worst
+Perturbation(name='heavy, sluggish, empty', mass_scale=1.1, inertia_scale=1.2, battery='empty',
+lag_scale=1.5, seed=8)
+
+Its options vector for Kruk's roll axis: mass x 1.1, the empty battery, motor rise x 1.5:
+
+>>> from rotortune.airframe.vehicle import load_vehicle
+>>> from rotortune.dynamics.compile import SimOptions, compile_vehicle, options_vector
+>>> from rotortune.dynamics.layout import O_MASS_SCALE, O_RISE, O_V0
+>>> cv = compile_vehicle(load_vehicle("kruk"))
+>>> o = options_vector(cv, "roll", 400.0, 4.0, SimOptions(), None)
+>>> p = perturb(cv, o, worst)
+>>> [[round(float(a[i]), 4) for i in (O_MASS_SCALE, O_V0, O_RISE)] for a in (o, p)]
+[[1.0, 25.2, 0.06], [1.1, 21.0, 0.09]]
+>>> robust_set("wild")
+Traceback (most recent call last):
+    ...
+ValueError: unknown robust set 'wild' (nominal, cautious)
 """
 from __future__ import annotations
 

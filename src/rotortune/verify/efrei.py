@@ -5,6 +5,29 @@ error terms (``Erreur P/I/D``: the error, its running sum and its difference, in
 Weighted by the PID gains they give the command the bench sent its ESC; `replay_efrei`
 drives the stand model open loop with that command, mapped to duty by an affine map fitted
 with the stand's friction, inertia scale and motor lag, and compares the arm angle.
+
+Examples
+--------
+>>> import tempfile
+>>> bench = load_vehicle(efrei_vehicle_path())
+>>> bench.name, bench.spec.stand.axis, bench.spec.loop_rate_hz, bench.n_motors
+('efrei-1dof', 'pitch', 50.0, 1)
+
+Three rows of a recording (the bench writes ``;`` and decimal commas), and the command its
+default PID sent, 0.001 P + 0.018 I + 0.1 D:
+
+>>> rows = ["Consigne Angle (°);Time (ms);Position Angulaire X (°);"
+...         "Erreur P (°);Erreur I (°);Erreur D (°)",
+...         "60;1000;0,0;60;0;0", "60;1020;1,5;58,5;60;-1,5", "60;1040;4,0;56;118,5;-2,5"]
+>>> with tempfile.TemporaryDirectory() as tmp:
+...     path = Path(tmp) / "trip.csv"
+...     _ = path.write_text("\\n".join(rows) + "\\n", encoding="utf-8")
+...     t, u = recorded_command(path)
+...     log = read_log(path, EFREI_1DOF)
+>>> t, u.round(4)
+(array([0.  , 0.02, 0.04]), array([0.06  , 0.9885, 1.939 ]))
+>>> log.axes()
+{'pitch': ('pitch_sp_rad', 'pitch_rad')}
 """
 from __future__ import annotations
 

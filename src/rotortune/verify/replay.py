@@ -4,6 +4,30 @@ as the initial state, the gains the vehicle flew.
 `replay_scenario` turns a `Log` (or a window of it) into a `Replay` (a `Scenario` of
 piecewise-linear setpoint tables on the vehicle's loop-rate time base, the measured response
 on the same base, the initial state); `run_replay` simulates it and returns a `Trajectory`.
+
+Examples
+--------
+Four seconds of Kruk's bundled (synthetic) stand log, replayed with the vehicle file's gains:
+
+>>> from rotortune.airframe.vehicle import load_vehicle
+>>> from rotortune.logs import read_log
+>>> from rotortune.pipeline.reference import stand_log_path
+>>> kruk = load_vehicle("kruk")
+>>> path, columns = stand_log_path("kruk")
+>>> rp = replay_scenario(read_log(path, columns), kruk, window=parse_window("1:5"))
+>>> rp.axes, rp.plant, len(rp.time), rp.t0_s, rp.scenario.name
+(('pitch',), 'stand', 1601, 1.0, 'replay of stand-pitch.csv')
+>>> tr = run_replay(kruk, rp, seed=0)
+>>> tr.plant, tr.stable, tr.steps
+('stand-pitch', True, 1601)
+>>> sim = simulated_response(tr, "pitch", len(rp.time))
+>>> round(float(np.rad2deg(np.sqrt(np.mean((sim - rp.measured["pitch"]) ** 2)))), 3)  # RMSE
+1.235
+>>> try:
+...     parse_window("8:2")
+... except InputError as exc:
+...     print(exc)
+field '--window': window end 2 s is not after its start 8 s
 """
 from __future__ import annotations
 
