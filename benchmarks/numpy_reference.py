@@ -87,7 +87,8 @@ class NumpyFullPlant:
             d = -(y - self.prev[lp]) / self.dt
             self.prev[lp] = y
             demand[lp] = g[1] * e_in + self.integ[lp] + g[3] * d
-        demand[3] = (self.cv.hover_thrust_n - demand[3]) / max(np.cos(meas[0]) * np.cos(meas[1]), 0.5)
+        tilt = np.cos(meas[0]) * np.cos(meas[1])
+        demand[3] = (self.cv.hover_thrust_n - demand[3]) / max(tilt, 0.5)
         act = self.cv.pinv @ demand
         duty = np.zeros(self.cv.n_motors)
         for j, u in enumerate(self.v.units):

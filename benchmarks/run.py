@@ -6,7 +6,9 @@
    cascade PIDs, noise, 4 physics sub-steps) for one candidate (the compiled kernel, and the
    whole `simulate` call with its set-up), for a batch of 1,000 (candidate-steps per second,
    both cores), the roll axis plant, and the same full plant written straightforwardly in
-   numpy and stepped from Python (`numpy_reference.py`).
+   numpy and stepped from Python (`numpy_reference.py`); then the kernel and a batch in the
+   firmware structures (PX4, ArduPilot: their attitude laws, filters and mixers, with the
+   defaults derived for Kruk), against the same reference.
    Targets: >= 1,000,000 control steps/s on one core, >= 300 x the numpy reference.
 2. Unit-model evaluation inside a compiled loop, against the models called from Python
    one point at a time and vectorised over a batch. Target: well under a microsecond.
@@ -24,7 +26,7 @@ from pathlib import Path
 import numpy as np
 from numba import njit
 
-from rotortune.airframe.vehicle import load_vehicle
+from rotortune.airframe.vehicle import Controller, load_vehicle
 from rotortune.control.layout import F0
 from rotortune.dynamics.compile import SimOptions, gains_vector
 from rotortune.propulsion.compiled import duty_for_thrust_path, pack, unit_output
@@ -48,11 +50,30 @@ def _manoeuvre(seconds: float) -> Scenario:
     return Scenario.from_dict({
         "name": "bench", "duration_s": seconds, "plant": "full",
         "signals": {"roll": {"type": "sine", "amplitude_deg": 5.0, "frequency_hz": 0.5},
-                    "pitch": {"type": "doublet", "t0_s": 1.0, "width_s": 1.0, "amplitude_deg": 5.0},
+                    "pitch": {"type": "doublet", "t0_s": 1.0, "width_s": 1.0,
+                              "amplitude_deg": 5.0},
                     "altitude": {"type": "sine", "amplitude_m": 0.5, "frequency_hz": 0.2}}})
 
 
-def _kernel_only(vehicle, scenario):
+STRUCTURES = ("cascade", "px4", "ardupilot")
+
+
+def _gains(vehicle, structure: str) -> np.ndarray:
+    """The vehicle file's cascade, or a firmware structure's defaults derived for it."""
+    if structure == "cascade":
+        return gains_vector(vehicle.spec.controller)
+    return gains_vector(Controller(structure=structure), vehicle)
+
+
+def _candidates(g: np.ndarray, n: int) -> np.ndarray:
+    """`n` candidates: the loops' gains varied by up to 20 %, the structure block (after F0)
+    as it is."""
+    cands = np.tile(g, (n, 1))
+    cands[:, :F0] *= np.random.default_rng(0).uniform(0.8, 1.2, (n, F0))
+    return cands
+
+
+def _kernel_only(vehicle, scenario, structure: str = "cascade"):
     """The compiled closed loop alone, recording the whole trajectory (what `simulate`
     does without its set-up: scenario sampling, noise draws, result objects)."""
     from rotortune.dynamics.kernel import run
@@ -62,7 +83,7 @@ def _kernel_only(vehicle, scenario):
     _, _, cv, plant, t, ref, opt = _setup(vehicle, scenario, None, None, plain, None)
     n = len(t)
     draws, sd = _noise(cv, plant, n, 0, plain)
-    g = gains_vector(vehicle.spec.controller)
+    g = _gains(vehicle, structure)
     arrays = plant_arrays(cv)
     out = (np.zeros((n, 8)), np.zeros((n, 8)), np.zeros((n, cv.n_motors)),
            np.zeros((n, cv.n_units)), np.zeros(n), np.zeros(n, dtype=np.int8))
@@ -81,28 +102,36 @@ def closed_loop() -> dict:
     lagged = n / _best(lambda: simulate(kruk, long))
     full = n / _best(_kernel_only(kruk, long))
     axis = n / _best(lambda: simulate(kruk, long, plant="axis", axis="roll", options=plain))
-    g = gains_vector(kruk.spec.controller)
-    cands = np.tile(g, (1000, 1))
-    # the loops' gains varied; the structure block (after F0) as it is
-    cands[:, :F0] *= np.random.default_rng(0).uniform(0.8, 1.2, (1000, F0))
+    firmware = {s: n / _best(_kernel_only(kruk, long, s)) for s in STRUCTURES[1:]}
     short = _manoeuvre(3.0)
-    run_candidates(kruk, short, cands[:2], duration_s=0.1)
-    res = {}
+    short_steps = int(3.0 * kruk.spec.loop_rate_hz)
+    batch_rate, stable = {}, {}
+    for structure in STRUCTURES:
+        cands = _candidates(_gains(kruk, structure), 1000)
+        run_candidates(kruk, short, cands[:2], duration_s=0.1)  # compile
+        res = {}
 
-    def batch():
-        res["b"] = run_candidates(kruk, short, cands, options=plain)
+        def batch(cands=cands, res=res):
+            res["b"] = run_candidates(kruk, short, cands, options=plain)
 
-    batch_rate = 1000 * int(3.0 * kruk.spec.loop_rate_hz) / _best(batch, repeats=3)
+        batch_rate[structure] = 1000 * short_steps / _best(batch, repeats=3)
+        stable[structure] = float(res["b"].stable.mean())
     ref = NumpyFullPlant(kruk)
     ref_steps = 400
     target = np.zeros(4)
     numpy_rate = ref_steps / _best(lambda: [ref.step(target) for _ in range(ref_steps)], repeats=2)
-    return {"full_steps_per_s": full, "full_simulate_call_steps_per_s": full_api,
-            "full_with_motor_lag_steps_per_s": lagged,
-            "full_batch_steps_per_s": batch_rate,
-            "axis_steps_per_s": axis, "numpy_reference_steps_per_s": numpy_rate,
-            "ratio_full_vs_numpy": full / numpy_rate,
-            "batch_stable_fraction": float(res["b"].stable.mean())}
+    out = {"full_steps_per_s": full, "full_simulate_call_steps_per_s": full_api,
+           "full_with_motor_lag_steps_per_s": lagged,
+           "full_batch_steps_per_s": batch_rate["cascade"],
+           "axis_steps_per_s": axis, "numpy_reference_steps_per_s": numpy_rate,
+           "ratio_full_vs_numpy": full / numpy_rate,
+           "batch_stable_fraction": stable["cascade"]}
+    for s in STRUCTURES[1:]:  # the firmware structures against the same (cascade) reference
+        out[f"full_{s}_steps_per_s"] = firmware[s]
+        out[f"ratio_full_{s}_vs_numpy"] = firmware[s] / numpy_rate
+        out[f"full_{s}_batch_steps_per_s"] = batch_rate[s]
+        out[f"{s}_batch_stable_fraction"] = stable[s]
+    return out
 
 
 @njit(cache=True)
@@ -118,7 +147,8 @@ def _sweep(p, n, coaxial):
 def _invert(p, n, coaxial):
     acc = 0.0
     for k in range(n):
-        acc += duty_for_thrust_path(p, 1.0 + (k % 1000) * 0.015, 23.0, 1.0, 1.0 if coaxial else 0.0)
+        acc += duty_for_thrust_path(p, 1.0 + (k % 1000) * 0.015, 23.0, 1.0,
+                                    1.0 if coaxial else 0.0)
     return acc
 
 
@@ -128,15 +158,24 @@ def unit_models() -> dict:
     n = 2_000_000
     for name, kind in (("polynomial", "single"), ("takagi_sugeno", "coaxial")):
         model = next(u.model for u in kruk.units if u.kind == kind)
-        p, coaxial = pack(model), kind == "coaxial"
-        _sweep(p, 10, coaxial), _invert(p, 10, coaxial)
-        out[f"{name}_eval_ns"] = _best(lambda: _sweep(p, n, coaxial)) / n * 1e9
-        out[f"{name}_inverse_ns"] = _best(lambda: _invert(p, n // 10, coaxial)) / (n // 10) * 1e9
-        x = np.column_stack([np.full(1, 0.5)] * model.n_motors + [np.full(1, 23.0)])
-        out[f"{name}_python_call_ns"] = _best(lambda: [model.evaluate(x) for _ in range(2000)]) / 2000 * 1e9
-        xb = np.column_stack([np.linspace(0, 1, 100_000)] * model.n_motors + [np.full(100_000, 23.0)])
-        out[f"{name}_numpy_batch_ns"] = _best(lambda: model.evaluate(xb)) / len(xb) * 1e9
-        out[f"{name}_ratio_vs_python_call"] = out[f"{name}_python_call_ns"] / out[f"{name}_eval_ns"]
+        out.update(_unit_model(name, model, kind == "coaxial", n))
+    return out
+
+
+def _unit_model(name: str, model, coaxial: bool, n: int) -> dict:
+    """One unit model compiled (`n` evaluations, n / 10 inversions), called from Python one
+    point at a time and vectorised over 100,000 points, in ns per point."""
+    p = pack(model)
+    _sweep(p, 10, coaxial), _invert(p, 10, coaxial)
+    x = np.column_stack([np.full(1, 0.5)] * model.n_motors + [np.full(1, 23.0)])
+    xb = np.column_stack([np.linspace(0, 1, 100_000)] * model.n_motors
+                         + [np.full(100_000, 23.0)])
+    out = {f"{name}_eval_ns": _best(lambda: _sweep(p, n, coaxial)) / n * 1e9,
+           f"{name}_inverse_ns": _best(lambda: _invert(p, n // 10, coaxial)) / (n // 10) * 1e9,
+           f"{name}_python_call_ns":
+               _best(lambda: [model.evaluate(x) for _ in range(2000)]) / 2000 * 1e9,
+           f"{name}_numpy_batch_ns": _best(lambda: model.evaluate(xb)) / len(xb) * 1e9}
+    out[f"{name}_ratio_vs_python_call"] = out[f"{name}_python_call_ns"] / out[f"{name}_eval_ns"]
     return out
 
 

@@ -1,8 +1,7 @@
 """Fixtures shared by the whole suite: one demo run, made once per session.
 
-The demo is the longest thing the suite runs (fit, tune, verify, re-tune, export, report), so
-the CLI, report and pipeline tests all read the same one; a test that changes the folder
-works on a ``shutil.copytree`` copy.
+The demo is the longest thing the suite runs, so the CLI, report and pipeline tests read the
+same one; a test that changes the folder works on a ``shutil.copytree`` copy.
 """
 from __future__ import annotations
 

@@ -8,15 +8,20 @@ filter, forward-Euler integrator), and its step response must match the kernel's
 """
 from __future__ import annotations
 
-import control as ct
 import numpy as np
 import pytest
 
-from cases import (python_control_cascade, quad_x_doc, square_law_single, step_scenario,
-                   write_vehicle)
+import control as ct
+from cases import (
+    python_control_cascade,
+    quad_x_doc,
+    square_law_single,
+    step_scenario,
+    write_vehicle,
+)
+from rotortune.airframe.vehicle import Controller, load_vehicle
 from rotortune.dynamics.compile import SimOptions
 from rotortune.sim.run import simulate
-from rotortune.airframe.vehicle import Controller, load_vehicle
 
 DT = 1 / 400.0
 
@@ -34,7 +39,8 @@ def python_control_step(inertia, kth, kp, ki, kd, fc, n):
                                                  (8.0, 0.6, 0.8, 0.0, 30.0)])
 def test_roll_step_matches_python_control(tmp_path, kth, kp, ki, kd, fc):
     k = 40.0  # N at full duty: hover at d ~ 0.35, no saturation for a 0.1 rad step
-    vehicle = load_vehicle(write_vehicle(tmp_path, quad_x_doc(), {"single": square_law_single(k, 0.8)}))
+    vehicle = load_vehicle(write_vehicle(tmp_path, quad_x_doc(),
+                                         {"single": square_law_single(k, 0.8)}))
     ctl = Controller.model_validate({"roll": {"angle": {"p": kth}, "rate": {
         "p": kp, "i": ki, "d": kd, "d_cutoff_hz": fc}}})
     n = 800

@@ -11,13 +11,13 @@ import pytest
 from scipy.integrate import solve_ivp
 from scipy.spatial.transform import Rotation
 
-from rotortune.dynamics.compile import SimOptions, compile_vehicle, options_vector
-from rotortune.control.layout import N_GAINS
-from rotortune.dynamics.kernel import run
 from rotortune.airframe.effectiveness import operating_point
-from rotortune.sim.run import plant_arrays
-from rotortune.core.units import G0
 from rotortune.airframe.vehicle import load_vehicle
+from rotortune.control.layout import N_GAINS
+from rotortune.core.units import G0
+from rotortune.dynamics.compile import SimOptions, compile_vehicle, options_vector
+from rotortune.dynamics.kernel import run
+from rotortune.sim.run import plant_arrays
 
 RATE = 400.0
 N = 400  # 1 s
@@ -55,16 +55,25 @@ def unit_wrench(vehicle, duty, voltage, arms=None):
     return f, m
 
 
-def kernel_open_loop(vehicle, cv, plant, duty, state0, opts=SimOptions(noise=False, motor_lag=False)):
+QUIET = SimOptions(noise=False, motor_lag=False)
+
+
+def kernel_run(cv, plant, duty, state0, opts=QUIET):
+    """(true outputs, final state) of an open-loop kernel run that must not diverge."""
     n = duty.shape[0]
     options = options_vector(cv, plant, RATE, n / RATE, opts, None)
     true = np.zeros((n, 8))
     empty = np.zeros((0, 0))
-    steps, stable, *_ = run(plant_arrays(cv), np.zeros(N_GAINS), options, np.zeros((n, 4)),
-                            np.zeros((n, 9)), np.zeros(9), state0, duty, empty, true, empty,
-                            empty, np.zeros(0), np.zeros(0, dtype=np.int8))
+    steps, stable, *_, state = run(plant_arrays(cv), np.zeros(N_GAINS), options,
+                                   np.zeros((n, 4)), np.zeros((n, 9)), np.zeros(9), state0, duty,
+                                   empty, true, empty, empty, np.zeros(0),
+                                   np.zeros(0, dtype=np.int8))
     assert steps == n and stable
-    return true
+    return true, state
+
+
+def kernel_open_loop(vehicle, cv, plant, duty, state0, opts=QUIET):
+    return kernel_run(cv, plant, duty, state0, opts)[0]
 
 
 def reference_full(vehicle, duty, voltage, y0):
@@ -145,7 +154,8 @@ def test_vertical_plant_matches_solve_ivp(kruk):
 
     ref = _piecewise(rhs, lambda d: unit_wrench(vehicle, d, vehicle.spec.battery.voltage_full_v),
                      duty, [-1.0, 0.0])
-    got = kernel_open_loop(vehicle, cv, "vertical", duty, np.array([1.0, 0, 0, 0, 0, 0, 0, -1.0, 0]))
+    s0 = np.array([1.0, 0, 0, 0, 0, 0, 0, -1.0, 0])
+    got = kernel_open_loop(vehicle, cv, "vertical", duty, s0)
     np.testing.assert_allclose(got[:, 6], -ref[:, 0], atol=1e-9)
     np.testing.assert_allclose(got[:, 7], ref[:, 1], atol=1e-9)
 
@@ -198,3 +208,27 @@ def test_motor_lag_against_the_continuous_lag(kruk):
     ref = np.array(out)
     # forces are held over each physics sub-step: first-order error in h / tau
     np.testing.assert_allclose(got[:, 7], ref[:, 1], atol=0.01 * np.ptp(ref[:, 1]))
+
+
+@pytest.mark.parametrize("plant", ["full", "vertical", "roll", "yaw", "stand-pitch"])
+def test_a_run_continued_from_the_state_it_returns_is_the_one_run(kruk, plant):
+    """The kernel takes its state and returns it: two runs, the second from the first's
+    final state, give the one run's outputs and final state (one-axis plants to rounding:
+    their angle goes back into the quaternion)."""
+    vehicle, cv = kruk
+    duty = duty_input(vehicle, cv)
+    s0 = np.array([1.0, 0, 0, 0, 0.2, -0.1, 0.3, -2.0, 0.1])
+    s0[:4] = Rotation.from_euler("ZYX", [0.1, 0.05, -0.08]).as_quat()[[3, 0, 1, 2]]
+    whole, end = kernel_run(cv, plant, duty, s0)
+    cut = N // 2
+    first, mid = kernel_run(cv, plant, duty[:cut], s0)
+    second, end2 = kernel_run(cv, plant, duty[cut:], mid)
+    assert end.shape == (9,) and abs(np.linalg.norm(end[:4]) - 1.0) < 1e-12
+    np.testing.assert_array_equal(first, whole[:cut])
+    if plant in ("full", "vertical"):
+        np.testing.assert_array_equal(second, whole[cut:])
+        np.testing.assert_array_equal(end2, end)
+    else:
+        np.testing.assert_allclose(second, whole[cut:], rtol=0, atol=1e-12)
+        np.testing.assert_allclose(end2, end, rtol=0, atol=1e-12)
+    assert not np.array_equal(end, s0)  # the state really moved

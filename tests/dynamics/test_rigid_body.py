@@ -6,12 +6,12 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from cases import quad_x_doc, square_law_single, write_vehicle
-from rotortune.dynamics.compile import SimOptions, compile_vehicle, options_vector
+from rotortune.airframe.vehicle import load_vehicle
 from rotortune.control.layout import N_GAINS
+from rotortune.core.units import G0
+from rotortune.dynamics.compile import SimOptions, compile_vehicle, options_vector
 from rotortune.dynamics.kernel import full_derivative, run
 from rotortune.sim.run import plant_arrays
-from rotortune.core.units import G0
-from rotortune.airframe.vehicle import load_vehicle
 
 INERTIA = np.array([[0.30, 0.00, 0.02], [0.00, 0.40, 0.00], [0.02, 0.00, 0.65]])
 
@@ -38,8 +38,8 @@ def test_torque_free_body_conserves_momentum_and_energy(tmp_path):
     s0[:4] = Rotation.from_euler("ZYX", [0.3, -0.2, 0.1]).as_quat()[[3, 0, 1, 2]]
     s0[4:7] = [1.5, -2.0, 3.0]  # tumbling about no principal axis
     options = options_vector(cv, "full", 400.0, n / 400.0,
-                             SimOptions(noise=False, motor_lag=False, angle_limit_rad=10.0, rate_limit_rad_s=100.0),
-                             None)
+                             SimOptions(noise=False, motor_lag=False, angle_limit_rad=10.0,
+                                        rate_limit_rad_s=100.0), None)
     true = np.zeros((n, 8))
     empty = np.zeros((0, 0))
     steps, stable, *_ = run(plant_arrays(cv), np.zeros(N_GAINS), options, np.zeros((n, 4)),

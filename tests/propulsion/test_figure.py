@@ -11,6 +11,7 @@ from pathlib import Path
 
 import matplotlib.image
 import matplotlib.pyplot as plt
+import matplotlib.figure
 import numpy as np
 import pytest
 
@@ -69,7 +70,7 @@ def test_residual_figure_replaces_and_leaves_nothing_on_failure(tmp_path, monkey
     def broken_savefig(self, *args, **kwargs):
         raise RuntimeError("disk full")
 
-    monkeypatch.setattr(figure.plt.Figure, "savefig", broken_savefig)
+    monkeypatch.setattr(matplotlib.figure.Figure, "savefig", broken_savefig)
     n_figures = len(plt.get_fignums())
     with pytest.raises(RuntimeError, match="disk full"):
         residual_figure(single_fit, single_bench.data, target)

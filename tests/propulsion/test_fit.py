@@ -16,6 +16,7 @@ from rotortune.core.errors import InputError
 from rotortune.propulsion.fit import fit_unit
 from rotortune.propulsion.polynomial import PolynomialModel
 from rotortune.propulsion.takagi_sugeno import TakagiSugenoModel
+from rotortune.propulsion.inverse import duty_for_thrust
 
 from cases import shared_data
 
@@ -181,7 +182,7 @@ def test_rcbenchmark_1520_real_data(unit):
     # the model is usable as an inverse across the box
     v = 0.5 * (model.validity.lower[1] + model.validity.upper[1])
     t = model.thrust([0.3, 0.6, 0.9], v)
-    np.testing.assert_allclose(model.thrust(model.duty_for_thrust(t, v), v), t, rtol=1e-8)
+    np.testing.assert_allclose(model.thrust(duty_for_thrust(model, t, v), v), t, rtol=1e-8)
 
 
 def test_auto_falls_back_to_the_polynomial_on_few_coaxial_points(make_bench, coaxial_bench,

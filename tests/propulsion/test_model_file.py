@@ -22,6 +22,7 @@ from rotortune.propulsion.model_file import (
 )
 from rotortune.propulsion.polynomial import PolynomialModel
 from rotortune.propulsion.takagi_sugeno import TakagiSugenoModel
+from rotortune.propulsion.inverse import duty_for_thrust
 
 SINGLE_BOX = ValidityBox((0.0, 21.0), (1.0, 25.2))
 COAXIAL_BOX = ValidityBox((0.0, 0.0, 21.0), (1.0, 1.0, 25.2))
@@ -104,8 +105,8 @@ def test_fitted_models_round_trip_with_report(tmp_path, request, fixture):
     assert back.report == json.loads(json.dumps(m.report))
     assert back.report["thrust"]["rmse_n"] == m.report["thrust"]["rmse_n"]
     assert back.report["assumptions"] == m.report["assumptions"]
-    np.testing.assert_array_equal(back.duty_for_thrust([1.0, 5.0], 23.0),
-                                  m.duty_for_thrust([1.0, 5.0], 23.0))
+    np.testing.assert_array_equal(duty_for_thrust(back, [1.0, 5.0], 23.0),
+                                  duty_for_thrust(m, [1.0, 5.0], 23.0))
     # saving the loaded model writes the same file
     assert save_model(back, tmp_path / "again.json").read_text() == path.read_text()
 

@@ -8,9 +8,9 @@ each rotor's normalised thrust becomes its motor command through ``THR_MDL_FAC``
 (``FunctionMotors``). The parameter side (the matrices from ``CA_ROTORn_*``) is in
 `rotortune.firmware.px4`; its Python thrust curve is the test oracle of `command_for_thrust`.
 
-`allocate` and its loops are inlined into the kernel (``inline="always"``), so no call that
-takes arrays is left there; their arithmetic is in scalar helpers compiled without fastmath,
-so the kernel's allocation is bit-identical to `allocate` called on its own.
+`allocate` is inlined into the kernel (``inline="always"``), so no call that takes arrays is
+left there; its arithmetic is in scalar helpers compiled without fastmath, so the kernel's
+allocation is bit-identical to `allocate` called on its own.
 """
 from __future__ import annotations
 
@@ -63,27 +63,12 @@ def _net_gain(k_min, k_max, share):
     return share * (k_min + k_max)
 
 
-@njit(cache=True, error_model="numpy", inline="always")
-def _gain(mix, col, u, hi, share):
-    k_min = 0.0
-    k_max = 0.0
-    for i in range(u.shape[0]):
-        k_min, k_max = _widen(k_min, k_max, mix[i, col], u[i], hi)
-    return _net_gain(k_min, k_max, share)
-
-
-@njit(cache=True, error_model="numpy", inline="always")
-def _desaturate(u, mix, col, increase, hi):
-    """Slide `u` along column `col` of `mix` to reduce saturation, twice (the second pass by
-    half); `increase` False forbids moving the way that raises outputs (a negative gain)."""
-    g = _gain(mix, col, u, hi, 1.0)
-    if g < 0.0 and not increase:
-        return
-    for i in range(u.shape[0]):
-        u[i] = _axpy(u[i], g, mix[i, col])
-    g = _gain(mix, col, u, hi, 0.5)
-    for i in range(u.shape[0]):
-        u[i] = _axpy(u[i], g, mix[i, col])
+# the sequential desaturation: the column moved along, whether it may raise the outputs, the
+# upper bound; yaw joins the outputs just before its own pass
+_COLUMNS = (THRUST, ROLL, PITCH, YAW, THRUST)
+_INCREASE = (False, True, True, True, False)
+_UPPER = (1.0, 1.0, 1.0, 1.0 + MINIMUM_YAW_MARGIN, 1.0)
+_SHARES = (1.0, 0.5)  # each pass twice, the second by half
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -103,17 +88,28 @@ def allocate(mix, alloc, control, u, unallocated):
     bool
         True when some output was clipped or the demand not met.
     """
+    # one function, no array-taking helpers: inlined into the kernel, each array argument of
+    # an inlined function costs a reference count per step
     n = u.shape[0]
     for i in range(n):
         u[i] = _tilt_thrust(mix[i, ROLL], mix[i, PITCH], mix[i, THRUST], control[ROLL],
                             control[PITCH], control[THRUST])
-    _desaturate(u, mix, THRUST, False, 1.0)
-    _desaturate(u, mix, ROLL, True, 1.0)
-    _desaturate(u, mix, PITCH, True, 1.0)
-    for i in range(n):
-        u[i] = _axpy(u[i], control[YAW], mix[i, YAW])
-    _desaturate(u, mix, YAW, True, 1.0 + MINIMUM_YAW_MARGIN)
-    _desaturate(u, mix, THRUST, False, 1.0)
+    for step in range(len(_COLUMNS)):
+        col = _COLUMNS[step]
+        if col == YAW:
+            for i in range(n):
+                u[i] = _axpy(u[i], control[YAW], mix[i, YAW])
+        hi = _UPPER[step]
+        for share in _SHARES:  # slide u along the column to reduce saturation
+            k_min = 0.0
+            k_max = 0.0
+            for i in range(n):
+                k_min, k_max = _widen(k_min, k_max, mix[i, col], u[i], hi)
+            g = _net_gain(k_min, k_max, share)
+            if share == 1.0 and g < 0.0 and not _INCREASE[step]:
+                break  # the collective is only ever reduced
+            for i in range(n):
+                u[i] = _axpy(u[i], g, mix[i, col])
     for i in range(n):
         u[i] = min(max(u[i], 0.0), 1.0)
     short = False

@@ -10,25 +10,80 @@ import numpy as np
 from numba import njit, prange
 
 from rotortune.control import ardupilot, attitude, px4
-from rotortune.control.layout import (F0, F_ACC_LIM, F_BAT_MAX, F_BAT_MIN, F_CURVE, F_FLTE, F_FLTT,
-                                      F_GYRO_HZ, F_HOVER, F_RATE_MAX, F_SPIN_MAX, F_SPIN_MIN,
-                                      F_STRUCTURE, F_THR_MAX, F_THR_MIN, F_THR_MIX, F_VZ_DOWN,
-                                      F_VZ_UP, F_YAW_HEADROOM, F_YAW_WEIGHT, G_CUTOFF, G_D, G_FF,
-                                      G_I, G_ILIM, G_MID, G_OLIM, G_OUTER, G_P, N_GAIN,
-                                      STRUCTURE_ARDUPILOT, STRUCTURE_CASCADE, STRUCTURE_PX4)
+from rotortune.control.layout import (
+    F0,
+    F_ACC_LIM,
+    F_BAT_MAX,
+    F_BAT_MIN,
+    F_CURVE,
+    F_FLTE,
+    F_FLTT,
+    F_GYRO_HZ,
+    F_HOVER,
+    F_RATE_MAX,
+    F_SPIN_MAX,
+    F_SPIN_MIN,
+    F_STRUCTURE,
+    F_THR_MAX,
+    F_THR_MIN,
+    F_THR_MIX,
+    F_VZ_DOWN,
+    F_VZ_UP,
+    F_YAW_HEADROOM,
+    F_YAW_WEIGHT,
+    G_CUTOFF,
+    G_D,
+    G_FF,
+    G_I,
+    G_ILIM,
+    G_MID,
+    G_OLIM,
+    G_OUTER,
+    G_P,
+    N_GAIN,
+    STRUCTURE_ARDUPILOT,
+    STRUCTURE_CASCADE,
+    STRUCTURE_PX4,
+)
 from rotortune.control.mixer import mix
 from rotortune.core.units import G0
-from rotortune.dynamics.layout import (O_ANGLE_LIM, O_COULOMB, O_DELAY, O_DT, O_DURATION, O_FALL,
-                                       O_GYRO_HZ, O_INERTIA_SCALE, O_INNER_ONLY, O_LAG,
-                                       O_MASS_SCALE, O_PIVOT_X, O_PLANT, O_RATE_LIM,
-                                       O_RATE_SP_LIM, O_RINT, O_RISE, O_STAND_I, O_SUBSTEPS, O_V0,
-                                       O_V1, O_VISCOUS, O_VMODE, O_VZ_SP_LIM, PLANT_FULL,
-                                       PLANT_ROLL, PLANT_STAND_PITCH, PLANT_STAND_ROLL,
-                                       PLANT_VERTICAL, PLANT_YAW, VOLTAGE_MODES)
+from rotortune.dynamics.layout import (
+    O_ANGLE_LIM,
+    O_COULOMB,
+    O_DELAY,
+    O_DT,
+    O_DURATION,
+    O_FALL,
+    O_GYRO_HZ,
+    O_INERTIA_SCALE,
+    O_INNER_ONLY,
+    O_LAG,
+    O_MASS_SCALE,
+    O_PIVOT_X,
+    O_PLANT,
+    O_RATE_LIM,
+    O_RATE_SP_LIM,
+    O_RINT,
+    O_RISE,
+    O_STAND_I,
+    O_SUBSTEPS,
+    O_V0,
+    O_V1,
+    O_VISCOUS,
+    O_VMODE,
+    O_VZ_SP_LIM,
+    PLANT_FULL,
+    PLANT_ROLL,
+    PLANT_STAND_PITCH,
+    PLANT_STAND_ROLL,
+    PLANT_VERTICAL,
+    PLANT_YAW,
+    VOLTAGE_MODES,
+)
 from rotortune.propulsion.compiled import reduce_at_voltage, unit_forces_at, unit_forces_reduced
 
 _FAST = {"contract", "arcp", "reassoc", "afn"}  # never nnan/ninf: divergence checks need NaN
-# the loop's scalar helpers: inlined at numba IR level, so they are the loop's own code
+# the loop's scalar helpers: inlined at numba IR level, so no call and the loop's fastmath
 _INLINE = dict(cache=True, fastmath=_FAST, error_model="numpy", inline="always")
 N_CHANNELS = 8  # roll, pitch, yaw [rad], p, q, r [rad/s], altitude [m, up], vz [m/s, NED]
 N_NOISE = 9     # the channels and the vertical acceleration [m/s², up] (ArduPilot's accel loop)
@@ -121,7 +176,8 @@ def full_derivative(s, force, moment, inertia, inertia_inv, mass, ds):
 
 @njit(**_INLINE)
 def vertical_accel_up(qw, qx, qy, qz, fx, fy, fz, mass):
-    """What the accelerometer reads along the world vertical (up) under a body force (FRD)."""
+    """The vertical acceleration (up, m/s²) under a body force (FRD): what ArduPilot's
+    acceleration loop measures (the accelerometer in the world frame, gravity removed)."""
     return -(G0 + (2.0 * (qx * qz - qw * qy) * fx + 2.0 * (qy * qz + qw * qx) * fy
                    + (1.0 - 2.0 * (qx * qx + qy * qy)) * fz) / mass)
 

@@ -7,9 +7,14 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from rotortune.core.errors import InputError
 from rotortune.pipeline.progress import Progress, quiet
+
+if TYPE_CHECKING:
+    from rotortune.bench.data import Kind
+    from rotortune.propulsion.fit import Family
 
 
 def fit_summary(model, path: str | Path, figure: str | Path | None = None) -> dict:
@@ -48,8 +53,8 @@ def fit_summary(model, path: str | Path, figure: str | Path | None = None) -> di
     return summary
 
 
-def fit_files(files: Sequence[str | Path], out: str | Path, *, kind: str | None = None,
-              family: str = "auto", orders: tuple | None = None, rules: int = 6,
+def fit_files(files: Sequence[str | Path], out: str | Path, *, kind: Kind | None = None,
+              family: Family = "auto", orders: tuple | None = None, rules: int = 6,
               pwm_us: tuple = (1000.0, 2000.0), columns=None, figure: str | Path | None = None,
               seed: int = 0, progress: Progress | None = None) -> dict:
     """Fit a unit model to bench files, write it (and its residual figure) and summarise.
@@ -127,7 +132,7 @@ def noise_from_file(file: str | Path, *, columns=None, out: str | Path | None = 
         raise InputError("--vehicle needs --out: the vehicle file is never overwritten",
                          field="--out")
     est = estimate_noise(read_bench_file(file, columns, require=()))
-    if vehicle is not None:
+    if out is not None and vehicle is not None:
         write_vehicle_with_noise(vehicle, out, est.sensor_noise())
     elif out is not None:
         write_noise_yaml(est, out)

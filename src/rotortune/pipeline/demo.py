@@ -1,14 +1,14 @@
 """The whole method on a bundled reference vehicle, in ten steps, into one folder.
 
-`run_demo` is what ``rotortune demo`` runs: fit, noise, lag, vehicle, stock-gains simulation,
-tuning, verification and calibration, re-tuning, export, final simulation and the report,
-each step recorded in the folder's ``run.json`` so a rerun reuses unchanged unit fits.
+`run_demo` is what ``rotortune demo`` runs; each step is recorded in the folder's ``run.json``,
+so a rerun into the folder reuses the unit fits whose inputs are unchanged.
 """
 from __future__ import annotations
 
 import json
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Literal, cast
 
 from rotortune.core.errors import InputError
 from rotortune.pipeline.progress import Progress, quiet
@@ -159,7 +159,7 @@ def run_demo(vehicle: str = "kruk", out_dir: str | Path = "rotortune-demo",
                  [out_dir / "vehicle.yaml", out_dir / "vehicle-summary.json"])
 
         progress(5, STEPS, f"simulating the full manoeuvre with {firmware}'s stock gains")
-        stock = Controller(structure=firmware, params={})
+        stock = Controller(structure=cast(Literal["px4", "ardupilot"], firmware), params={})
         before = simulate(demo_vehicle, "full-manoeuvre", stock, seed=1)
         before_fig = out_dir / "figures" / "full-manoeuvre-stock-gains.png"
         before.plot(before_fig)
@@ -177,9 +177,10 @@ def run_demo(vehicle: str = "kruk", out_dir: str | Path = "rotortune-demo",
                  "synthetic: a \"true\" vehicle other than the nominal one) and calibrating")
         checked = verify(demo_vehicle, log_path, columns=log_columns,
                          calibrate=("noise", "friction", "inertia", "lag"), seed=0)
-        run.step("verify", [log_path], checked.write(out_dir / "verify"),
-                 checked.calibration.to_dict())
-        calibrated = load_vehicle(checked.calibration.path)
+        cal = checked.calibration
+        assert cal is not None and cal.path is not None  # asked for, so made and written
+        run.step("verify", [log_path], checked.write(out_dir / "verify"), cal.to_dict())
+        calibrated = load_vehicle(cal.path)
 
         progress(8, STEPS, "re-tuning the calibrated vehicle: merged refinement of the first "
                  f"result (budget {budget})")
@@ -187,7 +188,7 @@ def run_demo(vehicle: str = "kruk", out_dir: str | Path = "rotortune-demo",
                        start=tuned.controller)
         gains_file = write_gains(retuned, calibrated, out_dir / "gains.yaml", seed=0,
                                  budget=budget, robust="cautious")
-        run.step("re-tune", [checked.calibration.path],
+        run.step("re-tune", [cal.path],
                  [gains_file, *write_report(retuned, calibrated,
                                             out_dir / "tuning-report-calibrated")])
 

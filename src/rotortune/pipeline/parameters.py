@@ -28,7 +28,8 @@ def params_summary(file: str | Path, every: bool = False) -> dict:
 
     firmware, params = read_params(file)
     known = {k: v for k, v in params.items() if spec(firmware, k) is not None}
-    outside = [k for k, v in known.items() if not spec(firmware, k).in_range(v)]
+    outside = [k for k, v in known.items()
+               if (s := spec(firmware, k)) is not None and not s.in_range(v)]
     return {"file": str(file), "firmware": firmware, "count": len(params),
             "params": params if every else known, "outside_range": outside}
 

@@ -7,12 +7,14 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from pathlib import Path
+from typing import Literal, cast
 
 from rotortune.core.errors import InputError
 from rotortune.pipeline.progress import Progress, quiet
 
 LOOPS = ("roll", "pitch", "yaw", "vertical")
 STRUCTURES = ("cascade", "px4", "ardupilot")
+Structure = Literal["cascade", "px4", "ardupilot"]
 
 
 def starting_controller(vehicle, gains: str | Path | None, overrides: Sequence[str],
@@ -27,7 +29,7 @@ def starting_controller(vehicle, gains: str | Path | None, overrides: Sequence[s
         return None
     ctl = load_gains(gains) if gains is not None else vehicle.spec.controller
     if ctl is None or (structure and ctl.structure != structure):
-        ctl = Controller(structure=structure or "cascade",
+        ctl = Controller(structure=cast(Structure, structure or "cascade"),
                          params={} if structure not in (None, "cascade") else None)
     return apply_overrides(ctl, list(overrides))
 

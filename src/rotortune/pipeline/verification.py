@@ -11,7 +11,8 @@ from pathlib import Path
 
 def verify_to_folder(vehicle: str | Path, log: str | Path, *, out: str | Path = "runs/verify",
                      gains: str | Path | None = None, plant: str = "stand",
-                     axis: str | None = None, window: tuple[float, float] | None = None,
+                     axis: str | None = None,
+                     window: tuple[float | None, float | None] | None = None,
                      calibrate: Sequence[str] = (), columns: str | None = None,
                      seed: int = 0):
     """Replay a stand or flight log in simulation, compare, optionally calibrate, and write
@@ -26,7 +27,8 @@ def verify_to_folder(vehicle: str | Path, log: str | Path, *, out: str | Path = 
     out : str or Path
         The output folder.
     gains, plant, axis, window, calibrate, columns, seed
-        As `rotortune.verify.session.verify` (`window`: (t0, t1) s of the log).
+        As `rotortune.verify.session.verify` (`window`: (t0, t1) s of the log, either
+        None for its start or end).
 
     Returns
     -------

@@ -1,8 +1,7 @@
 """What a folder of rotortune runs holds, found for the report: runs, vehicle, fits, tunings...
 
-`collect` walks a folder (a ``rotortune demo`` output, or any folder of runs), finds its runs
-through their ``run.json`` manifests and the files each command writes; `rotortune.report.html`
-renders what it found.
+`collect` finds a folder's runs through their ``run.json`` manifests and the files each
+command writes (a ``rotortune demo`` folder, or any folder of runs) for `report.html`.
 """
 from __future__ import annotations
 
@@ -132,7 +131,7 @@ def _vehicle(c: ReportContent, files: list[Path]) -> None:
 
 
 def _fits(c: ReportContent, files: list[Path]) -> None:
-    summaries = {}
+    summaries: dict = {}
     for p in files:
         if p.name == "demo.json":
             summaries.update((_read_json(p) or {}).get("fits") or {})

@@ -8,7 +8,7 @@ from __future__ import annotations
 from pathlib import Path
 
 from rotortune.firmware.params import spec
-from rotortune.report.summary import Column, Line, Notes, Section, Table, code, mark
+from rotortune.report.summary import Column, Line, Notes, Section, Span, Table, code, mark
 
 
 def export_section(d: dict) -> Section:
@@ -38,7 +38,7 @@ def params_section(d: dict) -> Section:
     rows = []
     for k in sorted(params):
         s = spec(firmware, k)
-        meaning = [] if s is None else [s.description]
+        meaning: list[str | Span] = [] if s is None else [s.description]
         if k in outside:
             meaning.append(mark(False, no=" [OUTSIDE RANGE]"))
         rows.append([k, f"{params[k]:g}", "" if s is None else s.range_text(), Line(*meaning)])

@@ -1,11 +1,7 @@
 """The HTML report: one self-contained file of everything a folder of rotortune runs holds.
 
-`build_report` finds a folder's runs (`rotortune.report.collect`) and renders the demo's
-outcome, the vehicle (summary and top view), unit fits with residual figures, noise, every
-tuning stage with its figures and margins, simulations, verification and exported parameters.
-The summaries are the sections the terminal prints (`rotortune.report.summary`), drawn as
-HTML by `rotortune.report.html_blocks`. Figures are embedded as base64 PNG; nothing outside
-the file is referenced. All text is HTML-escaped.
+Its summaries are the sections the terminal prints (`rotortune.report.summary`), between the
+figures, embedded as base64 PNG: nothing outside the file is referenced; all text is escaped.
 """
 from __future__ import annotations
 
@@ -115,8 +111,8 @@ def _runs_html(c: ReportContent) -> str:
     return html + "".join(f'<p class="note">{escape(n)}</p>' for n in c.notes)
 
 
-def _vehicle_html(c: ReportContent) -> str:
-    html = blocks_html(vehicle_section(c.vehicle_summary))
+def _vehicle_html(c: ReportContent, summary: dict) -> str:
+    html = blocks_html(vehicle_section(summary))
     if c.vehicle is not None:
         from rotortune.airframe.figure import geometry_figure
 
@@ -209,7 +205,7 @@ def render(c: ReportContent) -> str:
         sections.append(_section("result", "Result", blocks_html(result_section(c.demo))))
     sections.append(_section("runs", "Runs", _runs_html(c)))
     if c.vehicle_summary is not None:
-        sections.append(_section("vehicle", "Vehicle", _vehicle_html(c)))
+        sections.append(_section("vehicle", "Vehicle", _vehicle_html(c, c.vehicle_summary)))
     if c.fits:
         sections.append(_section("fits", "Unit models", _fits_html(c)))
     if c.noise or c.lag:

@@ -19,8 +19,9 @@ from html import escape
 
 from rotortune.report.summary import Line, Notes, Section, Table
 
-_TAGS = {"strong": ("<b>", "</b>"), "code": ("<code>", "</code>"),
-         "ok": ('<span class="ok">', "</span>"), "bad": ('<span class="bad">', "</span>")}
+_TAGS: dict[str | None, tuple[str, str]] = {
+    "strong": ("<b>", "</b>"), "code": ("<code>", "</code>"),
+    "ok": ('<span class="ok">', "</span>"), "bad": ('<span class="bad">', "</span>")}
 
 
 def line_html(value: Line) -> str:

@@ -7,7 +7,17 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from rotortune.report.summary import Column, Line, Notes, Section, Table, code, num, stability
+from rotortune.report.summary import (
+    Block,
+    Column,
+    Line,
+    Notes,
+    Section,
+    Table,
+    code,
+    num,
+    stability,
+)
 
 
 def log_section(d: dict) -> Section:
@@ -49,8 +59,9 @@ def comparison_table(axes: dict) -> Table:
 
 def calibration_blocks(cal: dict) -> list:
     """What a calibration fitted and how much closer the simulation came to the log."""
-    blocks = [Line(f"calibrated ({', '.join(cal['params'])}) in {num(cal.get('wall_s'), '.1f')}"
-                   f" s, {cal.get('evaluations')} simulations")]
+    blocks: list[Block] = [Line(f"calibrated ({', '.join(cal['params'])}) in "
+                                f"{num(cal.get('wall_s'), '.1f')} s, {cal.get('evaluations')} "
+                                "simulations")]
     blocks.append(Table(["parameter", Column("nominal", True), Column("calibrated", True)],
                         [[k, num(cal["nominal"].get(k), ".6g"), num(v, ".6g")]
                          for k, v in cal["values"].items()]))

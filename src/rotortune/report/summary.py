@@ -1,8 +1,7 @@
 """What a summary says, apart from how it is drawn: sections of text lines, tables and notes.
 
-Builders (`rotortune.report.bench_summary`, ...) turn a command's JSON-able dict into a
-`Section`; `rotortune.report.terminal` draws it with rich and `rotortune.report.html_blocks`
-as HTML, so the terminal and the report show the same numbers, formatted once, here.
+Builders turn a command's JSON-able dict into a `Section`; `terminal` and `html_blocks` draw
+it, so the terminal and the HTML report show the same numbers, formatted once, here.
 
 Examples
 --------
@@ -27,12 +26,12 @@ class Span:
     style: str | None = None
 
 
-def strong(text: str) -> Span:
+def strong(text: object) -> Span:
     """Text to stand out (a name)."""
     return Span(str(text), "strong")
 
 
-def code(text: str) -> Span:
+def code(text: object) -> Span:
     """A file name or a command."""
     return Span(str(text), "code")
 

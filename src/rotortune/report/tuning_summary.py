@@ -47,7 +47,7 @@ def margins_table(loops: dict) -> Table | None:
     (``loops``: the summary's ``loops``, each with its ``margins``); None without any."""
     rows = []
     for loop, d in loops.items():
-        m = d.get("margins") if isinstance(d, dict) else None
+        m = (d.get("margins") if isinstance(d, dict) else None) or {}
         for part in ("inner", "outer") if m else ():
             x = m.get(part) or {}
             rows.append([f"{loop} {part}", _margin(x.get("gain_margin_db"), ".1f"),

@@ -19,14 +19,14 @@ def _authority(point: dict, axis: str) -> str:
 
 
 def _battery_table(full: dict, empty: dict) -> Table:
-    rows = [["battery voltage [V]", num(full["voltage_v"], "g"), num(empty["voltage_v"], "g")],
-            ["max thrust [N]", num(full["max_thrust_n"], ".1f"),
-             num(empty["max_thrust_n"], ".1f")],
-            ["max thrust [kgf]", num(full["max_thrust_kgf"], ".2f"),
-             num(empty["max_thrust_kgf"], ".2f")],
-            ["thrust / weight", num(full["thrust_to_weight"], ".2f"),
-             num(empty["thrust_to_weight"], ".2f")],
-            ["can hover", mark(full["can_hover"], no="no"), mark(empty["can_hover"], no="no")]]
+    rows: list[list] = [
+        ["battery voltage [V]", num(full["voltage_v"], "g"), num(empty["voltage_v"], "g")],
+        ["max thrust [N]", num(full["max_thrust_n"], ".1f"), num(empty["max_thrust_n"], ".1f")],
+        ["max thrust [kgf]", num(full["max_thrust_kgf"], ".2f"),
+         num(empty["max_thrust_kgf"], ".2f")],
+        ["thrust / weight", num(full["thrust_to_weight"], ".2f"),
+         num(empty["thrust_to_weight"], ".2f")],
+        ["can hover", mark(full["can_hover"], no="no"), mark(empty["can_hover"], no="no")]]
     rows += [[f"{axis} authority at hover [N·m]", _authority(full, axis), _authority(empty, axis)]
              for axis in ("roll", "pitch", "yaw")]
     return Table(["", Column("full", True), Column("empty", True)], rows,

@@ -251,9 +251,10 @@ def simulate_batch(vehicle, scenario, controllers: Sequence[Controller | str | P
     --------
     >>> import rotortune as rt
     >>> kruk = rt.load_vehicle("kruk")
-    >>> soft = kruk.spec.controller.model_copy(deep=True)
-    >>> soft.roll.rate.p *= 0.5
-    >>> batch = rt.simulate_batch(kruk, "roll-step", [kruk.spec.controller, soft])
+    >>> c = kruk.spec.controller
+    >>> rate = c.roll.rate.model_copy(update={"p": 0.5 * c.roll.rate.p})
+    >>> soft = c.model_copy(update={"roll": c.roll.model_copy(update={"rate": rate})})
+    >>> batch = rt.simulate_batch(kruk, "roll-step", [c, soft])
     >>> batch.stable.tolist()
     [True, True]
     """
