@@ -113,6 +113,10 @@ class ColumnMap:
             col, sep, unit = rest.rpartition(":")
             if not sep:
                 col, unit = rest, None
+            if qty.strip() in columns:
+                raise InputError(f"duplicated quantity: {qty.strip()} is mapped to column "
+                                 f"'{columns[qty.strip()].column}' and to column "
+                                 f"'{col.strip()}'; map it once", field=source)
             columns[qty.strip()] = _spec(col.strip(), unit, field=f"{source}.{qty.strip()}")
         return cls(_checked(columns, source))
 
@@ -257,10 +261,15 @@ def _locate_tyto(path: Path, header, header_line: int, notes: list[str],
         name, unit = (m["name"], m["unit"]) if m else (h, "")
         key = re.sub(r"\s+", " ", name.strip().lower())
         qty = next((q for pattern, q in _TYTO_NAMES if re.fullmatch(pattern, key)), None)
-        if qty is None or qty in located:
+        if qty is None:
             if h:
                 ignored.append(h)
             continue
+        if qty in located:
+            raise InputError(f"duplicated columns: '{located[qty][1]}' (column "
+                             f"{located[qty][0] + 1}) and '{h}' (column {i + 1}) are both "
+                             f"{qty}; keep one (or pick one with --columns)", file=path,
+                             line=header_line, column=h)
         located[qty] = (i, h, unit)
     if not located:
         raise InputError("not a bench table: no column of the first row is a known bench "
