@@ -7,14 +7,23 @@ its line.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from importlib import resources
 from pathlib import Path
-from typing import Literal
+from typing import Annotated, Literal
 
 import numpy as np
 import yaml
-from pydantic import BaseModel, ConfigDict, Field, field_validator, model_validator
+from pydantic import (
+    AllowInfNan,
+    BaseModel,
+    BeforeValidator,
+    ConfigDict,
+    Field,
+    field_validator,
+    model_validator,
+)
 
 from rotortune.core.errors import InputError
 from rotortune.core.yamlfile import line_of, read_yaml, validate
@@ -23,7 +32,33 @@ from rotortune.propulsion.model_file import load_model
 
 BUNDLED = ("kruk", "falcon-v5")
 Spin = Literal["cw", "ccw"]
-Vec3 = tuple[float, float, float]
+
+
+def _not_bool(value):
+    # YAML reads `true`/`yes`/`on` as booleans, and pydantic would take them as 1 (0 for
+    # false): a mass of `true` would fly as 1 kg
+    if isinstance(value, bool):
+        raise ValueError("expected a number, not a boolean")
+    return value
+
+
+def _finite(value):
+    # refused before any range check, which would otherwise report NaN as out of range
+    value = _not_bool(value)
+    try:
+        number = float(value) if isinstance(value, (int, float, str)) else None
+    except ValueError:
+        return value  # not a number: pydantic says so
+    if number is not None and not math.isfinite(number):
+        raise ValueError("expected a finite number")
+    return value
+
+
+#: a number in a vehicle or gains file: an int (``6``) or float, never a boolean, NaN or inf
+Number = Annotated[float, BeforeValidator(_finite), AllowInfNan(False)]
+#: a whole number in a vehicle file, never a boolean
+Whole = Annotated[int, BeforeValidator(_not_bool)]
+Vec3 = tuple[Number, Number, Number]
 
 
 class _Strict(BaseModel):
@@ -33,12 +68,12 @@ class _Strict(BaseModel):
 class Inertia(_Strict):
     """Inertia tensor about the centre of mass in body axes (FRD), kg·m²."""
 
-    xx: float = Field(gt=0)
-    yy: float = Field(gt=0)
-    zz: float = Field(gt=0)
-    xy: float = 0.0
-    xz: float = 0.0
-    yz: float = 0.0
+    xx: Number = Field(gt=0)
+    yy: Number = Field(gt=0)
+    zz: Number = Field(gt=0)
+    xy: Number = 0.0
+    xz: Number = 0.0
+    yz: Number = 0.0
 
     @property
     def matrix(self) -> np.ndarray:
@@ -63,8 +98,8 @@ class Inertia(_Strict):
 class PwmRange(_Strict):
     """ESC pulse width of duty 0 and duty 1, microseconds."""
 
-    min: float = Field(default=1000.0, ge=500, le=2500)
-    max: float = Field(default=2000.0, ge=500, le=2500)
+    min: Number = Field(default=1000.0, ge=500, le=2500)
+    max: Number = Field(default=2000.0, ge=500, le=2500)
 
     @model_validator(mode="after")
     def _order(self):
@@ -76,11 +111,11 @@ class PwmRange(_Strict):
 class Battery(_Strict):
     """Battery pack: cells in series, full/empty voltage under no load, internal resistance."""
 
-    cells: int = Field(ge=1, le=24)
-    voltage_full_v: float = Field(gt=0)
-    voltage_empty_v: float = Field(gt=0)
-    internal_resistance_ohm: float = Field(default=0.0, ge=0)
-    capacity_ah: float | None = Field(default=None, gt=0)
+    cells: Whole = Field(ge=1, le=24)
+    voltage_full_v: Number = Field(gt=0)
+    voltage_empty_v: Number = Field(gt=0)
+    internal_resistance_ohm: Number = Field(default=0.0, ge=0)
+    capacity_ah: Number | None = Field(default=None, gt=0)
 
     @model_validator(mode="after")
     def _check(self):
@@ -97,33 +132,33 @@ class Battery(_Strict):
 class SensorNoise(_Strict):
     """Standard deviations of measurement noise, SI units."""
 
-    attitude_rad: float = Field(default=0.0, ge=0)
-    rate_rad_s: float = Field(default=0.0, ge=0)
-    altitude_m: float = Field(default=0.0, ge=0)
-    vertical_speed_m_s: float = Field(default=0.0, ge=0)
+    attitude_rad: Number = Field(default=0.0, ge=0)
+    rate_rad_s: Number = Field(default=0.0, ge=0)
+    altitude_m: Number = Field(default=0.0, ge=0)
+    vertical_speed_m_s: Number = Field(default=0.0, ge=0)
     # accelerometer, for ArduPilot's accel loop
-    vertical_accel_m_s2: float = Field(default=0.0, ge=0)
+    vertical_accel_m_s2: Number = Field(default=0.0, ge=0)
 
 
 class Sensors(_Strict):
     noise: SensorNoise = SensorNoise()
-    gyro_cutoff_hz: float | None = Field(default=None, gt=0)
+    gyro_cutoff_hz: Number | None = Field(default=None, gt=0)
 
 
 class PidGains(_Strict):
     """One PID loop: gains, derivative filter cutoff, integrator and output limits."""
 
-    p: float = Field(ge=0)
-    i: float = Field(default=0.0, ge=0)
-    d: float = Field(default=0.0, ge=0)
-    ff: float = Field(default=0.0, ge=0)
-    d_cutoff_hz: float | None = Field(default=None, gt=0)
-    i_limit: float | None = Field(default=None, gt=0)
-    output_limit: float | None = Field(default=None, gt=0)
+    p: Number = Field(ge=0)
+    i: Number = Field(default=0.0, ge=0)
+    d: Number = Field(default=0.0, ge=0)
+    ff: Number = Field(default=0.0, ge=0)
+    d_cutoff_hz: Number | None = Field(default=None, gt=0)
+    i_limit: Number | None = Field(default=None, gt=0)
+    output_limit: Number | None = Field(default=None, gt=0)
 
 
 class PGain(_Strict):
-    p: float = Field(ge=0)
+    p: Number = Field(ge=0)
 
 
 class AxisLoops(_Strict):
@@ -153,7 +188,7 @@ class Controller(_Strict):
     pitch: AxisLoops | None = None
     yaw: AxisLoops | None = None
     vertical: VerticalLoops | None = None
-    params: dict[str, float] | None = None
+    params: dict[str, Number] | None = None
 
     @model_validator(mode="after")
     def _loops_or_params(self):
@@ -169,8 +204,8 @@ class Controller(_Strict):
 class MotorLag(_Strict):
     """First-order motor/ESC response (``rotortune bench lag``): time constants, seconds."""
 
-    rise_s: float = Field(gt=0, le=2.0)
-    fall_s: float = Field(gt=0, le=2.0)
+    rise_s: Number = Field(gt=0, le=2.0)
+    fall_s: Number = Field(gt=0, le=2.0)
 
 
 class Stand(_Strict):
@@ -178,10 +213,10 @@ class Stand(_Strict):
 
     axis: Literal["roll", "pitch"]
     pivot_offset_m: Vec3 = (0.0, 0.0, 0.0)
-    viscous_nms_rad: float = Field(default=0.0, ge=0)
-    coulomb_nm: float = Field(default=0.0, ge=0)
-    added_inertia_kgm2: float = Field(default=0.0, ge=0)
-    noise_scale: float = Field(default=1.0, ge=0)
+    viscous_nms_rad: Number = Field(default=0.0, ge=0)
+    coulomb_nm: Number = Field(default=0.0, ge=0)
+    added_inertia_kgm2: Number = Field(default=0.0, ge=0)
+    noise_scale: Number = Field(default=1.0, ge=0)
 
 
 class UnitSpec(_Strict):
@@ -192,10 +227,10 @@ class UnitSpec(_Strict):
     model: str = Field(min_length=1)
     position_m: Vec3
     axis: Vec3 = (0.0, 0.0, -1.0)
-    motors: list[int]
+    motors: list[Whole]
     spin: Spin | list[Spin]
     split: Literal["torque", "ratio"] = "torque"
-    lower_ratio: float = Field(default=1.0, ge=0, le=10)
+    lower_ratio: Number = Field(default=1.0, ge=0, le=10)
 
     @field_validator("axis")
     @classmethod
@@ -228,10 +263,10 @@ class VehicleSpec(_Strict):
 
     name: str = Field(min_length=1)
     description: str = ""
-    mass_kg: float = Field(gt=0, le=1000)
+    mass_kg: Number = Field(gt=0, le=1000)
     inertia_kgm2: Inertia
     center_of_mass_m: Vec3 = (0.0, 0.0, 0.0)
-    loop_rate_hz: float = Field(default=400.0, ge=20, le=20000)
+    loop_rate_hz: Number = Field(default=400.0, ge=20, le=20000)
     pwm_us: PwmRange = PwmRange()
     battery: Battery
     units: list[UnitSpec] = Field(min_length=1)
@@ -333,6 +368,42 @@ def resolve_vehicle_path(path_or_name: str | Path) -> Path:
     return Path(path_or_name)
 
 
+def _shared_outputs(doc: dict, root, path: Path) -> None:
+    """Refuse two units driving one motor output, at the line of the second unit using it
+    (the schema's own check sees only the whole list of units)."""
+    units = doc.get("units")
+    if not isinstance(units, list):
+        return
+    first: dict[int, str] = {}
+    for i, unit in enumerate(units):
+        motors = unit.get("motors") if isinstance(unit, dict) else None
+        if not isinstance(motors, list):
+            continue
+        name = unit.get("name", f"units[{i}]")
+        for m in motors:
+            if not isinstance(m, int) or isinstance(m, bool):
+                continue
+            if m in first:
+                other = first[m]
+                raise InputError(
+                    f"motor output {m} is already used by unit '{other}': each output drives "
+                    f"one motor" if other != name else
+                    f"motor output {m} is given twice in unit '{name}'",
+                    file=path, line=line_of(root, ("units", i, "motors")),
+                    field=f"units[{i}].motors")
+            first[m] = name
+
+
+def _firmware_params(spec: VehicleSpec, root, path: Path) -> None:
+    """Refuse a misspelt firmware parameter in the controller section (see `check_names`)."""
+    from rotortune.firmware.params import check_names
+
+    ctl = spec.controller
+    if ctl is not None and ctl.structure != "cascade" and ctl.params:
+        check_names(ctl.structure, ctl.params, file=path, field_prefix="controller.params.",
+                    line=lambda n: line_of(root, ("controller", "params", n)))
+
+
 def load_vehicle(path_or_name: str | Path) -> Vehicle:
     """Read, validate and load a vehicle file or a bundled vehicle by name.
 
@@ -362,7 +433,9 @@ def load_vehicle(path_or_name: str | Path) -> Vehicle:
                                 f"{', '.join(BUNDLED)})")
     if not isinstance(doc, dict):
         raise InputError("expected a YAML mapping of vehicle fields", file=path)
+    _shared_outputs(doc, root, path)
     spec = validate(VehicleSpec, doc, file=path, root=root)
+    _firmware_params(spec, root, path)
     units = []
     cm = np.asarray(spec.center_of_mass_m)
     for i, u in enumerate(spec.units):

@@ -206,6 +206,7 @@ def _clean(table: BenchTable, run: int, pwm_us, settle_s: float):
         raise InputError("missing column: expected 'Voltage (V)'; the (duty, voltage) unit "
                          "models need the supply voltage", file=path,
                          line=table.header_line)
+    _degenerate(table, duty, notes)
     cols: dict[str, np.ndarray | None] = {
             "duty": duty, "voltage_v": c["voltage_v"], "thrust_n": c["thrust_n"].copy(),
             "torque_nm": c["torque_nm"].copy() if "torque_nm" in c else None,
@@ -215,11 +216,108 @@ def _clean(table: BenchTable, run: int, pwm_us, settle_s: float):
     keep &= _settled(cols, settle_s, notes)
     keep &= _tare(cols, notes)
     keep &= _saturated(cols, "thrust_n", notes) & _saturated(cols, "torque_nm", notes)
+    _mixed_units(table, cols, keep)
     keep &= _broke_off(cols, keep, notes)
+    _thrust_rises(table, cols, keep, notes)
     out = {k: (None if v is None else v[keep]) for k, v in cols.items()}
     out["run"] = np.full(int(keep.sum()), run)
     kind = "coaxial" if table.coaxial else "single"
     return kind, out, notes, path
+
+
+def _degenerate(table: BenchTable, duty: np.ndarray, notes: list[str]) -> None:
+    """Refuse a file no model can be fitted to: no supply voltage, a thrust that never moves
+    while the signal does.
+
+    A constant torque or current column (a cell not connected) is dropped with a note.
+    """
+    c, path = table.columns, table.path
+    col = lambda name: table.headers.get(name, name)  # noqa: E731
+    volt = c["voltage_v"]
+    if np.any(volt <= 0):
+        i = int(np.argmax(volt <= 0))
+        raise InputError(f"{volt[i]:g} V: the supply voltage must be positive (reversed "
+                         "leads or the wrong column? the unit models are fitted against it)", file=path, line=int(table.lines[i]),
+                         column=col("voltage_v"))
+    thrust = c["thrust_n"]
+    if np.ptp(thrust) == 0 and np.any(np.ptp(duty, axis=0) > 0):
+        raise InputError(f"thrust is constant ({thrust[0]:g} N on all {len(thrust)} rows) while "
+                         "the signal changes: the load cell did not respond, there is nothing "
+                         "to fit",
+                         file=path, line=int(table.lines[0]), column=col("thrust_n"))
+    for name in ("torque_nm", "current_a"):
+        if name in c and len(c[name]) > 1 and np.ptp(c[name]) == 0:
+            notes.append(f"column '{col(name)}' is constant ({c[name][0]:g}): no sensor, "
+                         f"{name} not fitted")
+            del c[name]
+
+
+# Factors between thrust units a column may switch between mid-file: kgf <-> N.
+_UNIT_JUMPS = (9.80665,)
+
+
+def _mixed_units(table: BenchTable, cols, keep: np.ndarray) -> None:
+    """Refuse a thrust column that changes unit part-way (rows in kgf, then in N).
+
+    Between consecutive rows whose duty differs by 0.1 or less, both above 2 % of the file's
+    largest thrust, thrust changes by a factor of ~3 at most (it grows about as duty²) and
+    smoothly: the change at one row matches the change at the rows either side. A unit switch
+    multiplies that one row's change by 9.81 (or divides it) and keeps the next rows' change
+    as before; a lone corrupt cell (up, then back down) does not look like that.
+    """
+    idx = np.flatnonzero(keep)
+    if len(idx) < 3:
+        return
+    thrust = np.abs(cols["thrust_n"][idx])
+    drive = cols["duty"][idx].max(axis=1)
+    floor = 0.02 * float(thrust.max())
+    a, b = thrust[:-1], thrust[1:]
+    near = (np.abs(np.diff(drive)) <= 0.1 + 1e-9) & (a > floor) & (b > floor)
+    lr = np.where(near, np.log(np.where(near, b, 1.0) / np.where(near, a, 1.0)), 0.0)
+    for k in np.flatnonzero(near):
+        nbrs = [j for j in (k - 1, k + 1) if 0 <= j < len(lr) and near[j]]
+        if not nbrs:
+            continue
+        dev = lr[k] - float(np.mean(lr[nbrs]))
+        for f in _UNIT_JUMPS:
+            if abs(abs(dev) - np.log(f)) < np.log(1.25):
+                i, j = idx[k], idx[k + 1]
+                lines, t = cols["lines"], cols["thrust_n"]
+                raise InputError(
+                    f"thrust jumps by a factor of {b[k] / a[k]:.3g} from line {lines[i]} "
+                    f"({t[i]:.4g} N) to line {lines[j]} ({t[j]:.4g} N), about {f:.4g} times "
+                    "the change of the rows around it: the column seems to change unit there "
+                    "(kgf and N mixed); record one unit per column",
+                    file=table.path, line=int(lines[j]), column=table.headers.get("thrust_n"))
+
+
+def _thrust_rises(table: BenchTable, cols, keep: np.ndarray, notes: list[str]) -> None:
+    """Refuse a run whose thrust falls as duty rises over most of the range.
+
+    Uses the rank correlation of thrust with duty (coaxial: the sum of both duties), so a
+    dip within the noise (the ESC dead zone) does not count; a weak correlation is noted.
+    """
+    idx = np.flatnonzero(keep)
+    drive = cols["duty"][idx].sum(axis=1)
+    thrust = cols["thrust_n"][idx]
+    if len(np.unique(drive)) < 3 or np.ptp(thrust) == 0:
+        return
+    rho = float(np.corrcoef(_ranks(drive), _ranks(thrust))[0, 1])
+    col = table.headers.get("thrust_n", "thrust_n")
+    if rho < 0:
+        raise InputError(f"thrust falls as duty rises over most of the range (rank correlation "
+                         f"{rho:.2f}): swapped columns, a reversed ESC signal or a broken "
+                         "load cell; a unit model needs thrust rising with duty",
+                         file=table.path, column=col)
+    if rho < 0.5:
+        notes.append(f"warning: thrust rises only weakly with duty (rank correlation "
+                     f"{rho:.2f}): check the load cell")
+
+
+def _ranks(x: np.ndarray) -> np.ndarray:
+    """1-based ranks, ties given their average rank."""
+    _, inv, counts = np.unique(x, return_inverse=True, return_counts=True)
+    return (np.cumsum(counts) - (counts - 1) / 2)[inv]
 
 
 def _duty(table: BenchTable, esc: str, duty: str, pwm_us) -> np.ndarray:

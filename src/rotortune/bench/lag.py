@@ -124,6 +124,10 @@ def fit_motor_lag(table: BenchTable, *, signal: str = "auto") -> MotorLag:
     notes: list[str] = []
     t, rate = _time(table)
     y, response = _response(table, signal, notes)
+    if np.ptp(y) == 0:
+        raise InputError(f"{response} is constant ({y[0]:g} on all {len(y)} rows): no step "
+                         "in the response, so no lag can be fitted (sensor not connected?)",
+                         file=table.path, column=table.headers.get(response, response))
     drive_name = "esc_us" if table.has("esc_us") else "duty" if table.has("duty") else None
     if drive_name is None:
         raise InputError("no ESC signal or duty column: a step test needs the command",

@@ -152,6 +152,8 @@ def estimate_noise(table: BenchTable, *, min_samples: int = 20,
     if len(table) < min_samples:
         raise InputError(f"{len(table)} samples: a noise estimate needs at least {min_samples}",
                          file=table.path)
+    for c in channels + ([VIBRATION] if vibration else []):
+        _check_channel(table, c)
     notes: list[str] = []
     names, drive = _drive(table, notes)
     t = table.columns.get("time_s")
@@ -186,7 +188,29 @@ def estimate_noise(table: BenchTable, *, min_samples: int = 20,
     if vibration:
         notes.insert(1, "vibration_m_s2: the recorded vibration magnitude (already RMS-like), "
                         "reported as is: its mean level, not a standard deviation")
-    return NoiseEstimate(table.path, _std(total, keys), int(total[0]), by_throttle, tuple(notes))
+    std = _std(total, keys)
+    for c in channels:
+        if not np.isfinite(std[c]) or std[c] == 0:
+            raise InputError(f"noise {'is not finite' if std[c] else '0'}: the column is "
+                             "constant within every constant-signal segment (a stuck or "
+                             "saturated sensor, or values too large)", file=table.path,
+                             column=table.headers.get(c, c))
+    return NoiseEstimate(table.path, std, int(total[0]), by_throttle, tuple(notes))
+
+
+def _check_channel(table: BenchTable, name: str) -> None:
+    """Refuse an IMU column that is constant (no sensor, stuck) or not finite."""
+    y = table.columns[name]
+    col = table.headers.get(name, name)
+    bad = ~np.isfinite(y)
+    if bad.any():
+        i = int(np.argmax(bad))
+        raise InputError(f"{y[i]:g} is not a finite {name} value", file=table.path,
+                         line=int(table.lines[i]), column=col)
+    if len(y) > 1 and np.ptp(y) == 0:
+        raise InputError(f"column is constant ({y[0]:g} on all {len(y)} rows): no sensor or a "
+                         "stuck one; its noise would be written as 0 (drop the column or map "
+                         "only the live ones with --columns)", file=table.path, column=col)
 
 
 def _std(row: np.ndarray, keys: list[str]) -> dict[str, float]:

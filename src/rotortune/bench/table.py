@@ -399,12 +399,42 @@ def _parse_cells(path: Path, header, rows, located, decimal: str, notes: list[st
         if qty in ("rpm", "rpm_optical") and not np.any(arr):
             notes.append(f"column '{text}' is all zero (no sensor): ignored")
             continue
-        data[name] = arr * factor
+        with np.errstate(over="ignore"):  # overflow: refused just below
+            si = arr * factor
+        _check_range(path, name, text, si, arr, lines, SI_UNIT[dim])
+        data[name] = si
         headers[name] = text
         units_found.append(f"{qty} [{unit or '1'}]" if factor == 1.0
                            else f"{qty} [{unit}] x{factor:.6g} -> {SI_UNIT[dim]}")
     notes.append("units: " + ", ".join(units_found))
     return data, np.asarray(lines, dtype=int), headers
+
+
+# SI column -> (lowest, highest) value a bench can record; beyond is a corrupt cell or a
+# wrong unit, never a measurement (the largest stands measure ~5 kN, ~500 N·m, ~1 kV). The
+# sign of the supply voltage is checked where it is fitted against (`bench.data`).
+_LIMITS: dict[str, tuple[float, float]] = {
+    "thrust_n": (-1e5, 1e5), "torque_nm": (-1e4, 1e4), "voltage_v": (-1e4, 1e4),
+    "current_a": (-1e4, 1e4), "rpm": (-1e6, 1e6), "rpm_optical": (-1e6, 1e6),
+    "esc_us": (0.0, 1e5), "esc_lower_us": (0.0, 1e5), "time_s": (-1e9, 1e9),
+    "acc_x_m_s2": (-1e5, 1e5), "acc_y_m_s2": (-1e5, 1e5), "acc_z_m_s2": (-1e5, 1e5),
+    "vibration_m_s2": (-1e5, 1e5), "gyro_x_rad_s": (-1e4, 1e4), "gyro_y_rad_s": (-1e4, 1e4),
+    "gyro_z_rad_s": (-1e4, 1e4),
+}
+def _check_range(path: Path, name: str, text: str, si: np.ndarray, raw: np.ndarray,
+                 lines: list[int], unit: str) -> None:
+    """Refuse a non-finite (overflowed) or physically absurd value; name its first line."""
+    lo, hi = _LIMITS.get(name, (-math.inf, math.inf))
+    bad = ~np.isfinite(si) | (si < lo) | (si > hi)
+    if not bad.any():
+        return
+    i = int(np.argmax(bad))
+    if not math.isfinite(si[i]):
+        msg = f"{raw[i]:g} is not finite after conversion to {unit} (overflow)"
+    else:
+        msg = (f"{si[i]:g} {unit} is outside what a bench can record ({lo:g} to {hi:g} "
+               f"{unit}): a corrupt cell or a wrong unit")
+    raise InputError(msg, file=path, line=int(lines[i]), column=text)
 
 
 def _normalise_signs(table: BenchTable) -> None:

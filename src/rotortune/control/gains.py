@@ -20,8 +20,9 @@ from pathlib import Path
 
 from rotortune.airframe.vehicle import Controller, Vehicle
 from rotortune.core.errors import InputError
-from rotortune.core.yamlfile import read_yaml, validate
+from rotortune.core.yamlfile import line_of, read_yaml, validate
 from rotortune.firmware.files import PARAMETER_SUFFIXES, read_params
+from rotortune.firmware.params import check_names, spec
 
 #: what a user may give as gains
 GainsSource = Controller | str | Path | None
@@ -30,15 +31,34 @@ GainsSource = Controller | str | Path | None
 def load_gains(path: str | Path) -> Controller:
     """Read a gains file: a YAML mapping with a ``controller`` section as in vehicle files,
     or the gains a vehicle flew: a PX4/ArduPilot parameter file (``.params``, ``.param``) or
-    the parameters in a log (``.ulg``, ``.bin``), in that firmware's structure."""
+    the parameters in a log (``.ulg``, ``.bin``), in that firmware's structure.
+
+    A parameter file or log carries hundreds of parameters besides the gains (``MAV_*``,
+    ``SENS_*``...): only those rotortune tables (`rotortune.firmware.params`) are kept. In a
+    YAML gains file every parameter name is the user's, and one the firmware has not got is
+    an error naming the closest valid name; a NaN or infinite gain is an error everywhere."""
     path = Path(path)
     if path.suffix.lower() in PARAMETER_SUFFIXES:
         firmware, params = read_params(path)
-        return Controller(structure=firmware, params=params)
+        used = {n: v for n, v in params.items() if spec(firmware, n) is not None}
+        return validate(Controller, {"structure": firmware, "params": used}, file=path,
+                        describe_error=_param_error)
     doc, root = read_yaml(path, "gains file not found")
     if not isinstance(doc, dict) or "controller" not in doc:
         raise InputError("expected a mapping with a 'controller' section", file=path)
-    return validate(Controller, doc["controller"], file=path, root=root, prefix=("controller",))
+    ctl = validate(Controller, doc["controller"], file=path, root=root, prefix=("controller",))
+    if ctl.structure != "cascade" and ctl.params:
+        check_names(ctl.structure, ctl.params, file=path, field_prefix="controller.params.",
+                    line=lambda n: line_of(root, ("controller", "params", n)))
+    return ctl
+
+
+def _param_error(err: dict) -> tuple[str, tuple]:
+    """A parameter file's value error, located by the parameter's name alone."""
+    from rotortune.core.yamlfile import describe
+
+    message, loc = describe(err)
+    return message, tuple(loc[1:]) if loc[:1] == ("params",) else loc
 
 
 def resolve_controller(vehicle: Vehicle, gains: GainsSource) -> Controller:

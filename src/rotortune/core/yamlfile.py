@@ -17,11 +17,25 @@ Examples
 ...              root=yaml.compose(text), prefix=("battery",))
 ... except InputError as exc:
 ...     print(exc)
-v.yaml:2, field 'battery.celss': unknown field (check its spelling against
-docs/file-formats.md)
+v.yaml:2, field 'battery.celss': unknown field: did you mean 'cells'? (check its
+spelling against docs/file-formats.md)
+
+A key given twice is an error at the second one (PyYAML alone keeps the last silently):
+
+>>> import tempfile
+>>> with tempfile.TemporaryDirectory() as tmp:
+...     path = Path(tmp) / "v.yaml"
+...     _ = path.write_text("mass_kg: 2.0\\nname: x\\nmass_kg: 3.0\\n")
+...     try:
+...         read_yaml(path, "no file")
+...     except InputError as exc:
+...         print(exc.line, exc.message)
+3 not valid YAML: key 'mass_kg' given twice (first on line 1)
 """
 from __future__ import annotations
 
+import difflib
+import typing
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, TypeVar
@@ -36,6 +50,34 @@ if TYPE_CHECKING:
 Model = TypeVar("Model", bound="BaseModel")
 
 
+class UniqueKeyLoader(yaml.SafeLoader):
+    """`yaml.SafeLoader` that refuses a mapping key given twice (the YAML spec says keys are
+    unique; PyYAML silently keeps the last), marking the second occurrence."""
+
+    def construct_mapping(self, node, deep=False):
+        if isinstance(node, yaml.MappingNode):
+            seen: dict[Any, int] = {}
+            for key_node, _ in node.value:
+                if key_node.tag == "tag:yaml.org,2002:merge":
+                    continue
+                key = self.construct_object(key_node, deep=True)
+                try:
+                    first = seen.get(key)
+                except TypeError:  # an unhashable key: the constructor reports it
+                    continue
+                if first is not None:
+                    raise yaml.constructor.ConstructorError(
+                        None, None, f"key {key!r} given twice (first on line {first})",
+                        key_node.start_mark)
+                seen[key] = key_node.start_mark.line + 1
+        return super().construct_mapping(node, deep=deep)
+
+
+def load_yaml_text(text: str) -> Any:
+    """`yaml.safe_load` of `text`, a repeated mapping key refused (`UniqueKeyLoader`)."""
+    return yaml.load(text, Loader=UniqueKeyLoader)  # noqa: S506 - a SafeLoader subclass
+
+
 def read_yaml(path: Path, missing: str):
     """(document, node tree) of a YAML file; InputError (with the line) when it cannot be."""
     path = Path(path)
@@ -46,7 +88,7 @@ def read_yaml(path: Path, missing: str):
     except (IsADirectoryError, UnicodeDecodeError) as exc:
         raise InputError(f"cannot read the file ({exc})", file=path) from None
     try:
-        return yaml.safe_load(text), yaml.compose(text)
+        return load_yaml_text(text), yaml.compose(text)
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         raise InputError(f"not valid YAML: {getattr(exc, 'problem', exc)}", file=path,
@@ -107,16 +149,71 @@ def describe(err: dict) -> tuple[str, tuple]:
     return error_message(err), loc
 
 
+def _leaves(tp: Any) -> list:
+    """The types an annotation may hold: Annotated, Optional and unions unwrapped."""
+    origin = typing.get_origin(tp)
+    if origin is typing.Annotated:
+        return _leaves(typing.get_args(tp)[0])
+    if origin is typing.Union or type(tp).__name__ == "UnionType":
+        return [leaf for arg in typing.get_args(tp) for leaf in _leaves(arg)]
+    return [tp]
+
+
+def _models(tp: Any) -> list:
+    from pydantic import BaseModel
+
+    return [t for t in _leaves(tp) if isinstance(t, type) and issubclass(t, BaseModel)]
+
+
+def known_fields(model: Any, loc: Sequence) -> list[str]:
+    """Field names (aliases where given) of the mapping holding the field at `loc` in
+    `model`'s schema; [] where the schema gives no model there."""
+    types = _leaves(model)
+    for part in tuple(loc)[:-1]:
+        nxt: list = []
+        for t in types:
+            origin, args = typing.get_origin(t), typing.get_args(t)
+            if isinstance(part, int):
+                if origin in (list, tuple, set, frozenset, Sequence, typing.Sequence) and args:
+                    nxt += [leaf for a in args if a is not Ellipsis for leaf in _leaves(a)]
+            elif origin is dict and len(args) == 2:
+                nxt += _leaves(args[1])
+            elif t in _models(t):
+                fields = t.model_fields
+                name = next((n for n, f in fields.items() if part in (n, f.alias)), None)
+                if name is not None:
+                    nxt += _leaves(fields[name].annotation)
+                elif part == t.__name__ or "[" in str(part) or part in (
+                        "function-after", "function-before", "tagged-union"):
+                    nxt.append(t)  # a union member's tag: same mapping
+        types = nxt
+    return [f.alias or n for t in types for m in _models(t) for n, f in m.model_fields.items()]
+
+
+def suggestion(name: Any, known: Sequence[str]) -> str | None:
+    """The known name closest to a misspelt `name` (difflib), or None."""
+    close = difflib.get_close_matches(str(name), list(known), n=1, cutoff=0.6)
+    return close[0] if close else None
+
+
 def validation_error(exc: Any, *, file: str | Path | None = None, root: Any = None,
                      prefix: Sequence = (), field_prefix: str = "",
-                     describe_error: Callable[[dict], tuple[str, tuple]] = describe
-                     ) -> InputError:
+                     describe_error: Callable[[dict], tuple[str, tuple]] = describe,
+                     model: Any = None) -> InputError:
     """The one `InputError` a pydantic ``ValidationError`` becomes: its first error (a
     misspelt field first: it also shows up as a missing one, and the spelling is the cause),
-    with the field path under `prefix` and, given the YAML node tree `root`, the line."""
+    with the field path under `prefix` and, given the YAML node tree `root`, the line.
+    Given the `model` validated, a misspelt field names the closest known field."""
     errors = exc.errors()
     err = next((e for e in errors if e["type"] == "extra_forbidden"), errors[0])
     message, loc = describe_error(err)
+    if err["type"] == "extra_forbidden" and model is not None and err["loc"]:
+        close = suggestion(err["loc"][-1], known_fields(model, err["loc"]))
+        if close is not None:
+            default = error_message(err)
+            message = (f"unknown field: did you mean '{close}'? (check its spelling against "
+                       "docs/file-formats.md)" if message == default
+                       else f"{message} (did you mean '{close}'?)")
     loc = tuple(prefix) + tuple(loc)
     return InputError(message, file=file, line=None if root is None else line_of(root, loc),
                       field=field_prefix + field_path(loc))
@@ -133,5 +230,5 @@ def validate(model: type[Model], doc: Any, *, file: str | Path | None = None, ro
         return model.model_validate(doc)
     except ValidationError as exc:
         raise validation_error(exc, file=file, root=root, prefix=prefix,
-                               field_prefix=field_prefix, describe_error=describe_error
-                               ) from None
+                               field_prefix=field_prefix, describe_error=describe_error,
+                               model=model) from None

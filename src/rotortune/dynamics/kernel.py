@@ -485,11 +485,18 @@ def run(plant_arrays, gains, options, reference, noise, noise_sd, state0, duty_i
     mass = pa.mass_kg * options[O_MASS_SCALE]
     inertia = pa.inertia * options[O_INERTIA_SCALE]
     inertia_inv = pa.inertia_inv / options[O_INERTIA_SCALE]
+    # the arrays the loop reads, bound once: a field read in the loop is a reference count
     umotors, ucoax, uaxis, uspin = pa.unit_motors, pa.unit_coaxial, pa.unit_axis, pa.unit_spin
+    uparams, uoff = pa.unit_params, pa.unit_offset
+    pinv, act_unit, act_torque = pa.pinv, pa.act_unit, pa.act_torque
+    volts, tmax, single_tab = pa.voltage_v, pa.thrust_max, pa.single_duty
+    coax_tab, qrange, coax_base = pa.coax_duty, pa.coax_range, pa.coax_base
+    px4_mix, px4_alloc, ap_factors = pa.px4_mix, pa.px4_alloc, pa.ap_factors
+    hover_thrust = pa.hover_thrust_n
     n_motors = pa.n_motors
     n = reference.shape[0]
     n_units = ucoax.shape[0]
-    n_act = pa.pinv.shape[0]
+    n_act = pinv.shape[0]
     plant = int(options[O_PLANT])
     dt = options[O_DT]
     nsub = int(options[O_SUBSTEPS])
@@ -604,7 +611,7 @@ def run(plant_arrays, gains, options, reference, noise, noise_sd, state0, duty_i
     current = 0.0
     # constant battery voltage: the unit models' voltage terms evaluated once for the run
     fixed_v = vmode == VOLTAGE_CONSTANT
-    reduced = reduce_at_voltage(pa.unit_params, pa.unit_offset, v0 if fixed_v else 0.0)
+    reduced = reduce_at_voltage(uparams, uoff, v0 if fixed_v else 0.0)
     tmax_now = np.zeros(n_units)
     act = np.zeros(n_act)
     demand = np.zeros(4)
@@ -755,11 +762,10 @@ def run(plant_arrays, gains, options, reference, noise, noise_sd, state0, duty_i
             for m in range(n_motors):
                 d_cmd[m] = duty_in[k, m]
         elif structure == STRUCTURE_CASCADE:
-            demand[L_VERTICAL] = cascade_collective(pa.hover_thrust_n, demand[L_VERTICAL], tilt,
+            demand[L_VERTICAL] = cascade_collective(hover_thrust, demand[L_VERTICAL], tilt,
                                                     active[L_VERTICAL])
-            sat = mix(pa.pinv, pa.act_unit, pa.act_torque, umotors, ucoax, pa.voltage_v,
-                      pa.thrust_max, pa.single_duty, pa.coax_duty, pa.coax_range, pa.coax_base,
-                      demand, voltage, tmax_now, act, thrust, d_cmd)
+            sat = mix(pinv, act_unit, act_torque, umotors, ucoax, volts, tmax, single_tab,
+                      coax_tab, qrange, coax_base, demand, voltage, tmax_now, act, thrust, d_cmd)
             if sat:
                 integ[:] = saved_integ  # anti-windup: no integration while saturated
         elif structure == STRUCTURE_PX4:
@@ -767,7 +773,7 @@ def run(plant_arrays, gains, options, reference, noise, noise_sd, state0, duty_i
                                         active[L_VERTICAL], fw[F_THR_MIN], fw[F_THR_MAX])
             control[0], control[1], control[2] = demand[0], demand[1], demand[2]
             control[3] = collective
-            sat = px4.allocate(pa.px4_mix, pa.px4_alloc, control, out, unallocated)
+            sat = px4.allocate(px4_mix, px4_alloc, control, out, unallocated)
             for a in range(3):
                 limited[a] = limit_sign(unallocated[a], 1e-6)
             # collective at its limit: block integration that pushes further (NED errors)
@@ -780,7 +786,7 @@ def run(plant_arrays, gains, options, reference, noise, noise_sd, state0, duty_i
                                           tilt)
             batt = ardupilot_battery_ratio(voltage, rint, current, fw[F_BAT_MAX], fw[F_BAT_MIN])
             comp = 1.0 / ardupilot.lift_max(fw[F_CURVE], batt)
-            sat = ardupilot.mix(pa.ap_factors, demand[0], demand[1], demand[2], throttle,
+            sat = ardupilot.mix(ap_factors, demand[0], demand[1], demand[2], throttle,
                                 ardupilot_avg_max(throttle, hover, fw[F_THR_MIX]), comp,
                                 fw[F_YAW_HEADROOM], out, limited)
             for m in range(n_motors):
@@ -824,8 +830,7 @@ def run(plant_arrays, gains, options, reference, noise, noise_sd, state0, duty_i
                     if fixed_v:
                         t, q, i_a = unit_forces_reduced(reduced, j, du, dl)
                     if t != t:  # varying voltage, or the reduced form defers (NaN)
-                        t, q, i_a = unit_forces_at(pa.unit_params, pa.unit_offset[j], du, dl,
-                                                   voltage)
+                        t, q, i_a = unit_forces_at(uparams, uoff[j], du, dl, voltage)
                     if record_full and sub == 0:
                         rec_thrust[k, j] = t
                     current += i_a

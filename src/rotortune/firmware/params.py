@@ -253,6 +253,59 @@ def spec(firmware: str, name: str) -> ParamSpec | None:
     return None
 
 
+def tabled_names(firmware: str) -> list[str]:
+    """Every tabled parameter name of `firmware`, pattern names expanded per instance."""
+    out = []
+    for s in TABLES[checked_firmware(firmware)]:
+        out += ([s.name.replace("{n}", str(n)) for n in s.instances] if "{n}" in s.name
+                else [s.name])
+    return out
+
+
+def unknown_names(firmware: str, given) -> dict[str, list[str]]:
+    """The names in `given` that are not tabled parameters of `firmware`, each with the
+    closest tabled names (difflib, best first; [] when none is close).
+
+    Examples
+    --------
+    >>> unknown_names("px4", ["MC_ROLLRATE_P", "MC_ROLRATE_I"])  # doctest: +ELLIPSIS
+    {'MC_ROLRATE_I': ['MC_ROLLRATE_I', ...]}
+    """
+    import difflib
+
+    known = tabled_names(firmware)
+    return {n: difflib.get_close_matches(str(n), known, n=3, cutoff=0.6)
+            for n in given if spec(firmware, str(n)) is None}
+
+
+def check_names(firmware: str, given, *, file: str | Path | None = None,
+                line=None, field_prefix: str = "") -> None:
+    """Refuse a parameter name a user wrote as gains that `firmware` has not got (a misspelt
+    gain is otherwise ignored and the firmware default flies): InputError naming the closest
+    valid name, with `file`, the line (``line(name)``, given a function) and the field
+    ``field_prefix + name``.
+
+    Only for names a user wrote (gains files, ``--set``): a whole parameter file or log
+    carries hundreds of parameters rotortune does not table, and those are not errors.
+
+    Examples
+    --------
+    >>> try:  # doctest: +ELLIPSIS, +NORMALIZE_WHITESPACE
+    ...     check_names("px4", ["MC_ROLRATE_I"], field_prefix="--set ")
+    ... except InputError as exc:
+    ...     print(exc)
+    field '--set MC_ROLRATE_I': MC_ROLRATE_I is not a px4 parameter rotortune knows: did you
+    mean MC_ROLLRATE_I? (or ...)
+    """
+    for name, close in unknown_names(firmware, given).items():
+        hint = (f"did you mean {close[0]}?" + (f" (or {', '.join(close[1:])})"
+                                               if len(close) > 1 else "")
+                if close else "see docs/file-formats.md for the parameters rotortune tunes")
+        raise InputError(f"{name} is not a {firmware} parameter rotortune knows: {hint}",
+                         file=file, line=None if line is None else line(name),
+                         field=f"{field_prefix}{name}")
+
+
 def documented(firmware: str, name: str) -> ParamSpec:
     """`spec` of a parameter rotortune knows is tabled; KeyError if it is not (a bug)."""
     s = spec(firmware, name)

@@ -1,7 +1,8 @@
 """ArduPilot DataFlash (.bin) logs (pymavlink DFReader) as a `Log`.
 
 Reads ATT, RATE, PIDR/PIDP/PIDY, RCOU, BAT, CTUN and PARM; a log cut inside a record (a crash,
-a copy stopped early) is read up to its last whole record, with a note.
+a copy stopped early) is read up to its last whole record, with a note. TimeUS is validated
+(`clean_streams`): records out of order or far beyond the rest of the log are dropped with a note.
 """
 from __future__ import annotations
 
@@ -13,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from rotortune.core.errors import InputError
-from rotortune.logs.log import Log, Stream
+from rotortune.logs.log import Log, clean_streams
 
 DEG = math.pi / 180.0
 
@@ -46,7 +47,9 @@ def read_dataflash(path: str | Path) -> Log:
 
     Angles deg -> rad, rates deg/s -> rad/s, ``RCOU`` channels as ``motor_0..7`` in PWM us,
     ``CTUN`` climb rates (up, cm/s) -> ``vertical_speed[_sp]_m_s`` (NED, down, m/s). Only
-    instance 0 of ``BAT``. Times are in s from the first record read.
+    instance 0 of ``BAT``. Times are in s from the first record read. Records whose TimeUS is
+    out of order, or far before or beyond the rest of the log, are dropped with a note;
+    `InputError` when no usable record remains.
 
     Examples
     --------
@@ -132,8 +135,7 @@ def _read(reader, path: Path) -> Log:
         notes.append(f"truncated log: the last {left} bytes are an incomplete record, "
                      f"read up to byte {reader.offset} of {reader.data_len}")
 
-    streams: dict[str, Stream] = {}
-    t0 = first_us or 0.0
+    raw: dict[str, tuple[np.ndarray, dict]] = {}
     for mtype, spec in _MAP.items():
         if not rows[mtype]:
             notes.append(f"message {mtype} not in the log")
@@ -145,7 +147,15 @@ def _read(reader, path: Path) -> Log:
                 unit = _unit(reader, mtype, col)
                 factor = -_CLIMB_UNITS.get(unit, 0.01)
             fields[name] = a[:, j] * factor
-        streams[mtype] = Stream.from_arrays((np.asarray(times[mtype]) - t0) * 1e-6, fields)
+        raw[mtype] = (np.asarray(times[mtype], dtype=float), fields)
+    try:
+        streams = clean_streams(raw, first_us, notes, what="TimeUS values", scale=1e-6)
+    except InputError as exc:
+        raise InputError(exc.message, file=path) from None
+    if raw and not streams:
+        why = "; ".join(n for n in notes if "not in the log" not in n)
+        raise InputError(f"DataFlash log has no record with a plausible TimeUS in "
+                         f"{', '.join(raw)} ({why})", file=path)
     if "RCOU" in streams:
         notes.append("RCOU: motor_i as PWM us")
     if "ATT" in streams:

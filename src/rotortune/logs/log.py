@@ -24,6 +24,7 @@ flight.ulg, field 'pitch_rad': no field 'pitch_rad' in this log (fields: roll_ra
 """
 from __future__ import annotations
 
+import bisect
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -48,6 +49,13 @@ GAIN_PREFIXES: dict[str, tuple[str, ...]] = {
 }
 
 GAP_FACTOR = 3.0  # a sample interval this many times the median is a gap
+
+#: timestamp validation (`clean_streams`): samples are grouped into spans that no gap longer
+#: than SPLIT_GAP_S interrupts; a span with fewer than MIN_SPAN_SAMPLES samples (and under 1 %
+#: of the largest) is corrupt timestamps, not data; a log longer than MAX_DURATION_S is corrupt
+SPLIT_GAP_S = 10.0
+MIN_SPAN_SAMPLES = 20
+MAX_DURATION_S = 3 * 86400.0
 
 
 @dataclass(frozen=True)
@@ -259,6 +267,159 @@ class Log:
                 axis: {"setpoint": sp, "measurement": meas}
                 for axis, (sp, meas) in self.axes().items()
             },
-            "parameters": {"count": len(self.parameters), "gains": self.gains()},
+            "parameters": {"count": len(self.parameters),
+                           "gains": {k: (v if math.isfinite(v) else None)
+                                     for k, v in self.gains().items()}},
             "notes": list(self.notes),
         }
+
+
+def _monotone_keep(t: np.ndarray) -> np.ndarray:
+    """Mask of a longest non-decreasing subsequence of `t` (file order): the fewest samples
+    to drop so that time never goes backwards."""
+    n = int(t.size)
+    keep = np.ones(n, dtype=bool)
+    if n < 2 or not np.any(np.diff(t) < 0):
+        return keep
+    tails: list[float] = []  # tails[k]: least last time of a kept run of length k + 1
+    tail_idx: list[int] = []
+    prev = [-1] * n
+    for i, x in enumerate(t.tolist()):
+        k = bisect.bisect_right(tails, x)
+        if k == len(tails):
+            tails.append(x)
+            tail_idx.append(i)
+        else:
+            tails[k] = x
+            tail_idx[k] = i
+        prev[i] = tail_idx[k - 1] if k else -1
+    keep[:] = False
+    i = tail_idx[-1]
+    while i >= 0:
+        keep[i] = True
+        i = prev[i]
+    return keep
+
+
+def _plural(n: int, word: str = "sample") -> str:
+    return f"{n} {word}{'' if n == 1 else 's'}"
+
+
+def clean_streams(
+    raw: dict[str, tuple[np.ndarray, dict[str, np.ndarray]]],
+    origin: float | None,
+    notes: list[str],
+    what: str = "timestamps",
+    scale: float = 1.0,
+) -> dict[str, Stream]:
+    """Validate the timestamps of a reader's streams, drop the corrupt samples, build `Stream` s.
+
+    Parameters
+    ----------
+    raw : dict of str -> (ndarray, dict of str -> ndarray)
+        Stream name -> (times on any origin, in file order; its fields), priority order.
+    origin : float or None
+        The log's start on the same clock (the ULog header's timestamp, the first DataFlash
+        record); times are returned relative to it, or to the first kept sample where it is
+        None or more than `MAX_DURATION_S` away from the data.
+    notes : list of str
+        What was dropped is appended here, naming the stream, the count and why.
+    what : str
+        What the notes call the times (``timestamps``, ``TimeUS values``).
+    scale : float
+        Seconds per unit of the times and `origin` (1e-6 for microseconds).
+
+    Returns
+    -------
+    dict of str -> Stream
+        The streams that still have samples, in the order of `raw`.
+
+    Notes
+    -----
+    Dropped: non-finite times; samples in a span of the log (all streams together) that a gap
+    of more than `SPLIT_GAP_S` cuts off from the rest and that holds fewer than
+    `MIN_SPAN_SAMPLES` samples and under 1 % of the largest span (a flipped or overwritten
+    timestamp far before or beyond the recording); then, per stream, the fewest samples whose
+    removal makes time non-decreasing in file order (timestamps out of order). A log whose
+    kept spans still cover more than `MAX_DURATION_S` keeps only its largest span.
+
+    Raises
+    ------
+    InputError
+        When no two samples are within `SPLIT_GAP_S` of each other, or the largest span
+        alone covers more than `MAX_DURATION_S`: no timestamp is plausible.
+
+    Examples
+    --------
+    >>> t = np.r_[np.arange(10) * 0.1, 6.0e7, np.arange(10, 20) * 0.1]
+    >>> t[4] = 0.05  # one timestamp out of order
+    >>> notes = []
+    >>> s = clean_streams({"att": (t, {"x": np.arange(21.0)})}, 0.0, notes)["att"]
+    >>> s.n, round(float(s.time_s[-1]), 6)
+    (19, 1.9)
+    >>> for n in notes: print(n)
+    att: dropped 1 sample with timestamps beyond the last plausible time (1.9 s)
+    att: dropped 1 sample with timestamps out of order
+    """
+    times = {k: np.asarray(t, dtype=float) for k, (t, _) in raw.items()}
+    keep = {k: np.isfinite(t) for k, t in times.items()}
+    for k, m in keep.items():
+        if not m.all():
+            notes.append(f"{k}: dropped {_plural(int((~m).sum()))} with non-finite {what}")
+    spans: list[tuple[float, float]] = []
+    every = np.sort(np.concatenate([t[keep[k]] for k, t in times.items()] or [np.zeros(0)]))
+    if every.size:
+        cut = np.nonzero(np.diff(every) > SPLIT_GAP_S / scale)[0]
+        starts = np.r_[0, cut + 1]
+        ends = np.r_[cut, every.size - 1]
+        counts = ends - starts + 1
+        big = int(np.argmax(counts))
+        if counts[big] < 2 <= every.size:
+            raise InputError(f"implausible {what}: no two samples within {SPLIT_GAP_S:g} s "
+                             "of each other")
+        floor = max(MIN_SPAN_SAMPLES, 0.01 * counts[big])
+        chosen = [i for i in range(starts.size) if i == big or counts[i] >= floor]
+        spans = [(float(every[starts[i]]), float(every[ends[i]])) for i in chosen]
+        if (spans[-1][1] - spans[0][0]) * scale > MAX_DURATION_S:
+            spans = [(float(every[starts[big]]), float(every[ends[big]]))]
+            notes.append(f"timestamps cover more than {MAX_DURATION_S / 86400:g} days: "
+                         "only the largest stretch of the log is kept")
+        if (spans[-1][1] - spans[0][0]) * scale > MAX_DURATION_S:
+            raise InputError(f"implausible {what}: the samples span "
+                             f"{(spans[-1][1] - spans[0][0]) * scale / 86400:.1f} days")
+    lo = spans[0][0] if spans else 0.0
+    hi = spans[-1][1] if spans else 0.0
+    if origin is None or not math.isfinite(origin) or abs(lo - origin) * scale > MAX_DURATION_S:
+        if origin is not None and spans:
+            notes.append("the log's start time is implausible: times are from the first "
+                         "plausible sample")
+        origin = lo
+    streams: dict[str, Stream] = {}
+    for k, (_, fields) in raw.items():
+        t, m = times[k], keep[k]
+        inside = np.zeros(t.size, dtype=bool)
+        for a, b in spans:
+            inside |= (t >= a) & (t <= b)
+        inside &= m
+        late, early = int((m & (t > hi)).sum()), int((m & (t < lo)).sum())
+        between = int((m & ~inside).sum()) - late - early
+        if late:
+            notes.append(f"{k}: dropped {_plural(late)} with {what} beyond the last "
+                         f"plausible time ({(hi - origin) * scale:.6g} s)")
+        if early:
+            notes.append(f"{k}: dropped {_plural(early)} with {what} before the first "
+                         f"plausible time ({(lo - origin) * scale:.6g} s)")
+        if between:
+            notes.append(f"{k}: dropped {_plural(between)} with {what} alone in a gap of "
+                         f"more than {SPLIT_GAP_S:g} s in the log")
+        idx = np.nonzero(inside)[0]
+        order = _monotone_keep(t[idx])
+        if not order.all():
+            notes.append(f"{k}: dropped {_plural(int((~order).sum()))} with {what} out of order")
+        idx = idx[order]
+        if idx.size == 0:
+            notes.append(f"{k}: no sample with plausible {what} left: stream dropped")
+            continue
+        streams[k] = Stream.from_arrays((t[idx] - origin) * scale,
+                                        {f: np.asarray(v)[idx] for f, v in fields.items()})
+    return streams

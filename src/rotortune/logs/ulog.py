@@ -1,15 +1,39 @@
 """PX4 ULog files (pyulog) as a `Log`: attitude, setpoints, rates, outputs, battery, altitude.
 
 Topics map to canonical SI fields; a topic the log lacks is an absent stream, listed in notes.
+Timestamps are validated (`clean_streams`): samples out of order or far beyond the recording
+are dropped with a note; what pyulog prints while parsing becomes notes, never stdout.
 """
 from __future__ import annotations
 
+import contextlib
+import io
+import re
 from pathlib import Path
 
 import numpy as np
 
 from rotortune.core.errors import InputError
-from rotortune.logs.log import Log, Stream
+from rotortune.logs.log import Log, clean_streams
+
+
+class _TrackedFile(io.BufferedReader):
+    """A file that remembers where reading stopped and the last read that came up short."""
+
+    stop = 0
+    short: tuple[int, int, int] | None = None  # (position before, asked, got)
+
+    def read(self, size=-1):
+        before = self.tell()
+        data = super().read(size)
+        if size is not None and 0 < len(data) < size:  # a partial read: the file ends here
+            self.short = (before, size, len(data))
+        return data
+
+    def close(self):
+        if not self.closed:
+            self.stop = self.tell()
+        super().close()
 
 
 def _euler_from_q(w, x, y, z) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -17,9 +41,10 @@ def _euler_from_q(w, x, y, z) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     from scipy.spatial.transform import Rotation
 
     q = np.column_stack([x, y, z, w])
-    bad = ~np.all(np.isfinite(q), axis=1) | (np.linalg.norm(q, axis=1) == 0)
-    q[bad] = [0.0, 0.0, 0.0, 1.0]
-    yaw, pitch, roll = Rotation.from_quat(q).as_euler("ZYX").T
+    with np.errstate(all="ignore"):  # corrupt samples: huge values, nan angles
+        bad = ~np.all(np.isfinite(q * q), axis=1) | (np.linalg.norm(q, axis=1) == 0)
+        q[bad] = [0.0, 0.0, 0.0, 1.0]
+        yaw, pitch, roll = Rotation.from_quat(q).as_euler("ZYX").T
     for a in (roll, pitch, yaw):
         a[bad] = np.nan
     return roll, pitch, yaw
@@ -41,6 +66,10 @@ def read_ulog(path: str | Path) -> Log:
     thrust demands), ``battery_status`` (``voltage_v``), ``vehicle_local_position`` and
     ``vehicle_local_position_setpoint`` (``altitude[_sp]_m`` up, ``vertical_speed[_sp]_m_s``
     NED down). Times are in s from the log start.
+
+    Timestamps out of order, or far before or beyond the rest of the log, are dropped per
+    topic with a note (`clean_streams`); pyulog's messages, corruption it skipped and a file
+    cut inside a message become notes too. `InputError` when no usable sample remains.
 
     Examples
     --------
@@ -70,10 +99,17 @@ def read_ulog(path: str | Path) -> Log:
     from pyulog import ULog
 
     path = Path(path)
+    chatter = io.StringIO()  # pyulog print()s warnings while parsing: they become notes
     try:
-        ulog = ULog(str(path))
+        size = path.stat().st_size
+        fh = _TrackedFile(io.FileIO(path, "rb"))
+        with fh, contextlib.redirect_stdout(chatter), contextlib.redirect_stderr(chatter):
+            ulog = ULog(fh)
     except Exception as exc:  # noqa: BLE001 -- pyulog raises bare exceptions on corrupt files
-        raise InputError(f"not a readable ULog file ({exc})", file=path) from None
+        said = " ".join(chatter.getvalue().split())
+        raise InputError(f"not a readable ULog file ({exc}" + (f"; pyulog: {said[:200]}"
+                         if said else "") + ")", file=path) from None
+    read_notes = _read_notes(ulog, fh, size, chatter.getvalue())
 
     t_start = ulog.start_timestamp
     topics: dict[str, dict[str, np.ndarray]] = {}
@@ -81,11 +117,10 @@ def read_ulog(path: str | Path) -> Log:
         if d.multi_id == 0 and "timestamp" in d.data:
             topics[d.name] = d.data
     notes: list[str] = []
-    streams: dict[str, Stream] = {}
+    streams: dict[str, tuple[np.ndarray, dict]] = {}  # raw, validated at the end
 
     def add(name: str, data: dict, fields: dict[str, np.ndarray]) -> None:
-        t = (np.asarray(data["timestamp"], dtype=float) - t_start) * 1e-6
-        streams[name] = Stream.from_arrays(t, fields)
+        streams[name] = (np.asarray(data["timestamp"], dtype=float), fields)
 
     def topic(name: str) -> dict | None:
         data = topics.get(name)
@@ -175,9 +210,51 @@ def read_ulog(path: str | Path) -> Log:
 
     if not streams:
         raise InputError("ULog has none of the topics rotortune reads "
-                         "(vehicle_attitude, setpoints, rates, outputs)", file=path)
+                         "(vehicle_attitude, setpoints, rates, outputs)"
+                         + (f" ({'; '.join(read_notes)})" if read_notes else ""), file=path)
+    found = list(streams)
+    try:
+        streams = clean_streams(streams, float(t_start), read_notes, scale=1e-6)
+    except InputError as exc:
+        raise InputError(exc.message, file=path) from None
+    if not streams:
+        raise InputError(f"ULog has no sample with a plausible timestamp in {', '.join(found)}"
+                         f" ({'; '.join(read_notes)})", file=path)
     if getattr(ulog, "dropouts", None):
         lost = sum(d.duration for d in ulog.dropouts)
         notes.append(f"{len(ulog.dropouts)} logging dropouts, {lost} ms lost in all")
     params = {k: float(v) for k, v in ulog.initial_parameters.items()}
-    return Log(source=path, format="ulog", streams=streams, parameters=params, notes=notes)
+    return Log(source=path, format="ulog", streams=streams, parameters=params,
+               notes=read_notes + notes)
+
+
+def _read_notes(ulog, fh: _TrackedFile, size: int, said: str) -> list[str]:
+    """Notes on how the file read: damage pyulog skipped, where it stopped, what it printed."""
+    notes = []
+    if fh.short is not None and fh.stop >= size:
+        _, asked, got = fh.short
+        tail = got if asked == 3 else got + 3  # cut in a message header, or in its body
+        notes.append(f"truncated log: the file ends inside a message, its last {tail} bytes "
+                     f"are not read")
+    elif fh.stop < size:
+        notes.append(f"damaged log: pyulog stopped reading at byte {fh.stop} of {size} "
+                     f"(a malformed message); the last {size - fh.stop} bytes are not read")
+    if getattr(ulog, "file_corruption", False):
+        notes.append("corrupt log: pyulog found damaged messages and skipped them")
+    lines = [" ".join(ln.split()) for ln in said.splitlines() if ln.strip()]
+    counts: dict[str, int] = {}
+    for ln in lines:  # "no subscription found for message id 16165" and the like, once each
+        key = re.sub(r"\d+", "#", ln)
+        counts[key] = counts.get(key, 0) + 1
+    shown = 0
+    for ln in dict.fromkeys(lines):
+        key = re.sub(r"\d+", "#", ln)
+        if key not in counts:
+            continue
+        n = counts.pop(key)
+        if shown < 5:
+            notes.append(f"pyulog: {ln}" + (f" (and {n - 1} more like it)" if n > 1 else ""))
+        shown += 1
+    if shown > 5:
+        notes.append(f"pyulog: ... {shown - 5} more kinds of message")
+    return notes

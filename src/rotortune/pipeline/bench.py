@@ -2,6 +2,20 @@
 
 Each returns the JSON-able summary ``rotortune bench fit|noise|lag --json`` prints; the
 terminal and the report draw it with `rotortune.report.bench_summary`.
+
+Examples
+--------
+The bundled Kruk's single-rotor model and its ESC step test:
+
+>>> from rotortune.pipeline.reference import reference_folder
+>>> from rotortune.propulsion.model_file import load_model
+>>> folder = reference_folder("kruk")
+>>> s = fit_summary(load_model(folder / "models" / "single.json"), "single.json")
+>>> s["kind"], s["family"], s["rows"], round(s["thrust"]["rmse_n"], 4)
+('single', 'polynomial', 63, 0.0546)
+>>> lag = lag_from_file(folder / "bench" / "lag.csv")
+>>> round(lag["rise_s"], 3), round(lag["fall_s"], 3), lag["response"], lag["steps"]
+(0.06, 0.09, 'rpm', 4)
 """
 from __future__ import annotations
 

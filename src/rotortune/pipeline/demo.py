@@ -107,6 +107,13 @@ def run_demo(vehicle: str = "kruk", out_dir: str | Path = "rotortune-demo",
     >>> result = run_demo("falcon-v5", "falcon-demo", budget=1)  # doctest: +SKIP
     >>> result.summary["full_manoeuvre_ise"]["stable"]  # doctest: +SKIP
     [True, True]
+
+    Only the bundled vehicles have the bench data and stand log it needs:
+
+    >>> run_demo("hexa", "hexa-demo")
+    Traceback (most recent call last):
+    ...
+    rotortune.core.errors.InputError: field '--vehicle': no bundled vehicle 'hexa' (bundled: ...)
     """
     from rotortune.airframe.vehicle import BUNDLED
 

@@ -23,6 +23,17 @@ def params_summary(file: str | Path, every: bool = False) -> dict:
         ``file``, ``firmware``, ``count`` (all parameters), ``params`` (name -> value: those
         known to rotortune, or every one) and ``outside_range`` (known ones outside their
         documented range).
+
+    Examples
+    --------
+    >>> import os, tempfile
+    >>> with tempfile.TemporaryDirectory() as tmp:
+    ...     path = os.path.join(tmp, "tuned.params")
+    ...     with open(path, "w") as f:
+    ...         _ = f.write("MC_ROLLRATE_P,0.15\\nMC_PITCHRATE_P,9.0\\nFOO_BAR,1\\n")
+    ...     d = params_summary(path)
+    >>> d["firmware"], d["count"], d["params"], d["outside_range"]
+    ('px4', 3, {'MC_ROLLRATE_P': 0.15, 'MC_PITCHRATE_P': 9.0}, ['MC_PITCHRATE_P'])
     """
     from rotortune.firmware import read_params, spec
 

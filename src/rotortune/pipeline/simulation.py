@@ -39,6 +39,19 @@ def simulate_to_folder(vehicle: str | Path, scenario: str | Path, gains=None, *,
     dict
         ``vehicle``, ``scenario``, ``plant``, ``seed``, ``stable``, ``steps``,
         ``duration_s``, ``ise`` (per axis), ``saturated_steps``, ``notes`` and ``files``.
+
+    Examples
+    --------
+    The Kruk's roll loop alone, on a step, without sensor noise:
+
+    >>> import os, tempfile
+    >>> with tempfile.TemporaryDirectory() as tmp:
+    ...     s = simulate_to_folder("kruk", "roll-step", out=tmp, plant="axis", axis="roll",
+    ...                            noise=False)
+    ...     print(sorted(os.listdir(tmp)))
+    ['run.json', 'trajectory.csv', 'trajectory.png']
+    >>> s["plant"], s["stable"], s["steps"], s["saturated_steps"], round(s["ise"]["roll"], 5)
+    ('roll', True, 1600, 0, 0.00507)
     """
     from rotortune.airframe.vehicle import load_vehicle
     from rotortune.core.runs import Run, vehicle_inputs

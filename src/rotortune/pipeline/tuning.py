@@ -20,7 +20,20 @@ Structure = Literal["cascade", "px4", "ardupilot"]
 def starting_controller(vehicle, gains: str | Path | None, overrides: Sequence[str],
                         structure: str | None):
     """The gains a tuning starts from: a gains file or the vehicle file's, with ``--set``
-    overrides; None to start from the vehicle file's gains as they are."""
+    overrides; None to start from the vehicle file's gains as they are.
+
+    Examples
+    --------
+    >>> from rotortune.airframe.vehicle import load_vehicle
+    >>> kruk = load_vehicle("kruk")
+    >>> print(starting_controller(kruk, None, [], None))
+    None
+    >>> ctl = starting_controller(kruk, None, ["roll.rate.p=0.12"], None)
+    >>> ctl.structure, ctl.roll.rate.p, ctl.roll.rate.d
+    ('cascade', 0.12, 0.08)
+    >>> starting_controller(kruk, None, ["MC_ROLLRATE_P=0.2"], "px4").params
+    {'MC_ROLLRATE_P': 0.2}
+    """
     from rotortune.airframe.vehicle import Controller
     from rotortune.control.gains import load_gains
     from rotortune.tuning.output import apply_overrides

@@ -34,6 +34,21 @@ def verify_to_folder(vehicle: str | Path, log: str | Path, *, out: str | Path = 
     -------
     VerifyResult
         Its ``to_dict()`` is ``verify.json``.
+
+    Examples
+    --------
+    The bundled Kruk stand log (a pitch doublet on the stand) replayed on the stand plant:
+
+    >>> import os, tempfile
+    >>> from rotortune.pipeline.reference import stand_log_path
+    >>> log, columns = stand_log_path("kruk")
+    >>> with tempfile.TemporaryDirectory() as tmp:
+    ...     d = verify_to_folder("kruk", log, out=tmp, columns=columns).to_dict()
+    ...     print(sorted(os.listdir(tmp)))
+    ['comparison.csv', 'comparison.png', 'run.json', 'verify.json']
+    >>> c = d["comparison"]
+    >>> c["stable"], c["steps"], d["axes"], round(c["axes"]["pitch"]["rmse_deg"], 2)
+    (True, 3200, ['pitch'], 1.03)
     """
     from rotortune.airframe.vehicle import load_vehicle
     from rotortune.core.runs import Run, vehicle_inputs

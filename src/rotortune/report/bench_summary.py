@@ -29,6 +29,19 @@ def fit_section(s: dict, title: str | None = None) -> Section:
         The model and its bench points, the error table (RMSE, R², max error,
         leave-one-voltage-out RMSE), the validity box, the candidate families and the
         import notes and assumptions.
+
+    Examples
+    --------
+    >>> s = fit_section({"kind": "single", "family": "polynomial", "rows": 63,
+    ...                  "voltages_v": [21.0, 23.1, 25.2],
+    ...                  "thrust": {"rmse_n": 0.0546, "r2": 0.99993, "max_err_n": 0.145,
+    ...                             "lovo_rmse_n": 0.127}})
+    >>> s.title, s.blocks[0].plain()
+    ('unit model: single', 'single unit, polynomial model: 63 bench points at 21, 23.1, 25.2 V')
+    >>> [c.plain() for c in s.blocks[1].rows[0]]
+    ['thrust', '0.0546 N', '0.99993', '0.145 N', '0.127 N']
+    >>> lag_line({"rise_s": 0.06, "fall_s": 0.09}).plain()
+    'motor lag: rise 60.0 ms, fall 90.0 ms (first order, from the ESC step test)'
     """
     volts = ", ".join(f"{v:g}" for v in s.get("voltages_v") or [])
     sec = Section(title or f"unit model: {s.get('kind')}")

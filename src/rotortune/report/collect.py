@@ -56,7 +56,26 @@ def _hidden(path: Path, root: Path) -> bool:
 
 
 def collect(root: str | Path) -> ReportContent:
-    """Find the runs under `root` and what each left behind."""
+    """Find the runs under `root` and what each left behind.
+
+    Examples
+    --------
+    A folder holding one tuning report and the gains file beside it:
+
+    >>> import json, tempfile
+    >>> with tempfile.TemporaryDirectory() as tmp:
+    ...     folder = Path(tmp) / "gains-report"
+    ...     folder.mkdir()
+    ...     _ = (folder / "tuning.json").write_text(json.dumps({"stages": [
+    ...         {"name": "roll.rate", "scenario": "roll-step", "cost_start": 2.5, "cost": 1.25}]}))
+    ...     _ = (Path(tmp) / "gains.yaml").write_text("controller: {}\\n")
+    ...     c = collect(tmp)
+    ...     print(c.sections())
+    ...     print(c.tunings[0][1]["stages"][0]["cost"], c.tunings[0][2].name)
+    {'runs': 0, 'vehicle': False, 'fits': 0, 'noise': 0, 'tunings': 1, 'simulations': 0,
+     'verifications': 0, 'params': 0}
+    1.25 gains.yaml
+    """
     root = Path(root)
     if not root.is_dir():
         raise InputError("not a folder of rotortune runs", file=root)

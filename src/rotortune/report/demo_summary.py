@@ -27,7 +27,22 @@ def _ise(v, axis: str) -> str:
 def result_section(d: dict) -> Section:
     """The outcome: the full manoeuvre's ISE on the calibrated vehicle with the flight
     stack's stock gains against the tuned ones, whether the margins hold, the re-tune's
-    notes."""
+    notes.
+
+    Examples
+    --------
+    >>> s = result_section({"firmware": "px4", "tuning": {"wall_s": 30.0,
+    ...                                                   "robust_set": ["a", "b", "c"]},
+    ...                     "retuning": {"wall_s": 12.0}, "full_manoeuvre_ise": {
+    ...                         "stock_gains": {"roll": 0.02, "vertical": 0.5},
+    ...                         "tuned_gains": {"roll": 0.01, "vertical": 0.4}}})
+    >>> print(s.blocks[0].title)
+    full manoeuvre on the calibrated vehicle, ISE (noise seed 1); tuned in 42 s
+    over 3 plant variations
+    >>> [[c.plain() for c in row] for row in s.blocks[0].rows]
+    [['roll', '0.02 rad²·s', '0.01 rad²·s', '-50 %'],
+     ['vertical', '0.5 m²·s', '0.4 m²·s', '-20 %']]
+    """
     ise = d["full_manoeuvre_ise"]
     stock, tuned = ise["stock_gains"], ise["tuned_gains"]
     seconds = sum((d.get(k) or {}).get("wall_s") or 0.0 for k in ("tuning", "retuning"))

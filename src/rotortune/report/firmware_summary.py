@@ -31,7 +31,19 @@ def export_section(d: dict) -> Section:
 
 def params_section(d: dict) -> Section:
     """A parameter file's values (``params --json``), with each known parameter's range and
-    meaning, and those outside their range marked."""
+    meaning, and those outside their range marked.
+
+    Examples
+    --------
+    >>> s = params_section({"file": "tuned.params", "firmware": "px4", "count": 3,
+    ...                     "params": {"MC_ROLLRATE_P": 0.15, "MC_PITCHRATE_P": 9.0},
+    ...                     "outside_range": ["MC_PITCHRATE_P"]})
+    >>> s.title, s.blocks[0].title
+    ('parameters of tuned.params', 'tuned.params: px4, 3 parameters, 2 known to rotortune')
+    >>> [c.plain() for c in s.blocks[0].rows[0]]
+    ['MC_PITCHRATE_P', '9', '[0.01, 0.6]',
+     'pitch rate proportional gain (normalised torque per rad/s) [OUTSIDE RANGE]']
+    """
     firmware, params = d["firmware"], d["params"]
     outside = set(d.get("outside_range") or [])
     known = [k for k in params if spec(firmware, k) is not None]

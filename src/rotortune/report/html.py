@@ -226,7 +226,25 @@ def render(c: ReportContent) -> str:
 
 def build_report(root: str | Path, out: str | Path | None = None) -> Path:
     """Write the HTML report of the runs under `root` to `out` (default
-    ``<root>/report.html``), atomically, and return its path."""
+    ``<root>/report.html``), atomically, and return its path.
+
+    Examples
+    --------
+    >>> import json, tempfile
+    >>> with tempfile.TemporaryDirectory() as tmp:
+    ...     folder = Path(tmp) / "gains-report"
+    ...     folder.mkdir()
+    ...     _ = (folder / "tuning.json").write_text(json.dumps({"stages": [
+    ...         {"name": "roll.rate", "scenario": "roll-step", "cost_start": 2.5, "cost": 1.25}]}))
+    ...     page = build_report(tmp)
+    ...     html = page.read_text(encoding="utf-8")
+    ...     print(page.name, html.count("<section"))
+    ...     print(html[html.index("<h3>Tuning"):].splitlines()[0])
+    report.html 4
+    <h3>Tuning in <code>gains-report</code></h3>
+    >>> html.count("<td class=num>2.5 → 1.25</td>")  # the stage's cost, start to tuned
+    1
+    """
     from rotortune.core.files import write_text_atomic
 
     c = collect(root)

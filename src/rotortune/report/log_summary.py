@@ -21,7 +21,18 @@ from rotortune.report.summary import (
 
 
 def log_section(d: dict) -> Section:
-    """A log's format, duration, streams and rates, axes and the gains it carries."""
+    """A log's format, duration, streams and rates, axes and the gains it carries.
+
+    Examples
+    --------
+    >>> from rotortune.logs import read_log
+    >>> from rotortune.pipeline.reference import stand_log_path
+    >>> s = log_section(read_log(*stand_log_path("kruk")).to_dict())
+    >>> s.title, s.blocks[0].plain()
+    ('log: stand-pitch.csv', '.../kruk/logs/stand-pitch.csv: csv, 8.0 s, 0 parameters')
+    >>> [c.plain() for c in s.blocks[1].rows[0]], s.blocks[2].plain()
+    (['table', '3200', '400.0', '0'], 'axes with setpoint and measurement: pitch')
+    """
     params = d.get("parameters") or {}
     sec = Section(f"log: {Path(str(d.get('source'))).name}")
     sec.add(Line(code(d.get("source")), f": {d.get('format')}, {num(d.get('duration_s'), '.1f')}"
@@ -77,7 +88,21 @@ def calibration_blocks(cal: dict) -> list:
 
 def verification_section(d: dict, title: str = "verification") -> Section:
     """A verification (``verify.json``) as a `Section`: the replay, the comparison table,
-    the calibration when there was one, and the notes."""
+    the calibration when there was one, and the notes.
+
+    Examples
+    --------
+    >>> pitch = {"unit": "rad", "rmse_deg": 1.0256, "correlation": 0.9938, "delay_s": 0.01997,
+    ...          "overshoot_real": 0.656, "overshoot_simulated": 0.463}
+    >>> s = verification_section({"vehicle": "Kruk", "log": "logs/stand-pitch.csv",
+    ...                           "plant": "stand", "comparison": {
+    ...                               "stable": True, "steps": 3200, "samples": 3200,
+    ...                               "axes": {"pitch": pitch}}})
+    >>> s.blocks[0].plain()
+    'Kruk replaying stand-pitch.csv on the stand plant: stable, 3200 of 3200 steps'
+    >>> [c.plain() for c in s.blocks[1].rows[0]]
+    ['pitch', '1.03 deg', '0.994', '20', '65.6 % / 46.3 %']
+    """
     c = d["comparison"]
     sec = Section(title)
     sec.add(Line(f"{d.get('vehicle')} replaying {Path(str(d.get('log'))).name} on the "

@@ -30,6 +30,16 @@ def simulation_section(s: dict, title: str | None = None) -> Section:
     -------
     Section
         A line of what ran and whether it stayed stable, the ISE table and the notes.
+
+    Examples
+    --------
+    >>> s = simulation_section({"vehicle": "Kruk", "scenario": "roll-step", "plant": "roll",
+    ...                         "stable": True, "steps": 1600, "saturated_steps": 0,
+    ...                         "ise": {"roll": 0.005071, "vertical": None}})
+    >>> s.title, s.blocks[0].plain()
+    ('Kruk: roll-step', 'Kruk, roll-step on the roll plant: stable, 1600 steps, 0 saturated')
+    >>> [[c.plain() for c in row] for row in s.blocks[1].rows]
+    [['roll', '0.005071 rad²·s'], ['vertical', 'unstable']]
     """
     named = s.get("vehicle") and s.get("scenario")
     sec = Section(title or (f"{s['vehicle']}: {s['scenario']}" if named else "simulation"))

@@ -49,7 +49,19 @@ def table(t: Table) -> RichTable:
 
 
 def print_notes(console: Console, notes: Notes) -> None:
-    """Notes one a line: flagged ``note:``/``warning:``, or as bullets under a title."""
+    """Notes one a line: flagged ``note:``/``warning:``, or as bullets under a title.
+
+    Examples
+    --------
+    >>> import io
+    >>> console = Console(file=io.StringIO(), width=100)
+    >>> print_notes(console, Notes(["gains from the vehicle file"], kind="warning"))
+    >>> print_notes(console, Notes(["bench at 25.2 V"], title="assumptions"))
+    >>> print(console.file.getvalue(), end="")
+    warning: gains from the vehicle file
+    assumptions:
+      - bench at 25.2 V
+    """
     if notes.kind in ("note", "warning"):
         for n in notes.items:
             console.print(Text.assemble((f"{notes.kind}:", "yellow"), " ", str(n)),

@@ -81,6 +81,29 @@ def tuning_section(s: dict, *, title: str = "tuning", vehicle: str | None = None
     Section
         A line of stages, time and plant variations, the stage table, the margins with
         whether every loop meets them, and the tuning's notes.
+
+    Examples
+    --------
+    >>> inner = {"gain_margin_db": 9.5, "phase_margin_deg": 52.0, "delay_margin_s": 0.021,
+    ...          "crossover_hz": 6.3, "ok": True}
+    >>> outer = dict(inner, gain_margin_db=None, crossover_hz=1.1)  # null: infinite margin
+    >>> s = tuning_section({
+    ...     "wall_s": 12.34, "robust_set": ["nominal", "heavy", "light"],
+    ...     "stages": [{"name": "roll.rate", "scenario": "roll-step",
+    ...                 "parameters": {"p": 0.1234, "d": 0.0021}, "cost_start": 2.5,
+    ...                 "cost": 1.25, "ise_start": {"roll": 0.01}, "ise": {"roll": 0.005},
+    ...                 "stable_everywhere": True}],
+    ...     "loops": {"roll": {"margins": {"inner": inner, "outer": outer}}}},
+    ...     vehicle="Kruk", robust="cautious")
+    >>> s.blocks[0].plain()
+    'Kruk: 1 stages tuned in 12.3 s over 3 plant variations (robust set: cautious)'
+    >>> [c.plain() for c in s.blocks[1].rows[0]]
+    ['roll.rate', 'roll-step', 'p=0.1234, d=0.0021', '2.5 → 1.25', 'roll 0.01 → 0.005', 'yes']
+    >>> [[c.plain() for c in row] for row in s.blocks[2].rows]
+    [['roll inner', '9.5', '52.0', '0.021', '6.30', 'yes'],
+     ['roll outer', 'inf', '52.0', '0.021', '1.10', 'yes']]
+    >>> s.blocks[3].plain()
+    'margins GM >= 6 dB and PM >= 45 deg on every loop: yes'
     """
     sec = Section(title)
     stages = s.get("stages") or []

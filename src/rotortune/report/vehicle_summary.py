@@ -71,6 +71,17 @@ def vehicle_section(d: dict) -> Section:
     Section
         Titled "vehicle: NAME": a line of mass and units, the inertia, the table at full
         and empty battery, the units at hover, the effectiveness matrix and the warnings.
+
+    Examples
+    --------
+    >>> from rotortune.airframe.effectiveness import summarize
+    >>> from rotortune.airframe.vehicle import load_vehicle
+    >>> s = vehicle_section(summarize(load_vehicle("kruk")).to_dict())
+    >>> s.title, s.blocks[0].plain()
+    ('vehicle: Kruk', 'Kruk: 7.9 kg, 8 motors in 6 units (file .../kruk/vehicle.yaml)')
+    >>> battery = s.blocks[2]
+    >>> battery.title, [c.plain() for c in battery.rows[3]]
+    ('At full and empty battery', ['thrust / weight', '2.30', '1.63'])
     """
     s = Section(f"vehicle: {d['name']}")
     s.add(Line(strong(d["name"]), f": {num(d['mass_kg'])} kg, {d['motors']} motors in "

@@ -137,7 +137,22 @@ _SET = re.compile(r"^(roll|pitch|yaw|vertical)\.(angle|rate|altitude|velocity)\.
 
 def apply_overrides(controller: Controller | None, overrides: list[str]) -> Controller:
     """A controller with ``loop.part.gain=value`` overrides (e.g. ``roll.rate.p=0.12``), or
-    for a firmware structure ``NAME=value`` parameter overrides (``MC_ROLLRATE_P=0.12``)."""
+    for a firmware structure ``NAME=value`` parameter overrides (``MC_ROLLRATE_P=0.12``).
+
+    Examples
+    --------
+    >>> from rotortune.airframe.vehicle import load_vehicle
+    >>> stock = load_vehicle("kruk").spec.controller
+    >>> tuned = apply_overrides(stock, ["roll.rate.p=0.12"])
+    >>> tuned.roll.rate.p, stock.roll.rate.p  # a new controller; the vehicle's is unchanged
+    (0.12, 4.0)
+    >>> apply_overrides(Controller(structure="px4", params={}), ["mc_rollrate_p=0.2"]).params
+    {'MC_ROLLRATE_P': 0.2}
+    >>> apply_overrides(stock, ["roll.altitude.p=1"])
+    Traceback (most recent call last):
+    ...
+    rotortune.core.errors.InputError: field '--set': ...: roll has parts angle, rate
+    """
     doc = {} if controller is None else controller.model_dump(exclude_none=True)
     if doc.get("structure", "cascade") != "cascade":
         return _set_params(controller, overrides)
@@ -163,17 +178,23 @@ def apply_overrides(controller: Controller | None, overrides: list[str]) -> Cont
 
 
 def _set_params(controller: Controller, overrides: list[str]) -> Controller:
-    from rotortune.firmware.params import check
+    """``NAME=value`` firmware parameter overrides: each name must be one of the firmware's
+    (a misspelt one would be ignored: the default would fly), each value a finite number."""
+    from rotortune.firmware.params import check, check_names
 
     params = dict(controller.params or {})
+    given = []
     for item in overrides:
         name, sep, value = item.strip().partition("=")
+        if not sep or not name.strip():
+            raise InputError(f"'{item}' is not NAME=VALUE", field="--set")
+        name = name.strip().upper()
         try:
-            params[name.strip().upper()] = float(value)
+            params[name] = float(value)
         except ValueError:
             raise InputError(f"'{item}' is not NAME=VALUE with a number (e.g. "
                              "MC_ROLLRATE_P=0.12)", field="--set") from None
-        if not sep or not name.strip():
-            raise InputError(f"'{item}' is not NAME=VALUE", field="--set")
+        given.append(name)
+    check_names(controller.structure, given, field_prefix="--set ")
     params, _ = check(controller.structure, params, source="--set")
     return Controller(structure=controller.structure, params=params)
