@@ -38,7 +38,8 @@ def thrust_of(us: float) -> float:
 
 
 def good_rows(thrust=thrust_of, volt=lambda us: 12.0) -> list[str]:
-    return [f"{2 * k},{us},{thrust(us):.6g},{volt(us):.6g},{0.5 + 20 * ((us - 1000) / 1000) ** 2:.4g}"
+    current = lambda us: 0.5 + 20 * ((us - 1000) / 1000) ** 2  # noqa: E731
+    return [f"{2 * k},{us},{thrust(us):.6g},{volt(us):.6g},{current(us):.4g}"
             for k, us in enumerate(ESC)]
 
 

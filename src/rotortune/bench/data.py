@@ -237,8 +237,8 @@ def _degenerate(table: BenchTable, duty: np.ndarray, notes: list[str]) -> None:
     if np.any(volt <= 0):
         i = int(np.argmax(volt <= 0))
         raise InputError(f"{volt[i]:g} V: the supply voltage must be positive (reversed "
-                         "leads or the wrong column? the unit models are fitted against it)", file=path, line=int(table.lines[i]),
-                         column=col("voltage_v"))
+                         "leads or the wrong column? the unit models are fitted against it)",
+                         file=path, line=int(table.lines[i]), column=col("voltage_v"))
     thrust = c["thrust_n"]
     if np.ptp(thrust) == 0 and np.any(np.ptp(duty, axis=0) > 0):
         raise InputError(f"thrust is constant ({thrust[0]:g} N on all {len(thrust)} rows) while "
@@ -263,7 +263,8 @@ def _mixed_units(table: BenchTable, cols, keep: np.ndarray) -> None:
     largest thrust, thrust changes by a factor of ~3 at most (it grows about as duty²) and
     smoothly: the change at one row matches the change at the rows either side. A unit switch
     multiplies that one row's change by 9.81 (or divides it) and keeps the next rows' change
-    as before; a lone corrupt cell (up, then back down) does not look like that.
+    as before; a lone corrupt cell (up, then back down) does not look like that. A switch at
+    the first or last usable row pair is not detected.
     """
     idx = np.flatnonzero(keep)
     if len(idx) < 3:
@@ -274,11 +275,12 @@ def _mixed_units(table: BenchTable, cols, keep: np.ndarray) -> None:
     a, b = thrust[:-1], thrust[1:]
     near = (np.abs(np.diff(drive)) <= 0.1 + 1e-9) & (a > floor) & (b > floor)
     lr = np.where(near, np.log(np.where(near, b, 1.0) / np.where(near, a, 1.0)), 0.0)
-    for k in np.flatnonzero(near):
-        nbrs = [j for j in (k - 1, k + 1) if 0 <= j < len(lr) and near[j]]
-        if not nbrs:
+    for k in np.flatnonzero(near[1:-1]) + 1:
+        # both neighbours usable and agreeing within a factor 3: a smooth run around k (an
+        # ESC cut-out, thrust collapsing then dwindling, is not)
+        if not (near[k - 1] and near[k + 1]) or abs(lr[k - 1] - lr[k + 1]) > np.log(3.0):
             continue
-        dev = lr[k] - float(np.mean(lr[nbrs]))
+        dev = lr[k] - (lr[k - 1] + lr[k + 1]) / 2
         for f in _UNIT_JUMPS:
             if abs(abs(dev) - np.log(f)) < np.log(1.25):
                 i, j = idx[k], idx[k + 1]

@@ -73,7 +73,12 @@ def read_log(path: str | Path, columns: LogColumns | str | None = None) -> Log:
     Examples
     --------
     >>> log = read_log("trip.csv", columns=EFREI_1DOF)  # doctest: +SKIP
-    >>> log.axes()  # doctest: +SKIP
+    >>> from rotortune.pipeline.reference import stand_log_path
+    >>> path, columns = stand_log_path("kruk")  # the bundled (synthetic) stand log
+    >>> log = read_log(path, columns)
+    >>> log.format, round(log.duration_s, 2), sorted(log.axes())
+    ('csv', 8.0, ['pitch'])
+    >>> log.axes()
     {'pitch': ('pitch_sp_rad', 'pitch_rad')}
     """
     path = Path(path)

@@ -171,8 +171,14 @@ def calibrate(vehicle, log: Log, params=PARAMS, *, gains=None, plant: str = "sta
 
     Examples
     --------
-    >>> cal = calibrate("kruk", log, ("friction", "lag"), window=(0, 3))  # doctest: +SKIP
-    >>> cal.values["viscous_nms_rad"], cal.after.metrics["pitch"].rmse  # doctest: +SKIP
+    >>> from rotortune.logs import read_log
+    >>> from rotortune.pipeline.reference import stand_log_path
+    >>> path, columns = stand_log_path("kruk")  # synthetic: a "true" Kruk, viscous 0.3
+    >>> cal = calibrate("kruk", read_log(path, columns), ("friction",), window=(0, 3))
+    >>> round(cal.values["viscous_nms_rad"], 3)
+    0.284
+    >>> bool(cal.after.metrics["pitch"].rmse < cal.before.metrics["pitch"].rmse)
+    True
     """
     from scipy.optimize import least_squares
 

@@ -74,9 +74,16 @@ def verify(vehicle, log, *, gains=None, plant: str = "stand", axis: str | None =
 
     Examples
     --------
-    >>> r = verify("kruk", "stand.csv", columns="time=t:s,pitch_sp=sp:deg,pitch=p:deg",
-    ...            calibrate=("friction", "lag"))  # doctest: +SKIP
-    >>> r.comparison.metrics["pitch"].rmse, r.calibration.values  # doctest: +SKIP
+    >>> import tempfile
+    >>> from rotortune.pipeline.reference import stand_log_path
+    >>> path, columns = stand_log_path("kruk")  # the bundled (synthetic) stand log
+    >>> with tempfile.TemporaryDirectory() as out:
+    ...     r = verify("kruk", path, columns=columns, calibrate=("friction",), window=(0, 3),
+    ...                out=out)
+    >>> round(float(r.comparison.metrics["pitch"].rmse), 4)  # rad, before calibration
+    0.0152
+    >>> "viscous_nms_rad" in r.calibration.values
+    True
     """
     if isinstance(vehicle, (str, Path)):
         vehicle = load_vehicle(vehicle)
