@@ -30,4 +30,5 @@ def test_geometry_figure_draws_a_ring_per_motor(tmp_path):
     assert fig.axes[0].get_xlabel() == "body y, right [m]"
     path = tmp_path / "g.png"
     geometry_figure(kruk, path)
-    assert path.read_bytes()[:4] == b"\x89PNG" and [p.name for p in tmp_path.iterdir()] == ["g.png"]
+    assert (path.read_bytes()[:4] == b"\x89PNG"
+            and [p.name for p in tmp_path.iterdir()] == ["g.png"])

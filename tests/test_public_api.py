@@ -26,7 +26,8 @@ def test_the_method_is_one_call_each():
 
 
 def _modules_after(code: str) -> set[str]:
-    out = subprocess.run([sys.executable, "-c", code + "\nimport sys\nprint(' '.join(sys.modules))"],
+    out = subprocess.run([sys.executable, "-c",
+                          code + "\nimport sys\nprint(' '.join(sys.modules))"],
                          capture_output=True, text=True, check=True).stdout
     return set(out.split())
 

@@ -138,7 +138,8 @@ def test_gains_file(tmp_path, vehicle):
 def test_sag_without_current_falls_back_to_linear_discharge(tmp_path):
     from cases import quad_x_doc, square_law_single, write_vehicle
 
-    v = load_vehicle(write_vehicle(tmp_path, quad_x_doc(), {"single": square_law_single(30.0, 0.5)}))
+    v = load_vehicle(write_vehicle(tmp_path, quad_x_doc(),
+                                   {"single": square_law_single(30.0, 0.5)}))
     ctl = load_vehicle("falcon-v5").spec.controller
     tr = simulate(v, "roll-step", ctl, options=SimOptions(voltage="sag", noise=False))
     assert tr.voltage[0] == pytest.approx(16.8) and tr.voltage[-1] < 16.8

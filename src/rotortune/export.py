@@ -44,7 +44,7 @@ from rotortune.core.errors import InputError
 from rotortune.core.yamlfile import read_yaml
 from rotortune.firmware.derive import Derived, derive
 from rotortune.firmware.files import write_params
-from rotortune.firmware.params import checked_firmware, check
+from rotortune.firmware.params import check, checked_firmware
 
 SUFFIX = {"px4": ".params", "ardupilot": ".param"}
 

@@ -230,7 +230,7 @@ def test_nothing_left_after_cleaning(tmp_path):
         load_bench(p)
 
 
-# --- the real RCbenchmark 1520 recordings ---------------------------------------------------------
+# --- the real RCbenchmark 1520 recordings --------------------------------------------------------
 
 
 def raw_cells(path: Path) -> list[dict[str, str]]:
@@ -384,7 +384,7 @@ def test_mixing_single_and_coaxial_files_refused(tmp_path):
         load_bench([coax, single], kind="coaxial")
 
 
-# --- several files ---------------------------------------------------------------------------------
+# --- several files -------------------------------------------------------------------------------
 
 
 def test_several_batteries_and_runs_combined(tmp_path):

@@ -55,4 +55,5 @@ def test_battery_sags_with_current_and_runs_are_seeded():
 def test_scaled_to_hits_the_requested_thrust():
     m = MOTOR.scaled_to(12.0, 16.8)
     assert unit_truth([m], np.array([[1.0]]), 16.8).thrust_n[0] == pytest.approx(12.0, rel=1e-9)
-    assert m.torque_coeff / m.thrust_coeff == pytest.approx(MOTOR.torque_coeff / MOTOR.thrust_coeff)
+    assert m.torque_coeff / m.thrust_coeff == pytest.approx(
+        MOTOR.torque_coeff / MOTOR.thrust_coeff)

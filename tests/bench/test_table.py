@@ -447,7 +447,8 @@ def test_missing_required_column(tmp_path, header, want):
 
 
 def test_missing_column_names_the_header_line_after_comments(tmp_path):
-    p = write(tmp_path / "m.csv", "# bench v2\n\nTime (s),ESC signal (µs),Voltage (V)\n0,1000,12\n")
+    p = write(tmp_path / "m.csv",
+              "# bench v2\n\nTime (s),ESC signal (µs),Voltage (V)\n0,1000,12\n")
     with raises_input_error(f"{p}:3", "missing column"):
         read_bench_file(p)
 

@@ -39,7 +39,8 @@ def test_reproduces_the_demand_when_not_saturated(vehicle):
     rng = np.random.default_rng(0)
     volts = (v.spec.battery.voltage_full_v, v.spec.battery.voltage_empty_v)
     for voltage, point in zip(volts, (summary.full, summary.empty)):
-        auth = np.array([min(abs(a) for a in point.authority_nm[k]) for k in ("roll", "pitch", "yaw")])
+        auth = np.array([min(abs(a) for a in point.authority_nm[k])
+                         for k in ("roll", "pitch", "yaw")])
         for _ in range(20):
             demand = np.r_[rng.uniform(-0.2, 0.2, 3) * auth, weight * rng.uniform(0.95, 1.05)]
             duty, _, sat = mix_for(cv, demand, voltage)

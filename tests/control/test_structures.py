@@ -125,7 +125,8 @@ def test_sqrt_controller_hand_values():
     assert sqrt_controller(0.5 * linear, p, limit, DT) == pytest.approx(0.5 * linear * p)
     e = 2.0 * linear
     assert sqrt_controller(e, p, limit, DT) == pytest.approx(np.sqrt(2 * limit * (e - linear / 2)))
-    assert sqrt_controller(-e, p, limit, DT) == pytest.approx(-np.sqrt(2 * limit * (e - linear / 2)))
+    assert sqrt_controller(-e, p, limit, DT) == pytest.approx(
+        -np.sqrt(2 * limit * (e - linear / 2)))
     assert sqrt_controller(0.3, p, 0.0, DT) == pytest.approx(1.35)
     assert sqrt_controller(1e-6, 1e6, 0.0, DT) == pytest.approx(1e-6 / DT)  # one period at most
 
@@ -166,7 +167,8 @@ def _python_control_px4_step(inertia, k_torque, kth, kp, ki, kd, fc, n, step, gy
                                                           (4.0, 0.25, 0.0, 0.002, 60.0, 0.0),
                                                           (5.0, 0.05, 0.05, 0.0005, 30.0, 80.0)])
 def test_px4_roll_step_matches_python_control(tmp_path, kth, kp, ki, kd, fc, gyro_hz):
-    vehicle = load_vehicle(write_vehicle(tmp_path, quad_x_doc(), {"single": square_law_single(40.0, 0.8)}))
+    vehicle = load_vehicle(write_vehicle(tmp_path, quad_x_doc(),
+                                         {"single": square_law_single(40.0, 0.8)}))
     params = {"MC_ROLL_P": kth, "MC_ROLLRATE_P": kp, "MC_ROLLRATE_I": ki, "MC_ROLLRATE_D": kd,
               "IMU_DGYRO_CUTOFF": fc, "THR_MDL_FAC": 1.0, "MPC_THR_HOVER": 0.35,
               "MC_ROLLRATE_MAX": 1800.0, "IMU_GYRO_CUTOFF": gyro_hz}
@@ -215,7 +217,8 @@ def test_ardupilot_vertical_loops_match_python_control(tmp_path, accz_p, accz_i,
               "MOT_THST_EXPO": 1.0, "MOT_SPIN_MIN": 0.0, "MOT_SPIN_MAX": 1.0,
               "MOT_THST_HOVER": hover, "MOT_BAT_VOLT_MAX": 0.0}
     n, step = 1600, 0.2
-    tr = simulate(vehicle, step_scenario("vertical", step, n * DT, t0_s=0.05), Controller(structure="ardupilot", params=params),
+    tr = simulate(vehicle, step_scenario("vertical", step, n * DT, t0_s=0.05),
+                  Controller(structure="ardupilot", params=params),
                   plant="axis", axis="vertical", options=SimOptions(noise=False, motor_lag=False))
     assert tr.stable and not tr.saturated.any()
 
@@ -304,7 +307,8 @@ def test_px4_attitude_law_matches_an_independent_implementation():
             q_ref.as_quat()[3] * qm[0]), atol=1e-12)
         np.testing.assert_allclose(out, _px4_attitude_oracle(q_ref, qd_ref, gains, w), atol=1e-9)
     # small errors: per axis P (yaw too: the weight is compensated in the gain)
-    attitude.px4_rates(*attitude.euler_quaternion(0, 0, 0), *attitude.euler_quaternion(1e-4, -2e-4, 3e-4),
+    attitude.px4_rates(*attitude.euler_quaternion(0, 0, 0),
+                       *attitude.euler_quaternion(1e-4, -2e-4, 3e-4),
                        *gains, 0.4, out)
     np.testing.assert_allclose(out, np.array(gains) * [1e-4, -2e-4, 3e-4], rtol=1e-3)
 

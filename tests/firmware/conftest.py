@@ -15,7 +15,8 @@ K, Q, WAKE, ARM = 10.0, 0.2, 0.8, 0.2
 def quad(tmp_path_factory):
     """Quad X, arms (±0.2, ±0.2), PX4 motor order and spins, thrust 10 d², torque 0.2 d²."""
     folder = tmp_path_factory.mktemp("quad")
-    return load_vehicle(write_vehicle(folder, quad_x_doc(ARM), {"single": square_law_single(K, Q)}))
+    return load_vehicle(write_vehicle(folder, quad_x_doc(ARM),
+                                      {"single": square_law_single(K, Q)}))
 
 
 @pytest.fixture(scope="module")

@@ -79,7 +79,8 @@ def test_thrust_linearisation_by_hand():
     e, smin, smax = 0.65, 0.15, 0.95
     # no battery compensation: (1-e) r + e r² = t
     r = ((e - 1) + np.sqrt((1 - e) ** 2 + 4 * e * 0.5)) / (2 * e)
-    assert thrust_to_actuator(0.5, e, 16.0, 0, 0, smin, smax) == pytest.approx(smin + (smax - smin) * r)
+    assert thrust_to_actuator(0.5, e, 16.0, 0, 0, smin, smax) == pytest.approx(
+        smin + (smax - smin) * r)
     # battery at 90 % of MOT_BAT_VOLT_MAX: lift_max = 0.9 (1-e) + e 0.81, r / 0.9
     lm = 0.9 * (1 - e) + e * 0.81
     r = ((e - 1) + np.sqrt((1 - e) ** 2 + 4 * e * lm * 0.5)) / (2 * e)

@@ -40,7 +40,8 @@ def test_quad_x_normalised_mix_by_hand():
                               np.zeros(4), np.zeros(4), -np.ones(4)])
     np.testing.assert_allclose(a.mix, expect, atol=1e-12)
     c, L = 6.5, 0.25
-    np.testing.assert_allclose(a.scale[:3], [1 / (2 * np.sqrt(2) * c * L), 1 / (2 * np.sqrt(2) * c * L),
+    np.testing.assert_allclose(a.scale[:3], [1 / (2 * np.sqrt(2) * c * L),
+                                             1 / (2 * np.sqrt(2) * c * L),
                                              1 / (4 * c * 0.05)], rtol=1e-12)
     np.testing.assert_allclose(a.scale[3:], 1 / (4 * c), rtol=1e-12)
 
@@ -60,7 +61,8 @@ def test_rotor_params_of_square_law_units(quad, x8):
     assert p["CA_ROTOR_COUNT"] == 4
     for i, (x, y, km_sign) in enumerate([(ARM, ARM, 1), (-ARM, -ARM, 1), (ARM, -ARM, -1),
                                          (-ARM, ARM, -1)]):
-        assert p[f"CA_ROTOR{i}_PX"] == pytest.approx(x) and p[f"CA_ROTOR{i}_PY"] == pytest.approx(y)
+        assert (p[f"CA_ROTOR{i}_PX"] == pytest.approx(x)
+                and p[f"CA_ROTOR{i}_PY"] == pytest.approx(y))
         assert p[f"CA_ROTOR{i}_AZ"] == -1.0
         assert p[f"CA_ROTOR{i}_CT"] == pytest.approx(K)           # T = 10 u²
         assert p[f"CA_ROTOR{i}_KM"] == pytest.approx(km_sign * Q / K)  # ccw positive

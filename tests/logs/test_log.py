@@ -63,7 +63,8 @@ def test_random_bytes(tmp_path):
 
 def test_dataflash_magic_then_garbage(tmp_path):
     p = tmp_path / "bad.bin"
-    p.write_bytes(b"\xa3\x95" + np.random.default_rng(1).integers(0, 256, 2000, dtype=np.uint8).tobytes())
+    p.write_bytes(b"\xa3\x95"
+                  + np.random.default_rng(1).integers(0, 256, 2000, dtype=np.uint8).tobytes())
     with pytest.raises(InputError) as e:  # nothing usable, but it must end, not hang
         read_log(p)
     assert e.value.file == str(p)

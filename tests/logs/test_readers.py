@@ -3,15 +3,13 @@ from __future__ import annotations
 
 import json
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
 
-from rotortune.logs import EFREI_1DOF, read_log
-
 from cases import SHARED_DATA as DATA
 from cases import needs_shared_data as needs_data
+from rotortune.logs import EFREI_1DOF, read_log
 
 PX4 = DATA / "logs" / "px4" / "sample.ulg"
 ARDU = DATA / "logs" / "ardupilot" / "backend_log_80k.bin"
@@ -88,9 +86,11 @@ def test_ardupilot_truncated_log(ardu):
     assert att["yaw_rad"][0] == pytest.approx(math.radians(99.179206848), rel=1e-6)
     assert ardu.streams["RCOU"].fields["motor_0"][0] == 1120  # PWM us
     assert ardu.streams["BAT"].fields["voltage_v"][0] == pytest.approx(16.434, abs=1e-3)
-    assert ardu.streams["CTUN"].fields["vertical_speed_m_s"][0] == pytest.approx(0.01)  # CRt -1 cm/s up
+    # CRt -1 cm/s up
+    assert ardu.streams["CTUN"].fields["vertical_speed_m_s"][0] == pytest.approx(0.01)
     gains = ardu.to_dict()["parameters"]["gains"]
-    assert "ATC_RAT_RLL_P" in gains and "MOT_THST_HOVER" in gains and "INS_GYRO_FILTER" not in gains
+    assert ("ATC_RAT_RLL_P" in gains and "MOT_THST_HOVER" in gains
+            and "INS_GYRO_FILTER" not in gains)
     assert set(ardu.axes()) == {"roll", "pitch", "yaw", "vertical"}
 
 

@@ -9,13 +9,12 @@ import struct
 from dataclasses import replace
 from pathlib import Path
 
+import matplotlib.figure
 import matplotlib.image
 import matplotlib.pyplot as plt
-import matplotlib.figure
 import numpy as np
 import pytest
 
-from rotortune.propulsion import figure
 from rotortune.propulsion.figure import residual_figure
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"

@@ -6,20 +6,16 @@ fit leaves an error against it of the order of the noise level or below.
 """
 from __future__ import annotations
 
-from pathlib import Path
-
 import numpy as np
 import pytest
 
+from cases import shared_data
 from rotortune.bench.data import load_bench
 from rotortune.core.errors import InputError
 from rotortune.propulsion.fit import fit_unit
+from rotortune.propulsion.inverse import duty_for_thrust
 from rotortune.propulsion.polynomial import PolynomialModel
 from rotortune.propulsion.takagi_sugeno import TakagiSugenoModel
-from rotortune.propulsion.inverse import duty_for_thrust
-
-from cases import shared_data
-
 
 
 def rmse(e) -> float:

@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from rotortune.core.errors import InputError
+from rotortune.propulsion.inverse import duty_for_thrust
 from rotortune.propulsion.model import ValidityBox
 from rotortune.propulsion.model_file import (
     SCHEMA,
@@ -22,7 +23,6 @@ from rotortune.propulsion.model_file import (
 )
 from rotortune.propulsion.polynomial import PolynomialModel
 from rotortune.propulsion.takagi_sugeno import TakagiSugenoModel
-from rotortune.propulsion.inverse import duty_for_thrust
 
 SINGLE_BOX = ValidityBox((0.0, 21.0), (1.0, 25.2))
 COAXIAL_BOX = ValidityBox((0.0, 0.0, 21.0), (1.0, 1.0, 25.2))

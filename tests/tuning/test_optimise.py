@@ -94,4 +94,5 @@ def test_a_start_on_a_bound_is_accepted():
     bounds = [(0.18, 2.5), (0.01, 1.0)]
     res = search(lambda x: np.sum((np.atleast_2d(x) - 0.5) ** 2, axis=1), bounds, seed=0,
                  maxiter=2, x0=np.array([0.18, 0.018]))
-    assert np.all(res.x >= [0.18, 0.01]) and res.cost < np.sum((np.array([0.18, 0.018]) - 0.5) ** 2)
+    assert (np.all(res.x >= [0.18, 0.01])
+            and res.cost < np.sum((np.array([0.18, 0.018]) - 0.5) ** 2))

@@ -47,7 +47,8 @@ def test_gains_file_has_provenance_and_loads_as_a_controller(tuned, tmp_path):
                        robust="cautious")
     doc = yaml.safe_load(path.read_text())
     prov = doc["provenance"]
-    assert prov["vehicle"]["sha256"] and set(prov["models"]) == {u.spec.model for u in vehicle.units}
+    assert (prov["vehicle"]["sha256"]
+            and set(prov["models"]) == {u.spec.model for u in vehicle.units})
     assert prov["seed"] == 0 and len(prov["robust_set"]) == 10 and "margins" in prov
     from rotortune.control.gains import load_gains
     from rotortune.sim.run import simulate
@@ -83,7 +84,8 @@ def test_a_new_vehicle_without_gains_stand_or_lag(tmp_path):
     from cases import quad_x_doc, square_law_single, write_vehicle
     from rotortune.sim.run import simulate
 
-    v = load_vehicle(write_vehicle(tmp_path, quad_x_doc(), {"single": square_law_single(30.0, 0.5)}))
+    v = load_vehicle(write_vehicle(tmp_path, quad_x_doc(),
+                                   {"single": square_law_single(30.0, 0.5)}))
     r = tune(v, budget=2)
     assert r.stand is None and len(r.stages) == 9
     assert all(s.stable_everywhere and s.cost < s.cost_start for s in r.stages)

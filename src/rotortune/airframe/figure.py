@@ -47,7 +47,8 @@ def geometry_figure(vehicle, path: str | Path | None = None):
             rr = r * scale * 1.08
             ax.add_patch(FancyArrowPatch((y + rr * np.cos(a0), x + rr * np.sin(a0)),
                                          (y + rr * np.cos(a1), x + rr * np.sin(a1)),
-                                         connectionstyle=f"arc3,rad={-0.45 if spin == 'cw' else 0.45}",
+                                         connectionstyle="arc3,rad="
+                                                         f"{-0.45 if spin == 'cw' else 0.45}",
                                          arrowstyle="-|>", mutation_scale=11, color=colour,
                                          lw=1.2, zorder=3))
         motors = ",".join(str(m) for m in u.spec.motors)

@@ -332,7 +332,8 @@ def _duty(table: BenchTable, esc: str, duty: str, pwm_us) -> np.ndarray:
     else:
         us = table.columns[esc]
         bad = (us < lo - 0.5) | (us > hi + 0.5)
-        what = f"ESC signal outside the PWM range {lo:g}-{hi:g} us (set the range with --pwm-range)"
+        what = (f"ESC signal outside the PWM range {lo:g}-{hi:g} us "
+                "(set the range with --pwm-range)")
         values = us
         d = (us - lo) / (hi - lo)
     if bad.any():

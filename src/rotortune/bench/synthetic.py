@@ -263,7 +263,8 @@ def write_tyto_csv(path: str | Path, record: dict[str, np.ndarray], *,
     if duty.shape[1] == 1:
         cols.append(("ESC signal (µs)", us[:, 0], "{:.0f}"))
     else:
-        cols += [("ESC signal 1 (µs)", us[:, 0], "{:.0f}"), ("ESC signal 2 (µs)", us[:, 1], "{:.0f}")]
+        cols += [("ESC signal 1 (µs)", us[:, 0], "{:.0f}"),
+                 ("ESC signal 2 (µs)", us[:, 1], "{:.0f}")]
     for key, header in (("acc_x_g", "AccX (g)"), ("acc_y_g", "AccY (g)"), ("acc_z_g", "AccZ (g)"),
                         ("gyro_x_deg_s", "GyroX (deg/s)"), ("gyro_y_deg_s", "GyroY (deg/s)"),
                         ("gyro_z_deg_s", "GyroZ (deg/s)"), ("torque_nm", "Torque (N·m)")):

@@ -343,7 +343,7 @@ def _parse_cells(path: Path, header, rows, located, decimal: str, notes: list[st
     skipped = 0
     for line_no, fields in rows:
         cells = {}
-        for qty, (idx, text, _) in located.items():
+        for qty, (idx, _text, _) in located.items():
             cells[qty] = fields[idx].strip() if idx < len(fields) else None
         if all(c in (None, "") for c in cells.values()):
             skipped += 1  # e.g. a row that only carries an "App message"

@@ -1,4 +1,5 @@
-"""Run manifests: every output folder says what made it, from which inputs, and whether it is whole.
+"""Run manifests: every output folder says what made it, from which inputs, and whether it is
+whole.
 
 A command that writes an output folder leaves ``run.json`` there: the command, its arguments,
 the rotortune version, every input file with its sha256, the outputs, summary numbers, start

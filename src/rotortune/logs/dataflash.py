@@ -35,7 +35,8 @@ _MAP: dict[str, list[tuple[str, str, float | None]]] = {
 }
 for _msg, _axis in (("PIDR", "roll"), ("PIDP", "pitch"), ("PIDY", "yaw")):
     # PID_TUNING target/actual are rad/s in Copter 4.x; P/I/D/FF are the terms' outputs
-    _MAP[_msg] = [("Tar", f"{_axis}_pid_target_rad_s", 1.0), ("Act", f"{_axis}_pid_actual_rad_s", 1.0),
+    _MAP[_msg] = [("Tar", f"{_axis}_pid_target_rad_s", 1.0),
+                  ("Act", f"{_axis}_pid_actual_rad_s", 1.0),
                   ("P", f"{_axis}_pid_p", 1.0), ("I", f"{_axis}_pid_i", 1.0),
                   ("D", f"{_axis}_pid_d", 1.0), ("FF", f"{_axis}_pid_ff", 1.0)]
 

@@ -184,7 +184,8 @@ class Log:
         t1: float | None = None,
         fields: list[str] | None = None,
     ) -> dict[str, np.ndarray]:
-        """Put fields on one uniform time base ``time_s = t0 + k / rate_hz`` (linear interpolation).
+        """Put fields on one uniform time base ``time_s = t0 + k / rate_hz``
+        (linear interpolation).
 
         Parameters
         ----------
@@ -213,7 +214,8 @@ class Log:
                     sname, fld = self.find(name)
                 except KeyError:
                     raise InputError(
-                        f"no field '{name}' in this log (fields: {', '.join(self.fields_index())})",
+                        f"no field '{name}' in this log "
+                        f"(fields: {', '.join(self.fields_index())})",
                         file=self.source, field=name,
                     ) from None
                 picks.append((name, sname, fld))

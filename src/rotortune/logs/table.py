@@ -151,7 +151,7 @@ def read_table_log(path: str | Path, columns: LogColumns | str) -> Log:
     lines = []
     for line, row in rows:
         lines.append(line)
-        for v, (name, j, factor, col) in zip(values, picks):
+        for v, (_name, j, factor, col) in zip(values, picks):
             cell = row[j].strip() if j < len(row) else ""
             if decimal_comma:
                 cell = cell.replace(",", ".")
@@ -173,7 +173,8 @@ def read_table_log(path: str | Path, columns: LogColumns | str) -> Log:
         bad = int(np.nonzero(np.diff(t) < 0)[0][0]) + 1
         raise InputError("time goes backwards", file=path, column=columns.mapping["time"][0],
                          line=lines[bad])
-    notes = read_notes + ["column mapping: " + ", ".join(f"{q}={c}:{u}" for q, (c, u) in columns.mapping.items())]
+    notes = read_notes + ["column mapping: " + ", ".join(
+        f"{q}={c}:{u}" for q, (c, u) in columns.mapping.items())]
     if t[0] != 0:
         notes.append(f"time made relative to the first row ({t[0]:g} s)")
     if any(n.startswith("motor_") for n in data):

@@ -197,7 +197,8 @@ def read_ulog(path: str | Path) -> Log:
         notes.append("no actuator topic (actuator_motors, actuator_outputs, actuator_controls_0)")
 
     if (d := topic("battery_status")) is not None:
-        key = "voltage_v" if "voltage_v" in d else "voltage_filtered_v" if "voltage_filtered_v" in d else None
+        key = ("voltage_v" if "voltage_v" in d
+               else "voltage_filtered_v" if "voltage_filtered_v" in d else None)
         if key:
             add("battery_status", d, {"voltage_v": d[key]})
 

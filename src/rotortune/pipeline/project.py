@@ -12,8 +12,8 @@ import shutil
 import tempfile
 from pathlib import Path
 
-from rotortune.core.files import umask
 from rotortune.core.errors import InputError
+from rotortune.core.files import umask
 
 SOURCES = ("kruk", "falcon-v5", "blank")
 

@@ -32,14 +32,20 @@ from pathlib import Path
 
 import yaml
 
+from rotortune.airframe.vehicle import BUNDLED, Vehicle, load_vehicle
 from rotortune.bench.data import load_bench
-from rotortune.bench.synthetic import (MotorPropeller, Noise, lag_test, step_test, vibration_test,
-                                       write_tyto_csv)
+from rotortune.bench.synthetic import (
+    MotorPropeller,
+    Noise,
+    lag_test,
+    step_test,
+    vibration_test,
+    write_tyto_csv,
+)
 from rotortune.core.errors import InputError
 from rotortune.core.files import write_text_atomic
 from rotortune.propulsion.fit import fit_unit
 from rotortune.propulsion.model_file import save_model
-from rotortune.airframe.vehicle import BUNDLED, Vehicle, load_vehicle
 
 #: the column mapping of the bundled stand logs (``rotortune verify --columns``)
 STAND_LOG_COLUMNS = ("time=time_s:s,{axis}_sp={axis}_sp_deg:deg,{axis}={axis}_deg:deg,"
@@ -131,8 +137,8 @@ def build_stand_log(name: str, out: Path | None = None) -> list[Path]:
     gains on its stand, its setpoint and measured angle and rate written as a CSV log."""
     import numpy as np
 
-    from rotortune.sim.signals import Scenario
     from rotortune.sim.run import simulate
+    from rotortune.sim.signals import Scenario
     from rotortune.verify.calibrate import calibrated_vehicle
 
     src = reference_folder(name)
@@ -140,11 +146,12 @@ def build_stand_log(name: str, out: Path | None = None) -> list[Path]:
     log = reference_spec(name, src)["stand_log"]
     nominal = load_vehicle(src / "vehicle.yaml")
     axis = _stand_axis(nominal)
-    true = calibrated_vehicle(nominal, log["true_vehicle"], ("noise", "friction", "inertia", "lag"))
+    true = calibrated_vehicle(nominal, log["true_vehicle"],
+                              ("noise", "friction", "inertia", "lag"))
     sc = Scenario.from_dict({"name": "stand recording", "duration_s": log["duration_s"],
                              "signals": {axis: log["signal"]}})
     tr = simulate(true, sc, plant="stand", seed=log["seed"])
-    rows = ["time_s,{0}_sp_deg,{0}_deg,{0}_rate_deg_s".format(axis)]
+    rows = [f"time_s,{axis}_sp_deg,{axis}_deg,{axis}_rate_deg_s"]
     ref, meas = tr.reference[f"{axis}_rad"], tr.measured[f"{axis}_rad"]
     rate = tr.measured[f"{axis}_rate_rad_s"]
     for k in range(len(tr.time)):
@@ -155,7 +162,8 @@ def build_stand_log(name: str, out: Path | None = None) -> list[Path]:
     true_text = ", ".join(f"{k} {v:g}" for k, v in log["true_vehicle"].items())
     readme = (f"# {nominal.name}: stand log (synthetic)\n\n"
               f"`{path.name}` is **not a recording of real hardware**. It was simulated by "
-              f"`python -m rotortune.pipeline.reference {name}` from a \"true\" {nominal.name} that "
+              f"`python -m rotortune.pipeline.reference {name}` from a \"true\" "
+              f"{nominal.name} that "
               f"differs from the nominal vehicle file on purpose ({true_text}), flying the "
               f"vehicle file's gains on its {axis} stand with seed {log['seed']}, so that "
               "`rotortune verify --calibrate` has something to find. Columns: time (s), "

@@ -174,7 +174,8 @@ class TakagiSugenoModel(UnitModel):
         scale = np.maximum(np.std(y_all, axis=0), 1e-12)
 
         def unpack(theta):
-            return theta[: rules * 2].reshape(rules, 2), np.exp(theta[rules * 2:]).reshape(rules, 2)
+            return (theta[: rules * 2].reshape(rules, 2),
+                    np.exp(theta[rules * 2:]).reshape(rules, 2))
 
         def residual(theta):
             c, w = unpack(theta)

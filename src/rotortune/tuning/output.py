@@ -11,17 +11,17 @@ from __future__ import annotations
 import hashlib
 import json
 import re
-from datetime import datetime, timezone
+from datetime import UTC, datetime
 from pathlib import Path
 
 import numpy as np
 import yaml
 
 from rotortune._version import __version__
+from rotortune.airframe.vehicle import Controller, Vehicle
+from rotortune.core.errors import InputError
 from rotortune.core.files import write_text_atomic
 from rotortune.dynamics.compile import SimOptions
-from rotortune.core.errors import InputError
-from rotortune.airframe.vehicle import Controller, Vehicle
 from rotortune.tuning.procedure import TuneResult
 
 
@@ -83,7 +83,7 @@ def write_gains(result: TuneResult, vehicle: Vehicle, path: str | Path, *, seed:
         "controller": result.controller.model_dump(exclude_none=True),
         "provenance": _clean({
             "rotortune": __version__,
-            "created_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+            "created_utc": datetime.now(UTC).isoformat(timespec="seconds"),
             "vehicle": {"name": vehicle.name, "file": str(vehicle.path),
                         "sha256": _sha256(vehicle.path)},
             "models": models, "seed": seed, "budget": budget, "robust": robust,
@@ -170,7 +170,8 @@ def apply_overrides(controller: Controller | None, overrides: list[str]) -> Cont
         try:
             number = float(value)
         except ValueError:
-            raise InputError(f"'{value}' is not a number", field=f"--set {loop}.{part}.{gain}") from None
+            raise InputError(f"'{value}' is not a number",
+                             field=f"--set {loop}.{part}.{gain}") from None
         doc.setdefault(loop, {}).setdefault(part, {})[gain] = number
     from rotortune.core.yamlfile import validate
 

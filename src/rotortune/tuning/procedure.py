@@ -44,8 +44,7 @@ from rotortune.control.layout import (
 from rotortune.dynamics.compile import SimOptions, gains_vector, options_vector
 from rotortune.dynamics.kernel import N_CHANNELS, run_variations
 from rotortune.sim import costs
-from rotortune.sim.channels import REFERENCE
-from rotortune.sim.channels import response_columns
+from rotortune.sim.channels import REFERENCE, response_columns
 from rotortune.sim.run import compiled, hover_state, noise_draws, noise_sd, plant_arrays
 from rotortune.sim.signals import Scenario, load_scenario
 from rotortune.tuning.margins import REQUIRED_GM_DB, REQUIRED_PM_DEG, loop_margins
@@ -74,7 +73,8 @@ class Stage:
     axes: tuple[str, ...]         # axes whose tracking is scored
     params: tuple[str, ...]       # names, for reports
     bounds: tuple[tuple[float, float], ...]
-    to_gains: Callable[[np.ndarray, np.ndarray], np.ndarray]  # (x (c, p), base (N_GAINS,)) -> (c, N_GAINS)
+    # (x (c, p), base (N_GAINS,)) -> (c, N_GAINS)
+    to_gains: Callable[[np.ndarray, np.ndarray], np.ndarray]
     start: np.ndarray             # parameters of the gains the stage starts from
     noise_scale: float = 1.0
     margin: str = "inner"         # which loop's margins: inner or outer
@@ -152,7 +152,8 @@ def axis_stages(vehicle: Vehicle, loop: str, base: np.ndarray,
         inner = Stage(
             "vertical.velocity", loop, "vertical",
             _scenario("climb-rate doublet", 3.0, {"altitude": {
-                "type": "doublet", "t0_s": 0.3, "width_s": 1.0, "amplitude_m": 1.0}}, axis="vertical"),
+                "type": "doublet", "t0_s": 0.3, "width_s": 1.0, "amplitude_m": 1.0}},
+                axis="vertical"),
             True, ("vertical",), tuple("velocity_p" if x == "mid" else x for x in keys),
             _bounds(base, loop, keys, physical, template), _set(idx), base[list(idx)])
         outer = Stage(
@@ -176,7 +177,8 @@ def axis_stages(vehicle: Vehicle, loop: str, base: np.ndarray,
     bounds = _bounds(base, loop, names, bounds, template)
     inner = Stage(f"{loop}.rate", loop, loop,
                   _scenario(f"{loop}-rate doublet", dur, {loop: {
-                      "type": "doublet", "t0_s": 0.2, "width_s": width, "amplitude_deg": rate_amp}},
+                      "type": "doublet", "t0_s": 0.2, "width_s": width,
+                      "amplitude_deg": rate_amp}},
                       axis=loop),
                   True, (loop,), names, bounds, _set(idx), base[list(idx)])
     step, dur = (10.0, 3.0) if yaw else (10.0, 2.0)
@@ -221,7 +223,8 @@ class StageEvaluator:
 
     def __init__(self, vehicle: Vehicle, stage: Stage, base: np.ndarray,
                  perturbations: list[Perturbation], *, seed: int = 0,
-                 weights: costs.CostWeights = costs.CostWeights(), options: SimOptions | None = None,
+                 weights: costs.CostWeights = costs.CostWeights(),
+                 options: SimOptions | None = None,
                  quantile: float = 1.0, margins: bool = True, ise_limit: dict | None = None):
         self.vehicle, self.stage, self.base, self.weights = vehicle, stage, base, weights
         self.margins = margins
@@ -435,7 +438,8 @@ def starting_gains(vehicle: Vehicle, structure: str | None = None) -> np.ndarray
             g[b + G_OUTER], g[b + G_P], g[b + G_I], g[b + G_ILIM] = 1.0, 3 * m, 1 * m, 4 * m
         else:
             inertia = vehicle.inertia[k, k]
-            g[b + G_OUTER], g[b + G_P], g[b + G_I] = (3.0 if loop == "yaw" else 5.0), 10 * inertia, 5 * inertia
+            g[b + G_OUTER], g[b + G_P], g[b + G_I] = (
+                (3.0 if loop == "yaw" else 5.0), 10 * inertia, 5 * inertia)
             g[b + G_D] = 0.0 if loop == "yaw" else 0.2 * inertia
             g[b + G_CUTOFF] = 0.0 if loop == "yaw" else 30.0
             g[b + G_ILIM] = 5 * inertia
@@ -444,7 +448,8 @@ def starting_gains(vehicle: Vehicle, structure: str | None = None) -> np.ndarray
 
 def tune(vehicle: Vehicle, *, stages: str = "all", loops=LOOPS, budget: int = 8,
          seed: int = 0, robust: str = "cautious", noise_inflation: float = 1.2,
-         start: np.ndarray | Controller | None = None, weights: costs.CostWeights = costs.CostWeights(),
+         start: np.ndarray | Controller | None = None,
+         weights: costs.CostWeights = costs.CostWeights(),
          quantile: float = 1.0, structure: str | None = None,
          progress: Callable[[str, int, float], None] | None = None) -> TuneResult:
     """Tune a vehicle's gains by the sequential procedure.
@@ -517,7 +522,8 @@ def tune(vehicle: Vehicle, *, stages: str = "all", loops=LOOPS, budget: int = 8,
         start_cost = float(ev(stage.start[None])[0])
         if budget > 0:
             merged = kind == "full"
-            res = search(ev, stage.bounds, seed=seed, maxiter=max(1, budget // 2) if merged else budget,
+            res = search(ev, stage.bounds, seed=seed,
+                         maxiter=max(1, budget // 2) if merged else budget,
                          x0=stage.start, popsize=3 if merged else max(4, 12 // len(stage.bounds)),
                          polish_evaluations=20 if merged else 40,
                          progress=_stage_progress(progress, stage.name))
@@ -550,7 +556,8 @@ def tune(vehicle: Vehicle, *, stages: str = "all", loops=LOOPS, budget: int = 8,
         for part in ("inner", "outer"):
             if not m[part]["ok"]:
                 result.notes.append(
-                    f"{loop} {part} loop misses the required margins (GM >= {REQUIRED_GM_DB:g} dB, "
+                    f"{loop} {part} loop misses the required margins "
+                    f"(GM >= {REQUIRED_GM_DB:g} dB, "
                     f"PM >= {REQUIRED_PM_DEG:g} deg): GM {_fmt(m[part]['gain_margin_db'])} dB, "
                     f"PM {_fmt(m[part]['phase_margin_deg'])} deg")
     for s in result.stages:

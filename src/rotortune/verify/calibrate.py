@@ -18,16 +18,35 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from rotortune.dynamics.compile import SimOptions
-from rotortune.dynamics.layout import (O_COULOMB, O_FALL, O_GYRO_HZ, O_INERTIA_SCALE, O_LAG,
-                                       O_RISE, O_VISCOUS)
+from rotortune.airframe.vehicle import (
+    Inertia,
+    MotorLag,
+    SensorNoise,
+    Vehicle,
+    load_vehicle,
+    resolve_vehicle_path,
+    write_vehicle_text,
+)
 from rotortune.core.errors import InputError
+from rotortune.dynamics.compile import SimOptions
+from rotortune.dynamics.layout import (
+    O_COULOMB,
+    O_FALL,
+    O_GYRO_HZ,
+    O_INERTIA_SCALE,
+    O_LAG,
+    O_RISE,
+    O_VISCOUS,
+)
 from rotortune.logs import Log
-from rotortune.airframe.vehicle import (Inertia, MotorLag, SensorNoise, Vehicle, load_vehicle,
-                                        resolve_vehicle_path, write_vehicle_text)
 from rotortune.verify.compare import Comparison, compare
-from rotortune.verify.replay import (Replay, prepare, replay_scenario, run_replay,
-                                     simulated_response)
+from rotortune.verify.replay import (
+    Replay,
+    prepare,
+    replay_scenario,
+    run_replay,
+    simulated_response,
+)
 
 PARAMS = ("noise", "friction", "inertia", "lag")
 _BIG = 10.0  # residual (in noise levels) of each sample after a candidate diverged
@@ -72,7 +91,8 @@ class Calibration:
         return {"params": list(self.params),
                 "values": {k: json_number(v, 8) for k, v in self.values.items()},
                 "nominal": {k: json_number(v, 8) for k, v in self.nominal.items()},
-                "cost_before": json_number(self.cost_before), "cost_after": json_number(self.cost_after),
+                "cost_before": json_number(self.cost_before),
+                "cost_after": json_number(self.cost_after),
                 "before": self.before.to_dict()["axes"], "after": self.after.to_dict()["axes"],
                 "evaluations": self.evaluations, "wall_s": json_number(self.wall_s, 3),
                 "vehicle_file": None if self.path is None else str(self.path),

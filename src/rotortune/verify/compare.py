@@ -64,8 +64,8 @@ def estimate_delay(real, simulated, dt: float, max_delay_s: float | None = None)
 
 def overshoot(setpoint, response, min_move: float = 1e-9) -> float:
     """Largest excursion past the final setpoint, as a fraction of the move from the
-    response's start (median of its first 5 samples) to it (0 when it never passes); nan when that move is smaller
-    than `min_move` (no step to overshoot)."""
+    response's start (median of its first 5 samples) to it (0 when it never passes); nan when
+    that move is smaller than `min_move` (no step to overshoot)."""
     sp = np.asarray(setpoint, float)
     y = np.asarray(response, float)
     if not len(y):
@@ -111,9 +111,12 @@ class AxisMetrics:
     def to_dict(self) -> dict:
         factor, unit = DISPLAY[self.axis]
         return {"rmse": json_number(self.rmse), "unit": "m" if unit == "m" else "rad",
-                f"rmse_{unit}": json_number(self.rmse * factor), "correlation": json_number(self.correlation),
-                "delay_s": json_number(self.delay_s), "overshoot_real": json_number(self.overshoot_real),
-                "overshoot_simulated": json_number(self.overshoot_simulated), "samples": self.samples}
+                f"rmse_{unit}": json_number(self.rmse * factor),
+                "correlation": json_number(self.correlation),
+                "delay_s": json_number(self.delay_s),
+                "overshoot_real": json_number(self.overshoot_real),
+                "overshoot_simulated": json_number(self.overshoot_simulated),
+                "samples": self.samples}
 
 
 @dataclass(frozen=True)
@@ -194,9 +197,10 @@ class Comparison:
                      label="simulated")
             top.plot(self.time, sp, "--", color=COLOURS["setpoint"], lw=1.1, label="setpoint")
             m = self.metrics[a]
-            top.set_title(f"{a}: RMSE {m.rmse * factor:.3g} {unit}, delay "
-                          f"{m.delay_s * 1e3 if math.isfinite(m.delay_s) else float('nan'):.0f} ms",
-                          fontsize=9)
+            top.set_title(
+                f"{a}: RMSE {m.rmse * factor:.3g} {unit}, delay "
+                f"{m.delay_s * 1e3 if math.isfinite(m.delay_s) else float('nan'):.0f} ms",
+                fontsize=9)
             top.set_ylabel(f"{a} [{unit}]")
             top.grid(alpha=0.3)
             bottom.plot(self.time, (self.real[a] * factor - sp) ** 2, color=COLOURS["real"],

@@ -38,13 +38,13 @@ from pathlib import Path
 
 import numpy as np
 
-from rotortune.dynamics.compile import SimOptions
+from rotortune.airframe.vehicle import Vehicle, load_vehicle
 from rotortune.control.layout import N_GAINS
 from rotortune.core.errors import InputError
-from rotortune.logs import EFREI_1DOF, read_log
 from rotortune.core.text_table import decode_table, split_table
 from rotortune.core.units import G0
-from rotortune.airframe.vehicle import Vehicle, load_vehicle
+from rotortune.dynamics.compile import SimOptions
+from rotortune.logs import EFREI_1DOF, read_log
 from rotortune.verify.compare import Comparison, compare
 from rotortune.verify.replay import replay_scenario, start_value
 
@@ -138,11 +138,11 @@ def replay_efrei(path: str | Path, *, vehicle: Vehicle | str | Path | None = Non
 
     The recorded command (`recorded_command`) becomes the motor duty through
     ``duty = clip((u - command_offset) / command_span, 0, 1) ** command_power``: the bench's
-    ESC calibration, its thrust curve
-    and the gains of a recording made with other than the default PID are unknown, so the
-    map (and the ESC's start threshold) is fitted per recording, together with the stand friction, an inertia scale and the
-    motor lag (least squares on the arm angle). The first reading, with the arm hanging at
-    rest, is the sensor's zero.
+    ESC calibration, its thrust curve and the gains of a recording made with other than the
+    default PID are unknown, so the map (and the ESC's start threshold) is fitted per
+    recording, together with the stand friction, an inertia scale and the motor lag (least
+    squares on the arm angle). The first reading, with the arm hanging at rest, is the
+    sensor's zero.
     """
     import time
 

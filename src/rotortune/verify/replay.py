@@ -36,25 +36,33 @@ from pathlib import Path
 
 import numpy as np
 
+from rotortune.airframe.vehicle import Controller, Vehicle
+from rotortune.core.errors import InputError
+from rotortune.core.runs import sha256
 from rotortune.dynamics.compile import SimOptions, options_vector
 from rotortune.dynamics.layout import O_ANGLE_LIM
-from rotortune.core.errors import InputError
 from rotortune.logs import Log
 from rotortune.logs.log import AXIS_PAIRS
-from rotortune.core.runs import sha256
-from rotortune.sim.signals import Scenario
 from rotortune.sim.channels import REFERENCE
+from rotortune.sim.run import (
+    compiled,
+    noise_draws,
+    noise_sd,
+    resolve_plant,
+    run_trajectory,
+    stand_axis,
+)
+from rotortune.sim.run import compiled_gains as resolve_gains
+from rotortune.sim.signals import Scenario
 from rotortune.sim.trajectory import Trajectory
-from rotortune.sim.run import (compiled, noise_draws, noise_sd, compiled_gains as resolve_gains,
-                               resolve_plant, run_trajectory, stand_axis)
-from rotortune.airframe.vehicle import Controller, Vehicle
 
 #: axis -> the reference channel of its setpoint, and the file unit of its table
 _CHANNEL = {"roll": ("roll", "deg"), "pitch": ("pitch", "deg"), "yaw": ("yaw", "deg"),
             "vertical": ("altitude", "m")}
 #: axis -> (measured channel in CHANNELS, rate channel)
 _MEASURED = {"roll": ("roll_rad", "roll_rate_rad_s"), "pitch": ("pitch_rad", "pitch_rate_rad_s"),
-             "yaw": ("yaw_rad", "yaw_rate_rad_s"), "vertical": ("altitude_m", "vertical_speed_m_s")}
+             "yaw": ("yaw_rad", "yaw_rate_rad_s"),
+             "vertical": ("altitude_m", "vertical_speed_m_s")}
 
 
 @dataclass(frozen=True)
@@ -174,7 +182,8 @@ def replay_scenario(log: Log, vehicle: Vehicle, *, plant: str = "stand",
             axes = axes + (axis,)
         if not axes:
             raise InputError("the log has no angle or altitude setpoint with its measurement; "
-                             f"axes found (rate pairs included): {', '.join(log.axes()) or 'none'}",
+                             "axes found (rate pairs included): "
+                             f"{', '.join(log.axes()) or 'none'}",
                              file=log.source)
     pairs = {a: _pair(log, a) for a in axes}
     rate_hz = vehicle.spec.loop_rate_hz

@@ -6,16 +6,20 @@ import json
 from dataclasses import dataclass, field
 from pathlib import Path
 
-
+from rotortune.airframe.vehicle import Vehicle, load_vehicle
 from rotortune.core.files import write_text_atomic
 from rotortune.dynamics.compile import SimOptions
 from rotortune.logs import Log, read_log
-from rotortune.airframe.vehicle import Vehicle, load_vehicle
-from rotortune.verify.calibrate import (Calibration, calibrate as _calibrate,
-                                        default_calibrated_path)
+from rotortune.verify.calibrate import Calibration, default_calibrated_path
+from rotortune.verify.calibrate import calibrate as _calibrate
 from rotortune.verify.compare import Comparison, compare
-from rotortune.verify.replay import (Replay, flown_gains, replay_scenario, run_replay,
-                                     simulated_response)
+from rotortune.verify.replay import (
+    Replay,
+    flown_gains,
+    replay_scenario,
+    run_replay,
+    simulated_response,
+)
 
 
 @dataclass(frozen=True)
