@@ -215,17 +215,17 @@ def read_ulog(path: str | Path) -> Log:
                          + (f" ({'; '.join(read_notes)})" if read_notes else ""), file=path)
     found = list(streams)
     try:
-        streams = clean_streams(streams, float(t_start), read_notes, scale=1e-6)
+        cleaned = clean_streams(streams, float(t_start), read_notes, scale=1e-6)
     except InputError as exc:
         raise InputError(exc.message, file=path) from None
-    if not streams:
+    if not cleaned:
         raise InputError(f"ULog has no sample with a plausible timestamp in {', '.join(found)}"
                          f" ({'; '.join(read_notes)})", file=path)
     if getattr(ulog, "dropouts", None):
         lost = sum(d.duration for d in ulog.dropouts)
         notes.append(f"{len(ulog.dropouts)} logging dropouts, {lost} ms lost in all")
     params = {k: float(v) for k, v in ulog.initial_parameters.items()}
-    return Log(source=path, format="ulog", streams=streams, parameters=params,
+    return Log(source=path, format="ulog", streams=cleaned, parameters=params,
                notes=read_notes + notes)
 
 

@@ -51,7 +51,8 @@ def _loop_gains(controller: Controller, loop: str) -> dict | None:
     from rotortune.control.structures import AP_LOOPS, PX4_LOOPS
 
     names = (PX4_LOOPS if controller.structure == "px4" else AP_LOOPS)[loop].values()
-    return {n: controller.params[n] for n in names if n in controller.params}
+    params = controller.params or {}
+    return {n: params[n] for n in names if n in params}
 
 
 def summary(result: TuneResult) -> dict:
@@ -154,7 +155,7 @@ def apply_overrides(controller: Controller | None, overrides: list[str]) -> Cont
     rotortune.core.errors.InputError: field '--set': ...: roll has parts angle, rate
     """
     doc = {} if controller is None else controller.model_dump(exclude_none=True)
-    if doc.get("structure", "cascade") != "cascade":
+    if controller is not None and controller.structure != "cascade":
         return _set_params(controller, overrides)
     for item in overrides:
         m = _SET.match(item.strip())

@@ -142,7 +142,7 @@ def _vehicle_values(vehicle: Vehicle, opts: SimOptions) -> dict:
 def calibrated_vehicle(vehicle: Vehicle, values: dict, params) -> Vehicle:
     """`vehicle` with the calibrated `values` of `params`, through the validated spec."""
     spec = vehicle.spec
-    update = {}
+    update: dict[str, object] = {}
     if "friction" in params and spec.stand is not None:
         update["stand"] = spec.stand.model_copy(update={
             "viscous_nms_rad": float(values["viscous_nms_rad"]),
@@ -430,6 +430,8 @@ def write_calibrated(source: Vehicle, new: Vehicle, params, values: dict, replay
                                spec.inertia_kgm2.model_dump().items()}
         what.append(f"inertia (x{values['inertia_scale']:.4f})")
     if "lag" in params:
+        if spec.motor_lag is None:
+            raise ValueError("a lag calibration writes the motor lag it fitted: none is set")
         doc["motor_lag"] = {"rise_s": round(spec.motor_lag.rise_s, 5),
                             "fall_s": round(spec.motor_lag.fall_s, 5)}
         what.append("motor lag")

@@ -171,6 +171,7 @@ def replay_scenario(log: Log, vehicle: Vehicle, *, plant: str = "stand",
     if not any(s.n for s in log.streams.values()):
         raise InputError("the log is empty: no samples in any stream", file=log.source)
     notes = []
+    axes: tuple[str, ...]
     if plant == "stand":
         axes = (stand_axis(vehicle, axis),)
     else:
