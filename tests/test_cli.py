@@ -133,7 +133,7 @@ def test_demo_input_errors(tmp_path):
     r = invoke("demo", "--vehicle", "nope", "--out", tmp_path / "d")
     assert r.exit_code == 1 and "falcon-v5" in r.stderr  # lists the bundled vehicles
     r = invoke("demo", "--firmware", "betaflight", "--out", tmp_path / "d")
-    assert r.exit_code == 1 and "--firmware" in r.stderr
+    assert r.exit_code == 2 and "--firmware" in r.stderr  # a choice the parser knows
     assert list(tmp_path.iterdir()) == []
 
 

@@ -7,19 +7,26 @@ traceback), 2 for bad usage. The work itself is in `rotortune.pipeline`.
 """
 from __future__ import annotations
 
+import errno
 import json
 import sys
-from collections.abc import Callable, Iterator
-from contextlib import contextmanager
-from enum import StrEnum
-from pathlib import Path
-from typing import Any
 
-import typer
-from rich.console import Console
-from rich.markup import escape
+try:  # Ctrl-C while the imports load (the first second or so): one line, no traceback
+    from collections.abc import Callable, Iterator
+    from contextlib import contextmanager
+    from enum import StrEnum
+    from pathlib import Path
+    from typing import Any
 
-from rotortune.core.errors import InputError
+    import typer
+    from rich.console import Console
+    from rich.markup import escape
+
+    from rotortune._version import __version__
+    from rotortune.core.errors import InputError
+except KeyboardInterrupt:
+    sys.stderr.write("interrupted\n")
+    raise SystemExit(130) from None
 
 app = typer.Typer(add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False,
                   help="Pre-flight PID tuning for multirotors with single and coaxial units.")
@@ -48,13 +55,51 @@ class Family(StrEnum):
     takagi_sugeno = "takagi-sugeno"
 
 
+def _version(value: bool) -> None:
+    if value:
+        out.print(f"rotortune {__version__}", highlight=False)
+        raise typer.Exit(0)
+
+
+@app.callback()
+def _root(version: bool = typer.Option(False, "--version", is_eager=True, callback=_version,
+                                       help="Print the version and exit.")) -> None:
+    """Pre-flight PID tuning for multirotors with single and coaxial units."""
+
+
+def _os_error_message(exc: OSError) -> str:
+    """One line for a failed read or write: the path and what went wrong."""
+    path = exc.filename if exc.filename is not None else exc.filename2
+    what = {
+        errno.EACCES: "permission denied (is the folder read-only?)",
+        errno.EPERM: "operation not permitted",
+        errno.EROFS: "the file system is read-only",
+        errno.EISDIR: "is a directory, where a file is expected",
+        errno.ENOTDIR: "a part of the path is a file, where a folder is expected",
+        errno.EEXIST: "already exists",
+        errno.ENOSPC: "no space left on the device",
+        errno.EDQUOT: "disk quota exceeded",
+        errno.ENOENT: "no such file or folder",
+    }.get(exc.errno or -1) or (exc.strerror or str(exc))
+    if exc.errno == errno.EEXIST and path is not None and Path(path).is_file():
+        what = "is a file, where a folder is expected"
+    return f"{path}: {what}" if path is not None else f"cannot write: {what}"
+
+
+def _fail(message: str) -> None:
+    err.print(f"[bold red]error:[/] {escape(message)}", highlight=False, soft_wrap=True)
+    raise typer.Exit(1) from None
+
+
 def _run(fn: Callable[[], Any]) -> None:
-    """Run a command body; input problems become one message and exit code 1."""
+    """Run a command body; input problems and failed reads or writes (a read-only folder,
+    a directory where a file is expected, a full disk) become one message and exit code 1."""
     try:
         fn()
     except InputError as exc:
-        err.print(f"[bold red]error:[/] {escape(str(exc))}", highlight=False, soft_wrap=True)
-        raise typer.Exit(1) from None
+        _fail(str(exc))
+    except OSError as exc:
+        _fail(_os_error_message(exc))
     except KeyboardInterrupt:
         err.print("interrupted: no output was left half-written")
         raise typer.Exit(130) from None
@@ -284,6 +329,19 @@ class Plant(StrEnum):
     full = "full"
 
 
+class Axis(StrEnum):
+    roll = "roll"
+    pitch = "pitch"
+    yaw = "yaw"
+    vertical = "vertical"
+
+
+class Voltage(StrEnum):
+    constant = "constant"
+    sag = "sag"
+    linear = "linear"
+
+
 @app.command("sim")
 def sim(
     vehicle: str = typer.Argument(..., help="vehicle.yaml, or a bundled name: kruk, falcon-v5."),
@@ -294,13 +352,14 @@ def sim(
                                          ".params/.param file or a .ulg/.bin log; default "
                                          "the vehicle file's."),
     plant: Plant | None = typer.Option(None, help="Plant; default the scenario's, else axis."),
-    axis: str | None = typer.Option(None, help="Axis of the axis plant: roll, pitch, yaw, "
-                                       "vertical; default the scenario's."),
+    axis: Axis | None = typer.Option(None, help="Axis of the axis plant: roll, pitch, yaw, "
+                                        "vertical; default the scenario's."),
     seed: int = typer.Option(0, help="Noise seed."),
     noise: bool = typer.Option(True, help="Add the vehicle's sensor noise."),
     substeps: int = typer.Option(4, min=1, max=64, help="Physics sub-steps per control step."),
     motor_lag: str | None = typer.Option(None, help="Motor lag 'RISE,FALL' in seconds."),
-    voltage: str = typer.Option("constant", help="Battery: constant, sag or linear."),
+    voltage: Voltage = typer.Option(Voltage.constant, help="Battery: constant, sag or "
+                                    "linear."),
     out_dir: Path = typer.Option(Path("runs/sim"), "--out", help="Folder for trajectory.csv "
                                  "and trajectory.png."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON summary on stdout."),
@@ -320,9 +379,10 @@ def sim(
         lag = _numbers(motor_lag, 2, "--motor-lag") if motor_lag else None
         with _spinner("simulating"):
             summary = simulate_to_folder(vehicle, scenario, gains, out=out_dir,
-                                         plant=plant.value if plant else None, axis=axis,
+                                         plant=plant.value if plant else None,
+                                         axis=axis.value if axis else None,
                                          seed=seed, noise=noise, substeps=substeps,
-                                         motor_lag=lag, voltage=voltage)
+                                         motor_lag=lag, voltage=voltage.value)
         if as_json:
             _emit_json(summary)
             return
@@ -341,17 +401,28 @@ class StageChoice(StrEnum):
     all = "all"
 
 
+class Robust(StrEnum):
+    cautious = "cautious"
+    nominal = "nominal"
+
+
+class Structure(StrEnum):
+    cascade = "cascade"
+    px4 = "px4"
+    ardupilot = "ardupilot"
+
+
 @app.command("tune")
 def tune_cmd(
     vehicle: str = typer.Argument(..., help="vehicle.yaml, or a bundled name: kruk, falcon-v5."),
     stage: StageChoice = typer.Option(StageChoice.all, help="axis, stand, full or all."),
-    axis: list[str] | None = typer.Option(None, help="Loops of the axis stage (repeat): "
-                                             "roll, pitch, yaw, vertical; default all."),
+    axis: list[Axis] | None = typer.Option(None, help="Loops of the axis stage (repeat): "
+                                              "roll, pitch, yaw, vertical; default all."),
     budget: int = typer.Option(8, min=0, max=200, help="Generations of the global search per "
                                "stage; 0 scores the starting gains only (manual tuning)."),
     seed: int = typer.Option(0, help="Seed of the search and of the noise."),
-    robust: str = typer.Option("cautious", help="cautious (worst case over the robust set) "
-                               "or nominal."),
+    robust: Robust = typer.Option(Robust.cautious, help="cautious (worst case over the "
+                                  "robust set) or nominal."),
     quantile: float = typer.Option(1.0, min=0.5, max=1.0, help="Score candidates by this "
                                    "quantile of their costs over the robust set (1: worst)."),
     gains: Path | None = typer.Option(None, help="Start from these gains (a 'controller:' "
@@ -359,7 +430,7 @@ def tune_cmd(
     set_: list[str] | None = typer.Option(None, "--set", help="Override a starting gain, "
                                              "e.g. --set roll.rate.p=0.12, or a firmware "
                                              "parameter, --set MC_ROLLRATE_P=0.12 (repeat)."),
-    structure: str | None = typer.Option(None, help="Controller structure to tune in: "
+    structure: Structure | None = typer.Option(None, help="Controller structure to tune in: "
                                             "cascade, px4 or ardupilot [default: the vehicle "
                                             "file's]; px4/ardupilot give firmware parameters "
                                             "for rotortune export."),
@@ -386,27 +457,33 @@ def tune_cmd(
 
         with _spinner("tuning") as progress:
             s = tune_to_folder(vehicle, out=out_path, report=report, stage=stage.value,
-                               loops=tuple(axis) if axis else ("roll", "pitch", "yaw",
-                                                               "vertical"),
-                               budget=budget, seed=seed, robust=robust, quantile=quantile,
-                               gains=gains, overrides=set_ or [], structure=structure,
+                               loops=tuple(a.value for a in axis) if axis else (
+                                   "roll", "pitch", "yaw", "vertical"),
+                               budget=budget, seed=seed, robust=robust.value,
+                               quantile=quantile, gains=gains, overrides=set_ or [],
+                               structure=structure.value if structure else None,
                                progress=progress)
         if as_json:
             _emit_json(s)
             return
-        _show(tuning_section(s, robust=robust))
+        _show(tuning_section(s, robust=robust.value))
         out.print(f"gains: {s['out']}, report: {s['report']}/", highlight=False)
 
     _run(body)
 
 
 # --------------------------------------------------------------------------------- demo
+class FirmwareFormat(StrEnum):
+    px4 = "px4"
+    ardupilot = "ardupilot"
+
+
 @app.command("demo")
 def demo(
     vehicle: str = typer.Option("kruk", help="Bundled vehicle: kruk or falcon-v5."),
     out_dir: Path = typer.Option(Path("rotortune-demo"), "--out", help="Output folder."),
-    firmware: str = typer.Option("px4", help="Flight stack to tune for and export to: px4 or "
-                                 "ardupilot."),
+    firmware: FirmwareFormat = typer.Option(FirmwareFormat.px4, help="Flight stack to tune "
+                                            "for and export to."),
     budget: int = typer.Option(8, min=0, max=200, help="Tuning budget (generations per stage)."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON summary on stdout."),
 ) -> None:
@@ -429,7 +506,7 @@ def demo(
         from rotortune.report.demo_summary import demo_sections
 
         with _spinner("starting the demo", log_steps=True) as progress:
-            result = run_demo(vehicle, out_dir, firmware=firmware, budget=budget,
+            result = run_demo(vehicle, out_dir, firmware=firmware.value, budget=budget,
                               progress=progress)
         if as_json:
             _emit_json(result.to_dict())
@@ -524,11 +601,6 @@ def report_cmd(
 
 
 # ------------------------------------------------------------------------------- export
-class FirmwareFormat(StrEnum):
-    px4 = "px4"
-    ardupilot = "ardupilot"
-
-
 @app.command("export")
 def export_cmd(
     gains: Path = typer.Argument(..., help="Gains file tuned in the px4 or ardupilot structure."),
@@ -610,8 +682,8 @@ def verify_cmd(
                                          "parameters, else the vehicle file's."),
     plant: ReplayPlant = typer.Option(ReplayPlant.stand, help="Replay on the stand or the "
                                       "full plant."),
-    axis: str | None = typer.Option(None, help="Axis to compare (roll, pitch, yaw, "
-                                       "vertical); default every replayed axis."),
+    axis: Axis | None = typer.Option(None, help="Axis to compare (roll, pitch, yaw, "
+                                        "vertical); default every replayed axis."),
     window: str | None = typer.Option(None, help="Part of the log, T0:T1 in seconds."),
     calibrate: str | None = typer.Option(None, help="Fit these to the log: "
                                             "noise,friction,inertia,lag; writes "
@@ -641,7 +713,8 @@ def verify_cmd(
         params = parse_params(calibrate)
         with err.status("replaying" + (" and calibrating" if params else "")):
             result = verify_to_folder(vehicle, log, out=out_dir, gains=gains,
-                                      plant=plant.value, axis=axis, window=parse_window(window),
+                                      plant=plant.value, axis=axis.value if axis else None,
+                                      window=parse_window(window),
                                       calibrate=params, columns=columns, seed=seed)
         d = result.to_dict()
         if as_json:
@@ -656,8 +729,12 @@ def verify_cmd(
 
 
 def main() -> None:
-    """Entry point of the ``rotortune`` script."""
-    app()
+    """Entry point of the ``rotortune`` script; Ctrl-C anywhere is one line, exit code 130."""
+    try:
+        app()
+    except KeyboardInterrupt:
+        sys.stderr.write("interrupted\n")
+        sys.exit(130)
 
 
 if __name__ == "__main__":

@@ -82,7 +82,8 @@ class Run:
     """The manifest of one command writing into `folder`.
 
     Use as a context manager: leaving with an exception records ``interrupted`` (Ctrl-C) or
-    ``failed`` if anything was written, and re-raises; `finish` writes the complete manifest.
+    ``failed`` if anything was written, with ``error`` the reason (exception type and
+    message, e.g. ``OSError: [Errno 28] No space left on device``), and re-raises; `finish` writes the complete manifest.
 
     Examples
     --------
@@ -185,7 +186,8 @@ class Run:
         if kind is not None and self.doc["status"] == "running" and (
                 self.doc["steps"] or self.doc["outputs"]):
             status = "interrupted" if issubclass(kind, KeyboardInterrupt) else "failed"
-            self.doc.update(status=status, ended_utc=_now(), error=str(exc) or kind.__name__)
+            self.doc.update(status=status, ended_utc=_now(),
+                            error=f"{kind.__name__}: {exc}" if str(exc) else kind.__name__)
             try:
                 self._save()
             except BaseException:  # a second Ctrl-C while saving: the old manifest stays

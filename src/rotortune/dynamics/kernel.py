@@ -426,6 +426,61 @@ def attitude_diverged(roll, pitch, p, q, r, angle_limit, rate_limit):
     return bad or not (abs(r) < rate_limit)
 
 
+# ------------------------------------------------------- set-up (once per run: arrays)
+@njit(cache=True, fastmath=_FAST, error_model="numpy")
+def mount_on_stand(options, axis, mass, inertia, arm, stand):
+    """The rotary stand about `axis` (0 roll, 1 pitch) from the options: the unit arms moved
+    to the pivot (`arm`, in place), the stand vector filled (`stand`, `ST_*`); returns the
+    inertia about the pivot axis (the vehicle's, the stand's and the pivot offset's)."""
+    piv = options[O_PIVOT_X:O_PIVOT_X + 3]
+    for j in range(arm.shape[0]):
+        arm[j, 0] -= piv[0]
+        arm[j, 1] -= piv[1]
+        arm[j, 2] -= piv[2]
+    stand[ST_ON] = 1.0
+    stand[ST_AXIS] = float(axis)
+    stand[ST_MG] = mass * G0
+    stand[ST_CX], stand[ST_CY], stand[ST_CZ] = -piv[0], -piv[1], -piv[2]  # CoM from the pivot
+    stand[ST_VISCOUS], stand[ST_COULOMB] = options[O_VISCOUS], options[O_COULOMB]
+    perp = piv[1] ** 2 + piv[2] ** 2 if axis == 0 else piv[0] ** 2 + piv[2] ** 2
+    return inertia[axis, axis] + options[O_STAND_I] + mass * perp
+
+
+@njit(cache=True, fastmath=_FAST, error_model="numpy")
+def loop_filters(gains, dt):
+    """Per loop: the D-term first-order low-pass coefficient, ArduPilot's target and error
+    filter coefficients (1: none, for the other structures), PX4's D-term Butterworth
+    coefficients (4, 5)."""
+    fw = gains[F0:]
+    alpha_d = np.ones(4)
+    alpha_t = np.ones(4)
+    alpha_e = np.ones(4)
+    biquad = np.zeros((4, 5))
+    for lp in range(4):
+        alpha_d[lp] = _alpha(dt, gains[lp * N_GAIN + G_CUTOFF])
+        (biquad[lp, 0], biquad[lp, 1], biquad[lp, 2], biquad[lp, 3],
+         biquad[lp, 4]) = butterworth2_coefficients(dt, gains[lp * N_GAIN + G_CUTOFF])
+        if int(fw[F_STRUCTURE]) == STRUCTURE_ARDUPILOT:
+            alpha_t[lp] = _alpha(dt, fw[F_FLTT + lp])
+            alpha_e[lp] = _alpha(dt, fw[F_FLTE + lp])
+    return alpha_d, alpha_t, alpha_e, biquad
+
+
+@njit(cache=True, fastmath=_FAST, error_model="numpy")
+def angle_loop_limits(gains, options):
+    """Per angle loop: the rate setpoint limit (the firmware's where it sets one, else the
+    options') and ArduPilot's angular acceleration limit (0: none)."""
+    fw = gains[F0:]
+    rate_lim = np.full(3, options[O_RATE_SP_LIM])
+    acc_lim = np.zeros(3)
+    if int(fw[F_STRUCTURE]) != STRUCTURE_CASCADE:
+        for a in range(3):
+            if fw[F_RATE_MAX + a] > 0.0:
+                rate_lim[a] = fw[F_RATE_MAX + a]
+            acc_lim[a] = fw[F_ACC_LIM + a]
+    return rate_lim, acc_lim
+
+
 # ---------------------------------------------------------------------- the loop
 @njit(cache=True, fastmath=_FAST, error_model="numpy")
 def run(plant_arrays, gains, options, reference, noise, noise_sd, state0, duty_in,
@@ -518,23 +573,11 @@ def run(plant_arrays, gains, options, reference, noise, noise_sd, state0, duty_i
         active[L_VERTICAL] = True
     else:
         active[axis] = True
-    # stand geometry: moments about the pivot, the centre of mass seen from it
     arm = pa.unit_arm.copy()
     stand = np.zeros(N_STAND)
     inertia_axis = 1.0
     if on_stand:
-        piv = options[O_PIVOT_X:O_PIVOT_X + 3]
-        for j in range(n_units):
-            arm[j, 0] -= piv[0]
-            arm[j, 1] -= piv[1]
-            arm[j, 2] -= piv[2]
-        stand[ST_ON] = 1.0
-        stand[ST_AXIS] = float(axis)
-        stand[ST_MG] = mass * G0
-        stand[ST_CX], stand[ST_CY], stand[ST_CZ] = -piv[0], -piv[1], -piv[2]
-        stand[ST_VISCOUS], stand[ST_COULOMB] = options[O_VISCOUS], options[O_COULOMB]
-        perp = piv[1] ** 2 + piv[2] ** 2 if axis == 0 else piv[0] ** 2 + piv[2] ** 2
-        inertia_axis = inertia[axis, axis] + options[O_STAND_I] + mass * perp
+        inertia_axis = mount_on_stand(options, axis, mass, inertia, arm, stand)
     elif one_axis:
         inertia_axis = inertia[axis, axis]
     # state
@@ -561,29 +604,13 @@ def run(plant_arrays, gains, options, reference, noise, noise_sd, state0, duty_i
     alpha_g = _alpha(dt, gyro_hz)
     # the firmwares low-pass the gyro with a second-order Butterworth (LowPassFilter2p)
     gyro_biquad = firmware and gyro_hz > 0.0
-    gc = np.zeros(5)
+    gc = np.zeros(5)  # read in the loop from an array, as always: scalars round differently
     butterworth2(dt, gyro_hz, gc)
     gyro = np.zeros(3)
     g1 = np.zeros(3)
     g2 = np.zeros(3)
-    alpha_d = np.ones(4)
-    alpha_t = np.ones(4)
-    alpha_e = np.ones(4)
-    biquad = np.zeros((4, 5))
-    rate_lim = np.full(3, options[O_RATE_SP_LIM])
-    acc_lim = np.zeros(3)
-    for lp in range(4):
-        alpha_d[lp] = _alpha(dt, gains[lp * N_GAIN + G_CUTOFF])
-        (biquad[lp, 0], biquad[lp, 1], biquad[lp, 2], biquad[lp, 3],
-         biquad[lp, 4]) = butterworth2_coefficients(dt, gains[lp * N_GAIN + G_CUTOFF])
-        if structure == STRUCTURE_ARDUPILOT:
-            alpha_t[lp] = _alpha(dt, fw[F_FLTT + lp])
-            alpha_e[lp] = _alpha(dt, fw[F_FLTE + lp])
-    if firmware:
-        for a in range(3):
-            if fw[F_RATE_MAX + a] > 0.0:
-                rate_lim[a] = fw[F_RATE_MAX + a]
-            acc_lim[a] = fw[F_ACC_LIM + a]
+    alpha_d, alpha_t, alpha_e, biquad = loop_filters(gains, dt)
+    rate_lim, acc_lim = angle_loop_limits(gains, options)
     quaternion_attitude = firmware and full and not inner_only
     att = np.zeros(3)  # the quaternion attitude law's: PX4 rate setpoints, ArduPilot errors
     p_yaw = gains[L_YAW * N_GAIN + G_OUTER]
@@ -682,8 +709,8 @@ def run(plant_arrays, gains, options, reference, noise, noise_sd, state0, duty_i
             else:
                 att[0], att[1], att[2] = attitude.ardupilot_attitude_error(
                     qm[0], qm[1], qm[2], qm[3], qd[0], qd[1], qd[2], qd[3], ap_yaw_limit)
-        # (under reassoc the order of the loads decides the rounding: the helpers' arguments
-        # are loaded in the order the expressions always read them)
+        # under fastmath's reassoc the order of the loads decides the rounding: the helpers
+        # take their arguments in the order the loop has always read them (bit-identical runs)
         for lp in range(4):
             demand[lp] = 0.0
             if not active[lp]:

@@ -67,7 +67,7 @@ def fit_summary(model, path: str | Path, figure: str | Path | None = None) -> di
     return summary
 
 
-def fit_files(files: Sequence[str | Path], out: str | Path, *, kind: Kind | None = None,
+def fit_files(files: Sequence[str | Path], out: str | Path | None = None, *, kind: Kind | None = None,
               family: Family = "auto", orders: tuple | None = None, rules: int = 6,
               pwm_us: tuple = (1000.0, 2000.0), columns=None, figure: str | Path | None = None,
               seed: int = 0, progress: Progress | None = None) -> dict:
@@ -77,8 +77,10 @@ def fit_files(files: Sequence[str | Path], out: str | Path, *, kind: Kind | None
     ----------
     files : sequence of path
         Bench files of one unit (one per battery voltage or run).
-    out : path
-        The model file to write.
+    out : path, optional
+        The model file to write; a relative path is taken from the current folder. None
+        (no ``--out``): ``<first file's stem>.model.json`` in the current folder, and the
+        summary's ``assumptions`` say where it went.
     kind, family, orders, rules, seed
         As `rotortune.propulsion.fit.fit_unit` (`kind` detected when None).
     pwm_us : (float, float)
@@ -93,7 +95,7 @@ def fit_files(files: Sequence[str | Path], out: str | Path, *, kind: Kind | None
     Returns
     -------
     dict
-        `fit_summary` of the model.
+        `fit_summary` of the model; its ``model`` is an absolute path.
     """
     from rotortune.bench.data import load_bench
     from rotortune.propulsion.fit import fit_unit
@@ -104,13 +106,19 @@ def fit_files(files: Sequence[str | Path], out: str | Path, *, kind: Kind | None
     data = load_bench(list(files), kind=kind, pwm_us=pwm_us, columns=columns)
     progress(2, 2, f"fitting {data.kind} unit ({len(data)} points)")
     model = fit_unit(data, family=family, orders=orders, rules=rules, seed=seed)
-    target = Path(out)
+    defaulted = out is None
+    target = Path(f"{Path(files[0]).stem}.model.json") if defaulted else Path(out)
+    target = target if target.is_absolute() else Path.cwd() / target  # say where it went
     save_model(model, target)
     if figure is not None:
         from rotortune.propulsion.figure import residual_figure
 
         residual_figure(model, data, figure)
-    return fit_summary(model, target, figure)
+    summary = fit_summary(model, target, figure)
+    if defaulted:
+        summary["assumptions"] = [*summary["assumptions"],
+                                  f"model written to {target} (no --out given)"]
+    return summary
 
 
 def noise_summary(estimate, file: str | Path, out: str | Path | None = None) -> dict:

@@ -1,13 +1,16 @@
 """``rotortune sim`` as a library call: one simulation written to a folder with its manifest.
 
 The folder gets ``trajectory.csv``, ``trajectory.png`` and ``run.json``; the summary is what
-``rotortune sim --json`` prints.
+``rotortune sim --json`` prints. The two files are written into a temporary sibling folder
+and moved in together: a failure midway (a full disk) leaves no folder, or the previous
+complete one untouched.
 """
 from __future__ import annotations
 
 from pathlib import Path
 
 from rotortune.core.errors import InputError
+from rotortune.core.files import check_folder_target, staged_folder
 
 VOLTAGES = ("constant", "sag", "linear")
 
@@ -61,6 +64,7 @@ def simulate_to_folder(vehicle: str | Path, scenario: str | Path, gains=None, *,
     if voltage not in VOLTAGES:
         raise InputError("expected constant, sag or linear", field="--voltage")
     out = Path(out)
+    check_folder_target(out)
     opts = SimOptions(substeps=substeps, motor_lag_s=motor_lag, voltage=voltage, noise=noise)
     v = load_vehicle(vehicle)
     inputs = vehicle_inputs(v) + [p for p in (Path(scenario), gains)
@@ -70,10 +74,11 @@ def simulate_to_folder(vehicle: str | Path, scenario: str | Path, gains=None, *,
                            "substeps": substeps, "motor_lag": motor_lag, "voltage": voltage},
               inputs)
     tr = simulate(v, scenario, gains, plant=plant, axis=axis, seed=seed, options=opts)
+    csv_path, fig_path = out / "trajectory.csv", out / "trajectory.png"
     with run:
-        csv_path = tr.to_csv(out / "trajectory.csv")
-        fig_path = out / "trajectory.png"
-        tr.plot(fig_path)
+        with staged_folder(out) as part:  # the trajectory and its figure appear together
+            tr.to_csv(part / csv_path.name)
+            tr.plot(part / fig_path.name)
         run.step("simulate", outputs=[csv_path, fig_path])
     summary = {"vehicle": tr.vehicle, "scenario": tr.scenario, "plant": tr.plant,
                "seed": seed, "stable": tr.stable, "steps": tr.steps,

@@ -81,6 +81,7 @@ def tune_to_folder(vehicle: str | Path, *, out: str | Path = "gains.yaml",
     """
     from rotortune.airframe.vehicle import load_vehicle
     from rotortune.core.runs import Run, vehicle_inputs
+    from rotortune.report.summary import num
     from rotortune.tuning.output import summary, write_gains, write_report
     from rotortune.tuning.procedure import tune
 
@@ -100,7 +101,8 @@ def tune_to_folder(vehicle: str | Path, *, out: str | Path = "gains.yaml",
     result = tune(v, stages=stage, loops=loops, budget=budget, seed=seed, robust=robust,
                   start=start, quantile=quantile, structure=structure,
                   progress=lambda name, k, cost: progress(
-                      1, 2, f"{name}: generation {k}, best cost {cost:.4g}"))
+                      1, 2, f"{name}: generation {k}, best cost "
+                            f"{num(cost, none='unstable')}"))
     folder = Path(report) if report is not None else out.with_name(out.stem + "-report")
     run = Run(folder, "tune", {"vehicle": vehicle, "stage": stage, "axis": list(loops),
                                "budget": budget, "seed": seed, "robust": robust,

@@ -1,7 +1,9 @@
 """``rotortune verify`` as a library call: a log replayed, compared, written to a folder.
 
 The folder gets ``comparison.csv``, ``comparison.png``, ``verify.json`` and ``run.json``
-(and the calibrated vehicle file when calibrating a bundled vehicle).
+(and the calibrated vehicle file when calibrating a bundled vehicle). The comparison files
+are written into a temporary sibling folder and moved in together, so a failure midway
+leaves none of them (or the previous complete set untouched).
 """
 from __future__ import annotations
 
@@ -51,10 +53,12 @@ def verify_to_folder(vehicle: str | Path, log: str | Path, *, out: str | Path = 
     (True, 3200, ['pitch'], 1.03)
     """
     from rotortune.airframe.vehicle import load_vehicle
+    from rotortune.core.files import check_folder_target, staged_folder
     from rotortune.core.runs import Run, vehicle_inputs
     from rotortune.verify.session import verify
 
     out, log = Path(out), Path(log)
+    check_folder_target(out)
     v = load_vehicle(vehicle)
     calibrate = tuple(calibrate)
     result = verify(v, log, gains=gains, plant=plant, axis=axis, window=window,
@@ -64,7 +68,9 @@ def verify_to_folder(vehicle: str | Path, log: str | Path, *, out: str | Path = 
                               "columns": columns, "seed": seed},
               vehicle_inputs(v) + [log] + ([gains] if gains is not None else []))
     with run:
-        run.step("verify", outputs=result.write(out))
+        with staged_folder(out) as part:  # the comparison set appears together or not at all
+            names = [p.name for p in result.write(part)]
+        run.step("verify", outputs=[out / n for n in names])
     d = result.to_dict()
     run.finish({"stable": d["comparison"]["stable"], "axes": d["comparison"]["axes"]})
     return result

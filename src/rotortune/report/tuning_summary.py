@@ -20,10 +20,11 @@ def stages_table(stages: list[dict]) -> Table:
     over the robust set."""
     rows = []
     for st in stages:
-        params = ", ".join(f"{k}={v:.4g}" for k, v in (st.get("parameters") or {}).items())
+        params = ", ".join(f"{k}={num(v)}" for k, v in (st.get("parameters") or {}).items())
         unstable = ", ".join(st.get("unstable_on") or [])
         rows.append([st["name"], num(st.get("scenario")), params,
-                     f"{num(st.get('cost_start'))} → {num(st.get('cost'))}", _ise(st),
+                     f"{num(st.get('cost_start'), none='unstable')} → "
+                     f"{num(st.get('cost'), none='unstable')}", _ise(st),
                      mark(bool(st.get("stable_everywhere")), no=f"no: {unstable}")])
     return Table(["stage", "scenario", "tuned parameters", Column("cost start → tuned", True),
                   Column("ISE start → tuned", True), Column("stable on all", True)], rows)
@@ -118,6 +119,12 @@ def tuning_section(s: dict, *, title: str = "tuning", vehicle: str | None = None
     ok = margins_ok(loops)
     if ok is not None:
         sec.add(Line("margins GM >= 6 dB and PM >= 45 deg on every loop: ", mark(ok)))
+    start_bad = [st["name"] for st in stages if st.get("cost_start") is None]
+    tuned_bad = [st["name"] for st in stages if st.get("cost") is None]
+    sec.add(Notes([f"the starting gains are unstable on {', '.join(start_bad)}"]
+                  if start_bad else [], kind="warning"))
+    sec.add(Notes([f"the result is UNSTABLE on {', '.join(tuned_bad)}: do not fly these gains"]
+                  if tuned_bad else [], kind="warning"))
     return sec.add(Notes(list(s.get("notes") or []), kind="note"))
 
 

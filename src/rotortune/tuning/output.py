@@ -99,37 +99,43 @@ def write_gains(result: TuneResult, vehicle: Vehicle, path: str | Path, *, seed:
 
 
 def write_report(result: TuneResult, vehicle: Vehicle, folder: str | Path) -> list[Path]:
-    """Figures of every stage (tuned gains, nominal plant) and the cost history."""
+    """Figures of every stage (tuned gains, nominal plant) and the cost history.
+
+    All of them are written into a temporary sibling folder and moved into `folder` only
+    once every one is whole: a failure midway (a full disk) leaves none of the new files
+    there (the previous complete report, if any, untouched).
+    """
+    from rotortune.core.files import staged_folder
     from rotortune.sim.figures import history_figure
     from rotortune.sim.run import simulate
     from rotortune.tuning.procedure import axis_stages, merged_stage
 
     folder = Path(folder)
-    written = []
+    names = []
     g = result.gains
-    for s in result.stages:
-        if s.name == "merged":
-            stage = merged_stage(g)
-        else:
-            loop, part = s.name.split(".")
-            stage = axis_stages(vehicle, loop, g)[0 if part in ("rate", "velocity") else 1]
-        plant = "full" if stage.plant == "full" else "axis"
-        axis = None if plant == "full" else stage.plant
-        tr = simulate(vehicle, stage.scenario, g, plant=plant, axis=axis, seed=0,
-                      options=SimOptions(inner_only=stage.inner_only,
-                                         noise_scale=stage.noise_scale))
-        path = folder / f"stage-{s.name.replace('.', '-')}.png"
-        tr.plot(path)
-        written.append(path)
-    if result.stand is not None:
-        p = folder / "stage-stand.png"
-        result.stand["trajectory"].plot(p)
-        written.append(p)
-    written.append(history_figure({s.name: s.history for s in result.stages},
-                                  folder / "cost-history.png"))
-    written.append(write_text_atomic(folder / "tuning.json",
-                                     json.dumps(summary(result), indent=1) + "\n"))
-    return written
+    with staged_folder(folder) as part:
+        for s in result.stages:
+            if s.name == "merged":
+                stage = merged_stage(g)
+            else:
+                loop, piece = s.name.split(".")
+                stage = axis_stages(vehicle, loop, g)[0 if piece in ("rate", "velocity") else 1]
+            plant = "full" if stage.plant == "full" else "axis"
+            axis = None if plant == "full" else stage.plant
+            tr = simulate(vehicle, stage.scenario, g, plant=plant, axis=axis, seed=0,
+                          options=SimOptions(inner_only=stage.inner_only,
+                                             noise_scale=stage.noise_scale))
+            name = f"stage-{s.name.replace('.', '-')}.png"
+            tr.plot(part / name)
+            names.append(name)
+        if result.stand is not None:
+            result.stand["trajectory"].plot(part / "stage-stand.png")
+            names.append("stage-stand.png")
+        names.append(history_figure({s.name: s.history for s in result.stages},
+                                    part / "cost-history.png").name)
+        names.append(write_text_atomic(part / "tuning.json",
+                                       json.dumps(summary(result), indent=1) + "\n").name)
+    return [folder / n for n in names]
 
 
 _SET = re.compile(r"^(roll|pitch|yaw|vertical)\.(angle|rate|altitude|velocity)\."
