@@ -191,7 +191,7 @@ def bench_fit(
         pwm = _numbers(pwm_range, 2, "--pwm-range")
         order_t = _numbers(orders, len(orders.split(",")), "--orders", int) if orders else None
         with _spinner("reading bench files") as progress:
-            summary = fit_files(files, out_path or Path(f"{files[0].stem}.model.json"),
+            summary = fit_files(files, out_path,
                                 kind=kind.value if kind else None, family=family.value,
                                 orders=order_t, rules=rules, pwm_us=pwm,
                                 columns=_columns(columns), figure=report, seed=seed,

@@ -121,6 +121,19 @@ def mix(factors, roll, pitch, yaw, throttle, throttle_avg_max, compensation, yaw
     -------
     bool
         True when any limit was hit.
+
+    Examples
+    --------
+    AP_MotorsMatrix's quad X (factors normalised to 0.5): a small roll demand, then roll and
+    pitch wider than the range (scaled to fit, all three axes flagged).
+
+    >>> f = np.array([[-0.5, 0.5, 0.5, 1.0], [0.5, -0.5, 0.5, 1.0],
+    ...               [0.5, 0.5, -0.5, 1.0], [-0.5, -0.5, -0.5, 1.0]])
+    >>> out, limits = np.zeros(4), np.zeros(4)
+    >>> mix(f, 0.1, 0.0, 0.0, 0.4, 0.45, 1.0, 0.2, out, limits), out.round(3).tolist()
+    (False, [0.35, 0.45, 0.45, 0.35])
+    >>> mix(f, 1.5, 1.5, 0.0, 0.5, 0.5, 1.0, 0.2, out, limits), limits.tolist()
+    (True, [1.0, 1.0, 1.0, 0.0])
     """
     n = factors.shape[0]
     limits[:] = 0.0

@@ -48,6 +48,12 @@ def px4_rate_setpoints(q0, q1, q2, q3, d0, d1, d2, d3, p_roll, p_pitch, p_yaw, y
     Returns
     -------
     (float, float, float)
+
+    Examples
+    --------
+    >>> level, rolled = euler_quaternion(0.0, 0.0, 0.0), euler_quaternion(0.01, 0.0, 0.0)
+    >>> [round(x, 6) for x in px4_rate_setpoints(*level, *rolled, 6.5, 6.5, 2.8, 0.4)]
+    [0.065, 0.0, 0.0]
     """
     # thrust axes (third columns of the rotation matrices)
     ex = 2.0 * (q1 * q3 + q0 * q2)
@@ -122,6 +128,12 @@ def ardupilot_attitude_error(q0, q1, q2, q3, d0, d1, d2, d3, yaw_limit):
     Returns
     -------
     (float, float, float)
+
+    Examples
+    --------
+    >>> level, turned = euler_quaternion(0.0, 0.0, 0.0), euler_quaternion(0.0, 0.0, 0.5)
+    >>> [round(x, 6) for x in ardupilot_attitude_error(*level, *turned, 0.3)]  # heading limited
+    [0.0, 0.0, 0.3]
     """
     bx, by, bz = _rotate(q0, q1, q2, q3, 0.0, 0.0, -1.0)   # thrust vectors, world frame
     tx, ty, tz = _rotate(d0, d1, d2, d3, 0.0, 0.0, -1.0)

@@ -87,6 +87,22 @@ def allocate(mix, alloc, control, u, unallocated):
     -------
     bool
         True when some output was clipped or the demand not met.
+
+    Examples
+    --------
+    A quad X, half thrust and a small roll demand: met; then more thrust than there is.
+
+    >>> mix = np.array([[-0.5, 0.5, 0.5, -1.0], [0.5, -0.5, 0.5, -1.0],
+    ...                 [0.5, 0.5, -0.5, -1.0], [-0.5, -0.5, -0.5, -1.0]])
+    >>> u, unallocated = np.zeros(4), np.zeros(4)
+    >>> allocate(mix, np.linalg.pinv(mix), np.array([0.1, 0.0, 0.0, -0.5]), u, unallocated)
+    False
+    >>> u.round(3).tolist()
+    [0.45, 0.55, 0.55, 0.45]
+    >>> allocate(mix, np.linalg.pinv(mix), np.array([0.0, 0.0, 0.0, -1.2]), u, unallocated)
+    True
+    >>> u.tolist(), round(float(unallocated[3]), 6)
+    ([1.0, 1.0, 1.0, 1.0], -0.2)
     """
     # one function, no array-taking helpers: inlined into the kernel, each array argument of
     # an inlined function costs a reference count per step
@@ -125,7 +141,13 @@ def allocate(mix, alloc, control, u, unallocated):
 @njit(cache=True, error_model="numpy")
 def command_for_thrust(thrust, factor):
     """Motor command for normalised thrust under ``THR_MDL_FAC`` = `factor`:
-    thrust = factor u² + (1 - factor) u (PX4's FunctionMotors)."""
+    thrust = factor u² + (1 - factor) u (PX4's FunctionMotors).
+
+    Examples
+    --------
+    >>> command_for_thrust(0.25, 1.0), command_for_thrust(0.25, 0.0)
+    (0.5, 0.25)
+    """
     if thrust <= 0.0:
         return 0.0
     if factor <= 0.0:

@@ -83,7 +83,8 @@ class Run:
 
     Use as a context manager: leaving with an exception records ``interrupted`` (Ctrl-C) or
     ``failed`` if anything was written, with ``error`` the reason (exception type and
-    message, e.g. ``OSError: [Errno 28] No space left on device``), and re-raises; `finish` writes the complete manifest.
+    message, e.g. ``OSError: [Errno 28] No space left on device``), and re-raises;
+    `finish` writes the complete manifest.
 
     Examples
     --------

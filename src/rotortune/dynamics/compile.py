@@ -9,22 +9,62 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from rotortune.control.structures import firmware_gains
-from rotortune.control.mixer import InverseTables, build_inverse_tables
-from rotortune.airframe.effectiveness import (control_effectiveness, effectiveness_matrix,
-                                              operating_point, torque_ratio)
-from rotortune.propulsion.compiled import pack
-from rotortune.core.units import G0
+from rotortune.airframe.effectiveness import (
+    control_effectiveness,
+    effectiveness_matrix,
+    operating_point,
+    torque_ratio,
+)
 from rotortune.airframe.vehicle import Controller, Vehicle
-
-from rotortune.control.layout import (F0, G_CUTOFF, G_D, G_FF, G_I, G_ILIM, G_OLIM, G_OUTER, G_P,
-                                      LOOPS, N_GAIN, N_GAINS, NO_LIMIT)
-from rotortune.dynamics.layout import (N_OPTIONS, O_DELAY, O_DT, O_DURATION, O_FALL, O_GYRO_HZ,
-                                       O_INERTIA_SCALE, O_INNER_ONLY, O_LAG, O_MASS_SCALE,
-                                       O_PIVOT_X, O_PIVOT_Z, O_PLANT, O_RATE_LIM, O_RATE_SP_LIM,
-                                       O_RINT, O_RISE, O_STAND_I, O_SUBSTEPS, O_V0, O_V1,
-                                       O_VISCOUS, O_COULOMB, O_VMODE, O_VZ_SP_LIM, O_ANGLE_LIM,
-                                       PLANTS, VOLTAGE_MODES)
+from rotortune.control.layout import (
+    F0,
+    G_CUTOFF,
+    G_D,
+    G_FF,
+    G_I,
+    G_ILIM,
+    G_OLIM,
+    G_OUTER,
+    G_P,
+    LOOPS,
+    N_GAIN,
+    N_GAINS,
+    NO_LIMIT,
+)
+from rotortune.control.mixer import InverseTables, build_inverse_tables
+from rotortune.control.structures import firmware_gains
+from rotortune.core.units import G0
+from rotortune.dynamics.layout import (
+    N_OPTIONS,
+    O_ANGLE_LIM,
+    O_COULOMB,
+    O_DELAY,
+    O_DT,
+    O_DURATION,
+    O_FALL,
+    O_GYRO_HZ,
+    O_INERTIA_SCALE,
+    O_INNER_ONLY,
+    O_LAG,
+    O_MASS_SCALE,
+    O_PIVOT_X,
+    O_PIVOT_Z,
+    O_PLANT,
+    O_RATE_LIM,
+    O_RATE_SP_LIM,
+    O_RINT,
+    O_RISE,
+    O_STAND_I,
+    O_SUBSTEPS,
+    O_V0,
+    O_V1,
+    O_VISCOUS,
+    O_VMODE,
+    O_VZ_SP_LIM,
+    PLANTS,
+    VOLTAGE_MODES,
+)
+from rotortune.propulsion.compiled import pack
 
 
 @dataclass(frozen=True)
@@ -109,9 +149,11 @@ class CompiledVehicle:
     stand: tuple | None = None   # (axis, viscous, coulomb, added_inertia, pivot (3,), scale)
     has_current: bool = True     # every unit model gives current (needed for battery sag)
     motor_lag_s: tuple | None = None  # the vehicle file's (rise, fall)
-    px4_mix: np.ndarray | None = None      # (motors, 4) PX4's normalised mix: roll, pitch, yaw, thrust z
-    px4_alloc: np.ndarray | None = None    # (4, motors) the control a mix output delivers
-    ap_factors: np.ndarray | None = None   # (motors, 4) ArduPilot's roll, pitch, yaw, throttle factors
+    # PX4's normalised mix (motors, 4: roll, pitch, yaw, thrust z), the control a mix output
+    # delivers (4, motors), ArduPilot's roll, pitch, yaw, throttle factors (motors, 4)
+    px4_mix: np.ndarray = field(default_factory=lambda: np.zeros((0, 4)))
+    px4_alloc: np.ndarray = field(default_factory=lambda: np.zeros((4, 0)))
+    ap_factors: np.ndarray = field(default_factory=lambda: np.zeros((0, 4)))
 
     @property
     def n_units(self) -> int:

@@ -111,6 +111,11 @@ class PlantArrays(NamedTuple):
 
     The fields are `CompiledVehicle`'s (and its inverse tables') of the same names; numba
     types the tuple by its fields, so callers pass it as one argument.
+
+    Examples
+    --------
+    >>> PlantArrays._fields[:3], len(PlantArrays._fields)
+    (('mass_kg', 'inertia', 'inertia_inv'), 24)
     """
 
     mass_kg: float
@@ -240,7 +245,16 @@ def low_pass(y, alpha, x):
 @njit(cache=True, fastmath=_FAST, error_model="numpy")
 def butterworth2_coefficients(dt, cutoff_hz):
     """Coefficients (b0, b1, b2, a1, a2) of PX4's LowPassFilter2p; pass-through for a cutoff
-    of 0 or above the Nyquist frequency."""
+    of 0 or above the Nyquist frequency.
+
+    Examples
+    --------
+    >>> butterworth2_coefficients(1 / 400, 0.0)
+    (1.0, 0.0, 0.0, 0.0, 0.0)
+    >>> b0, b1, b2, a1, a2 = butterworth2_coefficients(1 / 400, 30.0)
+    >>> round((b0 + b1 + b2) / (1.0 + a1 + a2), 12)  # unit gain at DC
+    1.0
+    """
     if cutoff_hz <= 0.0 or cutoff_hz >= 0.5 / dt:
         return 1.0, 0.0, 0.0, 0.0, 0.0
     ohm = np.tan(np.pi * cutoff_hz * dt)
@@ -273,7 +287,15 @@ def butterworth2_reset(x, b0, b1, b2):
 @njit(cache=True, fastmath=_FAST, error_model="numpy")
 def sqrt_controller(error, p, limit, dt):
     """ArduPilot's angle-to-rate law: P near zero error, sqrt(2 a e) beyond, never more
-    than the whole error in one period (AP_Math control.cpp)."""
+    than the whole error in one period (AP_Math control.cpp).
+
+    Examples
+    --------
+    >>> sqrt_controller(0.01, 4.5, 0.0, 1 / 400)  # no acceleration limit: P
+    0.045
+    >>> round(sqrt_controller(0.5, 4.5, 9.6, 1 / 400), 6)  # sqrt(2 a (e - a / 2 p²))
+    2.246973
+    """
     if limit <= 0.0:
         rate = error * p
     elif p == 0.0:

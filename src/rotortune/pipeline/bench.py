@@ -67,7 +67,8 @@ def fit_summary(model, path: str | Path, figure: str | Path | None = None) -> di
     return summary
 
 
-def fit_files(files: Sequence[str | Path], out: str | Path | None = None, *, kind: Kind | None = None,
+def fit_files(files: Sequence[str | Path], out: str | Path | None = None, *,
+              kind: Kind | None = None,
               family: Family = "auto", orders: tuple | None = None, rules: int = 6,
               pwm_us: tuple = (1000.0, 2000.0), columns=None, figure: str | Path | None = None,
               seed: int = 0, progress: Progress | None = None) -> dict:
@@ -107,7 +108,7 @@ def fit_files(files: Sequence[str | Path], out: str | Path | None = None, *, kin
     progress(2, 2, f"fitting {data.kind} unit ({len(data)} points)")
     model = fit_unit(data, family=family, orders=orders, rules=rules, seed=seed)
     defaulted = out is None
-    target = Path(f"{Path(files[0]).stem}.model.json") if defaulted else Path(out)
+    target = Path(f"{Path(files[0]).stem}.model.json") if out is None else Path(out)
     target = target if target.is_absolute() else Path.cwd() / target  # say where it went
     save_model(model, target)
     if figure is not None:

@@ -6,8 +6,8 @@ A run that diverges stops early and is marked unstable; in a batch that never ra
 """
 from __future__ import annotations
 
+from collections.abc import Sequence
 from pathlib import Path
-from typing import Sequence
 
 import numpy as np
 
@@ -15,8 +15,13 @@ from rotortune.airframe.vehicle import Controller, Vehicle, load_vehicle
 from rotortune.control.gains import GainsSource, resolve_controller
 from rotortune.control.layout import N_GAINS
 from rotortune.core.errors import InputError
-from rotortune.dynamics.compile import (CompiledVehicle, SimOptions, compile_vehicle, gains_vector,
-                                        options_vector)
+from rotortune.dynamics.compile import (
+    CompiledVehicle,
+    SimOptions,
+    compile_vehicle,
+    gains_vector,
+    options_vector,
+)
 from rotortune.dynamics.kernel import N_CHANNELS, N_NOISE, PlantArrays, run, run_batch
 from rotortune.sim.channels import AXES, CHANNELS, REFERENCE
 from rotortune.sim.signals import Scenario, load_scenario
@@ -139,7 +144,8 @@ def _setup(vehicle, scenario, plant, axis, opts, duration_s):
     cv = compiled(vehicle)
     plant_name = resolve_plant(vehicle, plant or scenario.plant or "axis", axis, scenario)
     rate = vehicle.spec.loop_rate_hz
-    t = scenario.time(rate) if duration_s is None else np.arange(int(round(duration_s * rate))) / rate
+    t = (scenario.time(rate) if duration_s is None
+         else np.arange(int(round(duration_s * rate))) / rate)
     ref = scenario.reference(t)
     reference = np.column_stack([ref[k] for k in REFERENCE])
     options = options_vector(cv, plant_name, rate, float(t[-1] + 1 / rate) if len(t) else 0.0,

@@ -11,17 +11,28 @@ loop's setpoint with the inner loop closed.
 """
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
-import warnings
-
-import control as ct
 import numpy as np
 from scipy.signal import BadCoefficients
 
+import control as ct
+from rotortune.control.layout import (
+    F0,
+    F_FLTE,
+    F_STRUCTURE,
+    G_CUTOFF,
+    G_D,
+    G_I,
+    G_MID,
+    G_OUTER,
+    G_P,
+    LOOPS,
+    N_GAIN,
+    STRUCTURE_IDS,
+)
 from rotortune.dynamics.kernel import butterworth2
-from rotortune.control.layout import (F0, F_FLTE, F_STRUCTURE, G_CUTOFF, G_D, G_I, G_MID, G_OUTER,
-                                      G_P, LOOPS, N_GAIN, STRUCTURE_IDS)
 
 REQUIRED_GM_DB = 6.0
 REQUIRED_PM_DEG = 45.0
@@ -43,7 +54,8 @@ class Margins:
 
     def to_dict(self) -> dict:
         f = lambda v: None if not np.isfinite(v) else float(v)  # noqa: E731
-        return {"gain_margin_db": f(self.gain_margin_db), "phase_margin_deg": f(self.phase_margin_deg),
+        return {"gain_margin_db": f(self.gain_margin_db),
+                "phase_margin_deg": f(self.phase_margin_deg),
                 "delay_margin_s": f(self.delay_margin_s), "crossover_hz": f(self.crossover_hz),
                 "ok": bool(self.ok)}
 
