@@ -29,6 +29,10 @@ LAYERS = {
     "pipeline": 10,
     "cli": 11, "__main__": 11, "": 12,  # "": the package root, the public catalogue
 }
+#: single modules with a layer of their own: the firmwares' documented parameter tables
+#: (names, ranges, units) are data that imports only core, read by the vehicle file's
+#: validation of its controller section
+MODULE_LAYERS = {"rotortune.firmware.params": 1}
 
 
 def module_name(path: Path) -> str:
@@ -68,6 +72,8 @@ def imports(path: Path) -> list[tuple[str, int]]:
 
 
 def layer(module: str) -> int:
+    if module in MODULE_LAYERS:
+        return MODULE_LAYERS[module]
     part = module.split(".")[1] if "." in module else ""
     if part not in LAYERS:
         raise AssertionError(f"{module}: its part '{part}' has no layer in LAYERS")

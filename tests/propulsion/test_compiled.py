@@ -234,7 +234,7 @@ def test_coaxial_inverse_follows_the_lower_ratio(ratio):
 
 def test_negative_lower_ratio_is_rejected():
     with pytest.raises(ValueError, match="lower_ratio"):
-        monotone_coaxial().duty_for_thrust([1.0], 12.0, lower_ratio=-0.5)
+        duty_for_thrust(monotone_coaxial(), [1.0], 12.0, lower_ratio=-0.5)
 
 
 def test_inverse_of_fitted_models(single_fit, coaxial_ts_fit):
