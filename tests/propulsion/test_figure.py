@@ -76,3 +76,44 @@ def test_residual_figure_replaces_and_leaves_nothing_on_failure(tmp_path, monkey
     assert target.read_bytes() == b"old"  # untouched
     assert sorted(p.name for p in tmp_path.iterdir()) == ["residuals.png"]
     assert len(plt.get_fignums()) == n_figures  # closed on failure too
+
+
+def _levels_cut(data, level_cut: int, duty_max: float):
+    """`data` without the rows of voltage level `level_cut` above `duty_max`."""
+    level, _ = data.voltage_levels()
+    keep = ~((level == level_cut) & (data.duty[:, 0] > duty_max))
+    return replace(data, **{f: getattr(data, f)[keep] for f in (
+        "duty", "voltage_v", "thrust_n", "torque_nm", "current_a", "run", "lines")})
+
+
+def test_fit_figure_marks_the_model_beyond_a_levels_data():
+    from rotortune.bench.data import load_bench
+    from rotortune.pipeline.reference import reference_folder
+    from rotortune.propulsion.figure import EXTRAPOLATED, EXTRAPOLATED_LABEL, fit_figure
+    from rotortune.propulsion.model_file import load_model
+
+    folder = reference_folder("kruk")
+    data = load_bench(sorted((folder / "bench").glob("single_*.csv")))
+    model = load_model(folder / "models" / "single.json")
+    assert model.validity.upper[0] == pytest.approx(1.0)
+    full = fit_figure(model, data)  # every level measured up to full duty: nothing dashed
+    assert not [ln for ax in full.axes for ln in ax.lines if ln.get_gid() == EXTRAPOLATED]
+
+    fig = fit_figure(model, _levels_cut(data, 0, 0.7))  # the lowest battery stopped at 70 %
+    for ax in fig.axes[:3]:  # thrust, torque, current (the residual axes draw no model)
+        dashed = [ln for ln in ax.lines if ln.get_gid() == EXTRAPOLATED]
+        assert len(dashed) == 1
+        x = np.asarray(dashed[0].get_xdata(), float)
+        assert dashed[0].get_linestyle() == "--"
+        assert 0.69 < x.min() <= 0.7 + 1e-9 and x.max() == pytest.approx(1.0)
+        solid = [ln for ln in ax.lines if ln.get_linestyle() == "-"
+                 and ln.get_color() is not None and ln.get_gid() is None]
+        # the solid curve of the cut level stops where its data stops
+        cut_colour = dashed[0].get_color()
+        same = [ln for ln in solid if np.allclose(np.asarray(ln.get_color())[:3],
+                                                  np.asarray(cut_colour)[:3])]
+        assert len(same) == 1
+        xs = np.asarray(same[0].get_xdata(), float)
+        assert np.nanmax(xs) <= 0.7 + 1e-9
+        labels = [t.get_text() for t in ax.get_legend().get_texts()]
+        assert EXTRAPOLATED_LABEL in labels
