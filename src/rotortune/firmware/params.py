@@ -61,6 +61,28 @@ class ParamSpec:
             return True
         return (self.min is None or value >= self.min) and (self.max is None or value <= self.max)
 
+    def limit(self, value: float, rel_tol: float = 1e-9) -> str | None:
+        """Where `value` sits against the documented range: ``"at min"``, ``"at max"`` (on
+        the limit, within `rel_tol` of it), ``"below min"``, ``"above max"``, or None
+        (strictly inside, or one of the special values).
+
+        Examples
+        --------
+        >>> s = ParamSpec("MPC_Z_P", 1.0, 0.0, 1.5, "1/s", "vertical position gain")
+        >>> s.limit(1.5), s.limit(1.5 - 1e-12), s.limit(1.2), s.limit(1.6), s.limit(0.0)
+        ('at max', 'at max', None, 'above max', 'at min')
+        """
+        if value in self.special:
+            return None
+        for bound, side in ((self.min, "min"), (self.max, "max")):
+            if bound is not None and abs(value - bound) <= rel_tol * max(1.0, abs(bound)):
+                return f"at {side}"
+        if self.min is not None and value < self.min:
+            return "below min"
+        if self.max is not None and value > self.max:
+            return "above max"
+        return None
+
     def range_text(self) -> str:
         lo = "-inf" if self.min is None else f"{self.min:g}"
         hi = "inf" if self.max is None else f"{self.max:g}"
@@ -379,6 +401,67 @@ def check(firmware: str, params: dict[str, float], *, clamp: bool = False,
             value = new
         out[name] = round(value) if s.type == "int" else value
     return out, warnings
+
+
+@dataclass(frozen=True)
+class LimitHit:
+    """A parameter on or beyond one of its documented limits.
+
+    Attributes
+    ----------
+    name : str ; value : float
+    where : {"at min", "at max", "below min", "above max"}
+    bound : float
+        The documented limit it sits on or beyond.
+    """
+
+    name: str
+    value: float
+    where: str
+    bound: float
+
+    @property
+    def outside(self) -> bool:
+        """True when beyond the limit (outside the range), False when on it."""
+        return not self.where.startswith("at ")
+
+    def text(self) -> str:
+        """``"MC_YAWRATE_P 0.6 (at max 0.6)"``."""
+        return f"{self.name} {self.value:g} ({self.where} {self.bound:g})"
+
+
+def limit_hits(firmware: str, params: dict[str, float],
+               rel_tol: float = 1e-9) -> list[LimitHit]:
+    """The parameters of `params` that sit on a documented limit of `firmware` or beyond
+    one, in the order given; names rotortune does not table are left out.
+
+    The one place that says whether a gain is at or over its limit: the report's verdict
+    flags these by name and value, and `check` refuses those outside.
+
+    Examples
+    --------
+    >>> hits = limit_hits("px4", {"MC_YAWRATE_P": 0.6, "MC_ROLLRATE_P": 0.2,
+    ...                           "MPC_Z_P": 1.5, "MC_PITCH_P": 12.5, "NOT_TABLED": 1.0})
+    >>> [h.text() for h in hits]
+    ['MC_YAWRATE_P 0.6 (at max 0.6)', 'MPC_Z_P 1.5 (at max 1.5)',
+     'MC_PITCH_P 12.5 (above max 12)']
+    >>> [h.outside for h in hits]
+    [False, False, True]
+    >>> limit_hits("ardupilot", {"ATC_RAT_RLL_FLTT": 0.0})  # 0: a special value (off)
+    []
+    """
+    out = []
+    for name, value in params.items():
+        s = spec(firmware, name)
+        if s is None:
+            continue
+        value = float(value)
+        where = s.limit(value, rel_tol)
+        if where is not None:
+            bound = s.min if where.endswith("min") else s.max
+            assert bound is not None  # a side without a bound is never hit
+            out.append(LimitHit(name, value, where, bound))
+    return out
 
 
 def param_type(firmware: str, name: str) -> str:
