@@ -119,14 +119,36 @@ def _show(*sections, rule: bool = False) -> None:
 
 @contextmanager
 def _spinner(first: str, log_steps: bool = False) -> Iterator[Callable[[int, int, str], None]]:
-    """A spinner on stderr and the ``progress(step, total, message)`` callback that moves it;
-    with `log_steps` each message is also printed as a ``[step/total]`` line."""
-    with err.status(first) as status:
+    """Progress on stderr and the ``progress(step, total, message)`` callback that moves it:
+    on a terminal a bar over the steps (with `log_steps` each step, and each topic within
+    one, is also printed as a ``[step/total]`` line), otherwise timestamped lines with a
+    heartbeat (a log, CI)."""
+    from rotortune.pipeline.progress import LineProgress
+
+    if not err.is_terminal:
+        def write(line: str) -> None:
+            sys.stderr.write(line)
+            sys.stderr.flush()
+
+        with LineProgress(write) as lines:
+            lines(0, 0, first)
+            yield lines
+        return
+    from rich.progress import BarColumn, Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
+
+    columns = (SpinnerColumn(), TextColumn("{task.description}"), BarColumn(bar_width=20),
+               TextColumn("{task.completed}/{task.total}"), TimeElapsedColumn())
+    with Progress(*columns, console=err, transient=True) as bar:
+        task = bar.add_task(escape(first), total=None)
+        topic: list[tuple[int, str]] = []
+
         def progress(step: int, total: int, message: str) -> None:
-            if log_steps:
-                err.print(f"[{step}/{total}] {escape(message)}", highlight=False)
-                message = f"[{step}/{total}] {message}"
-            status.update(escape(message))
+            # a line per step and per topic in it (the message up to its first ':')
+            if log_steps and topic[-1:] != [(step, message.partition(":")[0])]:
+                bar.console.print(f"[{step}/{total}] {escape(message)}", highlight=False)
+                topic[:] = [(step, message.partition(":")[0])]
+            bar.update(task, completed=max(step - 1, 0), total=total,
+                       description=escape(message))
 
         yield progress
 

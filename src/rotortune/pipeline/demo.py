@@ -11,7 +11,7 @@ from pathlib import Path
 from typing import Literal, cast
 
 from rotortune.core.errors import InputError
-from rotortune.pipeline.progress import Progress, quiet
+from rotortune.pipeline.progress import Progress, quiet, tuning_progress
 
 STEPS = 10
 FIRMWARES = ("px4", "ardupilot")
@@ -174,7 +174,8 @@ def run_demo(vehicle: str = "kruk", out_dir: str | Path = "rotortune-demo",
 
         progress(6, STEPS, f"tuning in {firmware}'s structure: per axis, stand, merged "
                  f"(budget {budget})")
-        tuned = tune(demo_vehicle, budget=budget, seed=0, structure=firmware)
+        tuned = tune(demo_vehicle, budget=budget, seed=0, structure=firmware,
+                     progress=tuning_progress(progress, 6, STEPS))
         first = write_gains(tuned, demo_vehicle, out_dir / "gains-nominal.yaml", seed=0,
                             budget=budget, robust="cautious")
         run.step("tune", outputs=[first, *write_report(tuned, demo_vehicle,
@@ -192,7 +193,7 @@ def run_demo(vehicle: str = "kruk", out_dir: str | Path = "rotortune-demo",
         progress(8, STEPS, "re-tuning the calibrated vehicle: merged refinement of the first "
                  f"result (budget {budget})")
         retuned = tune(calibrated, stages="full", budget=budget, seed=0, structure=firmware,
-                       start=tuned.controller)
+                       start=tuned.controller, progress=tuning_progress(progress, 8, STEPS))
         gains_file = write_gains(retuned, calibrated, out_dir / "gains.yaml", seed=0,
                                  budget=budget, robust="cautious")
         run.step("re-tune", [cal.path],

@@ -10,7 +10,7 @@ from pathlib import Path
 from typing import Literal, cast
 
 from rotortune.core.errors import InputError
-from rotortune.pipeline.progress import Progress, quiet
+from rotortune.pipeline.progress import Progress, quiet, tuning_progress
 
 LOOPS = ("roll", "pitch", "yaw", "vertical")
 STRUCTURES = ("cascade", "px4", "ardupilot")
@@ -81,7 +81,6 @@ def tune_to_folder(vehicle: str | Path, *, out: str | Path = "gains.yaml",
     """
     from rotortune.airframe.vehicle import load_vehicle
     from rotortune.core.runs import Run, vehicle_inputs
-    from rotortune.report.summary import num
     from rotortune.tuning.output import summary, write_gains, write_report
     from rotortune.tuning.procedure import tune
 
@@ -100,9 +99,7 @@ def tune_to_folder(vehicle: str | Path, *, out: str | Path = "gains.yaml",
     progress(1, 2, "tuning")
     result = tune(v, stages=stage, loops=loops, budget=budget, seed=seed, robust=robust,
                   start=start, quantile=quantile, structure=structure,
-                  progress=lambda name, k, cost: progress(
-                      1, 2, f"{name}: generation {k}, best cost "
-                            f"{num(cost, none='unstable')}"))
+                  progress=tuning_progress(progress, 1, 2))
     folder = Path(report) if report is not None else out.with_name(out.stem + "-report")
     run = Run(folder, "tune", {"vehicle": vehicle, "stage": stage, "axis": list(loops),
                                "budget": budget, "seed": seed, "robust": robust,
