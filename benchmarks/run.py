@@ -14,12 +14,19 @@
    one point at a time and vectorised over a batch. Target: well under a microsecond.
 3. The whole sequential tuning of Kruk (four axes, stand, merged refinement) at the default
    budget. Target: under 60 s on 2 cores.
+4. `rotortune demo` (what `make demo` runs) in a new process, first with an empty numba cache
+   directory (``cold_demo_s``: every compiled function compiled, as on a fresh clone), then
+   again with that cache (``warm_demo_s``); the installation itself is not included.
+   ``--no-demo`` skips it.
 """
 from __future__ import annotations
 
 import argparse
 import json
+import os
+import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -193,11 +200,28 @@ def tuning() -> dict:
             "tune_kruk_evaluations": sum(s.evaluations for s in result.stages)}
 
 
+def demo() -> dict:
+    """Wall time of ``rotortune demo`` (Kruk, PX4, default budget) in a fresh process, cold
+    (an empty numba cache directory) then warm (the cache the cold run filled)."""
+    out = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        env = dict(os.environ, NUMBA_CACHE_DIR=str(Path(tmp) / "numba-cache"),
+                   MPLBACKEND="Agg")
+        cli = [sys.executable, "-m", "rotortune.cli", "demo", "--vehicle", "kruk"]
+        for name in ("cold_demo_s", "warm_demo_s"):
+            t = time.perf_counter()
+            subprocess.run([*cli, "--out", str(Path(tmp) / name)], env=env, check=True,
+                           stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+            out[name] = time.perf_counter() - t
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--json", action="store_true", help="print one JSON object")
+    ap.add_argument("--no-demo", action="store_true", help="skip the cold and warm demo")
     args = ap.parse_args()
-    res = {**closed_loop(), **unit_models(), **tuning()}
+    res = {**closed_loop(), **unit_models(), **tuning(), **({} if args.no_demo else demo())}
     if args.json:
         print(json.dumps(res, indent=1))
         return
