@@ -19,6 +19,7 @@ def test_report_of_a_project_folder_uses_the_shared_summaries(tmp_path, tuning_s
     html = build_report(root).read_text()
     for text in ("Falcon V5", "thrust / weight", "effectiveness matrix", "top view",
                  "gain margin [dB]", "roll.rate", "roll 0.01235 → unstable",
-                 "real against simulated", "every number (verify.json)", "friction_scale"):
+                 "real against simulated", "delay [ms]", "friction_scale", "on a bound"):
         assert text in html, text
     assert 'id="result"' not in html  # no demo.json: no demo outcome
+    assert "every number" not in html  # the verification is tables, not a dump

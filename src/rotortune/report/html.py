@@ -179,10 +179,9 @@ def _verify_html(c: ReportContent) -> str:
         parts.append(f"<h3><code>{escape(folder.relative_to(c.root).as_posix())}</code></h3>")
         if doc is not None and isinstance(doc.get("comparison"), dict):
             parts.append(blocks_html(verification_section(doc), level=4))
-            parts.append("<details><summary>every number (verify.json)</summary>"
-                         + _value_html(doc) + "</details>")
         elif doc is not None:
-            parts.append(_value_html(doc))
+            parts.append("<p>This <code>verify.json</code> is not one rotortune verify "
+                         "writes; its fields as they are:</p>" + _value_html(doc))
         parts.extend(_png(f) for f in figures)
     return "\n".join(parts)
 

@@ -15,6 +15,7 @@ from rotortune.report.summary import (
     Section,
     Table,
     code,
+    mark,
     num,
     stability,
 )
@@ -59,13 +60,87 @@ def _pct(x) -> str:
 
 
 def comparison_table(axes: dict) -> Table:
-    """Real against simulated per axis: RMSE, correlation, delay, overshoot."""
+    """Real against simulated per axis: RMSE (deg or m), correlation, delay (ms, positive
+    when the simulation lags the log), overshoot of each (% of the step)."""
     return Table(["axis", *(Column(c, True) for c in (
-        "RMSE", "correlation", "delay ms", "overshoot real / sim"))],
+        "RMSE", "correlation", "delay [ms]", "overshoot real / sim [% of step]"))],
         [[a, _rmse(m), num(m.get("correlation"), ".3f"),
           "-" if m.get("delay_s") is None else f"{1e3 * m['delay_s']:.0f}",
           f"{_pct(m.get('overshoot_real'))} / {_pct(m.get('overshoot_simulated'))}"]
          for a, m in axes.items()], title="real against simulated")
+
+
+#: units of the calibrated values (verify.calibrate's names)
+CALIBRATION_UNITS = {"viscous_nms_rad": "N·m·s/rad", "coulomb_nm": "N·m",
+                     "inertia_scale": "× nominal", "rise_s": "s", "fall_s": "s",
+                     "attitude_rad": "rad", "rate_rad_s": "rad/s"}
+
+
+def _on_bound(cal: dict) -> set[str]:
+    if "on_bound" in cal:
+        return set(cal["on_bound"] or [])
+    # files written before the calibration listed them: its note names each
+    return {n.split(" ended on its bound")[0] for n in cal.get("notes") or []
+            if " ended on its bound" in n}
+
+
+def _ratio(before, after) -> str:
+    if before is None or after is None or before == 0:
+        return "-"
+    return f"{after / before:.3g}"
+
+
+def calibration_tables(cal: dict) -> list[Table]:
+    """The calibrated parameters (unit, nominal, calibrated, search bounds, whether one
+    ended on its bound) and per axis the RMSE before and after with the squared-error ratio
+    (after / before).
+
+    Examples
+    --------
+    >>> cal = {"params": ["friction"], "values": {"viscous_nms_rad": 0.319, "coulomb_nm": 0.0},
+    ...        "nominal": {"viscous_nms_rad": 0.05, "coulomb_nm": 0.05},
+    ...        "bounds": {"viscous_nms_rad": [0.0, 7.7], "coulomb_nm": [0.0, 7.7]},
+    ...        "on_bound": ["coulomb_nm"], "cost_before": 100.0, "cost_after": 4.0,
+    ...        "before": {"pitch": {"unit": "rad", "rmse_deg": 1.0}},
+    ...        "after": {"pitch": {"unit": "rad", "rmse_deg": 0.2}}}
+    >>> params, rmse = calibration_tables(cal)
+    >>> [c.name for c in params.columns]
+    ['parameter', 'unit', 'nominal', 'calibrated', 'search bounds', 'on a bound']
+    >>> [[c.plain() for c in r] for r in params.rows]
+    [['viscous_nms_rad', 'N·m·s/rad', '0.05', '0.319', '[0, 7.7]', 'no'],
+     ['coulomb_nm', 'N·m', '0.05', '0', '[0, 7.7]', 'ON ITS BOUND']]
+    >>> [[c.plain() for c in r] for r in rmse.rows]
+    [['pitch', '1 deg', '0.2 deg', '0.04'], ['fit (weighted, all axes)', '-', '-', '0.04']]
+    """
+    bounds = cal.get("bounds") or {}
+    hit = _on_bound(cal)
+    rows = []
+    for k, v in cal["values"].items():
+        b = bounds.get(k)
+        fitted = k in bounds or k in hit
+        rows.append([k, CALIBRATION_UNITS.get(k, ""), num(cal["nominal"].get(k), ".6g"),
+                     num(v, ".6g"),
+                     f"[{num(b[0], '.4g')}, {num(b[1], '.4g')}]" if b else
+                     ("measured (not fitted)" if k in ("attitude_rad", "rate_rad_s") else "-"),
+                     mark(k not in hit, "no", "ON ITS BOUND") if fitted else "-"])
+    params = Table(["parameter", "unit", *(Column(c, True) for c in (
+        "nominal", "calibrated", "search bounds", "on a bound"))], rows,
+        title="calibrated parameters")
+    rmse_rows = []
+    for a in cal["after"]:
+        before, after = cal["before"][a], cal["after"][a]
+        key = "rmse_m" if after.get("unit") == "m" else "rmse_deg"
+        r0, r1 = before.get(key), after.get(key)
+        rmse_rows.append([a, _rmse(before), _rmse(after),
+                          _ratio(None if r0 is None else r0 ** 2,
+                                 None if r1 is None else r1 ** 2)])
+    if cal.get("cost_before") is not None:
+        rmse_rows.append(["fit (weighted, all axes)", "-", "-",
+                          _ratio(cal.get("cost_before"), cal.get("cost_after"))])
+    rmse = Table(["axis", *(Column(c, True) for c in (
+        "RMSE before (no noise)", "RMSE after", "squared-error ratio after / before"))],
+        rmse_rows, title="replay against the log, before and after calibration")
+    return [params, rmse]
 
 
 def calibration_blocks(cal: dict) -> list:
@@ -73,13 +148,11 @@ def calibration_blocks(cal: dict) -> list:
     blocks: list[Block] = [Line(f"calibrated ({', '.join(cal['params'])}) in "
                                 f"{num(cal.get('wall_s'), '.1f')} s, {cal.get('evaluations')} "
                                 "simulations")]
-    blocks.append(Table(["parameter", Column("nominal", True), Column("calibrated", True)],
-                        [[k, num(cal["nominal"].get(k), ".6g"), num(v, ".6g")]
-                         for k, v in cal["values"].items()]))
-    blocks.append(Table(["axis", Column("RMSE before (no noise)", True),
-                         Column("RMSE after", True)],
-                        [[a, _rmse(cal["before"][a]), _rmse(cal["after"][a])]
-                         for a in cal["after"]]))
+    blocks += calibration_tables(cal)
+    hit = sorted(_on_bound(cal))
+    blocks.append(Notes([f"{', '.join(hit)} ended on a bound of its search range: the "
+                         "recording does not pin it down, or it lies outside the range"]
+                        if hit else [], kind="warning"))
     if cal.get("vehicle_file"):
         blocks.append(Line("calibrated vehicle: ", code(cal["vehicle_file"])))
     blocks.append(Notes(list(cal.get("notes") or [])))
@@ -124,5 +197,5 @@ def calibration_line(d: dict) -> Line:
                 + ", ".join(f"{k} {v:.3g}" for k, v in cal["values"].items()))
 
 
-__all__ = ["calibration_blocks", "calibration_line", "comparison_table", "log_section",
-           "verification_section"]
+__all__ = ["CALIBRATION_UNITS", "calibration_blocks", "calibration_line", "calibration_tables",
+           "comparison_table", "log_section", "verification_section"]

@@ -70,6 +70,10 @@ class Calibration:
         Sum of squared weighted residuals (noise levels²) of the fit.
     evaluations : int ; wall_s : float
     path : Path or None ; notes : tuple of str
+    bounds : dict name -> (lower, upper)
+        The search range of each fitted parameter (noise levels are measured, not fitted).
+    on_bound : tuple of str
+        The fitted parameters that ended on a bound of their range.
     """
 
     vehicle: Vehicle
@@ -84,6 +88,8 @@ class Calibration:
     path: Path | None
     params: tuple
     notes: tuple = field(default_factory=tuple)
+    bounds: dict = field(default_factory=dict)
+    on_bound: tuple = field(default_factory=tuple)
 
     def to_dict(self) -> dict:
         from rotortune.verify.compare import json_number
@@ -96,7 +102,9 @@ class Calibration:
                 "before": self.before.to_dict()["axes"], "after": self.after.to_dict()["axes"],
                 "evaluations": self.evaluations, "wall_s": json_number(self.wall_s, 3),
                 "vehicle_file": None if self.path is None else str(self.path),
-                "notes": list(self.notes)}
+                "bounds": {k: [json_number(a, 8), json_number(b, 8)]
+                           for k, (a, b) in self.bounds.items()},
+                "on_bound": list(self.on_bound), "notes": list(self.notes)}
 
 
 def parse_params(text: str | None) -> tuple[str, ...]:
@@ -258,6 +266,7 @@ def calibrate(vehicle, log: Log, params=PARAMS, *, gains=None, plant: str = "sta
     n = ev.n
     cost_before = float(np.sum(r0 ** 2) * n)
     values = dict(nominal)
+    on_bound = []
     if names:
         fit = least_squares(residual, x0, bounds=(lo, hi), x_scale=scale, diff_step=1e-3,
                             max_nfev=max_evaluations, xtol=1e-6, ftol=1e-8)
@@ -267,6 +276,7 @@ def calibrate(vehicle, log: Log, params=PARAMS, *, gains=None, plant: str = "sta
             notes.append(f"least squares stopped: {fit.message}")
         for nm, v, a, b in zip(names, fit.x, lo, hi):
             if v <= a + 1e-9 * max(1.0, abs(a)) or v >= b - 1e-9 * max(1.0, abs(b)):
+                on_bound.append(nm)
                 notes.append(f"{nm} ended on its bound ({v:.4g}): the recording does not pin "
                              "it down, or it lies outside the search range")
     else:
@@ -303,7 +313,9 @@ def calibrate(vehicle, log: Log, params=PARAMS, *, gains=None, plant: str = "sta
     before = _comparison(vehicle, replay, gains, options, "nominal", duty)
     after = _comparison(new, replay, gains, options, "calibrated", duty)
     return Calibration(new, values, nominal, before, after, cost_before, cost_after,
-                       counter[0], _time.perf_counter() - start, path, params, tuple(notes))
+                       counter[0], _time.perf_counter() - start, path, params, tuple(notes),
+                       {nm: (float(a), float(b)) for nm, a, b in zip(names, lo, hi)},
+                       tuple(on_bound))
 
 
 class ReplayEvaluator:
