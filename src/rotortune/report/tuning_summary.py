@@ -8,6 +8,35 @@ from __future__ import annotations
 from rotortune.report.summary import Column, Line, Notes, Section, Table, mark, num
 
 
+def cost_rose(stage: dict) -> bool:
+    """Whether a stage ended worse than it started: its tuned (best) cost above its starting
+    cost (both finite; an unstable result is flagged as such elsewhere)."""
+    start, end = stage.get("cost_start"), stage.get("cost")
+    return start is not None and end is not None and end > start * (1 + 1e-9) + 1e-12
+
+
+def cost_rises(stages: list[dict], where: str = "") -> list[str]:
+    """One call-out per stage whose cost rose (`cost_rose`), with `where` after its name.
+
+    Examples
+    --------
+    >>> cost_rises([{"name": "roll.rate", "cost_start": 2.0, "cost": 1.0},
+    ...             {"name": "merged", "cost_start": 1.617, "cost": 2.223}], " (re-tune)")
+    ['merged (re-tune): the cost ROSE from 1.617 to 2.223 (+37 %): the tuned gains score
+      worse than the ones the stage started from']
+    """
+    return [f"{st['name']}{where}: the cost ROSE from {num(st['cost_start'])} to "
+            f"{num(st['cost'])} ({100 * (st['cost'] / st['cost_start'] - 1):+.0f} %): the "
+            "tuned gains score worse than the ones the stage started from"
+            for st in stages if cost_rose(st)]
+
+
+def _cost(stage: dict) -> Line:
+    text = (f"{num(stage.get('cost_start'), none='unstable')} → "
+            f"{num(stage.get('cost'), none='unstable')}")
+    return Line(text, mark(False, no=" ROSE")) if cost_rose(stage) else Line(text)
+
+
 def _ise(stage: dict) -> str:
     # a missing ISE is an unstable run (non-finite numbers are written as null)
     start = stage.get("ise_start") or {}
@@ -22,9 +51,7 @@ def stages_table(stages: list[dict]) -> Table:
     for st in stages:
         params = ", ".join(f"{k}={num(v)}" for k, v in (st.get("parameters") or {}).items())
         unstable = ", ".join(st.get("unstable_on") or [])
-        rows.append([st["name"], num(st.get("scenario")), params,
-                     f"{num(st.get('cost_start'), none='unstable')} → "
-                     f"{num(st.get('cost'), none='unstable')}", _ise(st),
+        rows.append([st["name"], num(st.get("scenario")), params, _cost(st), _ise(st),
                      mark(bool(st.get("stable_everywhere")), no=f"no: {unstable}")])
     return Table(["stage", "scenario", "tuned parameters", Column("cost start → tuned", True),
                   Column("ISE start → tuned", True), Column("stable on all", True)], rows)
@@ -125,7 +152,9 @@ def tuning_section(s: dict, *, title: str = "tuning", vehicle: str | None = None
                   if start_bad else [], kind="warning"))
     sec.add(Notes([f"the result is UNSTABLE on {', '.join(tuned_bad)}: do not fly these gains"]
                   if tuned_bad else [], kind="warning"))
+    sec.add(Notes(cost_rises(stages), kind="warning"))
     return sec.add(Notes(list(s.get("notes") or []), kind="note"))
 
 
-__all__ = ["margins_ok", "margins_table", "stages_table", "tuning_section"]
+__all__ = ["cost_rises", "cost_rose", "margins_ok", "margins_table", "stages_table",
+           "tuning_section"]
