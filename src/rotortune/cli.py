@@ -476,6 +476,7 @@ def tune_cmd(
     def body():
         from rotortune.pipeline.tuning import tune_to_folder
         from rotortune.report.tuning_summary import tuning_section
+        from rotortune.report.verdict import verdict_section
 
         with _spinner("tuning") as progress:
             s = tune_to_folder(vehicle, out=out_path, report=report, stage=stage.value,
@@ -488,7 +489,7 @@ def tune_cmd(
         if as_json:
             _emit_json(s)
             return
-        _show(tuning_section(s, robust=robust.value))
+        _show(tuning_section(s, robust=robust.value), verdict_section(s, gains=s["out"]))
         out.print(f"gains: {s['out']}, report: {s['report']}/", highlight=False)
 
     _run(body)

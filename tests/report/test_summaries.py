@@ -93,6 +93,18 @@ def test_tuning_summary_marks_what_failed(tuning_summary):
     assert '<span class="bad">NO</span>' in html and '<span class="ok">yes</span>' in html
 
 
+def test_verdict_is_the_same_on_terminal_and_html(tuning_summary):
+    from rotortune.report.verdict import verdict_section
+
+    tuning_summary["loops"]["roll"]["gains"] = {"MC_ROLLRATE_P": 0.5, "MC_ROLL_P": 6.0}
+    section = verdict_section(tuning_summary, gains="gains.yaml")
+    assert_same(section)
+    term = terminal(section)
+    assert "verdict: NOT PASSED" in term and "roll outer (GM 4.6 dB, PM 38.1 deg)" in term
+    assert "MC_ROLLRATE_P 0.5 (at max 0.5)" in term and "not checked" in term
+    assert '<span class="warn">not checked</span>' in section_html(section)
+
+
 def test_simulation_verification_and_noise_summaries(verify_summary):
     sim = {"vehicle": "Kruk", "scenario": "roll-step", "plant": "roll", "stable": False,
            "steps": 812, "saturated_steps": 3, "ise": {"roll": 0.0123456, "vertical": None},

@@ -221,6 +221,8 @@ def run_demo(vehicle: str = "kruk", out_dir: str | Path = "rotortune-demo",
                   "verify": checked.to_dict(),
                   "full_manoeuvre_ise": {
                       "stock_gains": {a: stock_cal.ise(a) for a in AXES},
+                      # the stock-gains figure's own run, on the nominal vehicle
+                      "stock_gains_nominal": {a: before.ise(a) for a in AXES},
                       "tuned_gains": {a: after.ise(a) for a in AXES},
                       "stable": [stock_cal.stable, after.stable]},
                   "tuning": tune_summary(tuned), "retuning": tune_summary(retuned),

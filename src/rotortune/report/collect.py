@@ -6,6 +6,7 @@ command writes (a ``rotortune demo`` folder, or any folder of runs) for `report.
 from __future__ import annotations
 
 import json
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -33,7 +34,33 @@ class ReportContent:
     simulations: list = field(default_factory=list)    # (title, figure, summary dict | None)
     verifications: list = field(default_factory=list)  # (folder, verify.json dict | None, figures)
     params: list = field(default_factory=list)         # parameter files
+    #: parameter file -> the gains file it was exported from (the one here when its
+    #: content matches the header's sha256, else the header's path), both resolved
+    exported_from: dict = field(default_factory=dict)
     notes: list = field(default_factory=list)
+
+    def exported(self, gains: Path | None) -> Path | None:
+        """The newest parameter file exported from `gains` (`exported_from`), or None."""
+        if gains is None:
+            return None
+        made = [p for p, g in self.exported_from.items() if g == gains.resolve()]
+        return max(made, key=lambda p: p.stat().st_mtime) if made else None
+
+    def flown(self) -> tuple | None:
+        """The tuning whose gains are to fly, as an entry of `tunings`: the demo's re-tune
+        (the gains it exported), else the newest tuning with an exported parameter file,
+        else the newest tuning; None without any."""
+        if not self.tunings:
+            return None
+        export = ((self.demo or {}).get("export") or {}).get("path")
+        if export:
+            gains = self.exported_from.get(Path(export).resolve())
+            for t in self.tunings:
+                if gains is not None and t[2] is not None and gains == t[2].resolve():
+                    return t
+        with_export = [t for t in self.tunings if self.exported(t[2]) is not None]
+        pool = with_export or self.tunings
+        return max(pool, key=lambda t: (t[0] / "tuning.json").stat().st_mtime)
 
     def sections(self) -> dict:
         """Counts per section (the ``--json`` summary of ``rotortune report``)."""
@@ -41,6 +68,43 @@ class ReportContent:
                 "fits": len(self.fits), "noise": len(self.noise), "tunings": len(self.tunings),
                 "simulations": len(self.simulations),
                 "verifications": len(self.verifications), "params": len(self.params)}
+
+
+def _sha256(path: Path) -> str:
+    import hashlib
+
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+_GAINS_LINE = re.compile(r"^#\s*gains (.+) sha256 ([0-9a-f]{64})\s*$")
+
+
+def exported_gains(params_file: Path) -> tuple[Path, str] | None:
+    """The gains file a parameter file was exported from, as `rotortune.export` writes it
+    in the header (``# gains PATH sha256 HEX``): (resolved path, sha256), or None.
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> with tempfile.TemporaryDirectory() as tmp:
+    ...     f = Path(tmp) / "gains.params"
+    ...     _ = f.write_text("# rotortune export for px4: Kruk\\n# gains /d/gains.yaml sha256 "
+    ...                      + "ab" * 32 + "\\n1\\t1\\tMC_ROLL_P\\t6.5\\t9\\n")
+    ...     path, sha = exported_gains(f)
+    >>> path.name, sha[:4]
+    ('gains.yaml', 'abab')
+    """
+    try:
+        with open(params_file, encoding="utf-8", errors="replace") as fh:
+            for text in fh:
+                if not text.startswith("#"):
+                    break
+                m = _GAINS_LINE.match(text.strip())
+                if m:
+                    return Path(m.group(1)).resolve(), m.group(2)
+    except OSError:
+        return None
+    return None
 
 
 def _read_json(path: Path) -> dict | None:
@@ -109,6 +173,14 @@ def collect(root: str | Path) -> ReportContent:
                                         sorted(p.parent.glob("*.png"))))
         elif p.suffix.lower() in PARAM_SUFFIXES:
             c.params.append(p)
+            made = exported_gains(p)
+            if made is not None:
+                path, sha = made
+                local = [g for g in files if g.suffix in (".yaml", ".yml")
+                         and (g.resolve() == path or g.name == path.name)]
+                # the gains file itself when it is here (moved folders: by content)
+                c.exported_from[p.resolve()] = next(
+                    (g.resolve() for g in local if _sha256(g) == sha), path)
         elif p.name == "demo.json" and c.demo is None:
             c.demo = _read_json(p)
             c.lag = (c.demo or {}).get("lag")
@@ -164,16 +236,27 @@ def _fits(c: ReportContent, files: list[Path]) -> None:
 
 
 def _gains_for(c: ReportContent, folder: Path) -> Path | None:
+    """The gains file written with the tuning report in `folder`: by the manifests (the
+    tuning's own run, or the step of a run that wrote both, as the demo's tune and re-tune
+    steps do), else beside it by name (``X-report/`` and ``X.yaml``)."""
+    folder = folder.resolve()
     for run_folder, doc in c.runs:
-        if run_folder == folder:
-            for out in doc.get("outputs", []):
-                p = (folder / out["path"])
-                if p.suffix in (".yaml", ".yml") and p.is_file():
+        run_folder = run_folder.resolve()
+        # the tuning's own run: all its outputs; another run: the step that wrote here
+        steps = [doc] if run_folder == folder else list((doc.get("steps") or {}).values())
+        for step in steps:
+            outs = [(run_folder / o["path"]).resolve() for o in step.get("outputs") or []
+                    if isinstance(o, dict) and "path" in o]
+            if run_folder != folder and not any(p.parent == folder for p in outs):
+                continue
+            for p in outs:
+                if p.suffix in (".yaml", ".yml") and p.parent != folder and p.is_file():
                     return p
-    guess = [folder.parent / "gains.yaml", folder.with_name(folder.name[:-len("-report")]
-                                                            + ".yaml")
-             if folder.name.endswith("-report") else None]
-    return next((g for g in guess if g is not None and g.is_file()), None)
+    if folder.name.endswith("-report"):
+        guess = folder.with_name(folder.name[:-len("-report")] + ".yaml")
+        if guess.is_file():
+            return guess
+    return None
 
 
 def _simulations(c: ReportContent, files: list[Path]) -> None:
@@ -182,14 +265,22 @@ def _simulations(c: ReportContent, files: list[Path]) -> None:
             a = doc.get("arguments", {})
             c.simulations.append((f"{a.get('vehicle')}: {a.get('scenario')} ({folder.name})",
                                   folder / "trajectory.png", doc.get("summary")))
-    ise = (c.demo or {}).get("full_manoeuvre_ise")
+    ise = (c.demo or {}).get("full_manoeuvre_ise") or {}
+    firmware = (c.demo or {}).get("firmware", "the firmware")
     for p in files:
         if p.parent.name == "figures" and p.name.startswith("full-manoeuvre"):
-            # demo.json's ISE is on the calibrated vehicle, as the tuned-gains figure is;
-            # the stock-gains figure is on the nominal vehicle, so it shows no ISE
-            tuned = "tuned" in p.name
-            c.simulations.append((f"full manoeuvre with {'tuned' if tuned else 'stock'} gains",
-                                  p, {"ise": ise.get("tuned_gains")} if ise and tuned else None))
+            # demo.json's tuned ISE is on the calibrated vehicle, as the tuned-gains figure
+            # is; the stock-gains figure is on the nominal vehicle (its own ISE, when this
+            # demo.json has it), and the stock-against-tuned table goes with it
+            if "tuned" in p.name:
+                c.simulations.append(("full manoeuvre with the tuned gains, calibrated vehicle",
+                                      p, {"ise": ise["tuned_gains"]} if ise else None))
+            else:
+                own = ise.get("stock_gains_nominal")
+                c.simulations.append((
+                    f"full manoeuvre with {firmware}'s stock gains (the firmware's defaults, "
+                    "untuned), nominal vehicle", p,
+                    {"stock": True, **({"ise": own} if own else {})}))
 
 
 __all__ = ["PARAM_SUFFIXES", "ReportContent", "collect"]

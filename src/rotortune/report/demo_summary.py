@@ -5,11 +5,14 @@ Built from ``demo.json`` (`rotortune.pipeline.demo.run_demo`'s result; ``rotortu
 """
 from __future__ import annotations
 
+from pathlib import Path
+
 from rotortune.report.bench_summary import fit_section, lag_line
 from rotortune.report.log_summary import calibration_line
 from rotortune.report.summary import Column, Line, Notes, Section, Table, code, ise_unit, mark
 from rotortune.report.tuning_summary import margins_ok
 from rotortune.report.vehicle_summary import vehicle_section
+from rotortune.report.verdict import verdict_section
 
 AXES = ("roll", "pitch", "yaw", "vertical")
 
@@ -61,9 +64,44 @@ def result_section(d: dict) -> Section:
     return sec.add(Notes(list(retuning.get("notes") or []), kind="note"))
 
 
+def demo_verdict(d: dict) -> Section:
+    """The verdict of the demo's result: its exported parameter file, and the checks of the
+    re-tune that made it (the first tuning's cost rises called out too).
+
+    Examples
+    --------
+    >>> ok = {"inner": {"ok": True}, "outer": {"ok": True}}
+    >>> s = demo_verdict({"out": "demo", "firmware": "px4",
+    ...                   "export": {"path": "demo/gains.params"},
+    ...                   "tuning": {"stages": [{"name": "yaw.rate", "cost_start": 1.0,
+    ...                                          "cost": 1.5}]},
+    ...                   "retuning": {"structure": "px4", "robust_set": ["a"],
+    ...                                "loops": {"yaw": {"gains": {"MC_YAWRATE_P": 0.3},
+    ...                                                  "margins": ok}},
+    ...                                "stages": [{"name": "merged", "cost_start": 2.0,
+    ...                                            "cost": 1.0, "stable_everywhere": True}]}})
+    >>> print("\\n".join(b.plain() for b in s.blocks[:3]))
+    The demo's re-tune of the calibrated vehicle (demo/tuning-report-calibrated/): the gains
+    it exported.
+    load into the flight controller: demo/gains.params (px4 parameter file, exported from
+    gains.yaml)
+    verdict: every check made passed; not checked: idle / minimum duty (not a full pass)
+    >>> s.blocks[-1].items
+    ['yaw.rate (tuning-report/): the cost ROSE from 1 to 1.5 (+50 %): the tuned gains score
+      worse than the ones the stage started from']
+    """
+    out = Path(str(d.get("out", ".")))
+    return verdict_section(
+        d.get("retuning"), gains=str(out / "gains.yaml"),
+        exported=(d.get("export") or {}).get("path"),
+        about=f"The demo's re-tune of the calibrated vehicle "
+              f"({(out / 'tuning-report-calibrated').as_posix()}/): the gains it exported.",
+        other_stages=[("tuning-report/", (d.get("tuning") or {}).get("stages") or [])])
+
+
 def demo_sections(d: dict) -> list[Section]:
     """Everything the demo found, in the order it ran: the unit models, noise and lag, the
-    vehicle, the verification, the outcome, and where the outputs are."""
+    vehicle, the verification, the outcome, the verdict, and where the outputs are."""
     sections = [fit_section(s, f"unit model: {unit}") for unit, s in d["fits"].items()]
     noise = Section("sensor noise and motor lag")
     noise.add(Line("sensors.noise: " + ", ".join(f"{k}: {v:.3g}" for k, v in d["noise"].items())),
@@ -72,7 +110,7 @@ def demo_sections(d: dict) -> list[Section]:
     if (d.get("verify") or {}).get("calibration"):
         sections.append(Section("verification on the stand (synthetic log of a \"true\" "
                                 "vehicle)", [calibration_line(d["verify"])]))
-    sections.append(result_section(d))
+    sections += [result_section(d), demo_verdict(d)]
     out = Section("outputs")
     out.add(Line(f"{d['firmware']} parameters: ", code(d["export"]["path"])))
     if d.get("report"):
@@ -83,4 +121,4 @@ def demo_sections(d: dict) -> list[Section]:
     return sections
 
 
-__all__ = ["demo_sections", "result_section"]
+__all__ = ["demo_sections", "demo_verdict", "result_section"]

@@ -21,6 +21,7 @@ from rotortune.report.sim_summary import simulation_section
 from rotortune.report.summary import Column, Table, mark, num
 from rotortune.report.tuning_summary import tuning_section
 from rotortune.report.vehicle_summary import vehicle_section
+from rotortune.report.verdict import verdict_section
 
 # ------------------------------------------------------------------------------- rendering
 _PAGE = Template("""<!DOCTYPE html>
@@ -38,6 +39,8 @@ th { background: #f2f2f2; }
 img { max-width: 100%; border: 1px solid #ddd; margin: 0.4em 0; display: block; }
 pre { background: #f6f6f6; padding: 0.7em; overflow-x: auto; font-size: 0.85em; }
 .bad { color: #b00; font-weight: bold; } .ok { color: #070; }
+.warn { color: #a60; font-weight: bold; }
+#verdict { border: 2px solid #888; padding: 0 1em 0.6em; margin-top: 1em; }
 .note { background: #fff6dd; border-left: 4px solid #e0b000; padding: 0.3em 0.8em; }
 nav a { margin-right: 1em; }
 </style></head>
@@ -138,11 +141,52 @@ def _noise_html(c: ReportContent) -> str:
     return "\n".join(parts)
 
 
+def _rel(c: ReportContent, path: Path) -> str:
+    try:
+        return path.resolve().relative_to(c.root.resolve()).as_posix()
+    except ValueError:  # outside the folder (a tuning report beside its gains file)
+        return str(path)
+
+
+def _about(c: ReportContent, folder: Path) -> str:
+    rel = _rel(c, folder)
+    if c.demo and folder.name == "tuning-report-calibrated":
+        return (f"The demo's re-tune of the calibrated vehicle ({rel}/): the gains it "
+                "exported.")
+    others = len(c.tunings) - 1
+    return (f"The tuning in {rel}/" + (f" (of {others + 1} tunings here: the newest with an "
+                                       "exported parameter file, else the newest)"
+                                       if others else "") + ".")
+
+
+def _verdict_html(c: ReportContent) -> str:
+    """The verdict of the tuning whose gains are to fly (`ReportContent.flown`); the cost
+    rises of every other tuning here are called out with it."""
+    flown = c.flown()
+    if flown is None:
+        return blocks_html(verdict_section(None))
+    folder, doc, gains = flown
+    others = [(_rel(c, f) + "/", d.get("stages") or []) for f, d, _ in c.tunings if f != folder]
+    return blocks_html(verdict_section(doc, gains=None if gains is None else _rel(c, gains),
+                                       exported=_export_of(c, gains), about=_about(c, folder),
+                                       other_stages=others))
+
+
+def _export_of(c: ReportContent, gains: Path | None) -> str | None:
+    made = c.exported(gains)
+    return None if made is None else str(made)
+
+
 def _tuning_html(c: ReportContent) -> str:
     parts = []
     for folder, doc, gains in c.tunings:
-        rel = folder.relative_to(c.root).as_posix()
-        parts.append(f"<h3>Tuning in <code>{escape(rel)}</code></h3>")
+        rel = _rel(c, folder)
+        made = ("; gains file <code>" + escape(_rel(c, gains)) + "</code>") if gains else \
+            "; its gains file is not in this folder"
+        parts.append(f"<h3>Tuning in <code>{escape(rel)}</code>{made}</h3>")
+        parts.append(blocks_html(verdict_section(
+            doc, gains=None if gains is None else _rel(c, gains),
+            exported=_export_of(c, gains)), level=4))
         parts.append(blocks_html(tuning_section(doc), level=4))
         for st in doc.get("stages", []):
             fig = folder / f"stage-{st['name'].replace('.', '-')}.png"
@@ -156,7 +200,8 @@ def _tuning_html(c: ReportContent) -> str:
         if (folder / "cost-history.png").is_file():
             parts.append("<h4>cost history</h4>" + _png(folder / "cost-history.png"))
         if gains is not None:
-            parts.append(f"<h4>gains file <code>{escape(gains.name)}</code></h4><pre>"
+            parts.append(f"<h4>gains file <code>{escape(_rel(c, gains))}</code> (written by "
+                         f"this tuning)</h4><pre>"
                          f"{escape(gains.read_text(encoding='utf-8'))}</pre>")
     return "\n".join(parts)
 
@@ -165,6 +210,9 @@ def _sims_html(c: ReportContent) -> str:
     parts = []
     for title, fig, summary in c.simulations:
         parts.append(section_html(simulation_section(summary or {}, title)))
+        if (summary or {}).get("stock") and c.demo and c.demo.get("full_manoeuvre_ise"):
+            # the run with the firmware's defaults: the comparison the demo prints
+            parts.append(table_html(result_section(c.demo).blocks[0], level=4))
         parts.append(_png(fig))
     return "\n".join(parts)
 
@@ -199,7 +247,7 @@ def render(c: ReportContent) -> str:
     """The report of `c` as one HTML document (a string)."""
     from rotortune._version import __version__
 
-    sections = []
+    sections = [_section("verdict", "Verdict", _verdict_html(c))]
     if c.demo and c.demo.get("full_manoeuvre_ise"):
         sections.append(_section("result", "Result", blocks_html(result_section(c.demo))))
     sections.append(_section("runs", "Runs", _runs_html(c)))
@@ -239,8 +287,8 @@ def build_report(root: str | Path, out: str | Path | None = None) -> Path:
     ...     html = page.read_text(encoding="utf-8")
     ...     print(page.name, html.count("<section"))
     ...     print(html[html.index("<h3>Tuning"):].splitlines()[0])
-    report.html 4
-    <h3>Tuning in <code>gains-report</code></h3>
+    report.html 5
+    <h3>Tuning in <code>gains-report</code>; its gains file is not in this folder</h3>
     >>> html.count("<td class=num>2.5 → 1.25</td>")  # the stage's cost, start to tuned
     1
     """

@@ -21,7 +21,8 @@ from rotortune.report.summary import Line, Notes, Section, Table
 
 _TAGS: dict[str | None, tuple[str, str]] = {
     "strong": ("<b>", "</b>"), "code": ("<code>", "</code>"),
-    "ok": ('<span class="ok">', "</span>"), "bad": ('<span class="bad">', "</span>")}
+    "ok": ('<span class="ok">', "</span>"), "bad": ('<span class="bad">', "</span>"),
+    "warn": ('<span class="warn">', "</span>")}
 
 
 def line_html(value: Line) -> str:

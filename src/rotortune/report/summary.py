@@ -20,7 +20,8 @@ from dataclasses import dataclass, field
 @dataclass(frozen=True)
 class Span:
     """A piece of text with a style: None, ``"strong"``, ``"code"``, ``"ok"`` or ``"bad"``
-    (a pass/fail mark: green, or bold red)."""
+    (a pass/fail mark: green, or bold red), or ``"warn"`` (neither: not checked, or worth a
+    look; yellow)."""
 
     text: str
     style: str | None = None
@@ -39,6 +40,17 @@ def code(text: object) -> Span:
 def mark(ok: bool, yes: str = "yes", no: str = "NO") -> Span:
     """A pass/fail mark: `yes` when `ok`, else `no`, styled so either stands out."""
     return Span(yes if ok else no, "ok" if ok else "bad")
+
+
+def check_mark(ok: bool | None, yes: str = "yes", no: str = "NO",
+               unknown: str = "not checked") -> Span:
+    """A check's result: `mark` for True or False, and `unknown` (never a pass) for None."""
+    return Span(unknown, "warn") if ok is None else mark(ok, yes, no)
+
+
+def warn(text: object) -> Span:
+    """Text to look at: not a failure, not a pass."""
+    return Span(str(text), "warn")
 
 
 class Line:
@@ -145,5 +157,5 @@ def stability(stable: bool) -> Span:
     return mark(stable, "stable", "UNSTABLE: diverged, stopped early")
 
 
-__all__ = ["Block", "Column", "Line", "Notes", "Section", "Span", "Table", "code", "ise_unit",
-           "line", "mark", "num", "quantity", "stability", "strong"]
+__all__ = ["Block", "Column", "Line", "Notes", "Section", "Span", "Table", "check_mark", "code",
+           "ise_unit", "line", "mark", "num", "quantity", "stability", "strong", "warn"]

@@ -27,7 +27,8 @@ from rich.text import Text
 from rotortune.report.summary import Line, Notes, Section, Table
 
 #: rich style of each `Span` style
-STYLES = {None: "", "strong": "bold", "code": "", "ok": "green", "bad": "bold red"}
+STYLES = {None: "", "strong": "bold", "code": "", "ok": "green", "bad": "bold red",
+          "warn": "bold yellow"}
 
 
 def text(value: Line) -> Text:

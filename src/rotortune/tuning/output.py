@@ -65,7 +65,7 @@ def summary(result: TuneResult) -> dict:
                        "cost": stages[-1].cost if stages else None,
                        "stable": all(s.stable_everywhere for s in stages) if stages else None}
     return _clean({
-        "loops": loops,
+        "structure": result.controller.structure, "loops": loops,
         "stages": [{"name": s.name, "scenario": s.scenario, "parameters": s.params,
                     "cost_start": s.cost_start, "cost": s.cost, "ise_start": s.ise_start,
                     "ise": s.ise, "stable_everywhere": s.stable_everywhere,
