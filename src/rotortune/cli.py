@@ -489,7 +489,7 @@ def tune_cmd(
         if as_json:
             _emit_json(s)
             return
-        _show(tuning_section(s, robust=robust.value), verdict_section(s, gains=s["out"]))
+        _show(verdict_section(s, gains=s["out"]), tuning_section(s, robust=robust.value))
         out.print(f"gains: {s['out']}, report: {s['report']}/", highlight=False)
 
     _run(body)

@@ -271,3 +271,4 @@ def test_cli_tune_prints_the_verdict(monkeypatch, tmp_path, px4):
     assert "verdict: every check made passed; not checked: idle / minimum duty" in out
     assert f"rotortune export {tmp_path / 'gains.yaml'} --format px4" in out
     assert "MPC_Z_P 1.5 (at max 1.5)" in out
+    assert out.index("verdict:") < out.index("cost start → tuned")  # the verdict leads
