@@ -224,7 +224,8 @@ def run_demo(vehicle: str = "kruk", out_dir: str | Path = "rotortune-demo",
                       # the stock-gains figure's own run, on the nominal vehicle
                       "stock_gains_nominal": {a: before.ise(a) for a in AXES},
                       "tuned_gains": {a: after.ise(a) for a in AXES},
-                      "stable": [stock_cal.stable, after.stable]},
+                      "stable": [stock_cal.verdict.ok, after.verdict.ok],
+                      "status": [stock_cal.verdict.status, after.verdict.status]},
                   "tuning": tune_summary(tuned), "retuning": tune_summary(retuned),
                   "export": {"path": str(exported.path), "warnings": exported.warnings}}
         write_text_atomic(out_dir / "demo.json", json.dumps(result, indent=1) + "\n")

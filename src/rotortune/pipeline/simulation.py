@@ -80,13 +80,16 @@ def simulate_to_folder(vehicle: str | Path, scenario: str | Path, gains=None, *,
             tr.to_csv(part / csv_path.name)
             tr.plot(part / fig_path.name)
         run.step("simulate", outputs=[csv_path, fig_path])
+    verdict = tr.verdict
     summary = {"vehicle": tr.vehicle, "scenario": tr.scenario, "plant": tr.plant,
-               "seed": seed, "stable": tr.stable, "steps": tr.steps,
+               "seed": seed, "stable": verdict.ok, "status": verdict.status,
+               "reasons": list(verdict.reasons), "steps": tr.steps,
                "duration_s": float(tr.time[-1]) if tr.steps else 0.0,
                "ise": {a: tr.ise(a) for a in tr.axes()},
                "saturated_steps": int(tr.saturated.sum()), "notes": list(tr.notes),
                "files": {"trajectory": str(csv_path), "figure": str(fig_path)}}
-    run.finish({k: summary[k] for k in ("stable", "steps", "ise", "saturated_steps")})
+    run.finish({k: summary[k] for k in ("stable", "status", "steps", "ise",
+                                        "saturated_steps")})
     return summary
 
 

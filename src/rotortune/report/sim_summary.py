@@ -21,8 +21,9 @@ def simulation_section(s: dict, title: str | None = None) -> Section:
     Parameters
     ----------
     s : dict
-        Any of ``vehicle``, ``scenario``, ``plant``, ``stable``, ``steps``,
-        ``saturated_steps``, ``ise`` (axis -> ISE) and ``notes``.
+        Any of ``vehicle``, ``scenario``, ``plant``, ``stable``, ``status`` and ``reasons``
+        (the run's verdict), ``steps``, ``saturated_steps``, ``ise`` (axis -> ISE) and
+        ``notes``.
     title : str, optional
         Default "VEHICLE: SCENARIO" or "simulation".
 
@@ -40,16 +41,22 @@ def simulation_section(s: dict, title: str | None = None) -> Section:
     ('Kruk: roll-step', 'Kruk, roll-step on the roll plant: stable, 1600 steps, 0 saturated')
     >>> [[c.plain() for c in row] for row in s.blocks[1].rows]
     [['roll', '0.005071 rad²·s'], ['vertical', 'unstable']]
+    >>> s = simulation_section({"stable": False, "status": "oscillating", "steps": 1600,
+    ...                         "reasons": ["roll: sustained oscillation, 0.34 rad/s RMS"]})
+    >>> s.blocks[0].plain()
+    'UNSTABLE: oscillating, 1600 steps, None saturated'
+    >>> s.blocks[-1].items
+    ['roll: sustained oscillation, 0.34 rad/s RMS']
     """
     named = s.get("vehicle") and s.get("scenario")
     sec = Section(title or (f"{s['vehicle']}: {s['scenario']}" if named else "simulation"))
     if "stable" in s:
         what = f"{s['vehicle']}, {s['scenario']} on the {s.get('plant')} plant: " if named else ""
-        sec.add(Line(what, stability(bool(s["stable"])), f", {s.get('steps')} steps, "
-                     f"{s.get('saturated_steps')} saturated"))
+        sec.add(Line(what, stability(bool(s["stable"]), s.get("status")),
+                     f", {s.get('steps')} steps, {s.get('saturated_steps')} saturated"))
     if s.get("ise"):
         sec.add(ise_table(s["ise"]))
-    return sec.add(Notes(list(s.get("notes") or [])))
+    return sec.add(Notes(list(s.get("reasons") or []) + list(s.get("notes") or [])))
 
 
 __all__ = ["ise_table", "simulation_section"]

@@ -152,9 +152,12 @@ def ise_unit(axis: str) -> str:
     return "m²·s" if axis == "vertical" else "rad²·s"
 
 
-def stability(stable: bool) -> Span:
-    """Whether a simulation stayed bounded, as a mark."""
-    return mark(stable, "stable", "UNSTABLE: diverged, stopped early")
+def stability(stable: bool, status: str | None = None) -> Span:
+    """A simulation's verdict as a mark: stable, or what failed (diverged when no `status`
+    says otherwise: oscillating, not tracking; `rotortune.sim.verdict`)."""
+    failed = "UNSTABLE: diverged, stopped early" if status in (None, "diverged") else \
+        f"UNSTABLE: {status}"
+    return mark(stable, "stable", failed)
 
 
 __all__ = ["Block", "Column", "Line", "Notes", "Section", "Span", "Table", "check_mark", "code",

@@ -55,7 +55,9 @@ def trajectory_figure(tr, path: str | Path | None = None, axes: Sequence[str] | 
         bottom.set_xlabel("time [s]")
         bottom.grid(alpha=0.3)
     grid[0, 0].legend(fontsize=8)
-    state = "stable" if tr.stable else "UNSTABLE (diverged, stopped early)"
+    v = tr.verdict
+    state = ("stable" if v.ok else "UNSTABLE (diverged, stopped early)" if not tr.stable
+             else v.status.upper())
     fig.suptitle(f"{tr.vehicle}: {tr.scenario} on the {tr.plant} plant, seed {tr.seed}, {state}",
                  fontsize=10 if len(axes) > 1 else 8)
     fig.tight_layout()

@@ -15,6 +15,8 @@ Examples
 >>> ref, y = tr.response("roll")  # rad
 >>> round(float(np.rad2deg(ref[-1])), 3), round(float(np.rad2deg(y[-1])), 2)
 (10.0, 9.98)
+>>> tr.verdict
+Verdict(status='stable', reasons=())
 >>> round(tr.ise("roll"), 6)
 0.005047
 >>> with tempfile.TemporaryDirectory() as tmp:
@@ -46,6 +48,7 @@ import numpy as np
 from rotortune.core.files import atomic_path
 from rotortune.sim import costs  # noqa: F401  (the module)
 from rotortune.sim.channels import CHANNELS, PLANT_AXES, REFERENCE, response_columns
+from rotortune.sim.verdict import Verdict, failed, verdict
 
 
 @dataclass(frozen=True)
@@ -61,7 +64,8 @@ class Trajectory:
     thrust : (n, units) thrust of every unit (N)
     voltage : (n,) V
     saturated : (n,) bool, the mixer could not meet the demand
-    stable : bool; False when the run diverged and stopped early (arrays end there)
+    stable : bool; False when the run diverged and stopped early (arrays end there); whether
+        it also settles and tracks is `verdict`
     plant, axis, seed, vehicle, scenario : what was run
     """
 
@@ -108,6 +112,21 @@ class Trajectory:
     def axes(self) -> tuple[str, ...]:
         """The axes this plant moves."""
         return PLANT_AXES[self.plant]
+
+    @property
+    def verdict(self) -> Verdict:
+        """Whether the run flies (`rotortune.sim.verdict`): stable, diverged, oscillating or
+        not tracking, with the reasons. `stable` only says the kernel did not stop it."""
+        n = max(self.planned_steps, self.steps)
+        true = np.zeros((n, len(CHANNELS)))
+        reference = np.zeros((n, len(REFERENCE)))
+        true[: self.steps] = np.column_stack([self.true[c] for c in CHANNELS])
+        reference[: self.steps] = np.column_stack([self.reference[c] for c in REFERENCE])
+        dt = self.time[1] - self.time[0] if len(self.time) > 1 else 1.0
+        return verdict(true, reference, dt, self.axes(),
+                       steps=self.steps if self.stable else min(self.steps, n - 1),
+                       saturated_steps=int(np.count_nonzero(self.saturated)),
+                       inner_only=self.inner_only)
 
     def to_csv(self, path: str | Path) -> Path:
         """Write every signal as a CSV column (atomically); the header names carry units."""
@@ -164,5 +183,13 @@ class BatchResult:
         the rate (or climb rate) the inner loop tracks."""
         ref_col, out_col, sign = response_columns(axis, self.inner_only)
         return self.reference[:, ref_col], sign * self.true[:, :, out_col]
+
+    def failed(self) -> np.ndarray:
+        """(candidates,) bool: the runs whose `Trajectory.verdict` would not be stable
+        (diverged, oscillating, not tracking; `rotortune.sim.verdict.failed`)."""
+        dt = self.time[1] - self.time[0] if len(self.time) > 1 else 1.0
+        return failed(self.true, self.reference, dt, PLANT_AXES[self.plant],
+                      steps=np.where(self.stable, self.steps, 0),
+                      saturated_steps=self.saturated_steps, inner_only=self.inner_only)
 
 

@@ -47,6 +47,7 @@ from rotortune.sim import costs
 from rotortune.sim.channels import REFERENCE, response_columns
 from rotortune.sim.run import compiled, hover_state, noise_draws, noise_sd, plant_arrays
 from rotortune.sim.signals import Scenario, load_scenario
+from rotortune.sim.verdict import failed
 from rotortune.tuning.margins import REQUIRED_GM_DB, REQUIRED_PM_DEG, loop_margins
 from rotortune.tuning.optimise import search
 from rotortune.tuning.robust import Perturbation, perturb, robust_set
@@ -306,7 +307,11 @@ class StageEvaluator:
                                               saturation=0.0, effort=0.0))
         total += costs.run_terms(len(self.reference), self.cv.n_motors, effort=eff,
                                  command_noise=noise, saturated_steps=sat, weights=self.weights)
-        bad = ~stable.astype(bool)
+        # diverged, oscillating at the end, not tracking or saturated most of the run: a
+        # failure, scored like a divergence (`rotortune.sim.verdict`)
+        bad = ~stable.astype(bool) | failed(true, self.reference, self.dt, self.stage.axes,
+                                             steps=steps, saturated_steps=sat,
+                                             inner_only=self.stage.inner_only)
         total[bad] = np.inf
         for a in ise:
             ise[a][bad] = np.inf
@@ -702,5 +707,6 @@ def _stand(vehicle: Vehicle, g: np.ndarray, seed: int) -> dict:
                    axis=axis)
     tr = simulate(vehicle, sc, g, plant="stand", seed=seed)
     ref, y = tr.response(axis)
-    return {"axis": axis, "stable": tr.stable, "scenario": sc.name,
+    return {"axis": axis, "stable": tr.verdict.ok, "status": tr.verdict.status,
+            "scenario": sc.name,
             **costs.report(ref, y, tr.time[1] - tr.time[0]), "trajectory": tr}
