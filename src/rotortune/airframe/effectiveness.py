@@ -26,6 +26,7 @@ import numpy as np
 from scipy.optimize import linprog
 
 from rotortune.airframe.vehicle import Unit, Vehicle
+from rotortune.core.errors import InputError
 from rotortune.core.units import G0
 from rotortune.propulsion.compiled import coaxial_splits, pack
 from rotortune.propulsion.inverse import duty_for_thrust
@@ -219,6 +220,57 @@ class VehicleSummary:
                            "model_family": u.model.family} for u in v.units],
                 "battery_full": point(self.full), "battery_empty": point(self.empty),
                 "warnings": list(self.warnings)}
+
+
+#: below this angular acceleration at hover (rad/s², about 29 deg/s²) an axis has no usable
+#: authority: no controller can hold it against a disturbance
+MIN_ANGULAR_ACCELERATION = 0.5
+
+
+def flight_problems(summary: VehicleSummary) -> list[str]:
+    """Why the vehicle cannot fly at all, with the numbers: it cannot hover at full battery,
+    or an axis has no usable authority at hover at either battery level (the largest torque
+    either way below `MIN_ANGULAR_ACCELERATION` times the axis' inertia). Empty when it can.
+
+    Examples
+    --------
+    >>> from rotortune.airframe.vehicle import load_vehicle
+    >>> flight_problems(summarize(load_vehicle("kruk")))
+    []
+    """
+    v, problems = summary.vehicle, []
+    full = summary.full
+    if not full.can_hover:
+        weight = v.mass_kg * G0
+        why = (f"its most thrust is {full.max_thrust_n:.1f} N against a weight of "
+               f"{weight:.1f} N (thrust-to-weight {full.thrust_to_weight:.2f})"
+               if full.thrust_to_weight < 1.0 else
+               "the geometry needs a unit beyond its thrust range (the centre of mass is "
+               "outside what the units can balance)")
+        problems.append(f"cannot hover at full battery ({full.voltage_v:g} V): {why}")
+        return problems
+    inertia = v.inertia.diagonal()
+    for k, axis in enumerate(("roll", "pitch", "yaw")):
+        for p, label in ((full, "full"), (summary.empty, "empty")):
+            neg, pos = p.authority_nm[axis]
+            least = min(abs(neg or 0.0), abs(pos or 0.0))
+            if least < MIN_ANGULAR_ACCELERATION * inertia[k]:
+                problems.append(
+                    f"no usable {axis} authority at {label} battery ({p.voltage_v:g} V): at "
+                    f"most {least:.3g} N·m one way at hover, {least / inertia[k]:.3g} rad/s² "
+                    f"with I = {inertia[k]:.3g} kg·m² (needs {MIN_ANGULAR_ACCELERATION:g} "
+                    "rad/s²): check the units' positions, spins and the centre of mass")
+                break
+    return problems
+
+
+def require_flyable(vehicle: Vehicle) -> None:
+    """Raise `InputError` naming the vehicle file when `flight_problems` finds any: no
+    simulation or tuning of a vehicle that cannot hover or has an axis without authority."""
+    problems = flight_problems(summarize(vehicle))
+    if problems:
+        raise InputError(f"{vehicle.name} cannot fly: " + "; ".join(problems),
+                         file=vehicle.path)
 
 
 def summarize(vehicle: Vehicle) -> VehicleSummary:

@@ -56,6 +56,7 @@ def simulate_to_folder(vehicle: str | Path, scenario: str | Path, gains=None, *,
     >>> s["plant"], s["stable"], s["steps"], s["saturated_steps"], round(s["ise"]["roll"], 5)
     ('roll', True, 1600, 0, 0.00507)
     """
+    from rotortune.airframe.effectiveness import require_flyable
     from rotortune.airframe.vehicle import load_vehicle
     from rotortune.core.runs import Run, vehicle_inputs
     from rotortune.dynamics.compile import SimOptions
@@ -67,6 +68,7 @@ def simulate_to_folder(vehicle: str | Path, scenario: str | Path, gains=None, *,
     check_folder_target(out)
     opts = SimOptions(substeps=substeps, motor_lag_s=motor_lag, voltage=voltage, noise=noise)
     v = load_vehicle(vehicle)
+    require_flyable(v)
     inputs = vehicle_inputs(v) + [p for p in (Path(scenario), gains)
                                   if isinstance(p, (str, Path)) and Path(p).is_file()]
     run = Run(out, "sim", {"vehicle": vehicle, "scenario": scenario, "gains": gains,

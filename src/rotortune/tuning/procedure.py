@@ -22,6 +22,7 @@ from typing import Any
 
 import numpy as np
 
+from rotortune.airframe.effectiveness import require_flyable
 from rotortune.airframe.vehicle import Controller, Vehicle
 from rotortune.control import structures
 from rotortune.control.layout import (
@@ -497,6 +498,7 @@ def tune(vehicle: Vehicle, *, stages: str = "all", loops=LOOPS, budget: int = 8,
     {'roll': 59.0, 'pitch': 59.4, 'yaw': 65.6, 'vertical': 70.2}
     """
     t0 = time.perf_counter()
+    require_flyable(vehicle)  # no margins or tuning without hover and authority
     perts = robust_set(robust)
     ctl = start if isinstance(start, Controller) else vehicle.spec.controller
     if start is None:
