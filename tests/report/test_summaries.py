@@ -137,12 +137,18 @@ def test_html_escapes_and_folds():
 @pytest.mark.slow
 def test_demo_result_reads_the_same_everywhere(demo_run):
     sections = demo_sections(demo_run.result)
-    assert [s.title for s in sections][-3:] == ["verification on the stand (synthetic log of a "
-                                                "\"true\" vehicle)", "tuning", "outputs"]
+    assert [s.title for s in sections][-4:] == ["verification on the stand (synthetic log of a "
+                                                "\"true\" vehicle)", "tuning", "verdict",
+                                                "outputs"]
     for section in sections:
         assert_same(section)
     ise = demo_run.result["full_manoeuvre_ise"]
-    term = terminal(sections[-2])
+    term = terminal(sections[-3])
     assert f"{ise['tuned_gains']['roll']:.4g} rad²·s" in term
+    verdict = terminal(sections[-2])
+    assert f"load into the flight controller: {demo_run.folder / 'gains.params'}" in \
+        " ".join(verdict.split())
+    assert "idle / minimum duty" in verdict and "not checked" in verdict
     html = (demo_run.folder / "report.html").read_text()
     assert f"{ise['tuned_gains']['roll']:.4g} rad²·s" in html  # the report's result section
+    assert html.index('<section id="verdict">') < html.index('<section id="result">')

@@ -238,7 +238,9 @@ def test_each_tuning_section_names_its_own_gains_file_and_the_verdict_leads(tmp_
                    html.index("Tuning in <code>tuning-report-calibrated</code>")]
     assert "gains file <code>gains-nominal.yaml</code>" in nominal
     assert "# nominal" in nominal and "# calibrated" not in nominal
-    assert "rotortune export gains-nominal.yaml --format px4" in _text(nominal)
+    assert f"rotortune export {root.resolve() / 'gains-nominal.yaml'} --format px4" in \
+        _text(nominal)
+    assert "This tuning's own verdict" in _text(nominal)
 
 
 def test_the_html_verification_is_tables_not_a_dump(tmp_path, verify_summary):

@@ -167,7 +167,7 @@ def _verdict_html(c: ReportContent) -> str:
         return blocks_html(verdict_section(None))
     folder, doc, gains = flown
     others = [(_rel(c, f) + "/", d.get("stages") or []) for f, d, _ in c.tunings if f != folder]
-    return blocks_html(verdict_section(doc, gains=None if gains is None else _rel(c, gains),
+    return blocks_html(verdict_section(doc, gains=None if gains is None else gains.resolve(),
                                        exported=_export_of(c, gains), about=_about(c, folder),
                                        other_stages=others))
 
@@ -179,14 +179,17 @@ def _export_of(c: ReportContent, gains: Path | None) -> str | None:
 
 def _tuning_html(c: ReportContent) -> str:
     parts = []
+    flown = c.flown()
     for folder, doc, gains in c.tunings:
         rel = _rel(c, folder)
         made = ("; gains file <code>" + escape(_rel(c, gains)) + "</code>") if gains else \
             "; its gains file is not in this folder"
         parts.append(f"<h3>Tuning in <code>{escape(rel)}</code>{made}</h3>")
+        alone = None if flown is None or folder == flown[0] else (
+            "This tuning's own verdict (the verdict at the top is of the gains to fly):")
         parts.append(blocks_html(verdict_section(
-            doc, gains=None if gains is None else _rel(c, gains),
-            exported=_export_of(c, gains)), level=4))
+            doc, gains=None if gains is None else gains.resolve(),
+            exported=_export_of(c, gains), about=alone), level=4))
         parts.append(blocks_html(tuning_section(doc), level=4))
         for st in doc.get("stages", []):
             fig = folder / f"stage-{st['name'].replace('.', '-')}.png"
