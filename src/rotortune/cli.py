@@ -314,6 +314,43 @@ def vehicle_show(
     _run(body)
 
 
+class Rotor(StrEnum):
+    upper = "upper"
+    lower = "lower"
+
+
+@vehicle_app.command("failure")
+def vehicle_failure(
+    file: str = typer.Argument(..., help="vehicle.yaml, or a bundled name: kruk, falcon-v5."),
+    unit: str | None = typer.Option(None, help="Only this unit's motor(s)."),
+    motor: Rotor | None = typer.Option(None, help="Of a coaxial unit: only its upper or "
+                                       "lower rotor."),
+    as_json: bool = typer.Option(False, "--json", help="Print one JSON summary on stdout."),
+) -> None:
+    """One motor out: for each single-motor failure, whether the vehicle can still hover at
+    full and empty battery (yaw held, or spinning) and the authority left per axis.
+
+    Examples:
+
+      rotortune vehicle failure kruk
+
+      rotortune vehicle failure kruk --unit front --motor lower --json
+    """
+    def body():
+        from rotortune.airframe.failure import failure_summary
+        from rotortune.airframe.vehicle import load_vehicle
+        from rotortune.report.failure_summary import failure_section
+
+        summary = failure_summary(load_vehicle(file), unit=unit,
+                                  rotor=motor.value if motor else None)
+        if as_json:
+            _emit_json(summary)
+        else:
+            _show(failure_section(summary))
+
+    _run(body)
+
+
 # ----------------------------------------------------------------------------- log info
 @log_app.command("info")
 def log_info(
