@@ -149,8 +149,10 @@ def test_sag_without_current_falls_back_to_linear_discharge(tmp_path):
 def test_stand_refuses_a_scenario_on_another_axis():
     from rotortune.core.errors import InputError
 
-    with pytest.raises(InputError, match="stand turns about pitch"):
+    with pytest.raises(InputError, match="stand turns about pitch.*builtin: pitch-doublet"):
         simulate("kruk", "roll-step", plant="stand")
+    with pytest.raises(InputError, match="turns about pitch, not roll: leave --axis out"):
+        simulate("kruk", "pitch-doublet", plant="stand", axis="roll")
     assert simulate("kruk", "pitch-doublet", plant="stand").plant == "stand-pitch"
 
 

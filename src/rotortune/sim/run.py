@@ -24,7 +24,7 @@ from rotortune.dynamics.compile import (
 )
 from rotortune.dynamics.kernel import N_CHANNELS, N_NOISE, PlantArrays, run, run_batch
 from rotortune.sim.channels import AXES, CHANNELS, REFERENCE
-from rotortune.sim.signals import Scenario, load_scenario
+from rotortune.sim.signals import Scenario, builtin_scenarios, load_scenario
 from rotortune.sim.trajectory import BatchResult, Trajectory
 
 _COMPILED: dict[int, tuple[Vehicle, CompiledVehicle]] = {}
@@ -73,8 +73,15 @@ def stand_axis(vehicle: Vehicle, axis: str | None = None) -> str:
                          file=vehicle.path, field="stand")
     turns = vehicle.spec.stand.axis
     if axis not in (None, turns):
-        raise InputError(f"the stand turns about {turns}, not {axis}", field="--axis")
+        raise InputError(f"the stand turns about {turns}, not {axis}: leave --axis out or "
+                         f"give {turns}", field="--axis")
     return turns
+
+
+def _builtins_moving(channel: str) -> list[str]:
+    """The builtin scenarios whose only signal is on `channel` (what to suggest instead)."""
+    return [name for name in builtin_scenarios()
+            if set(load_scenario(name).signals) == {channel}]
 
 
 def resolve_plant(vehicle: Vehicle, plant: str, axis: str | None, scenario: Scenario) -> str:
@@ -85,9 +92,11 @@ def resolve_plant(vehicle: Vehicle, plant: str, axis: str | None, scenario: Scen
         turns = stand_axis(vehicle, axis)
         moved = [c for c, spec in scenario.signals.items() if c != turns]
         if moved and turns not in scenario.signals:
+            instead = _builtins_moving(turns)
+            hint = f" (builtin: {', '.join(instead)})" if instead else ""
             raise InputError(f"scenario '{scenario.name}' moves {', '.join(moved)} but the "
-                             f"stand turns about {turns}: use a scenario with a {turns} signal",
-                             field="--scenario")
+                             f"stand turns about {turns}: use a scenario with a {turns} "
+                             f"signal{hint}", field="--scenario")
         return f"stand-{turns}"
     if plant == "axis":
         axis = axis or scenario.axis
