@@ -63,6 +63,9 @@ class Export:
     script : Path or None
         The ArduPilot scripting-matrix Lua script, written beside the file when needed.
     warnings : list of str
+    coupling : list of str
+        What the firmware's mix leaves coupled on the real vehicle at hover: per roll, pitch
+        and yaw command, the torque it makes about the other axes (`mix_coupling`).
     """
 
     firmware: str
@@ -71,12 +74,46 @@ class Export:
     path: Path
     script: Path | None
     warnings: list[str] = field(default_factory=list)
+    coupling: list[str] = field(default_factory=list)
 
     def to_dict(self) -> dict:
         return {"firmware": self.firmware, "file": str(self.path),
                 "script": None if self.script is None else str(self.script),
                 "params": dict(self.params), "derived": self.derived.to_dict(),
-                "warnings": list(self.warnings)}
+                "warnings": list(self.warnings), "coupling": list(self.coupling)}
+
+
+def mix_coupling(vehicle: Vehicle, firmware: str, params: dict[str, float],
+                 threshold: float = 0.02) -> list[str]:
+    """The cross-coupling of a firmware's mix on the real vehicle at hover (reference
+    voltage): for each roll, pitch and yaw command, the torque about the other axes per unit
+    of command, where it exceeds `threshold` of the commanded axis' own torque.
+
+    Examples
+    --------
+    >>> from rotortune.airframe.vehicle import load_vehicle
+    >>> mix_coupling(load_vehicle("falcon-v5"), "px4", {})  # symmetric: nothing coupled
+    []
+    >>> mix_coupling(load_vehicle("kruk"), "px4", {})
+    ['yaw command: 3.21 N·m of yaw per unit, with -0.338 N·m of pitch (11 %)']
+    """
+    from rotortune.airframe.vehicle import Controller
+    from rotortune.control.structures import output_coupling
+    from rotortune.dynamics.compile import compile_vehicle, gains_vector
+    from rotortune.firmware.rotors import reference_voltage
+
+    g = gains_vector(Controller(structure=firmware, params=params), vehicle)
+    m = output_coupling(compile_vehicle(vehicle), g, reference_voltage(vehicle))
+    axes = ("roll", "pitch", "yaw")
+    out = []
+    for a, axis in enumerate(axes):
+        own = abs(m[a, a])
+        others = [f"{m[b, a]:+.3g} N·m of {axes[b]} ({100 * abs(m[b, a]) / own:.0f} %)"
+                  for b in range(3) if b != a and own > 0 and abs(m[b, a]) > threshold * own]
+        if others:
+            out.append(f"{axis} command: {own:.3g} N·m of {axis} per unit, with "
+                       + ", ".join(o.lstrip("+") if o.startswith("+") else o for o in others))
+    return out
 
 
 def _sha256(path: Path) -> str:
@@ -158,6 +195,8 @@ def export(gains: str | Path, firmware: str, *, vehicle=None, out: str | Path | 
               f"gains {gains} sha256 {_sha256(gains)}",
               f"vehicle {v.path} sha256 {_sha256(v.path)}",
               *derived.notes, *warnings]
+    coupling = mix_coupling(v, firmware, merged)
+    header += [f"mix cross-coupling at hover: {c}" for c in coupling]
     path = write_params(target, firmware, merged, header)
     script = None
     if derived.script is not None:
@@ -165,4 +204,4 @@ def export(gains: str | Path, firmware: str, *, vehicle=None, out: str | Path | 
 
         script = write_text_atomic(target.with_name(target.stem + "-motors.lua"),
                                    derived.script)
-    return Export(firmware, merged, derived, path, script, warnings)
+    return Export(firmware, merged, derived, path, script, warnings, coupling)

@@ -226,21 +226,29 @@ def _wrench(cv, duty: np.ndarray, voltage_v: float) -> np.ndarray:
     return w
 
 
-def output_scale(cv, g: np.ndarray, voltage_v: float, step: float = 0.02) -> np.ndarray:
-    """What one unit of each loop's output does at hover, (4,): N·m per unit of the roll,
-    pitch and yaw outputs, N of thrust per unit of the vertical loop's output; ones for the
-    cascade, whose outputs are N·m and N already. Central differences of the structure's
-    output path and the unit models."""
-    if g[F0 + F_STRUCTURE] == STRUCTURE_IDS["cascade"]:
-        return np.ones(4)
-    k = np.zeros(4)
+def output_coupling(cv, g: np.ndarray, voltage_v: float, step: float = 0.02) -> np.ndarray:
+    """What one unit of each loop's output does at hover through a firmware structure's
+    output path and the unit models, (4, 4): column a is the (roll, pitch, yaw moment [N·m],
+    thrust [N]) per unit of output a (central differences). Off the diagonal: the
+    cross-coupling the firmware's mix leaves on the real vehicle."""
+    m = np.zeros((4, 4))
     for a in range(4):
         d = np.zeros(4)
         d[a] = step
         hi = _wrench(cv, _duties(cv, g, d, voltage_v), voltage_v)
         lo = _wrench(cv, _duties(cv, g, -d, voltage_v), voltage_v)
-        k[a] = abs(hi[a] - lo[a]) / (2 * step)
-    return k
+        m[:, a] = (hi - lo) / (2 * step)
+    return m
+
+
+def output_scale(cv, g: np.ndarray, voltage_v: float, step: float = 0.02) -> np.ndarray:
+    """What one unit of each loop's output does at hover, (4,): N·m per unit of the roll,
+    pitch and yaw outputs, N of thrust per unit of the vertical loop's output (the magnitude
+    of `output_coupling`'s diagonal); ones for the cascade, whose outputs are N·m and N
+    already."""
+    if g[F0 + F_STRUCTURE] == STRUCTURE_IDS["cascade"]:
+        return np.ones(4)
+    return np.abs(np.diag(output_coupling(cv, g, voltage_v, step)))
 
 
 def param_range(structure: str, loop: str, key: str, template: dict | None = None

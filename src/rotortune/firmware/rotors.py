@@ -14,6 +14,8 @@ from rotortune.airframe.vehicle import Unit, Vehicle
 from rotortune.core.units import G0
 from rotortune.propulsion.inverse import duty_for_thrust
 
+_SLOPE_STEP = 0.01  # duty step of the central differences at hover
+
 
 @dataclass(frozen=True)
 class Rotor:
@@ -59,10 +61,11 @@ def rotors(vehicle: Vehicle, voltage_v: float | None = None) -> tuple[Rotor, ...
 
     A single unit's motor: full thrust T(1, V) and Q/T at its share of the hover thrust.
     A coaxial unit's two motors: the unit's full thrust T(1, 1) split between upper and lower
-    in proportion to each rotor's marginal contribution at full duty (T(1,1) - T(0,1) and
-    T(1,1) - T(1,0)), so the pair's total is exact at full duty and a separable model
-    (T = k_u du² + k_l dl²) gives k_u and k_l exactly. Each rotor's Q/T is its marginal torque
-    over its marginal thrust at the equal duty that carries the unit's hover share.
+    in proportion to each rotor's effectiveness at hover (dT/d du and dT/d dl at the equal
+    duty d that carries the unit's hover share: the lower rotor works in the upper's wake, on
+    Kruk about 8 % less effective), so the pair's total is exact at full duty and the
+    firmware's allocation sees each rotor as it acts where the vehicle flies. Each rotor's
+    Q/T is its torque slope over its thrust slope at d.
 
     Examples
     --------
@@ -72,9 +75,9 @@ def rotors(vehicle: Vehicle, voltage_v: float | None = None) -> tuple[Rotor, ...
     >>> [(r.index, r.unit, r.position, r.spin_sign) for r in rs[:3]]
     [(0, 'front', 'upper', 1.0), (1, 'front', 'lower', -1.0), (2, 'front-right', 'single', -1.0)]
     >>> [round(r.full_thrust_n, 2) for r in rs]
-    [18.02, 18.0, 20.04, 20.04, 18.02, 18.0, 20.04, 20.04]
+    [18.69, 17.33, 20.04, 20.04, 18.69, 17.33, 20.04, 20.04]
     >>> [round(r.torque_ratio_m, 4) for r in rs]
-    [0.0248, 0.025, 0.0201, 0.0201, 0.0248, 0.025, 0.0201, 0.0201]
+    [0.0218, 0.0233, 0.0201, 0.0201, 0.0218, 0.0233, 0.0201, 0.0201]
     """
     v = reference_voltage(vehicle) if voltage_v is None else float(voltage_v)
     units = vehicle.units
@@ -101,13 +104,16 @@ def _coaxial_rotors(u: Unit, v: float, t_hover: float) -> list[Rotor]:
         return float(m.torque(np.array([[du, dl]]), v)[0]) if "torque_nm" in m.outputs else 0.0
 
     full = thrust(1, 1)
-    mu, ml = full - thrust(0, 1), full - thrust(1, 0)
-    total = max(mu + ml, 1e-12)
-    ct = (full * mu / total, full * ml / total)
     d = float(duty_for_thrust(m, t_hover, v, lower_ratio=1.0)[0, 0])
-    # Marginal contributions at the hover duty; the net torque is along spin_sign[upper].
-    t_u, t_l = thrust(d, d) - thrust(0, d), thrust(d, d) - thrust(d, 0)
-    c_u, c_l = torque(d, d) - torque(0, d), torque(d, d) - torque(d, 0)
+    # Each rotor's effectiveness at the hover duty: the slopes of thrust and net torque with
+    # its own duty (central differences; the net torque is along spin_sign[upper]).
+    h = min(_SLOPE_STEP, d, 1.0 - d) or _SLOPE_STEP
+    t_u = (thrust(d + h, d) - thrust(d - h, d)) / (2 * h)
+    t_l = (thrust(d, d + h) - thrust(d, d - h)) / (2 * h)
+    total = max(t_u + t_l, 1e-12)
+    ct = (full * t_u / total, full * t_l / total)
+    c_u = (torque(d + h, d) - torque(d - h, d)) / (2 * h)
+    c_l = (torque(d, d + h) - torque(d, d - h)) / (2 * h)
     s_u, s_l = float(u.spin_sign[0]), float(u.spin_sign[1])
     q_u, q_l = c_u, c_l * s_u / s_l  # magnitudes along each rotor's own spin direction
     ratio = (abs(q_u) / max(t_u, 1e-9), abs(q_l) / max(t_l, 1e-9))

@@ -22,7 +22,7 @@ Examples
 >>> params = {"MOT_THST_EXPO": ap.value, "MOT_BAT_VOLT_MAX": 25.2, "MOT_BAT_VOLT_MIN": 21.0,
 ...           "MOT_SPIN_MIN": 0.15, "MOT_SPIN_MAX": 0.95}
 >>> round(hover_throttle(kruk, "ardupilot", params, 23.1), 3)  # MOT_THST_HOVER
-0.523
+0.524
 """
 from __future__ import annotations
 
