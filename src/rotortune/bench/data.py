@@ -40,6 +40,10 @@ class BenchData:
     sources : tuple of str
     assumptions : tuple of str
         Everything found, assumed or dropped on the way, per file.
+    rpm : ndarray, shape (n,), or None
+        Rotor speed where every file recorded one (the electrical speed, else the optical);
+        a coaxial bench's one speed sensor sees one of its rotors. Not fitted: it tells when
+        a rotor turns (`rotortune.bench.start`).
     """
 
     kind: Kind
@@ -52,6 +56,7 @@ class BenchData:
     lines: np.ndarray
     sources: tuple[str, ...]
     assumptions: tuple[str, ...]
+    rpm: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.thrust_n)
@@ -103,7 +108,7 @@ class BenchData:
         return replace(self, duty=self.duty[mask], voltage_v=self.voltage_v[mask],
                        thrust_n=self.thrust_n[mask], torque_nm=pick(self.torque_nm),
                        current_a=pick(self.current_a), run=self.run[mask],
-                       lines=self.lines[mask])
+                       lines=self.lines[mask], rpm=pick(self.rpm))
 
 
 def load_bench(
@@ -184,7 +189,7 @@ def load_bench(
         torque_nm=cat("torque_nm") if has("torque_nm") else None,
         current_a=cat("current_a") if has("current_a") else None,
         run=cat("run"), lines=cat("lines"), sources=tuple(str(p) for p in paths),
-        assumptions=tuple(assumptions),
+        assumptions=tuple(assumptions), rpm=cat("rpm") if has("rpm") else None,
     )
     if len(data) == 0:
         raise InputError("no usable rows left after cleaning", file=str(paths[0]))
@@ -211,6 +216,7 @@ def _clean(table: BenchTable, run: int, pwm_us, settle_s: float):
             "duty": duty, "voltage_v": c["voltage_v"], "thrust_n": c["thrust_n"].copy(),
             "torque_nm": c["torque_nm"].copy() if "torque_nm" in c else None,
             "current_a": c.get("current_a"), "lines": table.lines,
+            "rpm": c.get("rpm", c.get("rpm_optical")),
             "time_s": c.get("time_s", np.arange(len(table), dtype=float))}
     keep = np.ones(len(table), dtype=bool)
     keep &= _settled(cols, settle_s, notes)

@@ -21,6 +21,8 @@ array([42.  , 10.16])
 (0.0825, 5.09)
 >>> coax.extrapolated([[0.5, 0.5], [0.5, 0.5]], [25.2, 30.0])  # 30 V: beyond the bench
 array([False,  True])
+>>> coax.start_duty  # the ESC start thresholds the fit found on the bench (upper, lower)
+(0.125, 0.25)
 >>> path_direction(0.5), path_direction(2.0)
 ((1.0, 0.5), (0.5, 1.0))
 """
@@ -120,6 +122,18 @@ class UnitModel(ABC):
     def current(self, duty, voltage_v) -> np.ndarray:
         """Supply current (A)."""
         return self.evaluate(self._x(duty, voltage_v), "current_a")
+
+    @property
+    def start_duty(self) -> tuple[float | None, ...] | None:
+        """The ESC start threshold of each motor (upper, lower) the fit found on the bench
+        (the report's ``esc_start``, `rotortune.bench.start`); None for a model whose report
+        has none (fitted by an older rotortune, or made by hand)."""
+        entry = self.report.get("esc_start") if isinstance(self.report, dict) else None
+        duty = entry.get("duty") if isinstance(entry, dict) else None
+        if not isinstance(duty, list) or len(duty) != self.n_motors:
+            return None
+        return tuple(float(d) if isinstance(d, (int, float)) and not isinstance(d, bool)
+                     and 0.0 <= d <= 1.0 else None for d in duty)
 
     def extrapolated(self, duty, voltage_v) -> np.ndarray:
         """True where (duty, voltage) lies outside the bench data's validity box."""
