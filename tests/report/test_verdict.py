@@ -126,7 +126,7 @@ def test_a_stage_whose_cost_rose_is_called_out(px4):
     assert any(n.startswith("merged: the cost ROSE") for n in warnings)
 
 
-def test_the_demo_terminal_summary_carries_the_verdict_and_the_cost_rises(px4):
+def test_the_demo_terminal_summary_carries_the_verdict_and_the_cost_rises(px4, monkeypatch):
     first = copy.deepcopy(px4)
     first["stages"][0]["cost"] = 1.5  # roll.rate rose in the first tuning
     retune = copy.deepcopy(px4)
@@ -137,10 +137,12 @@ def test_the_demo_terminal_summary_carries_the_verdict_and_the_cost_rises(px4):
          "export": {"path": "/tmp/demo/gains.params", "warnings": []},
          "tuning": first, "retuning": retune,
          "full_manoeuvre_ise": {"stock_gains": {"roll": 0.05}, "tuned_gains": {"roll": 0.02}}}
-    from rotortune.airframe.effectiveness import summarize
-    from rotortune.airframe.vehicle import load_vehicle
+    import rotortune.report.demo_summary as demo_summary
+    from rotortune.report.summary import Section
 
-    d["summary"] = summarize(load_vehicle("kruk")).to_dict()
+    # the vehicle's own section is tested elsewhere (and needs a built vehicle)
+    monkeypatch.setattr(demo_summary, "vehicle_section", lambda s: Section("vehicle"))
+    d["summary"] = {}
     sections = demo_sections(d)
     assert [s.title for s in sections][-3:] == ["tuning", "verdict", "outputs"]
     verdict = sections[-2]
