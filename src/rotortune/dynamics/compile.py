@@ -43,6 +43,11 @@ from rotortune.dynamics.layout import (
     O_DURATION,
     O_FALL,
     O_GYRO_HZ,
+    O_DIST_FZ,
+    O_DIST_L,
+    O_DIST_M,
+    O_DIST_N,
+    O_DIST_T0,
     O_INERTIA_SCALE,
     O_INNER_ONLY,
     O_LAG,
@@ -265,9 +270,15 @@ def gains_vector(controller: Controller, vehicle: Vehicle | None = None) -> np.n
 
 
 def options_vector(cv: CompiledVehicle, plant: str, loop_rate_hz: float, duration_s: float,
-                   opts: SimOptions, gyro_cutoff_hz: float | None) -> np.ndarray:
-    """The options vector of one run."""
+                   opts: SimOptions, gyro_cutoff_hz: float | None,
+                   disturbance: tuple[float, float, float, float, float] | None = None,
+                   ) -> np.ndarray:
+    """The options vector of one run; `disturbance` a step from a time on: ``(t0_s, roll_nm,
+    pitch_nm, yaw_nm, down_n)`` (body FRD moments, a body z force positive down)."""
     o = np.zeros(N_OPTIONS)
+    o[O_DIST_T0] = np.inf
+    if disturbance is not None:
+        o[O_DIST_T0], o[O_DIST_L], o[O_DIST_M], o[O_DIST_N], o[O_DIST_FZ] = disturbance
     o[O_PLANT] = PLANTS[plant]
     o[O_DT] = 1.0 / loop_rate_hz
     o[O_SUBSTEPS] = int(opts.substeps)

@@ -55,6 +55,11 @@ from rotortune.dynamics.layout import (
     O_DURATION,
     O_FALL,
     O_GYRO_HZ,
+    O_DIST_FZ,
+    O_DIST_L,
+    O_DIST_M,
+    O_DIST_N,
+    O_DIST_T0,
     O_INERTIA_SCALE,
     O_INNER_ONLY,
     O_LAG,
@@ -892,6 +897,11 @@ def run(plant_arrays, gains, options, reference, noise, noise_sd, state0, duty_i
                     moment[0] += t * (ry * az - rz * ay) + sq * ax
                     moment[1] += t * (rz * ax - rx * az) + sq * ay
                     moment[2] += t * (rx * ay - ry * ax) + sq * az
+                if k * dt >= options[O_DIST_T0]:  # the scenario's step disturbance
+                    moment[0] += options[O_DIST_L]
+                    moment[1] += options[O_DIST_M]
+                    moment[2] += options[O_DIST_N]
+                    force[2] += options[O_DIST_FZ]
             if full:
                 full_derivative(s, force, moment, inertia, inertia_inv, mass, k1)
                 for i in range(N_STATE):

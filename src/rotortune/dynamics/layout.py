@@ -6,7 +6,7 @@ limits, the stand, plant variations); the gains vector's layout is `rotortune.co
 Examples
 --------
 >>> N_OPTIONS, PLANTS["full"] == PLANT_FULL
-(26, True)
+(31, True)
 """
 from __future__ import annotations
 
@@ -21,5 +21,7 @@ PLANTS = {"roll": PLANT_ROLL, "pitch": PLANT_PITCH, "yaw": PLANT_YAW,
 (O_PLANT, O_DT, O_SUBSTEPS, O_LAG, O_RISE, O_FALL, O_VMODE, O_V0, O_V1, O_RINT, O_GYRO_HZ,
  O_DELAY, O_ANGLE_LIM, O_RATE_LIM, O_VISCOUS, O_COULOMB, O_STAND_I, O_PIVOT_X, O_PIVOT_Y,
  O_PIVOT_Z, O_DURATION, O_RATE_SP_LIM, O_VZ_SP_LIM, O_INNER_ONLY, O_MASS_SCALE,
- O_INERTIA_SCALE, N_OPTIONS) = range(27)
+ O_INERTIA_SCALE, O_DIST_T0, O_DIST_L, O_DIST_M, O_DIST_N, O_DIST_FZ, N_OPTIONS) = range(32)
+# O_DIST_*: a step disturbance from the control step at O_DIST_T0 (s; infinite: none) on:
+# body moments L, M, N (N·m, FRD) and a body z force (N, FRD: positive down)
 VOLTAGE_MODES = {"constant": 0, "sag": 1, "linear": 2}

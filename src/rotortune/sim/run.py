@@ -158,7 +158,8 @@ def _setup(vehicle, scenario, plant, axis, opts, duration_s):
     ref = scenario.reference(t)
     reference = np.column_stack([ref[k] for k in REFERENCE])
     options = options_vector(cv, plant_name, rate, float(t[-1] + 1 / rate) if len(t) else 0.0,
-                             opts, vehicle.spec.sensors.gyro_cutoff_hz)
+                             opts, vehicle.spec.sensors.gyro_cutoff_hz,
+                             scenario.disturbance.as_tuple() if scenario.disturbance else None)
     return vehicle, scenario, cv, plant_name, t, reference, options
 
 

@@ -472,6 +472,23 @@ class _Signals(_Strict):
     altitude: _MetreSignal | None = None
 
 
+class Disturbance(_Strict):
+    """A step disturbance on the vehicle from `t0_s` on (the rest of the run): body moments
+    about roll, pitch, yaw (N·m, FRD: positive rolls right, pitches nose up, yaws right) and a
+    force along body z (N, positive down: a downdraft, a payload picked up). The controller
+    does not know it: what its integrators are for."""
+
+    t0_s: _Time
+    roll_nm: float = 0.0
+    pitch_nm: float = 0.0
+    yaw_nm: float = 0.0
+    down_n: float = 0.0
+
+    def as_tuple(self) -> tuple[float, float, float, float, float]:
+        """``(t0_s, roll_nm, pitch_nm, yaw_nm, down_n)``, the kernel's order."""
+        return (self.t0_s, self.roll_nm, self.pitch_nm, self.yaw_nm, self.down_n)
+
+
 class _ScenarioFile(_Strict):
     name: str = Field(min_length=1)
     description: str = ""
@@ -479,6 +496,7 @@ class _ScenarioFile(_Strict):
     plant: Literal["axis", "stand", "full"] | None = None
     axis: Literal["roll", "pitch", "yaw", "vertical"] | None = None
     signals: _Signals
+    disturbance: Disturbance | None = None
 
 
 # --- the scenario ------------------------------------------------------------------------
@@ -502,6 +520,8 @@ class Scenario:
         Channel (``roll``, ``pitch``, ``yaw``, ``altitude``) -> its validated signal, in the
         file's units (degrees, metres); `reference` converts to SI.
     description : str
+    disturbance : Disturbance or None
+        A step disturbance the controller must reject (SI, body FRD).
     """
 
     name: str
@@ -510,6 +530,7 @@ class Scenario:
     axis: str | None = None
     signals: Mapping[str, SignalSpec] = field(default_factory=lambda: MappingProxyType({}))
     description: str = ""
+    disturbance: Disturbance | None = None
 
     def reference(self, t) -> dict[str, np.ndarray]:
         """The reference at times `t` (s), SI: ``roll_rad, pitch_rad, yaw_rad, altitude_m``.
@@ -568,7 +589,7 @@ def _scenario(doc, path: Path | None, root) -> Scenario:
         raise InputError(message, file=path, line=line_of(root, loc), field=field_path(loc))
     return Scenario(name=spec.name, duration_s=spec.duration_s, plant=spec.plant,
                     axis=spec.axis, signals=MappingProxyType(signals),
-                    description=spec.description)
+                    description=spec.description, disturbance=spec.disturbance)
 
 
 def _describe(err, doc) -> tuple[str, tuple]:

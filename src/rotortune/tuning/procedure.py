@@ -244,8 +244,10 @@ class StageEvaluator:
         opts = SimOptions(**{**opts.__dict__, "inner_only": stage.inner_only,
                              "noise_scale": opts.noise_scale * stage.noise_scale})
         self.options = opts
+        dist = stage.scenario.disturbance
         base_opt = options_vector(cv, stage.plant, rate, len(t) * self.dt, opts,
-                                  vehicle.spec.sensors.gyro_cutoff_hz)
+                                  vehicle.spec.sensors.gyro_cutoff_hz,
+                                  dist.as_tuple() if dist else None)
         sd = noise_sd(cv, stage.plant, opts)
         self.arrays = plant_arrays(cv)
         self.options_v = np.array([perturb(cv, base_opt, p) for p in perturbations])
