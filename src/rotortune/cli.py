@@ -315,8 +315,8 @@ def vehicle_show(
 
 
 class Rotor(StrEnum):
-    upper = "upper"
-    lower = "lower"
+    UPPER = "upper"  # upper-case names: str.upper and str.lower are methods
+    LOWER = "lower"
 
 
 @vehicle_app.command("failure")

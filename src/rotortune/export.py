@@ -38,6 +38,7 @@ import hashlib
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from pathlib import Path
+from typing import Literal, cast
 
 from rotortune.airframe.vehicle import Vehicle, load_vehicle
 from rotortune.core.errors import InputError
@@ -102,7 +103,8 @@ def mix_coupling(vehicle: Vehicle, firmware: str, params: dict[str, float],
     from rotortune.dynamics.compile import compile_vehicle, gains_vector
     from rotortune.firmware.rotors import reference_voltage
 
-    g = gains_vector(Controller(structure=firmware, params=params), vehicle)
+    structure = cast(Literal["px4", "ardupilot"], checked_firmware(firmware))
+    g = gains_vector(Controller(structure=structure, params=params), vehicle)
     m = output_coupling(compile_vehicle(vehicle), g, reference_voltage(vehicle))
     axes = ("roll", "pitch", "yaw")
     out = []

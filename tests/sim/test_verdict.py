@@ -67,7 +67,8 @@ def test_a_missed_reference_is_not_tracking_and_saturation_is_counted():
 
 
 def long_roll_step(seconds: float) -> Scenario:
-    return Scenario.from_dict({"name": "long roll step", "duration_s": seconds, "plant": "axis", "axis": "roll",
+    return Scenario.from_dict({"name": "long roll step", "duration_s": seconds, "plant": "axis",
+                               "axis": "roll",
                                "signals": {"roll": {"type": "step", "t0_s": 0.5,
                                                     "amplitude_deg": 10.0}}})
 

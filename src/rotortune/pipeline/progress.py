@@ -32,8 +32,8 @@ def recorder() -> tuple[list, Progress]:
     return seen, lambda step, total, message: seen.append((step, total, message))
 
 
-def tuning_progress(progress: Progress, step: int, total: int) -> Callable[[str, int, float],
-                                                                        None]:
+def tuning_progress(progress: Progress, step: int,
+                    total: int) -> Callable[[str, int, float | None], None]:
     """The tuner's ``(stage, generation, best cost)`` callback as step `step` of `total`.
 
     Examples
@@ -41,11 +41,13 @@ def tuning_progress(progress: Progress, step: int, total: int) -> Callable[[str,
     >>> seen, progress = recorder()
     >>> tuning_progress(progress, 6, 10)("roll rate", 3, 0.01234567)
     >>> tuning_progress(progress, 6, 10)("roll rate", 4, float("inf"))
+    >>> tuning_progress(progress, 6, 10)("roll rate", 5, None)
     >>> [m for _, _, m in seen]
-    ['roll rate: generation 3, best cost 0.01235', 'roll rate: generation 4, best cost unstable']
+    ['roll rate: generation 3, best cost 0.01235', 'roll rate: generation 4, best cost unstable',
+     'roll rate: generation 5, best cost unstable']
     """
-    def report(stage: str, generation: int, cost: float) -> None:
-        best = f"{cost:.4g}" if math.isfinite(cost) else "unstable"
+    def report(stage: str, generation: int, cost: float | None) -> None:
+        best = f"{cost:.4g}" if cost is not None and math.isfinite(cost) else "unstable"
         progress(step, total, f"{stage}: generation {generation}, best cost {best}")
 
     return report
