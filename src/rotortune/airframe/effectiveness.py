@@ -108,7 +108,7 @@ def coaxial_torque_range(unit: Unit, thrust_n: float, voltage_v: float):
     """Net torque (min, max) a coaxial unit can make while giving `thrust_n`, and the
     function from net torque to its (upper, lower) duties; (None, None) out of reach."""
     du, dl, q = np.empty(_SPLITS), np.empty(_SPLITS), np.empty(_SPLITS)
-    n = coaxial_splits(pack(unit.model), float(thrust_n), float(voltage_v), du, dl, q)
+    n = coaxial_splits(pack(unit.model), float(thrust_n), float(voltage_v), du, dl, q, 0.0, 0.0)
     if n == 0:
         return None, None
     du, dl, q = du[:n], dl[:n], q[:n]
@@ -217,7 +217,8 @@ class VehicleSummary:
                 "units": [{"name": u.name, "kind": u.kind, "motors": list(u.spec.motors),
                            "spin": list(u.spec.spins), "arm_m": u.arm_m.tolist(),
                            "axis": u.axis.tolist(), "model": u.spec.model,
-                           "model_family": u.model.family} for u in v.units],
+                           "model_family": u.model.family, "idle_duty": list(u.idle_duty)}
+                          for u in v.units],
                 "battery_full": point(self.full), "battery_empty": point(self.empty),
                 "warnings": list(self.warnings)}
 
@@ -275,7 +276,7 @@ def require_flyable(vehicle: Vehicle) -> None:
 
 def summarize(vehicle: Vehicle) -> VehicleSummary:
     """The vehicle at full and at empty battery, with warnings (extrapolated models,
-    cannot hover, low thrust-to-weight)."""
+    cannot hover, low thrust-to-weight) and the idle duties assumed (`Vehicle.idle_notes`)."""
     bat = vehicle.spec.battery
     full, empty = operating_point(vehicle, bat.voltage_full_v), operating_point(
         vehicle, bat.voltage_empty_v)
@@ -293,5 +294,6 @@ def summarize(vehicle: Vehicle) -> VehicleSummary:
         elif p.thrust_to_weight < 1.5:
             warnings.append(f"thrust-to-weight {p.thrust_to_weight:.2f} at {label} battery "
                             "is below 1.5: little margin for control")
+    warnings += vehicle.idle_notes
     return VehicleSummary(vehicle, full, empty, tuple(effectiveness_columns(vehicle)),
                           tuple(warnings))

@@ -219,6 +219,15 @@ class Stand(_Strict):
     noise_scale: Number = Field(default=1.0, ge=0)
 
 
+#: the idle duty (spin-min) above the ESC's start threshold on the bench, by default
+IDLE_MARGIN = 0.03
+#: the idle duty of a unit whose model keeps no start threshold (ArduPilot's MOT_SPIN_MIN
+#: default: an ESC starts below it on most multirotors)
+IDLE_FALLBACK = 0.15
+#: idle duties are below this: half the range idling is a misunderstanding, not an idle
+IDLE_MAX = 0.5
+
+
 class UnitSpec(_Strict):
     """One propulsion unit as the file describes it."""
 
@@ -231,6 +240,18 @@ class UnitSpec(_Strict):
     spin: Spin | list[Spin]
     split: Literal["torque", "ratio"] = "torque"
     lower_ratio: Number = Field(default=1.0, ge=0, le=10)
+    # the duty each motor idles at in flight (spin-min); None: from the model's bench data
+    idle_duty: Number | list[Number] | None = None
+
+    @field_validator("idle_duty")
+    @classmethod
+    def _idle(cls, v):
+        for x in [v] if isinstance(v, (int, float)) else (v or []):
+            if not 0.0 <= x < IDLE_MAX:
+                raise ValueError(f"idle duty {x:g} is outside [0, {IDLE_MAX:g}): the duty a "
+                                 "motor idles at in flight (spin-min), a fraction of the "
+                                 "PWM range (0.08 is 8 %)")
+        return v
 
     @field_validator("axis")
     @classmethod
@@ -250,6 +271,11 @@ class UnitSpec(_Strict):
         if len(spins) != want:
             raise ValueError(f"a {self.kind} unit needs {want} spin direction(s) "
                              f"({'cw or ccw' if want == 1 else '[upper, lower]'})")
+        if isinstance(self.idle_duty, list) and len(self.idle_duty) != want:
+            raise ValueError(f"idle_duty of a {self.kind} unit is one duty for "
+                             f"{'its motor' if want == 1 else 'both motors'} or a list of "
+                             f"{want} ({'[duty]' if want == 1 else '[upper, lower]'}), got "
+                             f"{len(self.idle_duty)}")
         return self
 
     @property
@@ -302,6 +328,12 @@ class Unit:
         Unit thrust direction in body FRD.
     spin_sign : ndarray
         +1 for cw, -1 for ccw per motor; reaction torque vector = spin_sign * Q * axis.
+    idle_duty : tuple of float
+        The duty each motor idles at in flight (spin-min; coaxial: upper, lower): the
+        vehicle file's, else the ESC start threshold of the model's bench data plus
+        `IDLE_MARGIN` (`IDLE_FALLBACK` where the model keeps none).
+    idle_note : str or None
+        How the idle was assumed when the file does not give it.
     """
 
     spec: UnitSpec
@@ -309,6 +341,8 @@ class Unit:
     arm_m: np.ndarray
     axis: np.ndarray
     spin_sign: np.ndarray
+    idle_duty: tuple[float, ...]
+    idle_note: str | None = None
 
     @property
     def name(self) -> str:
@@ -353,6 +387,34 @@ class Vehicle:
     def n_motors(self) -> int:
         return sum(len(u.spec.motors) for u in self.units)
 
+    @property
+    def idle_duty(self) -> np.ndarray:
+        """(n_motors,) the idle duty (spin-min) of every motor output."""
+        out = np.zeros(self.n_motors)
+        for u in self.units:
+            out[list(u.spec.motors)] = u.idle_duty
+        return out
+
+    @property
+    def idle_notes(self) -> list[str]:
+        """How the idle duties the file does not give were assumed: one note per
+        assumption, naming the units it applies to.
+
+        Examples
+        --------
+        >>> load_vehicle("falcon-v5").idle_notes  # doctest: +NORMALIZE_WHITESPACE
+        ['units front-right, rear-left, front-left, rear-right: idle duty 0.155 (upper),
+        0.28 (lower) assumed: the ESC start threshold on the bench (0.125 by rpm, 0.25 by
+        thrust) + 0.03 (units[i].idle_duty in the vehicle file sets it)']
+        """
+        groups: dict[str, list[str]] = {}
+        for u in self.units:
+            if u.idle_note is not None:
+                groups.setdefault(u.idle_note, []).append(u.name)
+        return [f"unit{'s' if len(names) > 1 else ''} {', '.join(names)}: {note} "
+                "(units[i].idle_duty in the vehicle file sets it)"
+                for note, names in groups.items()]
+
 
 def bundled_vehicle_path(name: str) -> Path:
     """Path of a bundled reference vehicle's file (``kruk`` or ``falcon-v5``)."""
@@ -392,6 +454,59 @@ def _shared_outputs(doc: dict, root, path: Path) -> None:
                     file=path, line=line_of(root, ("units", i, "motors")),
                     field=f"units[{i}].motors")
             first[m] = name
+
+
+def idle_duty(spec: UnitSpec, model: UnitModel, index: int = 0
+              ) -> tuple[tuple[float, ...], str | None]:
+    """(idle duty of each motor, how it was assumed) of one unit: the file's `idle_duty`
+    (note None), else each motor's ESC start threshold on the bench (`UnitModel.start_duty`)
+    plus `IDLE_MARGIN`, `IDLE_FALLBACK` where the model keeps none.
+
+    Examples
+    --------
+    >>> kruk = load_vehicle("kruk")
+    >>> front = kruk.units[0]
+    >>> idle, note = idle_duty(front.spec, front.model)
+    >>> idle
+    (0.155, 0.28)
+    >>> print(note)  # doctest: +NORMALIZE_WHITESPACE
+    idle duty 0.155 (upper), 0.28 (lower) assumed: the ESC start threshold on the bench
+    (0.125 by rpm, 0.25 by thrust) + 0.03
+    """
+    n = model.n_motors
+    given = spec.idle_duty
+    if given is not None:
+        chosen = [float(given)] * n if isinstance(given, (int, float)) else list(given)
+        return tuple(float(x) for x in chosen), None
+    start = model.start_duty or (None,) * n
+    evidence = list((model.report.get("esc_start") or {}).get("evidence") or ["bench"] * n)
+    names = ("",) if n == 1 else (" (upper)", " (lower)")
+    idle, found, missing = [], [], []
+    for m in range(n):
+        s = start[m]
+        if s is None:
+            idle.append(IDLE_FALLBACK)
+            missing.append(m)
+            continue
+        idle.append(round(s + IDLE_MARGIN, 6))
+        found.append(f"{s:g} by {evidence[m] if m < len(evidence) else 'bench'}")
+    values = ", ".join(f"{x:g}{names[m]}" for m, x in enumerate(idle))
+    if missing:
+        which = "" if n == 1 else " for the " + " and ".join(names[m].strip(" ()")
+                                                           for m in missing)
+        why = (f"its model keeps no ESC start threshold{which} (fitted by an older "
+               f"rotortune, or made by hand): {IDLE_FALLBACK:g}, ArduPilot's default "
+               "MOT_SPIN_MIN" + (f"; the bench's ({', '.join(found)}) + {IDLE_MARGIN:g} "
+                                 "for the other" if found else ""))
+    else:
+        why = f"the ESC start threshold on the bench ({', '.join(found)}) + {IDLE_MARGIN:g}"
+    bad = [x for x in idle if x >= IDLE_MAX]
+    if bad:
+        raise InputError(f"unit {spec.name}: the ESC start threshold on the bench + "
+                         f"{IDLE_MARGIN:g} gives an idle duty of {bad[0]:g}, not below "
+                         f"{IDLE_MAX:g}: check the bench data or set units[{index}].idle_duty",
+                         field=f"units[{index}].idle_duty")
+    return tuple(idle), f"idle duty {values} assumed: {why}"
 
 
 def _firmware_params(spec: VehicleSpec, root, path: Path) -> None:
@@ -449,8 +564,14 @@ def load_vehicle(path_or_name: str | Path) -> Vehicle:
             raise InputError(f"unit is {u.kind} but its model {u.model} is {model.kind}",
                              file=path, field=f"units[{i}].model",
                              line=line_of(root, ("units", i, "model")))
+        try:
+            idle, note = idle_duty(u, model, i)
+        except InputError as exc:
+            raise InputError(exc.message, file=path, field=exc.field,
+                             line=line_of(root, ("units", i, "model"))) from None
         units.append(Unit(u, model, np.asarray(u.position_m) - cm, np.asarray(u.axis),
-                          np.array([1.0 if s == "cw" else -1.0 for s in u.spins])))
+                          np.array([1.0 if s == "cw" else -1.0 for s in u.spins]), idle,
+                          note))
     return Vehicle(spec, tuple(units), path)
 
 

@@ -299,9 +299,20 @@ def duty_for_thrust_path(p, thrust, v, au, al):
     Bracketed secant search (Illinois variant): always inside [0, 1], returns 0 below the
     path's least thrust and 1 above its greatest.
     """
+    return duty_for_thrust_line(p, thrust, v, 0.0, 0.0, au, al)
+
+
+@njit(cache=True, error_model="numpy")
+def duty_for_thrust_line(p, thrust, v, ou, ol, au, al):
+    """Line parameter s in [0, 1] with thrust(ou + s*au, ol + s*al, v) = thrust: the duty
+    path from (ou, ol) (the idle duties, or zero) in the direction (au, al).
+
+    Bracketed secant search (Illinois variant): always inside [0, 1], returns 0 below the
+    line's least thrust and 1 above its greatest.
+    """
     s0, s1 = 0.0, 1.0
-    f0 = unit_output(p, 0.0, 0.0, v, 0) - thrust
-    f1 = unit_output(p, au, al, v, 0) - thrust
+    f0 = unit_output(p, ou, ol, v, 0) - thrust
+    f1 = unit_output(p, ou + au, ol + al, v, 0) - thrust
     # relative, so small thrusts are met as closely as large ones; the floor (a 1e-13 share
     # of the path's thrust span) only matters for targets near zero thrust
     tol = 1e-10 * abs(thrust) + 1e-13 * abs(f1 - f0)
@@ -315,7 +326,7 @@ def duty_for_thrust_path(p, thrust, v, au, al):
         s = (s0 * f1 - s1 * f0) / (f1 - f0)
         if not (s0 < s < s1):
             s = 0.5 * (s0 + s1)
-        f = unit_output(p, s * au, s * al, v, 0) - thrust
+        f = unit_output(p, ou + s * au, ol + s * al, v, 0) - thrust
         if abs(f) < tol or s1 - s0 < 1e-13:
             return s
         if f > 0.0:
@@ -332,12 +343,14 @@ def duty_for_thrust_path(p, thrust, v, au, al):
 
 
 @njit(cache=True, error_model="numpy")
-def coaxial_splits(p, thrust, v, du, dl, q):
-    """Every split of a coaxial unit's duties that gives `thrust` at voltage v.
+def coaxial_splits(p, thrust, v, du, dl, q, idle_u, idle_l):
+    """Every split of a coaxial unit's duties, both at or above their idle duties
+    (`idle_u`, `idle_l`; 0 for the whole range), that gives `thrust` at voltage v.
 
-    Sweeps len(du) directions from upper-only to lower-only, inverts the thrust along each
-    and keeps the ones that reach it; fills (du, dl, net torque q) of those, sorted by net
-    torque, and returns how many there are (0: the thrust is out of reach).
+    Sweeps len(du) directions from the idle corner, from "upper only" (the lower at idle) to
+    "lower only", inverts the thrust along each and keeps the ones that reach it; fills (du,
+    dl, net torque q) of those, sorted by net torque, and returns how many there are (0: the
+    thrust is out of reach).
     """
     n_dir = du.shape[0]
     n = 0
@@ -345,11 +358,11 @@ def coaxial_splits(p, thrust, v, du, dl, q):
         th = 0.5 * np.pi * j / (n_dir - 1)
         a, b = np.cos(th), np.sin(th)
         m = max(a, b)
-        a, b = a / m, b / m
-        s = duty_for_thrust_path(p, thrust, v, a, b)
-        got, torque, _ = unit_forces(p, s * a, s * b, v)
+        a, b = (1.0 - idle_u) * (a / m), (1.0 - idle_l) * (b / m)
+        s = duty_for_thrust_line(p, thrust, v, idle_u, idle_l, a, b)
+        got, torque, _ = unit_forces(p, idle_u + s * a, idle_l + s * b, v)
         if abs(got - thrust) <= 1e-6 * max(1.0, abs(thrust)):
-            du[n], dl[n], q[n] = s * a, s * b, torque
+            du[n], dl[n], q[n] = idle_u + s * a, idle_l + s * b, torque
             n += 1
     order = np.argsort(q[:n])
     du[:n], dl[:n], q[:n] = du[:n][order], dl[:n][order], q[:n][order]
