@@ -45,12 +45,16 @@ def square_law_coaxial(k: float, q: float, wake: float = 0.8) -> PolynomialModel
 
 
 def quad_x_doc(arm: float = 0.2, mass: float = 2.0) -> dict:
-    """A quad X of four single units at (±arm, ±arm, 0), PX4 motor order and spins."""
+    """A quad X of four single units at (±arm, ±arm, 0), PX4 motor order and spins.
+
+    Its motors idle at duty 0 (``idle_duty: 0``): the hand-made models have no bench to take
+    an ESC start threshold from, and the known answers use the whole duty range."""
     units = []
     for i, (x, y, spin) in enumerate([(arm, arm, "ccw"), (-arm, -arm, "ccw"),
                                       (arm, -arm, "cw"), (-arm, arm, "cw")]):
         units.append({"name": f"m{i}", "kind": "single", "model": "models/single.json",
-                      "position_m": [x, y, 0.0], "motors": [i], "spin": spin})
+                      "position_m": [x, y, 0.0], "motors": [i], "spin": spin,
+                      "idle_duty": 0.0})
     return {"name": "quad", "mass_kg": mass,
             "inertia_kgm2": {"xx": 0.02, "yy": 0.02, "zz": 0.035},
             "battery": {"cells": 4, "voltage_full_v": 16.8, "voltage_empty_v": 14.0},

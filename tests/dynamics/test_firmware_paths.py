@@ -4,9 +4,10 @@ The kernel writes PX4's allocation and ArduPilot's mixer out in its loop; `px4.a
 `ardupilot.mix` are the tested references (tests/control/test_structures.py). With the rate
 loops reduced to feed-forward (P, I, D 0, FF 1) and the inner loops driven directly, the
 kernel's torque demand is the reference's rate column, so every step's duties can be
-computed from the references in Python: they must be the same numbers (ArduPilot's to the
-last bit of `actuator_for_thrust`, which LLVM may contract into fused multiply-adds once it is
-inlined into the fastmath kernel; the mixer itself is exact).
+computed from the references in Python: they must be the same numbers (to the last bit of
+ArduPilot's `actuator_for_thrust` and PX4's `output_duty`, the output range from idle, which
+LLVM may contract into fused multiply-adds once they are inlined into the fastmath kernel;
+the mixers themselves are exact).
 """
 from __future__ import annotations
 
@@ -101,7 +102,8 @@ def test_the_kernels_mixer_is_the_reference(kruk, structure, plant):
             demand[axis] = reference[k, axis]
             collective = max(min(-fw[F_HOVER], -fw[F_THR_MIN]), -fw[F_THR_MAX])
             px4.allocate(cv.px4_mix, cv.px4_alloc, np.array([*demand, collective]), out, flags)
-            duty = [px4.command_for_thrust(u, fw[F_CURVE]) for u in out]
+            duty = [px4.output_duty(px4.command_for_thrust(u, fw[F_CURVE]), idle)
+                    for u, idle in zip(out, cv.idle_duty)]
         else:
             # AC_PID's target filter at 1 (no cutoff): y + 1 (x - y), as the kernel rounds it
             sp = reference[k, axis]
@@ -116,6 +118,7 @@ def test_the_kernels_mixer_is_the_reference(kruk, structure, plant):
         want[k] = np.clip(duty, 0.0, 1.0)
     if structure == "px4":
         np.testing.assert_array_equal(got, want)
+        assert np.all(got >= cv.idle_duty)  # every output's range starts at its idle
     else:
         np.testing.assert_allclose(got, want, rtol=0, atol=4e-16)
     assert np.ptp(got) > 0.3  # the demands really moved (and saturated) the motors

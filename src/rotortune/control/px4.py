@@ -5,8 +5,10 @@ pseudo-inverse of the rotor effectiveness (PX4's ``ControlAllocationPseudoInvers
 PX4's sequential desaturation with airmode off (``ControlAllocationSequentialDesaturation``:
 collective only reduced, then roll, pitch, then yaw against a 15 % inflated upper bound);
 each rotor's normalised thrust becomes its motor command through ``THR_MDL_FAC``
-(``FunctionMotors``). The parameter side (the matrices from ``CA_ROTORn_*``) is in
-`rotortune.firmware.px4`; its Python thrust curve is the test oracle of `command_for_thrust`.
+(``FunctionMotors``), and the command a duty on an output whose range starts at the motor's
+idle (``PWM_MAIN_MINn``, `output_duty`). The parameter side (the matrices from
+``CA_ROTORn_*``) is in `rotortune.firmware.px4`; its Python thrust curve and output range are
+the test oracles of `command_for_thrust` and `output_duty`.
 
 `allocate` is inlined into the kernel (``inline="always"``), so no call that takes arrays is
 left there; its arithmetic is in scalar helpers compiled without fastmath, so the kernel's
@@ -136,6 +138,22 @@ def allocate(mix, alloc, control, u, unallocated):
         unallocated[a] = _minus(control[a], got)
         short = short or abs(unallocated[a]) > 1e-4
     return short
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def output_duty(command, idle):
+    """The duty of a motor command u on an output whose range starts at the motor's idle
+    (``PWM_MAIN_MINn`` at idle, ``PWM_MAIN_MAXn`` at full duty): idle + (1 - idle) u, the
+    command held to [0, 1] as the output driver holds it (never below idle).
+
+    Examples
+    --------
+    >>> output_duty(0.0, 0.13), output_duty(1.0, 0.13), round(output_duty(0.5, 0.13), 6)
+    (0.13, 1.0, 0.565)
+    """
+    # inlined into the kernel; its arithmetic out of the kernel's fastmath (no fused
+    # multiply-add), so the kernel's duties are those of this function called on its own
+    return _axpy(idle, _minus(1.0, idle), min(max(command, 0.0), 1.0))
 
 
 @njit(cache=True, error_model="numpy")

@@ -39,15 +39,15 @@ from rotortune.dynamics.layout import (
     O_ANGLE_LIM,
     O_COULOMB,
     O_DELAY,
-    O_DT,
-    O_DURATION,
-    O_FALL,
-    O_GYRO_HZ,
     O_DIST_FZ,
     O_DIST_L,
     O_DIST_M,
     O_DIST_N,
     O_DIST_T0,
+    O_DT,
+    O_DURATION,
+    O_FALL,
+    O_GYRO_HZ,
     O_INERTIA_SCALE,
     O_INNER_ONLY,
     O_LAG,
@@ -147,6 +147,9 @@ class CompiledVehicle:
     tables: InverseTables
     hover_thrust_n: float
     n_motors: int
+    # (motors,) the idle duty (spin-min) of every motor: the cascade's mixer and PX4's output
+    # range (PWM_MAIN_MINn) never go below it
+    idle_duty: np.ndarray = field(default_factory=lambda: np.zeros(0))
     noise_sd: np.ndarray = field(default_factory=lambda: np.zeros(5))  # att, rate, alt, vz, acc
     battery_r_ohm: float = 0.0
     voltage_full_v: float = 0.0
@@ -195,7 +198,7 @@ def compile_vehicle(vehicle: Vehicle) -> CompiledVehicle:
     tables = build_inverse_tables(
         [u.model for u in vehicle.units], (0.85 * bat.voltage_empty_v, 1.02 * bat.voltage_full_v),
         [u.spec.lower_ratio if u.kind == "coaxial" and u.spec.split == "ratio" else None
-         for u in vehicle.units])
+         for u in vehicle.units], [u.idle_duty for u in vehicle.units])
     n = spec.sensors.noise
     stand = None
     if spec.stand is not None:
@@ -214,6 +217,7 @@ def compile_vehicle(vehicle: Vehicle) -> CompiledVehicle:
         pinv=pinv, act_unit=np.array(act_unit, dtype=np.int64),
         act_torque=np.array(act_torque, dtype=np.int64), tables=tables,
         hover_thrust_n=vehicle.mass_kg * G0, n_motors=vehicle.n_motors,
+        idle_duty=vehicle.idle_duty,
         noise_sd=np.array([n.attitude_rad, n.rate_rad_s, n.altitude_m, n.vertical_speed_m_s,
                            n.vertical_accel_m_s2]),
         battery_r_ohm=bat.internal_resistance_ohm, voltage_full_v=bat.voltage_full_v,

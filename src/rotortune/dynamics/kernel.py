@@ -51,15 +51,15 @@ from rotortune.dynamics.layout import (
     O_ANGLE_LIM,
     O_COULOMB,
     O_DELAY,
-    O_DT,
-    O_DURATION,
-    O_FALL,
-    O_GYRO_HZ,
     O_DIST_FZ,
     O_DIST_L,
     O_DIST_M,
     O_DIST_N,
     O_DIST_T0,
+    O_DT,
+    O_DURATION,
+    O_FALL,
+    O_GYRO_HZ,
     O_INERTIA_SCALE,
     O_INNER_ONLY,
     O_LAG,
@@ -120,7 +120,7 @@ class PlantArrays(NamedTuple):
     Examples
     --------
     >>> PlantArrays._fields[:3], len(PlantArrays._fields)
-    (('mass_kg', 'inertia', 'inertia_inv'), 24)
+    (('mass_kg', 'inertia', 'inertia_inv'), 26)
     """
 
     mass_kg: float
@@ -138,6 +138,7 @@ class PlantArrays(NamedTuple):
     act_torque: np.ndarray      # (actuators,)
     voltage_v: np.ndarray       # inverse tables: voltage levels
     thrust_max: np.ndarray      # (units, levels)
+    thrust_min: np.ndarray      # (units, levels) with the unit's motors at idle
     single_duty: np.ndarray
     coax_duty: np.ndarray
     coax_range: np.ndarray
@@ -147,6 +148,7 @@ class PlantArrays(NamedTuple):
     px4_mix: np.ndarray         # (motors, 4)
     px4_alloc: np.ndarray       # (4, motors)
     ap_factors: np.ndarray      # (motors, 4)
+    idle_duty: np.ndarray       # (motors,) the idle duty (spin-min) of every motor
 
 
 # ------------------------------------------------------------------------ rigid body
@@ -571,7 +573,8 @@ def run(plant_arrays, gains, options, reference, noise, noise_sd, state0, duty_i
     umotors, ucoax, uaxis, uspin = pa.unit_motors, pa.unit_coaxial, pa.unit_axis, pa.unit_spin
     uparams, uoff = pa.unit_params, pa.unit_offset
     pinv, act_unit, act_torque = pa.pinv, pa.act_unit, pa.act_torque
-    volts, tmax, single_tab = pa.voltage_v, pa.thrust_max, pa.single_duty
+    volts, tmax, tmin, single_tab = pa.voltage_v, pa.thrust_max, pa.thrust_min, pa.single_duty
+    idle = pa.idle_duty
     coax_tab, qrange, coax_base = pa.coax_duty, pa.coax_range, pa.coax_base
     px4_mix, px4_alloc, ap_factors = pa.px4_mix, pa.px4_alloc, pa.ap_factors
     hover_thrust = pa.hover_thrust_n
@@ -667,6 +670,7 @@ def run(plant_arrays, gains, options, reference, noise, noise_sd, state0, duty_i
     fixed_v = vmode == VOLTAGE_CONSTANT
     reduced = reduce_at_voltage(uparams, uoff, v0 if fixed_v else 0.0)
     tmax_now = np.zeros(n_units)
+    tmin_now = np.zeros(n_units)
     act = np.zeros(n_act)
     demand = np.zeros(4)
     force = np.zeros(3)
@@ -818,8 +822,9 @@ def run(plant_arrays, gains, options, reference, noise, noise_sd, state0, duty_i
         elif structure == STRUCTURE_CASCADE:
             demand[L_VERTICAL] = cascade_collective(hover_thrust, demand[L_VERTICAL], tilt,
                                                     active[L_VERTICAL])
-            sat = mix(pinv, act_unit, act_torque, umotors, ucoax, volts, tmax, single_tab,
-                      coax_tab, qrange, coax_base, demand, voltage, tmax_now, act, thrust, d_cmd)
+            sat = mix(pinv, act_unit, act_torque, umotors, ucoax, idle, volts, tmin, tmax,
+                      single_tab, coax_tab, qrange, coax_base, demand, voltage, tmin_now,
+                      tmax_now, act, thrust, d_cmd)
             if sat:
                 integ[:] = saved_integ  # anti-windup: no integration while saturated
         elif structure == STRUCTURE_PX4:
@@ -832,8 +837,9 @@ def run(plant_arrays, gains, options, reference, noise, noise_sd, state0, duty_i
                 limited[a] = limit_sign(unallocated[a], 1e-6)
             # collective at its limit: block integration that pushes further (NED errors)
             limited[L_VERTICAL] = collective_limit(collective, fw[F_THR_MIN], fw[F_THR_MAX])
-            for m in range(n_motors):
-                d_cmd[m] = px4.command_for_thrust(out[m], fw[F_CURVE])
+            for m in range(n_motors):  # THR_MDL_FAC, then the output range from idle
+                d_cmd[m] = px4.output_duty(px4.command_for_thrust(out[m], fw[F_CURVE]),
+                                           idle[m])
         else:
             hover = fw[F_HOVER]
             throttle = ardupilot_throttle(hover, demand[L_VERTICAL], active[L_VERTICAL], full,

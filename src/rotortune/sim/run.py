@@ -59,10 +59,11 @@ def plant_arrays(cv: CompiledVehicle) -> PlantArrays:
         unit_params=cv.unit_params, unit_offset=cv.unit_offset, unit_motors=cv.unit_motors,
         unit_coaxial=cv.unit_coaxial, unit_arm=cv.unit_arm, unit_axis=cv.unit_axis,
         unit_spin=cv.unit_spin, pinv=cv.pinv, act_unit=cv.act_unit, act_torque=cv.act_torque,
-        voltage_v=t.voltage_v, thrust_max=t.thrust_max, single_duty=t.single_duty,
-        coax_duty=t.coax_duty, coax_range=t.coax_range, coax_base=t.coax_base,
-        hover_thrust_n=cv.hover_thrust_n, n_motors=cv.n_motors, px4_mix=cv.px4_mix,
-        px4_alloc=cv.px4_alloc, ap_factors=cv.ap_factors)
+        voltage_v=t.voltage_v, thrust_max=t.thrust_max, thrust_min=t.thrust_min,
+        single_duty=t.single_duty, coax_duty=t.coax_duty, coax_range=t.coax_range,
+        coax_base=t.coax_base, hover_thrust_n=cv.hover_thrust_n, n_motors=cv.n_motors,
+        px4_mix=cv.px4_mix, px4_alloc=cv.px4_alloc, ap_factors=cv.ap_factors,
+        idle_duty=cv.idle_duty)
 
 
 def stand_axis(vehicle: Vehicle, axis: str | None = None) -> str:
