@@ -13,9 +13,9 @@ Examples
 ...     e = export(gains, "px4", vehicle="falcon-v5")
 ...     firmware, written = read_params(e.path)
 ...     print(e.path.name, firmware, len(written), e.warnings)
-tuned.params px4 70 []
+tuned.params px4 87 []
 >>> written["MC_ROLLRATE_P"], written["CA_ROTOR_COUNT"], round(written["MPC_THR_HOVER"], 3)
-(0.12, 8.0, 0.458)
+(0.12, 8.0, 0.469)
 
 A gain outside the firmware's documented range is refused, or clamped on request:
 
@@ -96,7 +96,8 @@ def mix_coupling(vehicle: Vehicle, firmware: str, params: dict[str, float],
     >>> mix_coupling(load_vehicle("falcon-v5"), "px4", {})  # symmetric: nothing coupled
     []
     >>> mix_coupling(load_vehicle("kruk"), "px4", {})
-    ['yaw command: 3.21 N·m of yaw per unit, with -0.338 N·m of pitch (11 %)']
+    ['yaw command: 3.12 N·m of yaw per unit, with -0.0787 N·m of roll (3 %), -0.396 N·m of
+    pitch (13 %)']
     """
     from rotortune.airframe.vehicle import Controller
     from rotortune.control.structures import output_coupling

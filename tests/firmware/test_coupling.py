@@ -20,22 +20,35 @@ def test_each_coaxial_rotors_ct_is_its_effectiveness_at_hover():
     v = reference_voltage(kruk)
     front = next(u for u in kruk.units if u.name == "front")
     m = front.model
-    # the pair's hover duty, by bisection on the model (independent of the inverse)
+    # the pair's hover commands, by bisection on the model (independent of the inverse): PX4's
+    # outputs range from each motor's idle duty (PWM_MAIN_MINn), duty = idle + (1 - idle) c
     t_max = [float(u.model.thrust(np.ones((1, u.model.n_motors)), v)[0]) for u in kruk.units]
     share = kruk.mass_kg * G0 * t_max[0] / sum(t_max)
-    lo, hi = 0.0, 1.0
-    for _ in range(60):
-        d = 0.5 * (lo + hi)
-        lo, hi = (d, hi) if float(m.thrust(np.array([[d, d]]), v)[0]) < share else (lo, d)
-    e = 1e-4
-    slope_u = (m.thrust(np.array([[d + e, d]]), v)[0] - m.thrust(np.array([[d - e, d]]), v)[0])
-    slope_l = (m.thrust(np.array([[d, d + e]]), v)[0] - m.thrust(np.array([[d, d - e]]), v)[0])
+
+    def slopes(iu, il):
+        """Thrust per unit of each rotor's command at the equal commands that hover."""
+        lo, hi = 0.0, 1.0
+        for _ in range(60):
+            c = 0.5 * (lo + hi)
+            du, dl = iu + (1 - iu) * c, il + (1 - il) * c
+            lo, hi = (c, hi) if float(m.thrust(np.array([[du, dl]]), v)[0]) < share else (lo, c)
+        e = 1e-4
+        return ((1 - iu) * (m.thrust(np.array([[du + e, dl]]), v)[0]
+                            - m.thrust(np.array([[du - e, dl]]), v)[0]),
+                (1 - il) * (m.thrust(np.array([[du, dl + e]]), v)[0]
+                            - m.thrust(np.array([[du, dl - e]]), v)[0]))
+
     p = rotor_params(kruk)
     upper, lower = front.spec.motors
+    slope_u, slope_l = slopes(*kruk.idle_duty[[upper, lower]])
     ct_u, ct_l = p[f"CA_ROTOR{upper}_CT"], p[f"CA_ROTOR{lower}_CT"]
     assert ct_u / ct_l == pytest.approx(slope_u / slope_l, rel=2e-3)
     assert ct_u / ct_l > 1.05  # the lower rotor in the upper's wake is the weaker one
-    assert ct_u + ct_l == pytest.approx(float(m.thrust(np.ones((1, 2)), v)[0]), rel=1e-9)
+    # the pair's full thrust, as much smaller as its commands from idle reach less than
+    # duties from zero would (idle 0: the pair's full thrust exactly)
+    per_duty = sum(slopes(0.0, 0.0))
+    full = float(m.thrust(np.ones((1, 2)), v)[0])
+    assert ct_u + ct_l == pytest.approx(full * (slope_u + slope_l) / per_duty, rel=2e-3)
 
 
 @pytest.mark.parametrize("structure", ["px4", "ardupilot"])

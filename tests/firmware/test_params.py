@@ -41,5 +41,7 @@ def test_docstring_examples():
 
     for name in ("params", "px4", "derive"):  # modules, not the functions of the same name
         module = importlib.import_module(f"rotortune.firmware.{name}")
-        result = doctest.testmod(module)
+        # as tests/test_docs.py runs them: long results wrap in the docstrings
+        result = doctest.testmod(module, optionflags=doctest.ELLIPSIS
+                                 | doctest.NORMALIZE_WHITESPACE)
         assert result.attempted > 0 and result.failed == 0

@@ -201,7 +201,8 @@ def _duties(cv, g: np.ndarray, demand: np.ndarray, voltage_v: float) -> np.ndarr
                             max(min(demand[3] * hover / G0 - hover, -fw[F_THR_MIN]),
                                 -fw[F_THR_MAX])])
         px4.allocate(cv.px4_mix, cv.px4_alloc, control, out, flags)
-        return np.array([px4.command_for_thrust(u, fw[F_CURVE]) for u in out])
+        return np.array([px4.output_duty(px4.command_for_thrust(u, fw[F_CURVE]), idle)
+                         for u, idle in zip(out, cv.idle_duty)])
     batt = 1.0
     if fw[F_BAT_MAX] > 0:
         batt = min(max(voltage_v / fw[F_BAT_MAX], fw[F_BAT_MIN] / fw[F_BAT_MAX]), 1.0)

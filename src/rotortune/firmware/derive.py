@@ -1,18 +1,88 @@
 """Everything a firmware needs from the vehicle besides the PID gains.
 
-`derive` turns a vehicle (geometry, unit models, battery, PWM range, gyro filter) into PX4
-or ArduPilot parameters: rotor geometry and CT/KM or the frame and motor factors, the global
-thrust curve with its per-unit error, battery compensation and the hover collective.
+`derive` turns a vehicle (geometry, unit models, battery, PWM range, idle duties, gyro
+filter) into PX4 or ArduPilot parameters: rotor geometry and CT/KM or the frame and motor
+factors, the global thrust curve with its per-unit error, battery compensation, the hover
+collective and the motors' idle (PX4 ``PWM_MAIN_MINn``, ``MPC_THR_MIN``; ArduPilot
+``MOT_SPIN_MIN``, ``MOT_SPIN_ARM``).
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
+
+import numpy as np
 
 from rotortune.airframe.vehicle import Vehicle
 from rotortune.firmware import ardupilot, px4
-from rotortune.firmware.params import checked_firmware, defaults
+from rotortune.firmware.params import PX4_MAX_ROTORS, checked_firmware, defaults, documented
 from rotortune.firmware.rotors import reference_voltage
 from rotortune.firmware.thrust_curve import ThrustCurveFit, fit_thrust_curve, hover_throttle
+
+#: MOT_SPIN_ARM (armed, on the ground) this far below MOT_SPIN_MIN (in flight)
+SPIN_ARM_BELOW_MIN = 0.02
+
+
+def idle_thrust_share(vehicle: Vehicle, voltage_v: float) -> float:
+    """The largest share of its full thrust any unit gives with its motors at idle: a
+    collective below it is one the idling motors exceed anyway (PX4's MPC_THR_MIN).
+
+    Examples
+    --------
+    >>> from rotortune import load_vehicle
+    >>> round(idle_thrust_share(load_vehicle("kruk"), 23.1), 4)  # the coaxial units' idle
+    0.0401
+    """
+    share = 0.0
+    for u in vehicle.units:
+        full = float(u.model.thrust(np.ones((1, u.model.n_motors)), voltage_v)[0])
+        idle = float(u.model.thrust(np.array([u.idle_duty]), voltage_v)[0])
+        share = max(share, idle / full if full > 0 else 0.0)
+    return max(share, 0.0)
+
+
+def _px4_idle(vehicle: Vehicle, given: dict, voltage_v: float, notes: list[str]) -> dict:
+    """PWM_MAIN_MINn at each motor's idle, PWM_MAIN_MAXn at full duty, MPC_THR_MIN not below
+    the idle thrust (rotor n on output n + 1: PWM_MAIN_FUNCn must say so)."""
+    pwm = vehicle.spec.pwm_us
+    out: dict[str, float] = {}
+    idle = vehicle.idle_duty
+    if len(idle) > PX4_MAX_ROTORS:
+        return out  # rotor_params refuses the vehicle first
+    for m, x in enumerate(idle):  # rounded up: never below the idle duty
+        out[f"PWM_MAIN_MIN{m + 1}"] = math.ceil(pwm.min + float(x) * (pwm.max - pwm.min) - 1e-6)
+        out[f"PWM_MAIN_MAX{m + 1}"] = round(pwm.max)
+    share = idle_thrust_share(vehicle, voltage_v)
+    out["MPC_THR_MIN"] = max(float(given["MPC_THR_MIN"]), share)
+    notes.append(f"PWM_MAIN_MINn: motor n-1's idle duty ({', '.join(f'{x:g}' for x in idle)}) "
+                 f"of the vehicle's pwm_us {pwm.min:g}-{pwm.max:g} us, motor n-1 on MAIN n; "
+                 f"MPC_THR_MIN {out['MPC_THR_MIN']:.3g}, not below the idle thrust "
+                 f"({share:.3f} of full)")
+    return out
+
+
+def _ardupilot_idle(vehicle: Vehicle, params: dict | None, notes: list[str]) -> dict:
+    """MOT_SPIN_MIN at the highest idle duty of the vehicle's motors (ArduPilot has one for
+    all of them) and MOT_SPIN_ARM a little below, unless `params` give them."""
+    params = params or {}
+    out: dict[str, float] = {}
+    idle = float(np.max(vehicle.idle_duty))
+    if "MOT_SPIN_MIN" not in params:
+        out["MOT_SPIN_MIN"] = idle
+    spin_min = float(params.get("MOT_SPIN_MIN", idle))
+    if "MOT_SPIN_ARM" not in params:
+        arm_max = documented("ardupilot", "MOT_SPIN_ARM").max
+        arm = max(spin_min - SPIN_ARM_BELOW_MIN, 0.0)
+        out["MOT_SPIN_ARM"] = round(min(arm, arm_max) if arm_max is not None else arm, 6)
+    arm = float(out.get("MOT_SPIN_ARM", params.get("MOT_SPIN_ARM", 0.0)))
+    if spin_min < idle - 1e-9:
+        below = [str(m) for m, x in enumerate(vehicle.idle_duty) if x > spin_min + 1e-9]
+        notes.append(f"warning: MOT_SPIN_MIN {spin_min:g} is below the idle duty of motor(s) "
+                     f"{', '.join(below)} (up to {idle:g}): they can stop in flight")
+    else:
+        notes.append(f"MOT_SPIN_MIN {spin_min:g}: the highest idle duty of the motors (one "
+                     f"value for all of them); MOT_SPIN_ARM {arm:g}")
+    return out
 
 
 @dataclass(frozen=True)
@@ -55,7 +125,8 @@ def derive(vehicle: Vehicle, firmware: str, params: dict[str, float] | None = No
     firmware : {"px4", "ardupilot"}
     params : dict, optional
         Parameters already chosen (e.g. the gains file's); ``MOT_SPIN_MIN``/``MOT_SPIN_MAX``
-        and ``THR_MDL_FAC``-independent settings are read from them, defaults otherwise.
+        and ``THR_MDL_FAC``-independent settings are read from them; ``MOT_SPIN_MIN`` not
+        given is the vehicle's highest idle duty, the others the firmware's defaults.
 
     Examples
     --------
@@ -75,6 +146,7 @@ def derive(vehicle: Vehicle, firmware: str, params: dict[str, float] | None = No
         out = px4.rotor_params(vehicle)
         fit = fit_thrust_curve(vehicle, "px4")
         out["THR_MDL_FAC"] = fit.value
+        out.update(_px4_idle(vehicle, given, volts["reference"], notes))
         chain = {**given, **out}
         hover = {k: hover_throttle(vehicle, "px4", chain, v) for k, v in volts.items()}
         if hover["reference"] is not None:
@@ -89,6 +161,8 @@ def derive(vehicle: Vehicle, firmware: str, params: dict[str, float] | None = No
         mix = ardupilot.mixer(vehicle)
         notes += mix.notes
         out = dict(mix.params)
+        out.update(_ardupilot_idle(vehicle, params, notes))
+        given.update({k: v for k, v in out.items() if k not in (params or {})})
         smin, smax = float(given["MOT_SPIN_MIN"]), float(given["MOT_SPIN_MAX"])
         fit = fit_thrust_curve(vehicle, "ardupilot", spin_min=smin, spin_max=smax)
         out.update({"MOT_THST_EXPO": fit.value, "MOT_BAT_VOLT_MAX": bat.voltage_full_v,

@@ -146,6 +146,13 @@ PX4: tuple[ParamSpec, ...] = (
               "moment ratio: torque = KM thrust, > 0 for ccw", instances=_ROTOR),
     # src/lib/mixer_module/params.c
     ParamSpec("THR_MDL_FAC", 0.0, 0.0, 1.0, "", "thrust model: t = (1-f) u + f u²"),
+    # src/drivers/pwm_out/module.yaml (standard_params min, max): motor output n's range,
+    # the motor command 0 at MIN (idle, spin-min), 1 at MAX
+    ParamSpec("PWM_MAIN_MIN{n}", 1000, 800, 1400, "us",
+              "output's pulse at motor command 0 (idle: the motor keeps turning)", "int",
+              instances=range(1, PX4_MAX_ROTORS + 1)),
+    ParamSpec("PWM_MAIN_MAX{n}", 2000, 1600, 2200, "us", "output's pulse at motor command 1",
+              "int", instances=range(1, PX4_MAX_ROTORS + 1)),
     # src/modules/mc_pos_control/multicopter_position_control_*_params.c
     ParamSpec("MPC_Z_P", 1.0, 0.0, 1.5, "1/s", "vertical position gain"),
     ParamSpec("MPC_Z_VEL_P_ACC", 4.0, 2.0, 15.0, "1/s", "vertical velocity P (m/s² per m/s)"),

@@ -3,7 +3,8 @@
 `rotor_params` writes the vehicle's rotors as ``CA_ROTORn_*``; `allocation` turns such
 parameters back into the effectiveness matrix and the normalised pseudo-inverse mix that PX4's
 control_allocator runs; `thrust_to_command` is the ``THR_MDL_FAC`` thrust model of its output
-driver. Formulas follow (not copied from) PX4-Autopilot:
+driver and `command_to_duty` its output range, from each motor's idle (``PWM_MAIN_MINn``).
+Formulas follow (not copied from) PX4-Autopilot:
 src/modules/control_allocator/ActuatorEffectiveness/ActuatorEffectivenessRotors.cpp,
 src/lib/control_allocation/control_allocation/ControlAllocationPseudoInverse.cpp,
 src/lib/mixer_module/mixer_module.cpp (THR_MDL_FAC).
@@ -29,10 +30,12 @@ def rotor_params(vehicle: Vehicle, *, voltage_v: float | None = None) -> dict[st
     Rotor n is motor output n. Positions are from the centre of mass, body FRD (a coaxial
     unit's two rotors share the unit's position: PX4 uses PZ only for tilted axes). CT is
     PX4's ``T = CT u²`` at u = 1: the motor's thrust at full duty at `voltage_v` (default the
-    middle of the battery range), in N. KM is torque over thrust at hover, positive for a ccw
-    rotor (PX4's convention: moment = CT (p x a) - CT KM a).
+    middle of the battery range), in N; a coaxial pair's full thrust is split by each rotor's
+    effectiveness per unit of command at hover, its output ranging from its idle duty
+    (PWM_MAIN_MINn). KM is torque over thrust at hover, positive for a ccw rotor (PX4's
+    convention: moment = CT (p x a) - CT KM a).
     """
-    rs = rotors(vehicle, voltage_v)
+    rs = rotors(vehicle, voltage_v, idle=vehicle.idle_duty)  # outputs ranging from idle
     if len(rs) > PX4_MAX_ROTORS:
         from rotortune.core.errors import InputError
 
@@ -155,6 +158,14 @@ def thrust_to_command(fac: float, thrust) -> np.ndarray:
     if f <= FLT_EPSILON:
         return t
     return (-(1 - f) + np.sqrt((1 - f) ** 2 + 4 * f * t)) / (2 * f)
+
+
+def command_to_duty(command, idle) -> np.ndarray:
+    """Duty of a motor command u in [0, 1] on an output whose range starts at the motor's
+    idle duty (``PWM_MAIN_MINn`` = pwm min + idle (pwm max - pwm min), ``PWM_MAIN_MAXn`` =
+    pwm max): idle + (1 - idle) u, per motor when `idle` is an array."""
+    idle = np.asarray(idle, dtype=float)
+    return idle + (1.0 - idle) * np.asarray(command, dtype=float)
 
 
 def command_to_thrust(fac: float, command) -> np.ndarray:

@@ -12,7 +12,7 @@ import numpy as np
 from rotortune.airframe.effectiveness import torque_ratio
 from rotortune.airframe.vehicle import Unit, Vehicle
 from rotortune.core.units import G0
-from rotortune.propulsion.inverse import duty_for_thrust
+from rotortune.propulsion.compiled import duty_for_thrust_line, pack
 
 _SLOPE_STEP = 0.01  # duty step of the central differences at hover
 
@@ -56,8 +56,16 @@ def reference_voltage(vehicle: Vehicle) -> float:
     return 0.5 * (bat.voltage_full_v + bat.voltage_empty_v)
 
 
-def rotors(vehicle: Vehicle, voltage_v: float | None = None) -> tuple[Rotor, ...]:
+def rotors(vehicle: Vehicle, voltage_v: float | None = None,
+           idle: np.ndarray | None = None) -> tuple[Rotor, ...]:
     """Every motor of the vehicle with its coefficients, ordered by motor output.
+
+    `idle` (per motor output): where each output's command range starts (PX4's
+    PWM_MAIN_MINn at the motor's idle duty, duty = idle + (1 - idle) command); every motor's
+    coefficient then scales with its effectiveness per unit of command at hover against its
+    effectiveness per duty from zero (the motors reach their full thrust over less command
+    the higher they idle). None: commands are duties (ArduPilot: one MOT_SPIN_MIN scales
+    every motor alike).
 
     A single unit's motor: full thrust T(1, V) and Q/T at its share of the hover thrust.
     A coaxial unit's two motors: the unit's full thrust T(1, 1) split between upper and lower
@@ -85,35 +93,60 @@ def rotors(vehicle: Vehicle, voltage_v: float | None = None) -> tuple[Rotor, ...
     share = vehicle.mass_kg * G0 * t_max / t_max.sum()
     out: list[Rotor] = []
     for u, t_full, t_hover in zip(units, t_max, share):
+        own = tuple(0.0 for _ in u.spec.motors) if idle is None else tuple(
+            float(idle[k]) for k in u.spec.motors)
         if u.kind == "single":
+            ct = float(t_full)
+            if any(own):  # its effectiveness per command from idle, against per duty from 0
+                ct *= _hover_slopes(u, v, float(t_hover), own)[0][0] / _hover_slopes(
+                    u, v, float(t_hover), (0.0,))[0][0]
             out.append(Rotor(u.spec.motors[0], u.name, "single", u.arm_m, u.axis,
-                             float(u.spin_sign[0]), float(t_full),
+                             float(u.spin_sign[0]), ct,
                              abs(torque_ratio(u, float(t_hover), v))))
         else:
-            out.extend(_coaxial_rotors(u, v, float(t_hover)))
+            out.extend(_coaxial_rotors(u, v, float(t_hover), own))
     return tuple(sorted(out, key=lambda r: r.index))
 
 
-def _coaxial_rotors(u: Unit, v: float, t_hover: float) -> list[Rotor]:
+def _hover_slopes(u: Unit, v: float, t_hover: float, idle: tuple[float, ...]):
+    """(thrust, torque) slopes with each motor's command at the equal commands that carry
+    `t_hover`, every command ranging from its motor's `idle` duty: central differences in
+    the motor's duty times its duty per command, 1 - idle (the net torque of a coaxial unit
+    along spin_sign[upper])."""
     m = u.model
+    lo = np.array(idle, dtype=float)
+    if m.kind == "single":
+        c = duty_for_thrust_line(pack(m), t_hover, v, lo[0], 0.0, 1.0 - lo[0], 0.0)
+    else:
+        c = duty_for_thrust_line(pack(m), t_hover, v, lo[0], lo[1], 1.0 - lo[0], 1.0 - lo[1])
+    d = lo + (1.0 - lo) * c
+    h = min(_SLOPE_STEP, *d, *(1.0 - d)) or _SLOPE_STEP
 
-    def thrust(du, dl):
-        return float(m.thrust(np.array([[du, dl]]), v)[0])
+    def at(k, step):
+        x = d.copy()
+        x[k] += step
+        x = x.reshape(1, -1)
+        q = float(m.torque(x, v)[0]) if "torque_nm" in m.outputs else 0.0
+        return float(m.thrust(x, v)[0]), q
 
-    def torque(du, dl):
-        return float(m.torque(np.array([[du, dl]]), v)[0]) if "torque_nm" in m.outputs else 0.0
+    thrust, torque = [], []
+    for k in range(len(d)):
+        (t1, q1), (t0, q0) = at(k, h), at(k, -h)
+        thrust.append((1.0 - lo[k]) * (t1 - t0) / (2 * h))
+        torque.append((1.0 - lo[k]) * (q1 - q0) / (2 * h))
+    return thrust, torque
 
-    full = thrust(1, 1)
-    d = float(duty_for_thrust(m, t_hover, v, lower_ratio=1.0)[0, 0])
-    # Each rotor's effectiveness at the hover duty: the slopes of thrust and net torque with
-    # its own duty (central differences; the net torque is along spin_sign[upper]).
-    h = min(_SLOPE_STEP, d, 1.0 - d) or _SLOPE_STEP
-    t_u = (thrust(d + h, d) - thrust(d - h, d)) / (2 * h)
-    t_l = (thrust(d, d + h) - thrust(d, d - h)) / (2 * h)
-    total = max(t_u + t_l, 1e-12)
+
+def _coaxial_rotors(u: Unit, v: float, t_hover: float,
+                    idle: tuple[float, ...] = (0.0, 0.0)) -> list[Rotor]:
+    full = float(u.model.thrust(np.ones((1, 2)), v)[0])
+    # Each rotor's effectiveness at hover, per unit of its command; the pair's full thrust
+    # is split by them against the pair's slopes per duty from zero (with idle 0 the split
+    # sums to the full thrust; from idle it is as much smaller as the commands reach less)
+    (t_u, t_l), (c_u, c_l) = _hover_slopes(u, v, t_hover, idle)
+    base = _hover_slopes(u, v, t_hover, (0.0, 0.0))[0] if any(idle) else (t_u, t_l)
+    total = max(base[0] + base[1], 1e-12)
     ct = (full * t_u / total, full * t_l / total)
-    c_u = (torque(d + h, d) - torque(d - h, d)) / (2 * h)
-    c_l = (torque(d, d + h) - torque(d, d - h)) / (2 * h)
     s_u, s_l = float(u.spin_sign[0]), float(u.spin_sign[1])
     q_u, q_l = c_u, c_l * s_u / s_l  # magnitudes along each rotor's own spin direction
     ratio = (abs(q_u) / max(t_u, 1e-9), abs(q_l) / max(t_l, 1e-9))

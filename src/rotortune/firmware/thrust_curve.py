@@ -11,11 +11,11 @@ Examples
 --------
 >>> from rotortune.airframe.vehicle import load_vehicle
 >>> kruk = load_vehicle("kruk")
->>> fit = fit_thrust_curve(kruk, "px4")  # least squares says 1.044: clipped to [0, 1]
+>>> fit = fit_thrust_curve(kruk, "px4")  # commands from each motor's idle duty
 >>> fit.parameter, round(fit.value, 3), round(fit.unclipped, 3), len(fit.voltages_v)
-('THR_MDL_FAC', 1.0, 1.044, 5)
+('THR_MDL_FAC', 0.64, 0.64, 5)
 >>> [(u.unit, round(u.rms_pct, 2)) for u in fit.units[:3]]  # % of full thrust
-[('front', 0.73), ('front-right', 0.81), ('rear-right', 0.81)]
+[('front', 2.24), ('front-right', 1.87), ('rear-right', 1.87)]
 >>> ap = fit_thrust_curve(kruk, "ardupilot")
 >>> ap.parameter, round(ap.value, 3)
 ('MOT_THST_EXPO', 0.734)
@@ -90,9 +90,17 @@ class ThrustCurveFit:
 
 
 def _unit_thrust(unit, duty, voltage) -> np.ndarray:
+    """Thrust of `unit` at `duty` (n,) on every motor, or (n, motors) per motor."""
     duty = np.asarray(duty, dtype=float)
-    d = duty if unit.kind == "single" else np.column_stack([duty, duty])
+    d = duty if unit.kind == "single" or duty.ndim == 2 else np.column_stack([duty, duty])
     return unit.model.thrust(d, voltage)
+
+
+def _px4_duty(unit, command) -> np.ndarray:
+    """(n, motors) duties of PX4 motor commands (n,) on the unit's motors: each output's
+    range starts at its motor's idle (PWM_MAIN_MINn)."""
+    x = np.asarray(command, dtype=float)
+    return np.column_stack([px4.command_to_duty(x, i) for i in unit.idle_duty])
 
 
 def _samples(vehicle: Vehicle, firmware: str, spin_min: float, spin_max: float):
@@ -104,10 +112,10 @@ def _samples(vehicle: Vehicle, firmware: str, spin_min: float, spin_max: float):
     for u in vehicle.units:
         xs, ys, scales, ts = [], [], [], []
         for v in volts:
-            if firmware == "px4":
-                d = np.linspace(0.0, 1.0, N_DUTY)
+            if firmware == "px4":  # commands on the outputs' range from idle
+                x = np.linspace(0.0, 1.0, N_DUTY)
+                d = _px4_duty(u, x)
                 full = float(_unit_thrust(u, [1.0], v)[0])
-                x = d
             else:
                 d = np.linspace(spin_min, spin_max, N_DUTY)
                 full = float(_unit_thrust(u, [spin_max], bat.voltage_full_v)[0])
@@ -133,13 +141,15 @@ def fit_thrust_curve(vehicle: Vehicle, firmware: str, *, spin_min: float = 0.15,
                      spin_max: float = 0.95) -> ThrustCurveFit:
     """Fit the single global thrust-curve parameter to every motor at once.
 
-    PX4: normalised thrust T(u, V) / T(1, V) against the motor command u in [0, 1] at each
-    voltage, model ``(1-f) u + f u²``. ArduPilot: thrust over the thrust at ``spin_max`` and
-    full battery against ``y = (V / V_full) (d - spin_min) / (spin_max - spin_min)`` for duty d
-    in [spin_min, spin_max], model ``(1-e) y + e y²`` (its battery compensation with
-    ``MOT_BAT_VOLT_MAX`` = full battery). Coaxial units run at equal upper and lower duty.
-    Each unit is weighted by its number of motors, so the fit is over all motors. Linear
-    least squares in the one parameter, then clipped to its range.
+    PX4: normalised thrust T(d, V) / T(1, V) against the motor command u in [0, 1] at each
+    voltage, model ``(1-f) u + f u²``, where each motor's duty d = idle + (1 - idle) u (its
+    output's range starts at its idle duty, PWM_MAIN_MINn). ArduPilot: thrust over the
+    thrust at ``spin_max`` and full battery against ``y = (V / V_full) (d - spin_min) /
+    (spin_max - spin_min)`` for duty d in [spin_min, spin_max], model ``(1-e) y + e y²``
+    (its battery compensation with ``MOT_BAT_VOLT_MAX`` = full battery). Coaxial units run
+    at equal commands (ArduPilot: equal upper and lower duty). Each unit is weighted by its
+    number of motors, so the fit is over all motors. Linear least squares in the one
+    parameter, then clipped to its range.
     """
     volts, samples = _samples(vehicle, firmware, spin_min, spin_max)
     weights = np.concatenate([np.full(len(s[0]), u.model.n_motors)
@@ -176,17 +186,20 @@ def hover_throttle(vehicle: Vehicle, firmware: str, params: dict[str, float],
     """The collective the firmware needs to hover at `voltage_v`, through its own chain.
 
     PX4: thrust-z demand h -> actuators ``h * -mix[:, thrust_z]`` -> THR_MDL_FAC command ->
-    duty; ArduPilot: throttle h -> compensation ``h / lift_max`` -> throttle factors ->
-    thrust curve -> actuator (duty). Solved so that the unit models carry the weight; None
-    when even full collective cannot.
+    duty on each output's range from the motor's idle; ArduPilot: throttle h -> compensation
+    ``h / lift_max`` -> throttle factors -> thrust curve -> actuator (duty). Solved so that
+    the unit models carry the weight; None when even full collective cannot.
     """
     weight = vehicle.mass_kg * G0
     if firmware == "px4":
         col = -px4.allocation(params).mix[:, 5]
         fac = float(params.get("THR_MDL_FAC", 0.0))
 
+        idle = vehicle.idle_duty
+
         def duties(h):
-            return np.clip(px4.thrust_to_command(fac, np.clip(h * col, 0, 1)), 0, 1)
+            return px4.command_to_duty(
+                np.clip(px4.thrust_to_command(fac, np.clip(h * col, 0, 1)), 0, 1), idle)
     else:
         f = ardupilot.motor_factors(vehicle)[:, 3]
         args = (float(params["MOT_THST_EXPO"]), voltage_v, float(params["MOT_BAT_VOLT_MAX"]),
