@@ -41,7 +41,9 @@ def simulate_to_folder(vehicle: str | Path, scenario: str | Path, gains=None, *,
     -------
     dict
         ``vehicle``, ``scenario``, ``plant``, ``seed``, ``stable``, ``steps``,
-        ``duration_s``, ``ise`` (per axis), ``saturated_steps``, ``notes`` and ``files``.
+        ``duration_s``, ``ise`` (per axis), ``saturated_steps``, ``min_duty`` (the lowest
+        duty each motor was given over the run) beside ``idle_duty`` (each motor's idle),
+        ``notes`` and ``files``.
 
     Examples
     --------
@@ -55,6 +57,8 @@ def simulate_to_folder(vehicle: str | Path, scenario: str | Path, gains=None, *,
     ['run.json', 'trajectory.csv', 'trajectory.png']
     >>> s["plant"], s["stable"], s["steps"], s["saturated_steps"], round(s["ise"]["roll"], 5)
     ('roll', True, 1600, 0, 0.00507)
+    >>> all(low >= idle for low, idle in zip(s["min_duty"], s["idle_duty"]))
+    True
     """
     from rotortune.airframe.effectiveness import require_flyable
     from rotortune.airframe.vehicle import load_vehicle
@@ -88,10 +92,12 @@ def simulate_to_folder(vehicle: str | Path, scenario: str | Path, gains=None, *,
                "reasons": list(verdict.reasons), "steps": tr.steps,
                "duration_s": float(tr.time[-1]) if tr.steps else 0.0,
                "ise": {a: tr.ise(a) for a in tr.axes()},
-               "saturated_steps": int(tr.saturated.sum()), "notes": list(tr.notes),
+               "saturated_steps": int(tr.saturated.sum()),
+               "min_duty": [float(d) for d in tr.duty.min(axis=0)] if tr.steps else [],
+               "idle_duty": [float(d) for d in v.idle_duty], "notes": list(tr.notes),
                "files": {"trajectory": str(csv_path), "figure": str(fig_path)}}
     run.finish({k: summary[k] for k in ("stable", "status", "steps", "ise",
-                                        "saturated_steps")})
+                                        "saturated_steps", "min_duty", "idle_duty")})
     return summary
 
 

@@ -5,7 +5,16 @@ Built from the ``rotortune sim --json`` object, the summary its ``run.json`` kee
 """
 from __future__ import annotations
 
-from rotortune.report.summary import Column, Line, Notes, Section, Table, ise_unit, stability
+from rotortune.report.summary import (
+    Column,
+    Line,
+    Notes,
+    Section,
+    Table,
+    ise_unit,
+    mark,
+    stability,
+)
 
 
 def ise_table(ise: dict) -> Table:
@@ -15,6 +24,18 @@ def ise_table(ise: dict) -> Table:
                   for a, v in ise.items()])
 
 
+def duty_table(min_duty: list, idle_duty: list) -> Table:
+    """The lowest duty of every motor over the run beside its idle (spin-min); a motor
+    commanded below its idle is marked: its rotor can stop in flight."""
+    rows = []
+    for m, (low, idle) in enumerate(zip(min_duty, idle_duty)):
+        where = mark(False, no="BELOW IDLE") if low < idle - 1e-9 else (
+            "at idle" if low <= idle + 1e-6 else "")
+        rows.append([str(m), f"{low:.3f}", f"{idle:.3f}", where])
+    return Table(["motor", Column("lowest duty", True), Column("idle", True), ""], rows,
+                 title="Lowest duty of each motor over the run")
+
+
 def simulation_section(s: dict, title: str | None = None) -> Section:
     """A simulation summary as a `Section`.
 
@@ -22,15 +43,16 @@ def simulation_section(s: dict, title: str | None = None) -> Section:
     ----------
     s : dict
         Any of ``vehicle``, ``scenario``, ``plant``, ``stable``, ``status`` and ``reasons``
-        (the run's verdict), ``steps``, ``saturated_steps``, ``ise`` (axis -> ISE) and
-        ``notes``.
+        (the run's verdict), ``steps``, ``saturated_steps``, ``ise`` (axis -> ISE),
+        ``min_duty`` and ``idle_duty`` (per motor) and ``notes``.
     title : str, optional
         Default "VEHICLE: SCENARIO" or "simulation".
 
     Returns
     -------
     Section
-        A line of what ran and whether it stayed stable, the ISE table and the notes.
+        A line of what ran and whether it stayed stable, the ISE table, each motor's lowest
+        duty beside its idle, and the notes.
 
     Examples
     --------
@@ -47,6 +69,10 @@ def simulation_section(s: dict, title: str | None = None) -> Section:
     'UNSTABLE: oscillating, 1600 steps, None saturated'
     >>> s.blocks[-1].items
     ['roll: sustained oscillation, 0.34 rad/s RMS']
+    >>> s = simulation_section({"min_duty": [0.155, 0.4, 0.1], "idle_duty": [0.155, 0.13, 0.13]})
+    >>> [[c.plain() for c in row] for row in s.blocks[0].rows]
+    [['0', '0.155', '0.155', 'at idle'], ['1', '0.400', '0.130', ''],
+     ['2', '0.100', '0.130', 'BELOW IDLE']]
     """
     named = s.get("vehicle") and s.get("scenario")
     sec = Section(title or (f"{s['vehicle']}: {s['scenario']}" if named else "simulation"))
@@ -56,7 +82,9 @@ def simulation_section(s: dict, title: str | None = None) -> Section:
                      f", {s.get('steps')} steps, {s.get('saturated_steps')} saturated"))
     if s.get("ise"):
         sec.add(ise_table(s["ise"]))
+    if s.get("min_duty") and s.get("idle_duty"):
+        sec.add(duty_table(s["min_duty"], s["idle_duty"]))
     return sec.add(Notes(list(s.get("reasons") or []) + list(s.get("notes") or [])))
 
 
-__all__ = ["ise_table", "simulation_section"]
+__all__ = ["duty_table", "ise_table", "simulation_section"]
