@@ -1,296 +1,989 @@
-"""Stability margins of each loop, linearised around hover (python-control).
+"""Gain, phase and delay margins of each loop, linearised from what the kernel runs.
 
-The plant of an axis is torque -> rate -> angle (1 / (I s), then 1 / s), of the vertical
-thrust -> climb rate -> altitude (1 / (m s), then 1 / s), with the motors' first-order lag,
-held over each control period (zero-order hold). The controllers are the kernel's discrete
-ones: P + forward-Euler I + D on the measurement through a first-order filter, the gyro
-low-pass in the feedback (second-order for the PX4 and ArduPilot structures, as they run it)
-and an optional one-sample compute delay. Margins of the inner loop
-are taken with the loop broken at the plant input, those of the outer loop at the inner
-loop's setpoint with the inner loop closed.
+A loop's linear model is the kernel's own control period on deviations from hover
+(`dynamics.kernel.run`, in its order): the sensors (the gyro low-pass: first order for the
+cascade, PX4/ArduPilot's LowPassFilter2p for the firmwares; the one-sample compute delay when
+enabled), the structure's law (the cascade's PID; PX4 RateControl with its Butterworth D-term
+filter; ArduPilot AC_PID with its target, error and D filters FLTT, FLTE, FLTD and the
+feed-forward on the filtered target; ArduPilot's acceleration loop under AC_PosControl's
+velocity P; the angle law's slope at zero error, ArduPilot's sqrt controller's linear P),
+then the output path at hover (mixer, thrust curve, idle, battery compensation and the
+battery estimate's one-period lag, the unit models at that battery voltage: sampled by
+running the kernel itself, `hover_point`), the motors' first-order lag per physics sub-step
+and the rigid body over the sub-steps with the duties held. The model is made by running
+that period on a basis of the states (`loop_model`), so it is exact to first order; the
+kernel has no notch filter, so none is modelled.
+
+The one element without a first-order model is the motors' lag, which rises and falls at
+different rates: an oscillation goes through it as through a symmetric lag of
+`equivalent_lag` (its describing function, within 1 % from 0.3 to 30 Hz), near the mean of
+the two. That is the default; ``motor_lag="slower"`` takes the slower of the two instead,
+which is not conservative for every margin (it lowers the plant's gain at high frequency:
+inner loops' gain margins come out higher than the kernel's).
+
+Margins are those of the loop broken at the plant input (inner: rate or climb-rate loop,
+the outer loop open) or at the inner loop's setpoint (outer, the inner loop closed), and
+`vehicle_margins` reports the worst over the battery (full, mid, empty) and the robust set's
+plant corners (`tuning.robust`), with the corner that gives each. The requirements: GM >= 6
+dB, PM >= 45 deg and a delay margin of at least two control periods plus the motors' rise
+time (`delay_required`).
+
+Examples
+--------
+Kruk's cascade roll loops, worst over the cautious robust set and the battery:
+
+>>> from rotortune.airframe.vehicle import load_vehicle
+>>> from rotortune.dynamics.compile import gains_vector
+>>> kruk = load_vehicle("kruk")
+>>> inner, outer = vehicle_margins(kruk, gains_vector(kruk.spec.controller))["roll"]
+>>> round(inner.gain_margin_db, 1), inner.gain_margin_corner
+(31.8, 'light, quick, empty battery')
+>>> round(inner.phase_margin_deg, 1), inner.phase_margin_corner, inner.ok
+(50.0, 'lag +, mid battery', True)
+
+The angle loop misses PM >= 45 deg where everything is slower (the heavier, sluggish, empty
+corner), and says so:
+
+>>> round(outer.phase_margin_deg, 1), outer.corner, outer.ok
+(44.0, 'heavy, sluggish, empty', False)
+>>> round(outer.delay_margin_s, 3), outer.delay_required_s, outer.delay_ok
+(0.131, 0.065, True)
 """
 from __future__ import annotations
 
-import warnings
+from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
-from scipy.signal import BadCoefficients
+from scipy.optimize import brentq
 
 import control as ct
+from rotortune.airframe.vehicle import Vehicle
 from rotortune.control.layout import (
     F0,
     F_FLTE,
+    F_FLTT,
+    F_GYRO_HZ,
+    F_HOVER,
     F_STRUCTURE,
+    F_THR_MAX,
+    F_THR_MIN,
     G_CUTOFF,
     G_D,
+    G_FF,
     G_I,
     G_MID,
+    G_OLIM,
     G_OUTER,
     G_P,
     LOOPS,
     N_GAIN,
-    STRUCTURE_IDS,
+    NO_LIMIT,
+    STRUCTURE_ARDUPILOT,
+    STRUCTURE_CASCADE,
+    STRUCTURE_PX4,
 )
-from rotortune.dynamics.kernel import butterworth2
+from rotortune.core.units import G0
+from rotortune.dynamics import kernel
+from rotortune.dynamics.compile import CompiledVehicle, SimOptions
+from rotortune.dynamics.kernel import N_CHANNELS, N_NOISE
+from rotortune.dynamics.layout import (
+    N_OPTIONS,
+    O_ANGLE_LIM,
+    O_DT,
+    O_DURATION,
+    O_INERTIA_SCALE,
+    O_INNER_ONLY,
+    O_MASS_SCALE,
+    O_PLANT,
+    O_RATE_LIM,
+    O_RATE_SP_LIM,
+    O_RINT,
+    O_SUBSTEPS,
+    O_V0,
+    O_V1,
+    O_VMODE,
+    O_VZ_SP_LIM,
+    PLANTS,
+    VOLTAGE_MODES,
+)
+from rotortune.sim.run import compiled, hover_state, plant_arrays
+from rotortune.tuning.robust import Perturbation, robust_set
 
 REQUIRED_GM_DB = 6.0
 REQUIRED_PM_DEG = 45.0
+#: the delay margin required: this many control periods plus `DELAY_LAG_FACTOR` times the
+#: motors' rise time (the vehicle file's ``motor_lag.rise_s``)
+DELAY_PERIODS = 2.0
+DELAY_LAG_FACTOR = 1.0
+BATTERY_LEVELS = ("full", "mid", "empty")
+_N_FREQ = 500
 
 
 @dataclass(frozen=True)
 class Margins:
-    """Gain margin (dB), phase margin (deg), delay margin (s) and crossover (Hz) of a loop."""
+    """Gain margin (dB), phase margin (deg), delay margin (s) and crossover (Hz) of a loop.
+
+    For margins over many plant corners (`vehicle_margins`) each is the worst of them, and
+    ``gain_margin_corner`` (etc.) names the corner that gives it; ``corner`` is the one with
+    the least room to its requirements (the one that decides `ok`), ``crossover_hz`` that of
+    the phase margin.
+    ``delay_required_s``: the delay margin the loop must have (0: none required).
+    """
 
     gain_margin_db: float
     phase_margin_deg: float
     delay_margin_s: float
     crossover_hz: float
+    corner: str = "nominal"
+    delay_required_s: float = 0.0
+    gain_margin_corner: str = "nominal"
+    phase_margin_corner: str = "nominal"
+    delay_margin_corner: str = "nominal"
+
+    @property
+    def stable(self) -> bool:
+        """The loop is stable as it is (a negative gain margin: it needs less gain)."""
+        return self.gain_margin_db >= 0.0
+
+    @property
+    def delay_ok(self) -> bool:
+        """The delay margin is at least `delay_required_s`."""
+        return self.delay_margin_s >= self.delay_required_s
 
     @property
     def ok(self) -> bool:
-        """GM >= 6 dB and PM >= 45 deg (the defaults a cautious first flight wants)."""
-        return self.gain_margin_db >= REQUIRED_GM_DB and self.phase_margin_deg >= REQUIRED_PM_DEG
+        """GM >= 6 dB, PM >= 45 deg (the defaults a cautious first flight wants) and the
+        delay margin met."""
+        return (self.gain_margin_db >= REQUIRED_GM_DB and self.phase_margin_deg >= REQUIRED_PM_DEG
+                and self.delay_ok)
+
+    def shortfall(self) -> float:
+        """How far the margins fall short of the requirements, each relative to its own
+        (0 when all are met; infinite for a loop unstable as it is)."""
+        gm = max(0.0, REQUIRED_GM_DB - self.gain_margin_db) / REQUIRED_GM_DB
+        pm = max(0.0, REQUIRED_PM_DEG - self.phase_margin_deg) / REQUIRED_PM_DEG
+        dm = (max(0.0, self.delay_required_s - self.delay_margin_s) / self.delay_required_s
+              if self.delay_required_s > 0 else 0.0)
+        return gm + pm + dm
 
     def to_dict(self) -> dict:
         f = lambda v: None if not np.isfinite(v) else float(v)  # noqa: E731
         return {"gain_margin_db": f(self.gain_margin_db),
                 "phase_margin_deg": f(self.phase_margin_deg),
                 "delay_margin_s": f(self.delay_margin_s), "crossover_hz": f(self.crossover_hz),
-                "ok": bool(self.ok)}
+                "ok": bool(self.ok), "stable": bool(self.stable),
+                "delay_margin_required_s": float(self.delay_required_s),
+                "delay_ok": bool(self.delay_ok), "corner": self.corner,
+                "corners": {"gain_margin": self.gain_margin_corner,
+                            "phase_margin": self.phase_margin_corner,
+                            "delay_margin": self.delay_margin_corner}}
 
 
-def _cancel(num: np.ndarray, den: np.ndarray, tol: float = 1e-6):
-    """Remove pole-zero pairs that coincide (left by state-space interconnection)."""
-    num = np.trim_zeros(num, "f")
-    if len(num) == 0:
-        return np.zeros(1), den
-    zeros, poles = list(np.roots(num)), list(np.roots(den))
-    for zr in list(zeros):
-        d = [abs(zr - pr) for pr in poles]
-        if d and min(d) < tol * max(1.0, abs(zr)):
-            poles.pop(int(np.argmin(d)))
-            zeros.remove(zr)
-    return np.atleast_1d(num[0] * np.real(np.poly(zeros))), np.atleast_1d(np.real(np.poly(poles)))
+# ----------------------------------------------------------------------- plant corners
+@dataclass(frozen=True)
+class Corner:
+    """One plant corner: a robust-set variation at one battery level.
+
+    Examples
+    --------
+    >>> [c.name for c in corners(robust_set())][:4]
+    ['nominal, full battery', 'nominal, mid battery', 'nominal, empty battery', \
+'mass +, full battery']
+    >>> len(corners(robust_set())), len(corners(robust_set("nominal")))
+    (25, 3)
+    """
+
+    name: str
+    battery: str = "full"         # full, mid or empty
+    mass_scale: float = 1.0
+    inertia_scale: float = 1.0
+    lag_scale: float = 1.0
+    seed: int = 0
+
+    def voltage_v(self, cv: CompiledVehicle) -> float:
+        """The battery voltage of this corner."""
+        return {"full": cv.voltage_full_v, "empty": cv.voltage_empty_v,
+                "mid": 0.5 * (cv.voltage_full_v + cv.voltage_empty_v)}[self.battery]
+
+    def perturbation(self) -> Perturbation:
+        """The robust set's `Perturbation` of this corner (its battery full or empty; a mid
+        battery is `voltage_v`'s to set)."""
+        return Perturbation(self.name, self.mass_scale, self.inertia_scale,
+                            "empty" if self.battery == "empty" else "full", self.lag_scale,
+                            self.seed)
 
 
-def _stable(num: np.ndarray, den: np.ndarray, k: float) -> bool:
-    """Closed loop 1 + k L = 0 has every root inside the unit circle."""
-    n = len(den)
-    poly = den + k * np.r_[np.zeros(n - len(num)), num]
-    return bool(np.all(np.abs(np.roots(poly)) < 1.0))
+def corners(perturbations: Sequence[Perturbation]) -> list[Corner]:
+    """Every perturbation at every battery level (those that name the empty battery at it
+    only), each physical corner once."""
+    out: list[Corner] = []
+    seen = set()
+    for p in perturbations:
+        levels = ("empty",) if p.battery == "empty" else BATTERY_LEVELS
+        for level in levels:
+            key = (p.mass_scale, p.inertia_scale, p.lag_scale, level)
+            if key in seen:
+                continue
+            seen.add(key)
+            name = p.name if p.battery == "empty" else f"{p.name}, {level} battery"
+            out.append(Corner(name, level, p.mass_scale, p.inertia_scale, p.lag_scale, p.seed))
+    return out
 
 
-def _margins(loop) -> Margins:
+# ------------------------------------------------------------- the output path at hover
+_PROBE_FF = 100.0  # the probe's loop outputs: feed-forward times a setpoint within its limits
+
+
+def _probe_gains(gains: np.ndarray) -> np.ndarray:
+    """The gains vector with every loop's output its feed-forward of the setpoint alone (P,
+    I, D off, ArduPilot's target filter off and its velocity P 1): the loops' outputs are
+    then what the reference says, and the kernel's own output path does the rest."""
+    g = np.array(gains, dtype=float)
+    for lp in range(4):
+        b = lp * N_GAIN
+        g[b + G_P] = g[b + G_I] = g[b + G_D] = 0.0
+        g[b + G_FF] = _PROBE_FF
+        g[b + G_OLIM] = NO_LIMIT
+        g[F0 + F_FLTT + lp] = 0.0
+    g[LOOPS.index("vertical") * N_GAIN + G_MID] = 1.0
+    return g
+
+
+class _Probe:
+    """The kernel's output path, sampled by running it: the full plant, the inner loops
+    driven by the reference (`_probe_gains`), no motor lag, `PERIODS` control periods;
+    each period's wrench from the body rates and the vertical speed it leaves. The periods
+    before `MEASURED` let ArduPilot's battery estimate (the current of the period before)
+    settle."""
+
+    PERIODS = 10
+    MEASURED = 7
+
+    def __init__(self, cv: CompiledVehicle, gains: np.ndarray, voltage_v: float,
+                 mass_scale: float):
+        self.cv, self.mass = cv, cv.mass_kg * mass_scale
+        self.g = _probe_gains(gains)
+        self.ardupilot = gains[F0 + F_STRUCTURE] == STRUCTURE_ARDUPILOT
+        self.dt = 0.0025
+        o = np.zeros(N_OPTIONS)
+        o[O_PLANT], o[O_DT], o[O_SUBSTEPS] = PLANTS["full"], self.dt, 4
+        o[O_VMODE], o[O_V0], o[O_V1] = VOLTAGE_MODES["constant"], voltage_v, voltage_v
+        o[O_RINT] = cv.battery_r_ohm
+        o[O_ANGLE_LIM], o[O_RATE_LIM] = 1.0, 1e3
+        o[O_RATE_SP_LIM], o[O_VZ_SP_LIM] = 1e3, 1e3
+        o[O_INNER_ONLY], o[O_MASS_SCALE], o[O_INERTIA_SCALE] = 1.0, mass_scale, 1.0
+        o[O_DURATION] = self.PERIODS * self.dt
+        self.options = o
+        self.arrays = plant_arrays(cv)
+
+    def _run(self, ref: np.ndarray) -> np.ndarray:
+        true = np.zeros((len(ref), N_CHANNELS))
+        kernel.run(self.arrays, self.g, self.options, ref, np.zeros((len(ref), N_NOISE)),
+                   np.zeros(N_NOISE), hover_state(ref, True), _NO_DUTY, _NO_RECORD, true,
+                   _NO_RECORD, _NO_RECORD, _NO_VOLT, _NO_SAT)
+        return true
+
+    def wrenches(self, demand: np.ndarray) -> np.ndarray:
+        """(moment x, y, z [N·m], force z [N, FRD]) of every period but the last, (P - 1, 4),
+        the loops putting out ``demand[k]`` in period k, (P, 4)."""
+        n = self.PERIODS
+        ref = np.zeros((n, 4))
+        ref[:, :3] = demand[:, :3] / _PROBE_FF
+        if not self.ardupilot:  # the vertical setpoint is NED
+            ref[:, 3] = -demand[:, 3] / _PROBE_FF
+            true = self._run(ref)
+        else:  # ArduPilot's vertical output is its velocity P times (vz - setpoint)
+            vz = 0.0
+            for k in range(n):
+                ref[k:, 3] = demand[k, 3] / _PROBE_FF - vz
+                true = self._run(ref)
+                vz = true[k + 1, 7] if k + 1 < n else 0.0
+        rate = np.diff(true[:, 3:6], axis=0) / self.dt
+        climb = np.diff(true[:, 7]) / self.dt
+        return np.column_stack([rate @ self.cv.inertia.T, (climb - G0) * self.mass])
+
+
+_NO_DUTY = np.zeros((0, 0))
+_NO_RECORD = np.zeros((0, N_CHANNELS))
+_NO_VOLT = np.zeros(0)
+_NO_SAT = np.zeros(0, dtype=np.int8)
+
+
+def _steps(structure: int, cv: CompiledVehicle) -> np.ndarray:
+    """Finite-difference steps of the loops' outputs, in their units: small against hover."""
+    if structure == STRUCTURE_CASCADE:
+        return np.array([2e-3, 2e-3, 2e-3, 5e-3]) * cv.hover_thrust_n
+    if structure == STRUCTURE_PX4:
+        return np.array([2e-3, 2e-3, 2e-3, 0.02])
+    return np.array([2e-3, 2e-3, 2e-3, 2e-3])
+
+
+@dataclass(frozen=True)
+class HoverPoint:
+    """The kernel's output path at hover: the loops' outputs that hold the vehicle level with
+    its weight carried, and what a change of each does.
+
+    Attributes
+    ----------
+    demand : (4,) roll, pitch, yaw, vertical loop outputs at hover (the trim)
+    collective : the structure's hover collective there (MPC_THR_HOVER, MOT_THST_HOVER; the
+        cascade's collective thrust, N)
+    jacobian : (4, 4) d(moment x, y, z [N·m], force z [N, FRD]) / d(demand) in the same
+        period
+    delayed : (4, 4) the same a period later (ArduPilot's battery estimate reads the
+        current of the period before; zero for the others)
+    feedback : what the battery estimate's own change does to it a period later (its share)
+    voltage_v : float
+    """
+
+    demand: np.ndarray
+    collective: float
+    jacobian: np.ndarray
+    delayed: np.ndarray
+    feedback: float
+    voltage_v: float
+
+
+_HOVER_CACHE: dict = {}
+
+
+def hover_point(cv: CompiledVehicle, gains: np.ndarray, voltage_v: float,
+                mass_scale: float = 1.0) -> HoverPoint:
+    """Where the vehicle (its true mass `mass_scale` times the nominal) hovers at
+    `voltage_v`, and the Jacobians of the structure's output path there, both found by
+    running the kernel (`_Probe`): what it runs is what is linearised.
+
+    Examples
+    --------
+    PX4's chain on Kruk at full battery: less collective than MPC_THR_HOVER (set for the
+    mid battery), and the roll output's torque per unit there:
+
+    >>> from rotortune.airframe.vehicle import load_vehicle
+    >>> from rotortune.control.layout import F_HOVER
+    >>> from rotortune.tuning.procedure import starting_gains
+    >>> kruk = load_vehicle("kruk")
+    >>> g = starting_gains(kruk, "px4")
+    >>> hp = hover_point(compiled(kruk), g, 25.2)
+    >>> round(hp.collective, 3), round(float(g[F0 + F_HOVER]), 3)
+    (0.434, 0.507)
+    >>> round(float(hp.jacobian[0, 0]), 2)  # N·m per unit of roll output
+    30.32
+    """
+    fw = np.ascontiguousarray(gains[F0:], dtype=float)
+    key = (id(cv), fw.tobytes(), float(voltage_v), float(mass_scale))
+    hit = _HOVER_CACHE.get(key)
+    if hit is not None and hit[0] is cv:
+        return hit[1]
+    structure = int(fw[F_STRUCTURE])
+    probe = _Probe(cv, gains, voltage_v, mass_scale)
+    target = np.array([0.0, 0.0, 0.0, -probe.mass * G0])
+    steps = _steps(structure, cv)
+
+    m = _Probe.MEASURED
+
+    def run(d, at=None, step=None):
+        seq = np.repeat(d[None, :], _Probe.PERIODS, axis=0)
+        if at is not None:
+            seq[at] += step
+        return probe.wrenches(seq)
+
+    def jacobians(d):
+        """(same-period, next-period Jacobians, the battery estimate's own feedback) at a
+        steady output `d`."""
+        same, later = np.zeros((4, 4)), np.zeros((4, 4))
+        after = np.zeros((4, 4))
+        for a in range(4):
+            e = np.zeros(4)
+            e[a] = steps[a]
+            same[:, a] = (run(d, m, e)[m] - run(d, m, -e)[m]) / (2 * steps[a])
+            hi, lo = run(d, m - 1, e), run(d, m - 1, -e)
+            later[:, a] = (hi[m] - lo[m]) / (2 * steps[a])
+            after[:, a] = (hi[m + 1] - lo[m + 1]) / (2 * steps[a])
+        norm = float(np.sum(later * later))
+        return same, later, float(np.sum(after * later) / norm) if norm > 0 else 0.0
+
+    demand = np.zeros(4)
+    for _ in range(8):  # Newton on the steady wrench
+        w = run(demand)[m]
+        if np.all(np.abs(w - target) < 1e-7 * max(1.0, abs(target[3]))):
+            break
+        same, later, _ = jacobians(demand)
+        try:
+            demand = demand - np.linalg.solve(same + later, w - target)
+        except np.linalg.LinAlgError:
+            break
+    same, later, feedback = jacobians(demand)
+    if structure == STRUCTURE_CASCADE:
+        collective = kernel.cascade_collective(cv.hover_thrust_n, demand[3], 1.0, True)
+    elif structure == STRUCTURE_PX4:
+        collective = -kernel.px4_collective(demand[3], fw[F_HOVER], 1.0, True, fw[F_THR_MIN],
+                                            fw[F_THR_MAX])
+    else:
+        collective = fw[F_HOVER] + demand[3]
+    # only ArduPilot's battery estimate acts a period later; what else the probe sees then
+    # (the full plant's gyroscopic terms of the first period's rates) is ~1e-9 of it
+    if structure != STRUCTURE_ARDUPILOT or not np.any(np.abs(later) > 1e-6 * np.abs(same).max()):
+        later, feedback = np.zeros((4, 4)), 0.0
+    hp = HoverPoint(demand, float(collective), same, later, feedback, float(voltage_v))
+    if len(_HOVER_CACHE) > 512:
+        _HOVER_CACHE.clear()
+    _HOVER_CACHE[key] = (cv, hp)
+    return hp
+
+
+# ----------------------------------------------------------------- the linear loop model
+@dataclass(frozen=True)
+class LoopPlant:
+    """What the linear model needs of the plant and the run besides the gains.
+
+    Attributes
+    ----------
+    gain : the plant's acceleration per unit of the loop's output at hover: angular
+        (rad/s² per unit; the output path's torque over the true inertia) or, for
+        ``vertical``, the vertical acceleration (m/s², NED: down) per unit
+    dt : control period [s]; substeps : physics sub-steps per period
+    lag_s : the motors' first-order time constant (None: no lag)
+    gyro_hz : the gyro low-pass cutoff the kernel runs (0: none)
+    compute_delay : the controller acts on the previous sample
+    delayed_gain, batt_feedback : the acceleration per unit of the loop's output a period
+        later through ArduPilot's battery estimate (it reads the current of the period
+        before), and the share of that acceleration the estimate feeds back the period after
+    """
+
+    gain: float
+    dt: float
+    substeps: int = 4
+    lag_s: float | None = None
+    gyro_hz: float = 0.0
+    compute_delay: bool = False
+    delayed_gain: float = 0.0
+    batt_feedback: float = 0.0
+
+
+def _lowpass_alpha(dt: float, cutoff_hz: float) -> float:
+    return dt / (dt + 1.0 / (2.0 * np.pi * cutoff_hz)) if cutoff_hz > 0.0 else 1.0
+
+
+def outer_gain(gains: np.ndarray, loop: str, dt: float) -> float:
+    """The slope at zero error of the loop's outer law: the angle (or altitude) P; ArduPilot's
+    sqrt controller is P there too, never more than the whole error in one period."""
+    p = float(gains[LOOPS.index(loop) * N_GAIN + G_OUTER])
+    if loop != "vertical" and gains[F0 + F_STRUCTURE] == STRUCTURE_ARDUPILOT:
+        p = min(p, 1.0 / dt)
+    return p
+
+
+def _state_names(structure: int, loop: str) -> list[str]:
+    plant = ["th", "om", "a", "ab"] if loop != "vertical" else ["z", "vz", "a", "ab"]
+    sensors = (["gyro", "g1", "g2", "last_th", "last_om"] if loop != "vertical"
+               else ["last_alt", "last_vz"])
+    pid = {STRUCTURE_CASCADE: ["prev_y", "integ", "dfilt"],
+           STRUCTURE_PX4: ["prev_y", "integ", "bq1", "bq2"],
+           STRUCTURE_ARDUPILOT: ["target", "err_f", "dfilt", "integ"]}[structure]
+    return plant + sensors + pid
+
+
+def _period(x: dict, w, r, gains: np.ndarray, loop: str, plant: LoopPlant, which: str):
+    """One control period of the kernel on deviations from hover, linear in the states `x`
+    (name -> coefficient row), the break-point input `w` and the reference `r`: (new states,
+    the break-point's return signal, the true outputs before the period)."""
+    fw = gains[F0:]
+    structure = int(fw[F_STRUCTURE])
+    b = LOOPS.index(loop) * N_GAIN
+    g = gains[b:b + N_GAIN]
+    dt = plant.dt
+    new = {}
+    attitude = loop != "vertical"
+    # ------------------------------------------------------------------ sensors
+    if attitude:
+        true = {"th": x["th"], "om": x["om"]}
+        raw = x["om"]
+        if structure != STRUCTURE_CASCADE and plant.gyro_hz > 0.0:  # LowPassFilter2p
+            b0, b1, b2, a1, a2 = kernel.butterworth2_coefficients(dt, plant.gyro_hz)
+            d0 = raw - x["g1"] * a1 - x["g2"] * a2
+            rate = d0 * b0 + x["g1"] * b1 + x["g2"] * b2
+            new["g1"], new["g2"] = d0, x["g1"]
+        else:
+            rate = x["gyro"] + _lowpass_alpha(dt, plant.gyro_hz) * (raw - x["gyro"])
+            new["gyro"] = rate
+        meas = {"th": x["th"], "om": rate}
+    else:
+        true = {"alt": -x["z"], "vz": x["vz"]}
+        meas = dict(true)
+    for k, v in meas.items():
+        new["last_" + k] = v
+    use = {k: x["last_" + k] for k in meas} if plant.compute_delay else meas
+    # ArduPilot's accelerometer (up) and battery estimate: the last sub-step's force and
+    # current (the latter's effect in acceleration units, commanded through the motors)
+    acc_meas = -(plant.gain * x["a"] + x["ab"])
+    batt = plant.delayed_gain * x["a"] + plant.batt_feedback * x["ab"]
+    # --------------------------------------------------------------- controller
+    k_outer = outer_gain(gains, loop, dt)
+    if attitude:
+        sp_out = k_outer * (r - use["th"])
+        y = use["om"]
+        sp = r if which == "inner" else sp_out
+    else:
+        sp_out = -k_outer * (r - use["alt"])
+        y = use["vz"]
+        sp = -r if which == "inner" else sp_out  # the inner loop's reference: climb rate, up
+    if which == "outer":
+        sp = w
+    if not attitude and structure == STRUCTURE_ARDUPILOT:  # velocity P -> acceleration target
+        sp = g[G_MID] * (y - sp)
+        y = acc_meas
+    if structure == STRUCTURE_ARDUPILOT:  # AC_PID: filtered target and error, D on the error
+        last_err = x["err_f"]
+        target = x["target"] + _lowpass_alpha(dt, fw[F_FLTT + LOOPS.index(loop)]) * (
+            sp - x["target"])
+        err_f = x["err_f"] + _lowpass_alpha(dt, fw[F_FLTE + LOOPS.index(loop)]) * (
+            target - y - x["err_f"])
+        dfilt = x["dfilt"] + _lowpass_alpha(dt, g[G_CUTOFF]) * ((err_f - last_err) / dt
+                                                                - x["dfilt"])
+        integ = x["integ"] + g[G_I] * err_f * dt
+        u = g[G_P] * err_f + integ + g[G_D] * dfilt + g[G_FF] * target
+        new.update(target=target, err_f=err_f, dfilt=dfilt, integ=integ)
+    else:               # D on the measurement
+        err = sp - y
+        rate_dot = -(y - x["prev_y"]) / dt
+        new["prev_y"] = y
+        if structure == STRUCTURE_PX4:  # RateControl: output first, then the integrator
+            b0, b1, b2, a1, a2 = kernel.butterworth2_coefficients(dt, g[G_CUTOFF])
+            d0 = rate_dot - x["bq1"] * a1 - x["bq2"] * a2
+            dterm = d0 * b0 + x["bq1"] * b1 + x["bq2"] * b2
+            new["bq1"], new["bq2"] = d0, x["bq1"]
+            u = g[G_P] * err + x["integ"] + g[G_D] * dterm + g[G_FF] * sp
+            new["integ"] = x["integ"] + g[G_I] * err * dt
+        else:
+            integ = x["integ"] + g[G_I] * err * dt
+            dfilt = x["dfilt"] + _lowpass_alpha(dt, g[G_CUTOFF]) * (rate_dot - x["dfilt"])
+            u = g[G_P] * err + integ + g[G_D] * dfilt + g[G_FF] * sp
+            new.update(integ=integ, dfilt=dfilt)
+    if which == "inner":
+        ret, command = u, w
+    elif which == "outer":
+        ret, command = sp_out, u
+    else:
+        ret, command = u, u
+    # ------------------------------------------------------------------ physics
+    h = dt / plant.substeps
+    k_lag = 1.0 - np.exp(-h / plant.lag_s) if plant.lag_s else 1.0
+    a, ab = x["a"], x["ab"]  # the motors' lag on what the output and the ratio command
+    pos, vel = (x["th"], x["om"]) if attitude else (x["z"], x["vz"])
+    for _ in range(plant.substeps):
+        a = a + k_lag * (command - a)
+        ab = ab + k_lag * (batt - ab)
+        acc = plant.gain * a + ab
+        pos, vel = pos + h * vel + 0.5 * h * h * acc, vel + h * acc
+    new["a"], new["ab"] = a, ab
+    if attitude:
+        new["th"], new["om"] = pos, vel
+    else:
+        new["z"], new["vz"] = pos, vel
+    return new, ret, true
+
+
+@dataclass(frozen=True)
+class LoopModel:
+    """A loop's linear discrete model, broken at its break point (or closed).
+
+    ``x+ = A x + B [w, r]``, ``[ret, outputs] = C x + D [w, r]``: `w` the break point's input
+    (the plant input for ``inner``, the inner loop's setpoint for ``outer``), `r` the
+    reference (the rate or climb rate for ``inner``, the angle or altitude otherwise), `ret`
+    what the controller puts out at the break point; the loop gain is ``-ret / w``. Outputs
+    after `ret`: the true angle and rate (altitude and vertical speed, NED) the period starts
+    from. ``states``: the state names.
+    """
+
+    a: np.ndarray
+    b: np.ndarray
+    c: np.ndarray
+    d: np.ndarray
+    dt: float
+    states: tuple[str, ...]
+    which: str
+
+    @property
+    def system(self) -> ct.StateSpace:
+        """The model as a python-control discrete state space (inputs w, r)."""
+        outputs = ["ret", "angle", "rate"] if "th" in self.states else ["ret", "alt", "vz"]
+        return ct.ss(self.a, self.b, self.c, self.d, self.dt, inputs=["w", "r"],
+                     outputs=outputs[:self.c.shape[0]])
+
+    def closed(self) -> LoopModel:
+        """The loop closed at its break point (w = ret): input r only."""
+        if abs(self.d[0, 0]) > 1e-12:
+            raise ValueError("the break point feeds through: the loop cannot be closed")
+        a = self.a + np.outer(self.b[:, 0], self.c[0])
+        b = self.b[:, 1:] + self.b[:, :1] * self.d[0, 1]
+        c = self.c + np.outer(self.d[:, 0], self.c[0])
+        d = self.d[:, 1:] + self.d[:, :1] * self.d[0, 1]
+        return LoopModel(a, b, c, d, self.dt, self.states, "closed")
+
+    @cached_property
+    def poles(self) -> tuple[np.ndarray, np.ndarray]:
+        """(open-loop poles: eig A, closed-loop poles: eig of A + B_w C_ret) of the loop."""
+        if abs(self.d[0, 0]) > 1e-12:
+            raise ValueError("the break point feeds through: no loop gain")
+        closed = self.a + np.outer(self.b[:, 0], self.c[0])
+        return np.linalg.eigvals(self.a), np.linalg.eigvals(closed)
+
+    def loop_gain(self, w_rad_s: np.ndarray) -> np.ndarray:
+        """L(e^{jwT}) = -ret / w at the frequencies `w_rad_s`.
+
+        By the matrix determinant lemma ``1 + L(z) = det(z - A - B C) / det(z - A)``: the
+        ratio of the closed-loop to the open-loop characteristic polynomials, evaluated
+        as a product over the poles (no solve per frequency).
+        """
+        z = np.exp(1j * np.atleast_1d(np.asarray(w_rad_s, dtype=float)) * self.dt)
+        open_, closed = self.poles
+        ratio = np.ones(z.shape, dtype=complex)
+        for p, q in zip(closed, open_):
+            ratio *= (z - p) / (z - q)
+        return ratio - 1.0
+
+
+def _reduced(a, b, c, d, names):
+    """Only the states the break point's input reaches and its return signal sees (the
+    others are structurally apart from the loop: an unused filter, an integrator without
+    gain, the angle of a rate loop)."""
+    n = len(names)
+    step = ((np.abs(a) > 0) | np.eye(n, dtype=bool)).astype(np.int64)
+    for _ in range(int(np.ceil(np.log2(max(n, 2))))):  # paths of any length
+        step = np.minimum(step @ step, 1)
+    reach = (step @ (np.abs(b[:, 0]) > 0)) > 0      # states the input w gets to
+    seen = ((np.abs(c[0]) > 0) @ step) > 0         # states the return signal sees
+    keep = np.flatnonzero(reach & seen)
+    return (a[np.ix_(keep, keep)], b[keep], c[:, keep], d, tuple(names[i] for i in keep))
+
+
+def loop_model(gains: np.ndarray, loop: str, plant: LoopPlant, which: str = "inner", *,
+               reduce: bool = True) -> LoopModel:
+    """The linear model of one loop (`_period` run on a basis of its states).
+
+    Parameters
+    ----------
+    gains : (N_GAINS,) gains vector; loop : roll, pitch, yaw or vertical
+    plant : LoopPlant
+    which : "inner" (broken at the plant input, the outer loop open: the kernel's
+        ``inner_only``) or "outer" (broken at the inner loop's setpoint)
+    reduce : keep only the states of the loop (`False`: every state, for simulation)
+
+    Examples
+    --------
+    A P rate loop on a bare inertia: L(z) = k / (z - 1), k = P T / I.
+
+    >>> from rotortune.control.layout import N_GAINS
+    >>> g = np.zeros(N_GAINS)
+    >>> g[G_P] = 4.0
+    >>> m = loop_model(g, "roll", LoopPlant(gain=1 / 0.31, dt=1 / 400))
+    >>> m.states, complex(m.loop_gain(np.array([100.0]))[0] * (np.exp(0.25j) - 1)).real
+    (('om',), 0.03225806451612...)
+    """
+    structure = int(gains[F0 + F_STRUCTURE])
+    names = _state_names(structure, loop)
+    n = len(names)
+    basis = np.eye(n, n + 2)
+    x = {k: basis[i] for i, k in enumerate(names)}
+    w, r = np.eye(n + 2)[n], np.eye(n + 2)[n + 1]
+    new, ret, true = _period(x, w, r, gains, loop, plant, which)
+    zero = np.zeros(n + 2)
+    rows = np.array([new.get(k, zero) for k in names])
+    outs = np.array([ret] + list(true.values()))
+    a, b, c, d = rows[:, :n], rows[:, n:], outs[:, :n], outs[:, n:]
+    if reduce:
+        a, b, c, d, kept = _reduced(a, b, c, d, names)
+    else:
+        kept = tuple(names)
+    return LoopModel(a, b, c, d, plant.dt, kept, which)
+
+
+# ------------------------------------------------------------------------ the margins
+def _stable(model: LoopModel, k: float = 1.0) -> bool:
+    """The loop closed with `k` times its gain has every pole inside the unit circle."""
+    if model.a.shape[0] == 0:
+        return True
+    if k == 1.0:
+        poles = model.poles[1]
+    else:
+        poles = np.linalg.eigvals(model.a + k * np.outer(model.b[:, 0], model.c[0]))
+    return bool(np.max(np.abs(poles)) < 1.0 - 1e-12)
+
+
+def _roots(f, lo: np.ndarray, hi: np.ndarray, rounds: int = 4, points: int = 16) -> np.ndarray:
+    """Where the real function `f` (of an array of frequencies, vectorised) changes sign in
+    each bracket [lo, hi]: each round evaluates `points` inside every bracket at once and
+    keeps the sub-bracket with the change; linear interpolation in the last."""
+    if len(lo) == 0:
+        return lo
+    lo, hi = lo.astype(float), hi.astype(float)
+    t = np.linspace(0.0, 1.0, points + 1)
+    for _ in range(rounds):
+        grid = lo[:, None] + (hi - lo)[:, None] * t
+        v = f(grid.ravel()).reshape(grid.shape)
+        change = np.sign(v[:, :-1]) * np.sign(v[:, 1:]) <= 0
+        j = np.argmax(change, axis=1)
+        rows = np.arange(len(lo))
+        lo, hi = grid[rows, j], grid[rows, j + 1]
+        flo, fhi = v[rows, j], v[rows, j + 1]
+    with np.errstate(all="ignore"):
+        x = lo - flo * (hi - lo) / (fhi - flo)
+    return np.where(np.isfinite(x), np.clip(x, lo, hi), 0.5 * (lo + hi))
+
+
+def _margins(model: LoopModel) -> Margins:
     """Margins of a discrete SISO loop gain, from its frequency response up to Nyquist.
 
-    Gain margin at the phase crossovers (Nyquist included, where a discrete loop's phase
-    often reaches -180 deg and python-control's search stops short), the smallest gain
-    increase that makes the loop unstable; phase margin at the first gain crossover; delay
-    margin = phase margin / crossover frequency. A loop whose closed loop is unstable as it
-    is gets -inf dB.
+    Gain margin: the smallest gain increase that puts a closed-loop pole on the unit circle
+    (where the loop gain crosses the negative real axis between -1 and 0, Nyquist included);
+    phase margin: the smallest over the gain crossovers, delay margin: the smallest delay
+    that turns one of them into -1 (phase margin / crossover frequency, taken over every
+    crossover). A loop whose closed loop is unstable as it is gets the gain reduction that
+    makes it stable as a negative gain margin (-inf dB when none does), no phase margin
+    (-inf) and no delay margin (0).
     """
-    dt = loop.dt
-    num = np.atleast_1d(np.squeeze(loop.num[0][0]))
-    den = np.atleast_1d(np.squeeze(loop.den[0][0]))
-    num, den = _cancel(num / den[0], den / den[0])
-    if not _stable(num, den, 1.0):
-        return Margins(-np.inf, -np.inf, 0.0, 0.0)
-    w = np.r_[np.logspace(-3, np.log10(np.pi / dt), 4000)[:-1], np.pi / dt]
-    with np.errstate(all="ignore"):
-        h = np.polyval(num, np.exp(1j * w * dt)) / np.polyval(den, np.exp(1j * w * dt))
-    mag = np.abs(h)
-    gm = np.inf
+    if abs(model.d[0, 0]) > 1e-12:
+        raise ValueError("the break point feeds through: no loop gain to take margins of")
+    nyq = np.pi / model.dt
+    w = np.r_[np.logspace(-3, np.log10(nyq), _N_FREQ)[:-1], nyq]
+    h = model.loop_gain(w)
     im = h.imag
-    for i in np.flatnonzero(np.sign(im[:-1]) != np.sign(im[1:])):
-        f = im[i] / (im[i] - im[i + 1])
-        re = h.real[i] + f * (h.real[i + 1] - h.real[i])
-        if re < 0 and -re < 1:
-            gm = min(gm, -1 / re)
-    if abs(im[-1]) < 1e-12 * max(1.0, mag[-1]) and h.real[-1] < 0 and -h.real[-1] < 1:
-        gm = min(gm, -1 / h.real[-1])
+    i = np.flatnonzero((np.sign(im[:-1]) * np.sign(im[1:]) < 0)
+                       & ((h.real[:-1] < 0) | (h.real[1:] < 0)))
+    wi = _roots(lambda v: model.loop_gain(v).imag, w[i], w[i + 1])
+    re = model.loop_gain(wi).real if len(wi) else np.zeros(0)
+    # gains k at which k L(e^jwT) = -1: where the closed loop's stability changes
+    crossing = list(-1.0 / re[re < 0.0])
+    if abs(im[-1]) <= 1e-9 * max(1.0, abs(h[-1])) and h.real[-1] < 0.0:
+        crossing.append(-1.0 / h.real[-1])
+    if not _stable(model):
+        below = sorted((k for k in crossing if k < 1.0), reverse=True)
+        k_ok = next((k for k in below if _stable(model, k * (1.0 - 1e-6))), 0.0)
+        return Margins(20 * np.log10(k_ok) if k_ok > 0 else -np.inf, -np.inf, 0.0, 0.0)
+    gm = min((k for k in crossing if k > 1.0), default=np.inf)
     gm_db = 20 * np.log10(gm) if np.isfinite(gm) else np.inf
-    cross = np.flatnonzero((mag[:-1] >= 1.0) & (mag[1:] < 1.0))
-    if len(cross) == 0:
+
+    def logmag(v):
+        return np.log(np.maximum(np.abs(model.loop_gain(v)), 1e-300))
+
+    logm = logmag(w)
+    i = np.flatnonzero(np.sign(logm[:-1]) * np.sign(logm[1:]) < 0)
+    wc_all = _roots(logmag, w[i], w[i + 1])
+    if len(wc_all) == 0:
         return Margins(float(gm_db), np.inf, np.inf, 0.0)
-    i = cross[0]
-    f = np.log(mag[i]) / (np.log(mag[i]) - np.log(mag[i + 1]))
-    wc = float(np.exp(np.log(w[i]) + f * (np.log(w[i + 1]) - np.log(w[i]))))
-    with np.errstate(all="ignore"):
-        hc = np.polyval(num, np.exp(1j * wc * dt)) / np.polyval(den, np.exp(1j * wc * dt))
-    pm = (np.rad2deg(np.angle(hc)) + 180.0) % 360.0
-    pm = pm - 360.0 if pm > 180.0 else pm
-    return Margins(float(gm_db), float(pm), float(np.deg2rad(pm) / wc), wc / (2 * np.pi))
+    lag = (np.pi + np.angle(model.loop_gain(wc_all))) % (2 * np.pi)  # phase still to go to -1
+    pm_all = np.rad2deg(np.where(lag <= np.pi, lag, lag - 2 * np.pi))
+    j = int(np.argmin(pm_all))
+    return Margins(float(gm_db), float(pm_all[j]), float(np.min(lag / wc_all)),
+                   float(wc_all[j] / (2 * np.pi)))
 
 
-def plant(inertia: float, dt: float, lag_s: float | None):
-    """Discrete state space u -> (rate, angle) of a 1/(inertia s²) axis with motor lag."""
-    if lag_s:
-        a = [[0, 1, 0], [0, 0, 1 / inertia], [0, 0, -1 / lag_s]]
-        b = [[0], [0], [1 / lag_s]]
-    else:
-        a, b = [[0, 1], [0, 0]], [[0], [1 / inertia]]
-    n = len(a)
-    c = np.eye(n)[[1, 0]]  # outputs: rate, angle
-    return ct.c2d(ct.ss(a, b, c, np.zeros((2, 1))), dt, "zoh")
+def _gyro_hz(gains: np.ndarray, options_gyro_hz: float | None) -> float:
+    """The gyro cutoff the kernel runs: the firmware's parameter, else the run's option."""
+    if gains[F0 + F_STRUCTURE] != STRUCTURE_CASCADE and gains[F0 + F_GYRO_HZ] > 0:
+        return float(gains[F0 + F_GYRO_HZ])
+    return float(options_gyro_hz or 0.0)
 
 
-def controller(p, i, d, cutoff_hz, dt):
-    """(PI part on the error, D part on the measurement) of the kernel's PID."""
-    z = ct.tf([1, 0], [1], dt)
-    c_pi = p + i * dt * z / (z - 1) if i > 0 else ct.tf([p], [1], dt)
-    alpha = dt / (dt + 1 / (2 * np.pi * cutoff_hz)) if cutoff_hz else 1.0
-    c_d = d * alpha * (z - 1) / (dt * (z - (1 - alpha))) if d > 0 else ct.tf([0.0], [1], dt)
-    return c_pi, c_d
-
-
-def _io(tf, inputs, outputs):
-    s = ct.tf2ss(tf)
-    return ct.ss(s.A, s.B, s.C, s.D, tf.dt, inputs=inputs, outputs=outputs)
-
-
-def loop_margins(*args, **kwargs):
-    """(inner, outer) margins of one loop of a gains vector; see `_loop_margins`.
-
-    Near-zero gains (a D of 1e-17, say) give badly scaled polynomials; scipy's warning about
-    them is expected here and the margins are computed on the cleaned polynomials anyway.
-    """
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", BadCoefficients)
-        return _loop_margins(*args, **kwargs)
-
-
-def _loop_margins(scale: float, gains: np.ndarray, loop: str, *, dt: float,
+def loop_margins(scale: float, gains: np.ndarray, loop: str, *, dt: float,
                  lag_s: float | None = None, gyro_cutoff_hz: float | None = None,
-                 compute_delay: bool = False, which: str = "both"):
-    """(inner, outer) margins of one loop of a gains vector.
+                 compute_delay: bool = False, which: str = "both", substeps: int = 4,
+                 delay_required_s: float = 0.0):
+    """(inner, outer) margins of one loop of a gains vector on one plant.
 
     Parameters
     ----------
     scale : the axis' inertia (kg·m²) or, for ``vertical``, the mass (kg), as the loop's
-        output sees them (divided by what one unit of output does)
+        output sees them (divided by what one unit of output does at hover)
     gains : (N_GAINS,) gains vector; loop : roll, pitch, yaw or vertical
-    dt : control period; lag_s : motor time constant; gyro_cutoff_hz : feedback low-pass
+    dt : control period; lag_s : motor time constant; gyro_cutoff_hz : the run's gyro
+        low-pass (a firmware structure's own parameter takes precedence, as in the kernel)
     which : "both" (a tuple), "inner" or "outer" (one `Margins`)
 
     Examples
     --------
-    Kruk's roll loops (angle P 5, rate PID 4 / 2 / 0.08) at 400 Hz, motor lag 0.06 s:
+    Kruk's roll loops (angle P 5, rate PID 4 / 2 / 0.08) at 400 Hz, motor lag 0.09 s, the
+    vehicle's inertia (the cascade's output is torque), no gyro filter:
 
     >>> from rotortune.airframe.vehicle import load_vehicle
     >>> from rotortune.dynamics.compile import gains_vector
     >>> kruk = load_vehicle("kruk")
     >>> g = gains_vector(kruk.spec.controller)
     >>> i_xx = float(kruk.inertia[0, 0])
-    >>> inner, outer = loop_margins(i_xx, g, "roll", dt=1 / 400, lag_s=0.06)
-    >>> {k: round(v, 2) for k, v in inner.to_dict().items() if k != "ok"}
-    {'gain_margin_db': 41.64, 'phase_margin_deg': 65.37, 'delay_margin_s': 0.1,
-     'crossover_hz': 1.76}
+    >>> inner, outer = loop_margins(i_xx, g, "roll", dt=1 / 400, lag_s=0.09)
+    >>> {k: round(v, 2) for k, v in inner.to_dict().items() if isinstance(v, float)}
+    {'gain_margin_db': 47.27, 'phase_margin_deg': 56.04, 'delay_margin_s': 0.1,
+     'crossover_hz': 1.57, 'delay_margin_required_s': 0.0}
     >>> round(outer.gain_margin_db, 2), round(outer.phase_margin_deg, 2), inner.ok, outer.ok
-    (11.75, 59.44, True, True)
+    (8.17, 55.22, True, True)
 
     Twenty times the rate P: a faster loop, too little phase margin.
 
     >>> fast = g.copy()
     >>> fast[G_P] *= 20
-    >>> m = loop_margins(i_xx, fast, "roll", dt=1 / 400, lag_s=0.06, which="inner")
+    >>> m = loop_margins(i_xx, fast, "roll", dt=1 / 400, lag_s=0.09, which="inner")
     >>> round(m.phase_margin_deg, 2), round(m.crossover_hz, 2), m.ok
-    (12.7, 10.4, False)
+    (11.53, 8.51, False)
     """
-    if loop == "vertical" and gains[F0 + F_STRUCTURE] == STRUCTURE_IDS["ardupilot"]:
-        return _ardupilot_vertical(scale, gains, dt=dt, lag_s=lag_s,
-                                   compute_delay=compute_delay, which=which)
-    base = LOOPS.index(loop) * N_GAIN
-    g = gains[base:base + N_GAIN]
-    p = plant(scale, dt, lag_s)
-    c_pi, c_d = controller(g[G_P], g[G_I], g[G_D], g[G_CUTOFF], dt)
-    z = ct.tf([1, 0], [1], dt)
-    feedback = ct.tf([1], [1], dt)
-    if gyro_cutoff_hz and loop != "vertical":
-        if gains[F0 + F_STRUCTURE] != STRUCTURE_IDS["cascade"]:  # the firmwares' biquad
-            c = np.zeros(5)
-            butterworth2(dt, gyro_cutoff_hz, c)
-            feedback = ct.tf(c[:3], [1.0, c[3], c[4]], dt)
-        else:
-            a = dt / (dt + 1 / (2 * np.pi * gyro_cutoff_hz))
-            feedback = a * z / (z - (1 - a))
-    if compute_delay:
-        feedback = feedback / z
-    if lag_s:  # the rate alone (no angle state: no pole-zero pair at z = 1 to cancel)
-        rate_only = ct.ss([[0, 1 / scale], [0, -1 / lag_s]], [[0], [1 / lag_s]], [[1, 0]], 0)
-    else:
-        rate_only = ct.ss([[0]], [[1 / scale]], [[1]], 0)
-    g_rate = ct.ss2tf(ct.c2d(rate_only, dt, "zoh"))
-    inner = (c_pi + c_d) * feedback * g_rate
-    if which == "inner":
-        return _margins(inner)
-    # inner loop closed with one integrator: u = C_pi (r - F rate) - C_d F rate -> angle
-    blocks = [ct.ss(p.A, p.B, p.C, p.D, dt, inputs="u", outputs=["rate", "angle"]),
-              _io(feedback, "rate", "rate_f"), _io(c_pi, "e", "u_pi"), _io(c_d, "rate_f", "u_d"),
-              ct.summing_junction(inputs=["r", "-rate_f"], output="e", dt=dt),
-              ct.summing_junction(inputs=["u_pi", "-u_d"], output="u", dt=dt)]
-    closed = ct.interconnect(blocks, inputs="r", outputs="angle", dt=dt)
-    outer = ct.ss2tf(closed) * g[G_OUTER]
-    if compute_delay:
-        outer = outer / z
-    if which == "outer":
-        return _margins(outer)
-    return _margins(inner), _margins(outer)
+    sign = -1.0 if (loop == "vertical" and gains[F0 + F_STRUCTURE] == STRUCTURE_ARDUPILOT) \
+        else 1.0  # ArduPilot's vertical output is throttle up; the others push down (NED)
+    plant = LoopPlant(sign / scale, dt, substeps, lag_s, _gyro_hz(gains, gyro_cutoff_hz),
+                      compute_delay)
+    parts = ("inner", "outer") if which == "both" else (which,)
+    out = []
+    for part in parts:
+        m = _margins(loop_model(gains, loop, plant, part))
+        out.append(Margins(m.gain_margin_db, m.phase_margin_deg, m.delay_margin_s,
+                           m.crossover_hz, delay_required_s=delay_required_s))
+    return tuple(out) if which == "both" else out[0]
 
 
-def _lowpass(dt, cutoff_hz):
-    """The kernel's first-order filter y += alpha (x - y) as a transfer function."""
-    z = ct.tf([1, 0], [1], dt)
-    if not cutoff_hz:
-        return ct.tf([1], [1], dt)
-    a = dt / (dt + 1 / (2 * np.pi * cutoff_hz))
-    return a * z / (z - (1 - a))
+# --------------------------------------------------------------- over the plant corners
+def equivalent_lag(rise_s: float, fall_s: float) -> float:
+    """The time constant of the symmetric first-order lag that acts on an oscillation as the
+    kernel's motors do (rising at `rise_s`, falling at `fall_s`): their describing function.
+
+    A small sinusoid through the asymmetric lag comes out with the same gain and phase as
+    through a symmetric one of this time constant, to within 1 % from 0.3 to 30 Hz (the
+    output's mean shifts, which the loop's integrators take up); it lies near the mean of the
+    two, between their geometric and arithmetic means. In the high-frequency limit used here:
+    the offset `s` balancing rise and fall, then the fundamental of the output's rate.
+
+    >>> round(equivalent_lag(0.06, 0.09), 4), equivalent_lag(0.05, 0.05)
+    (0.0744, 0.05)
+    """
+    if rise_s == fall_s:
+        return float(rise_s)
+
+    def balance(s):  # the mean rate is zero: rising parts over rise_s, falling over fall_s
+        phi = np.arcsin(s)
+        up = 2 * np.cos(phi) - s * (np.pi - 2 * phi)
+        return up / rise_s + (-2 * np.pi * s - up) / fall_s
+
+    s = brentq(balance, -1.0 + 1e-12, 1.0 - 1e-12)
+    phi = np.arcsin(s)
+    up = (np.pi - 2 * phi) / 2 + np.sin(2 * phi) / 2 - 2 * s * np.cos(phi)
+    return float(np.pi / (up / rise_s + (np.pi - up) / fall_s))
 
 
-def _ardupilot_vertical(scale, gains, *, dt, lag_s, compute_delay, which):
-    """ArduPilot's vertical loops (AC_PosControl): altitude P -> climb rate, velocity P ->
-    acceleration target, the acceleration PID (error filter FLTE, D on the error through
-    FLTD) on the measured acceleration -> throttle; `scale` is the mass per unit of
-    throttle's thrust (kg per N/throttle), the motors first-order. Inner margins with the
-    loop broken at the throttle, outer at the climb-rate target."""
-    b = LOOPS.index("vertical") * N_GAIN
-    g = gains[b:b + N_GAIN]
-    # outputs: the acceleration the controller measures (that of the period before, as the
-    # kernel's accelerometer), climb rate, altitude
-    if lag_s:  # states: altitude, climb rate, lagged throttle
-        a = [[0, 1, 0], [0, 0, 1 / scale], [0, 0, -1 / lag_s]]
-        bb = [[0], [0], [1 / lag_s]]
-        c = [[0, 0, 1 / scale], [0, 1, 0], [1, 0, 0]]
-        p = ct.c2d(ct.ss(a, bb, c, np.zeros((3, 1))), dt, "zoh")
-    else:  # states: altitude, climb rate, last period's throttle
-        a = [[1, dt, 0], [0, 1, 0], [0, 0, 0]]
-        bb = [[dt * dt / (2 * scale)], [dt / scale], [1]]
-        c = [[0, 0, 1 / scale], [0, 1, 0], [1, 0, 0]]
-        p = ct.ss(a, bb, c, np.zeros((3, 1)), dt)
-    z = ct.tf([1, 0], [1], dt)
-    pid = ct.tf([g[G_P]], [1], dt)
-    if g[G_I] > 0:
-        pid = pid + g[G_I] * dt * z / (z - 1)
-    if g[G_D] > 0:
-        pid = pid + g[G_D] * _lowpass(dt, g[G_CUTOFF]) * (z - 1) / (dt * z)
-    c_acc = _lowpass(dt, gains[F0 + F_FLTE + 3]) * pid  # on the filtered error
-    delay = 1 / z if compute_delay else ct.tf([1], [1], dt)
-    # what the acceleration PID's error sees of the throttle, VELZ_P v + a, on the states
-    # without the altitude (its integrator is outside this loop)
-    keep = slice(1, None)
-    feedback = ct.ss(p.A[keep, keep], p.B[keep], g[G_MID] * p.C[1, keep] + p.C[0, keep],
-                     g[G_MID] * p.D[1] + p.D[0], dt)
-    inner = c_acc * delay * ct.ss2tf(feedback)
-    if which == "inner":
-        return _margins(inner)
-    # u = C (VELZ_P (v_t - v) - a): from the climb-rate target to the altitude
-    blocks = [ct.ss(p.A, p.B, p.C, p.D, dt, inputs="u", outputs=["acc", "vel", "alt"]),
-              _io(c_acc * delay, "e", "u"),
-              _io(ct.tf([g[G_MID]], [1], dt), "verr", "acc_t"),
-              ct.summing_junction(inputs=["r", "-vel"], output="verr", dt=dt),
-              ct.summing_junction(inputs=["acc_t", "-acc"], output="e", dt=dt)]
-    closed = ct.interconnect(blocks, inputs="r", outputs="alt", dt=dt)
-    outer = ct.ss2tf(closed) * g[G_OUTER] * delay
-    if which == "outer":
-        return _margins(outer)
-    return _margins(inner), _margins(outer)
+def delay_required(dt: float, rise_s: float | None, *, periods: float = DELAY_PERIODS,
+                   lag_factor: float = DELAY_LAG_FACTOR) -> float:
+    """The delay margin a loop must have: `periods` control periods plus `lag_factor` times
+    the motors' rise time.
+
+    >>> round(delay_required(1 / 400, 0.06), 4)
+    0.065
+    """
+    return periods * dt + lag_factor * (rise_s or 0.0)
+
+
+@dataclass(frozen=True)
+class _Run:
+    """What the margins take of the way the kernel runs (from `SimOptions`)."""
+
+    dt: float
+    substeps: int
+    lag: tuple[float, float] | None
+    gyro_hz: float | None
+    compute_delay: bool
+
+
+def _run_of(vehicle: Vehicle, options: SimOptions) -> _Run:
+    cv = compiled(vehicle)
+    lag = options.motor_lag_s if options.motor_lag_s is not None else cv.motor_lag_s
+    gyro = (options.gyro_cutoff_hz if options.gyro_cutoff_hz is not None
+            else vehicle.spec.sensors.gyro_cutoff_hz)
+    return _Run(1.0 / vehicle.spec.loop_rate_hz, int(options.substeps),
+                tuple(lag) if options.motor_lag and lag is not None else None, gyro,
+                bool(options.compute_delay))
+
+
+def corner_plant(vehicle: Vehicle, gains: np.ndarray, loop: str, corner: Corner,
+                 options: SimOptions = SimOptions(), *, motor_lag: str = "equivalent"
+                 ) -> LoopPlant:
+    """The `LoopPlant` of one loop at one corner: the output path's gain at hover at the
+    corner's battery over its true inertia (or mass), the motors' lag scaled by its lag
+    factor (``motor_lag``: "equivalent", `equivalent_lag` of rise and fall, what an
+    oscillation sees; "slower", the slower of the two), the run's sub-steps, gyro filter and
+    delay."""
+    cv = compiled(vehicle)
+    run = _run_of(vehicle, options)
+    hp = hover_point(cv, gains, corner.voltage_v(cv), corner.mass_scale)
+    k = LOOPS.index(loop)
+    row = 3 if loop == "vertical" else k
+    scale = (cv.mass_kg * corner.mass_scale if loop == "vertical"
+             else cv.inertia[k, k] * corner.inertia_scale)
+    lag = None
+    if run.lag is not None:
+        lag = corner.lag_scale * (max(run.lag) if motor_lag == "slower"
+                                  else equivalent_lag(*run.lag))
+    return LoopPlant(float(hp.jacobian[row, row] / scale), run.dt, run.substeps, lag,
+                     _gyro_hz(gains, run.gyro_hz), run.compute_delay,
+                     delayed_gain=float(hp.delayed[row, row] / scale),
+                     batt_feedback=hp.feedback)
+
+
+def _worst(per_corner: list[tuple[str, Margins]], required: float) -> Margins:
+    def pick(key):  # ties (unstable corners: no phase margin) go to the lowest gain margin
+        return min(per_corner, key=lambda cm: (key(cm[1]), cm[1].gain_margin_db))
+
+    gm_name, gm = pick(lambda m: m.gain_margin_db)
+    pm_name, pm = pick(lambda m: m.phase_margin_deg)
+    dm_name, dm = pick(lambda m: m.delay_margin_s)
+    decisive = min(per_corner, key=lambda cm: _slack(cm[1], required))[0]
+    return Margins(gm.gain_margin_db, pm.phase_margin_deg, dm.delay_margin_s, pm.crossover_hz,
+                   decisive, required, gm_name, pm_name, dm_name)
+
+
+def _slack(m: Margins, required: float) -> float:
+    """The smallest of the margins' ratios to their requirements, less one (negative: one
+    is missed)."""
+    if not np.isfinite(m.gain_margin_db) and m.gain_margin_db < 0:
+        return -np.inf
+    gm = m.gain_margin_db / REQUIRED_GM_DB - 1.0
+    pm = m.phase_margin_deg / REQUIRED_PM_DEG - 1.0
+    dm = m.delay_margin_s / required - 1.0 if required > 0 else np.inf
+    return min(gm, pm, dm)
+
+
+def vehicle_margins(vehicle: Vehicle, gains: np.ndarray, loops: Sequence[str] = LOOPS, *,
+                    options: SimOptions = SimOptions(),
+                    robust: str | Sequence[Perturbation] = "cautious",
+                    which: str = "both", delay_periods: float = DELAY_PERIODS,
+                    delay_lag_factor: float = DELAY_LAG_FACTOR,
+                    motor_lag: str = "equivalent") -> dict:
+    """Margins of every loop of `loops` that has gains, each the worst over the plant
+    corners (`corners` of the robust set `robust`: a kind or the perturbations), for a run
+    as `options` say (motor lag, sub-steps, gyro filter, compute delay).
+
+    Returns loop -> (inner, outer) `Margins` (``which="both"``) or one `Margins`; the delay
+    margin required is `delay_required` with `delay_periods` and `delay_lag_factor`.
+    """
+    run = _run_of(vehicle, options)
+    perts = robust_set(robust) if isinstance(robust, str) else list(robust)
+    cs = corners(perts)
+    required = delay_required(run.dt, None if run.lag is None else run.lag[0],
+                              periods=delay_periods, lag_factor=delay_lag_factor)
+    parts = ("inner", "outer") if which == "both" else (which,)
+    out = {}
+    for loop in loops:
+        if gains[LOOPS.index(loop) * N_GAIN + G_P] <= 0:
+            continue
+        found: dict[str, list[tuple[str, Margins]]] = {p: [] for p in parts}
+        for corner in cs:
+            plant = corner_plant(vehicle, gains, loop, corner, options, motor_lag=motor_lag)
+            for part in parts:
+                found[part].append((corner.name, _margins(loop_model(gains, loop, plant,
+                                                                     part))))
+        res = tuple(_worst(found[p], required) for p in parts)
+        out[loop] = res if which == "both" else res[0]
+    return out
+
+
+__all__ = ["BATTERY_LEVELS", "Corner", "DELAY_LAG_FACTOR", "DELAY_PERIODS", "HoverPoint",
+           "LoopModel", "LoopPlant", "Margins", "REQUIRED_GM_DB", "REQUIRED_PM_DEG",
+           "corner_plant", "corners", "delay_required", "equivalent_lag", "hover_point",
+           "loop_margins",
+           "loop_model", "outer_gain", "vehicle_margins"]
