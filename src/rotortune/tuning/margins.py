@@ -118,7 +118,7 @@ REQUIRED_PM_DEG = 45.0
 DELAY_PERIODS = 2.0
 DELAY_LAG_FACTOR = 1.0
 BATTERY_LEVELS = ("full", "mid", "empty")
-_N_FREQ = 500
+_N_FREQ = 400
 
 
 @dataclass(frozen=True)
@@ -485,10 +485,12 @@ def _state_names(structure: int, loop: str) -> list[str]:
     return plant + sensors + pid
 
 
-def _period(x: dict, w, r, gains: np.ndarray, loop: str, plant: LoopPlant, which: str):
+def _period(x: dict, w, r, gains: np.ndarray, loop: str, plant, which: str):
     """One control period of the kernel on deviations from hover, linear in the states `x`
     (name -> coefficient row), the break-point input `w` and the reference `r`: (new states,
-    the break-point's return signal, the true outputs before the period)."""
+    the break-point's return signal, the true outputs before the period). `plant`: a
+    `LoopPlant`, or `_Plants` whose varying fields are (corners, 1) columns against rows
+    (corners, m): every corner in one pass."""
     fw = gains[F0:]
     structure = int(fw[F_STRUCTURE])
     b = LOOPS.index(loop) * N_GAIN
@@ -569,7 +571,7 @@ def _period(x: dict, w, r, gains: np.ndarray, loop: str, plant: LoopPlant, which
         ret, command = u, u
     # ------------------------------------------------------------------ physics
     h = dt / plant.substeps
-    k_lag = 1.0 - np.exp(-h / plant.lag_s) if plant.lag_s else 1.0
+    k_lag = 1.0 - np.exp(-h / plant.lag_s) if plant.lag_s is not None else 1.0
     a, ab = x["a"], x["ab"]  # the motors' lag on what the output and the ratio command
     pos, vel = (x["th"], x["om"]) if attitude else (x["z"], x["vz"])
     for _ in range(plant.substeps):
@@ -639,24 +641,66 @@ class LoopModel:
         """
         z = np.exp(1j * np.atleast_1d(np.asarray(w_rad_s, dtype=float)) * self.dt)
         open_, closed = self.poles
-        ratio = np.ones(z.shape, dtype=complex)
-        for p, q in zip(closed, open_):
-            ratio *= (z - p) / (z - q)
-        return ratio - 1.0
+        if len(open_) == 0:
+            return np.zeros(z.shape, dtype=complex)
+        return np.prod((z[:, None] - closed) / (z[:, None] - open_), axis=1) - 1.0
 
 
-def _reduced(a, b, c, d, names):
-    """Only the states the break point's input reaches and its return signal sees (the
-    others are structurally apart from the loop: an unused filter, an integrator without
-    gain, the angle of a rate loop)."""
-    n = len(names)
-    step = ((np.abs(a) > 0) | np.eye(n, dtype=bool)).astype(np.int64)
+@dataclass(frozen=True)
+class _Plants:
+    """Many `LoopPlant` of one run at once: what varies between corners as (corners, 1)."""
+
+    gain: np.ndarray
+    dt: float
+    substeps: int
+    lag_s: np.ndarray | None
+    gyro_hz: float
+    compute_delay: bool
+    delayed_gain: np.ndarray
+    batt_feedback: np.ndarray
+
+    @classmethod
+    def of(cls, plants: Sequence[LoopPlant]) -> _Plants:
+        p0 = plants[0]
+        for p in plants:
+            if (p.dt, p.substeps, p.gyro_hz, p.compute_delay, p.lag_s is None) != (
+                    p0.dt, p0.substeps, p0.gyro_hz, p0.compute_delay, p0.lag_s is None):
+                raise ValueError("plants of different runs: give them one at a time")
+
+        def col(name):
+            return np.array([[float(getattr(p, name))] for p in plants])
+
+        return cls(col("gain"), p0.dt, p0.substeps, None if p0.lag_s is None else col("lag_s"),
+                   p0.gyro_hz, p0.compute_delay, col("delayed_gain"), col("batt_feedback"))
+
+
+def _models(gains: np.ndarray, loop: str, plants: _Plants, which: str, reduce: bool):
+    """(A, B, C, D) stacked over the corners, (c, n, n) ..., and the state names kept."""
+    structure = int(gains[F0 + F_STRUCTURE])
+    names = _state_names(structure, loop)
+    n, c = len(names), len(plants.gain)
+    basis = np.broadcast_to(np.eye(n, n + 2), (c, n, n + 2))
+    x = {k: basis[:, i] for i, k in enumerate(names)}
+    w = np.broadcast_to(np.eye(n + 2)[n], (c, n + 2))
+    r = np.broadcast_to(np.eye(n + 2)[n + 1], (c, n + 2))
+    new, ret, true = _period(x, w, r, gains, loop, plants, which)
+    zero = np.zeros((c, n + 2))
+    rows = np.stack([np.broadcast_to(new.get(k, zero), (c, n + 2)) for k in names], axis=1)
+    outs = np.stack([np.broadcast_to(v, (c, n + 2)) for v in [ret, *true.values()]], axis=1)
+    a, b, cc, d = rows[:, :, :n], rows[:, :, n:], outs[:, :, :n], outs[:, :, n:]
+    if not reduce:
+        return a, b, cc, d, tuple(names)
+    # only the states the break point's input reaches and its return signal sees (the others
+    # are structurally apart from the loop: an unused filter, an integrator without gain, the
+    # angle of a rate loop)
+    step = ((np.abs(a).max(axis=0) > 0) | np.eye(n, dtype=bool)).astype(np.int64)
     for _ in range(int(np.ceil(np.log2(max(n, 2))))):  # paths of any length
         step = np.minimum(step @ step, 1)
-    reach = (step @ (np.abs(b[:, 0]) > 0)) > 0      # states the input w gets to
-    seen = ((np.abs(c[0]) > 0) @ step) > 0         # states the return signal sees
+    reach = (step @ (np.abs(b[:, :, 0]).max(axis=0) > 0)) > 0
+    seen = ((np.abs(cc[:, 0]).max(axis=0) > 0) @ step) > 0
     keep = np.flatnonzero(reach & seen)
-    return (a[np.ix_(keep, keep)], b[keep], c[:, keep], d, tuple(names[i] for i in keep))
+    return (a[:, keep][:, :, keep], b[:, keep], cc[:, :, keep], d,
+            tuple(names[i] for i in keep))
 
 
 def loop_model(gains: np.ndarray, loop: str, plant: LoopPlant, which: str = "inner", *,
@@ -682,55 +726,90 @@ def loop_model(gains: np.ndarray, loop: str, plant: LoopPlant, which: str = "inn
     >>> m.states, complex(m.loop_gain(np.array([100.0]))[0] * (np.exp(0.25j) - 1)).real
     (('om',), 0.03225806451612...)
     """
-    structure = int(gains[F0 + F_STRUCTURE])
-    names = _state_names(structure, loop)
-    n = len(names)
-    basis = np.eye(n, n + 2)
-    x = {k: basis[i] for i, k in enumerate(names)}
-    w, r = np.eye(n + 2)[n], np.eye(n + 2)[n + 1]
-    new, ret, true = _period(x, w, r, gains, loop, plant, which)
-    zero = np.zeros(n + 2)
-    rows = np.array([new.get(k, zero) for k in names])
-    outs = np.array([ret] + list(true.values()))
-    a, b, c, d = rows[:, :n], rows[:, n:], outs[:, :n], outs[:, n:]
-    if reduce:
-        a, b, c, d, kept = _reduced(a, b, c, d, names)
-    else:
-        kept = tuple(names)
-    return LoopModel(a, b, c, d, plant.dt, kept, which)
+    a, b, c, d, kept = _models(gains, loop, _Plants.of([plant]), which, reduce)
+    return LoopModel(a[0], b[0], c[0], d[0], plant.dt, kept, which)
 
 
 # ------------------------------------------------------------------------ the margins
-def _stable(model: LoopModel, k: float = 1.0) -> bool:
-    """The loop closed with `k` times its gain has every pole inside the unit circle."""
-    if model.a.shape[0] == 0:
-        return True
-    if k == 1.0:
-        poles = model.poles[1]
-    else:
-        poles = np.linalg.eigvals(model.a + k * np.outer(model.b[:, 0], model.c[0]))
-    return bool(np.max(np.abs(poles)) < 1.0 - 1e-12)
+def _loop_gains(open_: np.ndarray, closed: np.ndarray, w: np.ndarray, dt: float
+                ) -> np.ndarray:
+    """L(e^jwT) of loops by their poles (`LoopModel.loop_gain`): `open_`, `closed` (k, n),
+    `w` (k, p) -> (k, p)."""
+    z = np.exp(1j * w * dt)[:, :, None]
+    return np.prod((z - closed[:, None, :]) / (z - open_[:, None, :]), axis=2) - 1.0
 
 
-def _roots(f, lo: np.ndarray, hi: np.ndarray, rounds: int = 4, points: int = 16) -> np.ndarray:
-    """Where the real function `f` (of an array of frequencies, vectorised) changes sign in
-    each bracket [lo, hi]: each round evaluates `points` inside every bracket at once and
-    keeps the sub-bracket with the change; linear interpolation in the last."""
-    if len(lo) == 0:
-        return lo
-    lo, hi = lo.astype(float), hi.astype(float)
+def _margins_of(a: np.ndarray, b: np.ndarray, c: np.ndarray, dt: float,
+                rounds: int = 3, points: int = 16) -> list[Margins]:
+    """Margins of loops stacked over corners ((k, n, n), (k, n, 2), (k, 3, n)), from their
+    frequency responses up to Nyquist (see `_margins`). Where the response crosses the
+    negative real axis or the unit circle is found for every corner at once: each round
+    evaluates `points` inside every bracket and keeps the sub-bracket with the change;
+    linear interpolation in the last."""
+    k, n = a.shape[0], a.shape[1]
+    bw, cr = b[:, :, 0], c[:, 0, :]
+    closed_a = a + bw[:, :, None] * cr[:, None, :]
+    open_ = np.linalg.eigvals(a) if n else np.zeros((k, 0))
+    closed = np.linalg.eigvals(closed_a) if n else np.zeros((k, 0))
+    nyq = np.pi / dt
+    w = np.r_[np.logspace(-2, np.log10(nyq), _N_FREQ)[:-1], nyq]
+    h = _loop_gains(open_, closed, np.broadcast_to(w, (k, len(w))), dt)
+    logm = np.log(np.maximum(np.abs(h), 1e-300))
+    real = ((np.sign(h.imag[:, :-1]) * np.sign(h.imag[:, 1:]) < 0)
+            & ((h.real[:, :-1] < 0) | (h.real[:, 1:] < 0)))
+    unit = np.sign(logm[:, :-1]) * np.sign(logm[:, 1:]) < 0
+    ci, wi, phase = [], [], []
+    for flags, is_phase in ((real, True), (unit, False)):
+        rows, cols = np.nonzero(flags)
+        ci.append(rows)
+        wi.append(cols)
+        phase.append(np.full(len(rows), is_phase))
+    corner, i, phase_ = np.concatenate(ci), np.concatenate(wi), np.concatenate(phase)
+    lo, hi = w[i], w[i + 1]
     t = np.linspace(0.0, 1.0, points + 1)
-    for _ in range(rounds):
+    idx = np.arange(len(lo))
+    for _ in range(rounds if len(lo) else 0):
         grid = lo[:, None] + (hi - lo)[:, None] * t
-        v = f(grid.ravel()).reshape(grid.shape)
-        change = np.sign(v[:, :-1]) * np.sign(v[:, 1:]) <= 0
-        j = np.argmax(change, axis=1)
-        rows = np.arange(len(lo))
-        lo, hi = grid[rows, j], grid[rows, j + 1]
-        flo, fhi = v[rows, j], v[rows, j + 1]
-    with np.errstate(all="ignore"):
-        x = lo - flo * (hi - lo) / (fhi - flo)
-    return np.where(np.isfinite(x), np.clip(x, lo, hi), 0.5 * (lo + hi))
+        hg = _loop_gains(open_[corner], closed[corner], grid, dt)
+        v = np.where(phase_[:, None], hg.imag, np.log(np.maximum(np.abs(hg), 1e-300)))
+        j = np.argmax(np.sign(v[:, :-1]) * np.sign(v[:, 1:]) <= 0, axis=1)
+        lo, hi = grid[idx, j], grid[idx, j + 1]
+        flo, fhi = v[idx, j], v[idx, j + 1]
+    if len(lo):
+        with np.errstate(all="ignore"):
+            x = lo - flo * (hi - lo) / (fhi - flo)
+        x = np.where(np.isfinite(x), np.clip(x, lo, hi), 0.5 * (lo + hi))
+        hx = _loop_gains(open_[corner], closed[corner], x[:, None], dt)[:, 0]
+    else:
+        x, hx = lo, np.zeros(0, dtype=complex)
+    out = []
+    for q in range(k):
+        mine = corner == q
+        re = hx[mine & phase_].real
+        # gains at which k L(e^jwT) = -1: where the closed loop's stability changes
+        crossing = list(-1.0 / re[re < 0.0])
+        end = h[q, -1]
+        if abs(end.imag) <= 1e-9 * max(1.0, abs(end)) and end.real < 0.0:
+            crossing.append(-1.0 / end.real)
+        if n and np.max(np.abs(closed[q])) >= 1.0 - 1e-12:  # unstable as it is
+            below = sorted((g for g in crossing if g < 1.0), reverse=True)
+            k_ok = next((g for g in below if np.max(np.abs(np.linalg.eigvals(
+                a[q] + g * (1.0 - 1e-6) * np.outer(bw[q], cr[q])))) < 1.0 - 1e-12), 0.0)
+            out.append(Margins(20 * np.log10(k_ok) if k_ok > 0 else -np.inf, -np.inf, 0.0,
+                               0.0))
+            continue
+        gm = min((g for g in crossing if g > 1.0), default=np.inf)
+        gm_db = 20 * np.log10(gm) if np.isfinite(gm) else np.inf
+        wc, hc = x[mine & ~phase_], hx[mine & ~phase_]
+        if len(wc) == 0:
+            out.append(Margins(float(gm_db), np.inf, np.inf, 0.0))
+            continue
+        lag = (np.pi + np.angle(hc)) % (2 * np.pi)  # the phase still to go to -1
+        pm_all = np.rad2deg(np.where(lag <= np.pi, lag, lag - 2 * np.pi))
+        j = int(np.argmin(pm_all))
+        out.append(Margins(float(gm_db), float(pm_all[j]), float(np.min(lag / wc)),
+                           float(wc[j] / (2 * np.pi))))
+    return out
 
 
 def _margins(model: LoopModel) -> Margins:
@@ -746,38 +825,7 @@ def _margins(model: LoopModel) -> Margins:
     """
     if abs(model.d[0, 0]) > 1e-12:
         raise ValueError("the break point feeds through: no loop gain to take margins of")
-    nyq = np.pi / model.dt
-    w = np.r_[np.logspace(-3, np.log10(nyq), _N_FREQ)[:-1], nyq]
-    h = model.loop_gain(w)
-    im = h.imag
-    i = np.flatnonzero((np.sign(im[:-1]) * np.sign(im[1:]) < 0)
-                       & ((h.real[:-1] < 0) | (h.real[1:] < 0)))
-    wi = _roots(lambda v: model.loop_gain(v).imag, w[i], w[i + 1])
-    re = model.loop_gain(wi).real if len(wi) else np.zeros(0)
-    # gains k at which k L(e^jwT) = -1: where the closed loop's stability changes
-    crossing = list(-1.0 / re[re < 0.0])
-    if abs(im[-1]) <= 1e-9 * max(1.0, abs(h[-1])) and h.real[-1] < 0.0:
-        crossing.append(-1.0 / h.real[-1])
-    if not _stable(model):
-        below = sorted((k for k in crossing if k < 1.0), reverse=True)
-        k_ok = next((k for k in below if _stable(model, k * (1.0 - 1e-6))), 0.0)
-        return Margins(20 * np.log10(k_ok) if k_ok > 0 else -np.inf, -np.inf, 0.0, 0.0)
-    gm = min((k for k in crossing if k > 1.0), default=np.inf)
-    gm_db = 20 * np.log10(gm) if np.isfinite(gm) else np.inf
-
-    def logmag(v):
-        return np.log(np.maximum(np.abs(model.loop_gain(v)), 1e-300))
-
-    logm = logmag(w)
-    i = np.flatnonzero(np.sign(logm[:-1]) * np.sign(logm[1:]) < 0)
-    wc_all = _roots(logmag, w[i], w[i + 1])
-    if len(wc_all) == 0:
-        return Margins(float(gm_db), np.inf, np.inf, 0.0)
-    lag = (np.pi + np.angle(model.loop_gain(wc_all))) % (2 * np.pi)  # phase still to go to -1
-    pm_all = np.rad2deg(np.where(lag <= np.pi, lag, lag - 2 * np.pi))
-    j = int(np.argmin(pm_all))
-    return Margins(float(gm_db), float(pm_all[j]), float(np.min(lag / wc_all)),
-                   float(wc_all[j] / (2 * np.pi)))
+    return _margins_of(model.a[None], model.b[None], model.c[None], model.dt)[0]
 
 
 def _gyro_hz(gains: np.ndarray, options_gyro_hz: float | None) -> float:
@@ -971,14 +1019,14 @@ def vehicle_margins(vehicle: Vehicle, gains: np.ndarray, loops: Sequence[str] = 
     for loop in loops:
         if gains[LOOPS.index(loop) * N_GAIN + G_P] <= 0:
             continue
-        found: dict[str, list[tuple[str, Margins]]] = {p: [] for p in parts}
-        for corner in cs:
-            plant = corner_plant(vehicle, gains, loop, corner, options, motor_lag=motor_lag)
-            for part in parts:
-                found[part].append((corner.name, _margins(loop_model(gains, loop, plant,
-                                                                     part))))
-        res = tuple(_worst(found[p], required) for p in parts)
-        out[loop] = res if which == "both" else res[0]
+        plants = _Plants.of([corner_plant(vehicle, gains, loop, corner, options,
+                                          motor_lag=motor_lag) for corner in cs])
+        res = []
+        for part in parts:
+            a, b, c, _, _ = _models(gains, loop, plants, part, True)
+            found = _margins_of(a, b, c, plants.dt)
+            res.append(_worst([(corner.name, m) for corner, m in zip(cs, found)], required))
+        out[loop] = tuple(res) if which == "both" else res[0]
     return out
 
 

@@ -55,6 +55,30 @@ def _loop_gains(controller: Controller, loop: str) -> dict | None:
     return {n: params[n] for n in names if n in params}
 
 
+def margin_requirements(result: TuneResult) -> dict:
+    """What every loop's margins are held to and over which plant corners: GM, PM and the
+    delay margin required (`tuning.margins`), each loop's worst over the robust set's corners
+    at full, mid and empty battery (each margin's own corner is in its ``corners``).
+
+    Examples
+    --------
+    >>> r = TuneResult(gains=None, start=None, controller=None, robust=["nominal"])
+    >>> req = margin_requirements(r)
+    >>> req["gain_margin_db"], req["phase_margin_deg"], req["delay_margin_s"]
+    (6.0, 45.0, None)
+    >>> req["corners"]
+    ['nominal, full battery', 'nominal, mid battery', 'nominal, empty battery']
+    """
+    from rotortune.tuning.margins import REQUIRED_GM_DB, REQUIRED_PM_DEG, corners
+    from rotortune.tuning.robust import robust_set
+
+    delay = next((m[part]["delay_margin_required_s"] for m in result.margins.values()
+                  for part in ("inner", "outer") if m and m.get(part)), None)
+    perts = [p for p in robust_set() if p.name in result.robust]
+    return {"gain_margin_db": REQUIRED_GM_DB, "phase_margin_deg": REQUIRED_PM_DEG,
+            "delay_margin_s": delay, "corners": [c.name for c in corners(perts)]}
+
+
 def summary(result: TuneResult) -> dict:
     """Plain, JSON-ready summary: per loop gains, cost, margins and stability; stages."""
     loops = {}
@@ -71,7 +95,7 @@ def summary(result: TuneResult) -> dict:
                     "ise": s.ise, "stable_everywhere": s.stable_everywhere,
                     "unstable_on": s.unstable_variations, "evaluations": s.evaluations,
                     "seconds": s.seconds} for s in result.stages],
-        "comparison": result.comparison,
+        "comparison": result.comparison, "margin_requirements": margin_requirements(result),
         "stand": result.stand, "robust_set": result.robust, "notes": result.notes,
         "wall_s": result.seconds})
 
@@ -91,7 +115,8 @@ def write_gains(result: TuneResult, vehicle: Vehicle, path: str | Path, *, seed:
             "robust_set": result.robust,
             "stages": {s.name: {"scenario": s.scenario, "cost": s.cost, "ise": s.ise,
                                 "stable_everywhere": s.stable_everywhere} for s in result.stages},
-            "margins": result.margins, "notes": result.notes, "wall_s": result.seconds}),
+            "margins": result.margins, "margin_requirements": margin_requirements(result),
+            "notes": result.notes, "wall_s": result.seconds}),
     }
     text = ("# rotortune tuning result: the controller section can be pasted into the vehicle "
             "file\n" + yaml.safe_dump(doc, sort_keys=False))

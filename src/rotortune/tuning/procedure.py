@@ -8,7 +8,9 @@
 3. Merged: all loops together in the full plant on the full manoeuvre, noise inflated
    (default x1.2), refining per-loop scale factors of the per-axis gains.
 Every candidate is scored over the robust set by its worst case, plus a penalty when its
-linearised loop misses GM >= 6 dB or PM >= 45 deg; the margins of the result are reported.
+loop, linearised from what the kernel runs (`tuning.margins`), misses GM >= 6 dB, PM >= 45
+deg or its delay margin at the worst corner of the robust set and the battery; the margins
+of the result are reported with that corner.
 No stage hands back gains whose nominal ISE on a scored axis is worse than that of the gains
 the tuning started from (the tracking constraint, `_ise_limit`), unless the start is unstable
 on the robust set or misses the margins.
@@ -27,7 +29,6 @@ from rotortune.airframe.vehicle import Controller, Vehicle
 from rotortune.control import structures
 from rotortune.control.layout import (
     F0,
-    F_GYRO_HZ,
     F_STRUCTURE,
     G_CUTOFF,
     G_D,
@@ -49,7 +50,7 @@ from rotortune.sim.channels import REFERENCE, response_columns
 from rotortune.sim.run import compiled, hover_state, noise_draws, noise_sd, plant_arrays
 from rotortune.sim.signals import Scenario, load_scenario
 from rotortune.sim.verdict import failed
-from rotortune.tuning.margins import REQUIRED_GM_DB, REQUIRED_PM_DEG, loop_margins
+from rotortune.tuning.margins import REQUIRED_GM_DB, REQUIRED_PM_DEG, vehicle_margins
 from rotortune.tuning.optimise import search
 from rotortune.tuning.robust import Perturbation, perturb, robust_set
 
@@ -102,8 +103,9 @@ def structure_of(g: np.ndarray) -> Structure:
 
 def plant_scale(vehicle: Vehicle, g: np.ndarray) -> np.ndarray:
     """Inertia (roll, pitch, yaw) and mass (vertical) as the loops' outputs see them: divided
-    by what one unit of output does (`control.structures.output_scale`), so that bounds and
-    margins are those of the cascade's N·m and N whatever the structure's output units."""
+    by what one unit of output does (`control.structures.output_scale`), so that the bounds
+    are those of the cascade's N·m and N whatever the structure's output units (the margins
+    take the output path's gain at hover at every corner themselves, `tuning.margins`)."""
     bat = vehicle.spec.battery
     k = structures.output_scale(compiled(vehicle), g,
                                 0.5 * (bat.voltage_full_v + bat.voltage_empty_v))
@@ -255,9 +257,6 @@ class StageEvaluator:
         self.sd = sd
         self.state0 = hover_state(self.reference, stage.inner_only)
         self.perturbations = perturbations
-        lag = cv.motor_lag_s if opts.motor_lag and cv.motor_lag_s else None
-        self.lag = None if lag is None else 0.5 * (lag[0] + lag[1])
-        self.scale = plant_scale(vehicle, base)
 
     def simulate(self, gains: np.ndarray):
         """Run every candidate on every variation in one parallel call: (true (c, v, n, 8),
@@ -333,17 +332,18 @@ class StageEvaluator:
         return out
 
     def margin_penalty(self, gains: np.ndarray) -> np.ndarray:
+        """`MARGIN_PENALTY` times how far each candidate's stage loop falls short of GM >= 6
+        dB, PM >= 45 deg and its delay margin, each relative to its requirement, at the
+        worst corner of the robust set and the battery (`tuning.margins.vehicle_margins`,
+        for the run as this stage's options say); infinite where the loop is unstable."""
         loop = self.stage.loop
         if loop is None or not self.margins:
             return np.zeros(len(gains))
         out = np.zeros(len(gains))
         for i, g in enumerate(gains):
-            m = loop_margins(self.scale[LOOPS.index(loop)], g, loop, dt=self.dt, lag_s=self.lag,
-                             gyro_cutoff_hz=_gyro_cutoff(self.vehicle, g),
-                             compute_delay=self.options.compute_delay, which=self.stage.margin)
-            out[i] = MARGIN_PENALTY * (max(0.0, REQUIRED_GM_DB - m.gain_margin_db) / REQUIRED_GM_DB
-                                       + max(0.0, REQUIRED_PM_DEG - m.phase_margin_deg)
-                                       / REQUIRED_PM_DEG)
+            m = vehicle_margins(self.vehicle, g, (loop,), options=self.options,
+                                robust=self.perturbations, which=self.stage.margin).get(loop)
+            out[i] = 0.0 if m is None else MARGIN_PENALTY * m.shortfall()
         return out
 
     def aggregate(self, matrix: np.ndarray) -> np.ndarray:
@@ -497,7 +497,10 @@ def tune(vehicle: Vehicle, *, stages: str = "all", loops=LOOPS, budget: int = 8,
     >>> r.controller.roll == kruk.spec.controller.roll, r.robust, r.notes
     (True, ['nominal'], [])
     >>> {k: round(v["inner"]["phase_margin_deg"], 1) for k, v in r.margins.items()}
-    {'roll': 59.0, 'pitch': 59.4, 'yaw': 65.6, 'vertical': 70.2}
+    {'roll': 59.3, 'pitch': 59.7, 'yaw': 65.8, 'vertical': 70.3}
+    >>> m = r.margins["roll"]["outer"]  # the worst over the battery levels of the set's plant
+    >>> m["corner"], m["delay_margin_required_s"], m["ok"]
+    ('nominal, empty battery', 0.065, True)
     """
     t0 = time.perf_counter()
     require_flyable(vehicle)  # no margins or tuning without hover and authority
@@ -520,7 +523,7 @@ def tune(vehicle: Vehicle, *, stages: str = "all", loops=LOOPS, budget: int = 8,
             plan += [("axis", loop, i) for i in range(2)]
     if stages in ("full", "all"):
         plan.append(("full", None, 0))
-    start_margins = all_margins(vehicle, g0)
+    start_margins = all_margins(vehicle, g0, robust=perts)
     for kind, loop, i in plan:
         stage = (axis_stages(vehicle, loop, g, template_params)[i] if kind == "axis"
                  else merged_stage(g, noise_inflation))
@@ -543,7 +546,7 @@ def tune(vehicle: Vehicle, *, stages: str = "all", loops=LOOPS, budget: int = 8,
             x, cost, hist, nev = stage.start, start_cost, [], 1
         new = stage.to_gains(x[None], g)[0]
         if kind == "full" and budget > 0:
-            x, new, recovered = _keep_margins(vehicle, stage, g, x, notes)
+            x, new, recovered = _keep_margins(vehicle, stage, g, x, notes, perts)
             cost = float(ev(x[None])[0])
             if not cost < start_cost and not recovered:  # pulled back, tracks worse than the start
                 x, cost, new = stage.start, start_cost, g.copy()
@@ -560,15 +563,11 @@ def tune(vehicle: Vehicle, *, stages: str = "all", loops=LOOPS, budget: int = 8,
                         stages=stage_results, stand=stand, notes=notes,
                         robust=[p.name for p in perts])
     result.comparison = compare(vehicle, g0, g, plan, perts, seed, weights, noise_inflation)
-    result.margins = all_margins(vehicle, g)
+    result.margins = all_margins(vehicle, g, robust=perts)
     for loop, m in result.margins.items():
         for part in ("inner", "outer"):
             if not m[part]["ok"]:
-                result.notes.append(
-                    f"{loop} {part} loop misses the required margins "
-                    f"(GM >= {REQUIRED_GM_DB:g} dB, "
-                    f"PM >= {REQUIRED_PM_DEG:g} deg): GM {_fmt(m[part]['gain_margin_db'])} dB, "
-                    f"PM {_fmt(m[part]['phase_margin_deg'])} deg")
+                result.notes.append(_margin_note(loop, part, m[part]))
     for s in result.stages:
         if not s.stable_everywhere:
             result.notes.append(f"stage {s.name}: unstable on {', '.join(s.unstable_variations)}")
@@ -602,16 +601,18 @@ def _ise_limit(ev: StageEvaluator, g0: np.ndarray, start_margins: dict) -> dict:
     return out
 
 
-def _keep_margins(vehicle, stage, base, x, notes):
+def _keep_margins(vehicle, stage, base, x, notes, perts=None):
     """Pull merged scale factors back towards 1 (the per-axis gains, whose margins were
     checked) for every loop whose margins the merged result loses; where the gains it
     started from miss the margins already (e.g. re-tuning a calibrated vehicle), lower the
     loop's factors until they hold. Returns (x, gains, whether margins were recovered)."""
     x = np.array(x, dtype=float)
-    before = all_margins(vehicle, base)
+    robust = "cautious" if perts is None else perts
+    before = all_margins(vehicle, base, robust=robust)
 
     def margins(k):
-        return all_margins(vehicle, stage.to_gains(x[None], base)[0], (LOOPS[k],)).get(LOOPS[k])
+        return all_margins(vehicle, stage.to_gains(x[None], base)[0], (LOOPS[k],),
+                           robust=robust).get(LOOPS[k])
 
     recovered = False
     for k, loop in enumerate(LOOPS):
@@ -675,30 +676,32 @@ def compare(vehicle, start, tuned, plan, perts, seed, weights, noise_inflation) 
     return out
 
 
-def _fmt(v):
-    return "inf" if v is None else f"{v:.1f}"
+def _fmt(v, digits: int = 1):
+    return "inf" if v is None else f"{v:.{digits}f}"
 
 
-def _gyro_cutoff(vehicle: Vehicle, g: np.ndarray) -> float | None:
-    """The gyro low-pass the loop runs with: the firmware's parameter, else the vehicle's."""
-    if structure_of(g) != "cascade" and g[F0 + F_GYRO_HZ] > 0:
-        return float(g[F0 + F_GYRO_HZ])
-    return vehicle.spec.sensors.gyro_cutoff_hz
+def _margin_note(loop: str, part: str, m: dict) -> str:
+    """The note of a loop that misses its margins: the requirements, the worst corner."""
+    head = (f"{loop} {part} loop misses the required margins (GM >= {REQUIRED_GM_DB:g} dB, "
+            f"PM >= {REQUIRED_PM_DEG:g} deg, delay >= {m['delay_margin_required_s']:.3f} s) "
+            f"at '{m['corner']}': ")
+    if not m["stable"]:  # a gain margin below 0 dB: the gain reduction that stabilises it
+        gm = m["gain_margin_db"]
+        return head + ("unstable" if gm is None else f"unstable (GM {gm:.1f} dB: less gain)")
+    return head + (f"GM {_fmt(m['gain_margin_db'])} dB, PM {_fmt(m['phase_margin_deg'])} deg, "
+                   f"delay {_fmt(m['delay_margin_s'], 3)} s")
 
 
-def all_margins(vehicle: Vehicle, g: np.ndarray, loops=LOOPS) -> dict:
-    """Inner and outer margins of every loop (of `loops`) that has gains."""
-    cv = compiled(vehicle)
-    lag = None if cv.motor_lag_s is None else 0.5 * sum(cv.motor_lag_s)
-    scale = plant_scale(vehicle, g)
-    out = {}
-    for k, loop in enumerate(LOOPS):
-        if loop not in loops or g[k * N_GAIN + G_P] <= 0:
-            continue
-        inner, outer = loop_margins(scale[k], g, loop, dt=1 / vehicle.spec.loop_rate_hz,
-                                    lag_s=lag, gyro_cutoff_hz=_gyro_cutoff(vehicle, g))
-        out[loop] = {"inner": inner.to_dict(), "outer": outer.to_dict()}
-    return out
+def all_margins(vehicle: Vehicle, g: np.ndarray, loops=LOOPS, *,
+                robust: str | Sequence[Perturbation] = "cautious",
+                options: SimOptions | None = None) -> dict:
+    """Inner and outer margins of every loop (of `loops`) that has gains, each the worst
+    over the battery and the robust set's corners (`tuning.margins.vehicle_margins`), as
+    dicts (`Margins.to_dict`: with the corner of each)."""
+    found = vehicle_margins(vehicle, g, tuple(loops), robust=robust,
+                            options=options or SimOptions())
+    return {loop: {"inner": inner.to_dict(), "outer": outer.to_dict()}
+            for loop, (inner, outer) in found.items()}
 
 
 def _stand(vehicle: Vehicle, g: np.ndarray, seed: int) -> dict:
