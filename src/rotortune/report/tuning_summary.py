@@ -89,6 +89,32 @@ def margins_table(loops: dict) -> Table | None:
         rows, title="Margins (loops linearised around hover)")
 
 
+def integrator_table(loops: dict) -> Table | None:
+    """Each loop's inner I/P (1/s) beside the firmware default's; None without any.
+
+    Examples
+    --------
+    >>> t = integrator_table({"roll": {"integrator": {"i_over_p": 0.98, "default": 1.333,
+    ...                                               "default_of": "px4"}}})
+    >>> [c.plain() for c in t.rows[0]]
+    ['roll', '0.98', '1.33 (px4)', '0.74']
+    """
+    rows = []
+    for loop, d in loops.items():
+        x = (d.get("integrator") if isinstance(d, dict) else None) or {}
+        if not x:
+            continue
+        mine, default = x.get("i_over_p"), x.get("default")
+        share = None if mine is None or not default else mine / default
+        rows.append([loop, num(mine, ".3g"), f"{num(default, '.3g')} ({x.get('default_of')})",
+                     num(share, ".2f")])
+    if not rows:
+        return None
+    return Table(["loop", Column("I/P tuned [1/s]", True), Column("firmware default", True),
+                  Column("tuned / default", True)], rows,
+                 title="Integrators: how much steady disturbance the gains reject")
+
+
 def tuning_section(s: dict, *, title: str = "tuning", vehicle: str | None = None,
                    robust: str | None = None) -> Section:
     """A tuning summary as a `Section`.
@@ -146,6 +172,7 @@ def tuning_section(s: dict, *, title: str = "tuning", vehicle: str | None = None
     ok = margins_ok(loops)
     if ok is not None:
         sec.add(Line("margins GM >= 6 dB and PM >= 45 deg on every loop: ", mark(ok)))
+    sec.add(integrator_table(loops))
     start_bad = [st["name"] for st in stages if st.get("cost_start") is None]
     tuned_bad = [st["name"] for st in stages if st.get("cost") is None]
     sec.add(Notes([f"the starting gains are unstable on {', '.join(start_bad)}"]
@@ -156,5 +183,5 @@ def tuning_section(s: dict, *, title: str = "tuning", vehicle: str | None = None
     return sec.add(Notes(list(s.get("notes") or []), kind="note"))
 
 
-__all__ = ["cost_rises", "cost_rose", "margins_ok", "margins_table", "stages_table",
-           "tuning_section"]
+__all__ = ["cost_rises", "cost_rose", "integrator_table", "margins_ok", "margins_table",
+           "stages_table", "tuning_section"]

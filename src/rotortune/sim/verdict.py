@@ -140,10 +140,12 @@ def _oscillating(c: dict, k: int, lim: Limits) -> np.ndarray:
 
 def failed(true: np.ndarray, reference: np.ndarray, dt: float, axes: Sequence[str], *,
            steps: np.ndarray, saturated_steps: np.ndarray, inner_only: bool = False,
-           limits: Limits | None = None) -> np.ndarray:
+           limits: Limits | None = None, tracking: bool = True) -> np.ndarray:
     """`verdict` over many runs at once, as a bool array: True where a run is not stable.
 
     ``true`` is (..., n, 8), ``steps`` and ``saturated_steps`` (...,), the reference shared.
+    ``tracking=False`` leaves the not-tracking check out: for a run that ends recovering
+    from a disturbance, where a slow integrator is a worse score, not a failure.
     """
     lim = limits or Limits()
     n = len(reference)
@@ -151,7 +153,9 @@ def failed(true: np.ndarray, reference: np.ndarray, dt: float, axes: Sequence[st
     for axis in axes:
         c = _axis_checks(true, reference, dt, axis, inner_only, lim)
         if c:
-            bad = bad | _oscillating(c, AXES.index(axis), lim) | (c["off"] > c["bound"])
+            bad = bad | _oscillating(c, AXES.index(axis), lim)
+            if tracking:
+                bad = bad | (c["off"] > c["bound"])
     return bad | (np.asarray(saturated_steps) > lim.saturated_fraction * n)
 
 

@@ -55,6 +55,33 @@ def _loop_gains(controller: Controller, loop: str) -> dict | None:
     return {n: params[n] for n in names if n in params}
 
 
+def integrator_ratios(g, structure: str) -> dict[str, dict]:
+    """Each loop's inner I/P (1/s) in gains vector `g`, beside the firmware default's (PX4's
+    for the cascade, whose law is PX4's): how much steady disturbance the tuning rejects.
+
+    Examples
+    --------
+    >>> from rotortune.control.structures import firmware_gains
+    >>> r = integrator_ratios(firmware_gains("px4", {}), "px4")  # PX4's defaults themselves
+    >>> round(r["roll"]["i_over_p"], 3), round(r["roll"]["default"], 3), r["roll"]["default_of"]
+    (1.333, 1.333, 'px4')
+    """
+    from rotortune.control.layout import G_I, G_P, LOOPS, N_GAIN
+    from rotortune.control.structures import firmware_gains
+
+    of = "px4" if structure == "cascade" else structure
+    default = firmware_gains(of, {})
+    out = {}
+    for k, loop in enumerate(LOOPS):
+        b = k * N_GAIN
+
+        def ratio(v, b=b):
+            return float(v[b + G_I] / v[b + G_P]) if v[b + G_P] > 0 else None
+
+        out[loop] = {"i_over_p": ratio(g), "default": ratio(default), "default_of": of}
+    return out
+
+
 def margin_requirements(result: TuneResult) -> dict:
     """What every loop's margins are held to and over which plant corners: GM, PM and the
     delay margin required (`tuning.margins`), each loop's worst over the robust set's corners
@@ -80,14 +107,17 @@ def margin_requirements(result: TuneResult) -> dict:
 
 
 def summary(result: TuneResult) -> dict:
-    """Plain, JSON-ready summary: per loop gains, cost, margins and stability; stages."""
+    """Plain, JSON-ready summary: per loop gains, cost, margins, stability and integrator
+    ratio (`integrator_ratios`); stages."""
     loops = {}
+    ratios = integrator_ratios(result.gains, result.controller.structure)
     for loop in ("roll", "pitch", "yaw", "vertical"):
         stages = [s for s in result.stages if s.name.startswith(loop + ".")]
         loops[loop] = {"gains": _loop_gains(result.controller, loop),
                        "margins": result.margins.get(loop),
                        "cost": stages[-1].cost if stages else None,
-                       "stable": all(s.stable_everywhere for s in stages) if stages else None}
+                       "stable": all(s.stable_everywhere for s in stages) if stages else None,
+                       "integrator": ratios[loop]}
     return _clean({
         "structure": result.controller.structure, "loops": loops,
         "stages": [{"name": s.name, "scenario": s.scenario, "parameters": s.params,

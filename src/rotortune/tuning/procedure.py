@@ -62,6 +62,9 @@ TRACKING_PENALTY = 100.0
 # Short tuning manoeuvres cannot reward the integrator's rejection of steady disturbances
 # (asymmetry, battery sag, wind), so it is kept at no less than this share of its start.
 _I_FLOOR = 0.5
+# (Scenarios can carry a step disturbance now, `sim.signals.Disturbance`; scoring the stages
+# with one and dropping this floor is open: on Kruk it lowered the pitch integrator and the
+# merged result then oscillated on the motor-lag +50 % variation of the pitch step.)
 
 
 @dataclass(frozen=True)
@@ -83,9 +86,13 @@ class Stage:
     margin: str = "inner"         # which loop's margins: inner or outer
 
 
-def _scenario(name, duration, signals, plant="axis", axis=None) -> Scenario:
-    return Scenario.from_dict({"name": name, "duration_s": duration, "plant": plant,
-                               "axis": axis, "signals": signals})
+def _scenario(name, duration, signals, plant="axis", axis=None, disturbance=None
+              ) -> Scenario:
+    doc = {"name": name, "duration_s": duration, "plant": plant, "axis": axis,
+           "signals": signals}
+    if disturbance is not None:
+        doc["disturbance"] = disturbance
+    return Scenario.from_dict(doc)
 
 
 def _set(indices):
@@ -311,9 +318,12 @@ class StageEvaluator:
                                  command_noise=noise, saturated_steps=sat, weights=self.weights)
         # diverged, oscillating at the end, not tracking or saturated most of the run: a
         # failure, scored like a divergence (`rotortune.sim.verdict`)
-        bad = ~stable.astype(bool) | failed(true, self.reference, self.dt, self.stage.axes,
-                                             steps=steps, saturated_steps=sat,
-                                             inner_only=self.stage.inner_only)
+        # (an inner stage ending on a disturbance: no tracking check, a slow integrator is a
+        # worse score there, not a failure)
+        bad = ~stable.astype(bool) | failed(
+            true, self.reference, self.dt, self.stage.axes, steps=steps, saturated_steps=sat,
+            inner_only=self.stage.inner_only,
+            tracking=not (self.stage.inner_only and self.stage.scenario.disturbance))
         total[bad] = np.inf
         for a in ise:
             ise[a][bad] = np.inf
