@@ -19,7 +19,7 @@ different rates: an oscillation goes through it as through a symmetric lag of
 `equivalent_lag` (its describing function, within 1 % from 0.3 to 30 Hz), near the mean of
 the two. That is the default; ``motor_lag="slower"`` takes the slower of the two instead,
 which is not conservative for every margin (it lowers the plant's gain at high frequency:
-inner loops' gain margins come out higher than the kernel's).
+inner loops' gain margins come out higher than the kernel's, outer loops' lower).
 
 Margins are those of the loop broken at the plant input (inner: rate or climb-rate loop,
 the outer loop open) or at the inner loop's setpoint (outer, the inner loop closed), and
@@ -980,7 +980,8 @@ def _worst(per_corner: list[tuple[str, Margins]], required: float) -> Margins:
     gm_name, gm = pick(lambda m: m.gain_margin_db)
     pm_name, pm = pick(lambda m: m.phase_margin_deg)
     dm_name, dm = pick(lambda m: m.delay_margin_s)
-    decisive = min(per_corner, key=lambda cm: _slack(cm[1], required))[0]
+    decisive = min(per_corner, key=lambda cm: (_slack(cm[1], required),
+                                               cm[1].gain_margin_db))[0]
     return Margins(gm.gain_margin_db, pm.phase_margin_deg, dm.delay_margin_s, pm.crossover_hz,
                    decisive, required, gm_name, pm_name, dm_name)
 

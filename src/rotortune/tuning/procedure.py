@@ -55,6 +55,10 @@ from rotortune.tuning.optimise import search
 from rotortune.tuning.robust import Perturbation, perturb, robust_set
 
 MARGIN_PENALTY = 2.0
+# A candidate that misses a margin at all pays this share of MARGIN_PENALTY on top of its
+# shortfall: without it the search settles just outside a requirement (a delay margin 0.1 %
+# short costs nothing it would notice).
+MARGIN_MISS = 0.25
 # Above any cost a candidate that tracks as well as the start can have (composite costs are
 # of order 1, the margin penalty at most 4): the tracking constraint ranks every candidate
 # that tracks worse than the start below every one that does not.
@@ -345,7 +349,8 @@ class StageEvaluator:
         """`MARGIN_PENALTY` times how far each candidate's stage loop falls short of GM >= 6
         dB, PM >= 45 deg and its delay margin, each relative to its requirement, at the
         worst corner of the robust set and the battery (`tuning.margins.vehicle_margins`,
-        for the run as this stage's options say); infinite where the loop is unstable."""
+        for the run as this stage's options say), plus `MARGIN_MISS` for missing at all;
+        infinite where the loop is unstable."""
         loop = self.stage.loop
         if loop is None or not self.margins:
             return np.zeros(len(gains))
@@ -353,7 +358,8 @@ class StageEvaluator:
         for i, g in enumerate(gains):
             m = vehicle_margins(self.vehicle, g, (loop,), options=self.options,
                                 robust=self.perturbations, which=self.stage.margin).get(loop)
-            out[i] = 0.0 if m is None else MARGIN_PENALTY * m.shortfall()
+            miss = 0.0 if m is None else m.shortfall()
+            out[i] = MARGIN_PENALTY * (miss + (MARGIN_MISS if miss > 0 else 0.0))
         return out
 
     def aggregate(self, matrix: np.ndarray) -> np.ndarray:
