@@ -1,6 +1,6 @@
 # Kruk: vehicle.yaml calibrated by rotortune verify --calibrate friction
 # calibrated: stand friction; from the log stand-pitch.csv (0.000-3.002 s, stand plant)
-# log sha256: 2f8c8f68b675a2cde3d260847431fed2d8d42552144aa14fab6e99921bd217fb
+# log sha256: 6423e9c895b65cfc913687091e02da5d8e0371e26337f4d716cfbac14b28dc3d
 name: Kruk
 description: Long-endurance asymmetric hexacopter, 6S, 15-inch propellers. 5.4 kg
   airframe and battery plus 2.5 kg payload. Longer front arm carries a coaxial unit,
@@ -146,7 +146,7 @@ stand:
   - 0.0
   - 0.0
   - 0.04
-  viscous_nms_rad: 0.284129
-  coulomb_nm: 0.038639
+  viscous_nms_rad: 0.280959
+  coulomb_nm: 0.040126
   added_inertia_kgm2: 0.02
   noise_scale: 0.6
