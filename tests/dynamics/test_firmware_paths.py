@@ -116,9 +116,9 @@ def test_the_kernels_mixer_is_the_reference(kruk, structure, plant):
             duty = [ardupilot.actuator_for_thrust(t, fw[F_CURVE], 1.0, fw[F_SPIN_MIN],
                                                   fw[F_SPIN_MAX]) for t in out]
         want[k] = np.clip(duty, 0.0, 1.0)
+    # to the last bit but for the contracted output curves (a fresh compile contracts them,
+    # seen: 2.2e-16 on 15 % of PX4's duties)
+    np.testing.assert_allclose(got, want, rtol=0, atol=4e-16)
     if structure == "px4":
-        np.testing.assert_array_equal(got, want)
         assert np.all(got >= cv.idle_duty)  # every output's range starts at its idle
-    else:
-        np.testing.assert_allclose(got, want, rtol=0, atol=4e-16)
     assert np.ptp(got) > 0.3  # the demands really moved (and saturated) the motors
