@@ -58,10 +58,13 @@ def test_tune_then_export_through_the_command_line(tmp_path, firmware, suffix):
     assert r.exit_code == 1 and "export them with --format" in r.output
 
 
-def test_outer_loop_at_its_documented_floor_gets_a_faster_inner_loop():
-    """ArduPilot's stock yaw gains on Kruk: the angle loop misses PM >= 45 deg and
-    ATC_ANG_YAW_P is at its documented minimum (3), so the merged refinement speeds up the yaw
-    rate loop instead, until both loops keep their margins."""
+def test_an_outer_loop_held_at_its_documented_floor_is_reported_when_it_misses():
+    """ArduPilot's stock yaw gains on Kruk: the angle loop misses its margins (AC_PID's
+    2.5 Hz error filter, FLTE, in the loop the kernel runs) and ATC_ANG_YAW_P is at its
+    documented minimum (3). No faster rate loop fixes it: the angle loop's GM stays below
+    4 dB for rate-loop scales of 1 to 30 (the margins' truth test checks the linear model
+    against the kernel). So the tuning keeps ATC_ANG_YAW_P within its range and says the
+    loop misses, with the corner, instead of claiming margins it does not have."""
     from rotortune.airframe.vehicle import Controller
     from rotortune.dynamics.compile import gains_vector
     from rotortune.tuning.procedure import all_margins
@@ -70,7 +73,8 @@ def test_outer_loop_at_its_documented_floor_gets_a_faster_inner_loop():
     start = Controller(structure="ardupilot", params={})
     assert not all_margins(kruk, gains_vector(start, kruk))["yaw"]["outer"]["ok"]
     r = tune(kruk, structure="ardupilot", stages="full", budget=1, seed=0, start=start)
-    assert r.margins["yaw"]["inner"]["ok"] and r.margins["yaw"]["outer"]["ok"]
-    assert r.controller.params["ATC_ANG_YAW_P"] == pytest.approx(3.0)
-    assert r.controller.params["ATC_RAT_YAW_P"] > 0.18
+    assert r.controller.params["ATC_ANG_YAW_P"] >= 3.0 - 1e-9  # never below its range
+    assert not r.margins["yaw"]["outer"]["ok"]
+    note = next(n for n in r.notes if n.startswith("yaw outer loop misses the required"))
+    assert "at '" in note and ("GM" in note or "unstable" in note)
     check("ardupilot", r.controller.params)

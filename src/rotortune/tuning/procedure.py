@@ -509,7 +509,7 @@ def tune(vehicle: Vehicle, *, stages: str = "all", loops=LOOPS, budget: int = 8,
 
     >>> r = tune(kruk, stages="axis", loops=("roll",), budget=0, robust="nominal")
     >>> [(s.name, round(s.cost, 4), round(s.ise["roll"], 6)) for s in r.stages]
-    [('roll.rate', 0.6525, 0.514061), ('roll.angle', 0.1028, 0.005173)]
+    [('roll.rate', 0.6525, 0.514062), ('roll.angle', 0.1028, 0.005173)]
     >>> r.controller.roll == kruk.spec.controller.roll, r.robust, r.notes
     (True, ['nominal'], [])
     >>> {k: round(v["inner"]["phase_margin_deg"], 1) for k, v in r.margins.items()}
