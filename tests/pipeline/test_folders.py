@@ -44,7 +44,8 @@ def test_simulate_to_folder_records_its_run(tmp_path):
     m = read_manifest(out)
     assert m["status"] == "complete" and m["command"] == "sim"
     assert m["arguments"]["motor_lag"] == [0.05, 0.08] and list(m["steps"]) == ["simulate"]
-    assert m["summary"] == {k: s[k] for k in ("stable", "steps", "ise", "saturated_steps")}
+    assert m["summary"] == {k: s[k] for k in ("stable", "status", "steps", "ise",
+                                              "saturated_steps", "min_duty", "idle_duty")}
     assert s["stable"] and set(s["files"]) == {"trajectory", "figure"}
     with pytest.raises(InputError, match="constant, sag or linear"):
         simulate_to_folder("kruk", "roll-step", out=tmp_path / "never", voltage="flat")
