@@ -101,12 +101,13 @@ def mix_coupling(vehicle: Vehicle, firmware: str, params: dict[str, float],
     """
     from rotortune.airframe.vehicle import Controller
     from rotortune.control.structures import output_coupling
-    from rotortune.dynamics.compile import compile_vehicle, gains_vector
+    from rotortune.dynamics.compile import gains_vector
     from rotortune.firmware.rotors import reference_voltage
+    from rotortune.sim.run import compiled
 
     structure = cast(Literal["px4", "ardupilot"], checked_firmware(firmware))
     g = gains_vector(Controller(structure=structure, params=params), vehicle)
-    m = output_coupling(compile_vehicle(vehicle), g, reference_voltage(vehicle))
+    m = output_coupling(compiled(vehicle), g, reference_voltage(vehicle))
     axes = ("roll", "pitch", "yaw")
     out = []
     for a, axis in enumerate(axes):

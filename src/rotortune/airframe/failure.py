@@ -34,6 +34,7 @@ import numpy as np
 from scipy.optimize import linprog
 
 from rotortune.airframe.effectiveness import (
+    OperatingPoint,
     _max_torque,
     coaxial_torque_range,
     operating_point,
@@ -84,9 +85,9 @@ class FailureCase:
         return out
 
 
-def _after(vehicle: Vehicle, voltage_v: float, unit_index: int, rotor: int | None
+def _after(vehicle: Vehicle, nominal: OperatingPoint, unit_index: int, rotor: int | None
            ) -> AfterFailure:
-    nominal = operating_point(vehicle, voltage_v)
+    voltage_v = nominal.voltage_v
     weight = vehicle.mass_kg * G0
     units = vehicle.units
     coax = [i for i, u in enumerate(units) if u.kind == "coaxial"]
@@ -140,6 +141,8 @@ def failure_cases(vehicle: Vehicle, unit: str | None = None, rotor: str | None =
     if rotor is not None and rotor not in ROTORS:
         raise InputError("expected upper or lower", field="--motor")
     bat = vehicle.spec.battery
+    full, empty = (operating_point(vehicle, bat.voltage_full_v),
+                   operating_point(vehicle, bat.voltage_empty_v))
     cases = []
     for j, u in enumerate(vehicle.units):
         if unit is not None and u.name != unit:
@@ -152,9 +155,8 @@ def failure_cases(vehicle: Vehicle, unit: str | None = None, rotor: str | None =
             if rotor is not None and which != rotor:
                 continue
             r = i if u.kind == "coaxial" else None
-            cases.append(FailureCase(motor, u.name, which,
-                                     _after(vehicle, bat.voltage_full_v, j, r),
-                                     _after(vehicle, bat.voltage_empty_v, j, r)))
+            cases.append(FailureCase(motor, u.name, which, _after(vehicle, full, j, r),
+                                     _after(vehicle, empty, j, r)))
     return sorted(cases, key=lambda c: c.motor)
 
 

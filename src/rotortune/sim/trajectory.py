@@ -41,6 +41,7 @@ from __future__ import annotations
 import csv
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import cached_property
 from pathlib import Path
 
 import numpy as np
@@ -113,7 +114,7 @@ class Trajectory:
         """The axes this plant moves."""
         return PLANT_AXES[self.plant]
 
-    @property
+    @cached_property
     def verdict(self) -> Verdict:
         """Whether the run flies (`rotortune.sim.verdict`): stable, diverged, oscillating or
         not tracking, with the reasons. `stable` only says the kernel did not stop it."""
