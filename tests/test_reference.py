@@ -20,12 +20,24 @@ def test_bundled_files_are_reproduced_by_the_generator(name, tmp_path):
     for js in sorted((src / "models").glob("*.json")):
         a, b = load_model(js), load_model(tmp_path / "models" / js.name)
         assert a.family == b.family and a.outputs == b.outputs
-        for left, right in zip(a.to_dict().values(), b.to_dict().values()):
-            if isinstance(left, dict):
-                for k in left:
-                    np.testing.assert_allclose(left[k], right[k], rtol=1e-7, atol=1e-9)
-            else:
-                np.testing.assert_allclose(left, right, rtol=1e-7, atol=1e-9)
+        if a.family == "polynomial":  # a linear least-squares fit: unique, to rounding
+            for left, right in zip(a.to_dict().values(), b.to_dict().values()):
+                if isinstance(left, dict):
+                    for k in left:
+                        np.testing.assert_allclose(left[k], right[k], rtol=1e-7, atol=1e-9)
+                else:
+                    np.testing.assert_allclose(left, right, rtol=1e-7, atol=1e-9)
+            continue
+        # a Takagi-Sugeno fit's parameters are not unique: on another CPU the c-means centres
+        # move along flat directions by ~1 % (seen: AMD EPYC against Intel Xeon); what the
+        # model predicts must not, beyond 2 % of its own fit error, over its validity box
+        lo, hi = np.array(a.validity.lower), np.array(a.validity.upper)
+        x = np.random.default_rng(0).uniform(lo, hi, (4000, len(lo)))
+        for out in a.outputs:
+            key = out.split("_")[0]
+            rmse = next(v for k, v in a.report[key].items() if k.startswith("rmse_"))
+            gap = np.abs(a.evaluate(x, out) - b.evaluate(x, out)).max()
+            assert gap < 0.02 * rmse, (js.name, out, gap, rmse)
     # the stand log of the "true" vehicle: the same recording (to its printed digits), and
     # labelled as synthetic
     log = next((src / "logs").glob("stand-*.csv"))

@@ -148,7 +148,10 @@ def test_demo_result_reads_the_same_everywhere(demo_run):
     verdict = terminal(sections[-2])
     assert f"load into the flight controller: {demo_run.folder / 'gains.params'}" in \
         " ".join(verdict.split())
-    assert "idle / minimum duty" in verdict and "not checked" in verdict
+    idle = demo_run.result["retuning"]["idle"]  # the re-tune checked it: passed or failed
+    assert "idle / minimum duty" in verdict and "not checked" not in verdict
+    assert ("FAILED" in verdict) is (not idle["ok"])
+    assert " ".join(idle["detail"].split()[:6]) in " ".join(verdict.split())
     html = (demo_run.folder / "report.html").read_text()
     assert f"{ise['tuned_gains']['roll']:.4g} rad²·s" in html  # the report's result section
     assert html.index('<section id="verdict">') < html.index('<section id="result">')

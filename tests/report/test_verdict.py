@@ -67,7 +67,7 @@ def test_a_gain_over_its_range_fails_the_range_check(px4):
 
 
 def test_a_failing_margin_makes_the_verdict_not_passed_with_the_loop_named(px4):
-    assert tuning_verdict(px4).passed is None  # all made checks passed, idle not checked
+    assert tuning_verdict(px4).passed is None  # all made checks passed, no idle record
     px4["loops"]["yaw"]["margins"]["outer"] = dict(OK, gain_margin_db=4.56,
                                                    phase_margin_deg=38.1, ok=False)
     v = tuning_verdict(px4)
@@ -93,6 +93,20 @@ def test_an_unstable_stage_fails_and_a_missing_check_is_never_a_pass(px4):
     px4["stages"][0].update(stable_everywhere=True)
     margins = next(c for c in tuning_verdict(px4).checks if c.name == "margins")
     assert margins.ok is None and "vertical" in margins.detail
+
+
+def test_the_idle_check_passes_fails_and_completes_the_verdict(px4):
+    """With every check recorded and passed the verdict is a full pass; a motor held at its
+    idle fails it, with the tuning's own sentence."""
+    px4["idle"] = {"ok": True, "detail": "every motor above its idle on full-manoeuvre"}
+    v = tuning_verdict(px4)
+    assert v.passed is True
+    assert v.headline().plain() == "verdict: every check passed"
+    px4["idle"] = {"ok": False, "detail": "motor 2 held at its idle 0.130 4.0 % of the run"}
+    v = tuning_verdict(px4)
+    assert v.passed is False
+    assert "idle / minimum duty: motor 2 held at its idle 0.130 4.0 % of the run" in \
+        v.headline().plain()
 
 
 def test_the_verdict_says_which_file_to_load_or_which_command_makes_it(px4):

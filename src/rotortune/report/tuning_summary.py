@@ -5,6 +5,7 @@ report folder's ``tuning.json`` holds), for ``tune``, the demo and the report.
 """
 from __future__ import annotations
 
+from rotortune.report.sim_summary import duty_table
 from rotortune.report.summary import Column, Line, Notes, Section, Table, mark, num
 
 
@@ -173,6 +174,13 @@ def tuning_section(s: dict, *, title: str = "tuning", vehicle: str | None = None
     if ok is not None:
         sec.add(Line("margins GM >= 6 dB and PM >= 45 deg on every loop: ", mark(ok)))
     sec.add(integrator_table(loops))
+    idle = s.get("idle") or {}
+    if idle.get("motors"):  # each motor's lowest duty over the robust set, beside its idle
+        table = duty_table([m["lowest_duty"] for m in idle["motors"]],
+                           [m["idle_duty"] for m in idle["motors"]])
+        table.title = (f"Lowest duty of each motor with the tuned gains ({idle.get('scenario')}, "
+                       "every variation of the robust set)")
+        sec.add(table)
     start_bad = [st["name"] for st in stages if st.get("cost_start") is None]
     tuned_bad = [st["name"] for st in stages if st.get("cost") is None]
     sec.add(Notes([f"the starting gains are unstable on {', '.join(start_bad)}"]

@@ -180,10 +180,12 @@ def _range_check(firmware: str | None, gains: dict[str, float]) -> tuple[Check, 
                  + (f"; {len(on)} on a limit" if on else "")), on
 
 
-#: checks rotortune does not make yet, shown as not checked
-NOT_CHECKED = (Check("idle / minimum duty", None,
-                     "not checked yet: whether the motors keep spinning at the lowest "
-                     "collective the gains command"),)
+def _idle_check(idle: dict | None) -> Check:
+    name = "idle / minimum duty"
+    if not idle:
+        return Check(name, None, "not in this tuning summary (made before rotortune checked "
+                     "the idle; tune again)")
+    return Check(name, bool(idle.get("ok")), str(idle.get("detail") or ""))
 
 
 def _load_line(firmware: str | None, gains: str | Path | None,
@@ -230,9 +232,11 @@ def tuning_verdict(tuning: dict | None, *, gains: str | Path | None = None,
     ...                       "margins": {"inner": {"ok": True}, "outer": {
     ...                           "ok": False, "gain_margin_db": 4.2,
     ...                           "phase_margin_deg": 50.0}}}}
+    >>> idle = {"ok": True, "detail": "every motor above its idle"}
     >>> v = tuning_verdict({"structure": "px4", "loops": loops, "robust_set": ["a", "b"],
     ...                     "stages": [{"name": "merged", "cost_start": 1.6, "cost": 2.2,
-    ...                                 "stable_everywhere": True}]}, gains="gains.yaml")
+    ...                                 "stable_everywhere": True}], "idle": idle},
+    ...                    gains="gains.yaml")
     >>> v.load.plain()
     'no parameter file exported yet: make the file to load with rotortune export gains.yaml
      --format px4 (writes gains.params)'
@@ -240,7 +244,7 @@ def tuning_verdict(tuning: dict | None, *, gains: str | Path | None = None,
     'verdict: NOT PASSED (failed: margins: vertical outer (GM 4.2 dB, PM 50.0 deg))'
     >>> [(c.name, c.ok) for c in v.checks]
     [('margins', False), ('stable over the robust set', True),
-     ('gains within firmware ranges', True), ('idle / minimum duty', None)]
+     ('gains within firmware ranges', True), ('idle / minimum duty', True)]
     >>> v.on_limit  # MC_YAWRATE_D 0 sits on its minimum, but it is PX4's default
     ['MC_YAWRATE_P 0.6 (at max 0.6)']
     >>> v.warnings
@@ -251,13 +255,13 @@ def tuning_verdict(tuning: dict | None, *, gains: str | Path | None = None,
         return Verdict(Line("nothing to load: no tuning here (",
                             code("rotortune tune VEHICLE --structure px4 --out gains.yaml"),
                             ", then ", code("rotortune export gains.yaml --format px4"), ")"),
-                       [Check("tuning", None, "no tuning found"), *NOT_CHECKED], about=about)
+                       [Check("tuning", None, "no tuning found"), _idle_check(None)], about=about)
     firmware = firmware_of(tuning)
     stages = list(tuning.get("stages") or [])
     ranges, on_limit = _range_check(firmware, tuning_gains(tuning))
     checks = [_margin_check(tuning.get("loops") or {}),
               _stability_check(stages, len(tuning.get("robust_set") or [])), ranges,
-              *NOT_CHECKED]
+              _idle_check(tuning.get("idle"))]
     warnings = cost_rises(stages)
     for label, other in other_stages:
         warnings += cost_rises(other, f" ({label})")
@@ -269,5 +273,5 @@ def verdict_section(tuning: dict | None, *, title: str = "verdict", **kwargs) ->
     return tuning_verdict(tuning, **kwargs).section(title)
 
 
-__all__ = ["NOT_CHECKED", "Check", "Verdict", "firmware_of", "tuning_gains",
+__all__ = ["Check", "Verdict", "firmware_of", "tuning_gains",
            "tuning_verdict", "verdict_section"]

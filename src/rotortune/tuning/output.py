@@ -126,6 +126,7 @@ def summary(result: TuneResult) -> dict:
                     "unstable_on": s.unstable_variations, "evaluations": s.evaluations,
                     "seconds": s.seconds} for s in result.stages],
         "comparison": result.comparison, "margin_requirements": margin_requirements(result),
+        "idle": result.idle,
         "stand": result.stand, "robust_set": result.robust, "notes": result.notes,
         "wall_s": result.seconds})
 

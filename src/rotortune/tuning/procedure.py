@@ -44,7 +44,7 @@ from rotortune.control.layout import (
     Structure,
 )
 from rotortune.dynamics.compile import SimOptions, gains_vector, options_vector
-from rotortune.dynamics.kernel import N_CHANNELS, run_variations
+from rotortune.dynamics.kernel import N_CHANNELS, run, run_variations
 from rotortune.sim import costs
 from rotortune.sim.channels import REFERENCE, response_columns
 from rotortune.sim.run import compiled, hover_state, noise_draws, noise_sd, plant_arrays
@@ -280,6 +280,21 @@ class StageEvaluator:
                        self.noise, self.sd, self.state0, true, *out)
         return true, out
 
+    def duties(self, gains: np.ndarray) -> list[np.ndarray]:
+        """The duty every motor was given on every variation, for one gains vector: a list
+        of (steps, motors) arrays, each cut where its run ended (a divergence)."""
+        n, cv = len(self.reference), self.cv
+        out = []
+        for j in range(len(self.options_v)):
+            duty = np.zeros((n, cv.n_motors))
+            steps = run(self.arrays, np.ascontiguousarray(gains, dtype=float),
+                        self.options_v[j], self.reference, self.noise[j], self.sd,
+                        self.state0, np.zeros((0, cv.n_motors)), np.zeros((n, N_CHANNELS)),
+                        np.zeros((n, N_CHANNELS)), duty, np.zeros((n, cv.n_units)),
+                        np.zeros(n), np.zeros(n, dtype=np.int8))[0]
+            out.append(duty[:steps])
+        return out
+
     def cost_matrix(self, gains: np.ndarray) -> np.ndarray:
         """Composite cost of every candidate on every variation, (c, v)."""
         return self._costs(*self.simulate(gains))[0]
@@ -408,6 +423,7 @@ class TuneResult:
     seconds: float = 0.0
     robust: list = field(default_factory=list)
     comparison: list = field(default_factory=list)  # start vs tuned gains on every stage
+    idle: dict | None = None  # `idle_check` of the tuned gains
 
 
 def controller_from_vector(g: np.ndarray, template: Controller | None) -> Controller:
@@ -510,8 +526,14 @@ def tune(vehicle: Vehicle, *, stages: str = "all", loops=LOOPS, budget: int = 8,
     >>> r = tune(kruk, stages="axis", loops=("roll",), budget=0, robust="nominal")
     >>> [(s.name, round(s.cost, 4), round(s.ise["roll"], 6)) for s in r.stages]
     [('roll.rate', 0.6525, 0.514062), ('roll.angle', 0.1028, 0.005173)]
-    >>> r.controller.roll == kruk.spec.controller.roll, r.robust, r.notes
-    (True, ['nominal'], [])
+    >>> r.controller.roll == kruk.spec.controller.roll, r.robust
+    (True, ['nominal'])
+
+    Its notes say what the checks found: the vehicle file's cascade holds motors at their
+    idle on the full manoeuvre (the mixer gives way, `idle_check`):
+
+    >>> print(r.notes[0][:85])
+    on full-manoeuvre, the gains ask for less than idle: motor 0 (front) held at its idle
     >>> {k: round(v["inner"]["phase_margin_deg"], 1) for k, v in r.margins.items()}
     {'roll': 59.3, 'pitch': 59.7, 'yaw': 65.8, 'vertical': 70.3}
     >>> m = r.margins["roll"]["outer"]  # the worst over the battery levels of the set's plant
@@ -580,6 +602,9 @@ def tune(vehicle: Vehicle, *, stages: str = "all", loops=LOOPS, budget: int = 8,
                         robust=[p.name for p in perts])
     result.comparison = compare(vehicle, g0, g, plan, perts, seed, weights, noise_inflation)
     result.margins = all_margins(vehicle, g, robust=perts)
+    result.idle = idle_check(vehicle, g, perts, seed=seed, noise_inflation=noise_inflation)
+    if not result.idle["ok"]:
+        result.notes.append(result.idle["detail"])
     for loop, m in result.margins.items():
         for part in ("inner", "outer"):
             if not m[part]["ok"]:
@@ -718,6 +743,69 @@ def all_margins(vehicle: Vehicle, g: np.ndarray, loops=LOOPS, *,
                             options=options or SimOptions())
     return {loop: {"inner": inner.to_dict(), "outer": outer.to_dict()}
             for loop, (inner, outer) in found.items()}
+
+
+def idle_check(vehicle: Vehicle, g: np.ndarray,
+               robust: str | Sequence[Perturbation] = "cautious", *, seed: int = 0,
+               noise_inflation: float = 1.2) -> dict:
+    """Whether the gains keep every motor above its idle (spin-min) on the merged stage's
+    run (the full manoeuvre, noise inflated) over the robust set.
+
+    The mixers never command a motor below its idle; a motor held at it is one the gains
+    asked for less: its rotor would have stopped, and the mixer gave way (the torque or
+    thrust demand was cut). The check fails when any motor is held at its idle on any
+    variation.
+
+    Returns
+    -------
+    dict
+        ``scenario``, ``ok``, ``detail`` (one line), and per motor ``lowest_duty`` (over
+        every variation), ``idle_duty``, ``headroom`` (lowest minus idle), ``at_idle_share``
+        (the largest share of a run spent at the idle) and ``corner`` (the variation of the
+        lowest duty).
+
+    Examples
+    --------
+    PX4's stock gains on Kruk keep every motor clear of its idle:
+
+    >>> from rotortune.airframe.vehicle import Controller, load_vehicle
+    >>> kruk = load_vehicle("kruk")
+    >>> c = idle_check(kruk, gains_vector(Controller(structure="px4"), kruk), "nominal")
+    >>> c["ok"], min(m["headroom"] for m in c["motors"]) > 0.05
+    (True, True)
+    """
+    perts = robust_set(robust) if isinstance(robust, str) else list(robust)
+    stage = merged_stage(g, noise_inflation)
+    ev = StageEvaluator(vehicle, stage, g, perts, seed=seed)
+    idle = np.asarray(vehicle.idle_duty, dtype=float)
+    runs = ev.duties(g)
+    lows = np.array([d.min(axis=0) if len(d) else np.full(len(idle), np.inf) for d in runs])
+    shares = np.array([(d <= idle + 1e-9).mean(axis=0) if len(d) else np.zeros(len(idle))
+                       for d in runs])
+    unit_of = {m: u.name for u in vehicle.units for m in u.spec.motors}
+    motors: list[dict[str, Any]] = []
+    for m in range(len(idle)):
+        j = int(np.argmin(lows[:, m]))
+        motors.append({"motor": m, "unit": unit_of.get(m), "lowest_duty": float(lows[j, m]),
+                       "idle_duty": float(idle[m]), "headroom": float(lows[j, m] - idle[m]),
+                       "at_idle_share": float(shares[:, m].max()),
+                       "corner": perts[int(np.argmax(shares[:, m]))].name
+                       if shares[:, m].max() > 0 else perts[j].name})
+    held = [x for x in motors if x["at_idle_share"] > 0]
+    if held:
+        detail = (f"on {stage.scenario.name}, the gains ask for less than idle: "
+                  + ", ".join(f"motor {x['motor']} ({x['unit']}) held at its idle "
+                              f"{x['idle_duty']:.3f} "
+                              f"{100 * x['at_idle_share']:.1f} % of the run on '{x['corner']}'"
+                              for x in held)
+                  + " (the rotor would stop; the mixer gives way and the demand is cut)")
+    else:
+        close = min(motors, key=lambda x: x["headroom"])
+        detail = (f"every motor above its idle on {stage.scenario.name} over {len(perts)} "
+                  f"variation(s); least headroom {close['headroom']:.3f} (motor "
+                  f"{close['motor']}, '{close['corner']}')")
+    return {"scenario": stage.scenario.name, "ok": not held, "detail": detail,
+            "motors": motors}
 
 
 def _stand(vehicle: Vehicle, g: np.ndarray, seed: int) -> dict:
