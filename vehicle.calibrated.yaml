@@ -41,6 +41,11 @@ units:
   spin:
   - cw
   - ccw
+  rotor: &id001
+    propeller_mass_kg: 0.028
+    propeller_diameter_m: 0.381
+    bell_mass_kg: 0.045
+    bell_radius_m: 0.028
 - name: front-right
   kind: single
   model: src/rotortune/data/kruk/models/single.json
@@ -51,6 +56,7 @@ units:
   motors:
   - 2
   spin: ccw
+  rotor: *id001
 - name: rear-right
   kind: single
   model: src/rotortune/data/kruk/models/single.json
@@ -61,6 +67,7 @@ units:
   motors:
   - 3
   spin: cw
+  rotor: *id001
 - name: rear
   kind: coaxial
   model: src/rotortune/data/kruk/models/coaxial.json
@@ -74,6 +81,7 @@ units:
   spin:
   - ccw
   - cw
+  rotor: *id001
 - name: rear-left
   kind: single
   model: src/rotortune/data/kruk/models/single.json
@@ -84,6 +92,7 @@ units:
   motors:
   - 6
   spin: ccw
+  rotor: *id001
 - name: front-left
   kind: single
   model: src/rotortune/data/kruk/models/single.json
@@ -94,6 +103,7 @@ units:
   motors:
   - 7
   spin: cw
+  rotor: *id001
 sensors:
   noise:
     attitude_rad: 0.0041

@@ -103,3 +103,21 @@ def step_scenario(axis: str, amplitude: float, duration_s: float, t0_s: float = 
     return Scenario.from_dict({"name": f"{axis} step", "duration_s": duration_s, "plant": "axis",
                                "axis": axis, "signals": {channel: {
                                    "type": "step", "t0_s": t0_s, key: value}}})
+
+
+def without_rotors(name: str, folder: Path) -> Path:
+    """A copy of a bundled vehicle file with its units' ``rotor`` sections taken out (the
+    rotors' momentum left out of the plant), its model paths pointing at the bundled models."""
+    import yaml
+
+    from rotortune.airframe.vehicle import bundled_vehicle_path
+
+    src = bundled_vehicle_path(name)
+    doc = yaml.safe_load(src.read_text(encoding="utf-8"))
+    for unit in doc["units"]:
+        unit.pop("rotor", None)
+        unit["model"] = str((src.parent / unit["model"]).resolve())
+    path = Path(folder) / f"{name}-without-rotors.yaml"
+    path.write_text(yaml.safe_dump(doc, sort_keys=False), encoding="utf-8")
+    return path
+

@@ -20,6 +20,9 @@ def test_bundled_files_are_reproduced_by_the_generator(name, tmp_path):
     for js in sorted((src / "models").glob("*.json")):
         a, b = load_model(js), load_model(tmp_path / "models" / js.name)
         assert a.family == b.family and a.outputs == b.outputs
+        assert a.rotor_speed is not None and b.rotor_speed is not None
+        np.testing.assert_allclose(np.array(a.rotor_speed, float), np.array(b.rotor_speed, float),
+                                   rtol=1e-7, atol=1e-9)
         if a.family == "polynomial":  # a linear least-squares fit: unique, to rounding
             for left, right in zip(a.to_dict().values(), b.to_dict().values()):
                 if isinstance(left, dict):

@@ -55,7 +55,23 @@ def unit_wrench(vehicle, duty, voltage, arms=None):
     return f, m
 
 
+def rotor_momentum(vehicle, duty, voltage):
+    """The rotors' angular momentum (body FRD, N·m·s) at the motors' duties: inertia times
+    the speed curve of the unit model's fit, along the rotor's angular velocity (a cw rotor,
+    seen from above along its thrust axis, turns about minus that axis)."""
+    h = np.zeros(3)
+    for u in vehicle.units:
+        for k, m in enumerate(u.spec.motors):
+            c = u.rotors.speed[k]
+            d = duty[m]
+            w = max(c[0] + c[1] * d + c[2] * d * d + voltage * (c[3] + c[4] * d + c[5] * d * d),
+                    0.0)
+            h += u.rotors.inertia_kg_m2[k] * w * (-u.spin_sign[k] * u.axis)
+    return h
+
+
 QUIET = SimOptions(noise=False, motor_lag=False)
+SUBSTEP = 1.0 / RATE / QUIET.substeps  # a duty step's rotor reaction acts over the first
 
 
 def kernel_run(cv, plant, duty, state0, opts=QUIET):
@@ -80,27 +96,42 @@ def reference_full(vehicle, duty, voltage, y0):
     inertia = vehicle.inertia
     inv = np.linalg.inv(inertia)
 
-    def rhs(_, y, f, m):
+    def rhs(_, y, f, m, h):
         q, w = y[:4], y[4:7]
         qw, qx, qy, qz = q
         omega = np.array([[0, -w[0], -w[1], -w[2]], [w[0], 0, w[2], -w[1]],
                           [w[1], -w[2], 0, w[0]], [w[2], w[1], -w[0], 0]])
         dq = 0.5 * omega @ q
-        dw = inv @ (m - np.cross(w, inertia @ w))
+        dw = inv @ (m - np.cross(w, inertia @ w + h))  # the rotors' gyroscopic term
         rot = Rotation.from_quat([qx, qy, qz, qw]).as_matrix()
         return np.concatenate([dq, dw, [y[8], G0 + (rot @ f)[2] / vehicle.mass_kg]])
 
-    return _piecewise(rhs, lambda d: unit_wrench(vehicle, d, voltage), duty, y0)
+    return _piecewise(rhs, lambda d: unit_wrench(vehicle, d, voltage), duty, y0,
+                      lambda d: rotor_momentum(vehicle, d, voltage))
 
 
-def _piecewise(rhs, wrench, duty, y0):
+def _piecewise(rhs, wrench, duty, y0, momentum=None):
+    """Each control period with its duties held; with `momentum` (duties -> the rotors'
+    angular momentum), `rhs` takes it too, and the change of momentum from the period before
+    acts on the body over the period's first physics sub-step (`SUBSTEP`), as a torque
+    -dh/dt."""
     out = [np.array(y0, float)]
     y = np.array(y0, float)
+    h_prev = None if momentum is None else momentum(duty[0])
     for k in range(duty.shape[0] - 1):
         f, m = wrench(duty[k])
-        sol = solve_ivp(rhs, (k / RATE, (k + 1) / RATE), y, args=(f, m), method="DOP853",
-                        rtol=1e-11, atol=1e-12)
-        y = sol.y[:, -1]
+        t0, t1 = k / RATE, (k + 1) / RATE
+        if momentum is None:
+            y = solve_ivp(rhs, (t0, t1), y, args=(f, m), method="DOP853", rtol=1e-11,
+                          atol=1e-12).y[:, -1]
+        else:
+            h = momentum(duty[k])
+            kick = -(h - h_prev) / SUBSTEP
+            h_prev = h
+            y = solve_ivp(rhs, (t0, t0 + SUBSTEP), y, args=(f, m + kick, h), method="DOP853",
+                          rtol=1e-11, atol=1e-12).y[:, -1]
+            y = solve_ivp(rhs, (t0 + SUBSTEP, t1), y, args=(f, m, h), method="DOP853",
+                          rtol=1e-11, atol=1e-12).y[:, -1]
         out.append(y)
     return np.array(out)
 
@@ -134,11 +165,12 @@ def test_axis_plants_match_solve_ivp(kruk, plant, axis):
     duty = duty_input(vehicle, cv)
     inertia = vehicle.inertia[axis, axis]
 
-    def rhs(_, y, f, m):
+    def rhs(_, y, f, m, h):  # about one body axis the rotors' gyroscopic term has no part
         return [y[1], m[axis] / inertia]
 
-    ref = _piecewise(rhs, lambda d: unit_wrench(vehicle, d, vehicle.spec.battery.voltage_full_v),
-                     duty, [0.0, 0.0])
+    v_full = vehicle.spec.battery.voltage_full_v
+    ref = _piecewise(rhs, lambda d: unit_wrench(vehicle, d, v_full), duty, [0.0, 0.0],
+                     lambda d: rotor_momentum(vehicle, d, v_full))
     got = kernel_open_loop(vehicle, cv, plant, duty, np.array([1.0, 0, 0, 0, 0, 0, 0, 0, 0]))
     np.testing.assert_allclose(got[:, axis], ref[:, 0], atol=1e-9)
     np.testing.assert_allclose(got[:, 3 + axis], ref[:, 1], atol=1e-8)
@@ -214,15 +246,18 @@ def test_motor_lag_against_the_continuous_lag(kruk):
 def test_a_run_continued_from_the_state_it_returns_is_the_one_run(kruk, plant):
     """The kernel takes its state and returns it: two runs, the second from the first's
     final state, give the one run's outputs and final state (one-axis plants to rounding:
-    their angle goes back into the quaternion)."""
+    their angle goes back into the quaternion). The state is the body's: like the motors'
+    lag, the rotors' speed is not in it (a run starts with its rotors at its first
+    command's speed), so this runs without their momentum."""
     vehicle, cv = kruk
     duty = duty_input(vehicle, cv)
     s0 = np.array([1.0, 0, 0, 0, 0.2, -0.1, 0.3, -2.0, 0.1])
     s0[:4] = Rotation.from_euler("ZYX", [0.1, 0.05, -0.08]).as_quat()[[3, 0, 1, 2]]
-    whole, end = kernel_run(cv, plant, duty, s0)
+    bare = SimOptions(noise=False, motor_lag=False, rotor_inertia=False)
+    whole, end = kernel_run(cv, plant, duty, s0, bare)
     cut = N // 2
-    first, mid = kernel_run(cv, plant, duty[:cut], s0)
-    second, end2 = kernel_run(cv, plant, duty[cut:], mid)
+    first, mid = kernel_run(cv, plant, duty[:cut], s0, bare)
+    second, end2 = kernel_run(cv, plant, duty[cut:], mid, bare)
     assert end.shape == (9,) and abs(np.linalg.norm(end[:4]) - 1.0) < 1e-12
     np.testing.assert_array_equal(first, whole[:cut])
     if plant in ("full", "vertical"):

@@ -21,11 +21,15 @@ def test_gyroscopic_coupling_by_hand():
     inertia = np.diag([1.0, 2.0, 3.0])
     s = np.array([1.0, 0, 0, 0, 0.0, 2.0, 3.0, 0.0, 0.0])
     ds = np.zeros(9)
-    full_derivative(s, np.zeros(3), np.zeros(3), inertia, np.linalg.inv(inertia), 1.0, ds)
+    inv = np.linalg.inv(inertia)
+    full_derivative(s, np.zeros(3), np.zeros(3), inertia, inv, 1.0, np.zeros(3), ds)
     np.testing.assert_allclose(ds[4:7], [-6.0, 0.0, 0.0])
     # (Iyy - Izz) q r / Ixx, Euler's equation for principal axes
     assert ds[4] == (2.0 - 3.0) * 2.0 * 3.0 / 1.0
     assert ds[8] == G0  # no force: free fall in NED
+    # rotors' momentum h = (0, 0, 0.5): w x h = (2 * 0.5, 0, 0) -> p' = -6 - 1 = -7
+    full_derivative(s, np.zeros(3), np.zeros(3), inertia, inv, 1.0, np.array([0, 0, 0.5]), ds)
+    np.testing.assert_allclose(ds[4:7], [-7.0, 0.0, 0.0])
 
 
 def test_torque_free_body_conserves_momentum_and_energy(tmp_path):

@@ -58,18 +58,21 @@ def test_tune_then_export_through_the_command_line(tmp_path, firmware, suffix):
     assert r.exit_code == 1 and "export them with --format" in r.output
 
 
-def test_an_outer_loop_held_at_its_documented_floor_is_reported_when_it_misses():
-    """ArduPilot's stock yaw gains on Kruk: the angle loop misses its margins (AC_PID's
-    2.5 Hz error filter, FLTE, in the loop the kernel runs) and ATC_ANG_YAW_P is at its
-    documented minimum (3). No faster rate loop fixes it: the angle loop's GM stays below
-    4 dB for rate-loop scales of 1 to 30 (the margins' truth test checks the linear model
-    against the kernel). So the tuning keeps ATC_ANG_YAW_P within its range and says the
-    loop misses, with the corner, instead of claiming margins it does not have."""
+def test_an_outer_loop_held_at_its_documented_floor_is_reported_when_it_misses(tmp_path):
+    """ArduPilot's stock yaw gains on Kruk without its rotors' momentum (a vehicle file with
+    no rotor sections): the angle loop misses its margins (AC_PID's 2.5 Hz error filter,
+    FLTE, in the loop the kernel runs) and ATC_ANG_YAW_P is at its documented minimum (3).
+    No faster rate loop fixes it: the angle loop's GM stays below 4 dB for rate-loop scales
+    of 1 to 30 (the margins' truth test checks the linear model against the kernel). So the
+    tuning keeps ATC_ANG_YAW_P within its range and says the loop misses, with the corner,
+    instead of claiming margins it does not have. (With the rotors' reaction the yaw plant
+    is fast enough for the tuning to meet them: `test_rotor_inertia`.)"""
+    from cases import without_rotors
     from rotortune.airframe.vehicle import Controller
     from rotortune.dynamics.compile import gains_vector
     from rotortune.tuning.procedure import all_margins
 
-    kruk = load_vehicle("kruk")
+    kruk = load_vehicle(without_rotors("kruk", tmp_path))
     start = Controller(structure="ardupilot", params={})
     assert not all_margins(kruk, gains_vector(start, kruk))["yaw"]["outer"]["ok"]
     r = tune(kruk, structure="ardupilot", stages="full", budget=1, seed=0, start=start)

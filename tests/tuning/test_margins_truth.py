@@ -13,9 +13,11 @@ of one plant and corner in one compiled call) on the corner's options vector as
 times as the vehicle file has them. The one-axis plants hold a firmware's collective at its
 nominal hover parameter, which carries the weight only at the battery it was derived for;
 the attitude loops' runs set it to the corner's hover (`hover_point`), where the margins are
-taken, so the kernel runs the operating point they describe.
+taken, so the kernel runs the operating point they describe (the cascade's one-axis runs
+hold the corner's weight, the rotors' speeds and so their momentum following it).
 
-The judge is an envelope test of the loop's fast signal (its rate, or climb rate),
+The judge is an envelope test of the loop's fast signal (its rate, or climb rate) less the
+same run without the doublet (the trim's own settling),
 demodulated at the frequency of the mode the gain margin is about (the linear model's
 closed-loop pole that leaves the unit circle); `sim.verdict` is not used because its floors
 are absolute (0.05 rad/s): a slowly growing 0.2 Hz yaw oscillation from a linear-sized doublet
@@ -36,12 +38,14 @@ from rotortune.airframe.vehicle import Controller, load_vehicle
 from rotortune.control.layout import (
     F0,
     F_HOVER,
+    F_STRUCTURE,
     G_D,
     G_I,
     G_OUTER,
     G_P,
     LOOPS,
     N_GAIN,
+    STRUCTURE_CASCADE,
 )
 from rotortune.dynamics.compile import SimOptions, gains_vector, options_vector
 from rotortune.dynamics.kernel import N_CHANNELS, N_NOISE, run_batch
@@ -186,7 +190,12 @@ def _kernel(vehicle: str, plant: str, corner_name: str, gains: np.ndarray, ref: 
     o[O_V0] = corner.voltage_v(cv)
     true = np.zeros((c, n, N_CHANNELS))
     steps, stable = np.zeros(c, dtype=np.int64), np.zeros(c, dtype=np.int64)
-    run_batch(plant_arrays(cv), np.ascontiguousarray(gains), o, ref, np.zeros((n, N_NOISE)),
+    arrays = plant_arrays(cv)
+    if plant != "vertical" and gains[0, F0 + F_STRUCTURE] == STRUCTURE_CASCADE:
+        # the cascade's one-axis plant holds the nominal weight's collective: hold the
+        # corner's, where the margins are (the rotors' speed, and so their momentum, follow)
+        arrays = arrays._replace(hover_thrust_n=cv.hover_thrust_n * corner.mass_scale)
+    run_batch(arrays, np.ascontiguousarray(gains), o, ref, np.zeros((n, N_NOISE)),
               np.zeros(N_NOISE), hover_state(ref, opts.inner_only), true, steps, stable,
               np.zeros(c), np.zeros(c), np.zeros(c, dtype=np.int64))
     return true, steps, stable
@@ -220,8 +229,12 @@ def _runs() -> dict:
         ref = np.zeros((n, 4))
         ref[(t >= DOUBLET_S[0]) & (t < DOUBLET_S[1]), col] = amp
         ref[(t >= DOUBLET_S[1]) & (t < DOUBLET_S[2]), col] = -amp
-        true, steps, stable = _kernel(vehicle, loop, corner_name, gains, ref,
-                                      SimOptions(noise=False, inner_only=inner))
+        opts = SimOptions(noise=False, inner_only=inner)
+        true, steps, stable = _kernel(vehicle, loop, corner_name, gains, ref, opts)
+        # less the run without the doublet: the trim's own slow settling (an asymmetric
+        # vehicle's residual torque at a corner's hover, 5e-5 rad/s) is not the loop's mode
+        trim, _, _ = _kernel(vehicle, loop, corner_name, gains, np.zeros((n, 4)), opts)
+        true = true - trim
         fast = -true[:, :, 7] if loop == "vertical" else true[:, :, 3 + col]
         for i, case in enumerate(cases):
             hz, sigma = modes[i]

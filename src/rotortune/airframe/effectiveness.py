@@ -276,7 +276,8 @@ def require_flyable(vehicle: Vehicle) -> None:
 
 def summarize(vehicle: Vehicle) -> VehicleSummary:
     """The vehicle at full and at empty battery, with warnings (extrapolated models,
-    cannot hover, low thrust-to-weight) and the idle duties assumed (`Vehicle.idle_notes`)."""
+    cannot hover, low thrust-to-weight), the idle duties assumed (`Vehicle.idle_notes`) and
+    what was assumed of the rotors (`Vehicle.rotor_notes`)."""
     bat = vehicle.spec.battery
     full, empty = operating_point(vehicle, bat.voltage_full_v), operating_point(
         vehicle, bat.voltage_empty_v)
@@ -294,6 +295,6 @@ def summarize(vehicle: Vehicle) -> VehicleSummary:
         elif p.thrust_to_weight < 1.5:
             warnings.append(f"thrust-to-weight {p.thrust_to_weight:.2f} at {label} battery "
                             "is below 1.5: little margin for control")
-    warnings += vehicle.idle_notes
+    warnings += vehicle.idle_notes + vehicle.rotor_notes
     return VehicleSummary(vehicle, full, empty, tuple(effectiveness_columns(vehicle)),
                           tuple(warnings))

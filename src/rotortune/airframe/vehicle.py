@@ -25,6 +25,7 @@ from pydantic import (
     model_validator,
 )
 
+from rotortune.airframe.rotor import Rotors, unit_rotors
 from rotortune.core.errors import InputError
 from rotortune.core.yamlfile import line_of, read_yaml, validate
 from rotortune.propulsion.model import UnitModel
@@ -228,6 +229,22 @@ IDLE_FALLBACK = 0.15
 IDLE_MAX = 0.5
 
 
+PositiveOrList = Annotated[float, Field(gt=0)] | list[Annotated[float, Field(gt=0)]]
+
+
+class RotorSpec(_Strict):
+    """A unit's rotors (`rotortune.airframe.rotor`): the inertia about the spin axis, given
+    or estimated from the propeller and the bell, and optionally the motor's kv; a value or
+    ``[upper, lower]`` for a coaxial unit."""
+
+    inertia_kg_m2: PositiveOrList | None = None
+    propeller_mass_kg: PositiveOrList | None = None
+    propeller_diameter_m: PositiveOrList | None = None
+    bell_mass_kg: PositiveOrList | None = None
+    bell_radius_m: PositiveOrList | None = None
+    kv_rpm_per_v: PositiveOrList | None = None
+
+
 class UnitSpec(_Strict):
     """One propulsion unit as the file describes it."""
 
@@ -242,6 +259,8 @@ class UnitSpec(_Strict):
     lower_ratio: Number = Field(default=1.0, ge=0, le=10)
     # the duty each motor idles at in flight (spin-min); None: from the model's bench data
     idle_duty: Number | list[Number] | None = None
+    # the rotors' inertia about the spin axis (and speed source); None: left out
+    rotor: RotorSpec | None = None
 
     @field_validator("idle_duty")
     @classmethod
@@ -334,6 +353,8 @@ class Unit:
         `IDLE_MARGIN` (`IDLE_FALLBACK` where the model keeps none).
     idle_note : str or None
         How the idle was assumed when the file does not give it.
+    rotors : Rotors
+        Each motor's rotor inertia and speed curve (`rotortune.airframe.rotor`).
     """
 
     spec: UnitSpec
@@ -343,6 +364,7 @@ class Unit:
     spin_sign: np.ndarray
     idle_duty: tuple[float, ...]
     idle_note: str | None = None
+    rotors: Rotors = Rotors((), None)
 
     @property
     def name(self) -> str:
@@ -414,6 +436,45 @@ class Vehicle:
         return [f"unit{'s' if len(names) > 1 else ''} {', '.join(names)}: {note} "
                 "(units[i].idle_duty in the vehicle file sets it)"
                 for note, names in groups.items()]
+
+    @property
+    def rotor_notes(self) -> list[str]:
+        """What was assumed of the rotors, one note per assumption naming its units; a
+        warning for units with no rotor inertia (their spin-up reaction and gyroscopic
+        torque are left out of the plant).
+
+        Examples
+        --------
+        >>> print(load_vehicle("kruk").rotor_notes[0])  # doctest: +NORMALIZE_WHITESPACE
+        units front, rear: rotor inertia 0.000374 kg·m² estimated: the propeller as a uniform
+        rod of its diameter, the bell as a thin ring (both overestimates); the lower rotor's
+        speed assumed equal to the upper's at the same duty (the bench's speed sensor saw the
+        upper)
+        """
+        groups: dict[str, list[str]] = {}
+        missing = []
+        for u in self.units:
+            if not any(j > 0 for j in u.rotors.inertia_kg_m2):
+                missing.append(u.name)
+            elif u.rotors.note is not None:
+                groups.setdefault(u.rotors.note, []).append(u.name)
+        out = [f"unit{'s' if len(names) > 1 else ''} {', '.join(names)}: {note}"
+               for note, names in groups.items()]
+        if missing:
+            out.append(f"warning: no rotor inertia for unit{'s' if len(missing) > 1 else ''} "
+                       f"{', '.join(missing)}: the reaction of their rotors speeding up and "
+                       "the gyroscopic torque are left out, and the yaw margins are "
+                       "optimistic (units[i].rotor in the vehicle file)")
+        return out
+
+    @property
+    def rotor_inertia(self) -> np.ndarray:
+        """(n_motors,) each motor's rotor inertia about its spin axis, kg·m² (0: none)."""
+        out = np.zeros(self.n_motors)
+        for u in self.units:
+            if u.rotors.inertia_kg_m2:
+                out[list(u.spec.motors)] = u.rotors.inertia_kg_m2
+        return out
 
 
 def bundled_vehicle_path(name: str) -> Path:
@@ -569,9 +630,14 @@ def load_vehicle(path_or_name: str | Path) -> Vehicle:
         except InputError as exc:
             raise InputError(exc.message, file=path, field=exc.field,
                              line=line_of(root, ("units", i, "model"))) from None
+        try:
+            rotors = unit_rotors(u.rotor, model, i, u.name)
+        except InputError as exc:
+            raise InputError(exc.message, file=path, field=exc.field,
+                             line=line_of(root, ("units", i, "rotor"))) from None
         units.append(Unit(u, model, np.asarray(u.position_m) - cm, np.asarray(u.axis),
                           np.array([1.0 if s == "cw" else -1.0 for s in u.spins]), idle,
-                          note))
+                          note, rotors))
     return Vehicle(spec, tuple(units), path)
 
 

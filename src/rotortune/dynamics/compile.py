@@ -59,6 +59,7 @@ from rotortune.dynamics.layout import (
     O_RATE_SP_LIM,
     O_RINT,
     O_RISE,
+    O_ROTOR,
     O_STAND_I,
     O_SUBSTEPS,
     O_V0,
@@ -104,6 +105,10 @@ class SimOptions:
         Beyond these the run has diverged: it stops and is marked unstable.
     rate_setpoint_limit_rad_s, vertical_speed_limit_m_s : float
         Limits of the outer loops' outputs (as flight controllers have).
+    rotor_inertia : bool
+        Run the rotors' angular momentum where the vehicle file gives their inertia
+        (`rotortune.airframe.rotor`): the reaction of a rotor speeding up or slowing down
+        and the gyroscopic torque.
     inner_only : bool
         Bypass the outer loops: the reference's roll, pitch, yaw channels are body-rate
         setpoints (rad/s) and its altitude channel a climb-rate setpoint (m/s, up), for
@@ -125,6 +130,7 @@ class SimOptions:
     rate_setpoint_limit_rad_s: float = np.deg2rad(220.0)
     vertical_speed_limit_m_s: float = 3.0
     inner_only: bool = False  # the reference drives the inner loops: rates [rad/s], vz [m/s up]
+    rotor_inertia: bool = True  # the rotors' spin-up reaction and gyroscopic torque (if given)
 
 
 @dataclass(frozen=True)
@@ -162,6 +168,12 @@ class CompiledVehicle:
     px4_mix: np.ndarray = field(default_factory=lambda: np.zeros((0, 4)))
     px4_alloc: np.ndarray = field(default_factory=lambda: np.zeros((4, 0)))
     ap_factors: np.ndarray = field(default_factory=lambda: np.zeros((0, 4)))
+    # the rotors (`rotortune.airframe.rotor`): inertia about the spin axis (motors,), kg·m²
+    # (0: none), speed curve coefficients (motors, 6) of `rotortune.bench.speed.BASIS`, and
+    # the unit vector of each rotor's angular velocity, body FRD (motors, 3)
+    rotor_inertia: np.ndarray = field(default_factory=lambda: np.zeros(0))
+    rotor_speed: np.ndarray = field(default_factory=lambda: np.zeros((0, 6)))
+    rotor_axis: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
 
     @property
     def n_units(self) -> int:
@@ -207,6 +219,14 @@ def compile_vehicle(vehicle: Vehicle) -> CompiledVehicle:
                  np.asarray(s.pivot_offset_m, float), s.noise_scale)
     inertia = vehicle.inertia
     px4_mix, px4_alloc, ap_factors = firmware_mixers(vehicle)
+    rotor_speed = np.zeros((vehicle.n_motors, 6))
+    rotor_axis = np.zeros((vehicle.n_motors, 3))
+    for u in vehicle.units:
+        for k, m in enumerate(u.spec.motors):
+            if u.rotors.speed is not None:
+                rotor_speed[m] = u.rotors.speed[k]
+            # the rotor turns opposite to its drag reaction (spin_sign * Q * axis)
+            rotor_axis[m] = -u.spin_sign[k] * u.axis
     return CompiledVehicle(
         mass_kg=vehicle.mass_kg, inertia=inertia, inertia_inv=np.linalg.inv(inertia),
         unit_params=np.concatenate(packed), unit_offset=offset, unit_motors=motors,
@@ -225,7 +245,8 @@ def compile_vehicle(vehicle: Vehicle) -> CompiledVehicle:
         has_current=all("current_a" in u.model.outputs for u in vehicle.units),
         motor_lag_s=None if spec.motor_lag is None else (spec.motor_lag.rise_s,
                                                          spec.motor_lag.fall_s),
-        px4_mix=px4_mix, px4_alloc=px4_alloc, ap_factors=ap_factors)
+        px4_mix=px4_mix, px4_alloc=px4_alloc, ap_factors=ap_factors,
+        rotor_inertia=vehicle.rotor_inertia, rotor_speed=rotor_speed, rotor_axis=rotor_axis)
 
 
 def firmware_mixers(vehicle: Vehicle) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -306,6 +327,7 @@ def options_vector(cv: CompiledVehicle, plant: str, loop_rate_hz: float, duratio
     o[O_RATE_SP_LIM] = opts.rate_setpoint_limit_rad_s
     o[O_VZ_SP_LIM] = opts.vertical_speed_limit_m_s
     o[O_INNER_ONLY] = 1.0 if opts.inner_only else 0.0
+    o[O_ROTOR] = 1.0 if opts.rotor_inertia and np.any(cv.rotor_inertia > 0) else 0.0
     o[O_MASS_SCALE] = 1.0      # plant variations (tuning.robust): the controller keeps the
     o[O_INERTIA_SCALE] = 1.0   # nominal hover thrust and mixer
     if plant.startswith("stand"):

@@ -70,6 +70,7 @@ from rotortune.dynamics.layout import (
     O_RATE_SP_LIM,
     O_RINT,
     O_RISE,
+    O_ROTOR,
     O_STAND_I,
     O_SUBSTEPS,
     O_V0,
@@ -120,7 +121,7 @@ class PlantArrays(NamedTuple):
     Examples
     --------
     >>> PlantArrays._fields[:3], len(PlantArrays._fields)
-    (('mass_kg', 'inertia', 'inertia_inv'), 26)
+    (('mass_kg', 'inertia', 'inertia_inv'), 29)
     """
 
     mass_kg: float
@@ -149,6 +150,9 @@ class PlantArrays(NamedTuple):
     px4_alloc: np.ndarray       # (4, motors)
     ap_factors: np.ndarray      # (motors, 4)
     idle_duty: np.ndarray       # (motors,) the idle duty (spin-min) of every motor
+    rotor_inertia: np.ndarray   # (motors,) rotor inertia about the spin axis, kg·m²
+    rotor_speed: np.ndarray     # (motors, 6) speed curve (rotortune.bench.speed.BASIS)
+    rotor_axis: np.ndarray      # (motors, 3) unit vector of each rotor's angular velocity
 
 
 # ------------------------------------------------------------------------ rigid body
@@ -163,17 +167,35 @@ def quat_to_euler(qw, qx, qy, qz):
 
 
 @njit(cache=True, fastmath=_FAST, error_model="numpy", inline="always")
-def full_derivative(s, force, moment, inertia, inertia_inv, mass, ds):
-    """d/dt of [qw, qx, qy, qz, p, q, r, z, vz] under a body force and moment (FRD)."""
+def rotor_momentum(inertia, speed, axis, duty, voltage, out):
+    """The rotors' total angular momentum (body FRD, N·m·s) at the motors' duties: each
+    rotor's inertia times its speed curve (`rotortune.bench.speed.BASIS`, never below 0)
+    along its angular velocity's direction."""
+    out[0] = out[1] = out[2] = 0.0
+    for m in range(inertia.shape[0]):
+        if inertia[m] > 0.0:
+            d = duty[m]
+            w = (speed[m, 0] + speed[m, 1] * d + speed[m, 2] * d * d
+                 + voltage * (speed[m, 3] + speed[m, 4] * d + speed[m, 5] * d * d))
+            hm = inertia[m] * max(w, 0.0)
+            out[0] += hm * axis[m, 0]
+            out[1] += hm * axis[m, 1]
+            out[2] += hm * axis[m, 2]
+
+
+@njit(cache=True, fastmath=_FAST, error_model="numpy", inline="always")
+def full_derivative(s, force, moment, inertia, inertia_inv, mass, rotor_h, ds):
+    """d/dt of [qw, qx, qy, qz, p, q, r, z, vz] under a body force and moment (FRD), with
+    the rotors' angular momentum `rotor_h` (body FRD, N·m·s) in the gyroscopic term."""
     qw, qx, qy, qz, p, q, r = s[0], s[1], s[2], s[3], s[4], s[5], s[6]
     ds[0] = 0.5 * (-qx * p - qy * q - qz * r)
     ds[1] = 0.5 * (qw * p + qy * r - qz * q)
     ds[2] = 0.5 * (qw * q - qx * r + qz * p)
     ds[3] = 0.5 * (qw * r + qx * q - qy * p)
-    hx = inertia[0, 0] * p + inertia[0, 1] * q + inertia[0, 2] * r
-    hy = inertia[1, 0] * p + inertia[1, 1] * q + inertia[1, 2] * r
-    hz = inertia[2, 0] * p + inertia[2, 1] * q + inertia[2, 2] * r
-    # Euler: I w' = M - w x (I w)
+    hx = inertia[0, 0] * p + inertia[0, 1] * q + inertia[0, 2] * r + rotor_h[0]
+    hy = inertia[1, 0] * p + inertia[1, 1] * q + inertia[1, 2] * r + rotor_h[1]
+    hz = inertia[2, 0] * p + inertia[2, 1] * q + inertia[2, 2] * r + rotor_h[2]
+    # Euler with the rotors: I w' = M - w x (I w + h)
     mx = moment[0] - (q * hz - r * hy)
     my = moment[1] - (r * hx - p * hz)
     mz = moment[2] - (p * hy - q * hx)
@@ -575,6 +597,7 @@ def run(plant_arrays, gains, options, reference, noise, noise_sd, state0, duty_i
     pinv, act_unit, act_torque = pa.pinv, pa.act_unit, pa.act_torque
     volts, tmax, tmin, single_tab = pa.voltage_v, pa.thrust_max, pa.thrust_min, pa.single_duty
     idle = pa.idle_duty
+    rotor_j, rotor_c, rotor_w = pa.rotor_inertia, pa.rotor_speed, pa.rotor_axis
     coax_tab, qrange, coax_base = pa.coax_duty, pa.coax_range, pa.coax_base
     px4_mix, px4_alloc, ap_factors = pa.px4_mix, pa.px4_alloc, pa.ap_factors
     hover_thrust = pa.hover_thrust_n
@@ -604,6 +627,13 @@ def run(plant_arrays, gains, options, reference, noise, noise_sd, state0, duty_i
     else:
         active[axis] = True
     arm = pa.unit_arm.copy()
+    # the rotors' angular momentum now and a sub-step before, the reaction torque of its
+    # change over the sub-step, and the moment the body integrates
+    rotor_on = options[O_ROTOR] > 0.0
+    h_rot = np.zeros(3)
+    h_prev = np.zeros(3)
+    m_rot = np.zeros(3)
+    m_tot = np.zeros(3)
     stand = np.zeros(N_STAND)
     inertia_axis = 1.0
     if on_stand:
@@ -908,17 +938,26 @@ def run(plant_arrays, gains, options, reference, noise, noise_sd, state0, duty_i
                     moment[1] += options[O_DIST_M]
                     moment[2] += options[O_DIST_N]
                     force[2] += options[O_DIST_FZ]
+            if rotor_on:  # -dh/dt of the rotors over the sub-step: their spin-up reaction
+                rotor_momentum(rotor_j, rotor_c, rotor_w, d_act, voltage, h_rot)
+                if k == 0 and sub == 0:
+                    h_prev[:] = h_rot
+                for i in range(3):
+                    m_rot[i] = -(h_rot[i] - h_prev[i]) / h
+                    h_prev[i] = h_rot[i]
+            for i in range(3):
+                m_tot[i] = moment[i] + m_rot[i]
             if full:
-                full_derivative(s, force, moment, inertia, inertia_inv, mass, k1)
+                full_derivative(s, force, m_tot, inertia, inertia_inv, mass, h_rot, k1)
                 for i in range(N_STATE):
                     tmp[i] = s[i] + 0.5 * h * k1[i]
-                full_derivative(tmp, force, moment, inertia, inertia_inv, mass, k2)
+                full_derivative(tmp, force, m_tot, inertia, inertia_inv, mass, h_rot, k2)
                 for i in range(N_STATE):
                     tmp[i] = s[i] + 0.5 * h * k2[i]
-                full_derivative(tmp, force, moment, inertia, inertia_inv, mass, k3)
+                full_derivative(tmp, force, m_tot, inertia, inertia_inv, mass, h_rot, k3)
                 for i in range(N_STATE):
                     tmp[i] = s[i] + h * k3[i]
-                full_derivative(tmp, force, moment, inertia, inertia_inv, mass, k4)
+                full_derivative(tmp, force, m_tot, inertia, inertia_inv, mass, h_rot, k4)
                 for i in range(N_STATE):
                     s[i] += h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
                 if sub == nsub - 1:  # RK4 keeps |q| to ~1e-12 per sub-step: once a period
@@ -929,7 +968,7 @@ def run(plant_arrays, gains, options, reference, noise, noise_sd, state0, duty_i
                 acc = G0 + force[2] / mass
                 s[S_Z], s[S_VZ] = vertical_step(s[S_Z], s[S_VZ], acc, h)
             else:
-                mom = moment[axis]
+                mom = m_tot[axis]
                 axis_derivative(a1, mom, inertia_axis, stand, b1)
                 btmp[0], btmp[1] = a1[0] + 0.5 * h * b1[0], a1[1] + 0.5 * h * b1[1]
                 axis_derivative(btmp, mom, inertia_axis, stand, b2)

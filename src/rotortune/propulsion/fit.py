@@ -15,6 +15,7 @@ from typing import Any, Literal
 import numpy as np
 
 from rotortune.bench.data import BenchData
+from rotortune.bench.speed import rotor_speed
 from rotortune.bench.start import start_duty
 from rotortune.core.errors import InputError
 from rotortune.propulsion.model import UnitModel, ValidityBox
@@ -261,6 +262,7 @@ def _report(data, model, held, validation, notes) -> dict[str, Any]:
         out[short] = entry
     out["monotone"] = _monotone(model, 2 * out["thrust"]["rmse_n"])
     out["esc_start"] = start_duty(data).to_dict()
+    out["rotor_speed"] = rotor_speed(data).to_dict()
     assumptions = list(data.assumptions) + notes
     if lovo and len(level_v) == 2:
         assumptions.append("two voltage levels: each leave-one-level-out fit sees a single "

@@ -135,6 +135,23 @@ class UnitModel(ABC):
         return tuple(float(d) if isinstance(d, (int, float)) and not isinstance(d, bool)
                      and 0.0 <= d <= 1.0 else None for d in duty)
 
+    @property
+    def rotor_speed(self) -> tuple[tuple[float, ...] | None, ...] | None:
+        """Each motor's rotor-speed curve fitted to the bench's speed sensor (the report's
+        ``rotor_speed``, `rotortune.bench.speed`: coefficients of its ``BASIS``, None for a
+        motor the sensor did not see); None for a model whose report has none."""
+        entry = self.report.get("rotor_speed") if isinstance(self.report, dict) else None
+        coefs = entry.get("coefficients") if isinstance(entry, dict) else None
+        if not isinstance(coefs, list) or len(coefs) != self.n_motors:
+            return None
+        out: list[tuple[float, ...] | None] = []
+        for c in coefs:
+            ok = isinstance(c, list) and len(c) == 6 and all(
+                isinstance(x, (int, float)) and not isinstance(x, bool) and np.isfinite(x)
+                for x in c)
+            out.append(tuple(float(x) for x in c) if ok else None)
+        return tuple(out)
+
     def extrapolated(self, duty, voltage_v) -> np.ndarray:
         """True where (duty, voltage) lies outside the bench data's validity box."""
         return self.validity.outside(self._x(duty, voltage_v))

@@ -63,7 +63,8 @@ def plant_arrays(cv: CompiledVehicle) -> PlantArrays:
         single_duty=t.single_duty, coax_duty=t.coax_duty, coax_range=t.coax_range,
         coax_base=t.coax_base, hover_thrust_n=cv.hover_thrust_n, n_motors=cv.n_motors,
         px4_mix=cv.px4_mix, px4_alloc=cv.px4_alloc, ap_factors=cv.ap_factors,
-        idle_duty=cv.idle_duty)
+        idle_duty=cv.idle_duty, rotor_inertia=cv.rotor_inertia, rotor_speed=cv.rotor_speed,
+        rotor_axis=cv.rotor_axis)
 
 
 def stand_axis(vehicle: Vehicle, axis: str | None = None) -> str:

@@ -52,7 +52,7 @@ corner), and says so:
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import cached_property
 
 import numpy as np
@@ -100,6 +100,7 @@ from rotortune.dynamics.layout import (
     O_RATE_LIM,
     O_RATE_SP_LIM,
     O_RINT,
+    O_ROTOR,
     O_SUBSTEPS,
     O_V0,
     O_V1,
@@ -275,15 +276,28 @@ class _Probe:
         o[O_RATE_SP_LIM], o[O_VZ_SP_LIM] = 1e3, 1e3
         o[O_INNER_ONLY], o[O_MASS_SCALE], o[O_INERTIA_SCALE] = 1.0, mass_scale, 1.0
         o[O_DURATION] = self.PERIODS * self.dt
+        o[O_ROTOR] = 0.0  # the wrench of the output path; the rotors' momentum apart
         self.options = o
+        self.voltage_v = voltage_v
         self.arrays = plant_arrays(cv)
 
     def _run(self, ref: np.ndarray) -> np.ndarray:
-        true = np.zeros((len(ref), N_CHANNELS))
-        kernel.run(self.arrays, self.g, self.options, ref, np.zeros((len(ref), N_NOISE)),
-                   np.zeros(N_NOISE), hover_state(ref, True), _NO_DUTY, _NO_RECORD, true,
-                   _NO_RECORD, _NO_RECORD, _NO_VOLT, _NO_SAT)
+        n, cv = len(ref), self.cv
+        true = np.zeros((n, N_CHANNELS))
+        self.duty = np.zeros((n, cv.n_motors))  # each period's duties, for `momentum`
+        kernel.run(self.arrays, self.g, self.options, ref, np.zeros((n, N_NOISE)),
+                   np.zeros(N_NOISE), hover_state(ref, True), _NO_DUTY,
+                   np.zeros((n, N_CHANNELS)), true, self.duty, np.zeros((n, cv.n_units)),
+                   np.zeros(n), np.zeros(n, dtype=np.int8))
         return true
+
+    def momentum(self, period: int) -> np.ndarray:
+        """The rotors' angular momentum (body FRD, N·m·s) at the duties of `period` of the
+        last `wrenches` run."""
+        cv, out = self.cv, np.zeros(3)
+        kernel.rotor_momentum(cv.rotor_inertia, cv.rotor_speed, cv.rotor_axis,
+                              self.duty[period], self.voltage_v, out)
+        return out
 
     def wrenches(self, demand: np.ndarray) -> np.ndarray:
         """(moment x, y, z [N·m], force z [N, FRD]) of every period but the last, (P - 1, 4),
@@ -306,9 +320,6 @@ class _Probe:
 
 
 _NO_DUTY = np.zeros((0, 0))
-_NO_RECORD = np.zeros((0, N_CHANNELS))
-_NO_VOLT = np.zeros(0)
-_NO_SAT = np.zeros(0, dtype=np.int8)
 
 
 def _steps(structure: int, cv: CompiledVehicle) -> np.ndarray:
@@ -336,6 +347,8 @@ class HoverPoint:
         current of the period before; zero for the others)
     feedback : what the battery estimate's own change does to it a period later (its share)
     voltage_v : float
+    momentum : (3, 4) d(the rotors' angular momentum, body FRD [N·m·s]) / d(demand): its
+        change is the reaction torque the body feels (zero without rotor inertia)
     """
 
     demand: np.ndarray
@@ -344,6 +357,7 @@ class HoverPoint:
     delayed: np.ndarray
     feedback: float
     voltage_v: float
+    momentum: np.ndarray = field(default_factory=lambda: np.zeros((3, 4)))
 
 
 _HOVER_CACHE: dict = {}
@@ -426,7 +440,17 @@ def hover_point(cv: CompiledVehicle, gains: np.ndarray, voltage_v: float,
     # (the full plant's gyroscopic terms of the first period's rates) is ~1e-9 of it
     if structure != STRUCTURE_ARDUPILOT or not np.any(np.abs(later) > 1e-6 * np.abs(same).max()):
         later, feedback = np.zeros((4, 4)), 0.0
-    hp = HoverPoint(demand, float(collective), same, later, feedback, float(voltage_v))
+    momentum = np.zeros((3, 4))
+    if np.any(cv.rotor_inertia > 0):
+        for a in range(4):
+            e = np.zeros(4)
+            e[a] = steps[a]
+            run(demand, m, e)
+            hi = probe.momentum(m)
+            run(demand, m, -e)
+            momentum[:, a] = (hi - probe.momentum(m)) / (2 * steps[a])
+    hp = HoverPoint(demand, float(collective), same, later, feedback, float(voltage_v),
+                    momentum)
     if len(_HOVER_CACHE) > 512:
         _HOVER_CACHE.clear()
     _HOVER_CACHE[key] = (cv, hp)
@@ -450,6 +474,9 @@ class LoopPlant:
     delayed_gain, batt_feedback : the acceleration per unit of the loop's output a period
         later through ArduPilot's battery estimate (it reads the current of the period
         before), and the share of that acceleration the estimate feeds back the period after
+    momentum_gain : the rate (rad/s) the rotors' reaction gives the body per unit change of
+        the motors' (lagged) output: minus the rotors' angular momentum about the axis per
+        unit of the loop's output, over the true inertia (0: no rotor inertia)
     """
 
     gain: float
@@ -460,6 +487,7 @@ class LoopPlant:
     compute_delay: bool = False
     delayed_gain: float = 0.0
     batt_feedback: float = 0.0
+    momentum_gain: float = 0.0
 
 
 def _lowpass_alpha(dt: float, cutoff_hz: float) -> float:
@@ -575,9 +603,11 @@ def _period(x: dict, w, r, gains: np.ndarray, loop: str, plant, which: str):
     a, ab = x["a"], x["ab"]  # the motors' lag on what the output and the ratio command
     pos, vel = (x["th"], x["om"]) if attitude else (x["z"], x["vz"])
     for _ in range(plant.substeps):
-        a = a + k_lag * (command - a)
+        change = k_lag * (command - a)
+        a = a + change
         ab = ab + k_lag * (batt - ab)
-        acc = plant.gain * a + ab
+        # the output path's torque, and the rotors' reaction to their change of speed
+        acc = plant.gain * a + ab + plant.momentum_gain * change / h
         pos, vel = pos + h * vel + 0.5 * h * h * acc, vel + h * acc
     new["a"], new["ab"] = a, ab
     if attitude:
@@ -658,6 +688,7 @@ class _Plants:
     compute_delay: bool
     delayed_gain: np.ndarray
     batt_feedback: np.ndarray
+    momentum_gain: np.ndarray
 
     @classmethod
     def of(cls, plants: Sequence[LoopPlant]) -> _Plants:
@@ -671,7 +702,8 @@ class _Plants:
             return np.array([[float(getattr(p, name))] for p in plants])
 
         return cls(col("gain"), p0.dt, p0.substeps, None if p0.lag_s is None else col("lag_s"),
-                   p0.gyro_hz, p0.compute_delay, col("delayed_gain"), col("batt_feedback"))
+                   p0.gyro_hz, p0.compute_delay, col("delayed_gain"), col("batt_feedback"),
+                   col("momentum_gain"))
 
 
 def _models(gains: np.ndarray, loop: str, plants: _Plants, which: str, reduce: bool):
@@ -936,6 +968,7 @@ class _Run:
     lag: tuple[float, float] | None
     gyro_hz: float | None
     compute_delay: bool
+    rotor: bool = False  # the rotors' momentum runs (the vehicle gives it, the run keeps it)
 
 
 def _run_of(vehicle: Vehicle, options: SimOptions) -> _Run:
@@ -945,7 +978,8 @@ def _run_of(vehicle: Vehicle, options: SimOptions) -> _Run:
             else vehicle.spec.sensors.gyro_cutoff_hz)
     return _Run(1.0 / vehicle.spec.loop_rate_hz, int(options.substeps),
                 tuple(lag) if options.motor_lag and lag is not None else None, gyro,
-                bool(options.compute_delay))
+                bool(options.compute_delay),
+                bool(options.rotor_inertia and np.any(cv.rotor_inertia > 0)))
 
 
 def corner_plant(vehicle: Vehicle, gains: np.ndarray, loop: str, corner: Corner,
@@ -967,10 +1001,13 @@ def corner_plant(vehicle: Vehicle, gains: np.ndarray, loop: str, corner: Corner,
     if run.lag is not None:
         lag = corner.lag_scale * (max(run.lag) if motor_lag == "slower"
                                   else equivalent_lag(*run.lag))
+    # the rotors' reaction (-dh/dt) about the loop's axis, where the run has them
+    momentum = (0.0 if loop == "vertical" or not run.rotor
+                else -float(hp.momentum[k, k] / scale))
     return LoopPlant(float(hp.jacobian[row, row] / scale), run.dt, run.substeps, lag,
                      _gyro_hz(gains, run.gyro_hz), run.compute_delay,
                      delayed_gain=float(hp.delayed[row, row] / scale),
-                     batt_feedback=hp.feedback)
+                     batt_feedback=hp.feedback, momentum_gain=momentum)
 
 
 def _worst(per_corner: list[tuple[str, Margins]], required: float) -> Margins:

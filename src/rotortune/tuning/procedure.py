@@ -535,7 +535,7 @@ def tune(vehicle: Vehicle, *, stages: str = "all", loops=LOOPS, budget: int = 8,
     >>> print(r.notes[0][:85])
     on full-manoeuvre, the gains ask for less than idle: motor 0 (front) held at its idle
     >>> {k: round(v["inner"]["phase_margin_deg"], 1) for k, v in r.margins.items()}
-    {'roll': 59.3, 'pitch': 59.7, 'yaw': 65.8, 'vertical': 70.3}
+    {'roll': 59.3, 'pitch': 59.7, 'yaw': 99.5, 'vertical': 70.3}
     >>> m = r.margins["roll"]["outer"]  # the worst over the battery levels of the set's plant
     >>> m["corner"], m["delay_margin_required_s"], m["ok"]
     ('nominal, empty battery', 0.065, True)
@@ -584,6 +584,8 @@ def tune(vehicle: Vehicle, *, stages: str = "all", loops=LOOPS, budget: int = 8,
             x, cost, hist, nev = stage.start, start_cost, [], 1
         new = stage.to_gains(x[None], g)[0]
         if kind == "full" and budget > 0:
+            x = _keep_axis_runs(vehicle, stage, g, g0, x, notes, perts, seed, weights,
+                                [lp for knd, lp, _ in plan if knd == "axis"])
             x, new, recovered = _keep_margins(vehicle, stage, g, x, notes, perts)
             cost = float(ev(x[None])[0])
             if not cost < start_cost and not recovered:  # pulled back, tracks worse than the start
@@ -640,6 +642,42 @@ def _ise_limit(ev: StageEvaluator, g0: np.ndarray, start_margins: dict) -> dict:
             continue
         out[axis] = ref["ise"][axis]
     return out
+
+
+def _keep_axis_runs(vehicle, stage, base, start, x, notes, perts, seed, weights, loops):
+    """Check the merged scale factors `x` on the per-axis stages' runs of `loops` (the rate
+    and the angle run of each): a loop whose merged gains make one of its runs unstable
+    somewhere on the robust set (a failed verdict included: saturated most of the run, not
+    tracking), or track it worse (nominal ISE) than the gains the tuning started from, is
+    pulled back towards its per-axis gains (its factors halved towards 1, up to 6 times,
+    then 1). The margins are checked after this (`_keep_margins`). Returns the factors."""
+    x = np.array(x, dtype=float)
+    for loop in dict.fromkeys(loops):
+        k = LOOPS.index(loop)
+        if np.allclose(x[2 * k:2 * k + 2], 1.0):
+            continue
+        evs = [StageEvaluator(vehicle, st, base, perts, seed=seed, weights=weights)
+               for st in axis_stages(vehicle, loop, base)]
+        limits = []
+        for ev in evs:
+            ref = ev.score(np.vstack([start, base]))
+            ok = [bool(np.isfinite(r["cost"]).all()) for r in ref]
+            limits.append(max(ref[0]["ise"][loop] if ok[0] else -np.inf,
+                              ref[1]["ise"][loop] if ok[1] else -np.inf))
+        pulled = False
+        for attempt in range(7):
+            g = stage.to_gains(x[None], base)
+            scores = [ev.score(g)[0] for ev in evs]
+            if all(np.isfinite(r["cost"]).all() and r["ise"][loop] <= lim * (1 + 1e-9)
+                   for r, lim in zip(scores, limits)):
+                break
+            pulled = True
+            x[2 * k:2 * k + 2] = (1.0 if attempt == 5 else
+                                  1.0 + 0.5 * (x[2 * k:2 * k + 2] - 1.0))
+        if pulled:
+            notes.append(f"merged refinement of {loop} pulled back towards the per-axis gains: "
+                         f"it failed or tracked worse on {loop}'s own rate or angle run")
+    return x
 
 
 def _keep_margins(vehicle, stage, base, x, notes, perts=None):

@@ -14,14 +14,17 @@ pwm_us: {min: 1000, max: 2000}
 battery: {cells: 4, voltage_full_v: 16.8, voltage_empty_v: 14.0, internal_resistance_ohm: 0.015,
           capacity_ah: 5.0}
 units:       # motor order as PX4's quad X for the upper rotors: FR, RL, FL, RR
+  # rotor: 10-inch propeller (14 g) and motor bell (25 g, 14 mm), inertia estimated
   - {name: front-right, kind: coaxial, model: models/coaxial.json,
-     position_m: [0.163, 0.163, -0.03], motors: [0, 4], spin: [ccw, cw]}
+     position_m: [0.163, 0.163, -0.03], motors: [0, 4], spin: [ccw, cw],
+     rotor: &rotor {propeller_mass_kg: 0.014, propeller_diameter_m: 0.254, bell_mass_kg: 0.025,
+                    bell_radius_m: 0.014}}
   - {name: rear-left, kind: coaxial, model: models/coaxial.json,
-     position_m: [-0.163, -0.163, -0.03], motors: [1, 5], spin: [ccw, cw]}
+     position_m: [-0.163, -0.163, -0.03], motors: [1, 5], spin: [ccw, cw], rotor: *rotor}
   - {name: front-left, kind: coaxial, model: models/coaxial.json,
-     position_m: [0.163, -0.163, -0.03], motors: [2, 6], spin: [cw, ccw]}
+     position_m: [0.163, -0.163, -0.03], motors: [2, 6], spin: [cw, ccw], rotor: *rotor}
   - {name: rear-right, kind: coaxial, model: models/coaxial.json,
-     position_m: [-0.163, 0.163, -0.03], motors: [3, 7], spin: [cw, ccw]}
+     position_m: [-0.163, 0.163, -0.03], motors: [3, 7], spin: [cw, ccw], rotor: *rotor}
 sensors:       # from rotortune bench noise bench/vibration.csv; altitude and vertical speed assumed
   noise: {attitude_rad: 0.0034, rate_rad_s: 0.029, altitude_m: 0.02, vertical_speed_m_s: 0.05}
   gyro_cutoff_hz: 80

@@ -13,19 +13,21 @@ loop_rate_hz: 400
 pwm_us: {min: 1000, max: 2000}
 battery: {cells: 6, voltage_full_v: 25.2, voltage_empty_v: 21.0, internal_resistance_ohm: 0.02,
           capacity_ah: 22.0}
-units:
+units:        # rotor: 15-inch propeller (28 g) and motor bell (45 g, 28 mm), inertia estimated
   - {name: front, kind: coaxial, model: models/coaxial.json, position_m: [0.50, 0.0, -0.06],
-     motors: [0, 1], spin: [cw, ccw]}
+     motors: [0, 1], spin: [cw, ccw],
+     rotor: &rotor {propeller_mass_kg: 0.028, propeller_diameter_m: 0.381, bell_mass_kg: 0.045,
+                    bell_radius_m: 0.028}}
   - {name: front-right, kind: single, model: models/single.json, position_m: [0.20, 0.46, -0.04],
-     motors: [2], spin: ccw}
+     motors: [2], spin: ccw, rotor: *rotor}
   - {name: rear-right, kind: single, model: models/single.json, position_m: [-0.26, 0.42, -0.04],
-     motors: [3], spin: cw}
+     motors: [3], spin: cw, rotor: *rotor}
   - {name: rear, kind: coaxial, model: models/coaxial.json, position_m: [-0.46, 0.0, -0.06],
-     motors: [4, 5], spin: [ccw, cw]}
+     motors: [4, 5], spin: [ccw, cw], rotor: *rotor}
   - {name: rear-left, kind: single, model: models/single.json, position_m: [-0.26, -0.42, -0.04],
-     motors: [6], spin: ccw}
+     motors: [6], spin: ccw, rotor: *rotor}
   - {name: front-left, kind: single, model: models/single.json, position_m: [0.20, -0.46, -0.04],
-     motors: [7], spin: cw}
+     motors: [7], spin: cw, rotor: *rotor}
 sensors:       # standard deviations of measurement noise (rotortune bench noise bench/vibration.csv)
   noise: {attitude_rad: 0.0041, rate_rad_s: 0.043, altitude_m: 0.05, vertical_speed_m_s: 0.08}
   gyro_cutoff_hz: 80

@@ -1,0 +1,138 @@
+"""The spinning rotors: each motor's rotating inertia about its spin axis and its speed.
+
+A rotor of inertia J turning at omega about its spin axis carries the angular momentum
+``h = J omega w`` (``w`` the unit vector of its angular velocity, body FRD: ``-spin_sign *
+axis``, the direction opposite to its drag reaction). The body feels ``-dh/dt`` when the rotor
+speeds up or slows down (the yaw reaction, which on many airframes gives more fast yaw
+authority than the drag torque) and the gyroscopic torque ``-Omega x h`` when it rotates.
+
+The vehicle file gives a unit's ``rotor:`` section (the same rotor for both motors of a
+coaxial unit, or lists ``[upper, lower]``)::
+
+    rotor: {inertia_kg_m2: 3.4e-4}                                  # given, or estimated:
+    rotor: {propeller_mass_kg: 0.03, propeller_diameter_m: 0.381,
+            bell_mass_kg: 0.05, bell_radius_m: 0.028}
+
+The estimate (`estimate_inertia`) takes the propeller as a uniform slender rod of its
+diameter (``m D^2 / 12``: real blades taper, so it overestimates) and the motor's bell as a
+thin ring (``m r^2``: an overestimate too). Too much rotor inertia makes the plant look
+stronger at high frequency than it is, so the margins come out lower, not higher, than the
+real vehicle's.
+
+The rotor speed comes from the unit model's fit to the bench's speed sensor
+(`rotortune.bench.speed`), else from the motor's ``kv_rpm_per_v`` in the section:
+``omega = KV_LOADED * kv * d * V`` (a loaded rotor turns at about 85 % of the no-load speed
+of the voltage the ESC applies).
+
+Examples
+--------
+>>> round(estimate_inertia(0.03, 0.381, 0.05, 0.028), 6)
+0.000402
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from rotortune.core.errors import InputError
+from rotortune.propulsion.model import UnitModel
+
+#: a loaded rotor's speed as a share of the no-load speed at the voltage the ESC applies
+KV_LOADED = 0.85
+
+
+def estimate_inertia(propeller_mass_kg: float, propeller_diameter_m: float,
+                     bell_mass_kg: float = 0.0, bell_radius_m: float = 0.0) -> float:
+    """A rotor's inertia about its spin axis (kg·m²): the propeller as a uniform slender rod
+    of its diameter, the motor's bell as a thin ring (both overestimates)."""
+    return (propeller_mass_kg * propeller_diameter_m ** 2 / 12.0
+            + bell_mass_kg * bell_radius_m ** 2)
+
+
+@dataclass(frozen=True)
+class Rotors:
+    """The rotors of one unit, per motor (coaxial: upper, lower).
+
+    Attributes
+    ----------
+    inertia_kg_m2 : tuple of float
+        Rotating inertia about the spin axis (0: none given).
+    speed : tuple of (6 coefficients) or None
+        The speed curve of `rotortune.bench.speed` (``BASIS``) per motor; None without
+        inertia.
+    note : str or None
+        How the inertia and the speed were found, when anything was assumed.
+    """
+
+    inertia_kg_m2: tuple[float, ...]
+    speed: tuple[tuple[float, ...], ...] | None
+    note: str | None = None
+
+
+def _per_motor(value, n: int) -> list[float | None]:
+    if value is None:
+        return [None] * n
+    return [float(x) for x in value] if isinstance(value, (list, tuple)) else [float(value)] * n
+
+
+def unit_rotors(rotor, model: UnitModel, index: int, name: str) -> Rotors:
+    """The `Rotors` of unit `index` from its vehicle-file ``rotor`` section (a `RotorSpec`
+    or None) and its model.
+
+    Raises
+    ------
+    InputError
+        A list of the wrong length, or inertia with no way to know the rotor speed.
+    """
+    n = model.n_motors
+    field = f"units[{index}].rotor"
+    if rotor is None:
+        return Rotors((0.0,) * n, None)
+    parts = {}
+    for key in ("inertia_kg_m2", "propeller_mass_kg", "propeller_diameter_m", "bell_mass_kg",
+                "bell_radius_m", "kv_rpm_per_v"):
+        value = getattr(rotor, key)
+        if isinstance(value, list) and len(value) != n:
+            raise InputError(f"{key} of a {model.kind} unit is one value or a list of {n} "
+                             f"({'[upper, lower]' if n == 2 else '[value]'}), got {len(value)}",
+                             field=f"{field}.{key}")
+        parts[key] = _per_motor(value, n)
+    inertia, notes = [], []
+    for m in range(n):
+        given = parts["inertia_kg_m2"][m]
+        if given is not None:
+            inertia.append(given)
+            continue
+        pm, pd = parts["propeller_mass_kg"][m], parts["propeller_diameter_m"][m]
+        if pm is None or pd is None:
+            raise InputError("give inertia_kg_m2, or propeller_mass_kg and "
+                             "propeller_diameter_m to estimate it", field=field)
+        inertia.append(estimate_inertia(pm, pd, parts["bell_mass_kg"][m] or 0.0,
+                                        parts["bell_radius_m"][m] or 0.0))
+    if any(parts["inertia_kg_m2"][m] is None for m in range(n)):
+        values = dict.fromkeys(f"{j:.3g}" for j in inertia)
+        notes.append("rotor inertia " + ", ".join(values) + " kg·m² "
+                     "estimated: the propeller as a uniform rod of its diameter, the bell as "
+                     "a thin ring (both overestimates)")
+    fitted = model.rotor_speed or (None,) * n
+    evidence = list(((model.report or {}).get("rotor_speed") or {}).get("evidence") or [])
+    speed = []
+    for m in range(n):
+        kv = parts["kv_rpm_per_v"][m]
+        if kv is not None:  # the file's motor constant wins over a fit
+            speed.append((0.0, 0.0, 0.0, 0.0, KV_LOADED * kv * 2 * math.pi / 60, 0.0))
+            notes.append(f"rotor speed {KV_LOADED:g} x kv x duty x voltage assumed "
+                         f"(kv {kv:g} rpm/V)")
+        elif fitted[m] is not None:
+            speed.append(tuple(fitted[m]))  # type: ignore[arg-type]
+            if m < len(evidence) and evidence[m] == "same as the upper":
+                notes.append("the lower rotor's speed assumed equal to the upper's at the "
+                             "same duty (the bench's speed sensor saw the upper)")
+        else:
+            raise InputError(f"unit {name}: rotor inertia needs the rotor speed: its model "
+                             "has no fit to a bench speed sensor; give kv_rpm_per_v (the "
+                             "motor's velocity constant)", field=f"{field}.kv_rpm_per_v")
+    return Rotors(tuple(inertia), tuple(speed), "; ".join(dict.fromkeys(notes)) or None)
+
+
+__all__ = ["KV_LOADED", "Rotors", "estimate_inertia", "unit_rotors"]
