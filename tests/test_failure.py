@@ -1,6 +1,8 @@
 """Unit out (`rotortune vehicle failure`): each single-motor failure against hand-derivable
 facts: a quadrotor that loses a motor cannot hold yaw but can hover spinning on the opposite
-pair; a coaxial unit's survivor lifts what its model says alone."""
+pair; a coaxial unit's survivor lifts what its model says alone; a motor dying in the
+kernel takes its thrust away as the lever arm says, and the simulated failure in hover with
+the gains that fly is reported."""
 from __future__ import annotations
 
 import json
@@ -94,3 +96,85 @@ def test_cli_table_json_and_bad_options():
     assert r.exit_code == 1 and "single" in r.stderr
     r = runner.invoke(app, ["vehicle", "failure", "kruk", "--motor", "middle"])
     assert r.exit_code == 2
+    r = runner.invoke(app, ["vehicle", "failure", "kruk", "--gains", "nowhere.yaml"])
+    assert r.exit_code == 1 and "nowhere.yaml" in r.stderr
+
+
+def test_a_dead_motor_takes_its_thrust_away_as_its_lever_arm_says(tmp_path):
+    """Open loop at the hover duties, no motor lag: from the failure on, motor 0's duty is 0,
+    the others' are as given, and the body rolls and pitches at the dead unit's hover thrust
+    times its arm over the inertia (no drag torque change to worry about: its yaw goes into
+    r, not into p, q); before it, the run is the run without a failure, bit for bit."""
+    from rotortune.airframe.effectiveness import operating_point
+    from rotortune.airframe.vehicle import Controller
+    from rotortune.dynamics.compile import SimOptions
+    from rotortune.sim.run import simulate
+
+    v = quad(tmp_path, 4.0)
+    hover = operating_point(v, 25.2)
+    d0 = np.array([h.duty[0] for h in hover.units])
+    n, fail = 80, 40
+    duty = np.tile(d0, (n, 1))
+    opts = dict(noise=False, motor_lag=False, rotor_inertia=False)
+    gains = Controller(structure="px4")  # bypassed by the open-loop duties
+    bare = simulate(v, "roll-step", gains, plant="full", duty=duty, duration_s=n / 400,
+                    options=SimOptions(**opts))
+    tr = simulate(v, "roll-step", gains, plant="full", duty=duty, duration_s=n / 400,
+                  options=SimOptions(**opts, motor_failure=(0, fail / 400)))
+    np.testing.assert_array_equal(tr.true["roll_rate_rad_s"][:fail + 1],
+                                  bare.true["roll_rate_rad_s"][:fail + 1])
+    assert np.all(tr.duty[fail:, 0] == 0.0) and np.all(tr.duty[:fail, 0] == d0[0])
+    np.testing.assert_array_equal(tr.duty[:, 1:], duty[:, 1:])
+    # the dead unit's thrust at (0.3, 0.3) FRD, upwards, gave L = -T y, M = +T x; without
+    # it the others leave +T y, -T x: the front-right corner drops
+    thrust = hover.units[0].thrust_n
+    k = fail + 20
+    dt = 1 / 400
+    p_dot = (tr.true["roll_rate_rad_s"][k + 1] - tr.true["roll_rate_rad_s"][k]) / dt
+    q_dot = (tr.true["pitch_rate_rad_s"][k + 1] - tr.true["pitch_rate_rad_s"][k]) / dt
+    assert p_dot == pytest.approx(thrust * 0.3 / 0.05, rel=0.02)    # rolls right, towards it
+    assert q_dot == pytest.approx(-thrust * 0.3 / 0.05, rel=0.02)   # and pitches nose down
+    assert abs(bare.true["roll_rate_rad_s"][k]) < 1e-6
+
+
+def test_the_failure_simulated_in_hover_is_in_the_report_and_the_json(tmp_path):
+    from rotortune.airframe.vehicle import Controller
+    from rotortune.report.failure_summary import failure_section
+    from rotortune.sim.failure import failure_report
+
+    falcon = load_vehicle("falcon-v5")
+    s = failure_report(falcon, Controller(structure="px4"))
+    for c in s["cases"]:  # PX4's stock gains hold Falcon V5 upright and level on any one out
+        for battery in ("full", "empty"):
+            r = c["simulation"][battery]
+            assert r["upright"] and r["level_at_end"], (c["motor"], battery, r)
+            assert r["max_tilt_deg"] < 15 and abs(r["yaw_rate_end_deg_s"]) < 5
+    kruk = load_vehicle("kruk")
+    s = failure_report(kruk, Controller(structure="ardupilot"), unit="front-right")
+    r = s["cases"][0]["simulation"]["full"]
+    assert not r["upright"] and r["max_tilt_deg"] > 30  # ArduPilot's stock gains: it tips
+    table = failure_section(s).blocks[2]
+    assert table.title.startswith("The failure simulated in hover with the gains of")
+    assert [c.plain() for c in table.rows[0]][:5] == ["2", "front-right", "-", "full", "NO"]
+    r = runner.invoke(app, ["vehicle", "failure", "kruk", "--unit", "front-right", "--json"])
+    assert r.exit_code == 0, r.output
+    sim = json.loads(r.stdout)["cases"][0]["simulation"]
+    assert set(sim) == {"full", "empty"} and sim["full"]["battery"] == "full"
+    assert {"upright", "level_at_end", "max_tilt_deg", "yaw_turned_deg"} <= set(sim["full"])
+
+
+def test_a_failure_json_beside_other_runs_gets_its_report_section(tmp_path):
+    """`rotortune vehicle failure --json > failure.json` in a runs folder: the report shows
+    its tables (the static cases and the simulated ones)."""
+    from rotortune.report.html import build_report
+
+    r = runner.invoke(app, ["vehicle", "failure", "falcon-v5", "--unit", "front-right",
+                            "--json"])
+    assert r.exit_code == 0, r.output
+    (tmp_path / "failure.json").write_text(r.stdout, encoding="utf-8")
+    html = build_report(tmp_path).read_text(encoding="utf-8")
+    part = html[html.index('<section id="failure">'):]
+    part = part[:part.index("</section>")]
+    assert "One motor out" in part and "front-right" in part
+    assert "The failure simulated in hover with the vehicle file" in part
+    assert part.count("<tr>") >= 1 + 2 + 1 + 4  # headers and rows of both tables

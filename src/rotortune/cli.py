@@ -325,24 +325,27 @@ def vehicle_failure(
     unit: str | None = typer.Option(None, help="Only this unit's motor(s)."),
     motor: Rotor | None = typer.Option(None, help="Of a coaxial unit: only its upper or "
                                        "lower rotor."),
+    gains: str | None = typer.Option(None, help="Gains file, .params/.param or log to fly "
+                                     "the failure with (default: the vehicle file's)."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON summary on stdout."),
 ) -> None:
     """One motor out: for each single-motor failure, whether the vehicle can still hover at
-    full and empty battery (yaw held, or spinning) and the authority left per axis.
+    full and empty battery (yaw held, or spinning), the authority left per axis, and the
+    failure simulated in hover with the gains: upright or not, tilt, height lost, yaw.
 
     Examples:
 
       rotortune vehicle failure kruk
 
-      rotortune vehicle failure kruk --unit front --motor lower --json
+      rotortune vehicle failure kruk --unit front --motor lower --gains gains.yaml --json
     """
     def body():
-        from rotortune.airframe.failure import failure_summary
         from rotortune.airframe.vehicle import load_vehicle
         from rotortune.report.failure_summary import failure_section
+        from rotortune.sim.failure import failure_report
 
-        summary = failure_summary(load_vehicle(file), unit=unit,
-                                  rotor=motor.value if motor else None)
+        summary = failure_report(load_vehicle(file), gains, unit=unit,
+                                 rotor=motor.value if motor else None)
         if as_json:
             _emit_json(summary)
         else:

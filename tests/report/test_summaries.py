@@ -137,15 +137,15 @@ def test_html_escapes_and_folds():
 @pytest.mark.slow
 def test_demo_result_reads_the_same_everywhere(demo_run):
     sections = demo_sections(demo_run.result)
-    assert [s.title for s in sections][-4:] == ["verification on the stand (synthetic log of a "
+    assert [s.title for s in sections][-5:] == ["verification on the stand (synthetic log of a "
                                                 "\"true\" vehicle)", "tuning", "verdict",
-                                                "outputs"]
+                                                "one motor out (tuned gains)", "outputs"]
     for section in sections:
         assert_same(section)
     ise = demo_run.result["full_manoeuvre_ise"]
-    term = terminal(sections[-3])
+    term = terminal(sections[-4])
     assert f"{ise['tuned_gains']['roll']:.4g} rad²·s" in term
-    verdict = terminal(sections[-2])
+    verdict = terminal(sections[-3])
     assert f"load into the flight controller: {demo_run.folder / 'gains.params'}" in \
         " ".join(verdict.split())
     idle = demo_run.result["retuning"]["idle"]  # the re-tune checked it: passed or failed

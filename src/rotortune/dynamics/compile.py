@@ -46,6 +46,8 @@ from rotortune.dynamics.layout import (
     O_DIST_T0,
     O_DT,
     O_DURATION,
+    O_FAIL_MOTOR,
+    O_FAIL_T0,
     O_FALL,
     O_GYRO_HZ,
     O_INERTIA_SCALE,
@@ -109,6 +111,9 @@ class SimOptions:
         Run the rotors' angular momentum where the vehicle file gives their inertia
         (`rotortune.airframe.rotor`): the reaction of a rotor speeding up or slowing down
         and the gyroscopic torque.
+    motor_failure : (motor, time_s) or None
+        From `time_s` on the motor output `motor` is dead (duty 0 whatever the mixer asks;
+        the rotor spins down with the motor lag's fall time); the controller is not told.
     inner_only : bool
         Bypass the outer loops: the reference's roll, pitch, yaw channels are body-rate
         setpoints (rad/s) and its altitude channel a climb-rate setpoint (m/s, up), for
@@ -131,6 +136,7 @@ class SimOptions:
     vertical_speed_limit_m_s: float = 3.0
     inner_only: bool = False  # the reference drives the inner loops: rates [rad/s], vz [m/s up]
     rotor_inertia: bool = True  # the rotors' spin-up reaction and gyroscopic torque (if given)
+    motor_failure: tuple[int, float] | None = None  # (motor output, time [s]) it dies at
 
 
 @dataclass(frozen=True)
@@ -328,6 +334,12 @@ def options_vector(cv: CompiledVehicle, plant: str, loop_rate_hz: float, duratio
     o[O_VZ_SP_LIM] = opts.vertical_speed_limit_m_s
     o[O_INNER_ONLY] = 1.0 if opts.inner_only else 0.0
     o[O_ROTOR] = 1.0 if opts.rotor_inertia and np.any(cv.rotor_inertia > 0) else 0.0
+    o[O_FAIL_T0], o[O_FAIL_MOTOR] = np.inf, 0.0
+    if opts.motor_failure is not None:
+        motor, t0 = opts.motor_failure
+        if not 0 <= int(motor) < cv.n_motors:
+            raise ValueError(f"motor_failure: no motor output {motor} (0..{cv.n_motors - 1})")
+        o[O_FAIL_T0], o[O_FAIL_MOTOR] = float(t0), float(int(motor) + 1)
     o[O_MASS_SCALE] = 1.0      # plant variations (tuning.robust): the controller keeps the
     o[O_INERTIA_SCALE] = 1.0   # nominal hover thrust and mixer
     if plant.startswith("stand"):

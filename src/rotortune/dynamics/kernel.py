@@ -58,6 +58,8 @@ from rotortune.dynamics.layout import (
     O_DIST_T0,
     O_DT,
     O_DURATION,
+    O_FAIL_MOTOR,
+    O_FAIL_T0,
     O_FALL,
     O_GYRO_HZ,
     O_INERTIA_SCALE,
@@ -884,6 +886,8 @@ def run(plant_arrays, gains, options, reference, noise, noise_sd, state0, duty_i
                                                          fw[F_SPIN_MIN], fw[F_SPIN_MAX])
         if sat:
             sat_steps += 1
+        if options[O_FAIL_MOTOR] > 0.0 and k * dt >= options[O_FAIL_T0]:  # a motor failed:
+            d_cmd[int(options[O_FAIL_MOTOR]) - 1] = 0.0                   # its output is dead
         for m in range(n_motors):
             d_cmd[m] = clamp(d_cmd[m], 0.0, 1.0)
             effort += d_cmd[m] * d_cmd[m]

@@ -6,7 +6,7 @@ limits, the stand, plant variations); the gains vector's layout is `rotortune.co
 Examples
 --------
 >>> N_OPTIONS, PLANTS["full"] == PLANT_FULL
-(32, True)
+(34, True)
 """
 from __future__ import annotations
 
@@ -22,8 +22,10 @@ PLANTS = {"roll": PLANT_ROLL, "pitch": PLANT_PITCH, "yaw": PLANT_YAW,
  O_DELAY, O_ANGLE_LIM, O_RATE_LIM, O_VISCOUS, O_COULOMB, O_STAND_I, O_PIVOT_X, O_PIVOT_Y,
  O_PIVOT_Z, O_DURATION, O_RATE_SP_LIM, O_VZ_SP_LIM, O_INNER_ONLY, O_MASS_SCALE,
  O_INERTIA_SCALE, O_DIST_T0, O_DIST_L, O_DIST_M, O_DIST_N, O_DIST_FZ, O_ROTOR,
- N_OPTIONS) = range(33)
+ O_FAIL_T0, O_FAIL_MOTOR, N_OPTIONS) = range(35)
 # O_DIST_*: a step disturbance from the control step at O_DIST_T0 (s; infinite: none) on:
 # body moments L, M, N (N·m, FRD) and a body z force (N, FRD: positive down)
 # O_ROTOR: 1 to run the rotors' angular momentum (spin-up reaction, gyroscopic torque)
+# O_FAIL_T0, O_FAIL_MOTOR: from the control step at O_FAIL_T0 (s) the motor output
+# O_FAIL_MOTOR - 1 is dead (0: none): its duty is 0 whatever the mixer asks (it spins down)
 VOLTAGE_MODES = {"constant": 0, "sag": 1, "linear": 2}

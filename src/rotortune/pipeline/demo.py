@@ -132,6 +132,7 @@ def run_demo(vehicle: str = "kruk", out_dir: str | Path = "rotortune-demo",
     from rotortune.export import export
     from rotortune.pipeline.reference import reference_folder, reference_spec, stand_log_path
     from rotortune.report.html import collect, render
+    from rotortune.sim.failure import failure_counts, failure_report
     from rotortune.sim.run import simulate
     from rotortune.tuning.output import summary as tune_summary
     from rotortune.tuning.output import write_gains, write_report
@@ -205,15 +206,19 @@ def run_demo(vehicle: str = "kruk", out_dir: str | Path = "rotortune-demo",
         run.step("export", [gains_file], [p for p in (exported.path, exported.script) if p],
                  {"warnings": exported.warnings})
 
-        progress(10, STEPS, "simulating the full manoeuvre with the tuned gains; writing the "
-                 "report")
+        progress(10, STEPS, "simulating the full manoeuvre with the tuned gains, and each "
+                 "motor failing in hover; writing the report")
         after = simulate(calibrated, "full-manoeuvre", retuned.controller, seed=1)
+        failure = failure_report(calibrated, retuned.controller)
+        failure["gains"] = str(gains_file)
+        write_text_atomic(out_dir / "failure.json", json.dumps(failure, indent=1) + "\n")
         # the stock gains again, on the calibrated vehicle: the comparison the demo reports
         stock_cal = simulate(calibrated, "full-manoeuvre", stock, seed=1)
         after_fig = out_dir / "figures" / "full-manoeuvre-tuned-gains.png"
         after.plot(after_fig)
         run.step("simulate-tuned-gains", outputs=[
-            after_fig, after.to_csv(out_dir / "full-manoeuvre-tuned.csv")])
+            after_fig, after.to_csv(out_dir / "full-manoeuvre-tuned.csv"),
+            out_dir / "failure.json"])
         result = {"vehicle": vehicle, "firmware": firmware, "out": str(out_dir),
                   "fits": fits, "noise": noise.sensor_noise(),
                   "lag": {"rise_s": lag.rise_s, "fall_s": lag.fall_s},
@@ -227,6 +232,7 @@ def run_demo(vehicle: str = "kruk", out_dir: str | Path = "rotortune-demo",
                       "stable": [stock_cal.verdict.ok, after.verdict.ok],
                       "status": [stock_cal.verdict.status, after.verdict.status]},
                   "tuning": tune_summary(tuned), "retuning": tune_summary(retuned),
+                  "failure": failure_counts(failure),
                   "export": {"path": str(exported.path), "warnings": exported.warnings}}
         write_text_atomic(out_dir / "demo.json", json.dumps(result, indent=1) + "\n")
         run.add_output(out_dir / "demo.json")

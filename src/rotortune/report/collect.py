@@ -34,6 +34,7 @@ class ReportContent:
     simulations: list = field(default_factory=list)    # (title, figure, summary dict | None)
     verifications: list = field(default_factory=list)  # (folder, verify.json dict | None, figures)
     params: list = field(default_factory=list)         # parameter files
+    failures: list = field(default_factory=list)       # (failure.json path, its dict)
     #: parameter file -> the gains file it was exported from (the one here when its
     #: content matches the header's sha256, else the header's path), both resolved
     exported_from: dict = field(default_factory=dict)
@@ -67,7 +68,8 @@ class ReportContent:
         return {"runs": len(self.runs), "vehicle": self.vehicle_summary is not None,
                 "fits": len(self.fits), "noise": len(self.noise), "tunings": len(self.tunings),
                 "simulations": len(self.simulations),
-                "verifications": len(self.verifications), "params": len(self.params)}
+                "verifications": len(self.verifications), "params": len(self.params),
+                "failures": len(self.failures)}
 
 
 def _sha256(path: Path) -> str:
@@ -137,7 +139,7 @@ def collect(root: str | Path) -> ReportContent:
     ...     print(c.sections())
     ...     print(c.tunings[0][1]["stages"][0]["cost"], c.tunings[0][2].name)
     {'runs': 0, 'vehicle': False, 'fits': 0, 'noise': 0, 'tunings': 1, 'simulations': 0,
-     'verifications': 0, 'params': 0}
+     'verifications': 0, 'params': 0, 'failures': 0}
     1.25 gains.yaml
     """
     root = Path(root)
@@ -181,12 +183,18 @@ def collect(root: str | Path) -> ReportContent:
                 # the gains file itself when it is here (moved folders: by content)
                 c.exported_from[p.resolve()] = next(
                     (g.resolve() for g in local if _sha256(g) == sha), path)
+        elif p.name == "failure.json":  # rotortune vehicle failure --json
+            doc = _read_json(p)
+            if isinstance(doc, dict) and isinstance(doc.get("cases"), list):
+                c.failures.append((p, doc))
+            else:
+                c.notes.append(f"{p}: not the JSON rotortune vehicle failure writes")
         elif p.name == "demo.json" and c.demo is None:
             c.demo = _read_json(p)
             c.lag = (c.demo or {}).get("lag")
     _simulations(c, files)
     if not (c.runs or c.vehicle_summary or c.fits or c.tunings or c.verifications
-            or c.params):
+            or c.params or c.failures):
         raise InputError("no rotortune outputs found here (run.json, demo.json, tuning.json, "
                          "verify.json, a .params file): give the folder of a 'rotortune demo "
                          "--out DIR' or of other runs", file=root)

@@ -111,6 +111,12 @@ def demo_sections(d: dict) -> list[Section]:
         sections.append(Section("verification on the stand (synthetic log of a \"true\" "
                                 "vehicle)", [calibration_line(d["verify"])]))
     sections += [result_section(d), demo_verdict(d)]
+    f = d.get("failure")
+    if f:
+        sections.append(Section("one motor out (tuned gains)", [Line(
+            f"each single-motor failure simulated in hover: upright at both battery levels in "
+            f"{f['upright']} of {f['cases']}, level again in {f['level_at_end']} (",
+            code(f"{d['out']}/failure.json"), "; the table in the report)")]))
     out = Section("outputs")
     out.add(Line(f"{d['firmware']} parameters: ", code(d["export"]["path"])))
     if d.get("report"):

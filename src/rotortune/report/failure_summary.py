@@ -1,8 +1,9 @@
 """Unit out as a `Section`: each single-motor failure, whether it can still hover at full and
 empty battery, and the authority left per axis.
 
-Built from `rotortune.airframe.failure.failure_summary` (what ``rotortune vehicle failure
---json`` prints), for that command and the report.
+Built from `rotortune.sim.failure.failure_report` (what ``rotortune vehicle failure
+--json`` prints: `rotortune.airframe.failure.failure_summary` with each case simulated in
+hover), for that command and the report.
 """
 from __future__ import annotations
 
@@ -58,7 +59,36 @@ def failure_section(s: dict) -> Section:
                    Column("hovers, empty", True), Column("hovers yawing, empty", True),
                    *(Column(f"{a} left [N·m]", True) for a in AXES)], rows,
                   title="Each motor out (authority: the weaker way, share of the nominal)"))
+    simulated = [c for c in cases if c.get("simulation")]
+    if simulated:
+        sec.add(simulation_table(simulated, s.get("gains")))
     return sec.add(Notes(list(s.get("assumptions") or []), title="Assumed"))
 
 
-__all__ = ["failure_section"]
+def _cell(x, fmt: str) -> str:
+    return "-" if x is None else format(x, fmt)
+
+
+def simulation_table(cases: list[dict], gains: str | None = None) -> Table:
+    """Each failure simulated in hover (`rotortune.sim.failure`), at full and empty battery:
+    upright or not, level again or not, the largest tilt and the last, the height lost, the
+    heading turned."""
+    rows = []
+    for c in cases:
+        for battery in ("full", "empty"):
+            r = c["simulation"][battery]
+            rows.append([str(c["motor"]), c["unit"], c["rotor"] or "-", battery,
+                         mark(r["upright"], no="NO"), mark(r["level_at_end"], no="NO"),
+                         r["status"], _cell(r["max_tilt_deg"], ".1f"),
+                         _cell(r["end_tilt_deg"], ".1f"), _cell(r["height_lost_m"], ".2f"),
+                         _cell(r["yaw_turned_deg"], ".0f"),
+                         _cell(r["yaw_rate_end_deg_s"], ".1f")])
+    return Table(["motor", "unit", "rotor", "battery", Column("upright", True),
+                  Column("level at end", True), "run", Column("max tilt [deg]", True),
+                  Column("tilt at end [deg]", True), Column("height lost [m]", True),
+                  Column("yawed [deg]", True), Column("yaw rate at end [deg/s]", True)], rows,
+                 title="The failure simulated in hover with "
+                       + (f"the gains of {gains}" if gains else "the vehicle file's gains"))
+
+
+__all__ = ["failure_section", "simulation_table"]

@@ -237,6 +237,13 @@ def _verify_html(c: ReportContent) -> str:
     return "\n".join(parts)
 
 
+def _failures_html(c: ReportContent) -> str:
+    from rotortune.report.failure_summary import failure_section
+
+    return "\n".join(f"<h3><code>{escape(_rel(c, p))}</code></h3>"
+                     + blocks_html(failure_section(doc), level=4) for p, doc in c.failures)
+
+
 def _params_html(c: ReportContent) -> str:
     if not c.params:
         return ("<p>No exported parameter file in this folder (<code>rotortune export GAINS "
@@ -265,6 +272,8 @@ def render(c: ReportContent) -> str:
     if c.simulations:
         sections.append(_section("simulation", "Simulations", _sims_html(c)))
     sections.append(_section("verification", "Verification", _verify_html(c)))
+    if c.failures:
+        sections.append(_section("failure", "One motor out", _failures_html(c)))
     sections.append(_section("parameters", "Exported parameters", _params_html(c)))
     name = c.vehicle_summary["name"] if c.vehicle_summary else c.root.name
     return _PAGE.substitute(
