@@ -172,7 +172,7 @@ def write_report(result: TuneResult, vehicle: Vehicle, folder: str | Path) -> li
     with staged_folder(folder) as part:
         for s in result.stages:
             if s.name == "merged":
-                stage = merged_stage(g)
+                stage = merged_stage(g, vehicle=vehicle)
             else:
                 loop, piece = s.name.split(".")
                 stage = axis_stages(vehicle, loop, g)[0 if piece in ("rate", "velocity") else 1]

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -43,12 +43,13 @@ from rotortune.control.layout import (
     STRUCTURE_NAMES,
     Structure,
 )
+from rotortune.core.units import G0
 from rotortune.dynamics.compile import SimOptions, gains_vector, options_vector
 from rotortune.dynamics.kernel import N_CHANNELS, run, run_variations
 from rotortune.sim import costs
 from rotortune.sim.channels import REFERENCE, response_columns
 from rotortune.sim.run import compiled, hover_state, noise_draws, noise_sd, plant_arrays
-from rotortune.sim.signals import Scenario, load_scenario
+from rotortune.sim.signals import Disturbance, Scenario, load_scenario
 from rotortune.sim.verdict import failed
 from rotortune.tuning.margins import REQUIRED_GM_DB, REQUIRED_PM_DEG, vehicle_margins
 from rotortune.tuning.optimise import search
@@ -63,12 +64,13 @@ MARGIN_MISS = 0.25
 # of order 1, the margin penalty at most 4): the tracking constraint ranks every candidate
 # that tracks worse than the start below every one that does not.
 TRACKING_PENALTY = 100.0
-# Short tuning manoeuvres cannot reward the integrator's rejection of steady disturbances
-# (asymmetry, battery sag, wind), so it is kept at no less than this share of its start.
-_I_FLOOR = 0.5
-# (Scenarios can carry a step disturbance now, `sim.signals.Disturbance`; scoring the stages
-# with one and dropping this floor is open: on Kruk it lowered the pitch integrator and the
-# merged result then oscillated on the motor-lag +50 % variation of the pitch step.)
+# Every rate (climb-rate) run and the merged run end on a step disturbance the controller is
+# not told of (a CoM offset, a gust, a payload: `sim.signals.Disturbance`), this share of the
+# axis's weaker torque authority at hover (vertical: of the weight), so the integrators'
+# rejection of it is scored with the tracking terms; the integrators have no floor.
+DISTURBANCE_SHARE = 0.05
+# how long each run goes on after its disturbance, s
+_REJECT_S = 1.5
 
 
 @dataclass(frozen=True)
@@ -97,6 +99,24 @@ def _scenario(name, duration, signals, plant="axis", axis=None, disturbance=None
     if disturbance is not None:
         doc["disturbance"] = disturbance
     return Scenario.from_dict(doc)
+
+
+def disturbance_size(vehicle: Vehicle, loop: str) -> float:
+    """The tuning runs' step disturbance on `loop`: `DISTURBANCE_SHARE` of its weaker torque
+    authority at hover at the mid battery (N·m), or of the weight (N, vertical)."""
+    from rotortune.airframe.effectiveness import operating_point
+
+    if loop == "vertical":
+        return DISTURBANCE_SHARE * vehicle.mass_kg * G0
+    bat = vehicle.spec.battery
+    neg, pos = operating_point(vehicle, 0.5 * (bat.voltage_full_v
+                                               + bat.voltage_empty_v)).authority_nm[loop]
+    return DISTURBANCE_SHARE * min(abs(neg or 0.0), abs(pos or 0.0))
+
+
+def _with_disturbance(vehicle: Vehicle, loops: Sequence[str], t0_s: float) -> dict:
+    keys = {"roll": "roll_nm", "pitch": "pitch_nm", "yaw": "yaw_nm", "vertical": "down_n"}
+    return {"t0_s": t0_s, **{keys[lp]: disturbance_size(vehicle, lp) for lp in loops}}
 
 
 def _set(indices):
@@ -160,15 +180,15 @@ def axis_stages(vehicle: Vehicle, loop: str, base: np.ndarray,
     if loop == "vertical":
         m = scale[3]
         keys, idx = ("p", "i"), (b + G_P, b + G_I)
-        physical = ((0.5 * m, 10.0 * m), (min(_I_FLOOR * base[b + G_I], 5.0 * m), 5.0 * m))
+        physical = ((0.5 * m, 10.0 * m), (0.0, 5.0 * m))
         if ardupilot:  # velocity P, then the acceleration PID (throttle per m/s²)
             keys, idx = ("mid", "p", "i"), (b + G_MID, b + G_P, b + G_I)
-            physical = ((1.0, 8.0), (0.2 * m, 5.0 * m), (_I_FLOOR * base[b + G_I], 5.0 * m))
+            physical = ((1.0, 8.0), (0.2 * m, 5.0 * m), (0.0, 5.0 * m))
         inner = Stage(
             "vertical.velocity", loop, "vertical",
-            _scenario("climb-rate doublet", 3.0, {"altitude": {
+            _scenario("climb-rate doublet, then a downdraft", 3.0 + _REJECT_S, {"altitude": {
                 "type": "doublet", "t0_s": 0.3, "width_s": 1.0, "amplitude_m": 1.0}},
-                axis="vertical"),
+                axis="vertical", disturbance=_with_disturbance(vehicle, ("vertical",), 3.0)),
             True, ("vertical",), tuple("velocity_p" if x == "mid" else x for x in keys),
             _bounds(base, loop, keys, physical, template), _set(idx), base[list(idx)])
         outer = Stage(
@@ -185,16 +205,15 @@ def axis_stages(vehicle: Vehicle, loop: str, base: np.ndarray,
     names = ("p", "i") if yaw else ("p", "i", "d")
     idx = (b + G_P, b + G_I) if yaw else (b + G_P, b + G_I, b + G_D)
     bounds: tuple[tuple[float, float], ...] = (
-        (1.0 * inertia, 40.0 * inertia),
-        (min(_I_FLOOR * base[b + G_I], 40.0 * inertia), 40.0 * inertia))
+        (1.0 * inertia, 40.0 * inertia), (0.0, 40.0 * inertia))
     if not yaw:
         bounds += ((0.0, 0.6 * inertia),)
     bounds = _bounds(base, loop, names, bounds, template)
     inner = Stage(f"{loop}.rate", loop, loop,
-                  _scenario(f"{loop}-rate doublet", dur, {loop: {
+                  _scenario(f"{loop}-rate doublet, then a step torque", dur + _REJECT_S, {loop: {
                       "type": "doublet", "t0_s": 0.2, "width_s": width,
                       "amplitude_deg": rate_amp}},
-                      axis=loop),
+                      axis=loop, disturbance=_with_disturbance(vehicle, (loop,), dur)),
                   True, (loop,), names, bounds, _set(idx), base[list(idx)])
     step, dur = (10.0, 3.0) if yaw else (10.0, 2.0)
     outer = Stage(f"{loop}.angle", loop, loop,
@@ -205,8 +224,10 @@ def axis_stages(vehicle: Vehicle, loop: str, base: np.ndarray,
     return [inner, outer]
 
 
-def merged_stage(base: np.ndarray, noise_scale: float = 1.2) -> Stage:
-    """Per-loop scale factors (inner PID, outer P) of the per-axis gains, full plant; a
+def merged_stage(base: np.ndarray, noise_scale: float = 1.2,
+                 vehicle: Vehicle | None = None) -> Stage:
+    """Per-loop scale factors (inner PID, outer P) of the per-axis gains, full plant, on the
+    full manoeuvre and then (with `vehicle`) a step disturbance on every axis at once; a
     firmware structure's scaled gains stay within the firmware's documented ranges."""
     structure = structure_of(base)
     ranges = {}
@@ -227,7 +248,13 @@ def merged_stage(base: np.ndarray, noise_scale: float = 1.2) -> Stage:
             g[:, i] = np.clip(g[:, i], lo, hi)
         return g
     params = tuple(f"{lp}.{part}_scale" for lp in LOOPS for part in ("inner", "outer"))
-    return Stage("merged", None, "full", load_scenario("full-manoeuvre"), False,
+    scenario = load_scenario("full-manoeuvre")
+    if vehicle is not None:
+        scenario = replace(scenario, name="full manoeuvre, then a disturbance",
+                           duration_s=scenario.duration_s + 2 * _REJECT_S,
+                           disturbance=Disturbance(**_with_disturbance(
+                               vehicle, LOOPS, scenario.duration_s)))
+    return Stage("merged", None, "full", scenario, False,
                  ("roll", "pitch", "yaw", "vertical"), params, ((0.6, 1.5),) * 8, to_gains,
                  np.ones(8), noise_scale=noise_scale)
 
@@ -517,23 +544,24 @@ def tune(vehicle: Vehicle, *, stages: str = "all", loops=LOOPS, budget: int = 8,
     >>> kruk = load_vehicle("kruk")
     >>> g = starting_gains(kruk)  # the vehicle file's cascade gains
     >>> [(s.name, s.params, s.scenario.name) for s in axis_stages(kruk, "roll", g)]
-    [('roll.rate', ('p', 'i', 'd'), 'roll-rate doublet'), ('roll.angle', ('p',), 'roll step')]
+    [('roll.rate', ('p', 'i', 'd'), 'roll-rate doublet, then a step torque'),
+     ('roll.angle', ('p',), 'roll step')]
     >>> [[round(float(x), 4) for x in b] for b in axis_stages(kruk, "roll", g)[0].bounds]
-    [[0.31, 12.4], [1.0, 12.4], [0.0, 0.186]]
+    [[0.31, 12.4], [0.0, 12.4], [0.0, 0.186]]
 
     With no search budget the start gains are only scored (a search takes minutes):
 
     >>> r = tune(kruk, stages="axis", loops=("roll",), budget=0, robust="nominal")
     >>> [(s.name, round(s.cost, 4), round(s.ise["roll"], 6)) for s in r.stages]
-    [('roll.rate', 0.6525, 0.514062), ('roll.angle', 0.1028, 0.005173)]
+    [('roll.rate', 0.7025, 0.554823), ('roll.angle', 0.1028, 0.005173)]
     >>> r.controller.roll == kruk.spec.controller.roll, r.robust
     (True, ['nominal'])
 
     Its notes say what the checks found: the vehicle file's cascade holds motors at their
     idle on the full manoeuvre (the mixer gives way, `idle_check`):
 
-    >>> print(r.notes[0][:85])
-    on full-manoeuvre, the gains ask for less than idle: motor 0 (front) held at its idle
+    >>> print(r.notes[0][:89])
+    on full manoeuvre, then a disturbance, the gains ask for less than idle: motor 0 (front)
     >>> {k: round(v["inner"]["phase_margin_deg"], 1) for k, v in r.margins.items()}
     {'roll': 59.3, 'pitch': 59.7, 'yaw': 99.5, 'vertical': 70.3}
     >>> m = r.margins["roll"]["outer"]  # the worst over the battery levels of the set's plant
@@ -564,7 +592,7 @@ def tune(vehicle: Vehicle, *, stages: str = "all", loops=LOOPS, budget: int = 8,
     start_margins = all_margins(vehicle, g0, robust=perts)
     for kind, loop, i in plan:
         stage = (axis_stages(vehicle, loop, g, template_params)[i] if kind == "axis"
-                 else merged_stage(g, noise_inflation))
+                 else merged_stage(g, noise_inflation, vehicle))
         ev = StageEvaluator(vehicle, stage, g, perts, seed=seed, weights=weights,
                             quantile=quantile)
         ts = time.perf_counter()
@@ -740,7 +768,7 @@ def compare(vehicle, start, tuned, plan, perts, seed, weights, noise_inflation) 
     out = []
     for kind, loop, i in plan:
         stage = (axis_stages(vehicle, loop, tuned)[i] if kind == "axis"
-                 else merged_stage(tuned, noise_inflation))
+                 else merged_stage(tuned, noise_inflation, vehicle))
         ev = StageEvaluator(vehicle, stage, tuned, perts, seed=seed, weights=weights)
         a, b = ev.score(np.vstack([start, tuned]))
         out.append({"stage": stage.name, "scenario": stage.scenario.name,
@@ -813,7 +841,7 @@ def idle_check(vehicle: Vehicle, g: np.ndarray,
     (True, True)
     """
     perts = robust_set(robust) if isinstance(robust, str) else list(robust)
-    stage = merged_stage(g, noise_inflation)
+    stage = merged_stage(g, noise_inflation, vehicle)
     ev = StageEvaluator(vehicle, stage, g, perts, seed=seed)
     idle = np.asarray(vehicle.idle_duty, dtype=float)
     runs = ev.duties(g)
