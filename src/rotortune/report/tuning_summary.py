@@ -72,8 +72,20 @@ def margins_ok(loops: dict) -> bool | None:
 
 
 def margins_table(loops: dict) -> Table | None:
-    """Gain, phase and delay margins and crossover of each loop's inner and outer part
-    (``loops``: the summary's ``loops``, each with its ``margins``); None without any."""
+    """Gain, phase and delay margins (and the delay margin needed), crossover, whether they
+    are met and the corner that decides it, of each loop's inner and outer part (``loops``:
+    the summary's ``loops``, each with its ``margins``); None without any.
+
+    Examples
+    --------
+    >>> inner = {"gain_margin_db": 8.3, "phase_margin_deg": 70.1, "delay_margin_s": 0.005,
+    ...          "delay_margin_required_s": 0.04, "crossover_hz": 25.9, "ok": False,
+    ...          "corner": "light, quick, full battery"}
+    >>> t = margins_table({"yaw": {"margins": {"inner": inner, "outer": {}}}})
+    >>> [c.plain() for c in t.rows[0]]
+    ['yaw inner', '8.3', '70.1', '0.005', '0.040', '25.90', 'MISSED', 'light, quick, full
+     battery']
+    """
     rows = []
     for loop, d in loops.items():
         m = (d.get("margins") if isinstance(d, dict) else None) or {}
@@ -82,12 +94,16 @@ def margins_table(loops: dict) -> Table | None:
             rows.append([f"{loop} {part}", _margin(x.get("gain_margin_db"), ".1f"),
                          _margin(x.get("phase_margin_deg"), ".1f"),
                          _margin(x.get("delay_margin_s"), ".3f"),
-                         num(x.get("crossover_hz"), ".2f"), mark(bool(x.get("ok")))])
+                         num(x.get("delay_margin_required_s"), ".3f"),
+                         num(x.get("crossover_hz"), ".2f"), mark(bool(x.get("ok")), no="MISSED"),
+                         str(x.get("corner") or "")])
     if not rows:
         return None
     return Table(["loop", *(Column(c, True) for c in (
-        "gain margin [dB]", "phase margin [deg]", "delay margin [s]", "crossover [Hz]", "ok"))],
-        rows, title="Margins (loops linearised around hover)")
+        "gain margin [dB]", "phase margin [deg]", "delay margin [s]", "delay needed [s]",
+        "crossover [Hz]", "ok")), "worst corner"],
+        rows, title="Margins (loops linearised around hover; each the worst over the robust "
+                    "set's corners and the battery, GM >= 6 dB, PM >= 45 deg)")
 
 
 def integrator_table(loops: dict) -> Table | None:
@@ -155,8 +171,8 @@ def tuning_section(s: dict, *, title: str = "tuning", vehicle: str | None = None
     >>> [c.plain() for c in s.blocks[1].rows[0]]
     ['roll.rate', 'roll-step', 'p=0.1234, d=0.0021', '2.5 → 1.25', 'roll 0.01 → 0.005', 'yes']
     >>> [[c.plain() for c in row] for row in s.blocks[2].rows]
-    [['roll inner', '9.5', '52.0', '0.021', '6.30', 'yes'],
-     ['roll outer', 'inf', '52.0', '0.021', '1.10', 'yes']]
+    [['roll inner', '9.5', '52.0', '0.021', '-', '6.30', 'yes', ''],
+     ['roll outer', 'inf', '52.0', '0.021', '-', '1.10', 'yes', '']]
     >>> s.blocks[3].plain()
     'margins GM >= 6 dB and PM >= 45 deg on every loop: yes'
     """
