@@ -1,9 +1,10 @@
 """The tuning's idle check against the kernel's own trajectories (`sim.run.simulate`).
 
-Kruk's vehicle-file cascade on the full manoeuvre holds motors at their idle (the mixer gives
-way, test_idle.py); PX4's stock gains keep every motor clear. The check, run over the robust
-set, must find the same motors at idle as a plain simulation does, and no headroom larger
-than the nominal run's (the nominal run is one of its variations).
+Kruk's vehicle-file cascade on the full manoeuvre takes motors to their idle (the mixer gives
+way, test_idle.py); PX4's stock gains keep every motor clear. The check must find the same
+motors at idle, for as long at a stretch, as a plain simulation does, fail exactly when a
+stretch is longer than its limit, and, over the robust set, find no headroom larger than the
+nominal run's (the nominal run is one of its variations).
 """
 from __future__ import annotations
 
@@ -13,7 +14,7 @@ import pytest
 from rotortune.airframe.vehicle import Controller, load_vehicle
 from rotortune.dynamics.compile import SimOptions, gains_vector
 from rotortune.sim.run import simulate
-from rotortune.tuning.procedure import idle_check
+from rotortune.tuning.procedure import IDLE_HOLD_S, idle_check
 
 
 @pytest.fixture(scope="module")
@@ -21,21 +22,59 @@ def kruk():
     return load_vehicle("kruk")
 
 
-def test_motors_the_cascade_holds_at_idle_are_those_a_simulation_shows(kruk):
-    g = gains_vector(kruk.spec.controller, kruk)
-    check = idle_check(kruk, g, "nominal", noise_inflation=1.0)
-    tr = simulate(kruk, "full-manoeuvre", kruk.spec.controller, seed=0)
-    at_idle = np.isclose(tr.duty.min(axis=0), kruk.idle_duty, atol=1e-9)
-    held = np.array([m["at_idle_share"] > 0 for m in check["motors"]])
-    assert at_idle.any()
-    assert held.tolist() == at_idle.tolist()
-    assert check["ok"] is False
-    first = int(np.flatnonzero(held)[0])
-    assert f"motor {first} ({check['motors'][first]['unit']}) held at its idle" in \
-        check["detail"]
-    share = (tr.duty <= kruk.idle_duty + 1e-9).mean(axis=0)
-    for m in np.flatnonzero(held):  # the same run but for the noise draws: shares agree
-        assert check["motors"][m]["at_idle_share"] == pytest.approx(share[m], abs=0.01)
+def _stretches(at: np.ndarray) -> list[int]:
+    """Lengths of the runs of True in a 1-D boolean array, counted one sample at a time."""
+    out, n = [], 0
+    for flag in at:
+        if flag:
+            n += 1
+        elif n:
+            out.append(n)
+            n = 0
+    return out + ([n] if n else [])
+
+
+def _idle_at(kruk, idle: float | None, tmp_path):
+    """Kruk, or a copy whose every motor idles at `idle`."""
+    if idle is None:
+        return kruk
+    import yaml
+
+    from rotortune.airframe.vehicle import bundled_vehicle_path
+
+    src = bundled_vehicle_path("kruk")
+    doc = yaml.safe_load(src.read_text(encoding="utf-8"))
+    for u in doc["units"]:
+        u["model"] = str((src.parent / u["model"]).resolve())
+        u["idle_duty"] = idle
+    path = tmp_path / "kruk-idle.yaml"
+    path.write_text(yaml.safe_dump(doc, sort_keys=False), encoding="utf-8")
+    return load_vehicle(path)
+
+
+@pytest.mark.parametrize("idle", [None, 0.35])
+def test_motors_at_idle_and_how_long_are_those_a_simulation_shows(kruk, idle, tmp_path):
+    """The vehicle-file cascade on the full manoeuvre: the motors the check finds at their
+    idle, and the longest stretch there, are those of a plain simulation (counted here
+    sample by sample); the check fails exactly when a stretch exceeds `IDLE_HOLD_S`. With
+    Kruk's own idles the stretches are short (passed, the touches named); with every idle
+    at 0.35 the coaxial motors are held for longer (failed)."""
+    v = _idle_at(kruk, idle, tmp_path)
+    g = gains_vector(v.spec.controller, v)
+    check = idle_check(v, g, "nominal", noise_inflation=1.0)
+    tr = simulate(v, "full-manoeuvre", v.spec.controller, seed=0)
+    dt = 1.0 / v.spec.loop_rate_hz
+    longest = np.array([max(_stretches(tr.duty[:, m] <= v.idle_duty[m] + 1e-9), default=0)
+                        for m in range(v.n_motors)]) * dt
+    got = np.array([m["longest_at_idle_s"] for m in check["motors"]])
+    assert (got > 0).tolist() == (longest > 0).tolist() and (longest > 0).any()
+    assert got == pytest.approx(longest, abs=0.02)  # the same run but for the noise draws
+    assert check["ok"] is bool(got.max() <= IDLE_HOLD_S + 1e-12)
+    assert check["ok"] is (idle is None)
+    first = int(np.argmax(got > 0))
+    unit = check["motors"][first]["unit"]
+    verb = "at" if check["ok"] else "held at"
+    assert f"motor {first} ({unit}) {verb} its idle" in check["detail"]
 
 
 def test_stock_px4_gains_keep_every_motor_clear_and_the_headroom_is_the_runs(kruk):

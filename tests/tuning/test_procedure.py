@@ -48,6 +48,24 @@ def test_tuned_gains_are_stable_everywhere_and_beat_the_defaults(tuned):
     assert result.stand is not None and result.stand["stable"]
 
 
+def test_integrators_reject_the_disturbance_without_a_floor(tuned):
+    """The rate runs end on a step torque (10 % of the authority) and nothing floors the
+    integrators: they come out rejecting it, at I/P ratios of the order of PX4's default
+    (1.33 1/s), not tuned to zero (at 5 % and 1.5 s of rejection Kruk's roll I/P went to
+    0.002 in PX4's structure)."""
+    from rotortune.tuning.output import integrator_ratios
+    from rotortune.tuning.procedure import DISTURBANCE_SHARE, axis_stages
+
+    vehicle, result = tuned
+    ratios = integrator_ratios(result.gains, result.controller.structure)
+    for loop in ("roll", "pitch"):
+        assert ratios[loop]["i_over_p"] > 0.3, (loop, ratios[loop])
+        stage = axis_stages(vehicle, loop, result.gains)[0]
+        d = stage.scenario.disturbance
+        assert d is not None and d.t0_s < stage.scenario.duration_s - 2.9
+        assert getattr(d, f"{loop}_nm") > 0 and DISTURBANCE_SHARE == 0.10
+
+
 def test_gains_file_has_provenance_and_loads_as_a_controller(tuned, tmp_path):
     vehicle, result = tuned
     path = write_gains(result, vehicle, tmp_path / "gains.yaml", seed=0, budget=4,

@@ -68,9 +68,15 @@ TRACKING_PENALTY = 100.0
 # not told of (a CoM offset, a gust, a payload: `sim.signals.Disturbance`), this share of the
 # axis's weaker torque authority at hover (vertical: of the weight), so the integrators'
 # rejection of it is scored with the tracking terms; the integrators have no floor.
-DISTURBANCE_SHARE = 0.05
+DISTURBANCE_SHARE = 0.10
+# the merged run's disturbance, on all four axes at once: this share of each axis's (at the
+# full share the heavy, sluggish, empty-battery corner of Kruk cannot carry all four)
+MERGED_DISTURBANCE = 0.5
 # how long each run goes on after its disturbance, s
-_REJECT_S = 1.5
+_REJECT_S = 3.0
+# a motor at its idle for longer than this at a stretch fails the idle check (s); shorter:
+# the mixer cut the demand for a few control periods, named but not failed
+IDLE_HOLD_S = 0.1
 
 
 @dataclass(frozen=True)
@@ -114,9 +120,10 @@ def disturbance_size(vehicle: Vehicle, loop: str) -> float:
     return DISTURBANCE_SHARE * min(abs(neg or 0.0), abs(pos or 0.0))
 
 
-def _with_disturbance(vehicle: Vehicle, loops: Sequence[str], t0_s: float) -> dict:
+def _with_disturbance(vehicle: Vehicle, loops: Sequence[str], t0_s: float,
+                      scale: float = 1.0) -> dict:
     keys = {"roll": "roll_nm", "pitch": "pitch_nm", "yaw": "yaw_nm", "vertical": "down_n"}
-    return {"t0_s": t0_s, **{keys[lp]: disturbance_size(vehicle, lp) for lp in loops}}
+    return {"t0_s": t0_s, **{keys[lp]: scale * disturbance_size(vehicle, lp) for lp in loops}}
 
 
 def _set(indices):
@@ -253,7 +260,7 @@ def merged_stage(base: np.ndarray, noise_scale: float = 1.2,
         scenario = replace(scenario, name="full manoeuvre, then a disturbance",
                            duration_s=scenario.duration_s + 2 * _REJECT_S,
                            disturbance=Disturbance(**_with_disturbance(
-                               vehicle, LOOPS, scenario.duration_s)))
+                               vehicle, LOOPS, scenario.duration_s, MERGED_DISTURBANCE)))
     return Stage("merged", None, "full", scenario, False,
                  ("roll", "pitch", "yaw", "vertical"), params, ((0.6, 1.5),) * 8, to_gains,
                  np.ones(8), noise_scale=noise_scale)
@@ -281,8 +288,14 @@ class StageEvaluator:
         ref = stage.scenario.reference(t)
         self.reference = np.column_stack([ref[k] for k in REFERENCE])
         opts = options or SimOptions()
+        extra = {}
+        if stage.inner_only and stage.scenario.disturbance is not None:
+            # a rate run has no angle loop: a steady rate error the integrator (or its limit)
+            # leaves under the disturbance turns the angle without bound, which in flight the
+            # angle loop would hold; only the rate limit judges divergence here
+            extra["angle_limit_rad"] = 1e6
         opts = SimOptions(**{**opts.__dict__, "inner_only": stage.inner_only,
-                             "noise_scale": opts.noise_scale * stage.noise_scale})
+                             "noise_scale": opts.noise_scale * stage.noise_scale, **extra})
         self.options = opts
         dist = stage.scenario.disturbance
         base_opt = options_vector(cv, stage.plant, rate, len(t) * self.dt, opts,
@@ -553,15 +566,18 @@ def tune(vehicle: Vehicle, *, stages: str = "all", loops=LOOPS, budget: int = 8,
 
     >>> r = tune(kruk, stages="axis", loops=("roll",), budget=0, robust="nominal")
     >>> [(s.name, round(s.cost, 4), round(s.ise["roll"], 6)) for s in r.stages]
-    [('roll.rate', 0.7025, 0.554823), ('roll.angle', 0.1028, 0.005173)]
+    [('roll.rate', 0.8987, 0.712009), ('roll.angle', 0.1028, 0.005173)]
     >>> r.controller.roll == kruk.spec.controller.roll, r.robust
     (True, ['nominal'])
 
-    Its notes say what the checks found: the vehicle file's cascade holds motors at their
-    idle on the full manoeuvre (the mixer gives way, `idle_check`):
+    Its notes say what the checks found: the vehicle file's yaw rate loop, with the rotors'
+    reaction, crosses over too fast for its delay margin; its motors touch their idle on the
+    full manoeuvre, for less than `IDLE_HOLD_S` at a stretch (`idle_check`):
 
-    >>> print(r.notes[0][:89])
-    on full manoeuvre, then a disturbance, the gains ask for less than idle: motor 0 (front)
+    >>> print(r.notes[0][:62])
+    yaw inner loop misses the required margins (GM >= 6 dB, PM >= 
+    >>> r.idle["ok"], r.idle["detail"][:52]
+    (True, 'on full-manoeuvre, no motor held at its idle longer ')
     >>> {k: round(v["inner"]["phase_margin_deg"], 1) for k, v in r.margins.items()}
     {'roll': 59.3, 'pitch': 59.7, 'yaw': 99.5, 'vertical': 70.3}
     >>> m = r.margins["roll"]["outer"]  # the worst over the battery levels of the set's plant
@@ -814,21 +830,24 @@ def all_margins(vehicle: Vehicle, g: np.ndarray, loops=LOOPS, *,
 def idle_check(vehicle: Vehicle, g: np.ndarray,
                robust: str | Sequence[Perturbation] = "cautious", *, seed: int = 0,
                noise_inflation: float = 1.2) -> dict:
-    """Whether the gains keep every motor above its idle (spin-min) on the merged stage's
-    run (the full manoeuvre, noise inflated) over the robust set.
+    """Whether the gains keep every motor above its idle (spin-min) on the bundled full
+    manoeuvre (the merged stage's run without its tuning disturbance, noise inflated) over
+    the robust set.
 
     The mixers never command a motor below its idle; a motor held at it is one the gains
     asked for less: its rotor would have stopped, and the mixer gave way (the torque or
-    thrust demand was cut). The check fails when any motor is held at its idle on any
-    variation.
+    thrust demand was cut). The check fails when any motor is held at its idle for longer
+    than `IDLE_HOLD_S` at a stretch on any variation; shorter touches are named in the
+    detail (the demand cut for a few control periods).
 
     Returns
     -------
     dict
-        ``scenario``, ``ok``, ``detail`` (one line), and per motor ``lowest_duty`` (over
-        every variation), ``idle_duty``, ``headroom`` (lowest minus idle), ``at_idle_share``
-        (the largest share of a run spent at the idle) and ``corner`` (the variation of the
-        lowest duty).
+        ``scenario``, ``ok``, ``detail`` (one line), ``hold_limit_s``, and per motor
+        ``lowest_duty`` (over every variation), ``idle_duty``, ``headroom`` (lowest minus
+        idle), ``at_idle_share`` (the largest share of a run spent at the idle),
+        ``longest_at_idle_s`` (the longest stretch at it) and ``corner`` (the variation of
+        that stretch, else of the lowest duty).
 
     Examples
     --------
@@ -841,37 +860,56 @@ def idle_check(vehicle: Vehicle, g: np.ndarray,
     (True, True)
     """
     perts = robust_set(robust) if isinstance(robust, str) else list(robust)
-    stage = merged_stage(g, noise_inflation, vehicle)
+    stage = merged_stage(g, noise_inflation)  # the bundled manoeuvre: no tuning disturbance
     ev = StageEvaluator(vehicle, stage, g, perts, seed=seed)
     idle = np.asarray(vehicle.idle_duty, dtype=float)
     runs = ev.duties(g)
     lows = np.array([d.min(axis=0) if len(d) else np.full(len(idle), np.inf) for d in runs])
     shares = np.array([(d <= idle + 1e-9).mean(axis=0) if len(d) else np.zeros(len(idle))
                        for d in runs])
+    longest = np.array([[_longest(d[:, m] <= idle[m] + 1e-9) for m in range(len(idle))]
+                        for d in runs]) * ev.dt
     unit_of = {m: u.name for u in vehicle.units for m in u.spec.motors}
     motors: list[dict[str, Any]] = []
     for m in range(len(idle)):
         j = int(np.argmin(lows[:, m]))
+        at = int(np.argmax(longest[:, m]))
         motors.append({"motor": m, "unit": unit_of.get(m), "lowest_duty": float(lows[j, m]),
                        "idle_duty": float(idle[m]), "headroom": float(lows[j, m] - idle[m]),
                        "at_idle_share": float(shares[:, m].max()),
-                       "corner": perts[int(np.argmax(shares[:, m]))].name
-                       if shares[:, m].max() > 0 else perts[j].name})
-    held = [x for x in motors if x["at_idle_share"] > 0]
+                       "longest_at_idle_s": float(longest[at, m]),
+                       "corner": perts[at].name if longest[at, m] > 0 else perts[j].name})
+    held = [x for x in motors if x["longest_at_idle_s"] > IDLE_HOLD_S + 1e-12]
+    touched = [x for x in motors if 0 < x["longest_at_idle_s"] <= IDLE_HOLD_S + 1e-12]
+
+    def said(xs, verb):
+        return ", ".join(f"motor {x['motor']} ({x['unit']}) {verb} its idle {x['idle_duty']:.3f}"
+                         f" for {1000 * x['longest_at_idle_s']:.0f} ms at a stretch on "
+                         f"'{x['corner']}'" for x in xs)
+
     if held:
         detail = (f"on {stage.scenario.name}, the gains ask for less than idle: "
-                  + ", ".join(f"motor {x['motor']} ({x['unit']}) held at its idle "
-                              f"{x['idle_duty']:.3f} "
-                              f"{100 * x['at_idle_share']:.1f} % of the run on '{x['corner']}'"
-                              for x in held)
-                  + " (the rotor would stop; the mixer gives way and the demand is cut)")
+                  + said(held, "held at") + f" (longer than {1000 * IDLE_HOLD_S:.0f} ms: the "
+                  "rotor would stop; the mixer gives way and the demand is cut)")
+    elif touched:
+        detail = (f"on {stage.scenario.name}, no motor held at its idle longer than "
+                  f"{1000 * IDLE_HOLD_S:.0f} ms over {len(perts)} variation(s); touched: "
+                  + said(touched, "at"))
     else:
         close = min(motors, key=lambda x: x["headroom"])
         detail = (f"every motor above its idle on {stage.scenario.name} over {len(perts)} "
                   f"variation(s); least headroom {close['headroom']:.3f} (motor "
                   f"{close['motor']}, '{close['corner']}')")
     return {"scenario": stage.scenario.name, "ok": not held, "detail": detail,
-            "motors": motors}
+            "hold_limit_s": IDLE_HOLD_S, "motors": motors}
+
+
+def _longest(flags: np.ndarray) -> int:
+    """The longest stretch of True in a 1-D boolean array, in samples."""
+    if not flags.any():
+        return 0
+    edges = np.diff(np.concatenate([[0], flags.astype(np.int8), [0]]))
+    return int((np.flatnonzero(edges == -1) - np.flatnonzero(edges == 1)).max())
 
 
 def _stand(vehicle: Vehicle, g: np.ndarray, seed: int) -> dict:
