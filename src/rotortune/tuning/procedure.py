@@ -288,7 +288,7 @@ class StageEvaluator:
         ref = stage.scenario.reference(t)
         self.reference = np.column_stack([ref[k] for k in REFERENCE])
         opts = options or SimOptions()
-        extra = {}
+        extra: dict[str, Any] = {}
         if stage.inner_only and stage.scenario.disturbance is not None:
             # a rate run has no angle loop: a steady rate error the integrator (or its limit)
             # leaves under the disturbance turns the angle without bound, which in flight the
@@ -574,8 +574,8 @@ def tune(vehicle: Vehicle, *, stages: str = "all", loops=LOOPS, budget: int = 8,
     reaction, crosses over too fast for its delay margin; its motors touch their idle on the
     full manoeuvre, for less than `IDLE_HOLD_S` at a stretch (`idle_check`):
 
-    >>> print(r.notes[0][:62])
-    yaw inner loop misses the required margins (GM >= 6 dB, PM >= 
+    >>> print(r.notes[0][:61])
+    yaw inner loop misses the required margins (GM >= 6 dB, PM >=
     >>> r.idle["ok"], r.idle["detail"][:52]
     (True, 'on full-manoeuvre, no motor held at its idle longer ')
     >>> {k: round(v["inner"]["phase_margin_deg"], 1) for k, v in r.margins.items()}
