@@ -204,7 +204,9 @@ class VehicleSummary:
                            "hover_net_torque_nm": u.net_torque_nm,
                            "torque_range_nm": None if u.torque_range_nm is None
                            else list(u.torque_range_nm),
-                           "extrapolated": u.extrapolated} for u in p.units],
+                           **rotor_frequencies(vu, u.duty, p.voltage_v),
+                           "extrapolated": u.extrapolated}
+                          for u, vu in zip(p.units, v.units)],
                 "effectiveness": {"rows": list(WRENCH), "columns": list(self.columns),
                                   "matrix": p.effectiveness.tolist()},
                 "authority_nm": {k: {"negative": a[0], "positive": a[1]}
@@ -272,6 +274,16 @@ def require_flyable(vehicle: Vehicle) -> None:
     if problems:
         raise InputError(f"{vehicle.name} cannot fly: " + "; ".join(problems),
                          file=vehicle.path)
+
+
+def rotor_frequencies(unit, duty, voltage_v: float) -> dict:
+    """A unit's rotors at its duties (one per motor): ``hover_rotor_hz`` (each rotor's
+    turning frequency, from the bench's rpm fit or the rotor section's kv) and
+    ``blade_pass_hz`` (times its blade count), None where the speed is unknown; what the gyro
+    filters must keep out of the loops."""
+    hz = unit.rotors.hz(duty, voltage_v)
+    return {"hover_rotor_hz": hz,
+            "blade_pass_hz": None if hz is None else [unit.rotors.blades * f for f in hz]}
 
 
 def summarize(vehicle: Vehicle) -> VehicleSummary:

@@ -34,6 +34,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from rotortune.bench.speed import speed_at
 from rotortune.core.errors import InputError
 from rotortune.propulsion.model import UnitModel
 
@@ -67,6 +68,15 @@ class Rotors:
     inertia_kg_m2: tuple[float, ...]
     speed: tuple[tuple[float, ...], ...] | None
     note: str | None = None
+    blades: int = 2
+
+    def hz(self, duty, voltage_v: float) -> list[float] | None:
+        """Each rotor's turning frequency (Hz) at its duty (one per motor) and the supply
+        voltage; None without a speed curve."""
+        if self.speed is None:
+            return None
+        return [float(speed_at(c, d, voltage_v)) / (2 * math.pi)
+                for c, d in zip(self.speed, duty)]
 
 
 def _per_motor(value, n: int) -> list[float | None]:
@@ -86,8 +96,10 @@ def unit_rotors(rotor, model: UnitModel, index: int, name: str) -> Rotors:
     """
     n = model.n_motors
     field = f"units[{index}].rotor"
-    if rotor is None:
-        return Rotors((0.0,) * n, None)
+    fitted = model.rotor_speed
+    if rotor is None:  # no momentum; the speed (for the rotor frequencies) where fitted
+        known = fitted is not None and all(c is not None for c in fitted)
+        return Rotors((0.0,) * n, tuple(fitted) if known else None)  # type: ignore[arg-type]
     parts = {}
     for key in ("inertia_kg_m2", "propeller_mass_kg", "propeller_diameter_m", "bell_mass_kg",
                 "bell_radius_m", "kv_rpm_per_v"):
@@ -114,7 +126,7 @@ def unit_rotors(rotor, model: UnitModel, index: int, name: str) -> Rotors:
         notes.append("rotor inertia " + ", ".join(values) + " kg·m² "
                      "estimated: the propeller as a uniform rod of its diameter, the bell as "
                      "a thin ring (both overestimates)")
-    fitted = model.rotor_speed or (None,) * n
+    fitted = fitted or (None,) * n
     evidence = list(((model.report or {}).get("rotor_speed") or {}).get("evidence") or [])
     speed = []
     for m in range(n):
@@ -132,7 +144,8 @@ def unit_rotors(rotor, model: UnitModel, index: int, name: str) -> Rotors:
             raise InputError(f"unit {name}: rotor inertia needs the rotor speed: its model "
                              "has no fit to a bench speed sensor; give kv_rpm_per_v (the "
                              "motor's velocity constant)", field=f"{field}.kv_rpm_per_v")
-    return Rotors(tuple(inertia), tuple(speed), "; ".join(dict.fromkeys(notes)) or None)
+    return Rotors(tuple(inertia), tuple(speed), "; ".join(dict.fromkeys(notes)) or None,
+                  int(rotor.blades))
 
 
 __all__ = ["KV_LOADED", "Rotors", "estimate_inertia", "unit_rotors"]

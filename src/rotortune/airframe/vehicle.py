@@ -243,6 +243,7 @@ class RotorSpec(_Strict):
     bell_mass_kg: PositiveOrList | None = None
     bell_radius_m: PositiveOrList | None = None
     kv_rpm_per_v: PositiveOrList | None = None
+    blades: Whole = Field(default=2, ge=1, le=8)  # per propeller: the blade-pass frequency
 
 
 class UnitSpec(_Strict):

@@ -33,14 +33,21 @@ def _battery_table(full: dict, empty: dict) -> Table:
                  title="At full and empty battery")
 
 
+def _hz(unit: dict, key: str) -> str:
+    hz = unit.get(key)
+    return "-" if not hz else "/".join(f"{v:.0f}" for v in hz)
+
+
 def _units_table(d: dict) -> Table:
     full, empty = d["battery_full"], d["battery_empty"]
     rows = [[spec["name"], spec["kind"], ",".join(map(str, spec["motors"])),
              ",".join(spec["spin"]), ", ".join(f"{v:+.3f}" for v in spec["arm_m"]),
-             num(a["hover_thrust_n"], ".2f"), num(a["max_thrust_n"], ".2f"), _duty(a), _duty(b)]
+             num(a["hover_thrust_n"], ".2f"), num(a["max_thrust_n"], ".2f"), _duty(a), _duty(b),
+             _hz(a, "hover_rotor_hz"), _hz(a, "blade_pass_hz")]
             for spec, a, b in zip(d["units"], full["units"], empty["units"])]
     names = ["unit", "kind", "motors", "spin", "arm from CoM [m]", "hover thrust [N]",
-             "max thrust [N]", "hover duty full", "hover duty empty"]
+             "max thrust [N]", "hover duty full", "hover duty empty", "rotor at hover [Hz]",
+             "blade pass [Hz]"]
     return Table([Column(n, k >= 5) for k, n in enumerate(names)], rows,
                  title="Units at hover")
 
