@@ -730,6 +730,38 @@ def params_cmd(
     _run(body)
 
 
+@app.command("filters")
+def filters_cmd(
+    file: str = typer.Argument(..., help="vehicle.yaml, or a bundled name: kruk, falcon-v5."),
+    gains: str | None = typer.Option(None, help="PX4-structure gains to put the notches on "
+                                     "(a gains file, .params or log; default PX4's stock)."),
+    as_json: bool = typer.Option(False, "--json", help="Print one JSON summary on stdout."),
+) -> None:
+    """Propose PX4's static gyro notches from the rotors' frequencies at hover, and show
+    what they cost in every loop's margins, before the first flight.
+
+    Examples:
+
+      rotortune filters kruk
+
+      rotortune filters vehicle.yaml --gains px4-gains.yaml --json
+    """
+    def body():
+        from rotortune.airframe.vehicle import load_vehicle
+        from rotortune.control.gains import resolve_controller
+        from rotortune.report.filters_summary import filters_section
+        from rotortune.tuning.filters import propose_filters
+
+        v = load_vehicle(file)
+        summary = propose_filters(v, None if gains is None else resolve_controller(v, gains))
+        if as_json:
+            _emit_json(summary)
+        else:
+            _show(filters_section(summary))
+
+    _run(body)
+
+
 # ------------------------------------------------------------------------------- verify
 class ReplayPlant(StrEnum):
     stand = "stand"

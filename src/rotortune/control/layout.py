@@ -38,5 +38,6 @@ F_FLTE = 18          # AC_PID error filter, Hz (4 loops)
 F_ACC_LIM = 22       # ArduPilot angular acceleration limits of the angle loops, rad/s² (3)
 F_RATE_MAX = 25      # rate setpoint limits, rad/s (3)
 F_YAW_WEIGHT = 28    # PX4 MC_YAW_WEIGHT: the yaw share of the attitude error
-N_FIRMWARE = 29
+F_NOTCH = 29         # PX4's static gyro notches: NF0 centre, NF0 bandwidth, NF1 ..., Hz (4)
+N_FIRMWARE = 33
 N_GAINS = F0 + N_FIRMWARE  # length of a gains vector

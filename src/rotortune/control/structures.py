@@ -12,7 +12,7 @@ Examples
 --------
 >>> g = firmware_gains("px4", {"MC_ROLLRATE_P": 0.2, "MC_ROLLRATE_K": 1.5})
 >>> g.shape, round(float(g[G_P]), 3), float(g[G_OUTER])  # roll: K * P; MC_ROLL_P default
-((65,), 0.3, 6.5)
+((69,), 0.3, 6.5)
 >>> round(firmware_params("px4", g, {"MC_ROLLRATE_K": 1.5})["MC_ROLLRATE_P"], 3)
 0.2
 >>> tuple(round(x, 3) for x in param_range("px4", "roll", "p", {"MC_ROLLRATE_K": 1.5}))
@@ -36,6 +36,7 @@ from rotortune.control.layout import (
     F_FLTT,
     F_GYRO_HZ,
     F_HOVER,
+    F_NOTCH,
     F_RATE_MAX,
     F_SPIN_MAX,
     F_SPIN_MIN,
@@ -135,6 +136,9 @@ def firmware_gains(structure: str, params: dict | None, vehicle=None) -> np.ndar
         fw[F_HOVER] = p["MPC_THR_HOVER"]
         fw[F_THR_MIN], fw[F_THR_MAX] = p["MPC_THR_MIN"], p["MPC_THR_MAX"]
         fw[F_GYRO_HZ] = p["IMU_GYRO_CUTOFF"]
+        for j in range(2):  # the static notches (a centre of 0: off)
+            fw[F_NOTCH + 2 * j] = p[f"IMU_GYRO_NF{j}_FRQ"]
+            fw[F_NOTCH + 2 * j + 1] = p[f"IMU_GYRO_NF{j}_BW"]
         fw[F_VZ_UP], fw[F_VZ_DOWN] = p["MPC_Z_VEL_MAX_UP"], p["MPC_Z_VEL_MAX_DN"]
         fw[F_YAW_WEIGHT] = p["MC_YAW_WEIGHT"]
         return g

@@ -277,7 +277,7 @@ def gains_vector(controller: Controller, vehicle: Vehicle | None = None) -> np.n
     >>> from rotortune.airframe.vehicle import Controller
     >>> g = gains_vector(Controller())  # a cascade with every loop off
     >>> g.shape, float(g[:F0].max())
-    ((65,), 1e+30)
+    ((69,), 1e+30)
     """
     if controller.structure != "cascade":
         return firmware_gains(controller.structure, controller.params, vehicle)

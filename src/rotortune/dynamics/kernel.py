@@ -20,6 +20,7 @@ from rotortune.control.layout import (
     F_FLTT,
     F_GYRO_HZ,
     F_HOVER,
+    F_NOTCH,
     F_RATE_MAX,
     F_SPIN_MAX,
     F_SPIN_MIN,
@@ -307,6 +308,35 @@ def butterworth2_step(x, z1, a1, z2, a2, b0, b1, b2):
     elements z1, z2 with their feedback coefficients a1, a2, then the feed-forward ones."""
     d0 = x - z1 * a1 - z2 * a2
     return d0 * b0 + z1 * b1 + z2 * b2, d0, z1
+
+
+@njit(cache=True, fastmath=_FAST, error_model="numpy")
+def notch_coefficients(dt, centre_hz, bandwidth_hz):
+    """Coefficients (b0, b1, b2, a1, a2) of PX4's second-order notch (NotchFilter: the
+    bilinear design with its bandwidth prewarped, unit gain away from the centre); a
+    pass-through for a centre of 0, a bandwidth of 0, or a centre at or above Nyquist.
+
+    Examples
+    --------
+    >>> notch_coefficients(1 / 400, 0.0, 20.0)
+    (1.0, 0.0, 0.0, 0.0, 0.0)
+    >>> b0, b1, b2, a1, a2 = notch_coefficients(1 / 400, 100.0, 20.0)  # at a quarter rate
+    >>> abs(round(b1, 12)), round((b0 + b1 + b2) / (1.0 + a1 + a2), 12)  # cos(pi/2) = 0; DC 1
+    (0.0, 1.0)
+    """
+    if centre_hz <= 0.0 or bandwidth_hz <= 0.0 or centre_hz >= 0.5 / dt:
+        return 1.0, 0.0, 0.0, 0.0, 0.0
+    alpha = np.tan(np.pi * bandwidth_hz * dt)
+    beta = -np.cos(2.0 * np.pi * centre_hz * dt)
+    a0_inv = 1.0 / (alpha + 1.0)
+    b1 = 2.0 * beta * a0_inv
+    return a0_inv, b1, a0_inv, b1, (1.0 - alpha) * a0_inv
+
+
+@njit(**_INLINE)
+def biquad_reset(x, b0, b1, b2, a1, a2):
+    """The delay elements (both) that make a unit-DC-gain biquad's output `x` at once."""
+    return x / (1.0 + a1 + a2)
 
 
 @njit(**_INLINE)
@@ -668,6 +698,16 @@ def run(plant_arrays, gains, options, reference, noise, noise_sd, state0, duty_i
     gyro_biquad = firmware and gyro_hz > 0.0
     gc = np.zeros(5)  # read in the loop from an array, as always: scalars round differently
     butterworth2(dt, gyro_hz, gc)
+    # PX4's static gyro notches (IMU_GYRO_NF0/NF1), ahead of the low-pass
+    nc = np.zeros((2, 5))
+    notch_on = np.zeros(2, dtype=np.bool_)
+    for j in range(2):
+        nc[j, 0], nc[j, 1], nc[j, 2], nc[j, 3], nc[j, 4] = notch_coefficients(
+            dt, fw[F_NOTCH + 2 * j], fw[F_NOTCH + 2 * j + 1])
+        centre, width = fw[F_NOTCH + 2 * j], fw[F_NOTCH + 2 * j + 1]
+        notch_on[j] = firmware and centre > 0.0 and width > 0.0 and centre < 0.5 / dt
+    n1 = np.zeros((2, 3))
+    n2 = np.zeros((2, 3))
     gyro = np.zeros(3)
     g1 = np.zeros(3)
     g2 = np.zeros(3)
@@ -747,6 +787,13 @@ def run(plant_arrays, gains, options, reference, noise, noise_sd, state0, duty_i
             meas[c] = true[c] + noise_sd[c] * noise[k, c]
         for c in range(3):
             x = meas[C_RATE + c]
+            for j in range(2):
+                if notch_on[j]:
+                    if first:
+                        n1[j, c] = n2[j, c] = biquad_reset(x, nc[j, 0], nc[j, 1], nc[j, 2],
+                                                           nc[j, 3], nc[j, 4])
+                    x, n1[j, c], n2[j, c] = butterworth2_step(
+                        x, n1[j, c], nc[j, 3], n2[j, c], nc[j, 4], nc[j, 0], nc[j, 1], nc[j, 2])
             if gyro_biquad:  # PX4/ArduPilot LowPassFilter2p, reset to the first sample
                 if first:
                     g1[c] = g2[c] = butterworth2_reset(x, gc[0], gc[1], gc[2])

@@ -126,6 +126,10 @@ PX4: tuple[ParamSpec, ...] = (
     ParamSpec("IMU_GYRO_CUTOFF", 40.0, 0.0, 1000.0, "Hz", "gyro low-pass cutoff (0: off)"),
     ParamSpec("IMU_DGYRO_CUTOFF", 30.0, 0.0, 1000.0, "Hz",
               "angular-acceleration (D-term) low-pass cutoff"),
+    ParamSpec("IMU_GYRO_NF0_FRQ", 0.0, 0.0, 1000.0, "Hz", "gyro notch 0 centre (0: off)"),
+    ParamSpec("IMU_GYRO_NF0_BW", 20.0, 0.0, 100.0, "Hz", "gyro notch 0 bandwidth"),
+    ParamSpec("IMU_GYRO_NF1_FRQ", 0.0, 0.0, 1000.0, "Hz", "gyro notch 1 centre (0: off)"),
+    ParamSpec("IMU_GYRO_NF1_BW", 20.0, 0.0, 100.0, "Hz", "gyro notch 1 bandwidth"),
     # src/modules/control_allocator/module.yaml
     ParamSpec("CA_ROTOR_COUNT", 0, 0, PX4_MAX_ROTORS, "", "number of rotors", "int"),
     ParamSpec("CA_ROTOR{n}_PX", 0.0, -100.0, 100.0, "m", "rotor position, body x (forward)",

@@ -66,6 +66,7 @@ from rotortune.control.layout import (
     F_FLTT,
     F_GYRO_HZ,
     F_HOVER,
+    F_NOTCH,
     F_STRUCTURE,
     F_THR_MAX,
     F_THR_MIN,
@@ -505,8 +506,8 @@ def outer_gain(gains: np.ndarray, loop: str, dt: float) -> float:
 
 def _state_names(structure: int, loop: str) -> list[str]:
     plant = ["th", "om", "a", "ab"] if loop != "vertical" else ["z", "vz", "a", "ab"]
-    sensors = (["gyro", "g1", "g2", "last_th", "last_om"] if loop != "vertical"
-               else ["last_alt", "last_vz"])
+    sensors = (["n0a", "n0b", "n1a", "n1b", "gyro", "g1", "g2", "last_th", "last_om"]
+               if loop != "vertical" else ["last_alt", "last_vz"])
     pid = {STRUCTURE_CASCADE: ["prev_y", "integ", "dfilt"],
            STRUCTURE_PX4: ["prev_y", "integ", "bq1", "bq2"],
            STRUCTURE_ARDUPILOT: ["target", "err_f", "dfilt", "integ"]}[structure]
@@ -530,6 +531,14 @@ def _period(x: dict, w, r, gains: np.ndarray, loop: str, plant, which: str):
     if attitude:
         true = {"th": x["th"], "om": x["om"]}
         raw = x["om"]
+        for j in range(2):  # PX4's static notches (IMU_GYRO_NF0/NF1), ahead of the low-pass
+            centre, width = fw[F_NOTCH + 2 * j], fw[F_NOTCH + 2 * j + 1]
+            nb0, nb1, nb2, na1, na2 = kernel.notch_coefficients(dt, centre, width)
+            if structure != STRUCTURE_CASCADE and centre > 0 and width > 0 and centre < 0.5 / dt:
+                za, zb = x[f"n{j}a"], x[f"n{j}b"]
+                d0 = raw - za * na1 - zb * na2
+                raw = d0 * nb0 + za * nb1 + zb * nb2
+                new[f"n{j}a"], new[f"n{j}b"] = d0, za
         if structure != STRUCTURE_CASCADE and plant.gyro_hz > 0.0:  # LowPassFilter2p
             b0, b1, b2, a1, a2 = kernel.butterworth2_coefficients(dt, plant.gyro_hz)
             d0 = raw - x["g1"] * a1 - x["g2"] * a2

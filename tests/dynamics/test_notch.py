@@ -1,0 +1,115 @@
+"""PX4's static gyro notches (IMU_GYRO_NF0/NF1): the discrete design against scipy's, the
+kernel's gyro path against scipy's filtering of the same samples, and the margins with a
+notch on against the kernel (its linear model to first order; the phase it costs)."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy import signal
+
+from rotortune.airframe.vehicle import Controller, load_vehicle
+from rotortune.dynamics.compile import SimOptions, gains_vector
+from rotortune.dynamics.kernel import notch_coefficients
+from rotortune.tuning.procedure import all_margins
+
+RATE = 400.0
+
+
+@pytest.mark.parametrize("centre, width", [(50.0, 20.0), (100.0, 30.0), (140.0, 10.0)])
+def test_the_notch_is_scipys_iirnotch(centre, width):
+    b0, b1, b2, a1, a2 = notch_coefficients(1 / RATE, centre, width)
+    b, a = signal.iirnotch(centre, centre / width, fs=RATE)
+    np.testing.assert_allclose([b0, b1, b2], b, atol=1e-12)
+    np.testing.assert_allclose([1.0, a1, a2], a, atol=1e-12)
+    w, h = signal.freqz([b0, b1, b2], [1.0, a1, a2], worN=[centre, centre + width / 2, 1.0],
+                        fs=RATE)
+    assert abs(h[0]) < 1e-9                                 # nothing through at the centre
+    assert abs(h[1]) == pytest.approx(np.sqrt(0.5), rel=0.05)  # -3 dB half a width away
+    assert abs(h[2]) == pytest.approx(1.0, abs=1e-3)         # and all of the low rates
+
+
+def _px4(vehicle, **params):
+    return gains_vector(Controller(structure="px4", params=params), vehicle)
+
+
+def test_the_kernel_notches_the_measured_rate_as_scipy_filters_it():
+    """Open loop, the body at rest, sensor noise on: the rate the controller sees is the
+    noisy sample through the notch (the low-pass off here), as scipy's lfilter gives it, both
+    started at the first sample."""
+    from rotortune.sim.run import simulate
+
+    kruk = load_vehicle("kruk")
+    params = {"IMU_GYRO_NF0_FRQ": 60.0, "IMU_GYRO_NF0_BW": 25.0, "IMU_GYRO_CUTOFF": 0.0}
+    ctl = Controller(structure="px4", params=params)
+    n = 400
+    duty = np.full((n, kruk.n_motors), 0.0)
+    state0 = np.zeros(9)
+    state0[0] = 1.0
+    tr = simulate(kruk, "roll-step", ctl, plant="full", duty=duty, duration_s=n / RATE,
+                  state0=state0, seed=3, options=SimOptions(motor_lag=False))
+    got = tr.measured["roll_rate_rad_s"]  # what the controller uses: the filtered rate
+    noisy = simulate(kruk, "roll-step", Controller(structure="px4", params={
+        "IMU_GYRO_CUTOFF": 0.0}), plant="full", duty=duty, duration_s=n / RATE,
+        state0=state0, seed=3, options=SimOptions(motor_lag=False)).measured["roll_rate_rad_s"]
+    assert np.std(noisy) > 0.01  # the noise is there
+    b, a = signal.iirnotch(60.0, 60.0 / 25.0, fs=RATE)
+    zi = signal.lfilter_zi(b, a) * noisy[0]
+    want, _ = signal.lfilter(b, a, noisy, zi=zi)
+    np.testing.assert_allclose(got, want, atol=1e-12)
+    assert np.abs(got - noisy).max() > 0.01  # and the notch changed it
+
+
+def test_a_notch_costs_phase_margin_and_the_model_still_is_the_kernel():
+    """A notch at 25 Hz on Kruk's PX4 stock gains: the roll loop's margins drop (its phase
+    lag near crossover), and the rate loop's linear model with the notch, closed, follows the
+    kernel's response to a small rate step (less its run without one) to 1 %."""
+    from rotortune.control.layout import F0, F_HOVER
+    from rotortune.dynamics.compile import options_vector
+    from rotortune.dynamics.kernel import N_CHANNELS, N_NOISE, run_batch
+    from rotortune.dynamics.layout import O_V0
+    from rotortune.sim.run import compiled, hover_state, plant_arrays
+    from rotortune.tuning.margins import (
+        corner_plant,
+        corners,
+        equivalent_lag,
+        hover_point,
+        loop_model,
+    )
+    from rotortune.tuning.robust import robust_set
+
+    kruk = load_vehicle("kruk")
+    g = _px4(kruk, IMU_GYRO_NF0_FRQ=25.0, IMU_GYRO_NF0_BW=20.0)
+    bare = all_margins(kruk, _px4(kruk), ("roll",), options=SimOptions())["roll"]["inner"]
+    notched = all_margins(kruk, g, ("roll",), options=SimOptions())["roll"]["inner"]
+    assert notched["phase_margin_deg"] < bare["phase_margin_deg"] - 1.0
+    assert notched["delay_margin_s"] < bare["delay_margin_s"]
+    cv = compiled(kruk)
+    tau = equivalent_lag(*cv.motor_lag_s)
+    opts = SimOptions(noise=False, inner_only=True, motor_lag_s=(tau, tau))
+    corner = next(c for c in corners(robust_set("nominal")) if c.battery == "full")
+    model = loop_model(g, "roll", corner_plant(kruk, g, "roll", corner, opts), "inner",
+                       reduce=False).closed()
+    g = g.copy()
+    g[F0 + F_HOVER] = hover_point(cv, g, corner.voltage_v(cv)).collective
+    n = 800
+    out = []
+    for amp in (0.05, 0.0):
+        ref = np.zeros((n, 4))
+        ref[n // 10:, 0] = amp
+        o = options_vector(cv, "roll", RATE, n / RATE, opts, kruk.spec.sensors.gyro_cutoff_hz)
+        o[O_V0] = corner.voltage_v(cv)
+        true = np.zeros((1, n, N_CHANNELS))
+        run_batch(plant_arrays(cv), g[None], o, ref, np.zeros((n, N_NOISE)), np.zeros(N_NOISE),
+                  hover_state(ref, True), true, np.zeros(1, dtype=np.int64),
+                  np.zeros(1, dtype=np.int64), np.zeros(1), np.zeros(1),
+                  np.zeros(1, dtype=np.int64))
+        out.append(true[0, :, 3])
+    kern = out[0] - out[1]
+    x = np.zeros(model.a.shape[0])
+    lin = np.zeros(n)
+    r = np.zeros(n)
+    r[n // 10:] = 0.05
+    for i in range(n):
+        lin[i] = model.c[2] @ x + model.d[2, 0] * r[i]
+        x = model.a @ x + model.b[:, 0] * r[i]
+    assert np.abs(kern - lin).max() / np.abs(kern).max() < 0.01

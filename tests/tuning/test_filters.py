@@ -1,0 +1,88 @@
+"""`rotortune filters`: PX4's static gyro notches from the rotors' frequencies at hover, and
+their cost in margins, against the synthetic bench's motor physics and the margins' own
+computation with the notches set."""
+from __future__ import annotations
+
+import json
+import math
+
+import pytest
+from typer.testing import CliRunner
+
+from rotortune.airframe.effectiveness import operating_point
+from rotortune.airframe.vehicle import Controller, load_vehicle
+from rotortune.cli import app
+from rotortune.core.errors import InputError
+from rotortune.dynamics.compile import gains_vector
+from rotortune.firmware.params import limit_hits
+from rotortune.pipeline.reference import reference_spec, unit_motors
+from rotortune.tuning.filters import propose_filters
+from rotortune.tuning.procedure import all_margins
+
+
+@pytest.fixture(scope="module")
+def kruk_filters():
+    return propose_filters(load_vehicle("kruk"))
+
+
+def test_the_notch_sits_on_the_rotors_as_the_bench_motors_turn(kruk_filters):
+    kruk = load_vehicle("kruk")
+    spec = reference_spec("kruk")
+    truth = []
+    for volts in (kruk.spec.battery.voltage_full_v, kruk.spec.battery.voltage_empty_v):
+        for u, h in zip(kruk.units, operating_point(kruk, volts).units):
+            motor = unit_motors(spec, u.kind)[0]
+            truth += [float(motor.speed(d, volts)) / (2 * math.pi) for d in h.duty]
+    p = kruk_filters["parameters"]
+    assert p["IMU_GYRO_NF0_FRQ"] == pytest.approx(0.5 * (min(truth) + max(truth)), abs=0.5)
+    assert p["IMU_GYRO_NF0_BW"] == pytest.approx(max(truth) - min(truth) + 10.0, abs=0.5)
+    # the blade pass (2 x ~100 Hz) is at the 400 Hz loop's Nyquist: that notch is off, said so
+    assert p["IMU_GYRO_NF1_FRQ"] == 0.0 and "Nyquist" in kruk_filters["reasons"][
+        "IMU_GYRO_NF1_FRQ"]
+    assert not [h for h in limit_hits("px4", p) if h.outside]  # within PX4's ranges
+
+
+def test_the_cost_is_the_margins_with_the_notches_set(kruk_filters):
+    kruk = load_vehicle("kruk")
+    notched = Controller(structure="px4", params=kruk_filters["parameters"])
+    direct = all_margins(kruk, gains_vector(notched, kruk))
+    bare = all_margins(kruk, gains_vector(Controller(structure="px4"), kruk))
+    for loop, parts in kruk_filters["margins"].items():
+        for part, m in parts.items():
+            assert m["with"]["phase_margin_deg"] == pytest.approx(
+                direct[loop][part]["phase_margin_deg"])
+            assert m["without"]["phase_margin_deg"] == pytest.approx(
+                bare[loop][part]["phase_margin_deg"])
+    # a notch at ~100 Hz lags the ~2 Hz rate loops a little, never leads them
+    for loop in ("roll", "pitch", "yaw"):
+        m = kruk_filters["margins"][loop]["inner"]
+        assert -1.0 < m["with"]["phase_margin_deg"] - m["without"]["phase_margin_deg"] <= 1e-9
+
+
+def test_cli_json_and_a_vehicle_without_rotor_speeds(tmp_path):
+    r = CliRunner().invoke(app, ["filters", "falcon-v5", "--json"])
+    assert r.exit_code == 0, r.output
+    d = json.loads(r.stdout)
+    assert set(d["parameters"]) >= {"IMU_GYRO_NF0_FRQ", "IMU_GYRO_NF0_BW"}
+    unit = d["units"]["front-right"]
+    assert len(unit["hover_rotor_hz"]) == 2 and unit["blade_pass_hz"][0] == pytest.approx(
+        2 * unit["hover_rotor_hz"][0])
+    r = CliRunner().invoke(app, ["filters", "kruk"])
+    assert r.exit_code == 0 and "What the notches cost" in r.stdout
+    # no rpm fit and no kv anywhere: a clear error
+    import yaml
+
+    from rotortune.airframe.vehicle import bundled_vehicle_path
+
+    src = bundled_vehicle_path("falcon-v5")
+    model = json.loads((src.parent / "models" / "coaxial.json").read_text(encoding="utf-8"))
+    del model["report"]["rotor_speed"]
+    (tmp_path / "bare.json").write_text(json.dumps(model), encoding="utf-8")
+    doc = yaml.safe_load(src.read_text(encoding="utf-8"))
+    for u in doc["units"]:
+        u["model"] = str(tmp_path / "bare.json")
+        u.pop("rotor", None)
+    path = tmp_path / "bare.yaml"
+    path.write_text(yaml.safe_dump(doc, sort_keys=False), encoding="utf-8")
+    with pytest.raises(InputError, match="no rotor speed is known"):
+        propose_filters(load_vehicle(path))
