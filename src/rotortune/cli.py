@@ -735,6 +735,8 @@ def filters_cmd(
     file: str = typer.Argument(..., help="vehicle.yaml, or a bundled name: kruk, falcon-v5."),
     gains: str | None = typer.Option(None, help="PX4-structure gains to put the notches on "
                                      "(a gains file, .params or log; default PX4's stock)."),
+    out: Path | None = typer.Option(None, help="Write those gains with the notches set (a "
+                                    "gains file for rotortune export)."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON summary on stdout."),
 ) -> None:
     """Propose PX4's static gyro notches from the rotors' frequencies at hover, and show
@@ -744,7 +746,7 @@ def filters_cmd(
 
       rotortune filters kruk
 
-      rotortune filters vehicle.yaml --gains px4-gains.yaml --json
+      rotortune filters vehicle.yaml --gains px4-gains.yaml --out notched.yaml --json
     """
     def body():
         from rotortune.airframe.vehicle import load_vehicle
@@ -753,7 +755,12 @@ def filters_cmd(
         from rotortune.tuning.filters import propose_filters
 
         v = load_vehicle(file)
-        summary = propose_filters(v, None if gains is None else resolve_controller(v, gains))
+        base = None if gains is None else resolve_controller(v, gains)
+        summary = propose_filters(v, base)
+        if out is not None:
+            from rotortune.tuning.filters import write_notched_gains
+
+            summary["out"] = str(write_notched_gains(summary, base, out))
         if as_json:
             _emit_json(summary)
         else:

@@ -86,3 +86,17 @@ def test_cli_json_and_a_vehicle_without_rotor_speeds(tmp_path):
     path.write_text(yaml.safe_dump(doc, sort_keys=False), encoding="utf-8")
     with pytest.raises(InputError, match="no rotor speed is known"):
         propose_filters(load_vehicle(path))
+
+
+def test_out_writes_gains_that_export_carries_the_notches_into(tmp_path):
+    from rotortune.export import export
+    from rotortune.firmware.files import read_params
+
+    out = tmp_path / "notched.yaml"
+    r = CliRunner().invoke(app, ["filters", "kruk", "--out", str(out), "--json"])
+    assert r.exit_code == 0, r.output
+    proposed = json.loads(r.stdout)["parameters"]
+    e = export(out, "px4", vehicle=load_vehicle("kruk"))
+    _, written = read_params(e.path)
+    for name, value in proposed.items():
+        assert written[name] == pytest.approx(value), name

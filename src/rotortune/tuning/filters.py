@@ -24,6 +24,8 @@ Examples
 """
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 
 from rotortune.airframe.effectiveness import operating_point, rotor_frequencies
@@ -129,6 +131,26 @@ def propose_filters(vehicle: Vehicle, gains: Controller | None = None) -> dict:
             "margins": margins, "notes": notes}
 
 
+def write_notched_gains(proposal: dict, gains: Controller | None, path) -> Path:
+    """A gains file (``controller:`` in PX4's structure) of `gains` (default PX4's stock)
+    with the proposal's notches set, for ``rotortune export``; written atomically and read
+    back before it is kept."""
+    import yaml
+
+    from rotortune.control.gains import load_gains
+    from rotortune.core.files import write_text_atomic
+
+    base = gains if gains is not None else Controller(structure="px4")
+    params = {**(base.params or {}), **proposal["parameters"]}
+    doc = {"controller": {"structure": "px4", "params": {k: float(v) for k, v in params.items()}}}
+    path = Path(path)
+    text = (f"# {proposal['vehicle']}: PX4 gains with the gyro notches rotortune filters "
+            "proposed\n" + yaml.safe_dump(doc, sort_keys=False))
+    write_text_atomic(path, text)
+    load_gains(path)  # a file export can read
+    return path
+
+
 def _short(m: dict) -> dict:
     return {k: m.get(k) for k in ("gain_margin_db", "phase_margin_deg", "delay_margin_s",
                                   "ok", "corner")}
@@ -140,4 +162,4 @@ def rotor_spread(freqs: dict) -> float:
     return float(np.ptp(f)) if f else 0.0
 
 
-__all__ = ["hover_frequencies", "propose_filters", "rotor_spread"]
+__all__ = ["hover_frequencies", "propose_filters", "rotor_spread", "write_notched_gains"]
