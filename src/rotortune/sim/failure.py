@@ -95,9 +95,12 @@ def failure_report(vehicle: Vehicle, gains=None, *, unit: str | None = None,
     """`rotortune.airframe.failure.failure_summary` with each case simulated in hover at
     full and empty battery (`hover_failure`) under ``simulation``, and what the simulation
     assumed; `gains` as `simulate` takes them (None: the vehicle file's)."""
+    from rotortune.control.gains import resolve_controller
+
     out = failure_summary(vehicle, unit=unit, rotor=rotor)
+    controller = resolve_controller(vehicle, gains)  # a gains file read once, not per case
     for case in out["cases"]:
-        case["simulation"] = {b: hover_failure(vehicle, gains, case["motor"], battery=b,
+        case["simulation"] = {b: hover_failure(vehicle, controller, case["motor"], battery=b,
                                                seed=seed) for b in ("full", "empty")}
     out["gains"] = None if gains is None else str(gains)
     out["assumptions"] = list(out["assumptions"]) + [

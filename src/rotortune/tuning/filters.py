@@ -26,8 +26,6 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
-
 from rotortune.airframe.effectiveness import operating_point, rotor_frequencies
 from rotortune.airframe.vehicle import Controller, Vehicle
 from rotortune.core.errors import InputError
@@ -156,10 +154,4 @@ def _short(m: dict) -> dict:
                                   "ok", "corner")}
 
 
-def rotor_spread(freqs: dict) -> float:
-    """The spread (Hz) of the rotors' fundamentals at hover over units and battery levels."""
-    f = [x for u in freqs.values() for b in u.values() for x in (b["hover_rotor_hz"] or [])]
-    return float(np.ptp(f)) if f else 0.0
-
-
-__all__ = ["hover_frequencies", "propose_filters", "rotor_spread", "write_notched_gains"]
+__all__ = ["hover_frequencies", "propose_filters", "write_notched_gains"]

@@ -107,23 +107,30 @@ def _scenario(name, duration, signals, plant="axis", axis=None, disturbance=None
     return Scenario.from_dict(doc)
 
 
-def disturbance_size(vehicle: Vehicle, loop: str) -> float:
+def disturbance_size(vehicle: Vehicle, loop: str, authority: dict | None = None) -> float:
     """The tuning runs' step disturbance on `loop`: `DISTURBANCE_SHARE` of its weaker torque
-    authority at hover at the mid battery (N·m), or of the weight (N, vertical)."""
-    from rotortune.airframe.effectiveness import operating_point
-
+    authority at hover at the mid battery (N·m; `authority`: that operating point's
+    ``authority_nm``, when known), or of the weight (N, vertical)."""
     if loop == "vertical":
         return DISTURBANCE_SHARE * vehicle.mass_kg * G0
-    bat = vehicle.spec.battery
-    neg, pos = operating_point(vehicle, 0.5 * (bat.voltage_full_v
-                                               + bat.voltage_empty_v)).authority_nm[loop]
+    neg, pos = (authority or _mid_authority(vehicle))[loop]
     return DISTURBANCE_SHARE * min(abs(neg or 0.0), abs(pos or 0.0))
+
+
+def _mid_authority(vehicle: Vehicle) -> dict:
+    from rotortune.airframe.effectiveness import operating_point
+
+    bat = vehicle.spec.battery
+    return operating_point(vehicle, 0.5 * (bat.voltage_full_v
+                                           + bat.voltage_empty_v)).authority_nm
 
 
 def _with_disturbance(vehicle: Vehicle, loops: Sequence[str], t0_s: float,
                       scale: float = 1.0) -> dict:
     keys = {"roll": "roll_nm", "pitch": "pitch_nm", "yaw": "yaw_nm", "vertical": "down_n"}
-    return {"t0_s": t0_s, **{keys[lp]: scale * disturbance_size(vehicle, lp) for lp in loops}}
+    authority = None if list(loops) == ["vertical"] else _mid_authority(vehicle)
+    return {"t0_s": t0_s, **{keys[lp]: scale * disturbance_size(vehicle, lp, authority)
+                             for lp in loops}}
 
 
 def _set(indices):
