@@ -105,9 +105,9 @@ def step_scenario(axis: str, amplitude: float, duration_s: float, t0_s: float = 
                                    "type": "step", "t0_s": t0_s, key: value}}})
 
 
-def without_rotors(name: str, folder: Path) -> Path:
-    """A copy of a bundled vehicle file with its units' ``rotor`` sections taken out (the
-    rotors' momentum left out of the plant), its model paths pointing at the bundled models."""
+def bundled_copy(name: str, path: Path, edit_unit) -> Path:
+    """Write to `path` a copy of a bundled vehicle file whose units `edit_unit(unit)` changed
+    in place (a dict each, its ``model`` already an absolute path to the bundled model)."""
     import yaml
 
     from rotortune.airframe.vehicle import bundled_vehicle_path
@@ -115,9 +115,16 @@ def without_rotors(name: str, folder: Path) -> Path:
     src = bundled_vehicle_path(name)
     doc = yaml.safe_load(src.read_text(encoding="utf-8"))
     for unit in doc["units"]:
-        unit.pop("rotor", None)
         unit["model"] = str((src.parent / unit["model"]).resolve())
-    path = Path(folder) / f"{name}-without-rotors.yaml"
+        edit_unit(unit)
+    path = Path(path)
     path.write_text(yaml.safe_dump(doc, sort_keys=False), encoding="utf-8")
     return path
+
+
+def without_rotors(name: str, folder: Path) -> Path:
+    """A copy of a bundled vehicle file with its units' ``rotor`` sections taken out (the
+    rotors' momentum left out of the plant), its model paths pointing at the bundled models."""
+    return bundled_copy(name, Path(folder) / f"{name}-without-rotors.yaml",
+                        lambda unit: unit.pop("rotor", None))
 

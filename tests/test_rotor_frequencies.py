@@ -7,7 +7,6 @@ import math
 
 import numpy as np
 import pytest
-import yaml
 
 from rotortune.airframe.effectiveness import summarize
 from rotortune.airframe.vehicle import bundled_vehicle_path, load_vehicle
@@ -37,13 +36,11 @@ def test_hover_rotor_frequency_is_the_bench_motors_speed(name):
 
 
 def test_blades_and_a_rotor_without_a_speed(tmp_path):
+    from cases import bundled_copy
+
     src = bundled_vehicle_path("kruk")
-    doc = yaml.safe_load(src.read_text(encoding="utf-8"))
-    for u in doc["units"]:
-        u["model"] = str((src.parent / u["model"]).resolve())
-        u["rotor"] = {"inertia_kg_m2": 3.7e-4, "blades": 3}
-    path = tmp_path / "three-blades.yaml"
-    path.write_text(yaml.safe_dump(doc, sort_keys=False), encoding="utf-8")
+    path = bundled_copy("kruk", tmp_path / "three-blades.yaml",
+                        lambda u: u.update(rotor={"inertia_kg_m2": 3.7e-4, "blades": 3}))
     units = summarize(load_vehicle(path)).to_dict()["battery_full"]["units"]
     assert np.allclose(units[1]["blade_pass_hz"], [3 * units[1]["hover_rotor_hz"][0]])
     # a model with no speed fit and no kv: no frequency, said as "-"
@@ -52,11 +49,13 @@ def test_blades_and_a_rotor_without_a_speed(tmp_path):
     model = json.loads((src.parent / "models" / "single.json").read_text(encoding="utf-8"))
     del model["report"]["rotor_speed"]
     (tmp_path / "bare.json").write_text(json.dumps(model), encoding="utf-8")
-    for u in doc["units"]:
+
+    def bare(u):
         u.pop("rotor")
         if u["kind"] == "single":
             u["model"] = str(tmp_path / "bare.json")
-    path.write_text(yaml.safe_dump(doc, sort_keys=False), encoding="utf-8")
+
+    path = bundled_copy("kruk", tmp_path / "bare.yaml", bare)
     d = summarize(load_vehicle(path)).to_dict()
     single = d["battery_full"]["units"][1]
     assert single["hover_rotor_hz"] is None and single["blade_pass_hz"] is None

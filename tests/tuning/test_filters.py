@@ -70,20 +70,19 @@ def test_cli_json_and_a_vehicle_without_rotor_speeds(tmp_path):
     r = CliRunner().invoke(app, ["filters", "kruk"])
     assert r.exit_code == 0 and "What the notches cost" in r.stdout
     # no rpm fit and no kv anywhere: a clear error
-    import yaml
-
+    from cases import bundled_copy
     from rotortune.airframe.vehicle import bundled_vehicle_path
 
     src = bundled_vehicle_path("falcon-v5")
     model = json.loads((src.parent / "models" / "coaxial.json").read_text(encoding="utf-8"))
     del model["report"]["rotor_speed"]
     (tmp_path / "bare.json").write_text(json.dumps(model), encoding="utf-8")
-    doc = yaml.safe_load(src.read_text(encoding="utf-8"))
-    for u in doc["units"]:
+
+    def bare(u):
         u["model"] = str(tmp_path / "bare.json")
         u.pop("rotor", None)
-    path = tmp_path / "bare.yaml"
-    path.write_text(yaml.safe_dump(doc, sort_keys=False), encoding="utf-8")
+
+    path = bundled_copy("falcon-v5", tmp_path / "bare.yaml", bare)
     with pytest.raises(InputError, match="no rotor speed is known"):
         propose_filters(load_vehicle(path))
 

@@ -38,18 +38,10 @@ def _idle_at(kruk, idle: float | None, tmp_path):
     """Kruk, or a copy whose every motor idles at `idle`."""
     if idle is None:
         return kruk
-    import yaml
+    from cases import bundled_copy
 
-    from rotortune.airframe.vehicle import bundled_vehicle_path
-
-    src = bundled_vehicle_path("kruk")
-    doc = yaml.safe_load(src.read_text(encoding="utf-8"))
-    for u in doc["units"]:
-        u["model"] = str((src.parent / u["model"]).resolve())
-        u["idle_duty"] = idle
-    path = tmp_path / "kruk-idle.yaml"
-    path.write_text(yaml.safe_dump(doc, sort_keys=False), encoding="utf-8")
-    return load_vehicle(path)
+    return load_vehicle(bundled_copy("kruk", tmp_path / "kruk-idle.yaml",
+                                     lambda u: u.update(idle_duty=idle)))
 
 
 @pytest.mark.parametrize("idle", [None, 0.35])
