@@ -66,16 +66,14 @@ def hover_failure(vehicle: Vehicle, gains, motor: int, *, battery: str = "full",
     tr = simulate(vehicle, _hover(fail_at_s + after_s), gains, plant="full", seed=seed,
                   options=opts)
     after = tr.time >= fail_at_s
-    roll, pitch = tr.true["roll_rad"][after], tr.true["pitch_rad"][after]
-    tilt = np.degrees(np.arccos(np.clip(np.cos(roll) * np.cos(pitch), -1.0, 1.0)))
+    # the angle of the body's z axis from the vertical, every step
+    tilt = np.degrees(np.arccos(np.clip(np.cos(tr.true["roll_rad"])
+                                        * np.cos(tr.true["pitch_rad"]), -1.0, 1.0)))
     finished = tr.stable and tr.steps == tr.planned_steps
-    max_tilt = float(tilt.max()) if len(tilt) else None
+    max_tilt = float(tilt[after].max()) if after.any() else None
     alt = tr.true["altitude_m"]
     yaw = np.unwrap(tr.true["yaw_rad"][after]) if after.any() else np.zeros(0)
-    last = tr.time >= tr.time[-1] - 1.0 if tr.steps else after
-    end_tilt = float(np.degrees(np.arccos(np.clip(
-        np.cos(tr.true["roll_rad"][last]) * np.cos(tr.true["pitch_rad"][last]), -1.0,
-        1.0))).max()) if finished else None
+    end_tilt = float(tilt[tr.time >= tr.time[-1] - 1.0].max()) if finished else None
     return {"motor": int(motor), "battery": battery, "voltage_v": volts,
             "upright": bool(finished and max_tilt is not None
                             and max_tilt < UPRIGHT_TILT_DEG),
