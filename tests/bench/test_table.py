@@ -154,7 +154,8 @@ def test_latin1_file_with_single_byte_micro_sign(tmp_path):
     raw = p.read_bytes()
     assert b"(\xb5s)" in raw and b"N\xb7m" in raw  # µ and · as single bytes
     t = read_bench_file(p)
-    assert "not UTF-8: decoded as Latin-1" in t.notes
+    # Windows-1252 agrees with Latin-1 on 0xA0-0xFF
+    assert "not UTF-8 (byte 0xB5 on line 1): decoded as Windows-1252" in t.notes
     np.testing.assert_array_equal(t.columns["esc_us"], [1000.0, 1500.0, 2000.0])
     np.testing.assert_allclose(t.columns["thrust_n"], [0.0, 0.980665, 2.4516625], rtol=1e-14)
     np.testing.assert_allclose(t.columns["torque_nm"], [0.0, 0.02, 0.05], rtol=1e-15)
@@ -575,3 +576,104 @@ def test_mapping_without_thrust(tmp_path):
     p = write(tmp_path / "m.csv", table_text("PWM,F,V", ["1500,1,12"]))
     with raises_input_error("the column mapping has no 'thrust'"):
         read_bench_file(p, ColumnMap.parse("esc=PWM:us,voltage=V:V"))
+
+
+# --- what recording programs write before and around the table (issue 13) ----------------------
+
+
+def test_preamble_before_tyto_header_skipped_with_a_note(tmp_path):
+    text = "Time: 2024-05-01 10:22\nRCbenchmark 1580 v1.4\n" + small()
+    p = write(tmp_path / "pre.csv", text)
+    t = read_bench_file(p, require=("esc", "thrust", "time"))
+    assert t.header_line == 3
+    assert t.lines.tolist() == [4, 5, 6]
+    np.testing.assert_array_equal(t.columns["thrust_n"], [0.0, 1.0, 3.0])
+    (note,) = [n for n in t.notes if n.startswith("preamble")]
+    assert note == ("preamble: 2 lines before the table skipped (line 1: 'Time: 2024-05-01 "
+                    "10:22'; line 2: 'RCbenchmark 1580 v1.4')")
+    # a data error still names its real line
+    bad = write(tmp_path / "bad.csv", "Time: 2024-05-01 10:22\n" + small(
+        rows=("0,1000,0.0,12.0", "1,1500,x,11.9")))
+    with raises_input_error(f"{bad}:4", "'x' is not a number"):
+        read_bench_file(bad)
+
+
+def test_preamble_with_two_fields_before_a_wider_header(tmp_path):
+    # "Date,2024-05-01" has two fields: fewer than the header below it, so not the header
+    text = "Date,2024-05-01\nOperator,J. Doe\n" + small()
+    t = read_bench_file(write(tmp_path / "pre2.csv", text))
+    assert t.header_line == 3 and t.lines.tolist() == [4, 5, 6]
+    assert any(n.startswith("preamble: 2 lines") for n in t.notes)
+
+
+def test_preamble_skipped_with_a_column_mapping(tmp_path):
+    text = "Time: 2024-05-01 10:22\nPWM,F,V\n1100,0.2,16.4\n1500,1.5,16.1\n"
+    t = read_bench_file(write(tmp_path / "m.csv", text),
+                        ColumnMap.parse("esc=PWM:us,thrust=F:kgf,voltage=V:V"))
+    assert t.lines.tolist() == [3, 4]
+    np.testing.assert_array_equal(t.columns["esc_us"], [1100.0, 1500.0])
+    assert any(n.startswith("preamble: 1 line before the table skipped (line 1: 'Time:")
+               for n in t.notes)
+    # a headerless whitespace table after a key-value line, mapped by index
+    text = "Time: 2024-05-01 10:22\n1100 0.2 16.4\n1500 1.5 16.1\n"
+    t = read_bench_file(write(tmp_path / "w.txt", text),
+                        ColumnMap.parse("esc=1:us,thrust=2:kgf,voltage=3:V"))
+    assert t.lines.tolist() == [2, 3]
+    assert any(n.startswith("preamble: 1 line") for n in t.notes)
+
+
+def test_no_preamble_note_on_a_plain_file(tmp_path):
+    t = read_bench_file(write(tmp_path / "plain.csv", small()))
+    assert not any(n.startswith("preamble") for n in t.notes)
+
+
+CP1252_HEADER = ("Time (s),ESC signal (µs),Throttle (‰),Thrust (gf),Voltage (V),"
+                 "Motor temperature (°C)")
+CP1252_ROWS = ["0,1000,0,0,12.0,21.5", "1,1500,500,100,11.9,22.0", "2,2000,1000,250,11.8,23.0"]
+
+
+def test_windows_1252_header_decoded_and_noted(tmp_path):
+    p = write(tmp_path / "cp.csv", table_text(CP1252_HEADER, CP1252_ROWS), encoding="cp1252")
+    raw = p.read_bytes()
+    assert b"(\x89)" in raw and b"(\xb0C)" in raw and b"(\xb5s)" in raw  # single bytes
+    with pytest.raises(UnicodeDecodeError):
+        raw.decode("utf-8")
+    t = read_bench_file(p)
+    assert "not UTF-8 (byte 0xB5 on line 1): decoded as Windows-1252" in t.notes
+    ignored = next(n for n in t.notes if n.startswith("ignored columns:"))
+    assert ignored == "ignored columns: Throttle (‰), Motor temperature (°C)"
+    np.testing.assert_allclose(t.columns["thrust_n"], [0.0, 0.980665, 2.4516625], rtol=1e-14)
+    # the per-mille column mapped as duty: 500 ‰ = 0.5
+    m = ColumnMap.parse("duty=Throttle (‰),thrust=Thrust (gf),voltage=Voltage (V)")
+    t = read_bench_file(p, m)
+    np.testing.assert_allclose(t.columns["duty"], [0.0, 0.5, 1.0], rtol=1e-15)
+
+
+def test_error_quoting_a_windows_1252_header_shows_the_characters(tmp_path):
+    header = "Time (s),ESC signal (µs),Thrust (‰),Voltage (V)"  # a per-mille thrust: no unit
+    p = write(tmp_path / "cp.csv", small(header), encoding="cp1252")
+    with pytest.raises(InputError) as err:
+        read_bench_file(p)
+    msg = str(err.value)
+    assert "column 'Thrust (‰)'" in msg and "unit '‰' is not a known force unit" in msg
+    assert "\x89" not in msg and msg.isprintable()
+    # missing column: the header listed in the message reads as written
+    p = write(tmp_path / "cp2.csv", table_text("PWM (µs),F (gf),Temp (°C)", ["1500,1,20"]),
+              encoding="cp1252")
+    with raises_input_error("the header has: PWM (µs), F (gf), Temp (°C)"):
+        read_bench_file(p, ColumnMap.parse("esc=PWM (µs),thrust=Force:gf"))
+
+
+def test_byte_no_windows_encoding_maps_is_shown_as_an_escape(tmp_path):
+    # 0x81 is undefined in Windows-1252: Latin-1 maps it to an invisible control character
+    p = tmp_path / "odd.csv"
+    p.write_bytes(b"Time (s),ESC signal (us),Thrust (\x81),Voltage (V)\n0,1000,0,12\n")
+    with pytest.raises(InputError) as err:
+        read_bench_file(p)
+    msg = str(err.value)
+    assert "column 'Thrust (\\x81)'" in msg and "\x81" not in msg
+    t_notes: list[str] = []
+    from rotortune.core.text_table import decode_table
+    decode_table(p, t_notes)
+    assert t_notes == ["not UTF-8 (byte 0x81 on line 1) nor Windows-1252: decoded as Latin-1; "
+                       "control characters in headers are shown as \\x escapes"]

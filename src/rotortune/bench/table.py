@@ -29,7 +29,9 @@ QUANTITIES: dict[str, tuple[str, str]] = {
     "thrust": ("force", "thrust_n"),
     "torque": ("torque", "torque_nm"),
     "voltage": ("voltage", "voltage_v"),
+    "voltage_lower": ("voltage", "voltage_lower_v"),
     "current": ("current", "current_a"),
+    "current_lower": ("current", "current_lower_a"),
     "rpm": ("speed", "rpm"),
     "rpm_optical": ("speed", "rpm_optical"),
     "acc_x": ("acceleration", "acc_x_m_s2"),
@@ -48,8 +50,10 @@ _TYTO_NAMES: list[tuple[str, str]] = [
     (r"esc( signal)? ?(2|b|lower|bottom)", "esc_lower"),
     (r"thrust", "thrust"),
     (r"torque", "torque"),
-    (r"voltage", "voltage"),
-    (r"current", "current"),
+    (r"voltage( ?(1|a|upper|top))?", "voltage"),
+    (r"voltage ?(2|b|lower|bottom)", "voltage_lower"),
+    (r"current( ?(1|a|upper|top))?", "current"),
+    (r"current ?(2|b|lower|bottom)", "current_lower"),
     (r"motor electrical speed", "rpm"),
     (r"motor optical speed", "rpm_optical"),
     (r"acc ?x", "acc_x"),
@@ -201,7 +205,7 @@ class BenchTable:
 
 
 def read_bench_file(path: str | Path, columns: ColumnMap | None = None, *,
-                    require: tuple[str, ...] = _REQUIRED) -> BenchTable:
+                    require: tuple[str, ...] = _REQUIRED, min_columns: int = 2) -> BenchTable:
     """Read a bench recording into a `BenchTable`.
 
     Parameters
@@ -213,6 +217,11 @@ def read_bench_file(path: str | Path, columns: ColumnMap | None = None, *,
     require : tuple of str
         Quantities the file must have: ``esc`` and ``thrust`` for fitting; a vibration log
         for noise estimation needs none.
+    min_columns : int
+        1 for one-column recordings (a load cell read at a fixed rate, `rotortune.bench.lag`).
+
+    Lines before the table (a ``Time: <date>`` line, a title) are skipped with a note;
+    a file that is not UTF-8 is read as Windows-1252 (``‰``, ``°``, ``µ``), with a note.
 
     Raises
     ------
@@ -224,7 +233,8 @@ def read_bench_file(path: str | Path, columns: ColumnMap | None = None, *,
     notes: list[str] = []
     text = decode_table(path, notes, "a bench table")
     delimiter = columns.delimiter if columns and columns.delimiter else None
-    header_line, header, rows, _ = split_table(path, text, delimiter, notes)
+    header_line, header, rows, _ = split_table(path, text, delimiter, notes,
+                                               min_columns=min_columns)
     if columns is None:
         located = _locate_tyto(path, header, header_line, notes, require)
         decimal = "."
@@ -415,7 +425,8 @@ def _parse_cells(path: Path, header, rows, located, decimal: str, notes: list[st
 # sign of the supply voltage is checked where it is fitted against (`bench.data`).
 _LIMITS: dict[str, tuple[float, float]] = {
     "thrust_n": (-1e5, 1e5), "torque_nm": (-1e4, 1e4), "voltage_v": (-1e4, 1e4),
-    "current_a": (-1e4, 1e4), "rpm": (-1e6, 1e6), "rpm_optical": (-1e6, 1e6),
+    "current_a": (-1e4, 1e4), "voltage_lower_v": (-1e4, 1e4),
+    "current_lower_a": (-1e4, 1e4), "rpm": (-1e6, 1e6), "rpm_optical": (-1e6, 1e6),
     "esc_us": (0.0, 1e5), "esc_lower_us": (0.0, 1e5), "time_s": (-1e9, 1e9),
     "acc_x_m_s2": (-1e5, 1e5), "acc_y_m_s2": (-1e5, 1e5), "acc_z_m_s2": (-1e5, 1e5),
     "vibration_m_s2": (-1e5, 1e5), "gyro_x_rad_s": (-1e4, 1e4), "gyro_y_rad_s": (-1e4, 1e4),

@@ -10,8 +10,8 @@ Examples
 ('us', 'n·m', 'm/s²')
 >>> round(factor_to_si("force", "kgf"), 5), factor_to_si("torque", "N.mm")
 (9.80665, 0.001)
->>> round(factor_to_si("rate", "deg/s"), 6)
-0.017453
+>>> round(factor_to_si("rate", "deg/s"), 6), factor_to_si("duty", "‰")
+(0.017453, 0.001)
 >>> factor_to_si("voltage", "kV")
 Traceback (most recent call last):
     ...
@@ -42,7 +42,7 @@ _FACTORS: dict[str, dict[str, float]] = {
     "acceleration": {"m/s²": 1.0, "g": G0, "mg": G0 / 1000.0},
     "rate": {"rad/s": 1.0, "deg/s": math.pi / 180.0, "dps": math.pi / 180.0},
     "angle": {"rad": 1.0, "deg": math.pi / 180.0},
-    "duty": {"": 1.0, "1": 1.0, "fraction": 1.0, "%": 0.01},
+    "duty": {"": 1.0, "1": 1.0, "fraction": 1.0, "%": 0.01, "\u2030": 0.001},  # per mille
     "temperature": {"°c": 1.0, "c": 1.0},
     "airspeed": {"m/s": 1.0, "km/h": 1 / 3.6},
 }
