@@ -265,19 +265,30 @@ def bench_lag(
     columns: str | None = typer.Option(None, help="Column mapping for non-Tyto tables."),
     signal: str = typer.Option("auto", help="Response column: auto, rpm, rpm_optical or "
                                "thrust_n."),
+    step_at: str | None = typer.Option(None, help="Step time(s) in s, e.g. 0.5 or 0.5,2.5, "
+                                          "for a recording without the command column."),
+    invert: bool = typer.Option(False, help="The reading falls as thrust rises (a load "
+                                "cell in compression): fit its negative."),
+    rate_hz: float | None = typer.Option(None, help="Sample rate of a recording without a "
+                                            "time column, Hz."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON summary on stdout."),
 ) -> None:
-    """Fit first-order motor/ESC rise and fall time constants to a step test.
+    """Fit first-order motor/ESC rise and fall time constants and the dead time to a step test.
 
-    Example:
+    Examples:
 
       rotortune bench lag bench/steps.csv --json
+
+      rotortune bench lag loadcell.txt --rate-hz 1000 --step-at 0.5,2.5 --invert
     """
     def body():
         from rotortune.pipeline.bench import lag_from_file
         from rotortune.report.bench_summary import lag_section
 
-        summary = lag_from_file(file, columns=_columns(columns), signal=signal)
+        steps = (_numbers(step_at, len(step_at.split(",")), "--step-at")
+                 if step_at is not None else None)
+        summary = lag_from_file(file, columns=_columns(columns), signal=signal,
+                                step_at_s=steps, invert=invert, rate_hz=rate_hz)
         if as_json:
             _emit_json(summary)
         else:

@@ -162,23 +162,29 @@ def noise_from_file(file: str | Path, *, columns=None, out: str | Path | None = 
     return noise_summary(est, file, out)
 
 
-def lag_from_file(file: str | Path, *, columns=None, signal: str = "auto") -> dict:
-    """Fit first-order motor/ESC rise and fall times to a step test file.
+def lag_from_file(file: str | Path, *, columns=None, signal: str = "auto",
+                  step_at_s: Sequence[float] | None = None, invert: bool = False,
+                  rate_hz: float | None = None) -> dict:
+    """Fit first-order motor/ESC rise and fall times and the dead time to a step test file.
+
+    `step_at_s`, `invert` and `rate_hz` are `rotortune.bench.lag.fit_motor_lag`'s, for a
+    load-cell recording without the command (`rotortune.bench.lag.read_step_file` reads a
+    one-column file).
 
     Returns
     -------
     dict
         The ``bench lag --json`` object: ``rise_s``, ``fall_s``, ``dead_s``, ``response``,
-        ``sample_rate_hz``, ``steps`` (how many), ``notes`` and ``file``.
+        ``sample_rate_hz``, ``steps`` (how many), ``step_fits`` (each step's ``t0_s``,
+        ``direction``, ``tau_s``, ``dead_s``, signals and levels), ``notes`` and ``file``.
     """
-    from rotortune.bench.lag import fit_motor_lag
-    from rotortune.bench.table import read_bench_file
+    from rotortune.bench.lag import fit_motor_lag, read_step_file
 
-    lag = fit_motor_lag(read_bench_file(file, columns, require=("time",)), signal=signal)
-    return {"file": str(file), "rise_s": lag.rise_s, "fall_s": lag.fall_s,
-            "dead_s": lag.dead_s, "response": lag.response,
-            "sample_rate_hz": lag.sample_rate_hz, "steps": len(lag.steps),
-            "notes": list(lag.notes)}
+    table = read_step_file(file, columns)
+    lag = fit_motor_lag(table, signal=signal, step_at_s=step_at_s, invert=invert,
+                        rate_hz=rate_hz)
+    return {"file": str(file), **lag.to_dict(), "steps": len(lag.steps),
+            "notes": [*table.notes, *lag.notes]}
 
 
 __all__ = ["fit_files", "fit_summary", "lag_from_file", "noise_from_file",
