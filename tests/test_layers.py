@@ -25,7 +25,7 @@ LAYERS = {
     "dynamics": 6,
     "sim": 7,
     "tuning": 8, "verify": 8,
-    "export": 9, "report": 9,
+    "export": 9, "report": 9, "campaign": 9,
     "pipeline": 10,
     "cli": 11, "__main__": 11, "": 12,  # "": the package root, the public catalogue
 }

@@ -165,6 +165,14 @@ def _setup(vehicle, scenario, plant, axis, opts, duration_s):
     return vehicle, scenario, cv, plant_name, t, reference, options
 
 
+def run_setup(vehicle, scenario, *, plant: str | None = None, axis: str | None = None,
+              options: SimOptions = SimOptions(), duration_s: float | None = None) -> tuple:
+    """What `simulate` prepares for a run, for callers that run the kernel themselves (a
+    Monte Carlo check): (vehicle, scenario, compiled vehicle, kernel plant name, time (n,),
+    reference (n, 4), options vector)."""
+    return _setup(vehicle, scenario, plant, axis, options, duration_s)
+
+
 def hover_state(reference: np.ndarray, inner_only: bool = False) -> np.ndarray:
     """Full-plant state at rest, level, at the reference's initial altitude (at 0 when the
     reference drives the inner loops: its altitude channel is then a climb rate)."""
@@ -215,10 +223,13 @@ def simulate(vehicle, scenario, gains=None, *, plant: str | None = None,
 def run_trajectory(vehicle: Vehicle, plant: str, time: np.ndarray, reference: np.ndarray,
                    gains: np.ndarray, options: np.ndarray, draws: np.ndarray, sd: np.ndarray,
                    state0: np.ndarray, duty: np.ndarray | None = None, *, scenario: str,
-                   seed: int, notes: tuple = (), inner_only: bool = False) -> Trajectory:
+                   seed: int, notes: tuple = (), inner_only: bool = False,
+                   arrays: PlantArrays | None = None) -> Trajectory:
     """One kernel run from prepared arrays (kernel plant name, reference (n, 4), gains and
     options vectors, noise draws and levels, initial state, optional open-loop duties
-    (n, motors)) into a `Trajectory`; `simulate` and log replay both end here."""
+    (n, motors)) into a `Trajectory`; `simulate` and log replay both end here. `arrays`:
+    the kernel's arrays when the true plant is not the vehicle's (a check's sample,
+    `rotortune.campaign.plants`; default `plant_arrays` of the vehicle)."""
     cv = compiled(vehicle)
     n = len(time)
     duty_in = np.zeros((0, cv.n_motors)) if duty is None else np.ascontiguousarray(duty, float)
@@ -231,10 +242,12 @@ def run_trajectory(vehicle: Vehicle, plant: str, time: np.ndarray, reference: np
     thrust = np.zeros((n, cv.n_units))
     volt = np.zeros(n)
     sat = np.zeros(n, dtype=np.int8)
-    steps, stable, effort, noise, *_ = run(plant_arrays(cv), gains, options, reference, draws, sd,
+    pa = plant_arrays(cv) if arrays is None else arrays
+    steps, stable, effort, noise, *_ = run(pa, gains, options, reference, draws, sd,
                                           np.asarray(state0, float), duty_in, meas, true,
                                           rec_duty, thrust, volt, sat)
     cut = slice(0, steps)
+    notes = tuple(notes) + tuple(extrapolation_notes(vehicle, rec_duty[cut], volt[cut]))
     return Trajectory(
         time=time[cut], reference={k: reference[cut, i] for i, k in enumerate(REFERENCE)},
         measured={k: meas[cut, i] for i, k in enumerate(CHANNELS)},
@@ -244,6 +257,47 @@ def run_trajectory(vehicle: Vehicle, plant: str, time: np.ndarray, reference: np
         scenario=scenario, unit_names=tuple(u.name for u in vehicle.units),
         effort=float(effort), command_noise=float(noise), notes=tuple(notes),
         inner_only=inner_only, planned_steps=n)
+
+
+def extrapolation_notes(vehicle: Vehicle, duty: np.ndarray, voltage_v: np.ndarray) -> list[str]:
+    """One note per unit whose model was evaluated beyond its bench data during a run:
+    how many samples, and whether the voltage or the duties (for a coaxial unit: pairs
+    beyond the measured support, a yaw by duty split the bench never made) took it there.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+    duty : (n, motors) the commanded duty of every motor, sample by sample
+    voltage_v : (n,) the battery voltage
+    """
+    notes = []
+    n = len(voltage_v)
+    for u in vehicle.units:
+        box = u.model.validity
+        x = np.column_stack([duty[:, list(u.spec.motors)], voltage_v])
+        out = box.outside(x)
+        if n == 0 or not out.any():
+            continue
+        lo, hi = box.lower[-1], box.upper[-1]
+        tol = 1e-9 * max(1.0, abs(hi))  # as `ValidityBox.outside`
+        v_out = (voltage_v < lo - tol) | (voltage_v > hi + tol)
+        reasons = []
+        if v_out.any():
+            reasons.append(f"battery voltage beyond the bench's {lo:.2f}-{hi:.2f} V in "
+                           f"{int(v_out.sum())} (the voltage rule scales it)")
+        d_out = box.outside(np.column_stack([x[:, :-1], np.clip(voltage_v, lo, hi)]))
+        if d_out.any():
+            what = ("duties beyond the measured ones" if box.support is None else
+                    "duty pairs beyond the measured ones" + (
+                        "" if box.measures_split else
+                        " (the bench never split its duties: its yaw by duty split is "
+                        "extrapolated)"))
+            reasons.append(f"{what} in {int(d_out.sum())}")
+        if not reasons:
+            continue
+        notes.append(f"unit {u.name}: model extrapolated in {int(out.sum())} of {n} samples "
+                     f"({100.0 * out.mean():.1f} %): " + "; ".join(reasons))
+    return notes
 
 
 def _notes(cv: CompiledVehicle, opts: SimOptions) -> tuple:

@@ -920,6 +920,14 @@ def loop_margins(scale: float, gains: np.ndarray, loop: str, *, dt: float,
         else 1.0  # ArduPilot's vertical output is throttle up; the others push down (NED)
     plant = LoopPlant(sign / scale, dt, substeps, lag_s, _gyro_hz(gains, gyro_cutoff_hz),
                       compute_delay)
+    return plant_margins(gains, loop, plant, which, delay_required_s=delay_required_s)
+
+
+def plant_margins(gains: np.ndarray, loop: str, plant: LoopPlant, which: str = "both", *,
+                  delay_required_s: float = 0.0):
+    """(inner, outer) margins of one loop of a gains vector on a `LoopPlant` (a corner's,
+    `corner_plant`, or any plant a caller builds: a Monte Carlo sample's); `which` as
+    `loop_margins`."""
     parts = ("inner", "outer") if which == "both" else (which,)
     out = []
     for part in parts:
@@ -927,6 +935,12 @@ def loop_margins(scale: float, gains: np.ndarray, loop: str, *, dt: float,
         out.append(Margins(m.gain_margin_db, m.phase_margin_deg, m.delay_margin_s,
                            m.crossover_hz, delay_required_s=delay_required_s))
     return tuple(out) if which == "both" else out[0]
+
+
+def gyro_cutoff_hz(gains: np.ndarray, options_gyro_hz: float | None) -> float:
+    """The gyro cutoff the kernel runs: a firmware structure's own parameter, else the run's
+    option (the vehicle file's ``sensors.gyro_cutoff_hz``)."""
+    return _gyro_hz(gains, options_gyro_hz)
 
 
 # --------------------------------------------------------------- over the plant corners
@@ -1079,6 +1093,6 @@ def vehicle_margins(vehicle: Vehicle, gains: np.ndarray, loops: Sequence[str] = 
 
 __all__ = ["BATTERY_LEVELS", "Corner", "DELAY_LAG_FACTOR", "DELAY_PERIODS", "HoverPoint",
            "LoopModel", "LoopPlant", "Margins", "REQUIRED_GM_DB", "REQUIRED_PM_DEG",
-           "corner_plant", "corners", "delay_required", "equivalent_lag", "hover_point",
-           "loop_margins",
+           "corner_plant", "corners", "delay_required", "equivalent_lag", "gyro_cutoff_hz",
+           "hover_point", "loop_margins", "plant_margins",
            "loop_model", "outer_gain", "vehicle_margins"]
