@@ -32,6 +32,8 @@ from rotortune.propulsion.model import UnitModel
 from rotortune.propulsion.model_file import load_model
 
 BUNDLED = ("kruk", "falcon-v5")
+#: bundled lab rigs (a stand with its own controller), loaded by name like the vehicles
+RIGS = ("efrei-1dof",)
 Spin = Literal["cw", "ccw"]
 
 
@@ -173,6 +175,93 @@ class VerticalLoops(_Strict):
 
 
 STRUCTURES = ("cascade", "px4", "ardupilot")
+#: a lab rig's own controller on one axis (`rotortune.control.rig`)
+RIG_STRUCTURES = ("pid", "discrete")
+
+
+class TermScale(_Strict):
+    """The firmware's own factor on each PID term (e.g. a derivative gain multiplied by 1000
+    in the code): the term is ``scale * gain * signal``."""
+
+    p: Number = 1.0
+    i: Number = 1.0
+    d: Number = 1.0
+
+
+class RigPid(_Strict):
+    """A rig's discrete PID on one axis, as its firmware runs it once per sample.
+
+    Positional form: ``u = bias + kp·sp·e + ki·si·S + kd·sd·D`` with the error ``e`` in
+    `unit`, ``S`` the running sum of the errors (per sample, no dt: a firmware that
+    multiplies by dt has dt in its ki) and ``D`` the change of the error since the last
+    sample (``derivative: error``) or minus the change of the measurement
+    (``measurement``). Incremental (velocity) form: ``u += kp·sp·(e - e1) + ki·si·e +
+    kd·sd·(e - 2 e1 + e2)`` from ``bias``. The command is clipped to
+    [output_min, output_max], in the firmware's own units.
+    """
+
+    loop: Literal["angle", "rate"] = "angle"
+    unit: Literal["deg", "rad"] = "deg"
+    sample_time_s: Number = Field(gt=0, le=1.0)
+    form: Literal["positional", "incremental"] = "positional"
+    derivative: Literal["error", "measurement"] = "error"
+    kp: Number = 0.0
+    ki: Number = 0.0
+    kd: Number = 0.0
+    scale: TermScale = TermScale()
+    bias: Number = 0.0
+    i_limit: Number | None = Field(default=None, gt=0)
+    output_min: Number | None = None
+    output_max: Number | None = None
+
+    @model_validator(mode="after")
+    def _limits(self):
+        lo, hi = self.output_min, self.output_max
+        if lo is not None and hi is not None and not hi > lo:
+            raise ValueError(f"output_max {hi:g} is not above output_min {lo:g}")
+        return self
+
+
+class RigDiscrete(_Strict):
+    """A z-domain transfer function from the error (in `unit`) to the command:
+    ``U(z)/E(z) = (b0 + b1 z^-1 + ...) / (a0 + a1 z^-1 + ...)``, one step per sample."""
+
+    loop: Literal["angle", "rate"] = "angle"
+    unit: Literal["deg", "rad"] = "deg"
+    sample_time_s: Number = Field(gt=0, le=1.0)
+    numerator: list[Number] = Field(min_length=1, max_length=8)
+    denominator: list[Number] = Field(min_length=1, max_length=8)
+    bias: Number = 0.0
+    output_min: Number | None = None
+    output_max: Number | None = None
+
+    @model_validator(mode="after")
+    def _coefficients(self):
+        if abs(self.denominator[0]) < 1e-12:
+            raise ValueError("denominator[0] (a0) must not be zero: the law has to be causal")
+        lo, hi = self.output_min, self.output_max
+        if lo is not None and hi is not None and not hi > lo:
+            raise ValueError(f"output_max {hi:g} is not above output_min {lo:g}")
+        return self
+
+
+class RigOutput(_Strict):
+    """How the command drives one motor's duty: ``duty = clip(offset + gain·f(u), min, max)``
+    with ``f(u) = u`` (``side: both``: around a base duty), ``max(u, 0)`` (``positive``:
+    this motor pushes for a positive command) or ``max(-u, 0)`` (``negative``)."""
+
+    motor: Whole = Field(ge=0)
+    side: Literal["both", "positive", "negative"] = "both"
+    offset: Number = 0.0
+    gain: Number
+    min: Number = Field(default=0.0, ge=0, le=1)
+    max: Number = Field(default=1.0, ge=0, le=1)
+
+    @model_validator(mode="after")
+    def _range(self):
+        if not self.max > self.min:
+            raise ValueError(f"max {self.max:g} is not above min {self.min:g}")
+        return self
 
 
 class Controller(_Strict):
@@ -182,18 +271,41 @@ class Controller(_Strict):
     altitude P -> climb-rate PID giving thrust in N, the inverse-model mixer. ``px4`` and
     ``ardupilot``: the firmware's own structure, its gains given as firmware parameters by
     name in ``params`` (e.g. ``MC_ROLLRATE_P``, ``ATC_RAT_RLL_P``), in the firmware's units.
+    ``pid`` and ``discrete``: a lab rig's own controller on the stand's axis (``pid`` or
+    ``discrete`` section) and how its command drives each motor (``outputs``).
     """
 
-    structure: Literal["cascade", "px4", "ardupilot"] = "cascade"
+    structure: Literal["cascade", "px4", "ardupilot", "pid", "discrete"] = "cascade"
     roll: AxisLoops | None = None
     pitch: AxisLoops | None = None
     yaw: AxisLoops | None = None
     vertical: VerticalLoops | None = None
     params: dict[str, Number] | None = None
+    pid: RigPid | None = None
+    discrete: RigDiscrete | None = None
+    outputs: list[RigOutput] | None = Field(default=None, min_length=1)
 
     @model_validator(mode="after")
     def _loops_or_params(self):
         loops = [n for n in ("roll", "pitch", "yaw", "vertical") if getattr(self, n) is not None]
+        rig = [n for n in ("pid", "discrete", "outputs") if getattr(self, n) is not None]
+        if self.structure in RIG_STRUCTURES:
+            other = loops + (["params"] if self.params is not None else []) + [
+                n for n in RIG_STRUCTURES if n != self.structure and getattr(self, n) is not None]
+            if other:
+                raise ValueError(f"structure {self.structure} takes a '{self.structure}' "
+                                 f"section and 'outputs', not {', '.join(other)}")
+            if getattr(self, self.structure) is None or self.outputs is None:
+                missing = [n for n in (self.structure, "outputs") if getattr(self, n) is None]
+                raise ValueError(f"structure {self.structure} needs its "
+                                 f"{' and '.join(repr(m) for m in missing)} section")
+            motors = [o.motor for o in self.outputs]
+            if len(set(motors)) != len(motors):
+                raise ValueError(f"outputs drive motor(s) {sorted(motors)}: each motor once")
+            return self
+        if rig:
+            raise ValueError(f"{', '.join(repr(r) for r in rig)} belong to a rig controller "
+                             "(structure pid or discrete)")
         if self.structure == "cascade" and self.params is not None:
             raise ValueError("'params' (firmware parameters) need structure px4 or ardupilot")
         if self.structure != "cascade" and loops:
@@ -331,6 +443,15 @@ class VehicleSpec(_Strict):
         if sorted(motors) != list(range(len(motors))):
             raise ValueError(f"motor outputs must be unique and contiguous from 0 "
                              f"(0..{len(motors) - 1}); got {sorted(motors)}")
+        ctl = self.controller
+        if ctl is not None and ctl.structure in RIG_STRUCTURES:
+            if self.stand is None:
+                raise ValueError(f"a rig controller (structure {ctl.structure}) runs the "
+                                 "stand: the file needs a 'stand' section")
+            bad = [o.motor for o in ctl.outputs or () if o.motor >= len(motors)]
+            if bad:
+                raise ValueError(f"controller outputs drive motor(s) {bad}: the units have "
+                                 f"motors 0..{len(motors) - 1}")
         return self
 
 
@@ -479,15 +600,17 @@ class Vehicle:
 
 
 def bundled_vehicle_path(name: str) -> Path:
-    """Path of a bundled reference vehicle's file (``kruk`` or ``falcon-v5``)."""
-    if name not in BUNDLED:
-        raise InputError(f"no bundled vehicle '{name}' (bundled: {', '.join(BUNDLED)})")
+    """Path of a bundled reference vehicle's file (``kruk``, ``falcon-v5``) or rig's
+    (``efrei-1dof``)."""
+    if name not in BUNDLED + RIGS:
+        raise InputError(f"no bundled vehicle '{name}' (bundled: "
+                         f"{', '.join(BUNDLED + RIGS)})")
     return Path(str(resources.files("rotortune") / "data" / name / "vehicle.yaml"))
 
 
 def resolve_vehicle_path(path_or_name: str | Path) -> Path:
     """A vehicle file path, or a bundled vehicle's name, as a path."""
-    if str(path_or_name) in BUNDLED and not Path(path_or_name).exists():
+    if str(path_or_name) in BUNDLED + RIGS and not Path(path_or_name).exists():
         return bundled_vehicle_path(str(path_or_name))
     return Path(path_or_name)
 
@@ -576,7 +699,7 @@ def _firmware_params(spec: VehicleSpec, root, path: Path) -> None:
     from rotortune.firmware.params import check_names
 
     ctl = spec.controller
-    if ctl is not None and ctl.structure != "cascade" and ctl.params:
+    if ctl is not None and ctl.structure in ("px4", "ardupilot") and ctl.params:
         check_names(ctl.structure, ctl.params, file=path, field_prefix="controller.params.",
                     line=lambda n: line_of(root, ("controller", "params", n)))
 

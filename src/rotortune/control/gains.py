@@ -47,7 +47,7 @@ def load_gains(path: str | Path) -> Controller:
     if not isinstance(doc, dict) or "controller" not in doc:
         raise InputError("expected a mapping with a 'controller' section", file=path)
     ctl = validate(Controller, doc["controller"], file=path, root=root, prefix=("controller",))
-    if ctl.structure != "cascade" and ctl.params:
+    if ctl.structure in ("px4", "ardupilot") and ctl.params:
         check_names(ctl.structure, ctl.params, file=path, field_prefix="controller.params.",
                     line=lambda n: line_of(root, ("controller", "params", n)))
     return ctl

@@ -33,6 +33,7 @@ from rotortune.control.layout import (
 )
 from rotortune.control.mixer import InverseTables, build_inverse_tables
 from rotortune.control.structures import firmware_gains
+from rotortune.core.errors import InputError
 from rotortune.core.units import G0
 from rotortune.dynamics.layout import (
     N_OPTIONS,
@@ -279,6 +280,10 @@ def gains_vector(controller: Controller, vehicle: Vehicle | None = None) -> np.n
     >>> g.shape, float(g[:F0].max())
     ((69,), 1e+30)
     """
+    if controller.structure in ("pid", "discrete"):  # a lab rig's own law: dynamics/rig.py
+        raise InputError(f"a rig controller (structure {controller.structure}) flies only its "
+                         "stand, in rotortune verify; give cascade, px4 or ardupilot gains",
+                         field="controller.structure")
     if controller.structure != "cascade":
         return firmware_gains(controller.structure, controller.params, vehicle)
     g = np.zeros(N_GAINS)
