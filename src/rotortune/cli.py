@@ -788,8 +788,10 @@ class ReplayPlant(StrEnum):
 
 @app.command("verify")
 def verify_cmd(
-    vehicle: str = typer.Argument(..., help="vehicle.yaml, or a bundled name: kruk, falcon-v5."),
-    log: Path = typer.Option(..., "--log", help="The recording: PX4 .ulg, ArduPilot .bin or CSV."),
+    vehicle: str = typer.Argument(..., help="vehicle.yaml, or a bundled name: kruk, "
+                                  "falcon-v5, efrei-1dof."),
+    log: list[Path] = typer.Option(..., "--log", help="The recording: PX4 .ulg, ArduPilot "
+                                   ".bin or CSV; repeat to calibrate a rig on several."),
     gains: Path | None = typer.Option(None, help="Gains file the vehicle flew (a "
                                          "'controller:' section); default the log's "
                                          "parameters, else the vehicle file's."),
@@ -798,9 +800,18 @@ def verify_cmd(
     axis: Axis | None = typer.Option(None, help="Axis to compare (roll, pitch, yaw, "
                                         "vertical); default every replayed axis."),
     window: str | None = typer.Option(None, help="Part of the log, T0:T1 in seconds."),
-    calibrate: str | None = typer.Option(None, help="Fit these to the log: "
-                                            "noise,friction,inertia,lag; writes "
-                                            "<vehicle>.calibrated.yaml beside the vehicle file."),
+    calibrate: str | None = typer.Option(None, help="Fit these to the log(s): "
+                                            "noise,friction,inertia,lag (a rig: also "
+                                            "thrust); writes <vehicle>.calibrated.yaml beside "
+                                            "the vehicle file (into --out for a bundled one)."),
+    predict: list[Path] | None = typer.Option(None, "--predict", help="After calibrating, "
+                                              "predict this log with everything frozen "
+                                              "(repeat); reported first."),
+    open_loop: bool = typer.Option(False, "--open-loop", help="Drive the motors with the "
+                                   "log's commands instead of the rig's controller."),
+    set_: list[str] | None = typer.Option(None, "--set", help="Override a rig controller's "
+                                          "gain: --set ki=0.002, or for one log "
+                                          "--set trip.csv:ki=0.002 (repeat)."),
     columns: str | None = typer.Option(None, help="Column mapping of a CSV log."),
     seed: int = typer.Option(0, help="Noise seed of the simulation."),
     out_dir: Path = typer.Option(Path("runs/verify"), "--out", help="Folder for "
@@ -816,6 +827,9 @@ def verify_cmd(
       rotortune verify vehicle.yaml --log flight.ulg --gains gains.yaml --plant full --window 10:40
 
       rotortune verify vehicle.yaml --log stand.csv --columns ... --calibrate friction,lag,noise
+
+      rotortune verify efrei-1dof --log a.csv --columns "..." --calibrate friction,lag,thrust
+      --predict b.csv --set b.csv:ki=0.002
     """
     def body():
         from rotortune.pipeline.verification import verify_to_folder
@@ -825,10 +839,12 @@ def verify_cmd(
 
         params = parse_params(calibrate)
         with err.status("replaying" + (" and calibrating" if params else "")):
-            result = verify_to_folder(vehicle, log, out=out_dir, gains=gains,
+            result = verify_to_folder(vehicle, log[0], out=out_dir, gains=gains,
                                       plant=plant.value, axis=axis.value if axis else None,
                                       window=parse_window(window),
-                                      calibrate=params, columns=columns, seed=seed)
+                                      calibrate=params, columns=columns, seed=seed,
+                                      logs=log[1:], predict=predict or (),
+                                      open_loop=open_loop, sets=set_ or ())
         d = result.to_dict()
         if as_json:
             _emit_json(d)

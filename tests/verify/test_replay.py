@@ -68,27 +68,13 @@ def test_missing_setpoint_is_named(kruk, tmp_path):
         parse_window("3")
 
 
-def test_efrei_recordings_replay_open_loop():
-    from rotortune.verify import replay_efrei
-
-    for name, rmse_deg in (("trip_2023-02-13-11h38_default_PID_stage1.csv", 2.0),
-                           ("trip_2023-03-22-11h40.csv", 1.0)):
-        r = replay_efrei(shared_data("stand", "efrei-1dof", name))
-        m = r.comparison.metrics["pitch"]
-        assert r.comparison.stable
-        assert np.rad2deg(m.rmse) < rmse_deg
-        assert m.correlation > 0.99
-        assert abs(m.delay_s) < 0.1
-        json.dumps(r.to_dict(), allow_nan=False)
-
-
 def test_efrei_closed_loop_log_to_scenario():
-    from rotortune.verify import efrei_vehicle_path
-
     log = read_log(shared_data("stand", "efrei-1dof", "trip_2023-03-22-11h40.csv"), EFREI_1DOF)
-    rp = replay_scenario(log, load_vehicle(efrei_vehicle_path()), plant="stand")
+    rp = replay_scenario(log, load_vehicle("efrei-1dof"), plant="stand")
     assert rp.axes == ("pitch",) and len(rp.time) == 1502  # 30.02 s at 50 Hz
     assert np.rad2deg(rp.setpoint["pitch"][0]) == pytest.approx(55.0)
+    # the PID's logged terms travel with the replay (in rad): error, sum, change
+    assert np.rad2deg(rp.terms["pid_integral_rad"][0]) == pytest.approx(52.21)
 
 
 def test_verify_command_writes_numbers(tmp_path):

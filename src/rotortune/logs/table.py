@@ -29,6 +29,8 @@ QUANTITIES: dict[str, tuple[str, str, str]] = {
     "vertical_speed": ("vertical_speed_m_s", "velocity", "m/s"),
     "vertical_speed_sp": ("vertical_speed_sp_m_s", "velocity", "m/s"),
     "voltage": ("voltage_v", "voltage", "V"),
+    # a rig controller's logged terms: the error, its running sum, its change per sample
+    **{f"pid_{t}": (f"pid_{t}_rad", "angle", "rad") for t in ("error", "integral", "derivative")},
 }
 _LENGTH = {"m": 1.0, "cm": 0.01, "mm": 1e-3}
 _VELOCITY = {"m/s": 1.0, "cm/s": 0.01}
@@ -42,7 +44,9 @@ class LogColumns:
     `mapping` is quantity -> (column header, unit). Quantities: ``time`` (s, ms, us; required),
     ``roll``/``pitch``/``yaw`` and ``*_sp`` (deg, rad), ``*_rate`` and ``*_rate_sp`` (deg/s,
     rad/s), ``altitude[_sp]`` (m, cm, mm; up), ``vertical_speed[_sp]`` (m/s, cm/s; NED down),
-    ``voltage`` (V, mV), ``motor_N`` (``us`` for PWM, empty or ``1`` for 0..1, ``%``).
+    ``voltage`` (V, mV), ``motor_N`` (``us`` for PWM, empty or ``1`` for 0..1, ``%``),
+    ``pid_error``/``pid_integral``/``pid_derivative`` (a rig controller's logged terms: the
+    error, its running sum over the samples, its change per sample; deg or rad).
 
     Examples
     --------
@@ -113,7 +117,8 @@ class LogColumns:
 
 #: The EFREI 1-DOF stand (shared/data/stand/efrei-1dof): arm angle as pitch, 50 Hz.
 EFREI_1DOF = LogColumns.parse(
-    "time=Time (ms):ms,pitch_sp=Consigne Angle (°):deg,pitch=Position Angulaire X (°):deg")
+    "time=Time (ms):ms,pitch_sp=Consigne Angle (°):deg,pitch=Position Angulaire X (°):deg,"
+    "pid_error=Erreur P (°):deg,pid_integral=Erreur I (°):deg,pid_derivative=Erreur D (°):deg")
 
 
 def _key(header: str) -> str:

@@ -16,7 +16,9 @@ def verify_to_folder(vehicle: str | Path, log: str | Path, *, out: str | Path = 
                      axis: str | None = None,
                      window: tuple[float | None, float | None] | None = None,
                      calibrate: Sequence[str] = (), columns: str | None = None,
-                     seed: int = 0):
+                     seed: int = 0, logs: Sequence[str | Path] = (),
+                     predict: Sequence[str | Path] = (), open_loop: bool = False,
+                     sets: Sequence[str] = ()):
     """Replay a stand or flight log in simulation, compare, optionally calibrate, and write
     the comparison and its manifest into `out`.
 
@@ -31,6 +33,10 @@ def verify_to_folder(vehicle: str | Path, log: str | Path, *, out: str | Path = 
     gains, plant, axis, window, calibrate, columns, seed
         As `rotortune.verify.session.verify` (`window`: (t0, t1) s of the log, either
         None for its start or end).
+    logs : further recordings replayed (and calibrated on) with `log`, same columns
+    predict : recordings predicted with everything frozen after the calibration
+    open_loop : drive the motors with the logs' commands instead of the controller
+    sets : ``KEY=VALUE`` or ``LOG:KEY=VALUE`` overrides of a rig controller's gains
 
     Returns
     -------
@@ -49,24 +55,31 @@ def verify_to_folder(vehicle: str | Path, log: str | Path, *, out: str | Path = 
     ...     print(sorted(os.listdir(tmp)))
     ['comparison.csv', 'comparison.png', 'run.json', 'verify.json']
     >>> c = d["comparison"]
-    >>> c["stable"], c["steps"], d["axes"], round(c["axes"]["pitch"]["rmse_deg"], 2)
+    >>> c["stable"], c["steps"], list(d["axes"]), round(d["axes"]["pitch"]["rmse_deg"], 2)
     (True, 3200, ['pitch'], 1.03)
     """
     from rotortune.airframe.vehicle import load_vehicle
     from rotortune.core.files import check_folder_target, staged_folder
     from rotortune.core.runs import Run, vehicle_inputs
+    from rotortune.verify.rig import parse_sets
     from rotortune.verify.session import verify
 
     out, log = Path(out), Path(log)
+    logs, predict = [Path(p) for p in logs], [Path(p) for p in predict]
     check_folder_target(out)
     v = load_vehicle(vehicle)
     calibrate = tuple(calibrate)
     result = verify(v, log, gains=gains, plant=plant, axis=axis, window=window,
-                    calibrate=calibrate, columns=columns, seed=seed, out=out)
+                    calibrate=calibrate, columns=columns, seed=seed, out=out, logs=logs,
+                    predict=predict, open_loop=open_loop, sets=parse_sets(sets))
     run = Run(out, "verify", {"vehicle": vehicle, "log": log, "gains": gains, "plant": plant,
                               "axis": axis, "window": window, "calibrate": list(calibrate),
-                              "columns": columns, "seed": seed},
-              vehicle_inputs(v) + [log] + ([gains] if gains is not None else []))
+                              "columns": columns, "seed": seed,
+                              "logs": [str(p) for p in logs],
+                              "predict": [str(p) for p in predict], "open_loop": open_loop,
+                              "set": list(sets)},
+              vehicle_inputs(v) + [log] + logs + predict
+              + ([gains] if gains is not None else []))
     with run:
         with staged_folder(out) as part:  # the comparison set appears together or not at all
             names = [p.name for p in result.write(part)]

@@ -59,21 +59,25 @@ def _pct(x) -> str:
     return "-" if x is None else f"{100 * x:.1f} %"
 
 
-def comparison_table(axes: dict) -> Table:
+def comparison_table(axes: dict, title: str = "real against simulated") -> Table:
     """Real against simulated per axis: RMSE (deg or m), correlation, delay (ms, positive
-    when the simulation lags the log), overshoot of each (% of the step)."""
+    when the simulation lags the log), overshoot of each (% of the step), and the squared
+    tracking error simulated over real on the whole record and from the moment the real
+    response reached 90 % of the step."""
     return Table(["axis", *(Column(c, True) for c in (
-        "RMSE", "correlation", "delay [ms]", "overshoot real / sim [% of step]"))],
+        "RMSE", "correlation", "delay [ms]", "overshoot real / sim [% of step]",
+        "ISE sim / real (whole / settled)"))],
         [[a, _rmse(m), num(m.get("correlation"), ".3f"),
           "-" if m.get("delay_s") is None else f"{1e3 * m['delay_s']:.0f}",
-          f"{_pct(m.get('overshoot_real'))} / {_pct(m.get('overshoot_simulated'))}"]
-         for a, m in axes.items()], title="real against simulated")
+          f"{_pct(m.get('overshoot_real'))} / {_pct(m.get('overshoot_simulated'))}",
+          f"{num(m.get('ise_ratio'), '.3g')} / {num(m.get('settled_ise_ratio'), '.3g')}"]
+         for a, m in axes.items()], title=title)
 
 
 #: units of the calibrated values (verify.calibrate's names)
 CALIBRATION_UNITS = {"viscous_nms_rad": "N·m·s/rad", "coulomb_nm": "N·m",
                      "inertia_scale": "× nominal", "rise_s": "s", "fall_s": "s",
-                     "attitude_rad": "rad", "rate_rad_s": "rad/s"}
+                     "attitude_rad": "rad", "rate_rad_s": "rad/s", "thrust_scale": "× nominal"}
 
 
 def _on_bound(cal: dict) -> set[str]:
@@ -174,16 +178,25 @@ def verification_section(d: dict, title: str = "verification") -> Section:
     >>> s.blocks[0].plain()
     'Kruk replaying stand-pitch.csv on the stand plant: stable, 3200 of 3200 steps'
     >>> [c.plain() for c in s.blocks[1].rows[0]]
-    ['pitch', '1.03 deg', '0.994', '20', '65.6 % / 46.3 %']
+    ['pitch', '1.03 deg', '0.994', '20', '65.6 % / 46.3 %', '- / -']
     """
     c = d["comparison"]
     sec = Section(title)
+    for p in d.get("predictions") or []:  # the held-out numbers first
+        sec.add(comparison_table(p.get("axes") or {}, title=f"frozen prediction of "
+                                 f"{p.get('log')} (held out)"))
     sec.add(Line(f"{d.get('vehicle')} replaying {Path(str(d.get('log'))).name} on the "
-                 f"{d.get('plant')} plant: ", stability(bool(c.get("stable"))),
+                 f"{d.get('plant')} plant{' ' + d['mode'] if d.get('mode') else ''}: ",
+                 stability(bool(c.get("stable"))),
                  f", {c.get('steps')} of {c.get('samples')} steps"))
     sec.add(comparison_table(c.get("axes") or {}))
+    for g in d.get("logs") or []:
+        if g.get("kind") == "in-sample":
+            sec.add(comparison_table(g.get("axes") or {}, title=f"calibrated against "
+                                     f"{g.get('log')} (in-sample)"))
     if d.get("calibration"):
         sec.add(*calibration_blocks(d["calibration"]))
+        sec.add(Notes(list(d["calibration"].get("warnings") or []), kind="warning"))
     return sec.add(Notes(list(d.get("notes") or [])))
 
 
@@ -191,7 +204,7 @@ def calibration_line(d: dict) -> Line:
     """One line of a calibrated verification: the first axis's RMSE before and after, and
     the calibrated values."""
     cal = d["calibration"]
-    axis = d["axes"][0]
+    axis = next(iter(d["axes"]))  # verify.json's axes: the replayed axes with their numbers
     return Line(f"{axis} RMSE against the log: {_rmse(cal['before'][axis])} before "
                 f"calibration, {_rmse(cal['after'][axis])} after; calibrated: "
                 + ", ".join(f"{k} {v:.3g}" for k, v in cal["values"].items()))

@@ -4,7 +4,8 @@
 `replay_scenario`, `Replay`, `run_replay` -- a log's setpoints and initial state, simulated
 `compare`, `Comparison`, `AxisMetrics`    -- RMSE, squared error, correlation, delay, overshoot
 `calibrate`, `Calibration`, `PARAMS`      -- friction, inertia, motor lag, noise fitted to a log
-`replay_efrei`, `efrei_vehicle_path`      -- the EFREI 1-DOF bench and its recordings
+`rig_replay`, `RigReplay`                 -- a rig flying its own controller (pid, discrete)
+`calibrate_rig`, `RigCalibration`         -- a rig fitted on one or several recordings
 
 Examples
 --------
@@ -26,10 +27,11 @@ Kruk's bundled (synthetic) stand log against a replay of it with the vehicle fil
 """
 from rotortune.verify.calibrate import PARAMS, Calibration, calibrate
 from rotortune.verify.compare import AxisMetrics, Comparison, compare
-from rotortune.verify.efrei import efrei_vehicle_path, replay_efrei
 from rotortune.verify.replay import Replay, replay_scenario, run_replay
+from rotortune.verify.rig import RigReplay, rig_replay
+from rotortune.verify.rig_fit import RigCalibration, calibrate_rig
 from rotortune.verify.session import VerifyResult, verify
 
-__all__ = ["PARAMS", "AxisMetrics", "Calibration", "Comparison", "Replay", "VerifyResult",
-           "calibrate", "compare", "efrei_vehicle_path", "replay_efrei", "replay_scenario",
-           "run_replay", "verify"]
+__all__ = ["PARAMS", "AxisMetrics", "Calibration", "Comparison", "Replay", "RigCalibration",
+           "RigReplay", "VerifyResult", "calibrate", "calibrate_rig", "compare", "replay_scenario",
+           "rig_replay", "run_replay", "verify"]

@@ -49,6 +49,9 @@ from rotortune.verify.replay import (
 )
 
 PARAMS = ("noise", "friction", "inertia", "lag")
+#: what ``--calibrate`` takes: a rig with its own controller also fits a scale of its unit
+#: models' thrust and torque (`rotortune.verify.rig_fit`)
+CLI_PARAMS = PARAMS + ("thrust",)
 _BIG = 10.0  # residual (in noise levels) of each sample after a candidate diverged
 
 
@@ -112,10 +115,10 @@ def parse_params(text: str | None) -> tuple[str, ...]:
     if text is None:
         return ()
     names = tuple(p.strip() for p in str(text).split(",") if p.strip())
-    bad = [p for p in names if p not in PARAMS]
+    bad = [p for p in names if p not in CLI_PARAMS]
     if bad or not names:
         raise InputError(f"unknown calibration parameter(s) {', '.join(bad) or '(none)'} "
-                         f"(choose from {', '.join(PARAMS)})", field="--calibrate")
+                         f"(choose from {', '.join(CLI_PARAMS)})", field="--calibrate")
     return names
 
 
@@ -214,6 +217,10 @@ def calibrate(vehicle, log: Log, params=PARAMS, *, gains=None, plant: str = "sta
     if isinstance(vehicle, (str, Path)):
         vehicle = load_vehicle(vehicle)
     params = tuple(params)
+    if "thrust" in params:
+        raise InputError("thrust is calibrated on a rig flying its own controller (structure "
+                         "pid or discrete); a flight structure's replay fits "
+                         f"{', '.join(PARAMS)}", field="--calibrate")
     bad = [p for p in params if p not in PARAMS]
     if bad:
         raise InputError(f"unknown calibration parameter(s) {', '.join(bad)} (choose from "

@@ -77,6 +77,32 @@ def overshoot(setpoint, response, min_move: float = 1e-9) -> float:
     return max(float(np.max(np.sign(move) * (y - b))) / abs(move), 0.0)
 
 
+def step_reached(setpoint, response, fraction: float = 0.9, min_move: float = 1e-9) -> int:
+    """Index of the first sample where `response` has covered `fraction` of the move from its
+    start (median of its first 5 samples) to the setpoint, in the setpoint's direction;
+    -1 when it never does or there is no step (a move under `min_move`)."""
+    sp = np.asarray(setpoint, float)
+    y = np.asarray(response, float)
+    if not len(y):
+        return -1
+    a = float(np.median(y[:5]))
+    move = sp - a
+    ok = (np.abs(move) >= min_move) & (np.sign(move) * (y - a) >= fraction * np.abs(move))
+    hit = np.flatnonzero(ok)
+    return int(hit[0]) if len(hit) else -1
+
+
+def ise_ratio(setpoint, real, simulated, start: int = 0) -> float:
+    """Integrated squared tracking error of the simulation over the real one's, from sample
+    `start` on (nan when the real error is zero or `start` is -1)."""
+    if start < 0:
+        return math.nan
+    sp = np.asarray(setpoint, float)[start:]
+    e_real = float(np.sum((sp - np.asarray(real, float)[start:]) ** 2))
+    e_sim = float(np.sum((sp - np.asarray(simulated, float)[start:]) ** 2))
+    return e_sim / e_real if e_real > 0 else math.nan
+
+
 def json_number(x, digits: int = 6):
     """A JSON number: rounded, None for nan/inf."""
     if x is None or not math.isfinite(float(x)):
@@ -97,7 +123,10 @@ DISPLAY = {"roll": (180 / np.pi, "deg"), "pitch": (180 / np.pi, "deg"),
 class AxisMetrics:
     """Real against simulated on one axis; angles in rad (``*_deg`` in degrees), altitude m.
 
-    `overshoot_*` are fractions of the step; nan where there is no step.
+    `overshoot_*` are fractions of the step; nan where there is no step. `ise_ratio` is the
+    simulation's integrated squared tracking error over the real one's on the whole record,
+    `settled_ise_ratio` the same from `settled_from_s`, the moment the real response first
+    covers 90 % of the setpoint step (nan without a step).
     """
 
     axis: str
@@ -107,6 +136,9 @@ class AxisMetrics:
     overshoot_real: float
     overshoot_simulated: float
     samples: int
+    ise_ratio: float = math.nan
+    settled_ise_ratio: float = math.nan
+    settled_from_s: float = math.nan
 
     def to_dict(self) -> dict:
         factor, unit = DISPLAY[self.axis]
@@ -116,6 +148,9 @@ class AxisMetrics:
                 "delay_s": json_number(self.delay_s),
                 "overshoot_real": json_number(self.overshoot_real),
                 "overshoot_simulated": json_number(self.overshoot_simulated),
+                "ise_ratio": json_number(self.ise_ratio),
+                "settled_ise_ratio": json_number(self.settled_ise_ratio),
+                "settled_from_s": json_number(self.settled_from_s),
                 "samples": self.samples}
 
 
@@ -162,15 +197,15 @@ class Comparison:
                 "notes": list(self.notes)}
 
     def to_csv(self, path: str | Path) -> Path:
-        """time, and per axis setpoint, real, simulated, squared error (SI), atomically;
-        an empty cell where the simulation had stopped."""
+        """``time_s``, and per axis ``<axis>_sp_deg``, ``<axis>_real_deg``, ``<axis>_sim_deg``
+        (``_m`` for the vertical axis), atomically; an empty cell where the simulation had
+        stopped."""
         cols = {"time_s": self.time}
         for a in self.axes:
-            unit = "m" if a == "vertical" else "rad"
-            cols[f"{a}_setpoint_{unit}"] = self.setpoint[a]
-            cols[f"{a}_real_{unit}"] = self.real[a]
-            cols[f"{a}_simulated_{unit}"] = self.simulated[a]
-            cols[f"{a}_squared_error_{unit}2"] = self.squared_error(a)
+            factor, unit = DISPLAY[a]
+            cols[f"{a}_sp_{unit}"] = self.setpoint[a] * factor
+            cols[f"{a}_real_{unit}"] = self.real[a] * factor
+            cols[f"{a}_sim_{unit}"] = self.simulated[a] * factor
         with atomic_path(path) as tmp, open(tmp, "w", newline="") as fh:
             w = csv.writer(fh)
             w.writerow(cols)
@@ -251,9 +286,13 @@ def compare(time, setpoint: dict, real: dict, simulated: dict, *, stable: bool =
         sps[a] = np.asarray(setpoint[a], float)
     for a in real:
         r, s, sp = reals[a][:steps], sims[a][:steps], sps[a][:steps]
+        settled = step_reached(sp, r, 0.9, MIN_STEP[a])
+        full = steps == n  # a run that stopped early has no whole-record ratio
         metrics[a] = AxisMetrics(a, rmse(r, s), correlation(r, s),
                                  estimate_delay(r, s, dt, max_delay_s),
                                  overshoot(sp, r, MIN_STEP[a]), overshoot(sp, s, MIN_STEP[a]),
-                                 int(steps))
+                                 int(steps), ise_ratio(sp, r, s) if full else math.inf,
+                                 ise_ratio(sp, r, s, settled) if full else math.inf,
+                                 time[settled] if settled >= 0 else math.nan)
     return Comparison(time, sps, reals, sims, metrics, bool(stable) and steps == n, steps,
                       label, tuple(notes))

@@ -31,7 +31,7 @@ field '--window': window end 2 s is not after its start 8 s
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -84,6 +84,9 @@ class Replay:
     t0_s : window start in the log's time, s
     source, sha256 : the log file and its digest
     notes : what was assumed
+    terms : dict field -> (n,) a rig controller's logged terms (``pid_error_rad``,
+        ``pid_integral_rad``, ``pid_derivative_rad``) where the log has them
+    duty : (n, motors) the logged motor duties (``motor_N`` columns), or None
     """
 
     scenario: Scenario
@@ -98,6 +101,8 @@ class Replay:
     source: Path
     sha256: str
     notes: tuple = ()
+    terms: dict = field(default_factory=dict)
+    duty: np.ndarray | None = None
 
 
 def parse_window(text: str | None) -> tuple[float | None, float | None] | None:
@@ -190,8 +195,9 @@ def replay_scenario(log: Log, vehicle: Vehicle, *, plant: str = "stand",
     rate_hz = vehicle.spec.loop_rate_hz
     index = log.fields_index()
     fields = [f for a in axes for f in pairs[a]]
+    extra = [f for f in index if f.startswith(("pid_", "motor_"))]
     t0, t1 = window if window is not None else (None, None)
-    data = log.resample(rate_hz, t0, t1, fields=fields)
+    data = log.resample(rate_hz, t0, t1, fields=fields + extra)
     n = len(data["time_s"])
     if n < 2:
         raise InputError(f"the window holds fewer than two samples at {rate_hz:g} Hz",
@@ -230,9 +236,26 @@ def replay_scenario(log: Log, vehicle: Vehicle, *, plant: str = "stand",
         "description": f"{log.source.name} from {start:.3f} s, {n} steps at {rate_hz:g} Hz",
         "signals": signals})
     state0 = _state0(log, start, measured, rate)
+    terms = {f: data[f] for f in extra if f.startswith("pid_")}
     return Replay(scenario=scenario, time=time, setpoint=setpoint, measured=measured,
                   rate=rate, axes=axes, plant=plant, state0=state0, t0_s=start,
-                  source=Path(log.source), sha256=sha256(log.source), notes=tuple(notes))
+                  source=Path(log.source), sha256=sha256(log.source), notes=tuple(notes),
+                  terms=terms, duty=_logged_duty(vehicle, data, extra))
+
+
+def _logged_duty(vehicle: Vehicle, data: dict, fields: list[str]) -> np.ndarray | None:
+    """(n, motors) duties from the log's ``motor_N`` fields (PWM in µs converted by the
+    vehicle's PWM range), or None without them; motors the log lacks stay at zero."""
+    motors = sorted(int(f.split("_")[1]) for f in fields if f.startswith("motor_"))
+    if not motors:
+        return None
+    n = len(data["time_s"])
+    duty = np.zeros((n, max(vehicle.n_motors, motors[-1] + 1)))
+    lo, hi = vehicle.spec.pwm_us.min, vehicle.spec.pwm_us.max
+    for m in motors:
+        v = np.nan_to_num(np.asarray(data[f"motor_{m}"], float))
+        duty[:, m] = (v - lo) / (hi - lo) if np.nanmax(np.abs(v)) > 2.0 else v
+    return np.clip(duty[:, :vehicle.n_motors], 0.0, 1.0)
 
 
 def _initial(log: Log, name: str, t: float) -> float:

@@ -24,3 +24,17 @@ sensors:
 motor_lag: {rise_s: 0.08, fall_s: 0.12}
 stand: {axis: pitch, pivot_offset_m: [0.0, 0.0, -0.292], viscous_nms_rad: 0.005,
         coulomb_nm: 0.005, added_inertia_kgm2: 0.0, noise_scale: 1.0}
+# The bench's PID as the firmware runs it (upstream main.c, auto mode): once per 20 ms sample
+# erreur = consigne - angle (deg), integre_erreur += erreur, derive_erreur = erreur - erreur_prec,
+# commande = kp * erreur + ki * integre_erreur + kd * derive_erreur; defaults kp 0.001,
+# ki 0.018, kd 0.1. Effective gains per recording: docs/efrei-1dof.md (the 2023-03-22
+# recording ran these; the 2023-02-13 one ki 0.002: rotortune verify ... --set ki=0.002).
+# The command's map to the ESC's duty is not in the recordings' source as run: offset and gain
+# below come from the recordings (lift-off at a command of about 91, the hold at 52 deg at
+# about 114.6) through the assumed motor curve; see docs/efrei-1dof.md.
+controller:
+  structure: pid
+  pid: {loop: angle, unit: deg, sample_time_s: 0.02, form: positional, derivative: error,
+        kp: 0.001, ki: 0.018, kd: 0.1, scale: {p: 1.0, i: 1.0, d: 1.0}}
+  outputs:
+    - {motor: 0, side: both, offset: -1.74, gain: 0.0191, min: 0.0, max: 1.0}
