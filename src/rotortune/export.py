@@ -15,7 +15,7 @@ Examples
 ...     print(e.path.name, firmware, len(written), e.warnings)
 tuned.params px4 87 []
 >>> written["MC_ROLLRATE_P"], written["CA_ROTOR_COUNT"], round(written["MPC_THR_HOVER"], 3)
-(0.12, 8.0, 0.469)
+(0.12, 8.0, 0.468)
 
 A gain outside the firmware's documented range is refused, or clamped on request:
 

@@ -139,7 +139,7 @@ def test_packed_layout():
         family = "other"
         outputs = ("thrust_n",)
 
-        def evaluate(self, x, output="thrust_n"):
+        def _evaluate(self, x, output):
             return np.zeros(len(x))
 
         def to_dict(self):

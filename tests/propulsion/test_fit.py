@@ -64,13 +64,30 @@ def test_coaxial_auto_compares_both_families(coaxial_auto_fit, coaxial_ts_fit,
     assert sum(c["chosen"] for c in cands) == 1
     chosen = next(c for c in cands if c["chosen"])
     other = next(c for c in cands if not c["chosen"])
-    assert chosen["heldout_rmse_n"] <= other["heldout_rmse_n"]
+    # the lower held-out error wins, unless the polynomial is within the spread of the
+    # per-fold differences across the Takagi-Sugeno seeds and the folds (recomputed here)
+    ts = next(c for c in cands if c["family"] == "takagi-sugeno")
+    poly = next(c for c in cands if c["family"] == "polynomial")
+    diff = np.array(ts["fold_rmse_n"]) - np.array(poly["fold_rmse_n"])[0]
+    gain = poly["heldout_rmse_n"] - ts["heldout_rmse_n"]
+    if gain > 0:
+        assert ts["seeds"] == 3 and diff.shape == (3, 3)
+        assert ts["heldout_rmse_n"] == pytest.approx(
+            np.mean([np.sqrt(np.mean(np.square(r))) for r in ts["fold_rmse_n"]]), rel=0.2)
+        want = "polynomial" if gain <= np.std(diff, ddof=1) else "takagi-sugeno"
+    else:
+        want = "polynomial"
+    assert chosen["family"] == want, (cands, gain)
+    if want == "polynomial" and gain > 0:
+        assert any("within the spread" in a for a in coaxial_auto_fit.report["assumptions"])
+    else:
+        assert chosen["heldout_rmse_n"] <= other["heldout_rmse_n"]
     assert coaxial_auto_fit.family == chosen["family"]
     assert coaxial_auto_fit.report["family"] == chosen["family"]
     # the held-out errors are those of each family fitted on its own
     by_family = {c["family"]: c["heldout_rmse_n"] for c in cands}
-    assert by_family["takagi-sugeno"] == pytest.approx(
-        coaxial_ts_fit.report["thrust"]["lovo_rmse_n"], rel=1e-12)
+    first_seed = [e["rmse_n"] for e in coaxial_ts_fit.report["thrust"]["lovo_by_level"]]
+    np.testing.assert_allclose(ts["fold_rmse_n"][0], first_seed, rtol=1e-12)
     assert by_family["polynomial"] == pytest.approx(
         coaxial_poly_fit.report["thrust"]["lovo_rmse_n"], rel=1e-12)
     assert any(a.startswith("model chosen by leave-one-voltage-level-out")
@@ -130,13 +147,21 @@ def test_lovo_refits_without_each_level(single_bench, single_fit):
     d, v = x[:, 0], x[:, 1]
     design = np.column_stack([d**i * v**j for i in range(4) for j in range(2)])
     entries = single_fit.report["thrust"]["lovo_by_level"]
+    linear = []
     for k, entry in enumerate(entries):
         train, test = level != k, level == k
         coef = np.linalg.lstsq(design[train], data.thrust_n[train], rcond=None)[0]
-        held = rmse(design[test] @ coef - data.thrust_n[test])
+        # beyond the training voltages: evaluated at the nearest, scaled by (V / V_edge)^2
+        vc = np.clip(v[test], v[train].min(), v[train].max())
+        dt = d[test]
+        near = np.column_stack([dt**i * vc**j for i in range(4) for j in range(2)])
+        held = rmse(near @ coef * (v[test] / vc) ** 2 - data.thrust_n[test])
         assert entry["rmse_n"] == pytest.approx(held, rel=1e-6)
-    # leaving out an end level extrapolates in voltage: worse than the middle one
-    assert entries[1]["rmse_n"] < max(entries[0]["rmse_n"], entries[2]["rmse_n"])
+        linear.append(rmse(design[test] @ coef - data.thrust_n[test]))
+    # leaving out an end level extrapolates in voltage: the voltage rule does so better than
+    # the polynomial's own (linear) voltage term would
+    for k in (0, 2):
+        assert entries[k]["rmse_n"] < 0.8 * linear[k], (entries, linear)
 
 
 def test_one_battery_falls_back_to_cross_validation(tmp_path, make_bench, single_bench):

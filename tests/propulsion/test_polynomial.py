@@ -159,14 +159,24 @@ def test_bad_orders_are_input_errors(orders, field):
 def test_one_battery_voltage_lowers_voltage_order_and_says_so():
     d, v = single_grid(volts=(16.0,))
     v = v + np.linspace(-0.4, 0.0, len(v))  # sag within the run: still one level
-    y = 0.2 + 3.0 * d + 1.5 * d**2 - 0.8 * d**3
+    poly = lambda d: 0.2 + 3.0 * d + 1.5 * d**2 - 0.8 * d**3  # noqa: E731
+    y = poly(d) * (v / 16.0) ** 2  # a unit that follows the voltage rule
     m = fit_unit(bench(d, v, y))
     assert m.orders == (3, 0)
     notes = m.report["assumptions"]
     assert any("voltage order 1 cannot be identified, fitted order 0" in a for a in notes)
+    assert any("normalised to" in a and "by the voltage rule" in a for a in notes)
     assert not any("ill-conditioned" in a or "condition" in a for a in notes)
-    np.testing.assert_allclose(m.coefficients["thrust_n"].ravel(), [0.2, 3.0, 1.5, -0.8],
+    # the sag is taken out by the rule (the data normalised to their median voltage) ...
+    v_ref = float(np.median(v))
+    assert m.validity.fitted_v == (v_ref, v_ref)
+    np.testing.assert_allclose(m.coefficients["thrust_n"].ravel(),
+                               np.array([0.2, 3.0, 1.5, -0.8]) * (v_ref / 16.0) ** 2,
                                rtol=0, atol=1e-9)
+    # ... and gives every other voltage: inside the run's sag, and beyond it
+    for volts in (v, np.full(len(d), 12.0), np.full(len(d), 18.0)):
+        np.testing.assert_allclose(m.thrust(d, volts), poly(d) * (volts / 16.0) ** 2,
+                                   rtol=0, atol=1e-9)
     assert m.report["validation"] == "5-fold cross-validation"
     assert m.report["thrust"]["lovo_rmse_n"] is None
 

@@ -72,7 +72,9 @@ def test_single_rule_model_is_its_linear_consequent():
                           np.array([[0.5, 0.5]]), np.array([[0.2, 0.2]]), 15.0,
                           {"thrust_n": q})
     x = np.array([[0.1, 0.7, 12.0], [3.0, -2.0, 30.0]])
-    expect = 2.0 * x[:, 0] - 1.0 * x[:, 1] + 0.5 * (x[:, 2] - 15.0) + 0.25
+    # 30 V lies beyond the model's 10-20 V: evaluated at 20 V, scaled by (30 / 20)^2
+    vc = np.array([12.0, 20.0])
+    expect = (2.0 * x[:, 0] - 1.0 * x[:, 1] + 0.5 * (vc - 15.0) + 0.25) * (x[:, 2] / vc) ** 2
     np.testing.assert_allclose(m.evaluate(x), expect, rtol=1e-14)
     assert regressors(x, m.centres, m.widths, 15.0).shape == (2, 4)
 

@@ -139,7 +139,11 @@ def operating_point(vehicle: Vehicle, voltage_v: float) -> OperatingPoint:
     w = np.sqrt(np.concatenate([t_max, np.maximum(q_cap, 1e-6)]))
     u_hover = w * (np.linalg.pinv(b * w) @ np.array([0, 0, 0, weight]))
     hover_t = u_hover[: len(units)]
-    can_hover = bool(np.all(hover_t >= -1e-9) and np.all(hover_t <= t_max + 1e-9))
+    # it hovers when the allocation balances the weight with every unit within its range
+    # (a least-squares allocation of a geometry that cannot, or thrust below the weight, not)
+    balanced = bool(np.allclose(b @ u_hover, [0, 0, 0, weight], rtol=0, atol=1e-6 * weight))
+    can_hover = bool(balanced and t_max.sum() >= weight and np.all(hover_t >= -1e-9)
+                     and np.all(hover_t <= t_max + 1e-9))
     rows, bounds = [], []
     for i, u in enumerate(units):
         t = float(np.clip(hover_t[i], 0, t_max[i]))

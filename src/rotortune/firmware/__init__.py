@@ -24,7 +24,7 @@ Examples
 ('octa-quad X8', (8, 4))
 >>> d = fw.derive(falcon, "px4")
 >>> d.params["CA_ROTOR_COUNT"], round(d.params["MPC_THR_HOVER"], 3)
-(8, 0.469)
+(8, 0.468)
 >>> fw.check("px4", {"MC_ROLLRATE_P": 0.6}, clamp=True)
 ({'MC_ROLLRATE_P': 0.5}, ['MC_ROLLRATE_P = 0.6 clamped to 0.5 (range [0.01, 0.5])'])
 """

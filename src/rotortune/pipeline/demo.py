@@ -48,7 +48,7 @@ def _fit_units(run, spec: dict, src: Path, out_dir: Path, progress: Progress) ->
     inputs and outputs are unchanged."""
     from rotortune.bench.data import load_bench
     from rotortune.pipeline.bench import fit_summary
-    from rotortune.pipeline.reference import bench_files
+    from rotortune.pipeline.reference import bench_files, unit_family
     from rotortune.propulsion.figure import residual_figure
     from rotortune.propulsion.fit import fit_unit
     from rotortune.propulsion.model_file import save_model
@@ -65,7 +65,8 @@ def _fit_units(run, spec: dict, src: Path, out_dir: Path, progress: Progress) ->
             continue
         progress(1, STEPS, f"fitting unit model '{unit}' from {len(paths)} bench files")
         data = load_bench(paths)
-        model = fit_unit(data, seed=spec["seed"])
+        model = fit_unit(data, family=unit_family(spec, unit),
+                         seed=spec["seed"])
         target = save_model(model, out_dir / "models" / f"{unit}.json")
         fig = residual_figure(model, data, out_dir / "figures" / f"fit-{unit}.png")
         fits[unit] = fit_summary(model, target, fig)

@@ -29,6 +29,7 @@ from __future__ import annotations
 import sys
 from importlib import resources
 from pathlib import Path
+from typing import cast, get_args
 
 import yaml
 
@@ -44,7 +45,7 @@ from rotortune.bench.synthetic import (
 )
 from rotortune.core.errors import InputError
 from rotortune.core.files import write_text_atomic
-from rotortune.propulsion.fit import fit_unit
+from rotortune.propulsion.fit import Family, fit_unit
 from rotortune.propulsion.model_file import save_model
 
 #: the column mapping of the bundled stand logs (``rotortune verify --columns``)
@@ -71,6 +72,15 @@ def unit_motors(spec: dict, unit: str) -> list[MotorPropeller]:
 def bench_files(spec: dict, unit: str) -> list[str]:
     """Names of the bench files of one unit, one per battery voltage."""
     return [f"{unit}_{v:.1f}v.csv" for v in spec["units"][unit]["battery_v"]]
+
+
+def unit_family(spec: dict, unit: str) -> Family:
+    """The model family a reference unit is fitted with: the spec's ``family`` (the method's
+    Takagi-Sugeno model for the coaxial units), else ``auto``."""
+    family = spec["units"][unit].get("family", "auto")
+    if family not in get_args(Family):
+        raise ValueError(f"synthetic.yaml: unit {unit}: unknown family {family!r}")
+    return cast(Family, family)
 
 
 def build_reference(name: str, out: Path | None = None, *, fit: bool = True) -> list[Path]:
@@ -101,7 +111,8 @@ def build_reference(name: str, out: Path | None = None, *, fit: bool = True) -> 
         if fit:
             data = load_bench([out / "bench" / f for f in bench_files(spec, unit)],
                               kind="single" if len(motors) == 1 else "coaxial", pwm_us=pwm)
-            written.append(save_model(fit_unit(data, seed=spec["seed"]),
+            written.append(save_model(fit_unit(data, family=unit_family(spec, unit),
+                                               seed=spec["seed"]),
                                       out / "models" / f"{unit}.json"))
     vib = spec["vibration"]
     rec = vibration_test(vib["levels"], acc_sd_g=tuple(vib["acc_sd_g"]),

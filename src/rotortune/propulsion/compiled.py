@@ -10,8 +10,9 @@ Packed layout (indices into the array)::
     0      family: 0 polynomial, 1 Takagi-Sugeno
     1      motors: 1 single, 2 coaxial
     2..4   1.0 where thrust, torque, current are present
-    5..7   validity lower (duty_upper, duty_lower, voltage); duty_lower 0 for single units
-    8..10  validity upper
+    5..7   validity lower (duty_upper, duty_lower, voltage); duty_lower 0 for single units;
+           the voltage is the lowest evaluated as fitted (`ValidityBox.rule_v`)
+    8..10  validity upper (the voltage: the highest evaluated as fitted)
     polynomial:  11..13 orders (o_upper, o_lower, o_voltage), then three coefficient blocks
                  of (o_upper+1)(o_lower+1)(o_voltage+1) values in C order
     Takagi-Sugeno: 11 rules R, 12 v_ref, then centres (R*2), inverse widths 1/s (R*2),
@@ -34,7 +35,7 @@ Examples
 >>> pc = pack(coax)
 >>> x = np.array([[0.6, 0.4, 23.1], [1.0, 1.0, 25.2]])
 >>> evaluate_many(pc, x, THRUST).round(4), coax.evaluate(x).round(4)
-(array([ 9.2672, 42.0013]), array([ 9.2672, 42.0013]))
+(array([ 9.2672, 42.0014]), array([ 9.2672, 42.0014]))
 >>> duty_for_thrust_many(pc, np.array([10.0, 20.0]), np.array([23.1, 23.1])).round(4)
 array([0.5354, 0.7456])
 """
@@ -56,6 +57,7 @@ def pack(model: UnitModel) -> np.ndarray:
     head = np.zeros(HEADER)
     head[1] = model.n_motors
     lo, hi = list(model.validity.lower), list(model.validity.upper)
+    lo[-1], hi[-1] = model.validity.rule_v
     if model.n_motors == 1:
         lo.insert(1, 0.0)
         hi.insert(1, 0.0)
@@ -182,10 +184,17 @@ def _takagi_sugeno_all(p, o, du, dl, v):
 @njit(cache=True, error_model="numpy")
 def unit_forces_at(params, offset, du, dl, v):
     """`unit_forces` of the model packed at `offset` in a concatenation of packed models
-    (no array view is made: kernels call this in their inner loop)."""
+    (no array view is made: kernels call this in their inner loop). Beyond the bench's
+    voltages: the voltage rule (`rotortune.propulsion.model.voltage_scale`)."""
+    vc = min(max(v, params[offset + 7]), params[offset + 10])
     if params[offset] == 0.0:
-        return _polynomial_all(params, offset, du, dl, v)
-    return _takagi_sugeno_all(params, offset, du, dl, v)
+        t, q, c = _polynomial_all(params, offset, du, dl, vc)
+    else:
+        t, q, c = _takagi_sugeno_all(params, offset, du, dl, vc)
+    if vc != v:
+        s = (v / vc) ** 2
+        return t * s, q * s, c * s
+    return t, q, c
 
 
 @njit(cache=True, error_model="numpy")
@@ -228,6 +237,9 @@ def reduce_at_voltage(params, offsets, v):
     red = np.zeros((n, width))
     for j in range(n):
         p, o = params, offsets[j]
+        # the voltage rule: evaluated at the nearest bench voltage, every output scaled
+        vc = min(max(v, p[o + 7]), p[o + 10])
+        s = (v / vc) ** 2 if vc != v else 1.0
         if p[o] == 0.0:
             o0, o1, o2 = int(p[o + HEADER]), int(p[o + HEADER + 1]), int(p[o + HEADER + 2])
             if o1 != 0:
@@ -236,17 +248,17 @@ def reduce_at_voltage(params, offsets, v):
             nc = (o0 + 1) * (o1 + 1) * (o2 + 1)
             red[j, 1] = o0 + 1
             for i in range(o0 + 1):
-                ct, cq, cc = _voltage_terms(p, o + HEADER + 3 + i * (o2 + 1), nc, o2, v)
-                red[j, RED_HEAD + 3 * i] = ct
-                red[j, RED_HEAD + 3 * i + 1] = cq
-                red[j, RED_HEAD + 3 * i + 2] = cc
+                ct, cq, cc = _voltage_terms(p, o + HEADER + 3 + i * (o2 + 1), nc, o2, vc)
+                red[j, RED_HEAD + 3 * i] = ct * s
+                red[j, RED_HEAD + 3 * i + 1] = cq * s
+                red[j, RED_HEAD + 3 * i + 2] = cc * s
             continue
         r = int(p[o + HEADER])
         red[j, 0], red[j, 1] = 1.0, r
         c0 = o + HEADER + 2
         w0 = c0 + 2 * r
         q0 = w0 + 2 * r
-        dv = v - p[o + HEADER + 1]
+        dv = vc - p[o + HEADER + 1]
         for i in range(r):
             b = RED_HEAD + TS_RULE * i
             red[j, b], red[j, b + 1] = p[c0 + 2 * i], p[c0 + 2 * i + 1]
@@ -254,8 +266,8 @@ def reduce_at_voltage(params, offsets, v):
             for out in range(3):
                 k = q0 + 4 * i + 4 * r * out
                 bo = b + 4 + 4 * out
-                red[j, bo], red[j, bo + 1] = p[k], p[k + 1]
-                red[j, bo + 2], red[j, bo + 3] = p[k + 2] * dv, p[k + 3]
+                red[j, bo], red[j, bo + 1] = p[k] * s, p[k + 1] * s
+                red[j, bo + 2], red[j, bo + 3] = p[k + 2] * dv * s, p[k + 3] * s
     return red
 
 

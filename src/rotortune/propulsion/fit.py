@@ -8,7 +8,7 @@ every assumption made on the way.
 from __future__ import annotations
 
 import hashlib
-from collections.abc import Callable
+from dataclasses import replace
 from pathlib import Path
 from typing import Any, Literal
 
@@ -18,7 +18,7 @@ from rotortune.bench.data import BenchData
 from rotortune.bench.speed import rotor_speed
 from rotortune.bench.start import start_duty
 from rotortune.core.errors import InputError
-from rotortune.propulsion.model import UnitModel, ValidityBox
+from rotortune.propulsion.model import VOLTAGE_RULE, UnitModel, ValidityBox, voltage_scale
 from rotortune.propulsion.polynomial import PolynomialModel, design_matrix
 from rotortune.propulsion.takagi_sugeno import TakagiSugenoModel
 
@@ -79,20 +79,53 @@ def fit_polynomial(data: BenchData, orders: tuple[int, ...] | None = None,
         notes.append(f"warning: design matrix condition {cond:.2g} stays above "
                      f"{MAX_CONDITION:.0g}; coefficients are poorly determined")
     shape = tuple(o + 1 for o in fitted)
+    outputs, validity = _voltage_reference(data, fitted[-1], notes)
     coef = {k: (np.linalg.lstsq(a / norms, y, rcond=None)[0] / norms).reshape(shape)
-            for k, y in data.outputs().items()}
-    return PolynomialModel(data.kind, ValidityBox.of(x), {}, tuple(fitted), coef)
+            for k, y in outputs.items()}
+    return PolynomialModel(data.kind, validity, {}, tuple(fitted), coef)
 
 
-def fit_takagi_sugeno(data: BenchData, rules: int = 6, seed: int = 0) -> TakagiSugenoModel:
-    """Takagi-Sugeno model of a coaxial unit (see `TakagiSugenoModel.fit`)."""
+def _voltage_reference(data: BenchData, voltage_order: int, notes: list[str] | None):
+    """Outputs to fit and the validity: with no voltage term (one battery), the outputs are
+    first normalised by the voltage rule to the level's median voltage, which the model then
+    scales from at every voltage (the sag within the run included)."""
+    x = data.inputs()
+    box = ValidityBox.of(x)
+    outputs = data.outputs()
+    if voltage_order > 0:
+        return outputs, box
+    _, level_v = data.voltage_levels()
+    v_ref = float(np.median(data.voltage_v))
+    _, scale = voltage_scale(v_ref, data.voltage_v, data.voltage_v)
+    if notes is not None and len(level_v) == 1:
+        notes.append(f"one voltage level: the outputs normalised to {v_ref:.2f} V by the "
+                     f"voltage rule (the run sagged from {data.voltage_v.max():.2f} to "
+                     f"{data.voltage_v.min():.2f} V), the model scaled by it from there")
+    return ({k: y * scale for k, y in outputs.items()},
+            replace(box, fitted_v=(v_ref, v_ref)))
+
+
+def fit_takagi_sugeno(data: BenchData, rules: int = 6, seed: int = 0,
+                      notes: list[str] | None = None) -> TakagiSugenoModel:
+    """Takagi-Sugeno model of a coaxial unit (see `TakagiSugenoModel.fit`).
+
+    The consequents' voltage slopes are fitted only where the data spans two or more
+    voltage levels (one battery: none, noted in `notes`), as the polynomial's voltage order.
+    """
     if data.kind != "coaxial":
         raise InputError("the Takagi-Sugeno model is for coaxial units (two duties)")
     x = data.inputs()
     if len(x) < rules * 4 * 2:
         raise InputError(f"{len(x)} bench points are too few for {rules} fuzzy rules "
                          f"(need at least {rules * 8})", file=data.sources[0])
-    return TakagiSugenoModel.fit(x, data.outputs(), ValidityBox.of(x), rules=rules, seed=seed)
+    _, level_v = data.voltage_levels()
+    voltage_order = min(1, len(level_v) - 1)
+    if voltage_order == 0 and notes is not None:
+        notes.append(f"data spans 1 voltage level ({level_v[0]:.2f} V): the fuzzy rules' "
+                     "voltage slopes cannot be identified, fitted without (order 0)")
+    outputs, validity = _voltage_reference(data, voltage_order, notes)
+    return TakagiSugenoModel.fit(x, outputs, validity, rules=rules, seed=seed,
+                                 voltage_order=voltage_order)
 
 
 def fit_unit(
@@ -135,53 +168,127 @@ def fit_unit(
     ('polynomial', (3, 1), 'leave-one-voltage-level-out', [20.958, 23.058, 25.153])
     >>> thrust = r["thrust"]
     >>> round(thrust["rmse_n"], 4), round(thrust["r2"], 5), round(thrust["lovo_rmse_n"], 4)
-    (0.0546, 0.99993, 0.1272)
+    (0.0546, 0.99993, 0.0822)
 
     One battery voltage cannot identify a voltage term; the order is lowered, and noted:
 
     >>> notes = []
     >>> fit_polynomial(load_bench(bench / "single_25.2v.csv"), notes=notes).orders, notes
     ((3, 0), ['data spans 1 voltage level(s) (25.15 V): voltage order 1 cannot be identified,
-    fitted order 0'])
+    fitted order 0', 'one voltage level: the outputs normalised to 25.15 V by the voltage rule
+    (the run sagged from 25.20 to 24.81 V), the model scaled by it from there'])
     """
     if family == "takagi-sugeno" and data.kind != "coaxial":
         raise InputError("the Takagi-Sugeno model is for coaxial units", field="family")
-    candidates: list[tuple[str, Callable[[BenchData], UnitModel]]] = []
+    names: list[str] = []
     if family in ("auto", "takagi-sugeno") and data.kind == "coaxial":
-        candidates.append(("takagi-sugeno", lambda d: fit_takagi_sugeno(d, rules, seed)))
+        names.append("takagi-sugeno")
     if family in ("auto", "polynomial"):
-        candidates.append(("polynomial", lambda d: fit_polynomial(d, orders)))
+        names.append("polynomial")
     groups, validation = _validation_groups(data, seed)
     results = []
     skipped = []
-    for name, fit in candidates:
+    for name in names:
         notes: list[str] = []
+        seeds = [seed] if name == "polynomial" else [seed + k for k in range(TS_SEEDS)]
+
+        def fit(d: BenchData, s: int, notes: list[str] | None = None,
+                name: str = name) -> UnitModel:
+            if name == "polynomial":
+                return fit_polynomial(d, orders, notes)
+            return fit_takagi_sugeno(d, rules, s, notes)
+
         try:
-            model = fit_polynomial(data, orders, notes) if name == "polynomial" else fit(data)
+            model = fit(data, seed, notes)
         except InputError as exc:
-            if family != "auto" or len(candidates) == 1:
+            if family != "auto" or len(names) == 1:
                 raise
             skipped.append(f"{name} model not fitted: {exc.message}")
             continue
-        held = _held_out(fit, data, groups)
-        results.append((name, model, notes, held))
+        held = [_held_out(lambda d, s=s: fit(d, s), data, groups) for s in seeds[:1]]
+        results.append(_Candidate(name, model, notes, held, groups, data.thrust_n,
+                                  lambda s, fit=fit: _held_out(lambda d: fit(d, s), data,
+                                                                groups), seeds[1:]))
     if not results:
         raise InputError("no model family could be fitted: " + "; ".join(skipped),
                          file=data.sources[0])
-    scores = [_rmse(h["thrust_n"] - data.thrust_n) if h is not None else np.inf
-              for _, _, _, h in results]
-    best = int(np.argmin(scores)) if np.isfinite(scores).any() else 0
-    name, model, notes, held = results[best]
-    report = _report(data, model, held, validation, notes + skipped)
+    best, why = _choose(results, validation)
+    chosen = results[best]
+    report = _report(data, chosen.model, chosen.held[0], validation, chosen.notes + skipped)
     if len(results) > 1:
-        report["candidates"] = [
-            {"family": n, f"heldout_rmse_{SUFFIX['thrust_n']}": _num(s), "chosen": i == best}
-            for i, ((n, *_), s) in enumerate(zip(results, scores))]
-        report["assumptions"].append(
-            f"model chosen by {validation} thrust error: {name} ("
-            + " vs ".join(f"{n} {s:.4g} N" for (n, *_), s in zip(results, scores)) + ")")
-    object.__setattr__(model, "report", report)
-    return model
+        report["candidates"] = [c.to_dict(i == best) for i, c in enumerate(results)]
+        report["assumptions"].append(why)
+    object.__setattr__(chosen.model, "report", report)
+    return chosen.model
+
+
+#: Takagi-Sugeno fits per candidate (seeds seed, seed + 1, ...): their held-out spread is
+#: part of what a family must beat to be chosen over the simpler polynomial
+TS_SEEDS = 3
+
+
+class _Candidate:
+    """One family's fit and its held-out thrust errors per seed and validation fold."""
+
+    def __init__(self, family, model, notes, held, groups, thrust, held_at=None,
+                 more_seeds=()):
+        self.family, self.model, self.notes, self.held = family, model, notes, held
+        self._groups, self._thrust = groups, thrust
+        self._held_at, self._more_seeds = held_at, list(more_seeds)
+        self._score()
+
+    def _score(self) -> None:
+        held, groups, thrust = self.held, self._groups, self._thrust
+        ok = [h for h in held if h is not None]
+        self.score = (float(np.mean([_rmse(h["thrust_n"] - thrust) for h in ok]))
+                      if ok and len(ok) == len(held) else np.inf)
+        self.folds = np.full((len(held), 0), np.nan)
+        if groups is not None and np.isfinite(self.score):
+            g = np.unique(groups)
+            self.folds = np.array([[_rmse(h["thrust_n"][groups == k] - thrust[groups == k])
+                                    for k in g] for h in ok])
+
+    def more_seeds(self) -> None:
+        """Held-out errors at the further seeds too (fitted only when they can decide)."""
+        if self._held_at is not None and self._more_seeds:
+            self.held = self.held + [self._held_at(s) for s in self._more_seeds]
+            self._more_seeds = []
+            self._score()
+
+    def to_dict(self, chosen: bool) -> dict[str, Any]:
+        return {"family": self.family, "heldout_rmse_n": _num(self.score), "chosen": chosen,
+                "seeds": len(self.held),
+                "fold_rmse_n": [[_num(v) for v in row] for row in self.folds]}
+
+
+def _choose(results: list[_Candidate], validation: str) -> tuple[int, str]:
+    """The candidate kept and why: the lowest held-out thrust error, unless the polynomial
+    (the simpler family: linear in its coefficients, one solution, no seed) is within the
+    spread of the per-fold differences across seeds and folds."""
+    scores = [c.score for c in results]
+    text = " vs ".join(f"{c.family} {c.score:.4g} N" for c in results)
+    if not np.isfinite(scores).any():
+        return 0, f"no held-out error ({validation}): {results[0].family} kept"
+    best = int(np.argmin(scores))
+    poly = next((i for i, c in enumerate(results) if c.family == "polynomial"), None)
+    if poly is None or poly == best or not np.isfinite(scores[poly]):
+        return best, f"model chosen by {validation} thrust error: {results[best].family} ({text})"
+    results[best].more_seeds()
+    scores = [c.score for c in results]
+    text = " vs ".join(f"{c.family} {c.score:.4g} N" for c in results)
+    a, b = results[best].folds, results[poly].folds
+    diff = (a - b[0][None, :]).ravel() if a.size and b.size else np.zeros(0)
+    spread = float(np.std(diff, ddof=1)) if diff.size > 1 else 0.0
+    gain = scores[poly] - scores[best]
+    if gain <= spread:
+        return poly, (f"model chosen by {validation} thrust error: polynomial ({text}); "
+                      f"{results[best].family} is better by {gain:.3g} N, within the spread "
+                      f"of its per-fold differences across {a.shape[0]} seed(s) and "
+                      f"{a.shape[1]} folds ({spread:.3g} N), so the simpler family is kept "
+                      "(linear in its coefficients: one solution, no seed)")
+    return best, (f"model chosen by {validation} thrust error: {results[best].family} ({text}; "
+                  f"better by {gain:.3g} N, beyond the spread across seeds and folds, "
+                  f"{spread:.3g} N)")
 
 
 def _input_names(data: BenchData) -> tuple[str, ...]:
@@ -232,6 +339,7 @@ def _report(data, model, held, validation, notes) -> dict[str, Any]:
         "validation": validation,
         "validity": {"lower": list(model.validity.lower), "upper": list(model.validity.upper),
                      "inputs": list(model.inputs)},
+        "voltage_rule": VOLTAGE_RULE,
     }
     if isinstance(model, PolynomialModel):
         out["orders"] = list(model.orders)
@@ -269,6 +377,18 @@ def _report(data, model, held, validation, notes) -> dict[str, Any]:
                            "voltage, so its error measures extrapolation to the other battery "
                            "without any voltage dependence; three or more battery voltages "
                            "make it an interpolation check")
+    assumptions.append(VOLTAGE_RULE)
+    box = model.validity
+    if box.support is not None:
+        out["validity"].update(support=[list(p) for p in box.support], band=box.band,
+                               measures_split=box.measures_split)
+        if not box.measures_split:
+            ends = " to ".join(f"({a:.3g}, {b:.3g})" for a, b in box.support)
+            assumptions.append(
+                f"the bench drove both motors along one duty line only ({ends}, upper and "
+                "lower duty): a yaw torque made by splitting the duties is extrapolated; "
+                f"every evaluation farther than {box.band:g} in duty from the measured pairs "
+                "is flagged")
     if not out["monotone"]:
         assumptions.append("warning: fitted thrust is not increasing with duty everywhere in "
                            "the validity box; the inverse may jump where it falls")

@@ -38,24 +38,127 @@ import numpy as np
 OUTPUTS = ("thrust_n", "torque_nm", "current_a")
 
 
+#: What a model does beyond the bench's voltages (`voltage_scale`), as reports state it.
+VOLTAGE_RULE = ("beyond the bench's voltages: evaluated at the nearest measured voltage, "
+                "thrust, torque and current scaled by (V / V_edge)^2 (the loss-free motor's "
+                "scaling: with winding and battery resistance real thrust rises a little "
+                "slower, so above the bench's voltages it is a few percent optimistic)")
+#: How far (in duty) from the measured duty pairs of a coaxial unit still counts as measured.
+SUPPORT_BAND = 0.05
+
+
 @dataclass(frozen=True)
 class ValidityBox:
-    """Range of every model input seen on the bench; outside it the model extrapolates."""
+    """Where the bench measured: outside it the model extrapolates.
+
+    Attributes
+    ----------
+    lower, upper : tuple of float
+        Range of every input seen on the bench (duty[, duty_lower], voltage).
+    support : tuple of (float, float), optional
+        Coaxial units: the measured (duty_upper, duty_lower) pairs' convex hull, vertices
+        counter-clockwise; two vertices when every pair lies on one line (a rig that drove
+        both motors from one command: the diagonal), one when all are the same. None: the
+        box alone (single units; models written before the support was kept).
+    band : float
+        Distance in duty from the support that still counts as measured (`SUPPORT_BAND`).
+    fitted_v : (float, float), optional
+        The voltages between which the family is evaluated as fitted; beyond them the voltage
+        rule (`voltage_scale`). None: the measured voltages. A fit at one battery voltage
+        (voltage order 0) has its reference voltage only: its data were normalised to it by
+        the rule, which then gives every other voltage, the sag within the run included.
+
+    Examples
+    --------
+    A coaxial unit measured only with both motors at the same duty, at 48 V:
+
+    >>> d = np.linspace(0.0, 1.0, 11)
+    >>> box = ValidityBox.of(np.column_stack([d, d, np.full(11, 48.0)]))
+    >>> box.support, box.measures_split
+    (((0.0, 0.0), (1.0, 1.0)), False)
+    >>> box.outside(np.array([[0.5, 0.5, 48.0], [0.52, 0.48, 48.0], [0.6, 0.4, 48.0]]))
+    array([False, False,  True])
+    """
 
     lower: tuple[float, ...]
     upper: tuple[float, ...]
+    support: tuple[tuple[float, float], ...] | None = None
+    band: float = SUPPORT_BAND
+    fitted_v: tuple[float, float] | None = None
+
+    @property
+    def rule_v(self) -> tuple[float, float]:
+        """(lowest, highest) voltage evaluated as fitted: `fitted_v`, else the measured."""
+        return self.fitted_v if self.fitted_v is not None else (self.lower[-1], self.upper[-1])
 
     @classmethod
     def of(cls, x: np.ndarray) -> ValidityBox:
-        """The box spanned by the rows of `x` (n, n_inputs)."""
-        return cls(tuple(map(float, x.min(axis=0))), tuple(map(float, x.max(axis=0))))
+        """The box spanned by the rows of `x` (n, n_inputs), with the duty pairs' support
+        for a coaxial unit (three inputs)."""
+        x = np.atleast_2d(np.asarray(x, dtype=float))
+        support = duty_support(x[:, :2]) if x.shape[1] == 3 else None
+        return cls(tuple(map(float, x.min(axis=0))), tuple(map(float, x.max(axis=0))),
+                   support)
+
+    @property
+    def measures_split(self) -> bool:
+        """False where the bench never split a coaxial unit's duties (its support is a line
+        or a point): a yaw torque by duty split is then extrapolated."""
+        return self.support is None or len(self.support) >= 3
 
     def outside(self, x: np.ndarray) -> np.ndarray:
-        """True for each row of `x` that lies outside the box (extrapolation)."""
-        x = np.atleast_2d(x)
+        """True for each row of `x` that lies outside the box or, for a coaxial unit,
+        farther than `band` from the measured duty pairs (extrapolation)."""
+        x = np.atleast_2d(np.asarray(x, dtype=float))
         lo, hi = np.asarray(self.lower), np.asarray(self.upper)
         tol = 1e-9 * np.maximum(1.0, np.abs(hi))
-        return np.any((x < lo - tol) | (x > hi + tol), axis=1)
+        out = np.any((x < lo - tol) | (x > hi + tol), axis=1)
+        if self.support is not None and x.shape[1] == 3:
+            out |= support_distance(x[:, :2], np.asarray(self.support)) > self.band + 1e-9
+        return out
+
+
+def duty_support(z: np.ndarray) -> tuple[tuple[float, float], ...]:
+    """Vertices of the convex hull of duty pairs `z` (n, 2), counter-clockwise; the two
+    ends of the line when the pairs are collinear, the one pair when all are equal."""
+    from scipy.spatial import ConvexHull
+
+    pts = np.unique(np.round(np.asarray(z, dtype=float), 9), axis=0)
+
+    def pair(p) -> tuple[float, float]:
+        return float(p[0]), float(p[1])
+
+    if len(pts) == 1:
+        return (pair(pts[0]),)
+    centred = pts - pts.mean(axis=0)
+    sv = np.linalg.svd(centred, compute_uv=False)
+    if len(pts) == 2 or sv[1] <= 1e-9 * max(sv[0], 1e-12):
+        direction = np.linalg.svd(centred)[2][0]
+        s = centred @ direction
+        ends = pts[[int(np.argmin(s)), int(np.argmax(s))]]
+        ends = ends[np.lexsort(ends.T[::-1])]
+        return tuple(pair(p) for p in ends)
+    hull = ConvexHull(pts)
+    return tuple(pair(pts[i]) for i in hull.vertices)
+
+
+def support_distance(z: np.ndarray, vertices: np.ndarray) -> np.ndarray:
+    """Distance of each duty pair in `z` (n, 2) from the support polygon, segment or point
+    `vertices` (k, 2; a polygon counter-clockwise); 0 inside."""
+    z = np.atleast_2d(np.asarray(z, dtype=float))
+    v = np.atleast_2d(np.asarray(vertices, dtype=float))
+    if len(v) == 1:
+        return np.linalg.norm(z - v[0], axis=1)
+    a = v if len(v) > 2 else v[:1]
+    b = np.roll(v, -1, axis=0) if len(v) > 2 else v[1:]
+    ab = b - a                                             # (edges, 2)
+    az = z[:, None, :] - a[None, :, :]                     # (n, edges, 2)
+    t = np.clip(np.einsum("nek,ek->ne", az, ab) / np.einsum("ek,ek->e", ab, ab), 0.0, 1.0)
+    d = np.linalg.norm(az - t[:, :, None] * ab[None], axis=2).min(axis=1)
+    if len(v) > 2:
+        cross = ab[None, :, 0] * az[:, :, 1] - ab[None, :, 1] * az[:, :, 0]
+        d[np.all(cross >= -1e-12, axis=1)] = 0.0
+    return d
 
 
 @dataclass(frozen=True)
@@ -94,9 +197,24 @@ class UnitModel(ABC):
     def outputs(self) -> tuple[str, ...]:
         """The outputs this model was fitted for (``thrust_n`` always first)."""
 
-    @abstractmethod
     def evaluate(self, x: np.ndarray, output: str = "thrust_n") -> np.ndarray:
-        """Evaluate one output at the rows of `x`, shape (n, n_motors + 1)."""
+        """Evaluate one output at the rows of `x`, shape (n, n_motors + 1).
+
+        Beyond the bench's voltages the family is not evaluated there: it is evaluated at
+        the nearest measured voltage and scaled by the voltage rule (`voltage_scale`).
+        """
+        x = np.atleast_2d(np.asarray(x, dtype=float))
+        v = x[:, -1]
+        vc, scale = voltage_scale(v, *self.validity.rule_v)
+        if np.array_equal(vc, v):
+            return self._evaluate(x, output)
+        xc = x.copy()
+        xc[:, -1] = vc
+        return self._evaluate(xc, output) * scale
+
+    @abstractmethod
+    def _evaluate(self, x: np.ndarray, output: str) -> np.ndarray:
+        """The family's own evaluation at rows of `x` inside the bench's voltages."""
 
     @abstractmethod
     def to_dict(self) -> dict[str, Any]:
@@ -155,6 +273,26 @@ class UnitModel(ABC):
     def extrapolated(self, duty, voltage_v) -> np.ndarray:
         """True where (duty, voltage) lies outside the bench data's validity box."""
         return self.validity.outside(self._x(duty, voltage_v))
+
+
+def voltage_scale(voltage_v, lowest_v: float, highest_v: float):
+    """The voltage rule: (voltage evaluated, factor on every output) at `voltage_v`.
+
+    Inside the bench's voltages [`lowest_v`, `highest_v`] the model is evaluated as fitted
+    (factor 1). Beyond them it is evaluated at the nearest measured voltage and thrust,
+    torque and current are scaled by (V / V_edge)²: at a fixed duty the motor sees the mean
+    voltage duty·V, its rotor speed goes with it, thrust and torque with the speed squared,
+    and the current (shaft power ~ speed³ over V) with V² as well. A polynomial's or a fuzzy
+    consequent's own voltage slope is never extrapolated (a one-battery rig's slope, learnt
+    from the sag during each run, gave 97 N at 42 V for a 30 N point at 48 V).
+
+    >>> vc, s = voltage_scale(np.array([20.0, 24.0, 27.0]), 21.0, 25.2)
+    >>> vc.tolist(), s.round(4).tolist()
+    ([21.0, 24.0, 25.2], [0.907, 1.0, 1.148])
+    """
+    v = np.asarray(voltage_v, dtype=float)
+    vc = np.clip(v, lowest_v, highest_v)
+    return vc, (v / vc) ** 2
 
 
 def path_direction(lower_ratio: float) -> tuple[float, float]:

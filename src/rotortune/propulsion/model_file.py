@@ -34,7 +34,7 @@ import numpy as np
 
 from rotortune.core.errors import InputError
 from rotortune.core.files import write_text_atomic
-from rotortune.propulsion.model import UnitModel, ValidityBox
+from rotortune.propulsion.model import SUPPORT_BAND, UnitModel, ValidityBox
 from rotortune.propulsion.polynomial import PolynomialModel
 from rotortune.propulsion.takagi_sugeno import TakagiSugenoModel
 
@@ -53,7 +53,7 @@ def model_to_dict(model: UnitModel) -> dict[str, Any]:
         "family": model.family,
         "inputs": list(model.inputs),
         "outputs": list(model.outputs),
-        "validity": {"lower": list(model.validity.lower), "upper": list(model.validity.upper)},
+        "validity": _validity_doc(model.validity),
         "parameters": model.to_dict(),
         "report": _plain(model.report),
     }
@@ -82,8 +82,27 @@ def model_from_dict(doc: Any, source: str | None = None) -> UnitModel:
              and all(isinstance(v, (int, float)) and not isinstance(v, bool)
                      and math.isfinite(v) for v in val[side]),
              f"validity.{side}", f"{n_inputs} finite numbers")
+    support = val.get("support")
+    need(support is None or (doc["kind"] == "coaxial" and isinstance(support, list)
+                             and 1 <= len(support) and all(
+                                 isinstance(p, list) and len(p) == 2 and all(
+                                     isinstance(c, (int, float)) and not isinstance(c, bool)
+                                     and math.isfinite(c) for c in p) for p in support)),
+         "validity.support", "a list of [duty_upper, duty_lower] pairs (coaxial units only)")
+    band = val.get("band", SUPPORT_BAND)
+    need(isinstance(band, (int, float)) and not isinstance(band, bool) and 0 <= band < 1,
+         "validity.band", "a duty distance from 0 to 1")
+    fitted_v = val.get("fitted_v")
+    need(fitted_v is None or (isinstance(fitted_v, list) and len(fitted_v) == 2 and all(
+        isinstance(c, (int, float)) and not isinstance(c, bool) and math.isfinite(c) and c > 0
+        for c in fitted_v) and fitted_v[0] <= fitted_v[1]),
+         "validity.fitted_v", "[lowest, highest] voltage evaluated as fitted (V > 0)")
     need(isinstance(doc.get("parameters"), dict), "parameters", "an object")
-    validity = ValidityBox(tuple(map(float, val["lower"])), tuple(map(float, val["upper"])))
+    validity = ValidityBox(tuple(map(float, val["lower"])), tuple(map(float, val["upper"])),
+                           None if support is None else tuple((float(a), float(b))
+                                                              for a, b in support),
+                           float(band),
+                           None if fitted_v is None else (float(fitted_v[0]), float(fitted_v[1])))
     try:
         model = _FAMILIES[doc["family"]].from_dict(doc["kind"], validity,
                                                    doc.get("report") or {}, doc["parameters"])
@@ -96,6 +115,16 @@ def model_from_dict(doc: Any, source: str | None = None) -> UnitModel:
     need(all(np.all(np.isfinite(v)) for v in _arrays(model.to_dict())), "parameters",
          "finite numbers")
     return model
+
+
+def _validity_doc(validity: ValidityBox) -> dict[str, Any]:
+    doc: dict[str, Any] = {"lower": list(validity.lower), "upper": list(validity.upper)}
+    if validity.support is not None:
+        doc["support"] = [list(p) for p in validity.support]
+        doc["band"] = validity.band
+    if validity.fitted_v is not None:
+        doc["fitted_v"] = list(validity.fitted_v)
+    return doc
 
 
 def save_model(model: UnitModel, path: str | Path) -> Path:

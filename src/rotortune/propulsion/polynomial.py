@@ -71,7 +71,7 @@ class PolynomialModel(UnitModel):
     def outputs(self) -> tuple[str, ...]:
         return tuple(self._coefficients())
 
-    def evaluate(self, x: np.ndarray, output: str = "thrust_n") -> np.ndarray:
+    def _evaluate(self, x: np.ndarray, output: str) -> np.ndarray:
         coefficients = self._coefficients()
         if output not in coefficients:
             raise KeyError(f"this model has no {output} (fitted: {', '.join(self.outputs)})")

@@ -121,7 +121,7 @@ class TakagiSugenoModel(UnitModel):
     def outputs(self) -> tuple[str, ...]:
         return tuple(self._parameters()[2])
 
-    def evaluate(self, x: np.ndarray, output: str = "thrust_n") -> np.ndarray:
+    def _evaluate(self, x: np.ndarray, output: str) -> np.ndarray:
         centres, widths, consequents = self._parameters()
         if output not in consequents:
             raise KeyError(f"this model has no {output} (fitted: {', '.join(self.outputs)})")
@@ -147,7 +147,7 @@ class TakagiSugenoModel(UnitModel):
 
     @classmethod
     def fit(cls, x: np.ndarray, outputs: dict[str, np.ndarray], validity, *, rules: int = 6,
-            seed: int = 0) -> TakagiSugenoModel:
+            seed: int = 0, voltage_order: int = 1) -> TakagiSugenoModel:
         """Fit centres, widths and consequents to bench points.
 
         Parameters
@@ -161,9 +161,18 @@ class TakagiSugenoModel(UnitModel):
             Number of fuzzy rules (clusters).
         seed : int
             Seed of the fuzzy c-means start; the fit is deterministic given it.
+        voltage_order : {0, 1}
+            1: every consequent has a voltage slope; 0 (data at one battery voltage): none,
+            the voltage slopes are held at zero (the sag within one run cannot identify
+            them).
         """
+        if voltage_order not in (0, 1):
+            raise ValueError(f"voltage_order must be 0 or 1, got {voltage_order}")
         z = x[:, :2]
         v_ref = float(np.mean(x[:, 2]))
+        if voltage_order == 0:
+            x = x.copy()
+            x[:, 2] = v_ref  # the voltage regressor vanishes: its ridge solution is 0
         centres0, u = fuzzy_c_means(z, rules, seed=seed)
         um = u ** 2
         spread = np.sqrt((um[:, :, None] * (z[:, None, :] - centres0[None]) ** 2).sum(0)
@@ -195,5 +204,7 @@ class TakagiSugenoModel(UnitModel):
         c, w = unpack(sol.x)
         phi = regressors(x, c, w, v_ref)
         a = _solve(phi, y_all)
+        if voltage_order == 0:
+            a[2::4] = 0.0  # the ridge left them at rounding level: exactly none
         consequents = {k: a[:, i].reshape(rules, 4) for i, k in enumerate(names)}
         return cls("coaxial", validity, {}, c, w, v_ref, consequents)

@@ -6,6 +6,7 @@ seed: 5
 pwm_us: [1000, 2000]
 units:
   coaxial:
+    family: takagi-sugeno   # the method's coaxial model (auto may keep the polynomial)
     motors:
       - {kv_rpm_per_v: 920, resistance_ohm: 0.12, no_load_current_a: 0.5,
          thrust_coeff: 4.4086e-06, torque_coeff: 6.980e-08, dead_zone: 0.05}

@@ -13,6 +13,7 @@ units:
     noise: {thrust_n: 0.05, torque_nm: 0.003, current_a: 0.05, voltage_v: 0.005}
     thrust_unit: kgf
   coaxial:
+    family: takagi-sugeno   # the method's coaxial model (auto may keep the polynomial)
     motors:
       - {kv_rpm_per_v: 400, resistance_ohm: 0.08, no_load_current_a: 0.8,
          thrust_coeff: 2.4169e-05, torque_coeff: 4.834e-07, dead_zone: 0.05}
