@@ -435,6 +435,9 @@ def sim(
                                     "linear."),
     out_dir: Path = typer.Option(Path("runs/sim"), "--out", help="Folder for trajectory.csv "
                                  "and trajectory.png."),
+    sample: Path | None = typer.Option(None, help="A sample of rotortune check "
+                                          "(worst-NNNNN.json in its folder): fly that "
+                                          "sample's plant, as the check flew it."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON summary on stdout."),
 ) -> None:
     """Simulate a vehicle with its gains on a scenario; write the trajectory and a figure.
@@ -444,6 +447,8 @@ def sim(
       rotortune sim kruk --scenario roll-step
 
       rotortune sim vehicle.yaml --scenario my-test.yaml --gains gains.yaml --plant full --json
+
+      rotortune sim kruk --scenario full-manoeuvre --sample runs/check/worst-00042.json
     """
     def body():
         from rotortune.pipeline.simulation import simulate_to_folder
@@ -455,13 +460,101 @@ def sim(
                                          plant=plant.value if plant else None,
                                          axis=axis.value if axis else None,
                                          seed=seed, noise=noise, substeps=substeps,
-                                         motor_lag=lag, voltage=voltage.value)
+                                         motor_lag=lag, voltage=voltage.value,
+                                         sample=sample)
         if as_json:
             _emit_json(summary)
             return
         _show(simulation_section(summary))
         out.print(f"trajectory: {summary['files']['trajectory']}, figure: "
                   f"{summary['files']['figure']}", highlight=False)
+
+    _run(body)
+
+
+# -------------------------------------------------------------------------------- check
+@contextmanager
+def _sample_bar(first: str) -> Iterator[Callable[[int, int, str], None]]:
+    """A bar of samples done / total with the time left (timestamped lines when stderr is
+    not a terminal); the ``progress(done, total, message)`` callback that moves it."""
+    from rotortune.pipeline.progress import LineProgress
+
+    if not err.is_terminal:
+        def write(line: str) -> None:
+            sys.stderr.write(line)
+            sys.stderr.flush()
+
+        with LineProgress(write) as lines:
+            lines(0, 0, first)
+            yield lambda done, total, message: lines(0, 0, message)
+        return
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TextColumn,
+        TimeElapsedColumn,
+        TimeRemainingColumn,
+    )
+
+    with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
+                  TimeElapsedColumn(), TextColumn("left"), TimeRemainingColumn(),
+                  console=err, transient=True) as bar:
+        task = bar.add_task(escape(first), total=None)
+        yield lambda done, total, message: bar.update(task, completed=done, total=total,
+                                                      description="samples")
+
+
+@app.command("check")
+def check_cmd(
+    vehicle: str = typer.Argument(..., help="vehicle.yaml, or a bundled name: kruk, falcon-v5."),
+    gains: Path | None = typer.Option(None, help="Gains file (a 'controller:' section), or a "
+                                         "PX4/ArduPilot .params/.param file or log; default "
+                                         "the vehicle file's."),
+    samples: int = typer.Option(1000, min=1, help="Random plants to fly."),
+    scenario: str = typer.Option("full-manoeuvre", help="Builtin scenario or a scenario file "
+                                 "(flown on the full plant)."),
+    seed: int = typer.Option(0, help="Seed of the draws: sample i comes from (seed, i)."),
+    scheduler: str | None = typer.Option(None, help="A running Dask scheduler, "
+                                            "tcp://HOST:PORT [default: a local cluster]."),
+    workers: int | None = typer.Option(None, min=0, help="Local worker processes, one "
+                                          "thread each [default: one per core]; 0: in this "
+                                          "process, without Dask."),
+    margins: bool = typer.Option(True, help="Every sample's loop margins too (about as long "
+                                 "again as its run)."),
+    out_dir: Path = typer.Option(Path("runs/check"), "--out", help="Folder for check.json, "
+                                 "samples.csv, histograms.png and the worst samples."),
+    as_json: bool = typer.Option(False, "--json", help="Print the certificate as JSON."),
+) -> None:
+    """Monte Carlo safety certificate of gains: fly random plants beyond the tuning's robust
+    set (docs/campaigns.md) and count how many fly.
+
+    Examples:
+
+      rotortune check kruk --gains gains.yaml --samples 10000
+
+      rotortune check kruk --gains gains.yaml --samples 2000 --scheduler tcp://10.0.0.5:8786 --json
+    """
+    def body():
+        from rotortune.pipeline.check import check_to_folder
+        from rotortune.report.check_summary import check_section
+
+        with _sample_bar("starting the workers") as progress:
+            cert = check_to_folder(vehicle, gains, samples=samples, scenario=scenario,
+                                   seed=seed, scheduler=scheduler, workers=workers,
+                                   out=out_dir, margins=margins, progress=progress)
+        if as_json:
+            _emit_json(cert)
+            return
+        _show(check_section(cert))
+        if cert["worst"]:
+            w = cert["worst"][0]
+            g = f" --gains {gains}" if gains is not None else ""
+            out.print(f"replay the worst: rotortune sim {vehicle} --scenario {scenario}{g} "
+                      f"--sample {out_dir / w['sample_file']}", highlight=False)
+        out.print(f"certificate: {out_dir / 'check.json'}, samples: "
+                  f"{out_dir / 'samples.csv'}, figure: {out_dir / 'histograms.png'}",
+                  highlight=False)
 
     _run(body)
 

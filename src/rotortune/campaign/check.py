@@ -275,6 +275,39 @@ class SampleResults:
         """Each sample's verdict by name."""
         return [STATUSES[int(s)] for s in self.status]
 
+    def to_csv(self, path: str | Path, unit_names: Sequence[str]) -> Path:
+        """Every sample a row (atomically): verdict, ISE per axis, margins per loop and part,
+        and its plant's numbers; the header names carry units."""
+        import csv
+
+        from rotortune.core.files import atomic_path
+
+        cols: dict[str, list] = {"index": self.index.tolist(), "status": self.statuses()}
+        for j, a in enumerate(AXES):
+            cols[f"ise_{a}_{'m2s' if a == 'vertical' else 'rad2s'}"] = self.ise[:, j].tolist()
+        for k, loop in enumerate(LOOPS):
+            for j, part in enumerate(PARTS):
+                for i, name in enumerate(MARGINS):
+                    cols[f"{loop}_{part}_{name}"] = self.margins[:, k, j, i].tolist()
+        cols["delay_margin_required_s"] = self.delay_required_s.tolist()
+        s = self.samples
+        for name in ("mass_scale", "lag_scale", "voltage_v", "noise_scale", "compute_delay",
+                     "weak_unit", "weak_factor", "noise_seed"):
+            cols[name] = getattr(s, name).tolist()
+        for i, axis in enumerate("xyz"):
+            cols[f"com_offset_{axis}_m"] = s.com_offset_m[:, i].tolist()
+        for r0, c0 in ((0, 0), (1, 1), (2, 2), (0, 1), (0, 2), (1, 2)):
+            cols[f"inertia_{'xyz'[r0]}{'xyz'[c0]}_kgm2"] = s.inertia[:, r0, c0].tolist()
+        for j, u in enumerate(unit_names):
+            cols[f"thrust_scale_{u}"] = s.thrust_scale[:, j].tolist()
+            cols[f"torque_scale_{u}"] = s.torque_scale[:, j].tolist()
+        with atomic_path(path) as tmp, open(tmp, "w", newline="") as fh:
+            w = csv.writer(fh)
+            w.writerow(cols)
+            for row in zip(*cols.values()):
+                w.writerow([f"{v:.9g}" if isinstance(v, float) else v for v in row])
+        return Path(path)
+
     @classmethod
     def concatenate(cls, parts: Sequence[SampleResults]) -> SampleResults:
         """Results of chunks, joined in sample order."""

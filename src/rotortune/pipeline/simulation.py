@@ -19,7 +19,7 @@ def simulate_to_folder(vehicle: str | Path, scenario: str | Path, gains=None, *,
                        out: str | Path = "runs/sim", plant: str | None = None,
                        axis: str | None = None, seed: int = 0, noise: bool = True,
                        substeps: int = 4, motor_lag: tuple[float, float] | None = None,
-                       voltage: str = "constant") -> dict:
+                       voltage: str = "constant", sample: str | Path | None = None) -> dict:
     """Simulate a vehicle with its gains on a scenario; write the trajectory and its figure.
 
     Parameters
@@ -36,6 +36,10 @@ def simulate_to_folder(vehicle: str | Path, scenario: str | Path, gains=None, *,
         As `rotortune.sim.run.simulate`.
     noise, substeps, motor_lag, voltage
         As `rotortune.dynamics.compile.SimOptions` (`motor_lag`: rise and fall, s).
+    sample : path, optional
+        A sample file of ``rotortune check`` (``worst-NNNNN.json``): fly that sample's
+        plant (full plant, its noise seed, lag, battery, delay and noise level) instead,
+        as the check flew it (`rotortune.campaign.check.replay`).
 
     Returns
     -------
@@ -79,7 +83,12 @@ def simulate_to_folder(vehicle: str | Path, scenario: str | Path, gains=None, *,
                            "plant": plant, "axis": axis, "seed": seed, "noise": noise,
                            "substeps": substeps, "motor_lag": motor_lag, "voltage": voltage},
               inputs)
-    tr = simulate(v, scenario, gains, plant=plant, axis=axis, seed=seed, options=opts)
+    if sample is None:
+        tr = simulate(v, scenario, gains, plant=plant, axis=axis, seed=seed, options=opts)
+    else:
+        tr = _replay_sample(v, scenario, gains, sample, plant)
+        run.add_input(sample)
+        run.doc["arguments"]["sample"] = str(sample)
     csv_path, fig_path = out / "trajectory.csv", out / "trajectory.png"
     with run:
         with staged_folder(out) as part:  # the trajectory and its figure appear together
@@ -99,6 +108,22 @@ def simulate_to_folder(vehicle: str | Path, scenario: str | Path, gains=None, *,
     run.finish({k: summary[k] for k in ("stable", "status", "steps", "ise",
                                         "saturated_steps", "min_duty", "idle_duty")})
     return summary
+
+
+def _replay_sample(v, scenario, gains, sample, plant):
+    from rotortune.campaign.check import Campaign, replay
+    from rotortune.pipeline.check import load_sample
+
+    doc = load_sample(sample)
+    if doc.get("vehicle_name") not in (None, v.name):
+        raise InputError(f"the sample was drawn for {doc['vehicle_name']}, not {v.name}",
+                         file=sample, field="vehicle_name")
+    if plant not in (None, "full"):
+        raise InputError("a check's sample flies the full plant: leave --plant out",
+                         field="--plant")
+    c = Campaign.of(v, gains, scenario, seed=int(doc.get("seed", 0)),
+                    duration_s=doc.get("duration_s"), margins=False)
+    return replay(c, doc["plant"])
 
 
 __all__ = ["VOLTAGES", "simulate_to_folder"]

@@ -244,6 +244,14 @@ def _failures_html(c: ReportContent) -> str:
                      + blocks_html(failure_section(doc), level=4) for p, doc in c.failures)
 
 
+def _checks_html(c: ReportContent) -> str:
+    from rotortune.report.check_summary import check_section
+
+    return "\n".join(f"<h3><code>{escape(_rel(c, p))}</code></h3>"
+                     + blocks_html(check_section(doc), level=4)
+                     + (_png(fig) if fig is not None else "") for p, doc, fig in c.checks)
+
+
 def _params_html(c: ReportContent) -> str:
     if not c.params:
         return ("<p>No exported parameter file in this folder (<code>rotortune export GAINS "
@@ -274,6 +282,8 @@ def render(c: ReportContent) -> str:
     sections.append(_section("verification", "Verification", _verify_html(c)))
     if c.failures:
         sections.append(_section("failure", "One motor out", _failures_html(c)))
+    if c.checks:
+        sections.append(_section("check", "Monte Carlo check", _checks_html(c)))
     sections.append(_section("parameters", "Exported parameters", _params_html(c)))
     name = c.vehicle_summary["name"] if c.vehicle_summary else c.root.name
     return _PAGE.substitute(
