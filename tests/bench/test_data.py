@@ -450,3 +450,227 @@ def test_read_errors_reach_the_caller_with_the_file(tmp_path):
         load_bench([good, bad])
     with raises_input_error(str(tmp_path / "gone.csv"), "file not found"):
         load_bench([good, tmp_path / "gone.csv"])
+
+
+# --- imports as rigs write them (issue 13) -----------------------------------------------------
+
+
+def sweep_rows(signals, *, t0=0.0, thrust_at=None, volt=12.0, lo=1000.0, hi=2000.0):
+    """Rows 'time,esc,thrust,voltage,current' of a sweep: thrust 8 N x duty², current
+    2 A + 20 A x duty³ (`thrust_at`: us -> N overrides the thrust)."""
+    rows = []
+    for k, us in enumerate(signals):
+        d = (us - lo) / (hi - lo)
+        f = 8.0 * d * d if thrust_at is None else thrust_at(us)
+        rows.append(f"{t0 + 2 * k:g},{us:g},{f:.6g},{volt:g},{2.0 + 20.0 * d ** 3:.6g}")
+    return rows
+
+
+UP = [1100, 1200, 1300, 1400, 1500, 1600, 1700, 1800, 1900]
+
+
+def test_run_that_broke_off_and_restarted_keeps_the_second_sweep(tmp_path):
+    # first sweep: the ESC cuts out at 1600 us (lines 7-9: thrust and current collapse while
+    # the signal stays high); the operator re-arms and sweeps again from 1100 us (line 10)
+    first = sweep_rows(UP[:5])
+    cut = ["10,1600,0.05,12.2,0.2", "12,1700,0.04,12.2,0.2", "14,1800,0.04,12.2,0.2"]
+    second = sweep_rows(UP, t0=20)
+    p = write(tmp_path / "restart.csv", HEADER, first + cut + second)
+    d = load_bench(p)
+    assert d.lines.tolist() == [2, 3, 4, 5, 6] + list(range(10, 19))
+    np.testing.assert_allclose(d.duty[5:, 0], (np.array(UP) - 1000) / 1000, rtol=1e-14)
+    np.testing.assert_allclose(d.thrust_n[5:], 8 * ((np.array(UP) - 1000) / 1000) ** 2,
+                               rtol=1e-5)
+    assert ("restart.csv: ESC cut-out at line 7: thrust fell from 2 to 0.05 N while the signal "
+            "stayed high; 3 rows dropped (lines 7 to 9); the run restarted at line 10 (signal "
+            "back to duty 0.1, thrust as before the break): its 9 rows from there are kept"
+            ) in d.assumptions
+
+
+def test_restart_after_a_supply_current_limit_and_a_second_break(tmp_path):
+    # sweep 1 breaks at 1800 us (supply sags), sweep 2 restarts and cuts out at 1900 us
+    first = sweep_rows(UP[:7])
+    sag = ["14,1800,3.9,10.5,15", "16,1900,3.5,9.5,15"]
+    second = sweep_rows(UP[:8], t0=20)
+    dead = ["40,1900,0.02,12.2,0.1"]
+    p = write(tmp_path / "twice.csv", HEADER, first + sag + second + dead)
+    d = load_bench(p)
+    assert d.lines.tolist() == list(range(2, 9)) + list(range(11, 19))
+    notes = [a for a in d.assumptions if "dropped" in a]
+    assert len(notes) == 2
+    assert notes[0].startswith("twice.csv: run broke off at line 9:")
+    assert "2 rows dropped (lines 9 to 10); the run restarted at line 11" in notes[0]
+    assert notes[1] == ("twice.csv: ESC cut-out at line 19: thrust fell from 5.12 to 0.02 N "
+                        "while the signal stayed high; 1 rows dropped")
+
+
+def test_no_restart_when_the_motor_stays_dead(tmp_path):
+    # after the cut-out the signal goes back down, but the rotor never spins again
+    first = sweep_rows(UP[:5])
+    cut = ["10,1600,0.05,12.2,0.2", "12,1700,0.04,12.2,0.2"]
+    after = sweep_rows(UP[:6], t0=20, thrust_at=lambda us: 0.03)
+    p = write(tmp_path / "dead.csv", HEADER, first + cut + after)
+    d = load_bench(p)
+    assert d.lines.tolist() == [2, 3, 4, 5, 6]
+    assert ("dead.csv: ESC cut-out at line 7: thrust fell from 2 to 0.05 N while the signal "
+            "stayed high; 8 rows dropped") in d.assumptions
+
+
+# PWM beyond 2000 us
+
+
+@pytest.mark.parametrize("lo, hi", [(1000, 2200), (1100, 2400)])
+def test_pwm_range_inferred_when_consistently_beyond_2000(tmp_path, lo, hi):
+    signals = np.round(np.linspace(lo, hi, 25))  # whole microseconds, as written
+    # thrust rises over the ESC's real range, 1000 us to `hi`
+    p = write(tmp_path / "wide.csv", HEADER, sweep_rows(signals, hi=hi))
+    d = load_bench(p)
+    np.testing.assert_allclose(d.duty[:, 0], (signals - 1000) / (hi - 1000), rtol=1e-12)
+    n_beyond = int(np.sum(signals > 2000))
+    (note,) = [a for a in d.assumptions if "inferred" in a]
+    assert note == (f"PWM range 1000-{hi} us inferred from the data (no --pwm-range): "
+                    f"{n_beyond} rows beyond 2000 us, every file that goes beyond ends at {hi} "
+                    "us and its thrust still rises there; duty 0 taken at 1000 us, duty 1 at "
+                    "the highest signal (give --pwm-range to set another range, e.g. "
+                    "1100,2400)")
+    # a range given is a range given: no inference
+    with raises_input_error(f"{p}:", "outside the PWM range 1000-2000 us", "--pwm-range"):
+        load_bench(p, pwm_us=(1000.0, 2000.0))
+    d = load_bench(p, pwm_us=(float(lo), float(hi)))
+    assert d.duty[0, 0] == 0.0 and d.duty[-1, 0] == 1.0
+    assert not any("inferred" in a for a in d.assumptions)
+
+
+def test_pwm_range_inferred_once_for_several_files(tmp_path):
+    a = write(tmp_path / "a.csv", HEADER, sweep_rows(np.linspace(1000, 2200, 25), hi=2200))
+    b = write(tmp_path / "b.csv", HEADER, sweep_rows(np.linspace(1000, 1800, 5), hi=2200,
+                                                     volt=16.0))
+    d = load_bench([a, b])
+    np.testing.assert_allclose(d.duty[25:, 0], np.linspace(0, 800 / 1200, 5), rtol=1e-12)
+    assert sum("inferred" in x for x in d.assumptions) == 1
+
+
+@pytest.mark.parametrize("signals, thrust_at, why", [
+    # one stray cell: the clean refusal, with why it was not inferred
+    ([1100, 1500, 1900, 2100], None, "only 1 row beyond 2000 us"),
+    # thrust flat beyond 2000 us: an ESC calibrated to 2000 us that saturates
+    (list(np.linspace(1000, 2200, 25)), lambda us: 8 * (min(us, 2000) / 1000 - 1) ** 2,
+     "the thrust does not rise beyond 2000 us"),
+    (list(np.linspace(1000, 2600, 17)), None, "2600 us is beyond 2500 us"),
+    ([950, 1500, 2100, 2150, 2200], None, "the signal also goes below 1000 us (950 us)"),
+])
+def test_pwm_beyond_2000_not_consistent_keeps_the_refusal(tmp_path, signals, thrust_at, why):
+    p = write(tmp_path / "odd.csv", HEADER, sweep_rows(signals, thrust_at=thrust_at, hi=2200))
+    with raises_input_error(str(p), "column 'ESC signal (µs)'",
+                            "outside the PWM range 1000-2000 us (set the range with "
+                            "--pwm-range)", why):
+        load_bench(p)
+
+
+def test_pwm_files_ending_at_different_signals_refused(tmp_path):
+    a = write(tmp_path / "a.csv", HEADER, sweep_rows(np.linspace(1000, 2200, 13), hi=2200))
+    b = write(tmp_path / "b.csv", HEADER, sweep_rows(np.linspace(1000, 2400, 15), hi=2400))
+    with raises_input_error("the files end at different signals (2200 us in a.csv, 2400 us"):
+        load_bench([a, b])
+
+
+# Coaxial column mapping: one PWM column for both motors, lower motor's voltage and current
+
+COAX_MAPPED = ("Time (s),Motor PWM (us),Total thrust (kgf),Upper V,Lower V,Upper A,Lower A")
+COAX_MAP = ("time=Time (s),esc=Motor PWM:us,esc_lower=Motor PWM:us,thrust=Total thrust (kgf),"
+            "voltage=Upper V:V,voltage_lower=Lower V:V,current=Upper A:A,"
+            "current_lower=Lower A:A")
+
+
+def coax_diagonal_file(path: Path) -> Path:
+    rows = []
+    for k, us in enumerate(UP):
+        d = (us - 1000) / 1000
+        rows.append(f"{2 * k},{us},{1.6 * d * d:.6g},{48.2 - 0.5 * d:.4g},{48.0 - 0.5 * d:.4g},"
+                    f"{1 + 30 * d ** 3:.6g},{1 + 36 * d ** 3:.6g}")
+    return write(path, COAX_MAPPED.replace("Motor PWM (us)", "Motor PWM"), rows)
+
+
+def test_coaxial_one_pwm_column_drives_both_motors(tmp_path):
+    p = coax_diagonal_file(tmp_path / "coax.csv")
+    d = load_bench(p, columns=ColumnMap.parse(COAX_MAP))
+    assert d.kind == "coaxial"
+    duty = (np.array(UP) - 1000) / 1000
+    np.testing.assert_allclose(d.duty, np.column_stack([duty, duty]), rtol=1e-14)
+    np.testing.assert_allclose(d.thrust_n, 1.6 * duty ** 2 * 9.80665, rtol=1e-5)
+    vu, vl = 48.2 - 0.5 * duty, 48.0 - 0.5 * duty
+    iu, il = 1 + 30 * duty ** 3, 1 + 36 * duty ** 3
+    np.testing.assert_allclose(d.voltage_v, (vu + vl) / 2, rtol=1e-4)
+    # the current at the unit's voltage drawing both motors' power
+    np.testing.assert_allclose(d.current_a, (vu * iu + vl * il) / ((vu + vl) / 2), rtol=1e-4)
+    np.testing.assert_allclose(d.current_a, iu + il, rtol=3e-3)  # about the sum: 0.4 % apart
+    assert d.torque_nm is None
+    notes = notes_of(d)
+    assert ("coax.csv: one ESC column ('Motor PWM') drives both motors: the unit is measured "
+            "only on its duty diagonal (upper = lower); a duty split (the yaw of a "
+            "differential duty) is outside the data") in d.assumptions
+    assert "two supply voltages (upper 'Upper V', lower 'Lower V'): the unit's voltage is " \
+           "their mean; they differ by up to 0.2 V (0.42 %)" in notes
+    assert "the unit's current is both motors' current together" in notes
+    assert d.assumptions[-1].startswith("warning: no torque column: the unit's reaction torque, "
+                                        "and so the yaw authority it gives, is unknown")
+    assert "--torque-per-thrust" in d.assumptions[-1]
+
+
+def test_lower_motor_columns_need_a_coaxial_mapping(tmp_path):
+    p = coax_diagonal_file(tmp_path / "coax.csv")
+    single = COAX_MAP.replace("esc_lower=Motor PWM:us,", "")
+    with raises_input_error(str(p), "belongs to a coaxial unit", "esc_lower"):
+        load_bench(p, columns=ColumnMap.parse(single))
+    no_upper = COAX_MAP.replace("current=Upper A:A,", "")
+    with raises_input_error(str(p), "a lower motor's current without the upper's"):
+        load_bench(p, columns=ColumnMap.parse(no_upper))
+
+
+def test_torque_per_thrust_for_a_single_unit(tmp_path):
+    rows = ["0,1000,0.3,12.0,0.5"] * 2 + sweep_rows(UP[2:], t0=4, thrust_at=lambda us: 0.3 + 8 * (
+        us / 1000 - 1) ** 2)
+    p = write(tmp_path / "nq.csv", HEADER, rows)
+    d = load_bench(p, torque_per_thrust=0.015)
+    # the tare offset (0.3 N) comes off thrust and the assumed torque alike
+    np.testing.assert_allclose(d.torque_nm, 0.015 * d.thrust_n, rtol=1e-12)
+    np.testing.assert_allclose(d.thrust_n, 8 * ((np.array(UP[2:]) - 1000) / 1000) ** 2,
+                               rtol=1e-5)
+    assert ("nq.csv: no torque column: reaction torque taken as 0.015 m x thrust "
+            "(--torque-per-thrust, assumed, not measured): the fitted torque is this "
+            "assumption") in d.assumptions
+    assert not any(a.startswith("warning: no torque column") for a in d.assumptions)
+    with_q = write(tmp_path / "q.csv", "ESC signal (µs),Torque (N·m),Thrust (N),Voltage (V)",
+                   ["1100,0.01,0.5,12", "1500,0.04,2.0,12"])
+    with raises_input_error(str(with_q), "this file has 'Torque (N·m)'",
+                            "field '--torque-per-thrust'"):
+        load_bench(with_q, torque_per_thrust=0.015)
+    with raises_input_error("must be positive", "--torque-per-thrust"):
+        load_bench(p, torque_per_thrust=-0.01)
+
+
+def test_torque_per_thrust_for_a_coaxial_unit_split_by_the_motors_currents(tmp_path):
+    """Each rotor's torque k T_i, each motor's current Q_i / Kt: the net torque
+    k (T_u - T_l) comes back exactly (by hand: k T (I_u - I_l) / (I_u + I_l))."""
+    k, kt = 0.012, 0.02  # m; N·m per A
+    rows = []
+    grid = [(u, lo) for u in (1200, 1500, 1800) for lo in (1200, 1500, 1800)]
+    for n, (u, lo) in enumerate(grid):
+        tu, tl = 6 * ((u - 1000) / 1000) ** 2, 5 * ((lo - 1000) / 1000) ** 2
+        rows.append(f"{n},{u},{lo},{tu + tl:.9g},16.0,16.0,{k * tu / kt:.9g},{k * tl / kt:.9g}")
+    p = write(tmp_path / "coax2.csv", "t,U,L,F,Vu,Vl,Iu,Il", rows)
+    cmap = ColumnMap.parse("esc=U:us,esc_lower=L:us,thrust=F:N,voltage=Vu:V,"
+                           "voltage_lower=Vl:V,current=Iu:A,current_lower=Il:A")
+    d = load_bench(p, columns=cmap, torque_per_thrust=k)
+    tu = 6 * ((np.array([g[0] for g in grid]) - 1000) / 1000) ** 2
+    tl = 5 * ((np.array([g[1] for g in grid]) - 1000) / 1000) ** 2
+    np.testing.assert_allclose(d.torque_nm, k * (tu - tl), rtol=1e-7, atol=1e-12)
+    np.testing.assert_allclose(d.current_a, k * (tu + tl) / kt, rtol=1e-7)
+    assert any("net torque taken as 0.012 m x thrust x (I_upper - I_lower)" in a
+               for a in d.assumptions)
+    assert "net torque positive opposing the upper rotor (checked on differential duties)" \
+        in d.assumptions
+    # without the motors' own currents the split is unknown
+    no_split = ColumnMap.parse("esc=U:us,esc_lower=L:us,thrust=F:N,voltage=Vu:V")
+    with raises_input_error(str(p), "needs each motor's current"):
+        load_bench(p, columns=no_split, torque_per_thrust=k)

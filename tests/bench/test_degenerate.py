@@ -131,7 +131,8 @@ def test_dip_within_noise_is_accepted(tmp_path):
               good_rows(thrust=lambda us: dip.get(us, thrust_of(us))))
     data = load_bench(p)
     assert len(data) == len(ESC)
-    assert not any("warning" in a for a in data.assumptions)
+    # no warning about the thrust (the file's missing torque column has its own)
+    assert not any("warning" in a and "torque" not in a for a in data.assumptions)
 
 
 def test_units_mixed_within_thrust_column_refused_at_the_change(tmp_path):

@@ -115,9 +115,10 @@ def load_bench(
     paths: str | Path | Sequence[str | Path],
     *,
     kind: Kind | None = None,
-    pwm_us: tuple[float, float] = (1000.0, 2000.0),
+    pwm_us: tuple[float, float] | None = None,
     columns: ColumnMap | None = None,
     settle_s: float = 0.5,
+    torque_per_thrust: float | None = None,
 ) -> BenchData:
     """Read bench files of one unit and combine them into fit-ready `BenchData`.
 
@@ -127,13 +128,18 @@ def load_bench(
         One file per battery voltage or run; all must be of the same unit.
     kind : {"single", "coaxial"}, optional
         Checked against the files (a coaxial recording has two ESC signals); detected if None.
-    pwm_us : (float, float)
-        ESC signal of duty 0 and duty 1, microseconds.
+    pwm_us : (float, float), optional
+        ESC signal of duty 0 and duty 1, microseconds. None: 1000-2000 us, or inferred from
+        the data when they are consistently beyond 2000 us (`infer_pwm_range`, noted).
     columns : ColumnMap, optional
         Column mapping for files that are not Tyto/RCbenchmark exports.
     settle_s : float
         In step tests sampled several times per step, samples this soon after a step are
         transients and are dropped.
+    torque_per_thrust : float, optional
+        For files without a torque column: each rotor's reaction torque per thrust (N·m per
+        N, i.e. m), an assumption the fit then carries (`_assumed_torque`). Without it and
+        without a torque column, the data have no torque and a warning says so.
 
     Raises
     ------
@@ -161,13 +167,29 @@ def load_bench(
         paths = [paths]
     if not paths:
         raise InputError("no bench files given")
-    lo, hi = pwm_us
-    if not hi > lo:
-        raise InputError(f"PWM range {lo}-{hi} us: max must exceed min", field="pwm_us")
+    if pwm_us is not None:
+        lo, hi = pwm_us
+        if not hi > lo:
+            raise InputError(f"PWM range {lo}-{hi} us: max must exceed min", field="pwm_us")
+    if torque_per_thrust is not None and not (np.isfinite(torque_per_thrust)
+                                              and torque_per_thrust > 0):
+        raise InputError(f"{torque_per_thrust:g}: the reaction torque per thrust must be "
+                         "positive (N·m per N, typically 0.01-0.03)",
+                         field="--torque-per-thrust")
+    tables = [read_bench_file(p, columns) for p in paths]
+    range_notes: list[str] = []
+    why_not = ""
+    if pwm_us is None:
+        inferred, why_not = infer_pwm_range(tables)
+        if inferred is not None:
+            pwm_us = inferred
+            range_notes.append(why_not)
+            why_not = ""
+        else:
+            pwm_us = (1000.0, 2000.0)
     parts = []
-    for i, p in enumerate(paths):
-        table = read_bench_file(p, columns)
-        parts.append(_clean(table, i, pwm_us, settle_s))
+    for i, table in enumerate(tables):
+        parts.append(_clean(table, i, pwm_us, settle_s, why_not, torque_per_thrust))
     kinds = {k for k, *_ in parts}
     if len(kinds) > 1:
         raise InputError("files mix single-unit (one ESC signal) and coaxial (two ESC "
@@ -179,11 +201,14 @@ def load_bench(
                          f"{'two' if found == 'coaxial' else 'one'}", file=str(paths[0]))
     cat = lambda name: np.concatenate([p[1][name] for p in parts])  # noqa: E731
     has = lambda name: all(p[1].get(name) is not None for p in parts)  # noqa: E731
-    assumptions = [f"{Path(t).name}: {a}" for _, _, notes, t in parts for a in notes]
+    assumptions = range_notes + [f"{Path(t).name}: {a}" for _, _, notes, t in parts
+                                 for a in notes]
     for name in ("torque_nm", "current_a"):
         present = [p[1].get(name) is not None for p in parts]
         if any(present) and not all(present):
             assumptions.append(f"{name} missing in some files: not fitted")
+    if not all(p[1].get("torque_nm") is not None for p in parts):
+        assumptions.append(NO_TORQUE_WARNING)
     data = BenchData(
         kind=found, duty=cat("duty"), voltage_v=cat("voltage_v"), thrust_n=cat("thrust_n"),
         torque_nm=cat("torque_nm") if has("torque_nm") else None,
@@ -198,19 +223,21 @@ def load_bench(
     return data
 
 
-def _clean(table: BenchTable, run: int, pwm_us, settle_s: float):
+def _clean(table: BenchTable, run: int, pwm_us, settle_s: float, why_not: str = "",
+           torque_per_thrust: float | None = None):
     """One file -> (kind, columns, notes, path) with bad rows dropped."""
     c = table.columns
     notes = list(table.notes)
     path = table.path
-    duties = [_duty(table, "esc_us", "duty", pwm_us)]
+    duties = [_duty(table, "esc_us", "duty", pwm_us, why_not)]
     if table.coaxial:
-        duties.append(_duty(table, "esc_lower_us", "duty_lower", pwm_us))
+        duties.append(_duty(table, "esc_lower_us", "duty_lower", pwm_us, why_not))
     duty = np.column_stack(duties)
     if "voltage_v" not in c:
         raise InputError("missing column: expected 'Voltage (V)'; the (duty, voltage) unit "
                          "models need the supply voltage", file=path,
                          line=table.header_line)
+    _lower_motor(table, duty, notes)
     _degenerate(table, duty, notes)
     cols: dict[str, np.ndarray | None] = {
             "duty": duty, "voltage_v": c["voltage_v"], "thrust_n": c["thrust_n"].copy(),
@@ -218,6 +245,8 @@ def _clean(table: BenchTable, run: int, pwm_us, settle_s: float):
             "current_a": c.get("current_a"), "lines": table.lines,
             "rpm": c.get("rpm", c.get("rpm_optical")),
             "time_s": c.get("time_s", np.arange(len(table), dtype=float))}
+    if torque_per_thrust is not None:
+        cols["torque_nm"] = _assumed_torque(table, cols, torque_per_thrust, notes)
     keep = np.ones(len(table), dtype=bool)
     keep &= _settled(cols, settle_s, notes)
     keep &= _tare(cols, notes)
@@ -229,6 +258,187 @@ def _clean(table: BenchTable, run: int, pwm_us, settle_s: float):
     out["run"] = np.full(int(keep.sum()), run)
     kind = "coaxial" if table.coaxial else "single"
     return kind, out, notes, path
+
+
+#: appended to the assumptions of bench data without a torque column (and no
+#: ``torque_per_thrust``): what the vehicle then does with the unit.
+NO_TORQUE_WARNING = (
+    "warning: no torque column: the unit's reaction torque, and so the yaw authority it "
+    "gives, is unknown; a model without torque gives zero reaction torque wherever the "
+    "vehicle uses it (no yaw from this unit's drag torque; a coaxial unit's net torque range "
+    "reads as zero). Supply it with --torque-per-thrust K (each rotor's reaction torque per "
+    "thrust, N·m per N: from the propeller's data, or the torque/thrust ratio of a run of "
+    "the same motor and propeller on a stand with a torque cell)")
+
+
+def infer_pwm_range(tables: Sequence[BenchTable]) -> tuple[tuple[float, float] | None, str]:
+    """The PWM range when the ESC signals are *consistently* beyond 2000 us.
+
+    Consistently means all of: three or more rows (over all files) beyond 2000 us, so one or
+    two stray cells are refused as corrupt; no signal below 1000 us; the highest signal at or
+    below 2500 us; every file that goes beyond 2000 us ending within 1 % of the same highest
+    signal (one range for the unit); and in each of those files the thrust at its highest
+    signal above the thrust at its highest signal at or below 2000 us by 2 % or more (the
+    ESC still responds there: a flat thrust is an ESC that saturates at 2000 us). The range
+    is then 1000 us to that highest signal: duty 1 at the highest signal recorded.
+
+    Returns
+    -------
+    range : (float, float) or None
+        None when the data stay within 1000-2000 us or are not consistently beyond.
+    note : str
+        The note of the inferred range, or why it was not inferred ("" when not beyond).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from rotortune.bench.table import BenchTable
+    >>> us = np.array([1000.0, 1400, 1800, 2000, 2100, 2200, 2200])
+    >>> t = BenchTable("sweep.csv", {"esc_us": us, "thrust_n": (us - 1000) / 100}, np.arange(7))
+    >>> infer_pwm_range([t])[0]
+    (1000.0, 2200.0)
+    """
+    def signals(t: BenchTable) -> np.ndarray | None:
+        cols = [t.columns[c] for c in ("esc_us", "esc_lower_us") if c in t.columns]
+        return np.column_stack(cols).max(axis=1) if cols else None
+
+    drives: list[tuple[BenchTable, np.ndarray]] = []
+    for t in tables:
+        sig = signals(t)
+        if sig is not None:
+            drives.append((t, sig))
+    n_beyond = sum(int(np.sum(s > 2000.5)) for _, s in drives)
+    if n_beyond == 0:
+        return None, ""
+    head = "the range was not inferred from the data"
+    if n_beyond < 3:
+        return None, (f"{head}: only {n_beyond} row{'s' if n_beyond > 1 else ''} beyond 2000 us "
+                      "(three or more make a sweep; fewer are stray cells)")
+    low = min(float(np.min(t.columns[c])) for t, _ in drives
+              for c in ("esc_us", "esc_lower_us") if c in t.columns)
+    if low < 999.5:
+        return None, f"{head}: the signal also goes below 1000 us ({low:g} us)"
+    top = max(float(s.max()) for _, s in drives)
+    if top > 2500.5:
+        return None, f"{head}: {top:g} us is beyond 2500 us, past any ESC's range"
+    for t, s in drives:
+        if not np.any(s > 2000.5):
+            continue
+        name = Path(t.path).name
+        if s.max() < 0.99 * top:
+            return None, (f"{head}: the files end at different signals ({s.max():g} us in "
+                          f"{name}, {top:g} us in another)")
+        below = s <= 2000.5
+        if not below.any():
+            return None, f"{head}: {name} has no signal at or below 2000 us to compare with"
+        thrust = t.columns["thrust_n"]
+        at_top = float(np.mean(thrust[s >= s.max() - 0.5]))
+        s2000 = float(s[below].max())
+        at_2000 = float(np.mean(thrust[below & (s >= s2000 - 0.5)]))
+        if not at_top >= at_2000 + 0.02 * abs(at_2000):
+            return None, (f"{head}: in {name} the thrust does not rise beyond 2000 us "
+                          f"({at_2000:.4g} N at {s2000:g} us, {at_top:.4g} N at {s.max():g} "
+                          "us): an ESC that saturates at 2000 us")
+    return (1000.0, top), (
+        f"PWM range 1000-{top:g} us inferred from the data (no --pwm-range): {n_beyond} rows "
+        f"beyond 2000 us, every file that goes beyond ends at {top:g} us and its thrust still "
+        "rises there; duty 0 taken at 1000 us, duty 1 at the highest signal (give "
+        "--pwm-range to set another range, e.g. 1100,2400)")
+
+
+def _lower_motor(table: BenchTable, duty: np.ndarray, notes: list[str]) -> None:
+    """A coaxial unit's lower-motor voltage and current combined into the unit's; a note
+    when one command drives both motors (every row on the duty diagonal).
+
+    Voltage: the mean of the two motors' (they share a supply, or the model's one voltage
+    input stands for both); current: ``(V_u I_u + V_l I_l) / V``, the current at the unit's
+    voltage that draws both motors' power (the plain sum on one supply). The motors' own
+    currents stay in the table as ``current_upper_a`` and ``current_lower_a``.
+    """
+    c, path = table.columns, table.path
+    lower = [n for n in ("voltage_lower_v", "current_lower_a") if n in c]
+    if not table.coaxial:
+        if lower:
+            raise InputError(f"{', '.join(table.headers.get(n, n) for n in lower)}: a lower "
+                             "motor's voltage or current belongs to a coaxial unit; map its "
+                             "ESC signal too (esc_lower=...)", file=path,
+                             column=table.headers.get(lower[0]))
+        return
+    if np.all(duty[:, 0] == duty[:, 1]):
+        same = table.headers.get("esc_us") == table.headers.get("esc_lower_us")
+        src = (f"one ESC column ('{table.headers.get('esc_us')}') drives both motors"
+               if same and "esc_us" in table.headers else "upper and lower duty are equal on "
+               "every row")
+        notes.append(f"{src}: the unit is measured only on its duty diagonal (upper = lower); "
+                     "a duty split (the yaw of a differential duty) is outside the data")
+    v_u = c["voltage_v"]
+    v_l = c.get("voltage_lower_v", v_u)
+    if "voltage_lower_v" in c:
+        v = (v_u + v_l) / 2
+        diff = np.abs(v_u - v_l) / np.maximum(v, 1e-9)
+        worst = int(np.argmax(diff))
+        notes.append(f"two supply voltages (upper '{table.headers['voltage_v']}', lower "
+                     f"'{table.headers['voltage_lower_v']}'): the unit's voltage is their mean; "
+                     f"they differ by up to {abs(v_u[worst] - v_l[worst]):.3g} V "
+                     f"({100 * diff[worst]:.2g} %)")
+        if diff[worst] > 0.05:
+            notes.append(f"warning: the motors' supplies differ by more than 5 % (line "
+                         f"{table.lines[worst]}): the unit model has one voltage input, the "
+                         "mean")
+        c["voltage_v"] = v
+        del c["voltage_lower_v"]
+    if "current_lower_a" in c:
+        if "current_a" not in c:
+            raise InputError("a lower motor's current without the upper's: map current= "
+                             "too (or neither)", file=path,
+                             column=table.headers.get("current_lower_a"))
+        i_u, i_l = c["current_a"], c.pop("current_lower_a")
+        c["current_upper_a"], c["current_lower_a"] = i_u, i_l
+        c["current_a"] = (v_u * i_u + v_l * i_l) / c["voltage_v"]
+        notes.append("the unit's current is both motors' current together: upper "
+                     f"'{table.headers['current_a']}' + lower "
+                     f"'{table.headers['current_lower_a']}'"
+                     + (" (each weighted by its supply voltage over the unit's: the current "
+                        "at the unit's voltage drawing the same power)"
+                        if "voltage_lower_v" in table.headers else ""))
+    elif "current_a" in c:
+        notes.append(f"one current column ('{table.headers['current_a']}'): taken as the "
+                     "unit's (both motors') supply current")
+
+
+def _assumed_torque(table: BenchTable, cols, k: float, notes: list[str]) -> np.ndarray:
+    """Reaction torque from ``torque_per_thrust`` `k` for a file without a torque column.
+
+    Single unit: ``k * thrust``. Coaxial: the net torque (positive opposing the upper rotor)
+    ``k * thrust * (I_u - I_l) / (I_u + I_l)``: the two rotors' torques together are `k`
+    times the stack's thrust, and split between them as the motors' currents do (a motor's
+    torque is its torque constant times its current, the same motor on both; the no-load
+    current is neglected). That needs each motor's current.
+    """
+    c, path = table.columns, table.path
+    if "torque_nm" in c:
+        raise InputError(f"--torque-per-thrust is for files without a torque column; this "
+                         f"file has '{table.headers.get('torque_nm')}': drop one", file=path,
+                         field="--torque-per-thrust")
+    thrust = cols["thrust_n"]
+    if not table.coaxial:
+        notes.append(f"no torque column: reaction torque taken as {k:g} m x thrust "
+                     "(--torque-per-thrust, assumed, not measured): the fitted torque is "
+                     "this assumption")
+        return k * thrust
+    if "current_upper_a" not in c:
+        raise InputError("a coaxial unit's net torque is the difference of its rotors' "
+                         "torques: --torque-per-thrust on a coaxial recording needs each "
+                         "motor's current to split it (map current= and current_lower=)",
+                         file=path, field="--torque-per-thrust")
+    i_u, i_l = c["current_upper_a"], c["current_lower_a"]
+    total = i_u + i_l
+    share = np.where(total > 1e-9, (i_u - i_l) / np.where(total > 1e-9, total, 1.0), 0.0)
+    notes.append(f"no torque column: net torque taken as {k:g} m x thrust x (I_upper - "
+                 "I_lower) / (I_upper + I_lower) (--torque-per-thrust, assumed, not measured: "
+                 "both rotors' torques together k times the stack's thrust, split as the "
+                 "motors' currents; no-load current neglected)")
+    return k * thrust * share
 
 
 def _degenerate(table: BenchTable, duty: np.ndarray, notes: list[str]) -> None:
@@ -328,7 +538,7 @@ def _ranks(x: np.ndarray) -> np.ndarray:
     return (np.cumsum(counts) - (counts - 1) / 2)[inv]
 
 
-def _duty(table: BenchTable, esc: str, duty: str, pwm_us) -> np.ndarray:
+def _duty(table: BenchTable, esc: str, duty: str, pwm_us, why_not: str = "") -> np.ndarray:
     lo, hi = pwm_us
     if duty in table.columns:
         d = table.columns[duty]
@@ -339,7 +549,7 @@ def _duty(table: BenchTable, esc: str, duty: str, pwm_us) -> np.ndarray:
         us = table.columns[esc]
         bad = (us < lo - 0.5) | (us > hi + 0.5)
         what = (f"ESC signal outside the PWM range {lo:g}-{hi:g} us "
-                "(set the range with --pwm-range)")
+                "(set the range with --pwm-range)" + (f"; {why_not}" if why_not else ""))
         values = us
         d = (us - lo) / (hi - lo)
     if bad.any():
@@ -420,17 +630,46 @@ def _saturated(cols, name: str, notes: list[str]) -> np.ndarray:
 
 
 def _broke_off(cols, keep: np.ndarray, notes: list[str]) -> np.ndarray:
-    """Find where a run breaks off and drop it from there on.
+    """Find where a run breaks off; drop it from there on, or up to where it restarts.
 
     An ESC cut-out: thrust (and current) collapse below half their peak while the signal
     stays at or above the signal of that peak. A supply current limit: thrust falls while the
-    signal rises and the voltage sags more than 5 % below the run's median.
+    signal rises and the voltage sags more than 5 % below the run's median. After a break the
+    run *restarts* at the first later row where the signal falls back into the lowest quarter
+    of the file's signal range and the sweep from there gives, at the signals the part before
+    the break covered, at least half its thrust (median over those rows whose earlier thrust
+    was 10 % of its peak or more, two rows at least); the rows between are dropped, those from
+    the restart on are kept and checked in turn. Otherwise everything after the break goes.
     """
+    idx = np.flatnonzero(keep)
+    out = np.ones(len(cols["thrust_n"]), dtype=bool)
+    v_med = float(np.median(cols["voltage_v"][idx])) if len(idx) else 0.0
+    drive = cols["duty"].max(axis=1)
+    span = (float(drive[idx].min()), float(drive[idx].max())) if len(idx) else (0.0, 0.0)
+    lines = cols["lines"]
+    while len(idx):
+        found = _first_break(cols, idx, v_med)
+        if found is None:
+            break
+        k, note = found
+        r = _restart(cols, drive, idx, k, span)
+        if r is None:
+            out[idx[k:]] = False
+            notes.append(f"{note}; {len(idx) - k} rows dropped")
+            break
+        out[idx[k:r]] = False
+        notes.append(f"{note}; {r - k} rows dropped (lines {lines[idx[k]]} to "
+                     f"{lines[idx[r - 1]]}); the run restarted at line {lines[idx[r]]} (signal "
+                     f"back to duty {drive[idx[r]]:.3g}, thrust as before the break): its "
+                     f"{len(idx) - r} rows from there are kept")
+        idx = idx[r:]
+    return out
+
+
+def _first_break(cols, idx: np.ndarray, v_med: float) -> tuple[int, str] | None:
+    """(position in `idx` of the first row of a break, what happened), or None."""
     duty, thrust, volt = cols["duty"], cols["thrust_n"], cols["voltage_v"]
     current, lines = cols["current_a"], cols["lines"]
-    idx = np.flatnonzero(keep)
-    out = np.ones(len(thrust), dtype=bool)
-    v_med = float(np.median(volt[idx])) if len(idx) else 0.0
     peak = None
     for k, i in enumerate(idx):
         if peak is None or thrust[i] > thrust[peak]:
@@ -438,23 +677,43 @@ def _broke_off(cols, keep: np.ndarray, notes: list[str]) -> np.ndarray:
         drive_held = np.all(duty[i] >= duty[peak] - 1e-9) and np.max(duty[peak]) > 0.2
         cut_current = current is None or current[i] < 0.5 * current[peak]
         if drive_held and i != peak and thrust[i] < 0.5 * thrust[peak] and cut_current:
-            out[idx[k:]] = False
-            notes.append(f"ESC cut-out at line {lines[i]}: thrust fell from {thrust[peak]:.4g} "
-                         f"to {thrust[i]:.4g} N while the signal stayed high; "
-                         f"{len(idx) - k} rows dropped")
-            break
+            return k, (f"ESC cut-out at line {lines[i]}: thrust fell from {thrust[peak]:.4g} "
+                       f"to {thrust[i]:.4g} N while the signal stayed high")
         if k == 0:
             continue
         p = idx[k - 1]
         rising = np.all(duty[i] >= duty[p]) and np.any(duty[i] > duty[p])
         if rising and thrust[i] < thrust[p] and volt[i] < 0.95 * v_med:
-            out[idx[k:]] = False
-            notes.append(f"run broke off at line {lines[i]}: thrust fell from {thrust[p]:.4g} "
-                         f"to {thrust[i]:.4g} N while the signal rose, supply sagged to "
-                         f"{volt[i]:.3g} V from {v_med:.3g} V (supply current limit); "
-                         f"{len(idx) - k} rows dropped")
-            break
-    return out
+            return k, (f"run broke off at line {lines[i]}: thrust fell from {thrust[p]:.4g} "
+                       f"to {thrust[i]:.4g} N while the signal rose, supply sagged to "
+                       f"{volt[i]:.3g} V from {v_med:.3g} V (supply current limit)")
+    return None
+
+
+def _restart(cols, drive: np.ndarray, idx: np.ndarray, k: int,
+             span: tuple[float, float]) -> int | None:
+    """Position in `idx` where the run restarts after the break at `k` (`_broke_off`)."""
+    lo, hi = span
+    low = lo + 0.25 * (hi - lo)
+    thrust = cols["thrust_n"]
+    before = idx[:k]
+    if len(before) < 2:
+        return None
+    order = np.argsort(drive[before], kind="stable")
+    ref_d, ref_t = drive[before][order], thrust[before][order]
+    peak = float(ref_t.max())
+    for r in range(k + 1, len(idx)):
+        i, p = idx[r], idx[r - 1]
+        if not (drive[i] < drive[p] and drive[i] <= low + 1e-9):
+            continue
+        after = idx[r:]
+        inside = (drive[after] >= ref_d[0]) & (drive[after] <= ref_d[-1])
+        ref = np.interp(drive[after][inside], ref_d, ref_t)
+        loaded = ref >= 0.1 * peak
+        if loaded.sum() >= 2 and np.median(thrust[after][inside][loaded]
+                                           / ref[loaded]) >= 0.5:
+            return r
+    return None
 
 
 def _coaxial_torque_sign(data: BenchData) -> BenchData:
