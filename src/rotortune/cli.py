@@ -38,6 +38,9 @@ log_app = typer.Typer(no_args_is_help=True, help="Stand and flight logs: PX4 ULo
 app.add_typer(bench_app, name="bench")
 app.add_typer(vehicle_app, name="vehicle")
 app.add_typer(log_app, name="log")
+model_app = typer.Typer(no_args_is_help=True, help="Unit-model files: evaluate one at a "
+                        "point.")
+app.add_typer(model_app, name="model")
 
 # Tables stay readable when piped to a file (rich would otherwise assume 80 columns).
 out = Console(width=None if sys.stdout.isatty() else 160)
@@ -192,7 +195,12 @@ def bench_fit(
     columns: str | None = typer.Option(None, help="Column mapping for non-Tyto tables: "
                                           "'esc=PWM:us,thrust=F:kgf,voltage=V:V' or a YAML "
                                           "file."),
-    pwm_range: str = typer.Option("1000,2000", help="ESC signal of duty 0 and 1, us."),
+    pwm_range: str | None = typer.Option(None, help="ESC signal of duty 0 and 1, us "
+                                            "[default: 1000,2000, or inferred from data "
+                                            "consistently beyond 2000 us]."),
+    torque_per_thrust: float | None = typer.Option(None, help="For files without a torque "
+                                                      "column: each rotor's reaction torque "
+                                                      "per thrust, N·m per N (assumed)."),
     out_path: Path | None = typer.Option(None, "--out", help="Model file to write "
                                             "[default: <first file>.model.json here]."),
     report: Path | None = typer.Option(None, help="Also draw the residual figure (PNG)."),
@@ -210,14 +218,14 @@ def bench_fit(
     def body():
         from rotortune.pipeline.bench import fit_files
 
-        pwm = _numbers(pwm_range, 2, "--pwm-range")
+        pwm = _numbers(pwm_range, 2, "--pwm-range") if pwm_range is not None else None
         order_t = _numbers(orders, len(orders.split(",")), "--orders", int) if orders else None
         with _spinner("reading bench files") as progress:
             summary = fit_files(files, out_path,
                                 kind=kind.value if kind else None, family=family.value,
                                 orders=order_t, rules=rules, pwm_us=pwm,
                                 columns=_columns(columns), figure=report, seed=seed,
-                                progress=progress)
+                                progress=progress, torque_per_thrust=torque_per_thrust)
         if as_json:
             _emit_json(summary)
         else:
@@ -293,6 +301,39 @@ def bench_lag(
             _emit_json(summary)
         else:
             _show(lag_section(summary))
+
+    _run(body)
+
+
+# --------------------------------------------------------------------------- model eval
+@model_app.command("eval")
+def model_eval(
+    file: Path = typer.Argument(..., help="A unit-model JSON file (bench fit's output)."),
+    duty: str = typer.Option(..., help="Duty in [0, 1]: U for a single unit, U,L (upper, "
+                             "lower) for a coaxial one."),
+    voltage: float = typer.Option(..., help="Supply voltage, V."),
+    as_json: bool = typer.Option(False, "--json", help="Print one JSON object on stdout."),
+) -> None:
+    """Evaluate a unit model at one point: thrust, torque, current, rotor speed, and whether
+    (and why) the point lies beyond the bench data.
+
+    Examples:
+
+      rotortune model eval models/coaxial.json --duty 0.6,0.4 --voltage 23.1
+
+      rotortune model eval models/front.json --duty 0.55 --voltage 25.2 --json
+    """
+    def body():
+        from rotortune.propulsion.model_file import load_model
+        from rotortune.propulsion.query import model_point
+        from rotortune.report.model_summary import point_section
+
+        point = model_point(load_model(file), _numbers(duty, len(duty.split(",")), "--duty"),
+                            voltage)
+        if as_json:
+            _emit_json(point)
+        else:
+            _show(point_section(point))
 
     _run(body)
 

@@ -70,8 +70,9 @@ def fit_summary(model, path: str | Path, figure: str | Path | None = None) -> di
 def fit_files(files: Sequence[str | Path], out: str | Path | None = None, *,
               kind: Kind | None = None,
               family: Family = "auto", orders: tuple | None = None, rules: int = 6,
-              pwm_us: tuple = (1000.0, 2000.0), columns=None, figure: str | Path | None = None,
-              seed: int = 0, progress: Progress | None = None) -> dict:
+              pwm_us: tuple | None = None, columns=None, figure: str | Path | None = None,
+              seed: int = 0, progress: Progress | None = None,
+              torque_per_thrust: float | None = None) -> dict:
     """Fit a unit model to bench files, write it (and its residual figure) and summarise.
 
     Parameters
@@ -84,10 +85,14 @@ def fit_files(files: Sequence[str | Path], out: str | Path | None = None, *,
         summary's ``assumptions`` say where it went.
     kind, family, orders, rules, seed
         As `rotortune.propulsion.fit.fit_unit` (`kind` detected when None).
-    pwm_us : (float, float)
-        ESC signal of duty 0 and 1, us.
+    pwm_us : (float, float), optional
+        ESC signal of duty 0 and 1, us; None: 1000-2000 us, or inferred from data
+        consistently beyond 2000 us (`rotortune.bench.data.infer_pwm_range`).
     columns : ColumnMap, optional
         Column mapping of a non-Tyto table.
+    torque_per_thrust : float, optional
+        Reaction torque per thrust (m) assumed for files without a torque column
+        (`rotortune.bench.data.load_bench`).
     figure : path, optional
         Draw the residual figure (PNG) there.
     progress : callable, optional
@@ -104,7 +109,8 @@ def fit_files(files: Sequence[str | Path], out: str | Path | None = None, *,
 
     progress = progress or quiet
     progress(1, 2, "reading bench files")
-    data = load_bench(list(files), kind=kind, pwm_us=pwm_us, columns=columns)
+    data = load_bench(list(files), kind=kind, pwm_us=pwm_us, columns=columns,
+                      torque_per_thrust=torque_per_thrust)
     progress(2, 2, f"fitting {data.kind} unit ({len(data)} points)")
     model = fit_unit(data, family=family, orders=orders, rules=rules, seed=seed)
     defaulted = out is None

@@ -64,8 +64,11 @@ def fit_section(s: dict, title: str | None = None) -> Section:
         sec.add(Line("candidates: " + ", ".join(
             f"{c['family']} {c['heldout_rmse_n']:.4g} N" + (" (chosen)" if c.get("chosen") else "")
             for c in s["candidates"])))
-    sec.add(Notes(list(s.get("assumptions") or []), title="import notes and assumptions",
-                  folded=True))
+    assumptions = list(s.get("assumptions") or [])
+    warnings = [a.replace("warning: ", "", 1) for a in assumptions if "warning: " in a]
+    if warnings:  # in front, not only folded among the notes
+        sec.add(Notes(warnings, kind="warning"))
+    sec.add(Notes(assumptions, title="import notes and assumptions", folded=True))
     return sec
 
 
