@@ -18,7 +18,7 @@ from rotortune.bench.data import BenchData
 from rotortune.bench.speed import rotor_speed
 from rotortune.bench.start import start_duty
 from rotortune.core.errors import InputError
-from rotortune.propulsion.model import VOLTAGE_RULE, UnitModel, ValidityBox, voltage_scale
+from rotortune.propulsion.model import VOLTAGE_RULE, UnitModel, ValidityBox
 from rotortune.propulsion.polynomial import PolynomialModel, design_matrix
 from rotortune.propulsion.takagi_sugeno import TakagiSugenoModel
 
@@ -96,7 +96,7 @@ def _voltage_reference(data: BenchData, voltage_order: int, notes: list[str] | N
         return outputs, box
     _, level_v = data.voltage_levels()
     v_ref = float(np.median(data.voltage_v))
-    _, scale = voltage_scale(v_ref, data.voltage_v, data.voltage_v)
+    scale = (v_ref / data.voltage_v) ** 2  # the voltage rule, from each row's voltage
     if notes is not None and len(level_v) == 1:
         notes.append(f"one voltage level: the outputs normalised to {v_ref:.2f} V by the "
                      f"voltage rule (the run sagged from {data.voltage_v.max():.2f} to "
