@@ -38,6 +38,9 @@ log_app = typer.Typer(no_args_is_help=True, help="Stand and flight logs: PX4 ULo
 app.add_typer(bench_app, name="bench")
 app.add_typer(vehicle_app, name="vehicle")
 app.add_typer(log_app, name="log")
+model_app = typer.Typer(no_args_is_help=True, help="Unit-model files: evaluate one at a "
+                        "point.")
+app.add_typer(model_app, name="model")
 
 # Tables stay readable when piped to a file (rich would otherwise assume 80 columns).
 out = Console(width=None if sys.stdout.isatty() else 160)
@@ -298,6 +301,39 @@ def bench_lag(
             _emit_json(summary)
         else:
             _show(lag_section(summary))
+
+    _run(body)
+
+
+# --------------------------------------------------------------------------- model eval
+@model_app.command("eval")
+def model_eval(
+    file: Path = typer.Argument(..., help="A unit-model JSON file (bench fit's output)."),
+    duty: str = typer.Option(..., help="Duty in [0, 1]: U for a single unit, U,L (upper, "
+                             "lower) for a coaxial one."),
+    voltage: float = typer.Option(..., help="Supply voltage, V."),
+    as_json: bool = typer.Option(False, "--json", help="Print one JSON object on stdout."),
+) -> None:
+    """Evaluate a unit model at one point: thrust, torque, current, rotor speed, and whether
+    (and why) the point lies beyond the bench data.
+
+    Examples:
+
+      rotortune model eval models/coaxial.json --duty 0.6,0.4 --voltage 23.1
+
+      rotortune model eval models/front.json --duty 0.55 --voltage 25.2 --json
+    """
+    def body():
+        from rotortune.propulsion.model_file import load_model
+        from rotortune.propulsion.query import model_point
+        from rotortune.report.model_summary import point_section
+
+        point = model_point(load_model(file), _numbers(duty, len(duty.split(",")), "--duty"),
+                            voltage)
+        if as_json:
+            _emit_json(point)
+        else:
+            _show(point_section(point))
 
     _run(body)
 
