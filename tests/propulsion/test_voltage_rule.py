@@ -172,6 +172,18 @@ def test_vehicle_max_thrust_at_full_and_empty_battery(falcon_on_diagonal):
         assert p.can_hover == (p.thrust_to_weight >= 1.0)
 
 
+def test_vehicle_show_warns_of_the_diagonal_and_the_voltage(falcon_on_diagonal):
+    from rotortune.airframe.effectiveness import summarize
+
+    vehicle, _ = falcon_on_diagonal
+    warnings = summarize(vehicle).warnings
+    for u in vehicle.units:
+        assert any(w.startswith(f"unit {u.name}: its bench drove both motors along one duty "
+                                "line") for w in warnings), warnings
+        assert any(w.startswith(f"unit {u.name}: battery") and "voltage rule" in w
+                   for w in warnings), warnings
+
+
 def test_simulation_counts_the_extrapolated_duty_splits(falcon_on_diagonal):
     from rotortune.sim.run import simulate
 
@@ -201,6 +213,13 @@ def test_hover_needs_thrust_to_weight_of_one(tmp_path):
     doc["mass_kg"] = 1.05 * full.max_thrust_n / G0  # 5 % heavier than the thrust
     path = tmp_path / "heavy.yaml"
     path.write_text(yaml.safe_dump(doc, sort_keys=False), encoding="utf-8")
-    p = operating_point(load_vehicle(path), doc["battery"]["voltage_full_v"])
+    heavy = load_vehicle(path)
+    p = operating_point(heavy, doc["battery"]["voltage_full_v"])
     assert p.thrust_to_weight == pytest.approx(1 / 1.05, rel=1e-6)
     assert not p.can_hover
+    from rotortune.airframe.effectiveness import summarize
+
+    s = summarize(heavy)
+    assert s.to_dict()["battery_full"]["can_hover"] is False
+    assert any("thrust-to-weight 0.95): its thrust is below the weight" in w
+               for w in s.warnings), s.warnings

@@ -303,11 +303,18 @@ def summarize(vehicle: Vehicle) -> VehicleSummary:
         if bat.voltage_empty_v < lo - 1e-6 or bat.voltage_full_v > hi + 1e-6:
             warnings.append(f"unit {u.name}: battery {bat.voltage_empty_v:g}-"
                             f"{bat.voltage_full_v:g} V reaches outside the model's bench "
-                            f"voltages {lo:.2f}-{hi:.2f} V (extrapolated)")
+                            f"voltages {lo:.2f}-{hi:.2f} V (extrapolated, by the voltage "
+                            "rule: thrust ~ V² at a fixed duty)")
+        if not u.model.validity.measures_split:
+            warnings.append(f"unit {u.name}: its bench drove both motors along one duty line "
+                            "only: the yaw torque it makes by splitting its duties is "
+                            "extrapolated")
     for p, label in ((full, "full"), (empty, "empty")):
         if not p.can_hover:
-            warnings.append(f"cannot hover at {label} battery ({p.voltage_v:g} V): the "
-                            "geometry needs a unit beyond its thrust range")
+            why = ("its thrust is below the weight" if p.thrust_to_weight < 1.0 else
+                   "the geometry needs a unit beyond its thrust range")
+            warnings.append(f"cannot hover at {label} battery ({p.voltage_v:g} V, "
+                            f"thrust-to-weight {p.thrust_to_weight:.2f}): {why}")
         elif p.thrust_to_weight < 1.5:
             warnings.append(f"thrust-to-weight {p.thrust_to_weight:.2f} at {label} battery "
                             "is below 1.5: little margin for control")
