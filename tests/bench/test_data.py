@@ -674,3 +674,18 @@ def test_torque_per_thrust_for_a_coaxial_unit_split_by_the_motors_currents(tmp_p
     no_split = ColumnMap.parse("esc=U:us,esc_lower=L:us,thrust=F:N,voltage=Vu:V")
     with raises_input_error(str(p), "needs each motor's current"):
         load_bench(p, columns=no_split, torque_per_thrust=k)
+
+
+def test_coaxial_tyto_header_with_each_motors_voltage_and_current(tmp_path):
+    header = ("Time (s),ESC signal 1 (µs),ESC signal 2 (µs),Thrust (N),Voltage 1 (V),"
+              "Voltage 2 (V),Current 1 (A),Current 2 (A)")
+    rows = ["0,1200,1200,2.0,16.0,16.0,1.0,1.2", "1,1500,1500,6.0,15.8,15.8,4.0,4.6",
+            "2,1800,1800,11.0,15.6,15.6,9.0,10.4"]
+    d = load_bench(write(tmp_path / "coax.csv", header, rows))
+    assert d.kind == "coaxial"
+    np.testing.assert_allclose(d.current_a, [2.2, 8.6, 19.4], rtol=1e-14)  # one supply: sum
+    np.testing.assert_array_equal(d.voltage_v, [16.0, 15.8, 15.6])
+    assert ("coax.csv: upper and lower duty are equal on every row: the unit is measured only "
+            "on its duty diagonal (upper = lower); a duty split (the yaw of a differential "
+            "duty) is outside the data") in d.assumptions
+    assert "they differ by up to 0 V (0 %)" in notes_of(d)
