@@ -127,12 +127,29 @@ def lag_line(d: dict) -> Line:
 
 
 def lag_section(d: dict) -> Section:
-    """A motor-lag fit (the ``bench lag --json`` object) as a `Section`."""
+    """A motor-lag fit (the ``bench lag --json`` object) as a `Section`: the medians, every
+    fitted step (time, direction, time constant, dead time) and the notes.
+
+    Examples
+    --------
+    >>> sec = lag_section({"rise_s": 0.04, "fall_s": 0.065, "dead_s": 0.025, "steps": 1,
+    ...                    "step_fits": [{"t0_s": 0.5, "direction": "up", "tau_s": 0.0401,
+    ...                                   "dead_s": 0.0249}]})
+    >>> [c.plain() for c in sec.blocks[2].rows[0]]
+    ['0.5 s', 'up', '40.1 ms', '24.9 ms']
+    """
     sec = Section("motor lag")
     if d.get("steps") is not None:
         sec.add(Line(f"{d['steps']} steps of {d.get('response')} at "
                      f"{num(d.get('sample_rate_hz'), '.0f')} Hz in ", code(d.get("file"))))
-    return sec.add(lag_line(d), Notes(list(d.get("notes") or [])))
+    sec.add(lag_line(d))
+    fits = d.get("step_fits") or []
+    if fits:
+        sec.add(Table([Column("step at", True), "direction", Column("time constant", True),
+                       Column("dead time", True)],
+                      [[f"{f['t0_s']:g} s", f["direction"], _ms(f["tau_s"]), _ms(f["dead_s"])]
+                       for f in fits], title="Every fitted step"))
+    return sec.add(Notes(list(d.get("notes") or [])))
 
 
 __all__ = ["FIT_OUTPUTS", "fit_section", "lag_line", "lag_section", "noise_section"]
