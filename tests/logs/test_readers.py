@@ -33,7 +33,10 @@ def test_px4_streams_and_rates(px4):
     assert px4.format == "ulog"
     assert set(px4.streams) == {
         "vehicle_attitude", "vehicle_attitude_setpoint", "vehicle_rates_setpoint",
-        "sensor_combined", "actuator_outputs", "actuator_controls_0", "vehicle_local_position"}
+        "sensor_combined", "actuator_outputs", "actuator_controls_0", "vehicle_local_position",
+        "vehicle_status"}
+    # disarmed, moved by hand: vehicle_status says so (arming_state 1, not 2)
+    assert not px4.streams["vehicle_status"].fields["armed"].any()
     att = px4.streams["vehicle_attitude"]
     assert att.n == 6461
     assert att.mean_rate_hz == pytest.approx(94, abs=1)  # the README's "~94 Hz"

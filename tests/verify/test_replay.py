@@ -52,7 +52,10 @@ def test_px4_log_flies_its_own_parameters(kruk):
 def test_ardupilot_truncated_log_replays(kruk):
     log = read_log(shared_data("logs", "ardupilot", "backend_log_80k.bin"))
     rp = replay_scenario(log, kruk, plant="full")
-    assert set(rp.axes) == {"roll", "pitch", "yaw", "vertical"}
+    # flown in STABILIZE (MODE 0): the pilot's throttle, not a held altitude, so CTUN's
+    # DAlt is not a setpoint the vertical loop followed: that axis is skipped, with a note
+    assert set(rp.axes) == {"roll", "pitch", "yaw"}
+    assert any(n.startswith("vertical: ") and "skipped" in n for n in rp.notes)
     assert len(rp.time) > 100
 
 

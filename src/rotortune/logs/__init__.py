@@ -22,6 +22,7 @@ __all__ = [
 
 ULOG_MAGIC = b"ULog"
 DATAFLASH_MAGIC = b"\xa3\x95"
+BLACKBOX_MAGIC = b"H Product:Blackbox flight data recorder"
 
 
 def detect_format(path: str | Path) -> str:
@@ -30,7 +31,8 @@ def detect_format(path: str | Path) -> str:
     Raises
     ------
     InputError
-        For a missing or empty file, or content that is none of these.
+        For a missing or empty file, a Betaflight blackbox log (named as such), or content
+        that is none of these.
     """
     path = Path(path)
     if not path.is_file():
@@ -43,6 +45,11 @@ def detect_format(path: str | Path) -> str:
         return "ulog"
     if head.startswith(DATAFLASH_MAGIC):
         return "dataflash"
+    if head.startswith(BLACKBOX_MAGIC):
+        raise InputError(
+            "a Betaflight/Cleanflight/INAV blackbox log (.bbl/.bfl, 'H Product:Blackbox' "
+            "header): rotortune does not read this format; decode it to CSV with "
+            "blackbox_decode and give the CSV with --columns", file=path)
     if _looks_like_text(head):
         return "csv"
     raise InputError(

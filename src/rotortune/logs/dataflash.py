@@ -1,8 +1,10 @@
 """ArduPilot DataFlash (.bin) logs (pymavlink DFReader) as a `Log`.
 
-Reads ATT, RATE, PIDR/PIDP/PIDY, RCOU, BAT, CTUN and PARM; a log cut inside a record (a crash,
-a copy stopped early) is read up to its last whole record, with a note. TimeUS is validated
-(`clean_streams`): records out of order or far beyond the rest of the log are dropped with a note.
+Reads ATT, RATE, PIDR/PIDP/PIDY, RCOU, BAT, CTUN, ARM and MODE (``armed``,
+``flight_mode``, ``altitude_hold`` by ArduCopter's mode numbers) and PARM; a log cut inside
+a record (a crash, a copy stopped early) is read up to its last whole record, with a note.
+TimeUS is validated (`clean_streams`): records out of order or far beyond the rest of the log
+are dropped with a note.
 """
 from __future__ import annotations
 
@@ -32,7 +34,14 @@ _MAP: dict[str, list[tuple[str, str, float | None]]] = {
              ("CRt", "vertical_speed_m_s", None), ("DCRt", "vertical_speed_sp_m_s", None),
              ("ThO", "thrust_out", 1.0)],
     "RCOU": [(f"C{i + 1}", f"motor_{i}", 1.0) for i in range(8)],
+    # events, held until the next: arming (1 armed, 0 disarmed) and the flight mode
+    "ARM": [("ArmState", "armed", 1.0)],
+    "MODE": [("Mode", "flight_mode", 1.0)],
 }
+_EVENTS = ("ARM", "MODE")
+#: ArduCopter modes whose vertical axis is the pilot's throttle, not a held altitude:
+#: STABILIZE 0, ACRO 1, DRIFT 11, FLIP 14
+_COPTER_NO_ALTITUDE_HOLD = (0, 1, 11, 14)
 for _msg, _axis in (("PIDR", "roll"), ("PIDP", "pitch"), ("PIDY", "yaw")):
     # PID_TUNING target/actual are rad/s in Copter 4.x; P/I/D/FF are the terms' outputs
     _MAP[_msg] = [("Tar", f"{_axis}_pid_target_rad_s", 1.0),
@@ -139,7 +148,8 @@ def _read(reader, path: Path) -> Log:
     raw: dict[str, tuple[np.ndarray, dict]] = {}
     for mtype, spec in _MAP.items():
         if not rows[mtype]:
-            notes.append(f"message {mtype} not in the log")
+            if mtype not in _EVENTS:
+                notes.append(f"message {mtype} not in the log")
             continue
         a = np.asarray(rows[mtype], dtype=float)
         fields = {}
@@ -148,6 +158,11 @@ def _read(reader, path: Path) -> Log:
                 unit = _unit(reader, mtype, col)
                 factor = -_CLIMB_UNITS.get(unit, 0.01)
             fields[name] = a[:, j] * factor
+        if mtype == "ARM":
+            fields["armed"] = (fields["armed"] > 0).astype(float)
+        if mtype == "MODE":
+            fields["altitude_hold"] = (~np.isin(fields["flight_mode"],
+                                                _COPTER_NO_ALTITUDE_HOLD)).astype(float)
         raw[mtype] = (np.asarray(times[mtype], dtype=float), fields)
     try:
         streams = clean_streams(raw, first_us, notes, what="TimeUS values", scale=1e-6)

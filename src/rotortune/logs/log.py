@@ -49,6 +49,11 @@ GAIN_PREFIXES: dict[str, tuple[str, ...]] = {
 }
 
 GAP_FACTOR = 3.0  # a sample interval this many times the median is a gap
+#: angles that wrap at +-pi: unwrapped on their own samples before any interpolation (a
+#: heading crossing 0/360 deg interpolated first sweeps through every heading in between)
+WRAPPED = frozenset({"yaw_rad", "yaw_sp_rad"})
+#: state fields (1/0 or a mode number) that hold until the next sample: never interpolated
+HELD = frozenset({"armed", "altitude_hold", "flight_mode"})
 
 #: timestamp validation (`clean_streams`): samples are grouped into spans that no gap longer
 #: than SPLIT_GAP_S interrupts; a span with fewer than MIN_SPAN_SAMPLES samples (and under 1 %
@@ -237,8 +242,32 @@ class Log:
         out = {"time_s": t}
         for name, sname, fld in picks:
             s = self.streams[sname]
-            out[name] = np.interp(t, s.time_s, s.fields[fld])
+            if fld in HELD:
+                out[name] = self.held(name, t)
+                continue
+            v = np.asarray(s.fields[fld], float)
+            if fld in WRAPPED:  # unwrap first, resample after
+                v = v.copy()
+                ok = np.isfinite(v)
+                v[ok] = np.unwrap(v[ok])
+            out[name] = np.interp(t, s.time_s, v)
         return out
+
+    def held(self, name: str, t: np.ndarray) -> np.ndarray:
+        """A state field (``armed``, ``altitude_hold``...) at times `t`, each value held until
+        the next sample (the first value before it).
+
+        Examples
+        --------
+        >>> log = Log(Path("x.ulg"), "ulog", {"vehicle_status": Stream.from_arrays(
+        ...     np.array([0.0, 2.0, 5.0]), {"armed": np.array([0.0, 1.0, 0.0])})})
+        >>> log.held("armed", np.array([0.0, 1.9, 2.0, 4.0, 6.0]))
+        array([0., 0., 1., 1., 0.])
+        """
+        sname, fld = self.find(name)
+        s = self.streams[sname]
+        k = np.searchsorted(s.time_s, np.asarray(t, float), side="right") - 1
+        return np.asarray(s.fields[fld], float)[np.clip(k, 0, s.n - 1)]
 
     def gains(self) -> dict[str, float]:
         """Controller-gain parameters (MC_/MPC_ for PX4, ATC_/PSC_/MOT_ for ArduPilot)."""
@@ -399,6 +428,11 @@ def clean_streams(
     streams: dict[str, Stream] = {}
     for k, (_, fields) in raw.items():
         t, m = times[k], keep[k]
+        before = m & (t < origin)
+        if before.any():  # stamped before the log began: a clock that had not started
+            notes.append(f"{k}: dropped {_plural(int(before.sum()))} with {what} before the "
+                         f"log's start ({(float(t[before].min()) - origin) * scale:.6g} s)")
+            m = m & ~before
         inside = np.zeros(t.size, dtype=bool)
         for a, b in spans:
             inside |= (t >= a) & (t <= b)

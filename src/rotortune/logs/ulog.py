@@ -57,11 +57,13 @@ def _has(d: dict, *names: str) -> bool:
 def read_ulog(path: str | Path) -> Log:
     """Read a PX4 ULog file.
 
-    Streams (only instance 0 of each topic), in priority order:
+    Streams (of each topic the instance that carries data, `_instances`), in priority order:
     ``vehicle_attitude`` (roll/pitch/yaw_rad from q, and rates where the old topic has them),
     ``vehicle_attitude_setpoint`` (roll/pitch/yaw_sp_rad from q_d, or ``*_body`` on old logs),
     ``vehicle_rates_setpoint`` (``*_rate_sp_rad_s``), ``vehicle_angular_velocity`` and
-    ``sensor_combined`` (``*_rate_rad_s``), ``actuator_motors`` (``motor_i`` 0..1),
+    ``sensor_combined``, ``sensor_gyro`` (``*_rate_rad_s``, the first found wins),
+    ``vehicle_status`` (``armed`` 1/0, ``flight_mode`` nav_state, ``altitude_hold`` 1/0),
+    ``actuator_motors`` (``motor_i`` 0..1),
     ``actuator_outputs`` (``motor_i`` PWM us), ``actuator_controls_0`` (normalised torque and
     thrust demands), ``battery_status`` (``voltage_v``), ``vehicle_local_position`` and
     ``vehicle_local_position_setpoint`` (``altitude[_sp]_m`` up, ``vertical_speed[_sp]_m_s``
@@ -112,11 +114,8 @@ def read_ulog(path: str | Path) -> Log:
     read_notes = _read_notes(ulog, fh, size, chatter.getvalue())
 
     t_start = ulog.start_timestamp
-    topics: dict[str, dict[str, np.ndarray]] = {}
-    for d in ulog.data_list:
-        if d.multi_id == 0 and "timestamp" in d.data:
-            topics[d.name] = d.data
     notes: list[str] = []
+    topics = _instances(ulog.data_list, notes)
     streams: dict[str, tuple[np.ndarray, dict]] = {}  # raw, validated at the end
 
     def add(name: str, data: dict, fields: dict[str, np.ndarray]) -> None:
@@ -168,8 +167,29 @@ def read_ulog(path: str | Path) -> Log:
         add("sensor_combined", d, {"roll_rate_rad_s": d["gyro_rad[0]"],
                                    "pitch_rate_rad_s": d["gyro_rad[1]"],
                                    "yaw_rate_rad_s": d["gyro_rad[2]"]})
-    if "vehicle_angular_velocity" not in streams and "sensor_combined" not in streams:
-        notes.append("no body-rate topic (vehicle_angular_velocity or sensor_combined gyro)")
+    d = topics.get("sensor_gyro")
+    if d is not None and _has(d, "x", "y", "z"):
+        add("sensor_gyro", d, {"roll_rate_rad_s": d["x"], "pitch_rate_rad_s": d["y"],
+                               "yaw_rate_rad_s": d["z"]})
+    rate_from = [s for s in ("vehicle_angular_velocity", "sensor_combined", "sensor_gyro")
+                 if s in streams]
+    if not rate_from:
+        notes.append("no body-rate topic (vehicle_angular_velocity, sensor_combined or "
+                     "sensor_gyro)")
+    elif rate_from[0] != "vehicle_angular_velocity":
+        notes.append(f"body rates from {rate_from[0]} (raw gyro: no vehicle_angular_velocity)")
+
+    d = topics.get("vehicle_status")
+    if d is not None:
+        f = {}
+        if "arming_state" in d:  # ARMING_STATE_ARMED = 2
+            f["armed"] = (np.asarray(d["arming_state"]) == 2).astype(float)
+        if "nav_state" in d:
+            mode = np.asarray(d["nav_state"], float)
+            f["flight_mode"] = mode
+            f["altitude_hold"] = (~np.isin(mode, _PX4_NO_ALTITUDE_HOLD)).astype(float)
+        if f:
+            add("vehicle_status", d, f)
 
     d = topics.get("actuator_motors")
     if d is not None:
@@ -227,6 +247,40 @@ def read_ulog(path: str | Path) -> Log:
     params = {k: float(v) for k, v in ulog.initial_parameters.items()}
     return Log(source=path, format="ulog", streams=cleaned, parameters=params,
                notes=read_notes + notes)
+
+
+#: PX4 nav_state values whose vertical axis is the pilot's throttle, not a held altitude:
+#: MANUAL 0, ACRO 10, STAB 15 (ALTCTL 1, POSCTL 2, the AUTO modes and OFFBOARD hold it)
+_PX4_NO_ALTITUDE_HOLD = (0, 10, 15)
+
+
+def _instances(data_list, notes: list[str]) -> dict[str, dict[str, np.ndarray]]:
+    """Topic -> the data of the instance that carries it: the one with the most samples
+    whose values are not all zero (instance 0 may be a stub of a few empty samples)."""
+    found: dict[str, list] = {}
+    for d in data_list:
+        if "timestamp" in d.data:
+            found.setdefault(d.name, []).append(d)
+
+    def carried(d) -> int:
+        vals = [np.asarray(v, float) for k, v in d.data.items() if k != "timestamp"
+                and np.asarray(v).dtype.kind in "fiu"]
+        if not vals:
+            return len(d.data["timestamp"])
+        live = np.zeros(len(d.data["timestamp"]), dtype=bool)
+        for v in vals:
+            live |= np.isfinite(v) & (v != 0)
+        return int(live.sum())
+
+    topics = {}
+    for name, inst in found.items():
+        inst.sort(key=lambda d: d.multi_id)
+        best = max(inst, key=carried)  # the first on a tie: instance 0 when all carry alike
+        if best.multi_id != 0:
+            notes.append(f"{name}: instance {best.multi_id} read ({carried(best)} samples with "
+                         f"data; instance 0 has {carried(inst[0])})")
+        topics[name] = best.data
+    return topics
 
 
 def _read_notes(ulog, fh: _TrackedFile, size: int, said: str) -> list[str]:

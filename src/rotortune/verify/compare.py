@@ -256,11 +256,14 @@ class Comparison:
 
 
 def compare(time, setpoint: dict, real: dict, simulated: dict, *, stable: bool = True,
-            label: str = "", notes=(), max_delay_s: float | None = None) -> Comparison:
+            label: str = "", notes=(), max_delay_s: float | None = None,
+            mask: dict | None = None) -> Comparison:
     """Compare real and simulated responses per axis (dicts axis -> (n,) arrays, SI).
 
     `simulated` arrays may be shorter than `time` (an unstable run that stopped): they are
-    padded with nan and the metrics use the steps that ran.
+    padded with nan and the metrics use the steps that ran. `mask` (axis -> (n,) bool)
+    keeps only some samples in the RMSE, correlation and squared-error ratios (disarmed or
+    manual stretches of a flight left out); the delay and overshoot see the whole record.
 
     Examples
     --------
@@ -288,11 +291,17 @@ def compare(time, setpoint: dict, real: dict, simulated: dict, *, stable: bool =
         r, s, sp = reals[a][:steps], sims[a][:steps], sps[a][:steps]
         settled = step_reached(sp, r, 0.9, MIN_STEP[a])
         full = steps == n  # a run that stopped early has no whole-record ratio
-        metrics[a] = AxisMetrics(a, rmse(r, s), correlation(r, s),
+        keep = np.ones(steps, dtype=bool)
+        if mask is not None and a in mask:
+            keep = np.asarray(mask[a], bool)[:steps]
+        after = keep & (np.arange(steps) >= settled) if settled >= 0 else keep[:0]
+        metrics[a] = AxisMetrics(a, rmse(r[keep], s[keep]), correlation(r[keep], s[keep]),
                                  estimate_delay(r, s, dt, max_delay_s),
                                  overshoot(sp, r, MIN_STEP[a]), overshoot(sp, s, MIN_STEP[a]),
-                                 int(steps), ise_ratio(sp, r, s) if full else math.inf,
-                                 ise_ratio(sp, r, s, settled) if full else math.inf,
+                                 int(keep.sum()),
+                                 ise_ratio(sp[keep], r[keep], s[keep]) if full else math.inf,
+                                 (ise_ratio(sp[after], r[after], s[after]) if settled >= 0
+                                  else math.nan) if full else math.inf,
                                  time[settled] if settled >= 0 else math.nan)
     return Comparison(time, sps, reals, sims, metrics, bool(stable) and steps == n, steps,
                       label, tuple(notes))

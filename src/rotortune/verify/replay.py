@@ -87,6 +87,8 @@ class Replay:
     terms : dict field -> (n,) a rig controller's logged terms (``pid_error_rad``,
         ``pid_integral_rad``, ``pid_derivative_rad``) where the log has them
     duty : (n, motors) the logged motor duties (``motor_N`` columns), or None
+    mask : dict axis -> (n,) bool, the samples compared (the armed ones; for the vertical
+        axis those whose flight mode holds altitude with a finite setpoint); absent: all
     """
 
     scenario: Scenario
@@ -103,6 +105,7 @@ class Replay:
     notes: tuple = ()
     terms: dict = field(default_factory=dict)
     duty: np.ndarray | None = None
+    mask: dict = field(default_factory=dict)
 
 
 def parse_window(text: str | None) -> tuple[float | None, float | None] | None:
@@ -175,7 +178,7 @@ def replay_scenario(log: Log, vehicle: Vehicle, *, plant: str = "stand",
                          field="--plant")
     if not any(s.n for s in log.streams.values()):
         raise InputError("the log is empty: no samples in any stream", file=log.source)
-    notes = []
+    notes: list[str] = []
     axes: tuple[str, ...]
     if plant == "stand":
         axes = (stand_axis(vehicle, axis),)
@@ -204,23 +207,43 @@ def replay_scenario(log: Log, vehicle: Vehicle, *, plant: str = "stand",
                          file=log.source, field="--window")
     start = float(data["time_s"][0])
     time = np.arange(n) / rate_hz
-    setpoint, measured, rate = {}, {}, {}
-    for a in axes:
+    setpoint, measured, rate, mask = {}, {}, {}, {}
+    armed = _armed(log, start + time, notes)
+    for a in list(axes):
         sp, meas = pairs[a]
         s, m = data[sp], data[meas]
-        if not (np.all(np.isfinite(s)) and np.all(np.isfinite(m))):
-            bad = sp if not np.all(np.isfinite(s)) else meas
-            raise InputError(f"'{bad}' has missing (NaN) samples inside the window",
-                             file=log.source, field=bad)
-        if a == "yaw":  # headings wrap: follow them continuously
-            m = np.unwrap(m)
-            s = np.unwrap(s)
+        if not np.all(np.isfinite(m)):
+            raise InputError(f"'{meas}' has missing (NaN) samples inside the window",
+                             file=log.source, field=meas)
+        hold = np.isfinite(s)
+        if a == "vertical" and "altitude_hold" in index:
+            hold &= log.held("altitude_hold", start + time) > 0
+        if not hold.any():
+            if plant == "stand" or (axis is not None and a == axis):
+                raise InputError(f"'{sp}' has no usable sample inside the window (NaN, or "
+                                 "no flight mode holding it)", file=log.source, field=sp)
+            notes.append(f"{a}: the setpoint is NaN (or no mode holds it) all through the "
+                         "window: the axis is skipped")
+            axes = tuple(x for x in axes if x != a)
+            continue
+        if not hold.all():  # manual segments: the simulation follows the real response there
+            s = np.where(hold, s, m)
+            notes.append(f"{a}: compared on the {hold.mean():.0%} of the window whose "
+                         "setpoint is set" + (" and whose flight mode holds altitude"
+                                              if a == "vertical" else ""))
+        if a == "yaw":  # headings wrap (unwrapped before resampling): align the setpoint
             s = s - 2 * np.pi * np.round((s[0] - m[0]) / (2 * np.pi))
+        keep = hold & armed if armed.any() else hold
+        if not keep.all():
+            mask[a] = keep
         setpoint[a], measured[a] = s, m
         rate_field = AXIS_PAIRS[a][1][1]
         if rate_field in index and log.streams[index[rate_field]].n >= 2:
             rate[a] = np.interp(start + time, log.streams[index[rate_field]].time_s,
                                 log.streams[index[rate_field]].fields[rate_field])
+    if not axes:
+        raise InputError("no axis left to replay: every setpoint is NaN in the window",
+                         file=log.source)
     signals = {}
     for a in axes:
         channel, unit = _CHANNEL[a]
@@ -230,7 +253,7 @@ def replay_scenario(log: Log, vehicle: Vehicle, *, plant: str = "stand",
     if plant == "full" and "vertical" not in axes:
         alt = _initial(log, "altitude_m", start)
         signals["altitude"] = {"type": "step", "amplitude_m": 0.0, "initial_m": alt}
-        notes.append(f"no altitude setpoint in the log: the replay holds {alt:.2f} m")
+        notes.append(f"no altitude setpoint to replay: the simulation holds {alt:.2f} m")
     scenario = Scenario.from_dict({
         "name": f"replay of {log.source.name}", "duration_s": n / rate_hz,
         "description": f"{log.source.name} from {start:.3f} s, {n} steps at {rate_hz:g} Hz",
@@ -240,7 +263,23 @@ def replay_scenario(log: Log, vehicle: Vehicle, *, plant: str = "stand",
     return Replay(scenario=scenario, time=time, setpoint=setpoint, measured=measured,
                   rate=rate, axes=axes, plant=plant, state0=state0, t0_s=start,
                   source=Path(log.source), sha256=sha256(log.source), notes=tuple(notes),
-                  terms=terms, duty=_logged_duty(vehicle, data, extra))
+                  terms=terms, duty=_logged_duty(vehicle, data, extra), mask=mask)
+
+
+def _armed(log: Log, t: np.ndarray, notes: list) -> np.ndarray:
+    """Armed (True) at each time, from the log's ``armed`` state; all True without one.
+    Disarmed stretches are warned (and left out of the comparison); a window disarmed
+    throughout is compared whole, with a note."""
+    if "armed" not in log.fields_index():
+        return np.ones(len(t), dtype=bool)
+    armed = log.held("armed", t) > 0
+    if not armed.any():
+        notes.append("warning: the vehicle is disarmed through the whole window (motors "
+                     "idle): compared anyway, but this is no flight")
+    elif not armed.all():
+        notes.append(f"warning: disarmed for {(~armed).mean():.0%} of the window: those "
+                     "samples are left out of the comparison")
+    return armed
 
 
 def _logged_duty(vehicle: Vehicle, data: dict, fields: list[str]) -> np.ndarray | None:

@@ -144,7 +144,7 @@ def verify(vehicle, log, *, gains=None, plant: str = "stand", axis: str | None =
     comparison = compare(replay.time, {a: replay.setpoint[a] for a in compared},
                          {a: replay.measured[a] for a in compared},
                          {a: simulated_response(tr, a, n)[: tr.steps] for a in compared},
-                         stable=tr.stable, notes=tr.notes,
+                         stable=tr.stable, notes=tr.notes, mask=replay.mask,
                          label=f"{vehicle.name} on the {replay.plant} plant against "
                                f"{replay.source.name}")
     cal = None
