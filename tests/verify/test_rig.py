@@ -312,3 +312,33 @@ def test_efrei_open_loop_and_the_slow_recordings_integral_gain():
     u = opened.duty[:, 0]
     # the recorded command through the map: lift-off near 15 s, the hold near 0.42 duty
     assert u[-1] == pytest.approx(0.42, abs=0.05) and u[700] < 0.1
+
+
+def test_a_discrete_law_equal_to_the_pid_flies_the_same_closed_loop(tmp_path):
+    # positional PID on the error = (kp + ki + kd - (kp + 2 kd) z^-1 + kd z^-2) / (1 - z^-1)
+    kp, ki, kd = 0.02, 0.0005, 0.3
+    path = seesaw_file(tmp_path)
+    doc = yaml.safe_load(path.read_text())
+    doc["controller"]["pid"]["derivative"] = "error"
+    pid_file = tmp_path / "pid.yaml"
+    pid_file.write_text(yaml.safe_dump(doc))
+    doc["controller"] = {"structure": "discrete", "discrete": {
+        "unit": "deg", "sample_time_s": 0.01, "numerator": [kp + ki + kd, -(kp + 2 * kd), kd],
+        "denominator": [1.0, -1.0]}, "outputs": doc["controller"]["outputs"]}
+    tf_file = tmp_path / "tf.yaml"
+    tf_file.write_text(yaml.safe_dump(doc))
+    log = read_log(step_log(tmp_path, "s.csv", -12.0, 2.0, rate_hz=100),
+                   "time=t:s,pitch_sp=sp:deg,pitch=angle:deg")
+    runs = []
+    for f in (pid_file, tf_file):
+        v = load_vehicle(f)
+        rr = rig_replay(v, replay_scenario(log, v, plant="stand"), v.spec.controller)
+        rec, duty, steps, stable = rr.simulate(plant_values(v))
+        assert stable and steps == rr.n
+        runs.append((rec, duty))
+    (a, da), (b, db) = runs
+    assert np.max(np.abs(a[:, 2] - b[:, 2])) < 1e-9  # the same commands
+    assert np.max(np.abs(a[:, 0] - b[:, 0])) < 1e-9
+    # a negative step: the rear motor pulls the beam down, the front one brakes it
+    assert np.rad2deg(a[-1, 0]) == pytest.approx(-12.0, abs=3.0)
+    assert np.max(da[:, 1]) > 0.5 and np.max(da[:, 0]) > 0.1
