@@ -600,6 +600,53 @@ def check_cmd(
     _run(body)
 
 
+@app.command("sweep")
+def sweep_cmd(
+    sweep_file: Path = typer.Argument(..., help="Sweep file: a base vehicle and its variants "
+                                      "(docs/campaigns.md)."),
+    out_dir: Path | None = typer.Option(None, "--out", help="Folder of the sweep "
+                                           "[default: runs/sweep-<name>]; rerun into it to "
+                                           "resume."),
+    budget: int | None = typer.Option(None, min=0, max=200, help="Override the file's "
+                                         "tuning budget (generations per stage)."),
+    samples: int | None = typer.Option(None, min=1, help="Override the file's check "
+                                          "samples."),
+    scheduler: str | None = typer.Option(None, help="A running Dask scheduler for the "
+                                            "checks, tcp://HOST:PORT."),
+    workers: int | None = typer.Option(None, min=0, help="Local worker processes for the "
+                                          "checks [default: one per core]; 0: no Dask."),
+    as_json: bool = typer.Option(False, "--json", help="Print the ranking as JSON."),
+) -> None:
+    """Design sweep: tune (the full procedure) and check every variant of a base vehicle,
+    then rank them; an interrupted sweep resumes from its last completed step.
+
+    Examples:
+
+      rotortune sweep propellers.yaml
+
+      rotortune sweep propellers.yaml --budget 2 --samples 50 --json
+    """
+    def body():
+        from rotortune.pipeline.sweep import sweep_to_folder
+        from rotortune.report.sweep_summary import sweep_section
+
+        with _spinner("sweeping", log_steps=True) as progress:
+            s = sweep_to_folder(sweep_file, out=out_dir, scheduler=scheduler,
+                                workers=workers, budget=budget, samples=samples,
+                                progress=progress)
+        if as_json:
+            _emit_json(s)
+            return
+        _show(sweep_section(s))
+        if s["reused"]:
+            out.print(f"reused from the previous run: {', '.join(s['reused'])}",
+                      highlight=False)
+        out.print(f"ranking: {Path(s['folder']) / 'sweep.json'}; each variant's gains: "
+                  f"{s['folder']}/VARIANT/gains.yaml", highlight=False)
+
+    _run(body)
+
+
 # --------------------------------------------------------------------------------- tune
 class StageChoice(StrEnum):
     axis = "axis"
