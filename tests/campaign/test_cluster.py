@@ -25,7 +25,7 @@ def text(campaign, r) -> str:
 def test_a_separately_started_scheduler_gives_the_same_json(campaign):
     here = text(campaign, fly(campaign, 5))
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                  dashboard_address=None, env=dict(WORKER_ENV)) as cluster:
+                                  dashboard_address=":0", env=dict(WORKER_ENV)) as cluster:
         with dask_executor(scheduler=cluster.scheduler_address) as ex:
             assert text(campaign, fly(campaign, 5, executor=ex, chunk_size=2)) == here
             with distributed.Client(cluster.scheduler_address) as client:

@@ -90,7 +90,7 @@ def dask_executor(scheduler: str | None = None, workers: int | None = None, *,
         if n < 1:
             raise ValueError("workers must be at least 1")
         cluster = distributed.LocalCluster(
-            n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
+            n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0",
             env=dict(WORKER_ENV), silence_logs=logging.ERROR)
         client = distributed.Client(cluster)
     else:

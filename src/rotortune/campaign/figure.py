@@ -57,8 +57,9 @@ def histograms(r: SampleResults, path: str | Path | None = None, title: str = ""
         ax.grid(alpha=0.3)
     grid[0, 0].set_ylabel("samples")
     grid[1, 0].set_ylabel("samples")
-    grid[0, 0].legend(fontsize=8)
-    grid[1, 0].legend(fontsize=8)
+    for ax in (grid[0, 0], grid[1, 0]):
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(fontsize=8)
     fig.suptitle(title or f"{len(r)} samples, {int(ok.sum())} stable")
     fig.tight_layout()
     if path is not None:
