@@ -18,6 +18,11 @@
    directory (``cold_demo_s``: every compiled function compiled, as on a fresh clone), then
    again with that cache (``warm_demo_s``); the installation itself is not included.
    ``--no-demo`` skips it.
+5. ``rotortune check`` on Kruk (the vehicle file's gains, a 10 s full manoeuvre per sample,
+   margins included): samples per second in this process without Dask, then on a local Dask
+   cluster of 1 and of 2 worker processes (started before the clock, warmed), and the
+   overhead of 1 worker against this process (target: under 15 % at 2,000 samples;
+   ``--campaign-samples 2000``, default 200). ``--no-campaign`` skips it.
 """
 from __future__ import annotations
 
@@ -216,12 +221,47 @@ def demo() -> dict:
     return out
 
 
+def campaign(samples: int) -> dict:
+    """Samples per second of a check on Kruk: in this process, on 1 and 2 Dask workers."""
+    from rotortune.campaign.check import Campaign, fly
+    from rotortune.campaign.cluster import dask_executor
+
+    c = Campaign.of("kruk", None, "full-manoeuvre", seed=0, duration_s=10.0)
+    fly(c, 2)  # compile / load the caches
+    t = time.perf_counter()
+    here = fly(c, samples)
+    out = {"campaign_samples": samples,
+           "campaign_samples_per_s_in_process": samples / (time.perf_counter() - t)}
+    for workers in (1, 2):
+        t = time.perf_counter()
+        with dask_executor(workers=workers) as ex:
+            out[f"campaign_cluster_start_s_{workers}_workers"] = time.perf_counter() - t
+            t = time.perf_counter()
+            r = fly(c, samples, executor=ex, workers=workers)
+            out[f"campaign_samples_per_s_{workers}_workers"] = samples / (
+                time.perf_counter() - t)
+        assert r.ise.tobytes() == here.ise.tobytes()  # the same numbers
+    out["campaign_overhead_1_worker"] = (out["campaign_samples_per_s_in_process"]
+                                         / out["campaign_samples_per_s_1_workers"] - 1.0)
+    out["campaign_speedup_2_workers"] = (out["campaign_samples_per_s_2_workers"]
+                                         / out["campaign_samples_per_s_in_process"])
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--json", action="store_true", help="print one JSON object")
     ap.add_argument("--no-demo", action="store_true", help="skip the cold and warm demo")
+    ap.add_argument("--no-campaign", action="store_true", help="skip the check's benchmark")
+    ap.add_argument("--campaign-samples", type=int, default=200,
+                    help="samples of the check's benchmark (the target is stated at 2000)")
+    ap.add_argument("--only-campaign", action="store_true", help="run the check's only")
     args = ap.parse_args()
-    res = {**closed_loop(), **unit_models(), **tuning(), **({} if args.no_demo else demo())}
+    if args.only_campaign:
+        res = campaign(args.campaign_samples)
+    else:
+        res = {**closed_loop(), **unit_models(), **tuning(), **({} if args.no_demo else demo()),
+               **({} if args.no_campaign else campaign(args.campaign_samples))}
     if args.json:
         print(json.dumps(res, indent=1))
         return
