@@ -38,6 +38,7 @@ from rotortune.dynamics.layout import (
     O_FALL,
     O_INERTIA_SCALE,
     O_LAG,
+    O_RATE_LIM,
     O_RISE,
     O_VISCOUS,
 )
@@ -178,6 +179,8 @@ class RigReplay:
             o[O_INERTIA_SCALE] = values["inertia_scale"]
         if "rise_s" in values and math.isfinite(values["rise_s"]):
             o[O_LAG], o[O_RISE], o[O_FALL] = 1.0, values["rise_s"], values["fall_s"]
+        if values.get("unlimited"):  # a fit's candidate may swing over the top: keep going,
+            o[O_ANGLE_LIM] = o[O_RATE_LIM] = 1e6  # its residual still tells which way is back
         return o
 
     def simulate(self, values: dict | None = None, *, noise: bool = False, seed: int = 0):

@@ -135,7 +135,7 @@ def rig_comparison(rr: RigReplay, values: dict, label: str) -> Comparison:
 
 
 def calibrate_rig(replays: list[RigReplay], params=RIG_PARAMS, *,
-                  max_evaluations: int = 400) -> RigCalibration:
+                  max_evaluations: int = 1000) -> RigCalibration:
     """Fit the stand's friction, the inertia scale, the motor lag and the thrust scale of a
     rig's vehicle to one or several recordings at once (all `replays` share the vehicle).
 
@@ -201,7 +201,7 @@ def calibrate_rig(replays: list[RigReplay], params=RIG_PARAMS, *,
     def residual(x):
         out = []
         for rr, y, sd in channels:
-            rec, _, steps, _ = rr.simulate(values_of(x))
+            rec, _, steps, _ = rr.simulate({**values_of(x), "unlimited": True})
             e = (y - rec[:, 0]) / sd
             e[steps:] = _BIG
             out.append(e / math.sqrt(len(y)))
@@ -213,13 +213,17 @@ def calibrate_rig(replays: list[RigReplay], params=RIG_PARAMS, *,
     fitted: list[FittedParameter] = []
     cost_after = cost_before
     if names:
-        # two starts: the file's plant, and a well-damped one (an undamped start may swing
-        # the stand over its top, where the fit finds no slope back)
+        # several starts: the file's plant, and more damped and weaker ones (an undamped
+        # start may swing the stand over its top, far from the recording's basin)
         starts = [x0a]
-        if "viscous_nms_rad" in names:
-            damped = x0a.copy()
-            damped[names.index("viscous_nms_rad")] = min(0.1 * torque, hia[0])
-            starts.append(damped)
+        for visc, thrust in ((0.1, 1.0), (0.5, 1.0), (0.1, 0.5), (0.5, 0.5)):
+            x = x0a.copy()
+            if "viscous_nms_rad" in names:
+                x[names.index("viscous_nms_rad")] = visc * torque
+            if "thrust_scale" in names:
+                x[names.index("thrust_scale")] = thrust
+            if not any(np.array_equal(x, y) for y in starts):
+                starts.append(np.clip(x, loa, hia))
         best = None
         for x_start in starts:
             res = least_squares(residual, x_start, bounds=(loa, hia), x_scale=scale,
