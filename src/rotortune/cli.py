@@ -525,9 +525,21 @@ def _sample_bar(first: str) -> Iterator[Callable[[int, int, str], None]]:
             sys.stderr.write(line)
             sys.stderr.flush()
 
+        import time
+
+        start = time.monotonic()
+
+        def report(done: int, total: int, message: str) -> None:
+            spent = time.monotonic() - start
+            if done >= total:  # its own topic: the last line is always written
+                lines(0, 0, f"all {total} samples done in {spent:.0f} s")
+                return
+            left = f", {spent * (total - done) / done:.0f} s left" if done else ""
+            lines(0, 0, f"samples: {done}/{total} done{left}")
+
         with LineProgress(write) as lines:
             lines(0, 0, first)
-            yield lambda done, total, message: lines(0, 0, message)
+            yield report
         return
     from rich.progress import (
         BarColumn,

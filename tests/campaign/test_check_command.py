@@ -26,6 +26,7 @@ def checked(tmp_path_factory):
     r = invoke("check", "kruk", "--samples", 5, "--seed", 3, "--workers", 0, "--out", out,
                "--json")
     assert r.exit_code == 0, r.output
+    assert "samples: 4/5 done" in r.stderr and "all 5 samples done" in r.stderr  # lines
     return out, json.loads(r.stdout)
 
 

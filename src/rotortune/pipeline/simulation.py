@@ -7,6 +7,7 @@ complete one untouched.
 """
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 from rotortune.core.errors import InputError
@@ -45,9 +46,9 @@ def simulate_to_folder(vehicle: str | Path, scenario: str | Path, gains=None, *,
     -------
     dict
         ``vehicle``, ``scenario``, ``plant``, ``seed``, ``stable``, ``steps``,
-        ``duration_s``, ``ise`` (per axis), ``saturated_steps``, ``min_duty`` (the lowest
-        duty each motor was given over the run) beside ``idle_duty`` (each motor's idle),
-        ``notes`` and ``files``.
+        ``duration_s``, ``ise`` (per axis; None where the run diverged),
+        ``saturated_steps``, ``min_duty`` (the lowest duty each motor was given over the
+        run) beside ``idle_duty`` (each motor's idle), ``notes`` and ``files``.
 
     Examples
     --------
@@ -100,7 +101,9 @@ def simulate_to_folder(vehicle: str | Path, scenario: str | Path, gains=None, *,
                "seed": seed, "stable": verdict.ok, "status": verdict.status,
                "reasons": list(verdict.reasons), "steps": tr.steps,
                "duration_s": float(tr.time[-1]) if tr.steps else 0.0,
-               "ise": {a: tr.ise(a) for a in tr.axes()},
+               # a diverged run's ISE is infinite: null in JSON (its status says why)
+               "ise": {a: (x if math.isfinite(x) else None)
+                       for a, x in ((a, tr.ise(a)) for a in tr.axes())},
                "saturated_steps": int(tr.saturated.sum()),
                "min_duty": [float(d) for d in tr.duty.min(axis=0)] if tr.steps else [],
                "idle_duty": [float(d) for d in v.idle_duty], "notes": list(tr.notes),
