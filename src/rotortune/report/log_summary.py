@@ -95,9 +95,9 @@ def _ratio(before, after) -> str:
 
 
 def calibration_tables(cal: dict) -> list[Table]:
-    """The calibrated parameters (unit, nominal, calibrated, search bounds, whether one
-    ended on its bound) and per axis the RMSE before and after with the squared-error ratio
-    (after / before).
+    """The calibrated parameters (unit, nominal, calibrated, its standard deviation from the
+    Jacobian or UNIDENTIFIABLE, search bounds, whether one ended on its bound) and per axis
+    the RMSE before and after with the squared-error ratio (after / before).
 
     Examples
     --------
@@ -105,30 +105,37 @@ def calibration_tables(cal: dict) -> list[Table]:
     ...        "nominal": {"viscous_nms_rad": 0.05, "coulomb_nm": 0.05},
     ...        "bounds": {"viscous_nms_rad": [0.0, 7.7], "coulomb_nm": [0.0, 7.7]},
     ...        "on_bound": ["coulomb_nm"], "cost_before": 100.0, "cost_after": 4.0,
+    ...        "sd": {"viscous_nms_rad": 0.0123, "coulomb_nm": None},
+    ...        "unidentifiable": ["coulomb_nm"],
     ...        "before": {"pitch": {"unit": "rad", "rmse_deg": 1.0}},
     ...        "after": {"pitch": {"unit": "rad", "rmse_deg": 0.2}}}
     >>> params, rmse = calibration_tables(cal)
-    >>> [c.name for c in params.columns]
-    ['parameter', 'unit', 'nominal', 'calibrated', 'search bounds', 'on a bound']
+    >>> [c.name for c in params.columns][2:]
+    ['nominal', 'calibrated', 'sd (Jacobian)', 'search bounds', 'on a bound']
     >>> [[c.plain() for c in r] for r in params.rows]
-    [['viscous_nms_rad', 'N·m·s/rad', '0.05', '0.319', '[0, 7.7]', 'no'],
-     ['coulomb_nm', 'N·m', '0.05', '0', '[0, 7.7]', 'ON ITS BOUND']]
+    [['viscous_nms_rad', 'N·m·s/rad', '0.05', '0.319', '0.012', '[0, 7.7]', 'no'],
+     ['coulomb_nm', 'N·m', '0.05', '0', 'UNIDENTIFIABLE', '[0, 7.7]', 'ON ITS BOUND']]
     >>> [[c.plain() for c in r] for r in rmse.rows]
     [['pitch', '1 deg', '0.2 deg', '0.04'], ['fit (weighted, all axes)', '-', '-', '0.04']]
     """
     bounds = cal.get("bounds") or {}
     hit = _on_bound(cal)
+    sd = cal.get("sd") or {k: f.get("sd") for k, f in (cal.get("fitted") or {}).items()}
+    blind = set(cal.get("unidentifiable") or [k for k, f in (cal.get("fitted") or {}).items()
+                                              if not f.get("identifiable", True)])
     rows = []
     for k, v in cal["values"].items():
         b = bounds.get(k)
         fitted = k in bounds or k in hit
         rows.append([k, CALIBRATION_UNITS.get(k, ""), num(cal["nominal"].get(k), ".6g"),
                      num(v, ".6g"),
+                     (mark(False, "", "UNIDENTIFIABLE") if k in blind else
+                      num(sd.get(k), ".2g")) if fitted and k in sd else "-",
                      f"[{num(b[0], '.4g')}, {num(b[1], '.4g')}]" if b else
                      ("measured (not fitted)" if k in ("attitude_rad", "rate_rad_s") else "-"),
                      mark(k not in hit, "no", "ON ITS BOUND") if fitted else "-"])
     params = Table(["parameter", "unit", *(Column(c, True) for c in (
-        "nominal", "calibrated", "search bounds", "on a bound"))], rows,
+        "nominal", "calibrated", "sd (Jacobian)", "search bounds", "on a bound"))], rows,
         title="calibrated parameters")
     rmse_rows = []
     for a in cal["after"]:

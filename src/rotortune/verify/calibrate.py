@@ -77,6 +77,11 @@ class Calibration:
         The search range of each fitted parameter (noise levels are measured, not fitted).
     on_bound : tuple of str
         The fitted parameters that ended on a bound of their range.
+    sd : dict name -> float
+        Standard deviation of each fitted parameter from the Jacobian at the optimum
+        (`jacobian_sd`; nan: unidentifiable from this recording).
+    unidentifiable : tuple of str
+        The fitted parameters whose deviation is not finite or exceeds their value.
     """
 
     vehicle: Vehicle
@@ -93,6 +98,8 @@ class Calibration:
     notes: tuple = field(default_factory=tuple)
     bounds: dict = field(default_factory=dict)
     on_bound: tuple = field(default_factory=tuple)
+    sd: dict = field(default_factory=dict)
+    unidentifiable: tuple = field(default_factory=tuple)
 
     def to_dict(self) -> dict:
         from rotortune.verify.compare import json_number
@@ -107,7 +114,12 @@ class Calibration:
                 "vehicle_file": None if self.path is None else str(self.path),
                 "bounds": {k: [json_number(a, 8), json_number(b, 8)]
                            for k, (a, b) in self.bounds.items()},
-                "on_bound": list(self.on_bound), "notes": list(self.notes)}
+                "on_bound": list(self.on_bound),
+                "sd": {k: json_number(v, 8) for k, v in self.sd.items()},
+                "unidentifiable": list(self.unidentifiable),
+                "warnings": [n for n in self.notes if " ended on its bound" in n
+                             or " is not identifiable" in n],
+                "notes": list(self.notes)}
 
 
 def parse_params(text: str | None) -> tuple[str, ...]:
@@ -136,6 +148,40 @@ def hf_noise_sd(residual: np.ndarray, alpha: float = 1.0) -> float:
         return 0.0
     sd_diff = 1.4826 * float(np.median(np.abs(d - np.median(d))))
     return sd_diff / (alpha * math.sqrt(2.0 / (2.0 - alpha)))
+
+
+def jacobian_sd(jac: np.ndarray, fun: np.ndarray) -> np.ndarray:
+    """Standard deviations of least-squares parameters from the Jacobian at the optimum:
+    the diagonal of ``s² (J^T J)^-1`` with ``s²`` the residual variance (``|r|² / (m - p)``);
+    nan for a parameter in a direction ``J^T J`` does not see (unidentifiable).
+
+    Examples
+    --------
+    A straight line fitted to four points: the textbook ``s² (X^T X)^-1``.
+
+    >>> x = np.array([0.0, 1.0, 2.0, 3.0])
+    >>> jac = np.column_stack([np.ones(4), x])   # d(residual)/d(a, b) of a + b x - y
+    >>> r = np.array([0.1, -0.2, 0.2, -0.1])      # residuals at the optimum
+    >>> s2 = (r @ r) / 2
+    >>> want = np.sqrt(np.diag(s2 * np.linalg.inv(jac.T @ jac)))
+    >>> bool(np.allclose(jacobian_sd(jac, r), want))
+    True
+    >>> jacobian_sd(np.column_stack([x, 2 * x]), r)  # two parameters, one direction
+    array([nan, nan])
+    """
+    m, p = jac.shape
+    s2 = float(fun @ fun) / max(m - p, 1)
+    w, vec = np.linalg.eigh(jac.T @ jac)
+    out = np.full(p, np.nan)
+    if not len(w) or w.max() <= 0:
+        return out
+    keep = w > 1e-10 * w.max()
+    inv = (vec[:, keep] / w[keep]) @ vec[:, keep].T
+    var = np.diag(inv) * s2
+    # a parameter that takes part in an unseen direction is not pinned down
+    seen = np.abs(vec[:, ~keep]).max(axis=1) < 1e-3 if (~keep).any() else np.ones(p, bool)
+    out[seen] = np.sqrt(np.maximum(var[seen], 0.0))
+    return out
 
 
 def _vehicle_values(vehicle: Vehicle, opts: SimOptions) -> dict:
@@ -274,6 +320,8 @@ def calibrate(vehicle, log: Log, params=PARAMS, *, gains=None, plant: str = "sta
     cost_before = float(np.sum(r0 ** 2) * n)
     values = dict(nominal)
     on_bound = []
+    sd: dict[str, float] = {}
+    unidentifiable = []
     if names:
         fit = least_squares(residual, x0, bounds=(lo, hi), x_scale=scale, diff_step=1e-3,
                             max_nfev=max_evaluations, xtol=1e-6, ftol=1e-8)
@@ -281,11 +329,16 @@ def calibrate(vehicle, log: Log, params=PARAMS, *, gains=None, plant: str = "sta
         cost_after = float(np.sum(fit.fun ** 2) * n)
         if not fit.success:
             notes.append(f"least squares stopped: {fit.message}")
-        for nm, v, a, b in zip(names, fit.x, lo, hi):
+        for nm, v, a, b, dev in zip(names, fit.x, lo, hi, jacobian_sd(fit.jac, fit.fun)):
+            sd[nm] = float(dev)
             if v <= a + 1e-9 * max(1.0, abs(a)) or v >= b - 1e-9 * max(1.0, abs(b)):
                 on_bound.append(nm)
                 notes.append(f"{nm} ended on its bound ({v:.4g}): the recording does not pin "
                              "it down, or it lies outside the search range")
+            if not (math.isfinite(dev) and dev < max(abs(v), 1e-9)):
+                unidentifiable.append(nm)
+                notes.append(f"{nm} is not identifiable from this recording (sd {dev:.3g} "
+                             f"against {v:.3g})")
     else:
         cost_after = cost_before
     if "noise" in params:
@@ -322,7 +375,7 @@ def calibrate(vehicle, log: Log, params=PARAMS, *, gains=None, plant: str = "sta
     return Calibration(new, values, nominal, before, after, cost_before, cost_after,
                        counter[0], _time.perf_counter() - start, path, params, tuple(notes),
                        {nm: (float(a), float(b)) for nm, a, b in zip(names, lo, hi)},
-                       tuple(on_bound))
+                       tuple(on_bound), sd, tuple(unidentifiable))
 
 
 class ReplayEvaluator:

@@ -28,7 +28,7 @@ import numpy as np
 
 from rotortune.airframe.vehicle import Vehicle
 from rotortune.core.errors import InputError
-from rotortune.verify.calibrate import hf_noise_sd
+from rotortune.verify.calibrate import hf_noise_sd, jacobian_sd
 from rotortune.verify.compare import Comparison, compare, json_number
 from rotortune.verify.rig import RigReplay
 
@@ -236,7 +236,7 @@ def calibrate_rig(replays: list[RigReplay], params=RIG_PARAMS, *,
             notes.append(f"least squares stopped: {best.message}")
         values = values_of(best.x)
         cost_after = float(np.sum(best.fun ** 2))
-        sd = _deviations(best.jac, best.fun, len(names))
+        sd = jacobian_sd(best.jac, best.fun)
         for j, nm in enumerate(names):
             v, a, b = float(best.x[j]), float(loa[j]), float(hia[j])
             tol = 1e-6 * max(1.0, abs(b - a))
@@ -329,24 +329,6 @@ def write_rig_calibrated(vehicle: Vehicle, cal: RigCalibration, replays: list[Ri
     path = write_vehicle_text(out, text)
     load_vehicle(path)
     return path
-
-
-def _deviations(jac: np.ndarray, fun: np.ndarray, p: int) -> np.ndarray:
-    """Standard deviations of the fitted parameters from the Jacobian at the optimum
-    (nan for a direction ``J^T J`` does not see)."""
-    m = len(fun)
-    jtj = jac.T @ jac
-    s2 = float(fun @ fun) / max(m - p, 1)
-    w, vec = np.linalg.eigh(jtj)
-    out = np.full(p, np.nan)
-    if not len(w) or w.max() <= 0:
-        return out
-    keep = w > 1e-10 * w.max()
-    inv = (vec[:, keep] / w[keep]) @ vec[:, keep].T
-    var = np.diag(inv) * s2
-    seen = np.abs(vec[:, ~keep]).max(axis=1) < 1e-3 if (~keep).any() else np.ones(p, bool)
-    out[seen] = np.sqrt(np.maximum(var[seen], 0.0))
-    return out
 
 
 __all__ = ["RIG_PARAMS", "FittedParameter", "RigCalibration", "calibrate_rig",
