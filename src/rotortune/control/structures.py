@@ -12,7 +12,7 @@ Examples
 --------
 >>> g = firmware_gains("px4", {"MC_ROLLRATE_P": 0.2, "MC_ROLLRATE_K": 1.5})
 >>> g.shape, round(float(g[G_P]), 3), float(g[G_OUTER])  # roll: K * P; MC_ROLL_P default
-((69,), 0.3, 6.5)
+((76,), 0.3, 6.5)
 >>> round(firmware_params("px4", g, {"MC_ROLLRATE_K": 1.5})["MC_ROLLRATE_P"], 3)
 0.2
 >>> tuple(round(x, 3) for x in param_range("px4", "roll", "p", {"MC_ROLLRATE_K": 1.5}))
@@ -35,6 +35,7 @@ from rotortune.control.layout import (
     F_FLTE,
     F_FLTT,
     F_GYRO_HZ,
+    F_HNOTCH,
     F_HOVER,
     F_NOTCH,
     F_RATE_MAX,
@@ -168,6 +169,11 @@ def firmware_gains(structure: str, params: dict | None, vehicle=None) -> np.ndar
     fw[F_YAW_HEADROOM] = AP_IMAX_SCALE * p["MOT_YAW_HEADROOM"]
     fw[F_THR_MIX] = p["ATC_THR_MIX_MAX"]
     fw[F_GYRO_HZ] = p["INS_GYRO_FILTER"]
+    if p["INS_HNTCH_ENABLE"] > 0 and int(p["INS_HNTCH_HMNCS"]) & 0xF:
+        fw[F_HNOTCH:F_HNOTCH + 7] = (
+            p["INS_HNTCH_FREQ"], p["INS_HNTCH_BW"], p["INS_HNTCH_ATT"], p["INS_HNTCH_REF"],
+            int(p["INS_HNTCH_HMNCS"]) & 0xF, 1.0 if int(p["INS_HNTCH_MODE"]) == 1 else 0.0,
+            p["INS_HNTCH_FM_RAT"])
     fw[F_VZ_UP] = p["PILOT_SPEED_UP"] / 100.0
     fw[F_VZ_DOWN] = (p["PILOT_SPEED_DN"] or p["PILOT_SPEED_UP"]) / 100.0
     return g

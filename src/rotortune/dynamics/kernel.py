@@ -19,6 +19,7 @@ from rotortune.control.layout import (
     F_FLTE,
     F_FLTT,
     F_GYRO_HZ,
+    F_HNOTCH,
     F_HOVER,
     F_NOTCH,
     F_RATE_MAX,
@@ -331,6 +332,55 @@ def notch_coefficients(dt, centre_hz, bandwidth_hz):
     a0_inv = 1.0 / (alpha + 1.0)
     b1 = 2.0 * beta * a0_inv
     return a0_inv, b1, a0_inv, b1, (1.0 - alpha) * a0_inv
+
+
+@njit(cache=True, fastmath=_FAST, error_model="numpy")
+def ap_notch_shape(centre_hz, bandwidth_hz, attenuation_db):
+    """(A, Q) of ArduPilot's notch (NotchFilter::calculate_A_and_Q): depth 10^(-att/40),
+    Q from the bandwidth as octaves about the centre; Q 0 (off) when the centre is not above
+    half the bandwidth."""
+    a = 10.0 ** (-attenuation_db / 40.0)
+    if centre_hz <= 0.5 * bandwidth_hz:
+        return a, 0.0
+    octaves = 2.0 * np.log2(centre_hz / (centre_hz - 0.5 * bandwidth_hz))
+    return a, np.sqrt(2.0 ** octaves) / (2.0 ** octaves - 1.0)
+
+
+@njit(cache=True, fastmath=_FAST, error_model="numpy")
+def ap_notch_coefficients(dt, centre_hz, a, q):
+    """Coefficients (b0, b1, b2, a1, a2), normalised by a0, of ArduPilot's notch at
+    `centre_hz` with depth `a` and quality `q` (NotchFilter::init_with_A_and_Q); a
+    pass-through where it is off (q 0, a centre of 0 or at or above Nyquist).
+
+    Examples
+    --------
+    >>> a, q = ap_notch_shape(80.0, 40.0, 40.0)
+    >>> round(a, 4), round(q, 4)
+    (0.1, 1.7143)
+    >>> b0, b1, b2, a1, a2 = ap_notch_coefficients(1 / 400, 80.0, a, q)
+    >>> round((b0 + b1 + b2) / (1.0 + a1 + a2), 12)  # unit gain at DC
+    1.0
+    """
+    if q <= 0.0 or centre_hz <= 0.0 or centre_hz >= 0.5 / dt:
+        return 1.0, 0.0, 0.0, 0.0, 0.0
+    omega = 2.0 * np.pi * centre_hz * dt
+    alpha = np.sin(omega) / (2.0 * q)
+    a0_inv = 1.0 / (1.0 + alpha)
+    b1 = -2.0 * np.cos(omega) * a0_inv
+    return ((1.0 + alpha * a * a) * a0_inv, b1, (1.0 - alpha * a * a) * a0_inv, b1,
+            (1.0 - alpha) * a0_inv)
+
+
+@njit(cache=True, fastmath=_FAST, error_model="numpy")
+def ap_notch_centre(fw, throttle):
+    """The base centre of ArduPilot's harmonic notch (Copter's update_dynamic_notch):
+    INS_HNTCH_FREQ, in throttle mode times sqrt(throttle / REF) and not below FM_RAT times
+    FREQ; each harmonic at or above 0.48 of the sample rate is off."""
+    freq = fw[F_HNOTCH]
+    ref = fw[F_HNOTCH + 3]
+    if fw[F_HNOTCH + 5] > 0.0 and ref > 0.0:
+        return freq * max(fw[F_HNOTCH + 6], np.sqrt(max(throttle, 0.0) / ref))
+    return freq
 
 
 @njit(**_INLINE)
@@ -708,6 +758,16 @@ def run(plant_arrays, gains, options, reference, noise, noise_sd, state0, duty_i
         notch_on[j] = firmware and centre > 0.0 and width > 0.0 and centre < 0.5 / dt
     n1 = np.zeros((2, 3))
     n2 = np.zeros((2, 3))
+    # ArduPilot's harmonic notch (INS_HNTCH_*): its shape fixed at the base frequency, its
+    # centre following the throttle (up to 4 harmonics), ahead of the low-pass
+    hn_on = structure == STRUCTURE_ARDUPILOT and fw[F_HNOTCH] > 0.0
+    hn_a, hn_q = ap_notch_shape(min(max(fw[F_HNOTCH], 0.52 * fw[F_HNOTCH + 1]), 0.48 / dt),
+                                fw[F_HNOTCH + 1], fw[F_HNOTCH + 2])
+    hn_bits = int(fw[F_HNOTCH + 4]) if hn_on else 0
+    hnc = np.zeros((4, 5))
+    h1 = np.zeros((4, 3))
+    h2 = np.zeros((4, 3))
+    hn_throttle = fw[F_HOVER]
     gyro = np.zeros(3)
     g1 = np.zeros(3)
     g2 = np.zeros(3)
@@ -785,8 +845,26 @@ def run(plant_arrays, gains, options, reference, noise, noise_sd, state0, duty_i
         for c in range(N_CHANNELS):
             last[c] = meas[c]
             meas[c] = true[c] + noise_sd[c] * noise[k, c]
+        if hn_bits:
+            centre = ap_notch_centre(fw, hn_throttle)
+            for hm in range(4):
+                f = centre * (hm + 1)
+                if hn_bits & (1 << hm) and f < 0.48 / dt:
+                    (hnc[hm, 0], hnc[hm, 1], hnc[hm, 2], hnc[hm, 3],
+                     hnc[hm, 4]) = ap_notch_coefficients(dt, f, hn_a, hn_q)
+                else:
+                    hnc[hm, 0] = 1.0  # off: a pass-through
+                    hnc[hm, 1] = hnc[hm, 2] = hnc[hm, 3] = hnc[hm, 4] = 0.0
         for c in range(3):
             x = meas[C_RATE + c]
+            for hm in range(4):
+                if hn_bits & (1 << hm):
+                    if first:
+                        h1[hm, c] = h2[hm, c] = biquad_reset(x, hnc[hm, 0], hnc[hm, 1], hnc[hm, 2],
+                                                           hnc[hm, 3], hnc[hm, 4])
+                    x, h1[hm, c], h2[hm, c] = butterworth2_step(
+                        x, h1[hm, c], hnc[hm, 3], h2[hm, c], hnc[hm, 4], hnc[hm, 0], hnc[hm, 1],
+                        hnc[hm, 2])
             for j in range(2):
                 if notch_on[j]:
                     if first:
@@ -923,6 +1001,7 @@ def run(plant_arrays, gains, options, reference, noise, noise_sd, state0, duty_i
             hover = fw[F_HOVER]
             throttle = ardupilot_throttle(hover, demand[L_VERTICAL], active[L_VERTICAL], full,
                                           tilt)
+            hn_throttle = throttle  # the harmonic notch follows it from the next sample
             batt = ardupilot_battery_ratio(voltage, rint, current, fw[F_BAT_MAX], fw[F_BAT_MIN])
             comp = 1.0 / ardupilot.lift_max(fw[F_CURVE], batt)
             sat = ardupilot.mix(ap_factors, demand[0], demand[1], demand[2], throttle,

@@ -130,6 +130,12 @@ PX4: tuple[ParamSpec, ...] = (
     ParamSpec("IMU_GYRO_NF0_BW", 20.0, 0.0, 100.0, "Hz", "gyro notch 0 bandwidth"),
     ParamSpec("IMU_GYRO_NF1_FRQ", 0.0, 0.0, 1000.0, "Hz", "gyro notch 1 centre (0: off)"),
     ParamSpec("IMU_GYRO_NF1_BW", 20.0, 0.0, 100.0, "Hz", "gyro notch 1 bandwidth"),
+    ParamSpec("IMU_GYRO_DNF_EN", 0, 0, 3, "", "dynamic notches (bitmask: 1 ESC RPM, 2 FFT)",
+              "int"),
+    ParamSpec("IMU_GYRO_DNF_HMC", 3, 1, 7, "", "ESC RPM notch: harmonics per motor", "int"),
+    ParamSpec("IMU_GYRO_DNF_MIN", 25.0, 0.0, 1000.0, "Hz",
+              "dynamic notches: lowest centre (below it the notch is off)"),
+    ParamSpec("IMU_GYRO_DNF_BW", 15.0, 5.0, 30.0, "Hz", "ESC RPM notch bandwidth"),
     # src/modules/control_allocator/module.yaml
     ParamSpec("CA_ROTOR_COUNT", 0, 0, PX4_MAX_ROTORS, "", "number of rotors", "int"),
     ParamSpec("CA_ROTOR{n}_PX", 0.0, -100.0, 100.0, "m", "rotor position, body x (forward)",
@@ -214,6 +220,21 @@ ARDUPILOT: tuple[ParamSpec, ...] = (
               "throttle vs attitude priority in flight (throttle_avg_max mix)"),
     # libraries/AP_InertialSensor/AP_InertialSensor.cpp
     ParamSpec("INS_GYRO_FILTER", 20.0, 0.0, 256.0, "Hz", "gyro low-pass cutoff"),
+    # libraries/Filter/HarmonicNotchFilter.cpp (HarmonicNotchFilterParams)
+    ParamSpec("INS_HNTCH_ENABLE", 0, 0, 1, "", "harmonic notch on", "int"),
+    ParamSpec("INS_HNTCH_FREQ", 80.0, 10.0, 495.0, "Hz",
+              "harmonic notch base centre (throttle mode: at the reference throttle)"),
+    ParamSpec("INS_HNTCH_BW", 40.0, 5.0, 250.0, "Hz",
+              "harmonic notch bandwidth (its ratio to FREQ is kept over the harmonics)"),
+    ParamSpec("INS_HNTCH_ATT", 40.0, 5.0, 50.0, "dB", "harmonic notch attenuation"),
+    ParamSpec("INS_HNTCH_HMNCS", 3, 0, 65535, "", "harmonics notched (bitmask: 1 the "
+              "base frequency, 2 its 2nd harmonic, 4 the 3rd, ...)", "int"),
+    ParamSpec("INS_HNTCH_REF", 0.0, 0.0, 1.0, "",
+              "throttle mode: the throttle at FREQ (0: no dynamic update)"),
+    ParamSpec("INS_HNTCH_MODE", 1, 0, 5, "", "tracking: 0 fixed, 1 throttle, 2 RPM sensor, "
+              "3 ESC telemetry, 4 FFT, 5 second RPM sensor", "int"),
+    ParamSpec("INS_HNTCH_FM_RAT", 1.0, 0.1, 1.0, "",
+              "throttle mode: lowest centre as a share of FREQ"),
     # libraries/AP_Motors/AP_Motors_Thrust_Linearization.cpp, AP_MotorsMulticopter.cpp
     ParamSpec("MOT_THST_EXPO", 0.65, -1.0, 1.0, "", "thrust curve: 0 linear, 1 quadratic"),
     ParamSpec("MOT_SPIN_ARM", 0.10, 0.0, 0.2, "", "output when armed, fraction of range"),

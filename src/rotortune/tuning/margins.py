@@ -65,6 +65,7 @@ from rotortune.control.layout import (
     F_FLTE,
     F_FLTT,
     F_GYRO_HZ,
+    F_HNOTCH,
     F_HOVER,
     F_NOTCH,
     F_STRUCTURE,
@@ -478,6 +479,8 @@ class LoopPlant:
     momentum_gain : the rate (rad/s) the rotors' reaction gives the body per unit change of
         the motors' (lagged) output: minus the rotors' angular momentum about the axis per
         unit of the loop's output, over the true inertia (0: no rotor inertia)
+    throttle : ArduPilot's throttle at hover (where its harmonic notch sits in throttle
+        mode); 0 for the others
     """
 
     gain: float
@@ -489,6 +492,7 @@ class LoopPlant:
     delayed_gain: float = 0.0
     batt_feedback: float = 0.0
     momentum_gain: float = 0.0
+    throttle: float = 0.0
 
 
 def _lowpass_alpha(dt: float, cutoff_hz: float) -> float:
@@ -504,14 +508,40 @@ def outer_gain(gains: np.ndarray, loop: str, dt: float) -> float:
     return p
 
 
-def _state_names(structure: int, loop: str) -> list[str]:
+def _state_names(structure: int, loop: str, notch_bits: int = 0) -> list[str]:
     plant = ["th", "om", "a", "ab"] if loop != "vertical" else ["z", "vz", "a", "ab"]
     sensors = (["n0a", "n0b", "n1a", "n1b", "gyro", "g1", "g2", "last_th", "last_om"]
                if loop != "vertical" else ["last_alt", "last_vz"])
+    if loop != "vertical" and structure == STRUCTURE_ARDUPILOT:  # harmonic notch stages
+        sensors += [f"h{h}{s}" for h in range(4) if notch_bits & (1 << h) for s in "ab"]
     pid = {STRUCTURE_CASCADE: ["prev_y", "integ", "dfilt"],
            STRUCTURE_PX4: ["prev_y", "integ", "bq1", "bq2"],
            STRUCTURE_ARDUPILOT: ["target", "err_f", "dfilt", "integ"]}[structure]
     return plant + sensors + pid
+
+
+def _harmonic_notches(fw: np.ndarray, dt: float, throttle) -> list:
+    """ArduPilot's harmonic notch at the hover throttle, as the kernel runs it: per harmonic
+    (up to 4) its coefficients (b0, b1, b2, a1, a2), each a scalar or a (corners, 1) column
+    when `throttle` is one, or None where it is not notched."""
+    bits = int(fw[F_HNOTCH + 4])
+    a, q = kernel.ap_notch_shape(min(max(fw[F_HNOTCH], 0.52 * fw[F_HNOTCH + 1]), 0.48 / dt),
+                                 fw[F_HNOTCH + 1], fw[F_HNOTCH + 2])
+    thr = np.atleast_1d(np.asarray(throttle, dtype=float)).ravel()
+    out: list = []
+    for h in range(4):
+        if not bits & (1 << h):
+            out.append(None)
+            continue
+        rows = []
+        for t in thr:
+            f = kernel.ap_notch_centre(fw, t) * (h + 1)
+            rows.append(kernel.ap_notch_coefficients(dt, f, a, q) if f < 0.48 / dt
+                        else (1.0, 0.0, 0.0, 0.0, 0.0))
+        coef = np.array(rows)
+        out.append(tuple(coef[:, i:i + 1] if np.ndim(throttle) else float(coef[0, i])
+                         for i in range(5)))
+    return out
 
 
 def _period(x: dict, w, r, gains: np.ndarray, loop: str, plant, which: str):
@@ -539,6 +569,15 @@ def _period(x: dict, w, r, gains: np.ndarray, loop: str, plant, which: str):
                 d0 = raw - za * na1 - zb * na2
                 raw = d0 * nb0 + za * nb1 + zb * nb2
                 new[f"n{j}a"], new[f"n{j}b"] = d0, za
+        if structure == STRUCTURE_ARDUPILOT and fw[F_HNOTCH] > 0.0:  # the harmonic notch
+            for h, coef in enumerate(_harmonic_notches(fw, dt, plant.throttle)):
+                if coef is None:
+                    continue
+                nb0, nb1, nb2, na1, na2 = coef
+                za, zb = x[f"h{h}a"], x[f"h{h}b"]
+                d0 = raw - za * na1 - zb * na2
+                raw = d0 * nb0 + za * nb1 + zb * nb2
+                new[f"h{h}a"], new[f"h{h}b"] = d0, za
         if structure != STRUCTURE_CASCADE and plant.gyro_hz > 0.0:  # LowPassFilter2p
             b0, b1, b2, a1, a2 = kernel.butterworth2_coefficients(dt, plant.gyro_hz)
             d0 = raw - x["g1"] * a1 - x["g2"] * a2
@@ -698,6 +737,7 @@ class _Plants:
     delayed_gain: np.ndarray
     batt_feedback: np.ndarray
     momentum_gain: np.ndarray
+    throttle: np.ndarray
 
     @classmethod
     def of(cls, plants: Sequence[LoopPlant]) -> _Plants:
@@ -712,13 +752,14 @@ class _Plants:
 
         return cls(col("gain"), p0.dt, p0.substeps, None if p0.lag_s is None else col("lag_s"),
                    p0.gyro_hz, p0.compute_delay, col("delayed_gain"), col("batt_feedback"),
-                   col("momentum_gain"))
+                   col("momentum_gain"), col("throttle"))
 
 
 def _models(gains: np.ndarray, loop: str, plants: _Plants, which: str, reduce: bool):
     """(A, B, C, D) stacked over the corners, (c, n, n) ..., and the state names kept."""
     structure = int(gains[F0 + F_STRUCTURE])
-    names = _state_names(structure, loop)
+    names = _state_names(structure, loop, int(gains[F0 + F_HNOTCH + 4])
+                         if gains[F0 + F_HNOTCH] > 0 else 0)
     n, c = len(names), len(plants.gain)
     basis = np.broadcast_to(np.eye(n, n + 2), (c, n, n + 2))
     x = {k: basis[:, i] for i, k in enumerate(names)}
@@ -1030,7 +1071,9 @@ def corner_plant(vehicle: Vehicle, gains: np.ndarray, loop: str, corner: Corner,
     return LoopPlant(float(hp.jacobian[row, row] / scale), run.dt, run.substeps, lag,
                      _gyro_hz(gains, run.gyro_hz), run.compute_delay,
                      delayed_gain=float(hp.delayed[row, row] / scale),
-                     batt_feedback=hp.feedback, momentum_gain=momentum)
+                     batt_feedback=hp.feedback, momentum_gain=momentum,
+                     throttle=hp.collective if gains[F0 + F_STRUCTURE] == STRUCTURE_ARDUPILOT
+                     else 0.0)
 
 
 def _worst(per_corner: list[tuple[str, Margins]], required: float) -> Margins:
