@@ -941,6 +941,14 @@ def filters_cmd(
                                      "(a gains file, .params or log; default PX4's stock)."),
     out: Path | None = typer.Option(None, help="Write those gains with the notches set (a "
                                     "gains file for rotortune export)."),
+    log: Path | None = typer.Option(None, "--log", help="A spool-up or tethered-hover "
+                                    "recording (PX4 .ulg, ArduPilot .bin, CSV): its gyro "
+                                    "spectrum against throttle, peaks against the predicted "
+                                    "rotor harmonics."),
+    columns: str | None = typer.Option(None, help="Column mapping of a CSV --log (time, "
+                                       "roll_rate, pitch_rate, yaw_rate, motor_N)."),
+    figure: Path | None = typer.Option(None, help="Write the --log's spectrogram with the "
+                                       "predicted harmonics (PNG)."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON summary on stdout."),
 ) -> None:
     """Propose PX4's static gyro notches from the rotors' frequencies at hover, and show
@@ -951,6 +959,8 @@ def filters_cmd(
       rotortune filters kruk
 
       rotortune filters vehicle.yaml --gains px4-gains.yaml --out notched.yaml --json
+
+      rotortune filters vehicle.yaml --log spoolup.ulg --figure spectrogram.png
     """
     def body():
         from rotortune.airframe.vehicle import load_vehicle
@@ -958,6 +968,9 @@ def filters_cmd(
         from rotortune.report.filters_summary import filters_section
         from rotortune.tuning.filters import propose_filters
 
+        if figure is not None and log is None:
+            raise InputError("--figure draws the spectrogram of a --log: give --log too",
+                             field="--figure")
         v = load_vehicle(file)
         base = None if gains is None else resolve_controller(v, gains)
         summary = propose_filters(v, base)
@@ -965,10 +978,18 @@ def filters_cmd(
             from rotortune.tuning.filters import write_notched_gains
 
             summary["out"] = str(write_notched_gains(summary, base, out))
+        if log is not None:
+            from rotortune.tuning.vibration import vibration_analysis
+
+            summary["vibration"] = vibration_analysis(v, log, columns, figure=figure)
         if as_json:
             _emit_json(summary)
         else:
             _show(filters_section(summary))
+            if log is not None:
+                from rotortune.report.vibration_summary import vibration_section
+
+                _show(vibration_section(summary["vibration"]))
 
     _run(body)
 
