@@ -135,3 +135,24 @@ def test_blocks_split_at_gaps_and_drop_short_runs():
     blocks = blocks_from_samples(t, np.zeros((t.size, 3)))
     assert [b.n for b in blocks] == [200, 100] and 10 < MIN_BLOCK_SAMPLES
     assert [b.t0_s for b in blocks] == [0.0, 1.0]
+
+
+def test_sensor_gyro_and_actuator_motors(tmp_path, short):
+    params = {f"PWM_MAIN_MIN{m + 1}": 1100 for m in range(8)} | {
+        f"PWM_MAIN_MAX{m + 1}": 1900 for m in range(8)}
+    log = read_vibration_log(write_ulog(short, tmp_path / "g.ulg", gyro="sensor_gyro",
+                                        throttle="motors", params=params))
+    assert log.gyro_source == "sensor_gyro" and log.blocks[0].n == short.time_s.size
+    np.testing.assert_allclose(log.blocks[0].xyz_rad_s, short.gyro, rtol=1e-6, atol=1e-9)
+    assert log.throttle.kind == "command" and log.parameters["PWM_MAIN_MIN3"] == 1100
+    assert any("sensor_gyro at 2000 Hz" in n for n in log.notes)
+
+
+@pytest.mark.parametrize("gyro, source", [("gyr", "GYR"), ("imu", "IMU")])
+def test_ardupilot_fast_gyro_and_ctun(tmp_path, short, gyro, source):
+    log = read_vibration_log(write_dataflash(short, tmp_path / "g.bin", gyro=gyro, ctun=True))
+    assert log.gyro_source == source and len(log.blocks) == 1
+    np.testing.assert_allclose(log.blocks[0].xyz_rad_s, short.gyro, rtol=1e-6, atol=1e-9)
+    assert log.blocks[0].rate_hz == pytest.approx(2000.0, rel=1e-6)
+    assert log.throttle.source == "CTUN.ThO" and log.throttle.kind == "thrust"
+    assert any("IMU at 2000 Hz" in n for n in log.notes) == (gyro == "imu")

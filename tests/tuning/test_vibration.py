@@ -214,4 +214,50 @@ def test_real_px4_sample_runs_as_far_as_it_goes(falcon):
     assert r["gyro"] == "sensor_combined" and [b["throttle_low"] for b in r["bins"]] == [0.0]
     assert r["peak_rule"]["max_hz"] == pytest.approx(0.95 * 0.5 * r["rate_hz"], abs=0.1)
     assert any("not seen" in n for n in r["notes"])
+    assert r["bins"][0]["predicted"] == []  # disarmed: no rotor turns
+    assert any("not predicted" in n for n in r["notes"])
     json.dumps(r, allow_nan=False)
+
+
+def test_heterogeneous_units_each_their_own_peak(tmp_path):
+    """kruk with its front coaxial unit 0.12 duty above the others (a heavy nose): the
+    front rotors' fundamental is matched to the front unit, the others' to the single units
+    (and the rear unit), each within the resolution of its truth."""
+    kruk = load_vehicle("kruk")
+    s = spoolup(kruk, levels=(0.45,), hold_s=6.0, offsets={"front": 0.12})
+    r = vibration_analysis(kruk, write_ulog(s, tmp_path / "kruk.ulg"))
+    df = r["resolution_hz"]
+    b = r["bins"][0]
+    front = s.truth[0]["front upper"][0]
+    rest = s.truth[0]["front-right"][0]
+    assert front - rest > 10
+    fund = [p for p in b["matched"] if p["harmonic"] == "fundamental"]
+    assert len(fund) == 2
+    for p in fund:
+        truth = s.truth[0][p["rotor"]][0]
+        assert abs(p["hz"] - truth) <= df
+        rotors = {p["rotor"], *p["also"]}
+        if abs(p["hz"] - front) <= df:
+            assert rotors == {"front upper", "front lower"}
+        else:
+            assert rotors == {"front-right", "rear-right", "rear-left", "front-left",
+                              "rear upper", "rear lower"}
+
+
+def test_commands_and_collective_thrust_end_to_end(tmp_path, falcon):
+    """PX4 actuator_motors over PWM_MAIN_MIN/MAXn and ArduPilot CTUN.ThO (expo 0, spin 0..1:
+    the duty itself) give the same matches as the PWM outputs."""
+    s = spoolup(falcon, levels=(0.525,), hold_s=4.0)
+    params = {f"PWM_MAIN_MIN{m + 1}": 1100 for m in range(8)} | {
+        f"PWM_MAIN_MAX{m + 1}": 1900 for m in range(8)}
+    px4 = vibration_analysis(falcon, write_ulog(s, tmp_path / "m.ulg", throttle="motors",
+                                                params=params))
+    ardu = vibration_analysis(falcon, write_dataflash(
+        s, tmp_path / "c.bin", gyro="gyr", ctun=True,
+        params={"MOT_THST_EXPO": 0.0, "MOT_SPIN_MIN": 0.0, "MOT_SPIN_MAX": 1.0}))
+    truth = s.truth[0]["front-right upper"]
+    for r in (px4, ardu):
+        b = _bin_of(r, 0.525)
+        assert sorted(round(p["hz"]) for p in b["matched"]) == [round(truth[0]),
+                                                                round(truth[1])]
+        assert b["throttle_mean"] == pytest.approx(0.525, abs=1e-3)

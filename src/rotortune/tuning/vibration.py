@@ -373,7 +373,7 @@ def analyse_vibration(vehicle: Vehicle, log: VibrationLog, *, bin_width: float =
     throttle = res.throttle
     edges_lo = math.floor(throttle.min() / bin_width + 1e-9)
     edges_hi = math.floor(throttle.max() / bin_width + 1e-9)
-    thin = 0
+    thin = slow = 0
     for k in range(edges_lo, edges_hi + 1):
         lo, hi = k * bin_width, (k + 1) * bin_width
         sel = (throttle >= lo - 1e-12) & (throttle < hi - 1e-12)
@@ -400,7 +400,8 @@ def analyse_vibration(vehicle: Vehicle, log: VibrationLog, *, bin_width: float =
                       "order": p["order"], "hz": round(float(p["hz"][1]), 2),
                       "low_hz": round(float(min(p["hz"][0], p["hz"][2])), 2),
                       "high_hz": round(float(max(p["hz"][0], p["hz"][2])), 2)}
-                     for p in preds]
+                     for p in preds if max(p["hz"][0], p["hz"][2]) >= F_MIN_HZ]
+        slow += len(preds) - len(predicted)
         matched, unmatched = [], []
         for fp, level, prom in peaks:
             cands = []
@@ -434,6 +435,9 @@ def analyse_vibration(vehicle: Vehicle, log: VibrationLog, *, bin_width: float =
             "psd": psd})
     if thin:
         notes.append(f"{thin} throttle bins with fewer than {MIN_SEGMENTS} segments left out")
+    if slow:
+        notes.append(f"{slow} rotor harmonics below {F_MIN_HZ:g} Hz (rotors stopped or "
+                     "barely turning at the bin's duty) not predicted")
     if not res.bins:
         notes.append("no throttle bin holds enough of the recording for a spectrum")
     return res
