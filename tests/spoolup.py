@@ -177,14 +177,15 @@ def _df_fmt(msg_id: int, name: bytes, fmt: str, columns: bytes) -> bytes:
 
 def write_dataflash(s: Spoolup, path: Path, batch: int = 1024, mul: float = 938.0,
                     start_us: int = 5_000_000, per_level: int = 4, gyro: str = "isb",
-                    ctun: bool = False, params: dict[str, float] | None = None) -> Path:
+                    ctun: bool = False, params: dict[str, float] | None = None,
+                    wrap: int = 65536) -> Path:
     """The recording as an ArduPilot batch-sampler log: `per_level` gyro batches of `batch`
     samples (``ISBH`` type 1, ``ISBD`` of 32 samples, ``x * mul`` counts, one after the other
     as the sampler's gaps between them) inside every level, its throttle in
     ``RCOU`` (PWM us) at 50 Hz and ``BAT`` at 10 Hz. With `gyro` ``"gyr"`` (``"imu"``) every
     sample is a ``GYR`` (``IMU``) record instead; with `ctun` the throttle is ``CTUN.ThO``
     (the mean duty, as ArduPilot's thrust with MOT_THST_EXPO 0 and MOT_SPIN 0..1) and no
-    ``RCOU``; `params` are ``PARM`` records."""
+    ``RCOU``; `params` are ``PARM`` records; batch numbers ``N`` count modulo `wrap`."""
     parts = [_df_fmt(64, b"ISBH", "QHBBHHQf", b"TimeUS,N,type,instance,mul,smp_cnt,SampleUS,"
                      b"smp_rate"),
              _df_fmt(65, b"ISBD", "QHHaaa", b"TimeUS,N,seqno,x,y,z"),
@@ -222,7 +223,8 @@ def write_dataflash(s: Spoolup, path: Path, batch: int = 1024, mul: float = 938.
     counts = np.clip(np.round(s.gyro * mul), -32767, 32767).astype("<i2")
     starts = [level * hold + (hold - per_level * batch) // 2 + j * batch  # inside the level
               for level in range(len(s.levels)) for j in range(per_level)]
-    for n, a in enumerate(starts):
+    for i, a in enumerate(starts):
+        n = i % wrap
         t0 = start_us + int(round(a * dt_us))
         te = start_us + int(round((a + batch) * dt_us))
         events.append((te, _df_record(64, "QHBBHHQf", te, n, 1, 0, int(mul), batch, t0,

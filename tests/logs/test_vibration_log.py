@@ -156,3 +156,23 @@ def test_ardupilot_fast_gyro_and_ctun(tmp_path, short, gyro, source):
     assert log.blocks[0].rate_hz == pytest.approx(2000.0, rel=1e-6)
     assert log.throttle.source == "CTUN.ThO" and log.throttle.kind == "thrust"
     assert any("IMU at 2000 Hz" in n for n in log.notes) == (gyro == "imu")
+
+
+def test_batch_numbers_that_wrap_keep_their_own_data(tmp_path, falcon):
+    """ISBH.N is a uint16 that wraps on long logs: each ISBD belongs to the latest header of
+    its N (here every batch is N 0)."""
+    s = spoolup(falcon, levels=(0.5,), hold_s=2.5)
+    log = read_vibration_log(write_dataflash(s, tmp_path / "w.bin", per_level=2, wrap=1))
+    first = (s.time_s.size - 2048) // 2
+    assert [b.n for b in log.blocks] == [1024, 1024]
+    for k, b in enumerate(log.blocks):
+        a = first + 1024 * k
+        np.testing.assert_allclose(b.xyz_rad_s, s.gyro[a:a + 1024], atol=0.5 / 938 + 1e-12)
+
+
+def test_post_filter_sources_are_said(tmp_path, short):
+    log = read_vibration_log(write_dataflash(short, tmp_path / "p.bin", per_level=1,
+                                             params={"INS_LOG_BAT_OPT": 2.0}))
+    assert any("post-filter batches" in n for n in log.notes)
+    log = read_vibration_log(write_dataflash(short, tmp_path / "i.bin", gyro="imu"))
+    assert any("IMU holds the filtered gyro" in n for n in log.notes)

@@ -345,18 +345,26 @@ def _read_dataflash(path: Path) -> VibrationLog:
         return np.asarray(rec[name], dtype=float)
 
     gyro = None
+    params = rec["PARM"]
     if rec["GYR"]:
         a = _instance(rows("GYR"), notes, "GYR")
         gyro = ("GYR", blocks_from_samples((a[:, 2] - origin) * 1e-6, a[:, 3:6]))
+        if int(params.get("INS_RAW_LOG_OPT", 0)) & 0b1100:
+            notes.append("INS_RAW_LOG_OPT asks for post-filter samples: GYR may hold the gyro "
+                         "after the notches and low-pass (the lowest instance is read)")
     elif rec["ISBH"]:
         gyro = ("ISBH/ISBD", _batch_blocks(rec["ISBH"], rec["ISBD"], origin, notes))
+        opt = int(params.get("INS_LOG_BAT_OPT", 0))
+        if opt & 2 and not opt & 5:  # post-filter only, not at sensor rate: no raw batches
+            notes.append("INS_LOG_BAT_OPT logs post-filter batches: this spectrum is the gyro "
+                         "after the notches and low-pass already set")
     elif rec["IMU"]:
         a = _instance(rows("IMU"), notes, "IMU")
         gyro = ("IMU", blocks_from_samples((a[:, 0] - origin) * 1e-6, a[:, 2:5]))
         rate = np.median([b.rate_hz for b in gyro[1]]) if gyro[1] else math.nan
         notes.append(f"gyro from IMU at {rate:.0f} Hz (no GYR or batch sampler: "
-                     f"INS_RAW_LOG_OPT or INS_LOG_BAT_MASK log it faster); what lies above "
-                     f"{rate / 2:.0f} Hz is not seen")
+                     f"INS_RAW_LOG_OPT or INS_LOG_BAT_MASK log it faster); IMU holds the "
+                     f"filtered gyro, and what lies above {rate / 2:.0f} Hz is not seen")
     throttle = None
     if rec["RCOU"]:
         a = rows("RCOU")
@@ -374,7 +382,7 @@ def _read_dataflash(path: Path) -> VibrationLog:
         if ok.any():
             voltage = ((a[ok, 0] - origin) * 1e-6, a[ok, 1])
     return _checked(path, "dataflash", gyro, ARDU_GYRO, throttle, ARDU_THROTTLE,
-                    voltage=voltage, parameters=dict(rec["PARM"]), notes=notes)
+                    voltage=voltage, parameters=dict(params), notes=notes)
 
 
 def _records(reader) -> dict:
@@ -382,6 +390,7 @@ def _records(reader) -> dict:
     out: dict = {k: [] for k in ("GYR", "IMU", "RCOU", "CTUN", "BAT", "ISBH", "ISBD")}
     out["PARM"] = {}
     notes: list[str] = []
+    latest: dict[int, int] = {}
     last = -1
     while True:
         try:
@@ -408,11 +417,12 @@ def _records(reader) -> dict:
         elif kind == "BAT" and g(msg, "Inst", 0) == 0:
             out[kind].append([g(msg, "TimeUS"), g(msg, "Volt", math.nan)])
         elif kind == "ISBH":
+            latest[int(msg.N)] = len(out[kind])  # N is a uint16: it wraps on long logs
             out[kind].append((float(msg.TimeUS), int(msg.N), int(msg.type), int(msg.instance),
                               float(msg.mul), int(msg.smp_cnt), float(msg.SampleUS),
                               float(msg.smp_rate)))
-        elif kind == "ISBD":
-            out[kind].append((int(msg.N), int(msg.seqno), np.asarray(msg.x, float),
+        elif kind == "ISBD" and int(msg.N) in latest:  # the latest header of its N
+            out[kind].append((latest[int(msg.N)], int(msg.seqno), np.asarray(msg.x, float),
                               np.asarray(msg.y, float), np.asarray(msg.z, float)))
         elif kind == "PARM":
             out["PARM"][str(msg.Name)] = float(msg.Value)
@@ -438,15 +448,16 @@ def _batch_blocks(headers, data, origin: float, notes: list[str]) -> list[GyroBl
     instances = sorted({h[3] for h in gyro})
     if len(instances) > 1:
         notes.append(f"ISBH: gyro instance {instances[0]} read (of "
-                     f"{', '.join(map(str, instances))})")
+                     f"{', '.join(map(str, instances))}; with INS_LOG_BAT_OPT's pre- and "
+                     "post-filter option the higher ones are post-filter)")
     by_batch: dict[int, list] = {}
-    for n, seq, x, y, z in data:
-        by_batch.setdefault(n, []).append((seq, x, y, z))
+    for k, seq, x, y, z in data:
+        by_batch.setdefault(k, []).append((seq, x, y, z))
     out, short = [], 0
-    for _t, n, _type, inst, mul, count, sample_us, rate in gyro:
-        if inst != instances[0] or n not in by_batch or mul <= 0 or rate <= 0:
+    for k, (_t, _n, kind, inst, mul, count, sample_us, rate) in enumerate(headers):
+        if kind != 1 or inst != instances[0] or k not in by_batch or mul <= 0 or rate <= 0:
             continue
-        parts = sorted(by_batch[n], key=lambda p: p[0])
+        parts = sorted(by_batch[k], key=lambda p: p[0])
         seqs = [p[0] for p in parts]
         if seqs != list(range(len(seqs))):
             short += 1  # a lost ISBD inside the batch: keep the run before it
