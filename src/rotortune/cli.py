@@ -937,9 +937,15 @@ def params_cmd(
 @app.command("filters")
 def filters_cmd(
     file: str = typer.Argument(..., help="vehicle.yaml, or a bundled name: kruk, falcon-v5."),
-    gains: str | None = typer.Option(None, help="PX4-structure gains to put the notches on "
-                                     "(a gains file, .params or log; default PX4's stock)."),
-    out: Path | None = typer.Option(None, help="Write those gains with the notches set (a "
+    firmware: FirmwareFormat | None = typer.Option(None, help="Whose filters: px4 (static "
+                                                   "and ESC-RPM notches, IMU_GYRO_CUTOFF) or "
+                                                   "ardupilot (harmonic notch, "
+                                                   "INS_GYRO_FILTER) [default: the --gains' "
+                                                   "structure, else px4]."),
+    gains: str | None = typer.Option(None, help="PX4- or ArduPilot-structure gains to put the "
+                                     "filters on (a gains file, .params or log; default the "
+                                     "firmware's stock)."),
+    out: Path | None = typer.Option(None, help="Write those gains with the filters set (a "
                                     "gains file for rotortune export)."),
     log: Path | None = typer.Option(None, "--log", help="A spool-up or tethered-hover "
                                     "recording (PX4 .ulg, ArduPilot .bin, CSV): its gyro "
@@ -951,12 +957,15 @@ def filters_cmd(
                                        "predicted harmonics (PNG)."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON summary on stdout."),
 ) -> None:
-    """Propose PX4's static gyro notches from the rotors' frequencies at hover, and show
-    what they cost in every loop's margins, before the first flight.
+    """Propose the gyro filters (notches and low-pass, PX4's or ArduPilot's) from the rotors'
+    frequencies at hover, and show what each costs in every loop's margins, before the
+    first flight.
 
     Examples:
 
       rotortune filters kruk
+
+      rotortune filters kruk --firmware ardupilot --out ap-filters.yaml
 
       rotortune filters vehicle.yaml --gains px4-gains.yaml --out notched.yaml --json
 
@@ -973,7 +982,7 @@ def filters_cmd(
                              field="--figure")
         v = load_vehicle(file)
         base = None if gains is None else resolve_controller(v, gains)
-        summary = propose_filters(v, base)
+        summary = propose_filters(v, base, firmware.value if firmware else None)
         if out is not None:
             from rotortune.tuning.filters import write_notched_gains
 

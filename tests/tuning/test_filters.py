@@ -1,6 +1,6 @@
-"""`rotortune filters`: PX4's static gyro notches from the rotors' frequencies at hover, and
-their cost in margins, against the synthetic bench's motor physics and the margins' own
-computation with the notches set."""
+"""`rotortune filters`: PX4's and ArduPilot's gyro notches and low-pass filters from the
+rotors' frequencies at hover, and their cost in margins, against the synthetic bench's motor
+physics and the margins' own computation with the filters set."""
 from __future__ import annotations
 
 import json
@@ -56,7 +56,8 @@ def test_the_cost_is_the_margins_with_the_notches_set(kruk_filters):
     # a notch at ~100 Hz lags the ~2 Hz rate loops a little, never leads them
     for loop in ("roll", "pitch", "yaw"):
         m = kruk_filters["margins"][loop]["inner"]
-        assert -1.0 < m["with"]["phase_margin_deg"] - m["without"]["phase_margin_deg"] <= 1e-9
+        assert -1.0 < m["notches"]["phase_margin_deg"] - m["without"]["phase_margin_deg"] \
+            <= 1e-9
 
 
 def test_cli_json_and_a_vehicle_without_rotor_speeds(tmp_path):
@@ -68,7 +69,7 @@ def test_cli_json_and_a_vehicle_without_rotor_speeds(tmp_path):
     assert len(unit["hover_rotor_hz"]) == 2 and unit["blade_pass_hz"][0] == pytest.approx(
         2 * unit["hover_rotor_hz"][0])
     r = CliRunner().invoke(app, ["filters", "kruk"])
-    assert r.exit_code == 0 and "What the notches cost" in r.stdout
+    assert r.exit_code == 0 and "What the filters cost" in r.stdout
     # no rpm fit and no kv anywhere: a clear error
     from cases import bundled_copy
     from rotortune.airframe.vehicle import bundled_vehicle_path
@@ -99,3 +100,86 @@ def test_out_writes_gains_that_export_carries_the_notches_into(tmp_path):
     _, written = read_params(e.path)
     for name, value in proposed.items():
         assert written[name] == pytest.approx(value), name
+
+
+@pytest.fixture(scope="module")
+def kruk_ardupilot():
+    return propose_filters(load_vehicle("kruk"), firmware="ardupilot")
+
+
+def test_ardupilot_harmonic_notch_sits_on_the_slowest_rotor_at_the_hover_throttle(
+        kruk_ardupilot):
+    from rotortune.control.layout import F0, F_HOVER
+
+    kruk = load_vehicle("kruk")
+    spec = reference_spec("kruk")
+    truth = []
+    for volts in (kruk.spec.battery.voltage_full_v, kruk.spec.battery.voltage_empty_v):
+        for u, h in zip(kruk.units, operating_point(kruk, volts).units):
+            motor = unit_motors(spec, u.kind)[0]
+            truth += [float(motor.speed(d, volts)) / (2 * math.pi) for d in h.duty]
+    p = kruk_ardupilot["parameters"]
+    assert p["INS_HNTCH_ENABLE"] == 1 and p["INS_HNTCH_MODE"] == 1
+    assert p["INS_HNTCH_FREQ"] == pytest.approx(min(truth), abs=0.5)
+    assert p["INS_HNTCH_BW"] == pytest.approx(0.5 * p["INS_HNTCH_FREQ"], abs=0.1)
+    hover = gains_vector(Controller(structure="ardupilot"), kruk)[F0 + F_HOVER]
+    assert p["INS_HNTCH_REF"] == pytest.approx(hover, abs=1e-3)
+    assert p["INS_HNTCH_HMNCS"] == 3  # two-blade rotors: the fundamental and the blade pass
+    assert p["INS_GYRO_FILTER"] == pytest.approx(round(0.3 * min(truth)), abs=1.0)
+    assert not [h for h in limit_hits("ardupilot", p) if h.outside]  # within the ranges
+
+
+@pytest.mark.parametrize("fixture", ["kruk_filters", "kruk_ardupilot"])
+def test_each_groups_cost_is_the_margins_with_that_group_alone(fixture, request):
+    p = request.getfixturevalue(fixture)
+    kruk = load_vehicle("kruk")
+    fw = p["firmware"]
+    for group, names in p["groups"].items():
+        ctl = Controller(structure=fw, params={k: p["parameters"][k] for k in names})
+        direct = all_margins(kruk, gains_vector(ctl, kruk))
+        for loop, parts in p["margins"].items():
+            for part, m in parts.items():
+                assert m[group]["phase_margin_deg"] == pytest.approx(
+                    direct[loop][part]["phase_margin_deg"]), (group, loop, part)
+    # lowering a low-pass from the vehicle file's 80 Hz lags the rate loops: it costs phase
+    for loop in ("roll", "pitch"):
+        m = p["margins"][loop]["inner"]
+        assert m["low-pass"]["phase_margin_deg"] < m["without"]["phase_margin_deg"]
+
+
+def test_px4_low_pass_is_lowered_from_what_flies_to_the_rotor_rule(kruk_filters):
+    p, why = kruk_filters["parameters"], kruk_filters["reasons"]
+    low = min(f for u in kruk_filters["units"].values()
+              for b in (u, u["empty"]) for f in b["hover_rotor_hz"])
+    # the vehicle file's gyro_cutoff_hz (80 Hz) flies now: down to 0.4 of ~99 Hz
+    assert p["IMU_GYRO_CUTOFF"] == round(0.4 * low) and "down from 80 Hz" in why[
+        "IMU_GYRO_CUTOFF"]
+    assert p["IMU_DGYRO_CUTOFF"] == min(30.0, round(0.3 * low))
+    assert p["IMU_GYRO_DNF_EN"] == 0 and "not modelled" in why["IMU_GYRO_DNF_EN"]
+    assert p["IMU_GYRO_DNF_MIN"] == max(25.0, round(0.5 * low))
+    # gains that already fly a lower cutoff keep it
+    lower = propose_filters(load_vehicle("kruk"), Controller(structure="px4", params={
+        "IMU_GYRO_CUTOFF": 25.0}))
+    assert lower["parameters"]["IMU_GYRO_CUTOFF"] == 25.0
+    assert lower["reasons"]["IMU_GYRO_CUTOFF"].startswith("kept at 25 Hz")
+
+
+def test_cli_ardupilot_out_exports_the_filters(tmp_path):
+    from rotortune.export import export
+    from rotortune.firmware.files import read_params
+
+    out = tmp_path / "ap.yaml"
+    r = CliRunner().invoke(app, ["filters", "kruk", "--firmware", "ardupilot", "--out",
+                                 str(out), "--json"])
+    assert r.exit_code == 0, r.output
+    proposed = json.loads(r.stdout)["parameters"]
+    e = export(out, "ardupilot", vehicle=load_vehicle("kruk"))
+    _, written = read_params(e.path)
+    for name, value in proposed.items():
+        assert written[name] == pytest.approx(value), name
+    # PX4 gains asked for ArduPilot's filters: refused by name
+    r = CliRunner().invoke(app, ["filters", "kruk", "--firmware", "ardupilot", "--gains",
+                                 str(tmp_path / "missing.yaml")])
+    assert r.exit_code == 1
+    with pytest.raises(InputError, match="ardupilot-structure gains"):
+        propose_filters(load_vehicle("kruk"), Controller(structure="px4"), "ardupilot")

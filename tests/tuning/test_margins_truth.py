@@ -1,5 +1,6 @@
 """The predicted gain margins against the kernel: every structure, both reference vehicles,
-every loop (inner and outer of roll, pitch, yaw, vertical).
+every loop (inner and outer of roll, pitch, yaw, vertical); and Kruk's roll and yaw loops
+with the gyro filters `rotortune filters` proposes for PX4 and ArduPilot.
 
 Each loop's gain is scaled in the kernel (inner: P, I and D together; outer: its P) to 0.8x
 and 1.25x its predicted gain margin (`vehicle_margins`: the worst corner over the robust set
@@ -77,10 +78,20 @@ def _vehicle(name):
     return load_vehicle(name)
 
 
+#: the firmwares with the gyro filters `rotortune filters` proposes (notches and low-pass,
+#: ArduPilot's harmonic notch in throttle mode), on Kruk's attitude loops
+FILTERED = ("px4+filters", "ardupilot+filters")
+FILTERED_LOOPS = ("roll", "yaw")
+
+
 @cache
 def _gains(vehicle: str, structure: str) -> np.ndarray:
+    from rotortune.tuning.filters import propose_filters
+
     v = _vehicle(vehicle)
-    ctl = v.spec.controller if structure == "cascade" else Controller(structure=structure)
+    base, _, extra = structure.partition("+")
+    params = propose_filters(v, firmware=base)["parameters"] if extra == "filters" else {}
+    ctl = v.spec.controller if base == "cascade" else Controller(structure=base, params=params)
     return gains_vector(ctl, v)  # a firmware's defaults, completed for the vehicle
 
 
@@ -106,24 +117,25 @@ class Case:
 
 def _cases() -> list:
     out = []
-    for vehicle in VEHICLES:
-        for structure in STRUCTURES:
-            margins = _margins(vehicle, structure)
-            for loop in LOOPS:
-                for k, part in enumerate(PARTS):
-                    m = margins[loop][k]
-                    gm = m.gain_margin_db
-                    c = Case(vehicle, structure, loop, part, SETTLES, gm, m.gain_margin_corner)
+    runs = [(v, s, LOOPS) for v in VEHICLES for s in STRUCTURES]
+    runs += [("kruk", s, FILTERED_LOOPS) for s in FILTERED]
+    for vehicle, structure, loops in runs:
+        margins = _margins(vehicle, structure)
+        for loop in loops:
+            for k, part in enumerate(PARTS):
+                m = margins[loop][k]
+                gm = m.gain_margin_db
+                c = Case(vehicle, structure, loop, part, SETTLES, gm, m.gain_margin_corner)
+                out.append(pytest.param(c, id=c.id))
+                c = Case(vehicle, structure, loop, part, GROWS, gm, m.gain_margin_corner)
+                if gm > CAP_DB:
+                    reason = (f"GM {gm:.1f} dB beyond {CAP_DB:g} dB: 1.25x not checked"
+                              if np.isfinite(gm) else "GM infinite: 1.25x not checked")
+                    out.append(pytest.param(c, id=f"{c.id}-skipped-{reason.split(':')[0]}"
+                                            .replace(" ", "_"),
+                                            marks=pytest.mark.skip(reason=reason)))
+                else:
                     out.append(pytest.param(c, id=c.id))
-                    c = Case(vehicle, structure, loop, part, GROWS, gm, m.gain_margin_corner)
-                    if gm > CAP_DB:
-                        reason = (f"GM {gm:.1f} dB beyond {CAP_DB:g} dB: 1.25x not checked"
-                                  if np.isfinite(gm) else "GM infinite: 1.25x not checked")
-                        out.append(pytest.param(c, id=f"{c.id}-skipped-{reason.split(':')[0]}"
-                                                .replace(" ", "_"),
-                                                marks=pytest.mark.skip(reason=reason)))
-                    else:
-                        out.append(pytest.param(c, id=c.id))
     return out
 
 
