@@ -261,3 +261,28 @@ def test_commands_and_collective_thrust_end_to_end(tmp_path, falcon):
         assert sorted(round(p["hz"]) for p in b["matched"]) == [round(truth[0]),
                                                                 round(truth[1])]
         assert b["throttle_mean"] == pytest.approx(0.525, abs=1e-3)
+
+
+def test_a_ramp_smears_and_says_so(falcon):
+    """A continuous spool-up from 0.3 to 0.8 duty in 30 s: in every bin the fundamental
+    (which sweeps about 10 Hz there) is found inside its predicted band and matched, and
+    the sweep is said."""
+    fs, T = 2000.0, 30.0
+    t = np.arange(int(T * fs)) / fs
+    duty = 0.3 + 0.5 * t / T
+    u = falcon.units[0]
+    coarse = t[::20]
+    f = np.interp(t, coarse, [u.rotors.hz([d, d], 16.8)[0] for d in duty[::20]])
+    phase = 2 * np.pi * np.cumsum(f) / fs
+    rng = np.random.default_rng(0)
+    xyz = rng.normal(0, 0.002, (t.size, 3)) + 0.05 * np.sin(phase[:, None] + [0.0, 1.0, 2.0])
+    res = analyse_vibration(falcon, _log(t, xyz, duty)).to_dict()
+    assert len(res["bins"]) == 10
+    df = res["resolution_hz"]
+    for b in res["bins"]:
+        band = next(p for p in b["predicted"] if p["rotor"] == "front-right upper"
+                    and p["harmonic"] == "fundamental")
+        fund = [p for p in b["matched"] if p["harmonic"] == "fundamental"]
+        assert len(fund) == 1 and band["low_hz"] - df <= fund[0]["hz"] <= band["high_hz"] + df
+        assert b["sweep_hz"] > 4 * df
+    assert any("sweeps more than" in n for n in res["notes"])

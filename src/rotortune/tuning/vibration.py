@@ -58,9 +58,11 @@ F_MIN_HZ = 10.0
 MAX_PEAKS = 8
 #: a prediction's band is widened by this share of its frequency (and two PSD bins) to match
 MATCH_SHARE = 0.05
-#: default throttle bin width (duty) and the fewest segments a bin needs
+#: default throttle bin width (duty) and the fewest segments a bin needs; a harmonic whose
+#: predicted band in a bin is wider than SMEAR_BINS frequency bins is said to be smeared
 BIN_WIDTH = 0.05
 MIN_SEGMENTS = 3
+SMEAR_BINS = 4
 #: segments are the smallest power of two of samples that resolves this finely (or the
 #: longest block's largest power of two, where shorter)
 RESOLUTION_HZ = 2.0
@@ -373,7 +375,7 @@ def analyse_vibration(vehicle: Vehicle, log: VibrationLog, *, bin_width: float =
     throttle = res.throttle
     edges_lo = math.floor(throttle.min() / bin_width + 1e-9)
     edges_hi = math.floor(throttle.max() / bin_width + 1e-9)
-    thin = slow = 0
+    thin = slow = smeared = 0
     for k in range(edges_lo, edges_hi + 1):
         lo, hi = k * bin_width, (k + 1) * bin_width
         sel = (throttle >= lo - 1e-12) & (throttle < hi - 1e-12)
@@ -423,8 +425,11 @@ def analyse_vibration(vehicle: Vehicle, log: VibrationLog, *, bin_width: float =
                                    "predicted_hz": best["hz"],
                                    "error_hz": round(fp - best["hz"], 2),
                                    "also": also})
+        sweep = max((p["high_hz"] - p["low_hz"] for p in predicted), default=0.0)
+        smeared += sweep > SMEAR_BINS * df
         res.bins.append({
             "throttle_low": round(lo, 4), "throttle_high": round(hi, 4),
+            "sweep_hz": round(sweep, 2),
             "throttle_mean": round(float(throttle[sel].mean()), 4),
             "segments": int(sel.sum()),
             "duration_s": round(float(sel.sum()) * nperseg / 2 / rate, 2),
@@ -435,6 +440,11 @@ def analyse_vibration(vehicle: Vehicle, log: VibrationLog, *, bin_width: float =
             "psd": psd})
     if thin:
         notes.append(f"{thin} throttle bins with fewer than {MIN_SEGMENTS} segments left out")
+    if smeared:
+        notes.append(f"in {smeared} throttle bins a harmonic sweeps more than {SMEAR_BINS} "
+                     "frequency bins (the throttle moved within the bin): its power is spread "
+                     "and a weak one may not stand out; hold each throttle a few seconds, or "
+                     "make the bins narrower")
     if slow:
         notes.append(f"{slow} rotor harmonics below {F_MIN_HZ:g} Hz (rotors stopped or "
                      "barely turning at the bin's duty) not predicted")
