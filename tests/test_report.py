@@ -52,6 +52,7 @@ def test_report_sections_and_self_contained(runs, tmp_path):
     s = json.loads(r.stdout)["sections"]
     assert s["vehicle"] and s["fits"] == 1 and s["tunings"] == 2 and s["runs"] == 1
     assert s["verifications"] == 2 and s["params"] == 1 and s["simulations"] == 2
+    assert s["filters"] == 1  # the demo's filters.json: the proposal and what it costs
     html = out.read_text()
     tags = _Tags()
     tags.feed(html)
@@ -59,7 +60,8 @@ def test_report_sections_and_self_contained(runs, tmp_path):
     assert tags.imgs >= 1 + 1 + 10 + 2 + 1  # geometry, fit, stages, manoeuvres, verify
     assert "MC_ROLLRATE_P" in html and "&lt;b&gt;&amp;escaped&lt;/b&gt;" in html
     assert "<b>&escaped" not in html
-    for text in ("Falcon V5", "thrust / weight", "gain margin [dB]", "pitch.rate", "top view"):
+    for text in ("Falcon V5", "thrust / weight", "gain margin [dB]", "pitch.rate", "top view",
+                 "Gyro filters", "IMU_GYRO_NF0_FRQ", "PM cost, low-pass [deg]"):
         assert text in html, text
 
 

@@ -183,3 +183,25 @@ def test_cli_ardupilot_out_exports_the_filters(tmp_path):
     assert r.exit_code == 1
     with pytest.raises(InputError, match="ardupilot-structure gains"):
         propose_filters(load_vehicle("kruk"), Controller(structure="px4"), "ardupilot")
+
+
+def test_the_report_shows_a_filters_json(tmp_path):
+    """`rotortune filters --json > filters.json` in a folder: the report's Gyro filters
+    section, with the parameters, their reasons and what each group costs."""
+    from rotortune.report.html import collect, render
+
+    r = CliRunner().invoke(app, ["filters", "falcon-v5", "--json"])
+    assert r.exit_code == 0, r.output
+    (tmp_path / "filters.json").write_text(r.stdout, encoding="utf-8")
+    c = collect(tmp_path)
+    assert c.sections()["filters"] == 1
+    html = render(c)
+    doc = json.loads(r.stdout)
+    assert "Gyro filters" in html and "PM cost, notches [deg]" in html
+    for name in doc["parameters"]:
+        assert name in html
+    (tmp_path / "other").mkdir()
+    (tmp_path / "other" / "filters.json").write_text('{"parameters": 1}', encoding="utf-8")
+    c = collect(tmp_path)
+    assert c.sections()["filters"] == 1
+    assert any("not the JSON rotortune filters writes" in n for n in c.notes)

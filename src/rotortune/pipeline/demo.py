@@ -135,6 +135,7 @@ def run_demo(vehicle: str = "kruk", out_dir: str | Path = "rotortune-demo",
     from rotortune.report.html import collect, render
     from rotortune.sim.failure import failure_counts, failure_report
     from rotortune.sim.run import simulate
+    from rotortune.tuning.filters import propose_filters
     from rotortune.tuning.output import summary as tune_summary
     from rotortune.tuning.output import write_gains, write_report
     from rotortune.tuning.procedure import tune
@@ -213,13 +214,17 @@ def run_demo(vehicle: str = "kruk", out_dir: str | Path = "rotortune-demo",
         failure = failure_report(calibrated, retuned.controller)
         failure["gains"] = str(gains_file)
         write_text_atomic(out_dir / "failure.json", json.dumps(failure, indent=1) + "\n")
+        # the gyro filters proposed for the tuned gains, with what each costs in margins
+        filters = propose_filters(calibrated, retuned.controller)
+        filters["gains"] = str(gains_file)
+        write_text_atomic(out_dir / "filters.json", json.dumps(filters, indent=1) + "\n")
         # the stock gains again, on the calibrated vehicle: the comparison the demo reports
         stock_cal = simulate(calibrated, "full-manoeuvre", stock, seed=1)
         after_fig = out_dir / "figures" / "full-manoeuvre-tuned-gains.png"
         after.plot(after_fig)
         run.step("simulate-tuned-gains", outputs=[
             after_fig, after.to_csv(out_dir / "full-manoeuvre-tuned.csv"),
-            out_dir / "failure.json"])
+            out_dir / "failure.json", out_dir / "filters.json"])
         result = {"vehicle": vehicle, "firmware": firmware, "out": str(out_dir),
                   "fits": fits, "noise": noise.sensor_noise(),
                   "lag": {"rise_s": lag.rise_s, "fall_s": lag.fall_s},

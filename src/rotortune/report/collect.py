@@ -36,6 +36,7 @@ class ReportContent:
     params: list = field(default_factory=list)         # parameter files
     failures: list = field(default_factory=list)       # (failure.json path, its dict)
     checks: list = field(default_factory=list)         # (check.json path, its dict, figure)
+    filters: list = field(default_factory=list)        # (filters.json path, its dict, figures)
     #: parameter file -> the gains file it was exported from (the one here when its
     #: content matches the header's sha256, else the header's path), both resolved
     exported_from: dict = field(default_factory=dict)
@@ -70,7 +71,8 @@ class ReportContent:
                 "fits": len(self.fits), "noise": len(self.noise), "tunings": len(self.tunings),
                 "simulations": len(self.simulations),
                 "verifications": len(self.verifications), "params": len(self.params),
-                "failures": len(self.failures), "checks": len(self.checks)}
+                "failures": len(self.failures), "checks": len(self.checks),
+                "filters": len(self.filters)}
 
 
 def _sha256(path: Path) -> str:
@@ -140,7 +142,7 @@ def collect(root: str | Path) -> ReportContent:
     ...     print(c.sections())
     ...     print(c.tunings[0][1]["stages"][0]["cost"], c.tunings[0][2].name)
     {'runs': 0, 'vehicle': False, 'fits': 0, 'noise': 0, 'tunings': 1, 'simulations': 0,
-     'verifications': 0, 'params': 0, 'failures': 0, 'checks': 0}
+     'verifications': 0, 'params': 0, 'failures': 0, 'checks': 0, 'filters': 0}
     1.25 gains.yaml
     """
     root = Path(root)
@@ -197,12 +199,23 @@ def collect(root: str | Path) -> ReportContent:
                 c.checks.append((p, doc, fig if fig.is_file() else None))
             else:
                 c.notes.append(f"{p}: not the certificate rotortune check writes")
+        elif p.name == "filters.json":  # rotortune filters --json (and the demo's)
+            doc = _read_json(p)
+            if isinstance(doc, dict) and isinstance(doc.get("parameters"), dict) \
+                    and isinstance(doc.get("margins"), dict):
+                figure = (doc.get("vibration") or {}).get("figure")
+                figs = [f for f in [p.parent / "spectrogram.png",
+                                    Path(figure) if figure else None]
+                        if f is not None and f.is_file()]
+                c.filters.append((p, doc, list(dict.fromkeys(figs))))
+            else:
+                c.notes.append(f"{p}: not the JSON rotortune filters writes")
         elif p.name == "demo.json" and c.demo is None:
             c.demo = _read_json(p)
             c.lag = (c.demo or {}).get("lag")
     _simulations(c, files)
     if not (c.runs or c.vehicle_summary or c.fits or c.tunings or c.verifications
-            or c.params or c.failures or c.checks):
+            or c.params or c.failures or c.checks or c.filters):
         raise InputError("no rotortune outputs found here (run.json, demo.json, tuning.json, "
                          "verify.json, a .params file): give the folder of a 'rotortune demo "
                          "--out DIR' or of other runs", file=root)

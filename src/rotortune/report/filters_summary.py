@@ -45,7 +45,7 @@ def filters_section(p: dict) -> Section:
         for part, m in parts.items():
             a, b = m["without"], m["with"]
 
-            def cost(key, run, a=a):
+            def cost(key, run, a=a, m=m):
                 x, y = a.get(key), (m.get(run) or {}).get(key)
                 return None if x is None or y is None else y - x
 

@@ -252,6 +252,21 @@ def _checks_html(c: ReportContent) -> str:
                      + (_png(fig) if fig is not None else "") for p, doc, fig in c.checks)
 
 
+def _filters_html(c: ReportContent) -> str:
+    from rotortune.report.filters_summary import filters_section
+
+    parts = []
+    for p, doc, figures in c.filters:
+        parts.append(f"<h3><code>{escape(_rel(c, p))}</code></h3>"
+                     + blocks_html(filters_section(doc), level=4))
+        if isinstance(doc.get("vibration"), dict):
+            from rotortune.report.vibration_summary import vibration_section
+
+            parts.append(blocks_html(vibration_section(doc["vibration"]), level=4))
+        parts.extend(_png(f) for f in figures)
+    return "\n".join(parts)
+
+
 def _params_html(c: ReportContent) -> str:
     if not c.params:
         return ("<p>No exported parameter file in this folder (<code>rotortune export GAINS "
@@ -284,6 +299,8 @@ def render(c: ReportContent) -> str:
         sections.append(_section("failure", "One motor out", _failures_html(c)))
     if c.checks:
         sections.append(_section("check", "Monte Carlo check", _checks_html(c)))
+    if c.filters:
+        sections.append(_section("filters", "Gyro filters", _filters_html(c)))
     sections.append(_section("parameters", "Exported parameters", _params_html(c)))
     name = c.vehicle_summary["name"] if c.vehicle_summary else c.root.name
     return _PAGE.substitute(
