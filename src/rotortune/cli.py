@@ -1020,8 +1020,9 @@ def verify_cmd(
                                          "parameters, else the vehicle file's."),
     plant: ReplayPlant = typer.Option(ReplayPlant.stand, help="Replay on the stand or the "
                                       "full plant."),
-    axis: Axis | None = typer.Option(None, help="Axis to compare (roll, pitch, yaw, "
-                                        "vertical); default every replayed axis."),
+    axis: list[Axis] | None = typer.Option(None, help="Axis to compare (roll, pitch, yaw, "
+                                              "vertical; repeat for several); default every "
+                                              "replayed axis."),
     window: str | None = typer.Option(None, help="Part of the log, T0:T1 in seconds."),
     calibrate: str | None = typer.Option(None, help="Fit these to the log(s): "
                                             "noise,friction,inertia,lag (a rig: also "
@@ -1063,7 +1064,8 @@ def verify_cmd(
         params = parse_params(calibrate)
         with err.status("replaying" + (" and calibrating" if params else "")):
             result = verify_to_folder(vehicle, log[0], out=out_dir, gains=gains,
-                                      plant=plant.value, axis=axis.value if axis else None,
+                                      plant=plant.value,
+                                      axis=tuple(a.value for a in axis or ()) or None,
                                       window=parse_window(window),
                                       calibrate=params, columns=columns, seed=seed,
                                       logs=log[1:], predict=predict or (),

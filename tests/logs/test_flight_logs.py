@@ -176,3 +176,19 @@ def test_betaflight_blackbox_is_refused_by_name(tmp_path):
     with pytest.raises(InputError, match="Betaflight.*blackbox") as exc:
         read_log(path)
     assert "unknown" not in str(exc.value) and "LOG00001.BFL" in str(exc.value)
+
+
+def test_axis_selects_the_compared_axes(tmp_path):
+    from rotortune.verify import verify
+
+    rows = ["t,roll,roll_sp,pitch,pitch_sp,alt,alt_sp"] + [
+        f"{k / 100:.2f},0.0,{1.0 if k > 20 else 0.0},0.0,0.0,2.0,2.0" for k in range(100)]
+    path = tmp_path / "three.csv"
+    path.write_text("\n".join(rows) + "\n")
+    cols = ("time=t:s,roll=roll:deg,roll_sp=roll_sp:deg,pitch=pitch:deg,pitch_sp=pitch_sp:deg,"
+            "altitude=alt:m,altitude_sp=alt_sp:m")
+    r = verify("kruk", path, columns=cols, plant="full", axis=("roll", "vertical"))
+    assert set(r.comparison.metrics) == {"roll", "vertical"}
+    assert set(r.replay.axes) == {"roll", "pitch", "vertical"}  # all replayed, two compared
+    with pytest.raises(InputError, match="--axis yaw"):
+        verify("kruk", path, columns=cols, plant="full", axis=("roll", "yaw"))

@@ -13,7 +13,7 @@ from pathlib import Path
 
 def verify_to_folder(vehicle: str | Path, log: str | Path, *, out: str | Path = "runs/verify",
                      gains: str | Path | None = None, plant: str = "stand",
-                     axis: str | None = None,
+                     axis: str | Sequence[str] | None = None,
                      window: tuple[float | None, float | None] | None = None,
                      calibrate: Sequence[str] = (), columns: str | None = None,
                      seed: int = 0, logs: Sequence[str | Path] = (),
@@ -73,7 +73,9 @@ def verify_to_folder(vehicle: str | Path, log: str | Path, *, out: str | Path = 
                     calibrate=calibrate, columns=columns, seed=seed, out=out, logs=logs,
                     predict=predict, open_loop=open_loop, sets=parse_sets(sets))
     run = Run(out, "verify", {"vehicle": vehicle, "log": log, "gains": gains, "plant": plant,
-                              "axis": axis, "window": window, "calibrate": list(calibrate),
+                              "axis": axis if axis is None or isinstance(axis, str)
+                              else list(axis), "window": window,
+                              "calibrate": list(calibrate),
                               "columns": columns, "seed": seed,
                               "logs": [str(p) for p in logs],
                               "predict": [str(p) for p in predict], "open_loop": open_loop,

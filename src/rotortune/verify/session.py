@@ -91,7 +91,7 @@ def _log_entry(c: Comparison, kind: str) -> dict:
             "axes": d["axes"]}
 
 
-def verify(vehicle, log, *, gains=None, plant: str = "stand", axis: str | None = None,
+def verify(vehicle, log, *, gains=None, plant: str = "stand", axis=None,
            window=None, calibrate=(), columns=None, seed: int = 0,
            options: SimOptions = SimOptions(), out: str | Path | None = None,
            logs=(), predict=(), open_loop: bool = False, sets=None) -> VerifyResult:
@@ -103,7 +103,8 @@ def verify(vehicle, log, *, gains=None, plant: str = "stand", axis: str | None =
     log : Log or a log file (`columns`: the column mapping of a CSV log)
     gains : gains file, Controller or vector; default the log's parameters when the firmware
         import can read them, else the vehicle file's controller
-    plant : {"stand", "full"} ; axis : the axis to compare ; window : (t0, t1) s of the log
+    plant : {"stand", "full"} ; window : (t0, t1) s of the log
+    axis : the axis (or a sequence of axes) to compare; default every replayed axis
     calibrate : names from ("noise", "friction", "inertia", "lag"); the calibrated vehicle
         file goes beside the vehicle file (into `out` for a bundled vehicle)
     seed, options : of the simulation (the controller sees the vehicle's noise)
@@ -126,7 +127,14 @@ def verify(vehicle, log, *, gains=None, plant: str = "stand", axis: str | None =
         vehicle = load_vehicle(vehicle)
     if not isinstance(log, Log):
         log = read_log(log, columns)
+    chosen = (axis,) if isinstance(axis, str) else tuple(axis or ())
+    axis = chosen[0] if len(chosen) == 1 else None
     replay = replay_scenario(log, vehicle, plant=plant, axis=axis, window=window)
+    missing = [a for a in chosen if a not in replay.axes]
+    if missing:
+        raise InputError(f"--axis {', '.join(missing)}: not replayed from this log (its axes "
+                         f"with setpoint and measurement: {', '.join(replay.axes)})",
+                         file=log.source, field="--axis")
     ctl = resolve_controller(vehicle, gains) if gains is not None or \
         vehicle.spec.controller is not None else None
     if is_rig(ctl):
@@ -140,7 +148,7 @@ def verify(vehicle, log, *, gains=None, plant: str = "stand", axis: str | None =
     g, gain_notes = flown_gains(vehicle, log, gains)
     tr = run_replay(vehicle, replay, g, options=options, seed=seed, notes=gain_notes)
     n = len(replay.time)
-    compared = (axis,) if axis is not None else replay.axes
+    compared = chosen or replay.axes
     comparison = compare(replay.time, {a: replay.setpoint[a] for a in compared},
                          {a: replay.measured[a] for a in compared},
                          {a: simulated_response(tr, a, n)[: tr.steps] for a in compared},
