@@ -176,3 +176,49 @@ def test_post_filter_sources_are_said(tmp_path, short):
     assert any("post-filter batches" in n for n in log.notes)
     log = read_vibration_log(write_dataflash(short, tmp_path / "i.bin", gyro="imu"))
     assert any("IMU holds the filtered gyro" in n for n in log.notes)
+
+
+def _decoded_both_ways(path):
+    """The records through the numpy gather and through pymavlink's own decoding."""
+    from pymavlink import DFReader
+
+    from rotortune.logs import vibration
+
+    fast = vibration._records_fast(DFReader.DFReader_binary(str(path), zero_time_base=False))
+    slow = vibration._records(_NoIndex(DFReader.DFReader_binary(str(path),
+                                                                zero_time_base=False)))
+    return fast, slow
+
+
+class _NoIndex:
+    """A reader without pymavlink's index: `_records` decodes message by message."""
+
+    def __init__(self, reader):
+        self._reader = reader
+
+    def __getattr__(self, name):
+        if name == "offsets":
+            raise AttributeError(name)
+        return getattr(self._reader, name)
+
+
+@pytest.mark.parametrize("which", ["real", "batches", "gyr"])
+def test_numpy_gather_equals_pymavlink(tmp_path, short, which):
+    if which == "real":
+        path = shared_data("logs", "ardupilot", "backend_log_80k.bin")
+    else:
+        path = write_dataflash(short, tmp_path / "x.bin", gyro="isb" if which == "batches"
+                               else "gyr", ctun=which == "gyr", per_level=1,
+                               params={"MOT_SPIN_MIN": 0.12})
+    fast, slow = _decoded_both_ways(path)
+    assert fast is not None and slow["notes"] == []
+    for name in ("GYR", "IMU", "RCOU", "CTUN", "BAT"):
+        np.testing.assert_array_equal(np.asarray(fast[name], float).reshape(-1),
+                                      np.asarray(slow[name], float).reshape(-1))
+    assert fast["ISBH"] == slow["ISBH"]
+    assert [(a[0], a[1]) for a in fast["ISBD"]] == [(b[0], b[1]) for b in slow["ISBD"]]
+    for a, b in zip(fast["ISBD"], slow["ISBD"]):
+        np.testing.assert_array_equal(np.stack(a[2:]), np.stack(b[2:]))
+    assert fast["PARM"].keys() == slow["PARM"].keys()
+    assert all(fast["PARM"][k] == pytest.approx(v, rel=1e-6) for k, v in slow["PARM"].items())
+    assert len(fast["PARM"]) == {"real": 1077, "batches": 1, "gyr": 1}[which]

@@ -385,8 +385,96 @@ def _read_dataflash(path: Path) -> VibrationLog:
                     voltage=voltage, parameters=dict(params), notes=notes)
 
 
+#: DataFlash format characters as numpy types (LogStructure.h), and those pymavlink scales
+_DF_TYPES: dict[str, object] = {
+    "b": "i1", "B": "u1", "M": "u1", "h": "<i2", "H": "<u2", "c": "<i2", "C": "<u2",
+    "i": "<i4", "I": "<u4", "e": "<i4", "E": "<u4", "L": "<i4", "q": "<i8", "Q": "<u8",
+    "f": "<f4", "d": "<f8", "n": "S4", "N": "S16", "Z": "S64", "a": ("<i2", (32,))}
+_DF_SCALE = {"c": 0.01, "C": 0.01, "e": 0.01, "E": 0.01, "L": 1e-7}
+#: message -> the columns read (a missing one reads as its default)
+_DF_COLUMNS = {"GYR": (("TimeUS", None), ("I", 0.0), ("SampleUS", None), ("GyrX", None),
+                       ("GyrY", None), ("GyrZ", None)),
+               "IMU": (("TimeUS", None), ("I", 0.0), ("GyrX", None), ("GyrY", None),
+                       ("GyrZ", None)),
+               "RCOU": (("TimeUS", None), *((f"C{i + 1}", 0.0) for i in range(8))),
+               "CTUN": (("TimeUS", None), ("ThO", math.nan)),
+               "BAT": (("TimeUS", None), ("Volt", math.nan), ("Inst", 0.0))}
+
+
+def _gather(reader, name: str) -> tuple[np.ndarray, np.ndarray] | None:
+    """``(file offsets, structured records)`` of every `name` record, straight from the
+    file's bytes through pymavlink's index (one numpy gather, not a Python loop); None where
+    the log has no such format or it has no numpy form."""
+    tid = reader.name_to_id.get(name)
+    if tid is None:
+        return np.zeros(0, dtype=np.int64), np.zeros(0)
+    fmt = reader.formats[tid]
+    if any(c not in _DF_TYPES for c in fmt.format) or len(fmt.columns) != len(fmt.format):
+        return None
+    dtype = np.dtype([(c, _DF_TYPES[ch]) for c, ch in zip(fmt.columns, fmt.format)])
+    if dtype.itemsize != fmt.len - 3:
+        return None
+    offs = np.asarray(reader.offsets[tid] if tid < len(reader.offsets) else [], np.int64)
+    offs = offs[offs + fmt.len <= reader.data_len]
+    buf = np.frombuffer(reader.data_map, dtype=np.uint8)
+    raw = buf[offs[:, None] + 3 + np.arange(dtype.itemsize)[None, :]]
+    rec = np.ascontiguousarray(raw).view(dtype).reshape(-1)
+    return offs, rec
+
+
+def _column(rec: np.ndarray, fmt, name: str, default) -> np.ndarray:
+    if name not in (rec.dtype.names or ()):
+        return np.full(rec.shape[0], np.nan if default is None else default)
+    ch = fmt.format[fmt.columns.index(name)]
+    return rec[name].astype(float) * _DF_SCALE.get(ch, 1.0)
+
+
+def _records_fast(reader) -> dict | None:
+    """`_records` through `_gather`; None where pymavlink keeps no index or a format has no
+    numpy form."""
+    if not all(hasattr(reader, a) for a in ("offsets", "data_map", "name_to_id", "formats")):
+        return None
+    out: dict = {}
+    for name, cols in _DF_COLUMNS.items():
+        got = _gather(reader, name)
+        if got is None:
+            return None
+        _, rec = got
+        fmt = reader.formats.get(reader.name_to_id.get(name))
+        rows = (np.column_stack([_column(rec, fmt, c, d) for c, d in cols]) if rec.size
+                else np.zeros((0, len(cols))))
+        if name == "BAT":
+            rows = rows[rows[:, 2] == 0][:, :2]
+        out[name] = list(rows)
+    heads, data = _gather(reader, "ISBH"), _gather(reader, "ISBD")
+    parm = _gather(reader, "PARM")
+    if heads is None or data is None or parm is None:
+        return None
+    (h_off, h), (d_off, d) = heads, data
+    out["ISBH"] = [(float(r["TimeUS"]), int(r["N"]), int(r["type"]), int(r["instance"]),
+                    float(r["mul"]), int(r["smp_cnt"]), float(r["SampleUS"]),
+                    float(r["smp_rate"])) for r in h] if h.size else []
+    out["ISBD"] = []
+    if h.size and d.size:
+        order = np.argsort(h_off)
+        owner = np.searchsorted(h_off[order], d_off, side="right") - 1
+        for k, r in zip(owner, d):  # the latest header before it, of the same N
+            if k >= 0 and int(h["N"][order[k]]) == int(r["N"]):
+                out["ISBD"].append((int(order[k]), int(r["seqno"]), r["x"].astype(float),
+                                    r["y"].astype(float), r["z"].astype(float)))
+    _, p = parm
+    out["PARM"] = ({r["Name"].split(b"\0")[0].decode(errors="replace"): float(r["Value"])
+                    for r in p} if p.size else {})
+    out["notes"] = []
+    return out
+
+
 def _records(reader) -> dict:
-    """The records the vibration reader needs, as rows of floats."""
+    """The records the vibration reader needs, as rows of floats (`_records_fast`, else
+    pymavlink's own decoding, message by message)."""
+    fast = _records_fast(reader)
+    if fast is not None:
+        return fast
     out: dict = {k: [] for k in ("GYR", "IMU", "RCOU", "CTUN", "BAT", "ISBH", "ISBD")}
     out["PARM"] = {}
     notes: list[str] = []
