@@ -342,3 +342,31 @@ def test_a_discrete_law_equal_to_the_pid_flies_the_same_closed_loop(tmp_path):
     # a negative step: the rear motor pulls the beam down, the front one brakes it
     assert np.rad2deg(a[-1, 0]) == pytest.approx(-12.0, abs=3.0)
     assert np.max(da[:, 1]) > 0.5 and np.max(da[:, 0]) > 0.1
+
+
+def test_rig_replays_refuse_what_they_cannot_do_with_a_clear_message(tmp_path):
+    v = load_vehicle("efrei-1dof")
+    log = read_log(step_log(tmp_path, "step.csv", 40.0, 1.0),
+                   "time=t:s,pitch_sp=sp:deg,pitch=angle:deg")
+    rp = replay_scenario(log, v, plant="stand")
+    with pytest.raises(InputError, match="neither motor_N columns nor the positional PID"):
+        rig_replay(v, rp, v.spec.controller, open_loop=True)  # nothing to drive it with
+    slow = override(v.spec.controller, {"sample_time_s": "0.03"})
+    with pytest.raises(InputError, match="not a whole number of the vehicle's control steps"):
+        rig_replay(v, rp, slow)
+    with pytest.raises(InputError, match="'outputs.5.gain' is not a field of the pid"):
+        override(v.spec.controller, {"outputs.5.gain": "1"})
+    with pytest.raises(InputError, match="--set"):  # a gain the schema refuses, located
+        override(v.spec.controller, {"kx": "1"})
+    from rotortune.verify import verify
+
+    with pytest.raises(InputError, match="need a rig controller"):
+        verify("kruk", log.source, columns="time=t:s,pitch_sp=sp:deg,pitch=angle:deg",
+               predict=[log.source])
+    # a gains file with the rig's law: the same closed loop as the vehicle file's
+    gains = tmp_path / "gains.yaml"
+    gains.write_text(yaml.safe_dump({"controller": v.spec.controller.model_dump(
+        exclude_none=True)}))
+    a = verify(v, log, gains=gains).comparison.metrics["pitch"].rmse
+    b = verify(v, log).comparison.metrics["pitch"].rmse
+    assert a == b
