@@ -201,6 +201,9 @@ def bench_fit(
     torque_per_thrust: float | None = typer.Option(None, help="For files without a torque "
                                                       "column: each rotor's reaction torque "
                                                       "per thrust, N·m per N (assumed)."),
+    motor_poles: int | None = typer.Option(None, help="The motor's magnet poles, where the "
+                                           "speed column is electrical rpm (ESC telemetry "
+                                           "eRPM): the rotor turns at rpm / (poles / 2)."),
     out_path: Path | None = typer.Option(None, "--out", help="Model file to write "
                                             "[default: <first file>.model.json here]."),
     report: Path | None = typer.Option(None, help="Also draw the residual figure (PNG)."),
@@ -225,7 +228,8 @@ def bench_fit(
                                 kind=kind.value if kind else None, family=family.value,
                                 orders=order_t, rules=rules, pwm_us=pwm,
                                 columns=_columns(columns), figure=report, seed=seed,
-                                progress=progress, torque_per_thrust=torque_per_thrust)
+                                progress=progress, torque_per_thrust=torque_per_thrust,
+                                motor_poles=motor_poles)
         if as_json:
             _emit_json(summary)
         else:

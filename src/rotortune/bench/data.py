@@ -119,6 +119,7 @@ def load_bench(
     columns: ColumnMap | None = None,
     settle_s: float = 0.5,
     torque_per_thrust: float | None = None,
+    motor_poles: int | None = None,
 ) -> BenchData:
     """Read bench files of one unit and combine them into fit-ready `BenchData`.
 
@@ -140,6 +141,12 @@ def load_bench(
         For files without a torque column: each rotor's reaction torque per thrust (N·m per
         N, i.e. m), an assumption the fit then carries (`_assumed_torque`). Without it and
         without a torque column, the data have no torque and a warning says so.
+    motor_poles : int, optional
+        The motor's magnet poles, where the speed column is electrical rpm (ESC telemetry's
+        eRPM, a sensor on a motor phase): the rotor turns at rpm / (poles / 2). Without it
+        the column is taken as the rotor's own speed (RCbenchmark's software has already
+        divided by the poles set in it), and a speed no propeller turns at (above
+        `MAX_ROTOR_RPM`) is refused with a pointer to this.
 
     Raises
     ------
@@ -176,6 +183,10 @@ def load_bench(
         raise InputError(f"{torque_per_thrust:g}: the reaction torque per thrust must be "
                          "positive (N·m per N, typically 0.01-0.03)",
                          field="--torque-per-thrust")
+    if motor_poles is not None and not (isinstance(motor_poles, int) and motor_poles >= 2
+                                        and motor_poles % 2 == 0):
+        raise InputError(f"{motor_poles}: a motor has an even number of magnet poles, 2 or "
+                         "more (e.g. 14 for a 12N14P motor)", field="--motor-poles")
     tables = [read_bench_file(p, columns) for p in paths]
     range_notes: list[str] = []
     why_not = ""
@@ -218,9 +229,35 @@ def load_bench(
     )
     if len(data) == 0:
         raise InputError("no usable rows left after cleaning", file=str(paths[0]))
+    if data.rpm is not None:
+        data = _rotor_rpm(data, motor_poles)
     if found == "coaxial" and data.torque_nm is not None:
         data = _coaxial_torque_sign(data)
     return data
+
+
+#: faster than any propeller of a multirotor turns (small 2-inch props reach ~50,000 rpm): a
+#: speed column beyond it is electrical rpm
+MAX_ROTOR_RPM = 60000.0
+
+
+def _rotor_rpm(data: BenchData, motor_poles: int | None) -> BenchData:
+    """The rotor's speed from the speed column: electrical rpm divided by the pole pairs
+    where `motor_poles` is given (noted); refused where it is beyond any propeller."""
+    rpm = data.rpm
+    assert rpm is not None
+    notes = list(data.assumptions)
+    if motor_poles is not None:
+        rpm = rpm / (motor_poles / 2)
+        notes.append(f"speed column read as electrical rpm: divided by {motor_poles // 2} "
+                     f"pole pairs ({motor_poles} poles) for the rotor's speed")
+    top = float(np.nanmax(rpm)) if rpm.size else 0.0
+    if top > MAX_ROTOR_RPM:
+        hint = ("more poles than given?" if motor_poles is not None else
+                "electrical rpm (ESC telemetry, a phase sensor)? give --motor-poles N")
+        raise InputError(f"the speed column reaches {top:.0f} rpm, beyond any propeller "
+                         f"({MAX_ROTOR_RPM:.0f}): {hint}", file=data.sources[0])
+    return replace(data, rpm=rpm, assumptions=tuple(notes))
 
 
 def _clean(table: BenchTable, run: int, pwm_us, settle_s: float, why_not: str = "",

@@ -72,7 +72,8 @@ def fit_files(files: Sequence[str | Path], out: str | Path | None = None, *,
               family: Family = "auto", orders: tuple | None = None, rules: int = 6,
               pwm_us: tuple | None = None, columns=None, figure: str | Path | None = None,
               seed: int = 0, progress: Progress | None = None,
-              torque_per_thrust: float | None = None) -> dict:
+              torque_per_thrust: float | None = None,
+              motor_poles: int | None = None) -> dict:
     """Fit a unit model to bench files, write it (and its residual figure) and summarise.
 
     Parameters
@@ -93,6 +94,8 @@ def fit_files(files: Sequence[str | Path], out: str | Path | None = None, *,
     torque_per_thrust : float, optional
         Reaction torque per thrust (m) assumed for files without a torque column
         (`rotortune.bench.data.load_bench`).
+    motor_poles : int, optional
+        The motor's poles where the speed column is electrical rpm (`load_bench`).
     figure : path, optional
         Draw the residual figure (PNG) there.
     progress : callable, optional
@@ -110,7 +113,7 @@ def fit_files(files: Sequence[str | Path], out: str | Path | None = None, *,
     progress = progress or quiet
     progress(1, 2, "reading bench files")
     data = load_bench(list(files), kind=kind, pwm_us=pwm_us, columns=columns,
-                      torque_per_thrust=torque_per_thrust)
+                      torque_per_thrust=torque_per_thrust, motor_poles=motor_poles)
     progress(2, 2, f"fitting {data.kind} unit ({len(data)} points)")
     model = fit_unit(data, family=family, orders=orders, rules=rules, seed=seed)
     defaulted = out is None

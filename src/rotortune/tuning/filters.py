@@ -228,7 +228,8 @@ def propose_filters(vehicle: Vehicle, gains: Controller | None = None,
     if firmware not in ("px4", "ardupilot"):
         raise InputError(f"filters are proposed for px4 or ardupilot, not {firmware}",
                          field="--firmware")
-    base = gains if gains is not None else Controller(structure=firmware)
+    base = gains if gains is not None else Controller(
+        structure="px4" if firmware == "px4" else "ardupilot")
     if base.structure != firmware:
         raise InputError(f"the filters proposed are {firmware}'s: give {firmware}-structure "
                          f"gains, not {base.structure}", field="--gains")
@@ -285,7 +286,8 @@ def write_notched_gains(proposal: dict, gains: Controller | None, path) -> Path:
     from rotortune.core.files import write_text_atomic
 
     firmware = proposal.get("firmware", "px4")
-    base = gains if gains is not None else Controller(structure=firmware)
+    base = gains if gains is not None else Controller(
+        structure="px4" if firmware == "px4" else "ardupilot")
     params = {**(base.params or {}), **proposal["parameters"]}
     doc = {"controller": {"structure": firmware,
                           "params": {k: float(v) for k, v in params.items()}}}
