@@ -286,3 +286,20 @@ def test_a_ramp_smears_and_says_so(falcon):
         assert len(fund) == 1 and band["low_hz"] - df <= fund[0]["hz"] <= band["high_hz"] + df
         assert b["sweep_hz"] > 4 * df
     assert any("sweeps more than" in n for n in res["notes"])
+
+
+def test_the_report_shows_the_vibration_and_its_spectrogram(tmp_path, falcon):
+    """A filters.json with its vibration part (rotortune filters --log --json) and the
+    spectrogram beside it: the HTML report's gyro filters section holds both."""
+    from rotortune.report.html import build_report
+
+    runs = tmp_path / "runs" / "filters"
+    runs.mkdir(parents=True)
+    log = write_ulog(spoolup(falcon, levels=(0.425, 0.625), hold_s=2.0), tmp_path / "s.ulg")
+    res = runner.invoke(app, ["filters", "falcon-v5", "--log", str(log), "--figure",
+                              str(runs / "spectrogram.png"), "--json"])
+    assert res.exit_code == 0, res.output
+    (runs / "filters.json").write_text(res.stdout)
+    html = build_report(tmp_path / "runs").read_text(encoding="utf-8")
+    assert "Peaks per throttle bin" in html and "blade pass" in html
+    assert html.count("unmatched") >= 2 and "data:image/png;base64" in html
