@@ -181,14 +181,16 @@ def test_the_verification_section_is_tables_with_units(verify_summary):
     tables = [b for b in section.blocks if isinstance(b, Table)]
     comparison, params, rmse = tables
     assert [c.name for c in comparison.columns] == [
-        "axis", "RMSE", "correlation", "delay [ms]", "overshoot real / sim [% of step]"]
+        "axis", "RMSE", "correlation", "delay [ms]", "overshoot real / sim [% of step]",
+        "ISE sim / real (whole / settled)"]
     assert [c.plain() for c in comparison.rows[0]][:4] == ["pitch", "0.705 deg", "0.988", "20"]
     rows = {r[0].plain(): [c.plain() for c in r[1:]] for r in params.rows}
-    assert rows["viscous_nms_rad"] == ["N·m·s/rad", "0.05", "0.319", "[0, 7.7]", "no"]
-    assert rows["coulomb_nm"] == ["N·m", "0.05", "0", "[0, 7.7]", "ON ITS BOUND"]
-    assert rows["rise_s"] == ["s", "0.06", "1", "[0.001, 1]", "ON ITS BOUND"]
+    # a file written before the calibration gave deviations: '-' in their column
+    assert rows["viscous_nms_rad"] == ["N·m·s/rad", "0.05", "0.319", "-", "[0, 7.7]", "no"]
+    assert rows["coulomb_nm"] == ["N·m", "0.05", "0", "-", "[0, 7.7]", "ON ITS BOUND"]
+    assert rows["rise_s"] == ["s", "0.06", "1", "-", "[0.001, 1]", "ON ITS BOUND"]
     assert rows["inertia_scale"][:2] == ["× nominal", "1"]
-    assert rows["rate_rad_s"] == ["rad/s", "0.043", "0.06", "measured (not fitted)", "-"]
+    assert rows["rate_rad_s"] == ["rad/s", "0.043", "0.06", "-", "measured (not fitted)", "-"]
     ratio = {r[0].plain(): r[3].plain() for r in rmse.rows}
     assert ratio == {"pitch": f"{(0.31 / 0.9) ** 2:.3g}", "fit (weighted, all axes)": "0.0402"}
     warnings = [n for b in section.blocks if getattr(b, "kind", None) == "warning"
