@@ -73,6 +73,16 @@ def test_ulog_fifo_spoolup(tmp_path, falcon, stair):
     r = vibration_analysis(falcon, write_ulog(stair, tmp_path / "spool.ulg"))
     assert r["gyro"] == "sensor_gyro_fifo" and r["throttle"] == "actuator_outputs"
     _check_found(r, stair)
+    # hover (0.626 duty at 16.8 V) falls in the 0.60-0.65 bin: the 0.625 level's rotors
+    h = r["hover"]
+    b = r["bins"][h["bin"]]
+    assert b["throttle_low"] <= h["throttle"] < b["throttle_high"] and h["can_hover"]
+    truth = stair.truth[stair.levels.index(0.625)]["front-right upper"]
+    assert h["fundamental_hz"] == [pytest.approx(truth[0], abs=r["resolution_hz"])]
+    assert h["blade_pass_hz"] == [pytest.approx(truth[1], abs=r["resolution_hz"])]
+    for p in b["peaks"]:  # the axes' levels add up to the peak's
+        total = 10 * np.log10(sum(10 ** (x / 10) for x in p["axes_db"]))
+        assert total == pytest.approx(p["level_db"], abs=0.15)
 
 
 def test_batch_sampler_spoolup(tmp_path, falcon, stair):
@@ -108,6 +118,8 @@ def test_coaxial_lower_at_another_duty_is_its_own_peak(tmp_path, falcon):
     fund = {round(p["hz"]): p["rotor"].split()[-1] for p in b["matched"]
             if p["harmonic"] == "fundamental"}
     assert len(fund) == 2
+    assert r["hover"]["bin"] is None and any("no throttle bin at the hover" in n
+                                             for n in r["notes"])
     for hz, which in fund.items():
         assert which == ("upper" if abs(hz - up) < abs(hz - low) else "lower")
         assert min(abs(hz - up), abs(hz - low)) <= r["resolution_hz"]

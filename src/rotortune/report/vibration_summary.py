@@ -57,6 +57,15 @@ def vibration_section(v: dict) -> Section:
                   rows, title="Peaks per throttle bin"))
     if not rows:
         sec.add(Notes(["no peak met the rule in any throttle bin"], kind="note"))
+    h = v.get("hover") or {}
+    if h.get("bin") is not None:
+        def hz(key):
+            return "/".join(f"{x:.1f}" for x in h.get(key) or []) or "none matched"
+
+        sec.add(Line(f"at hover (duty {h['throttle']:.2f}): fundamental ",
+                     hz("fundamental_hz"), " Hz measured (", hz("predicted_fundamental_hz"),
+                     " predicted), blade pass ", hz("blade_pass_hz"), " Hz (",
+                     hz("predicted_blade_pass_hz"), " predicted)"))
     if v.get("figure"):
         sec.add(Line("spectrogram with the predicted harmonics: ", code(v["figure"])))
     return sec.add(Notes(list(v.get("notes") or [])))

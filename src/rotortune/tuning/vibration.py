@@ -214,6 +214,9 @@ class VibrationAnalysis:
     bins : list of dict
         Per throttle bin (see `to_dict`), with ``psd`` (nf, 3) arrays.
     notes : list of str
+    hover : dict
+        The hover throttle and what its bin matched (``fundamental_hz``, ``blade_pass_hz``
+        measured, ``predicted_*``), ``bin`` None where no bin holds it.
     """
 
     vehicle: Vehicle
@@ -227,6 +230,7 @@ class VibrationAnalysis:
     voltage_v: np.ndarray
     bins: list[dict] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
+    hover: dict = field(default_factory=dict)
 
     @property
     def resolution_hz(self) -> float:
@@ -276,6 +280,7 @@ class VibrationAnalysis:
                                    f"{MATCH_SHARE:.0%} of the frequency"},
             "frequency_hz": [r(f, 4) for f in self.frequency_hz],
             "bins": bins,
+            "hover": dict(self.hover),
             "notes": list(self.notes),
         }
 
@@ -391,9 +396,11 @@ def analyse_vibration(vehicle: Vehicle, log: VibrationLog, *, bin_width: float =
         pk, props = find_peaks(total_db[idx], prominence=PROMINENCE_DB,
                                height=floor_db[idx] + PROMINENCE_DB)
         order = np.argsort(props["prominences"])[::-1][:MAX_PEAKS]
-        peaks = sorted(((_refined(f, total_db, idx[p]), float(total_db[idx[p]]),
-                         float(props["prominences"][o])) for o, p in
-                        ((o, pk[o]) for o in order)), key=lambda x: x[0])
+        axis_db = 10 * np.log10(psd + 1e-30)  # (nf, 3)
+        peaks = sorted(((_refined(f, total_db, i), float(total_db[i]), float(prom),
+                         [round(float(x), 1) for x in axis_db[i]])
+                        for prom, i in ((props["prominences"][o], idx[pk[o]]) for o in order)),
+                       key=lambda x: x[0])
         d_sel = res.duty[sel]
         v_med = float(np.median(res.voltage_v[sel]))
         q = np.percentile(d_sel, [5, 50, 95], axis=0)  # (3, n_motors)
@@ -405,14 +412,14 @@ def analyse_vibration(vehicle: Vehicle, log: VibrationLog, *, bin_width: float =
                      for p in preds if max(p["hz"][0], p["hz"][2]) >= F_MIN_HZ]
         slow += len(preds) - len(predicted)
         matched, unmatched = [], []
-        for fp, level, prom in peaks:
+        for fp, level, prom, axes in peaks:
             cands = []
             for p in predicted:
                 tol = 2 * df + MATCH_SHARE * p["hz"]
                 if p["low_hz"] - tol <= fp <= p["high_hz"] + tol:
                     cands.append((abs(fp - p["hz"]), p))
             peak = {"hz": round(fp, 2), "level_db": round(level, 1),
-                    "prominence_db": round(prom, 1)}
+                    "prominence_db": round(prom, 1), "axes_db": axes}
             if not cands:
                 unmatched.append(peak)
                 continue
@@ -434,10 +441,11 @@ def analyse_vibration(vehicle: Vehicle, log: VibrationLog, *, bin_width: float =
             "segments": int(sel.sum()),
             "duration_s": round(float(sel.sum()) * nperseg / 2 / rate, 2),
             "voltage_v": round(v_med, 2),
-            "peaks": [{"hz": p[0], "level_db": p[1], "prominence_db": p[2]} for p in
-                      ((round(a, 2), round(b, 1), round(c, 1)) for a, b, c in peaks)],
+            "peaks": [{"hz": round(a, 2), "level_db": round(b, 1), "prominence_db": round(c, 1),
+                       "axes_db": x} for a, b, c, x in peaks],
             "matched": matched, "unmatched": unmatched, "predicted": predicted,
             "psd": psd})
+    res.hover = _at_hover(vehicle, res, bin_width)
     if thin:
         notes.append(f"{thin} throttle bins with fewer than {MIN_SEGMENTS} segments left out")
     if smeared:
@@ -451,6 +459,35 @@ def analyse_vibration(vehicle: Vehicle, log: VibrationLog, *, bin_width: float =
     if not res.bins:
         notes.append("no throttle bin holds enough of the recording for a spectrum")
     return res
+
+
+def _at_hover(vehicle: Vehicle, res: VibrationAnalysis, bin_width: float) -> dict:
+    """The hover throttle (the motors' mean hover duty at the recording's median voltage)
+    and the bin holding it: its matched fundamentals and blade passes, measured and
+    predicted (what the notches are set on)."""
+    from rotortune.airframe.effectiveness import operating_point
+
+    volts = float(np.median(res.voltage_v))
+    point = operating_point(vehicle, volts)
+    duty = np.zeros(vehicle.n_motors)
+    for u, h in zip(vehicle.units, point.units):
+        duty[list(u.spec.motors)] = h.duty
+    th = float(duty.mean())
+    out: dict = {"throttle": round(th, 4), "voltage_v": round(volts, 2),
+                 "can_hover": bool(point.can_hover), "bin": None}
+    for k, b in enumerate(res.bins):
+        if b["throttle_low"] - 1e-9 <= th < b["throttle_high"]:
+            out["bin"] = k
+            for name in ("fundamental", "blade pass"):
+                got = [p for p in b["matched"] if p["harmonic"] == name]
+                key = "fundamental" if name == "fundamental" else "blade_pass"
+                out[f"{key}_hz"] = [p["hz"] for p in got]
+                out[f"predicted_{key}_hz"] = [p["predicted_hz"] for p in got]
+    if out["bin"] is None:
+        res.notes.append(f"the recording has no throttle bin at the hover throttle "
+                         f"({th:.3f} duty at {volts:.1f} V): the notches cannot be checked "
+                         "against it")
+    return out
 
 
 def vibration_analysis(vehicle: Vehicle, log_path: str | Path, columns=None, *,
