@@ -179,6 +179,10 @@ def test_throttle_to_duty_by_hand(falcon):
     idle = falcon.idle_duty[1]  # output 2 has no parameters: the vehicle's idle to full
     assert duty[:, 1] == pytest.approx([idle + 0.5 * (1 - idle), 0.0])  # NaN: disarmed
     assert any("outputs 2" in n for n in notes) and any("not in the log" in n for n in notes)
+    # outputs that are no pulse widths (DShot values 0-1999) are said
+    th = Throttle(t, np.array([[300.0], [1500.0]]), "pwm_us", "actuator_outputs", (0,))
+    _, _, notes = log_duties(falcon, _with_throttle(falcon, th, "ulog", {}))
+    assert any("not PWM pulse widths" in n for n in notes)
     # ArduPilot CTUN.ThO, expo 0, no battery scaling: spin_min + (spin_max - spin_min) ThO
     th = Throttle(t, np.array([[0.5], [1.0]]), "thrust", "CTUN.ThO")
     _, duty, _ = log_duties(falcon, _with_throttle(

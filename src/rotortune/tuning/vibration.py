@@ -146,6 +146,12 @@ def log_duties(vehicle: Vehicle, log: VibrationLog) -> tuple[np.ndarray, np.ndar
         return th.time_s, np.repeat(np.asarray(duty, float)[:, None], n, axis=1), notes
     if th.kind == "pwm_us":
         duty = (vals - lo) / (hi - lo)
+        live = vals[np.isfinite(vals) & (vals > 0)]
+        odd = float(np.mean((live < 500) | (live > 2500))) if live.size else 0.0
+        if odd > 0.05:
+            notes.append(f"{odd:.0%} of {th.source}'s nonzero values lie outside 500-2500 us: "
+                         "not PWM pulse widths (DShot outputs?), so the duties read from them "
+                         "are wrong")
         rng = (f"MOT_PWM_MIN/MAX {log.parameters.get('MOT_PWM_MIN'):g}-"
                f"{log.parameters.get('MOT_PWM_MAX'):g} us"
                if log.parameters.get("MOT_PWM_MIN", 0) > 0
