@@ -99,3 +99,24 @@ def test_verify_command_writes_numbers(tmp_path):
     assert names == ["comparison.csv", "comparison.png", "run.json", "verify.json"]
     r = CliRunner().invoke(app, ["verify", "kruk", "--log", str(tmp_path / "nothing.csv")])
     assert r.exit_code == 1 and "no such log file" in r.output
+
+
+def test_a_flight_structure_calibrates_on_one_log_and_predicts_another(tmp_path):
+    from rotortune.pipeline.reference import stand_log_path
+    from rotortune.sim.run import simulate
+
+    path, columns = stand_log_path("kruk")  # the synthetic "true" Kruk's stand log
+    tr = simulate("kruk", "pitch-doublet", plant="stand", seed=3)  # the nominal Kruk's run
+    tr.to_csv(tmp_path / "other.csv")
+    other = tmp_path / "other.csv"
+    cols = "time=time_s:s,pitch_sp=ref_pitch_rad:rad,pitch=meas_pitch_rad:rad"
+    r = verify("kruk", path, columns=columns, calibrate=("friction",), window=(0, 3),
+               out=tmp_path, predict=[read_log(other, cols)])
+    d = r.to_dict()
+    assert list(d)[0] == "predictions" and len(r.predictions) == 1
+    held = r.predictions[0].metrics["pitch"]
+    # predicted with the calibrated (true-like) friction, the nominal Kruk's own run is
+    # followed less well than with the nominal file it came from
+    nominal = verify("kruk", read_log(other, cols)).comparison.metrics["pitch"]
+    assert r.predictions[0].stable and held.rmse > nominal.rmse
+    assert "frozen prediction" in r.predictions[0].label

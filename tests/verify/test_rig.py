@@ -362,7 +362,7 @@ def test_rig_replays_refuse_what_they_cannot_do_with_a_clear_message(tmp_path):
 
     with pytest.raises(InputError, match="need a rig controller"):
         verify("kruk", log.source, columns="time=t:s,pitch_sp=sp:deg,pitch=angle:deg",
-               predict=[log.source])
+               logs=[log.source])
     # a gains file with the rig's law: the same closed loop as the vehicle file's
     gains = tmp_path / "gains.yaml"
     gains.write_text(yaml.safe_dump({"controller": v.spec.controller.model_dump(

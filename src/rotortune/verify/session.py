@@ -141,26 +141,51 @@ def verify(vehicle, log, *, gains=None, plant: str = "stand", axis=None,
         return _verify_rig(vehicle, replay, ctl, logs=logs, predict=predict, columns=columns,
                            window=window, calibrate=calibrate, open_loop=open_loop,
                            sets=sets or {}, out=out)
-    if logs or predict or open_loop or sets:
-        raise InputError("several logs, --predict, --open-loop and --set need a rig "
-                         "controller (structure pid or discrete) on the stand",
-                         field="--predict" if predict else "--log")
+    if logs or open_loop or sets:
+        raise InputError("several --log, --open-loop and --set need a rig controller "
+                         "(structure pid or discrete) on the stand; a flight structure's "
+                         "replay calibrates on one log (and --predict others)",
+                         field="--log" if logs else "--open-loop" if open_loop else "--set")
     g, gain_notes = flown_gains(vehicle, log, gains)
-    tr = run_replay(vehicle, replay, g, options=options, seed=seed, notes=gain_notes)
+    comparison, tr_notes = _kernel_comparison(vehicle, replay, g, chosen, options, seed,
+                                              gain_notes, "")
+    cal = None
+    predictions: tuple = ()
+    if calibrate:
+        target = default_calibrated_path(vehicle, out)
+        cal = _calibrate(vehicle, log, tuple(calibrate), gains=g, plant=plant, axis=axis,
+                         options=options, replay=replay, out=target)
+    if predict:
+        # frozen: the calibrated vehicle where there is one, each log's own gains as it flew
+        frozen = cal.vehicle if cal is not None else vehicle
+        out_list = []
+        for item in predict:
+            lg = item if isinstance(item, Log) else read_log(item, columns)
+            rp = replay_scenario(lg, frozen, plant=plant, axis=axis, window=window)
+            g_p, notes_p = flown_gains(frozen, lg, gains)
+            c, _ = _kernel_comparison(frozen, rp, g_p, tuple(a for a in chosen
+                                                             if a in rp.axes),
+                                      options, seed, notes_p, " (frozen prediction)")
+            out_list.append(c)
+        predictions = tuple(out_list)
+    notes = tr_notes + (("calibration numbers are in-sample (fitted on this log); the "
+                         "predictions are the held-out numbers",) if cal and predict else ())
+    return VerifyResult(vehicle, replay, comparison, cal, notes, predictions=predictions)
+
+
+def _kernel_comparison(vehicle: Vehicle, replay: Replay, gains, chosen: tuple,
+                       options: SimOptions, seed: int, notes: tuple, what: str):
+    """A replay flown in the kernel and compared on the `chosen` axes (default all)."""
+    tr = run_replay(vehicle, replay, gains, options=options, seed=seed, notes=notes)
     n = len(replay.time)
     compared = chosen or replay.axes
     comparison = compare(replay.time, {a: replay.setpoint[a] for a in compared},
                          {a: replay.measured[a] for a in compared},
                          {a: simulated_response(tr, a, n)[: tr.steps] for a in compared},
                          stable=tr.stable, notes=tr.notes, mask=replay.mask,
-                         label=f"{vehicle.name} on the {replay.plant} plant against "
+                         label=f"{vehicle.name}{what} on the {replay.plant} plant against "
                                f"{replay.source.name}")
-    cal = None
-    if calibrate:
-        target = default_calibrated_path(vehicle, out)
-        cal = _calibrate(vehicle, log, tuple(calibrate), gains=g, plant=plant, axis=axis,
-                         options=options, replay=replay, out=target)
-    return VerifyResult(vehicle, replay, comparison, cal, tuple(tr.notes))
+    return comparison, tuple(tr.notes)
 
 
 def _verify_rig(vehicle: Vehicle, replay: Replay, ctl, *, logs, predict, columns, window,
