@@ -156,6 +156,22 @@ def test_noise_alone_has_no_peak(falcon, seed):
     assert res.bins[0]["segments"] == 3 and res.bins[0]["peaks"] == []
 
 
+def test_too_short_or_mixed_rates_are_refused(falcon):
+    """Short blocks at 2 kHz (most samples) set the rate; the one long block is at 1 kHz: none at
+    the rate holds a segment."""
+    from rotortune.core.errors import InputError
+    from rotortune.logs.vibration import GyroBlock
+
+    t = np.arange(0, 45.0, 0.01)  # the throttle
+    base = _log(t, np.zeros((t.size, 3)), np.full(t.size, 0.5))
+    blocks = tuple(GyroBlock(float(k), 2000.0, np.zeros((100, 3))) for k in range(40)) + (
+        GyroBlock(41.0, 1000.0, np.zeros((3000, 3))),)
+    log = VibrationLog(base.source, "csv", "table", blocks, base.throttle)
+    assert log.rate_hz == 2000.0
+    with pytest.raises(InputError, match="no gyro block at the recording's rate"):
+        analyse_vibration(falcon, log, nperseg=1024)
+
+
 def test_rotor_hz_is_the_airframe_speed_curve(falcon):
     u = falcon.units[0]
     for d, v in ((0.3, 16.8), (0.55, 14.0), (0.9, 15.5)):

@@ -367,6 +367,9 @@ def analyse_vibration(vehicle: Vehicle, log: VibrationLog, *, bin_width: float =
         duties.append(d)
         volts.append(np.interp(mid, *log.voltage) if log.voltage is not None
                      else np.full(mid.size, vehicle.spec.battery.voltage_full_v))
+    if not times:
+        raise InputError(f"no gyro block at the recording's rate ({rate:.1f} Hz) holds a "
+                         f"segment of {nperseg} samples", file=log.source)
     if skipped:
         notes.append(f"{skipped} gyro blocks shorter than a segment ({nperseg} samples) or at "
                      "another rate left out")
