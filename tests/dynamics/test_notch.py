@@ -113,3 +113,110 @@ def test_a_notch_costs_phase_margin_and_the_model_still_is_the_kernel():
         lin[i] = model.c[2] @ x + model.d[2, 0] * r[i]
         x = model.a @ x + model.b[:, 0] * r[i]
     assert np.abs(kern - lin).max() / np.abs(kern).max() < 0.01
+
+
+# ------------------------------------------------------------- PX4's ESC-RPM notches
+def test_the_esc_rpm_notches_sit_on_each_rotor_as_scipy_filters_them():
+    """IMU_GYRO_DNF_EN 1: every motor's rotor (its speed curve at its duty: 76.65 Hz at 0.5
+    on Kruk at 25.2 V) gets a notch per harmonic below Nyquist; off at the first sample (the
+    rotors still), each switched on at its input. The reference: scipy's iirnotch per stage,
+    filtered sample by sample here."""
+    from rotortune.sim.run import compiled, simulate
+
+    kruk = load_vehicle("kruk")
+    n, duty_level, volts = 400, 0.5, 25.2
+    c = compiled(kruk).rotor_speed
+    w = c[:, 0] + c[:, 1] * duty_level + c[:, 2] * duty_level ** 2 + volts * (
+        c[:, 3] + c[:, 4] * duty_level + c[:, 5] * duty_level ** 2)
+    rotor_hz = w / (2 * np.pi)
+    assert np.all(rotor_hz > 70)  # the bench's rpm fit: every rotor turns
+    base = {"IMU_GYRO_CUTOFF": 0.0}
+    dnf = {**base, "IMU_GYRO_DNF_EN": 1, "IMU_GYRO_DNF_HMC": 3, "IMU_GYRO_DNF_MIN": 25.0,
+           "IMU_GYRO_DNF_BW": 15.0}
+    duty = np.full((n, kruk.n_motors), duty_level)
+    state0 = np.zeros(9)
+    state0[0] = 1.0
+    out = []
+    for params in (dnf, base):
+        # every low-pass off (the run's too): the notches switch on at the second sample,
+        # so they do not commute with a filter that ran from the first
+        tr = simulate(kruk, "roll-step", Controller(structure="px4", params=params),
+                      plant="full", duty=duty, duration_s=n / RATE, state0=state0, seed=3,
+                      options=SimOptions(motor_lag=False, gyro_cutoff_hz=0.0))
+        assert tr.steps == n
+        out.append(tr.measured["roll_rate_rad_s"])
+    got, noisy = out
+    # the third harmonic (230 Hz) is above the 200 Hz Nyquist: two notches per motor
+    stages = [(f * h) for f in rotor_hz for h in (1, 2) if f * h < RATE / 2]
+    assert len(stages) == 2 * kruk.n_motors
+    want = noisy.copy()
+    for f in stages:
+        b, a = signal.iirnotch(f, f / 15.0, fs=RATE)
+        y, z1, z2 = want.copy(), 0.0, 0.0
+        for i in range(1, n):  # on from the second sample, started at its input
+            if i == 1:
+                z1 = z2 = want[1] / (a.sum())
+            d0 = want[i] - a[1] * z1 - a[2] * z2
+            y[i] = b[0] * d0 + b[1] * z1 + b[2] * z2
+            z1, z2 = d0, z1
+        want = y
+    np.testing.assert_allclose(got, want, atol=1e-12)
+    assert np.abs(got - noisy).max() > 0.01
+
+
+def test_esc_rpm_notches_cost_phase_and_the_model_still_is_the_kernel():
+    """Low ESC-RPM notches (the rotors at ~100 Hz hover, their half-speed sub-harmonic-free
+    fundamentals notched wide) on Kruk's PX4 stock gains: the roll loop's margins drop, and
+    the loop model with a notch at each rotor's hover frequency, closed, follows the kernel's
+    response to a small rate step (less its run without one) to 1 %."""
+    from rotortune.control.layout import F0, F_HOVER
+    from rotortune.dynamics.compile import options_vector
+    from rotortune.dynamics.kernel import N_CHANNELS, N_NOISE, run_batch
+    from rotortune.dynamics.layout import O_V0
+    from rotortune.sim.run import compiled, hover_state, plant_arrays
+    from rotortune.tuning.margins import (
+        corner_plant,
+        corners,
+        equivalent_lag,
+        hover_point,
+        loop_model,
+    )
+    from rotortune.tuning.robust import robust_set
+
+    kruk = load_vehicle("kruk")
+    g = _px4(kruk, IMU_GYRO_DNF_EN=1, IMU_GYRO_DNF_HMC=1, IMU_GYRO_DNF_MIN=25.0,
+             IMU_GYRO_DNF_BW=30.0)
+    bare = all_margins(kruk, _px4(kruk), ("roll",), options=SimOptions())["roll"]["inner"]
+    notched = all_margins(kruk, g, ("roll",), options=SimOptions())["roll"]["inner"]
+    assert notched["phase_margin_deg"] < bare["phase_margin_deg"] - 0.2
+    cv = compiled(kruk)
+    tau = equivalent_lag(*cv.motor_lag_s)
+    opts = SimOptions(noise=False, inner_only=True, motor_lag_s=(tau, tau))
+    corner = next(c for c in corners(robust_set("nominal")) if c.battery == "full")
+    plant = corner_plant(kruk, g, "roll", corner, opts)
+    assert len(plant.rotor_hz) == kruk.n_motors and min(plant.rotor_hz) > 90
+    model = loop_model(g, "roll", plant, "inner", reduce=False).closed()
+    g = g.copy()
+    g[F0 + F_HOVER] = hover_point(cv, g, corner.voltage_v(cv)).collective
+    n = 800
+    out = []
+    for amp in (0.05, 0.0):
+        ref = np.zeros((n, 4))
+        ref[n // 10:, 0] = amp
+        o = options_vector(cv, "roll", RATE, n / RATE, opts, kruk.spec.sensors.gyro_cutoff_hz)
+        o[O_V0] = corner.voltage_v(cv)
+        true = np.zeros((1, n, N_CHANNELS))
+        run_batch(plant_arrays(cv), g[None], o, ref, np.zeros((n, N_NOISE)), np.zeros(N_NOISE),
+                  hover_state(ref, True), true, np.zeros(1, dtype=np.int64),
+                  np.zeros(1, dtype=np.int64), np.zeros(1), np.zeros(1),
+                  np.zeros(1, dtype=np.int64))
+        out.append(true[0, :, 3])
+    kern = out[0] - out[1]
+    x = np.zeros(model.a.shape[0])
+    lin = np.zeros(n)
+    r = np.zeros(n)
+    r[n // 10:] = 0.05
+    for i in range(n):
+        lin[i] = model.c[2] @ x + model.d[2, 0] * r[i]
+        x = model.a @ x + model.b[:, 0] * r[i]
+    assert np.abs(kern - lin).max() / np.abs(kern).max() < 0.01

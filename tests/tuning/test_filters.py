@@ -135,7 +135,11 @@ def test_each_groups_cost_is_the_margins_with_that_group_alone(fixture, request)
     kruk = load_vehicle("kruk")
     fw = p["firmware"]
     for group, names in p["groups"].items():
-        ctl = Controller(structure=fw, params={k: p["parameters"][k] for k in names})
+        params = {k: p["parameters"][k] for k in names}
+        if group == "esc-rpm":  # proposed off, costed on
+            assert params["IMU_GYRO_DNF_EN"] == 0
+            params["IMU_GYRO_DNF_EN"] = 1
+        ctl = Controller(structure=fw, params=params)
         direct = all_margins(kruk, gains_vector(ctl, kruk))
         for loop, parts in p["margins"].items():
             for part, m in parts.items():
@@ -155,7 +159,7 @@ def test_px4_low_pass_is_lowered_from_what_flies_to_the_rotor_rule(kruk_filters)
     assert p["IMU_GYRO_CUTOFF"] == round(0.4 * low) and "down from 80 Hz" in why[
         "IMU_GYRO_CUTOFF"]
     assert p["IMU_DGYRO_CUTOFF"] == min(30.0, round(0.3 * low))
-    assert p["IMU_GYRO_DNF_EN"] == 0 and "not modelled" in why["IMU_GYRO_DNF_EN"]
+    assert p["IMU_GYRO_DNF_EN"] == 0 and "cannot know" in why["IMU_GYRO_DNF_EN"]
     assert p["IMU_GYRO_DNF_MIN"] == max(25.0, round(0.5 * low))
     # gains that already fly a lower cutoff keep it
     lower = propose_filters(load_vehicle("kruk"), Controller(structure="px4", params={

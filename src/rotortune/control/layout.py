@@ -41,5 +41,6 @@ F_YAW_WEIGHT = 28    # PX4 MC_YAW_WEIGHT: the yaw share of the attitude error
 F_NOTCH = 29         # PX4's static gyro notches: NF0 centre, NF0 bandwidth, NF1 ..., Hz (4)
 F_HNOTCH = 33        # ArduPilot's harmonic notch (INS_HNTCH_*, 7): FREQ (0: off), BW, ATT,
 #                      REF, HMNCS (bitmask), MODE (0 fixed, 1 throttle), FM_RAT
-N_FIRMWARE = 40
+F_DNF = 40           # PX4's ESC-RPM notches (IMU_GYRO_DNF_*, 3): harmonics (0: off), MIN, BW
+N_FIRMWARE = 43
 N_GAINS = F0 + N_FIRMWARE  # length of a gains vector

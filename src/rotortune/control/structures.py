@@ -12,7 +12,7 @@ Examples
 --------
 >>> g = firmware_gains("px4", {"MC_ROLLRATE_P": 0.2, "MC_ROLLRATE_K": 1.5})
 >>> g.shape, round(float(g[G_P]), 3), float(g[G_OUTER])  # roll: K * P; MC_ROLL_P default
-((76,), 0.3, 6.5)
+((79,), 0.3, 6.5)
 >>> round(firmware_params("px4", g, {"MC_ROLLRATE_K": 1.5})["MC_ROLLRATE_P"], 3)
 0.2
 >>> tuple(round(x, 3) for x in param_range("px4", "roll", "p", {"MC_ROLLRATE_K": 1.5}))
@@ -32,6 +32,7 @@ from rotortune.control.layout import (
     F_BAT_MAX,
     F_BAT_MIN,
     F_CURVE,
+    F_DNF,
     F_FLTE,
     F_FLTT,
     F_GYRO_HZ,
@@ -142,6 +143,9 @@ def firmware_gains(structure: str, params: dict | None, vehicle=None) -> np.ndar
             fw[F_NOTCH + 2 * j + 1] = p[f"IMU_GYRO_NF{j}_BW"]
         fw[F_VZ_UP], fw[F_VZ_DOWN] = p["MPC_Z_VEL_MAX_UP"], p["MPC_Z_VEL_MAX_DN"]
         fw[F_YAW_WEIGHT] = p["MC_YAW_WEIGHT"]
+        if int(p["IMU_GYRO_DNF_EN"]) & 1:  # the ESC-RPM notches (the FFT ones: not modelled)
+            fw[F_DNF:F_DNF + 3] = (int(p["IMU_GYRO_DNF_HMC"]), p["IMU_GYRO_DNF_MIN"],
+                                   p["IMU_GYRO_DNF_BW"])
         return g
     for k, loop in enumerate(LOOPS):
         names, b = AP_LOOPS[loop], k * N_GAIN

@@ -278,7 +278,7 @@ def gains_vector(controller: Controller, vehicle: Vehicle | None = None) -> np.n
     >>> from rotortune.airframe.vehicle import Controller
     >>> g = gains_vector(Controller())  # a cascade with every loop off
     >>> g.shape, float(g[:F0].max())
-    ((76,), 1e+30)
+    ((79,), 1e+30)
     """
     if controller.structure in ("pid", "discrete"):  # a lab rig's own law: dynamics/rig.py
         raise InputError(f"a rig controller (structure {controller.structure}) flies only its "

@@ -16,6 +16,7 @@ from rotortune.control.layout import (
     F_BAT_MAX,
     F_BAT_MIN,
     F_CURVE,
+    F_DNF,
     F_FLTE,
     F_FLTT,
     F_GYRO_HZ,
@@ -768,6 +769,14 @@ def run(plant_arrays, gains, options, reference, noise, noise_sd, state0, duty_i
     h1 = np.zeros((4, 3))
     h2 = np.zeros((4, 3))
     hn_throttle = fw[F_HOVER]
+    # PX4's ESC-RPM notches (IMU_GYRO_DNF_*): per motor and harmonic, at its rotor's speed
+    # (the speed curve at its duty: what the ESC reports), after the static ones
+    dnf_h = min(int(fw[F_DNF]), 7) if structure == STRUCTURE_PX4 else 0
+    dnc = np.zeros((n_motors, 7, 5))
+    dn_on = np.zeros((n_motors, 7), dtype=np.bool_)
+    dn1 = np.zeros((n_motors, 7, 3))
+    dn2 = np.zeros((n_motors, 7, 3))
+    dn_restart = np.zeros((n_motors, 7), dtype=np.bool_)
     gyro = np.zeros(3)
     g1 = np.zeros(3)
     g2 = np.zeros(3)
@@ -855,6 +864,18 @@ def run(plant_arrays, gains, options, reference, noise, noise_sd, state0, duty_i
                 else:
                     hnc[hm, 0] = 1.0  # off: a pass-through
                     hnc[hm, 1] = hnc[hm, 2] = hnc[hm, 3] = hnc[hm, 4] = 0.0
+        for m in range(n_motors if dnf_h else 0):
+            w = (rotor_c[m, 0] + rotor_c[m, 1] * d_act[m] + rotor_c[m, 2] * d_act[m] * d_act[m]
+                 + voltage * (rotor_c[m, 3] + rotor_c[m, 4] * d_act[m]
+                              + rotor_c[m, 5] * d_act[m] * d_act[m]))
+            for hm in range(dnf_h):
+                f = max(w, 0.0) / (2.0 * np.pi) * (hm + 1)
+                on = f > fw[F_DNF + 1] and f < 0.5 / dt
+                if on:
+                    (dnc[m, hm, 0], dnc[m, hm, 1], dnc[m, hm, 2], dnc[m, hm, 3],
+                     dnc[m, hm, 4]) = notch_coefficients(dt, f, fw[F_DNF + 2])
+                dn_restart[m, hm] = on and not dn_on[m, hm]
+                dn_on[m, hm] = on
         for c in range(3):
             x = meas[C_RATE + c]
             for hm in range(4):
@@ -872,6 +893,16 @@ def run(plant_arrays, gains, options, reference, noise, noise_sd, state0, duty_i
                                                            nc[j, 3], nc[j, 4])
                     x, n1[j, c], n2[j, c] = butterworth2_step(
                         x, n1[j, c], nc[j, 3], n2[j, c], nc[j, 4], nc[j, 0], nc[j, 1], nc[j, 2])
+            for m in range(n_motors if dnf_h else 0):
+                for hm in range(dnf_h):
+                    if dn_on[m, hm]:
+                        if dn_restart[m, hm]:  # a notch switched on starts at its input
+                            dn1[m, hm, c] = dn2[m, hm, c] = biquad_reset(
+                                x, dnc[m, hm, 0], dnc[m, hm, 1], dnc[m, hm, 2], dnc[m, hm, 3],
+                                dnc[m, hm, 4])
+                        x, dn1[m, hm, c], dn2[m, hm, c] = butterworth2_step(
+                            x, dn1[m, hm, c], dnc[m, hm, 3], dn2[m, hm, c], dnc[m, hm, 4],
+                            dnc[m, hm, 0], dnc[m, hm, 1], dnc[m, hm, 2])
             if gyro_biquad:  # PX4/ArduPilot LowPassFilter2p, reset to the first sample
                 if first:
                     g1[c] = g2[c] = butterworth2_reset(x, gc[0], gc[1], gc[2])

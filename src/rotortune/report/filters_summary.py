@@ -39,7 +39,7 @@ def filters_section(p: dict) -> Section:
     sec.add(Table(["unit", Column("rotor at hover [Hz]", True), Column("blade pass [Hz]", True)],
                   [[n, _hz(u["hover_rotor_hz"]), _hz(u["blade_pass_hz"])]
                    for n, u in p["units"].items()], title="Rotors at hover, full battery"))
-    groups = [g for g in ("notches", "low-pass") if g in (p.get("groups") or {})]
+    groups = [g for g in ("notches", "low-pass", "esc-rpm") if g in (p.get("groups") or {})]
     rows = []
     for loop, parts in p["margins"].items():
         for part, m in parts.items():
@@ -59,7 +59,8 @@ def filters_section(p: dict) -> Section:
                          mark(bool(b.get("ok")), no="NO")])
     sec.add(Table(["loop", *(Column(c, True) for c in (
         "GM without [dB]", "GM with [dB]", "PM without [deg]", "PM with [deg]",
-        *(f"PM cost, {g} [deg]" for g in groups), "PM cost [deg]", "delay margin cost [s]",
+        *(f"PM cost, {g}{' if on' if g == 'esc-rpm' else ''} [deg]" for g in groups),
+        "PM cost [deg]", "delay margin cost [s]",
         "margins met with"))], rows,
         title="What the filters cost: margins of the loop the kernel runs, without them, "
               "with each group alone and with all"))

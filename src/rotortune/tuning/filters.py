@@ -17,7 +17,8 @@ PX4
   ``IMU_GYRO_DNF_*`` (the ESC-RPM notches): HMC the blade count (fundamental to blade
   pass), MIN half the lowest fundamental at hover (not below PX4's 25 Hz: a notch near the
   loops' crossover lags them); EN is left 0 (rotortune cannot know whether the ESCs report
-  rpm) and the kernel does not run them: the static notches stand in for them at hover.
+  rpm); the kernel runs them when on (a notch per motor and harmonic at its rotor's speed)
+  and their cost is given as if on.
 ArduPilot
   ``INS_HNTCH_*`` in throttle mode (no rpm telemetry assumed): FREQ the lowest fundamental at
   hover, REF the hover throttle (MOT_THST_HOVER as the kernel runs it), BW half of FREQ or
@@ -127,8 +128,9 @@ def _px4_proposal(freqs: dict, fund, blade, idle, current: tuple[float, float],
     params.update({"IMU_GYRO_DNF_EN": 0, "IMU_GYRO_DNF_HMC": int(min(max(blades, 1), 7)),
                    "IMU_GYRO_DNF_MIN": dnf_min, "IMU_GYRO_DNF_BW": 15.0})
     reasons["IMU_GYRO_DNF_EN"] = ("set 1 (ESC RPM) where the ESCs report rpm (DShot "
-                                  "telemetry); not modelled here: the static notches stand in "
-                                  "for them at hover")
+                                  "telemetry): rotortune cannot know; the margins' esc-rpm "
+                                  "column is their cost when on (the kernel runs them, a "
+                                  "notch per motor and harmonic at its rotor's speed)")
     reasons["IMU_GYRO_DNF_HMC"] = f"fundamental to blade pass ({blades}-blade rotors)"
     reasons["IMU_GYRO_DNF_MIN"] = (
         f"half the lowest fundamental at hover ({low:.0f} Hz), not below PX4's "
@@ -136,9 +138,11 @@ def _px4_proposal(freqs: dict, fund, blade, idle, current: tuple[float, float],
         + (f"{min(idle):.0f} Hz" if idle else "an unknown speed")
         + ") would lag the loops near their crossover")
     groups = {"notches": [k for k in params if "_NF" in k],
-              "low-pass": ["IMU_GYRO_CUTOFF", "IMU_DGYRO_CUTOFF"]}
+              "low-pass": ["IMU_GYRO_CUTOFF", "IMU_DGYRO_CUTOFF"],
+              "esc-rpm": [k for k in params if "_DNF_" in k]}
     notes.append("the filters run at the control loop rate here (PX4 filters the gyro at its "
-                 "own, higher rate); the ESC-RPM notches are proposed, not modelled")
+                 "own, higher rate); the ESC-RPM notches follow each rotor's speed curve at "
+                 "its duty (PX4 reads the ESCs' telemetry, a few milliseconds old)")
     return params, reasons, groups
 
 
@@ -257,14 +261,17 @@ def propose_filters(vehicle: Vehicle, gains: Controller | None = None,
                                                       float(g_base[F0 + F_HOVER]), now_gyro,
                                                       vehicle, notes)
 
-    def with_params(names) -> dict:
+    def with_params(names, extra=None) -> dict:
         ctl = base.model_copy(update={"params": {**(base.params or {}),
-                                                 **{k: params[k] for k in names}}})
+                                                 **{k: params[k] for k in names},
+                                                 **(extra or {})}})
         return all_margins(vehicle, gains_vector(ctl, vehicle))
 
     without = all_margins(vehicle, g_base)
     runs = {"with": with_params(list(params))}
-    runs.update({name: with_params(names) for name, names in groups.items()})
+    # the ESC-RPM notches are proposed off (EN 0): their group is costed as if switched on
+    runs.update({name: with_params(names, {"IMU_GYRO_DNF_EN": 1} if name == "esc-rpm" else None)
+                 for name, names in groups.items()})
     margins = {loop: {part: {"without": _short(without[loop][part]),
                              **{k: _short(r[loop][part]) for k, r in runs.items()}}
                       for part in ("inner", "outer")} for loop in without}

@@ -62,6 +62,7 @@ import control as ct
 from rotortune.airframe.vehicle import Vehicle
 from rotortune.control.layout import (
     F0,
+    F_DNF,
     F_FLTE,
     F_FLTT,
     F_GYRO_HZ,
@@ -351,6 +352,8 @@ class HoverPoint:
     voltage_v : float
     momentum : (3, 4) d(the rotors' angular momentum, body FRD [N·m·s]) / d(demand): its
         change is the reaction torque the body feels (zero without rotor inertia)
+    rotor_hz : (motors,) each rotor's turning frequency at the hover duties (its speed
+        curve; 0 where none is known): where PX4's ESC-RPM notches sit
     """
 
     demand: np.ndarray
@@ -360,6 +363,7 @@ class HoverPoint:
     feedback: float
     voltage_v: float
     momentum: np.ndarray = field(default_factory=lambda: np.zeros((3, 4)))
+    rotor_hz: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
 
 _HOVER_CACHE: dict = {}
@@ -451,8 +455,13 @@ def hover_point(cv: CompiledVehicle, gains: np.ndarray, voltage_v: float,
             hi = probe.momentum(m)
             run(demand, m, -e)
             momentum[:, a] = (hi - probe.momentum(m)) / (2 * steps[a])
+    run(demand)
+    d = probe.duty[m]
+    c = cv.rotor_speed
+    w = (c[:, 0] + c[:, 1] * d + c[:, 2] * d * d
+         + voltage_v * (c[:, 3] + c[:, 4] * d + c[:, 5] * d * d)) if len(c) else np.zeros(0)
     hp = HoverPoint(demand, float(collective), same, later, feedback, float(voltage_v),
-                    momentum)
+                    momentum, np.maximum(w, 0.0) / (2 * np.pi))
     if len(_HOVER_CACHE) > 512:
         _HOVER_CACHE.clear()
     _HOVER_CACHE[key] = (cv, hp)
@@ -481,6 +490,8 @@ class LoopPlant:
         unit of the loop's output, over the true inertia (0: no rotor inertia)
     throttle : ArduPilot's throttle at hover (where its harmonic notch sits in throttle
         mode); 0 for the others
+    rotor_hz : each rotor's turning frequency at hover (PX4's ESC-RPM notches); empty
+        where not needed
     """
 
     gain: float
@@ -493,6 +504,7 @@ class LoopPlant:
     batt_feedback: float = 0.0
     momentum_gain: float = 0.0
     throttle: float = 0.0
+    rotor_hz: tuple[float, ...] = ()
 
 
 def _lowpass_alpha(dt: float, cutoff_hz: float) -> float:
@@ -508,16 +520,40 @@ def outer_gain(gains: np.ndarray, loop: str, dt: float) -> float:
     return p
 
 
-def _state_names(structure: int, loop: str, notch_bits: int = 0) -> list[str]:
+def _state_names(structure: int, loop: str, notch_bits: int = 0,
+                 esc_notches: Sequence[tuple[int, int]] = ()) -> list[str]:
     plant = ["th", "om", "a", "ab"] if loop != "vertical" else ["z", "vz", "a", "ab"]
     sensors = (["n0a", "n0b", "n1a", "n1b", "gyro", "g1", "g2", "last_th", "last_om"]
                if loop != "vertical" else ["last_alt", "last_vz"])
     if loop != "vertical" and structure == STRUCTURE_ARDUPILOT:  # harmonic notch stages
         sensors += [f"h{h}{s}" for h in range(4) if notch_bits & (1 << h) for s in "ab"]
+    if loop != "vertical" and structure == STRUCTURE_PX4:  # ESC-RPM notch stages
+        sensors += [f"d{m}_{h}{s}" for m, h in esc_notches for s in "ab"]
     pid = {STRUCTURE_CASCADE: ["prev_y", "integ", "dfilt"],
            STRUCTURE_PX4: ["prev_y", "integ", "bq1", "bq2"],
            STRUCTURE_ARDUPILOT: ["target", "err_f", "dfilt", "integ"]}[structure]
     return plant + sensors + pid
+
+
+def _esc_rpm_notches(fw: np.ndarray, dt: float, rotor_hz) -> list:
+    """PX4's ESC-RPM notches at hover, as the kernel runs them: (motor, harmonic index,
+    coefficients) of each one on (its centre above IMU_GYRO_DNF_MIN and below Nyquist at
+    some corner), the coefficients scalars or (corners, 1) columns as `rotor_hz` is (motors,)
+    or (corners, motors); a pass-through at a corner where that one is off."""
+    hz = np.asarray(rotor_hz, dtype=float)
+    rows = np.atleast_2d(hz)
+    out = []
+    for m in range(rows.shape[1]):
+        for h in range(min(int(fw[F_DNF]), 7)):
+            f = rows[:, m] * (h + 1)
+            on = (f > fw[F_DNF + 1]) & (f < 0.5 / dt)
+            if not on.any():
+                continue
+            coef = np.array([kernel.notch_coefficients(dt, fi, fw[F_DNF + 2]) if o
+                             else (1.0, 0.0, 0.0, 0.0, 0.0) for fi, o in zip(f, on)])
+            out.append((m, h, tuple(coef[:, i:i + 1] if hz.ndim == 2 else float(coef[0, i])
+                                    for i in range(5))))
+    return out
 
 
 def _harmonic_notches(fw: np.ndarray, dt: float, throttle) -> list:
@@ -569,6 +605,13 @@ def _period(x: dict, w, r, gains: np.ndarray, loop: str, plant, which: str):
                 d0 = raw - za * na1 - zb * na2
                 raw = d0 * nb0 + za * nb1 + zb * nb2
                 new[f"n{j}a"], new[f"n{j}b"] = d0, za
+        if structure == STRUCTURE_PX4 and fw[F_DNF] > 0.0:  # the ESC-RPM notches
+            for m, h, coef in _esc_rpm_notches(fw, dt, plant.rotor_hz):
+                nb0, nb1, nb2, na1, na2 = coef
+                za, zb = x[f"d{m}_{h}a"], x[f"d{m}_{h}b"]
+                d0 = raw - za * na1 - zb * na2
+                raw = d0 * nb0 + za * nb1 + zb * nb2
+                new[f"d{m}_{h}a"], new[f"d{m}_{h}b"] = d0, za
         if structure == STRUCTURE_ARDUPILOT and fw[F_HNOTCH] > 0.0:  # the harmonic notch
             for h, coef in enumerate(_harmonic_notches(fw, dt, plant.throttle)):
                 if coef is None:
@@ -738,6 +781,7 @@ class _Plants:
     batt_feedback: np.ndarray
     momentum_gain: np.ndarray
     throttle: np.ndarray
+    rotor_hz: np.ndarray
 
     @classmethod
     def of(cls, plants: Sequence[LoopPlant]) -> _Plants:
@@ -752,14 +796,18 @@ class _Plants:
 
         return cls(col("gain"), p0.dt, p0.substeps, None if p0.lag_s is None else col("lag_s"),
                    p0.gyro_hz, p0.compute_delay, col("delayed_gain"), col("batt_feedback"),
-                   col("momentum_gain"), col("throttle"))
+                   col("momentum_gain"), col("throttle"),
+                   np.array([list(p.rotor_hz) for p in plants], dtype=float).reshape(
+                       len(plants), -1))
 
 
 def _models(gains: np.ndarray, loop: str, plants: _Plants, which: str, reduce: bool):
     """(A, B, C, D) stacked over the corners, (c, n, n) ..., and the state names kept."""
     structure = int(gains[F0 + F_STRUCTURE])
+    esc = ([(m, h) for m, h, _ in _esc_rpm_notches(gains[F0:], plants.dt, plants.rotor_hz)]
+           if gains[F0 + F_DNF] > 0 and plants.rotor_hz.size else [])
     names = _state_names(structure, loop, int(gains[F0 + F_HNOTCH + 4])
-                         if gains[F0 + F_HNOTCH] > 0 else 0)
+                         if gains[F0 + F_HNOTCH] > 0 else 0, esc)
     n, c = len(names), len(plants.gain)
     basis = np.broadcast_to(np.eye(n, n + 2), (c, n, n + 2))
     x = {k: basis[:, i] for i, k in enumerate(names)}
@@ -1073,7 +1121,10 @@ def corner_plant(vehicle: Vehicle, gains: np.ndarray, loop: str, corner: Corner,
                      delayed_gain=float(hp.delayed[row, row] / scale),
                      batt_feedback=hp.feedback, momentum_gain=momentum,
                      throttle=hp.collective if gains[F0 + F_STRUCTURE] == STRUCTURE_ARDUPILOT
-                     else 0.0)
+                     else 0.0,
+                     rotor_hz=tuple(float(f) for f in hp.rotor_hz)
+                     if gains[F0 + F_STRUCTURE] == STRUCTURE_PX4 and gains[F0 + F_DNF] > 0
+                     else ())
 
 
 def _worst(per_corner: list[tuple[str, Margins]], required: float) -> Margins:
