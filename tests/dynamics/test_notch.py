@@ -220,3 +220,18 @@ def test_esc_rpm_notches_cost_phase_and_the_model_still_is_the_kernel():
         lin[i] = model.c[2] @ x + model.d[2, 0] * r[i]
         x = model.a @ x + model.b[:, 0] * r[i]
     assert np.abs(kern - lin).max() / np.abs(kern).max() < 0.01
+
+
+@pytest.mark.parametrize("cutoff", [20.0, 40.0, 80.0, 150.0])
+def test_the_low_pass_is_scipys_butterworth(cutoff):
+    """LowPassFilter2p (PX4's IMU_GYRO_CUTOFF and D-term filter, ArduPilot's
+    INS_GYRO_FILTER) is the bilinear second-order Butterworth, prewarped at its cutoff:
+    scipy's butter(2, ...), -3 dB at the cutoff."""
+    from rotortune.dynamics.kernel import butterworth2_coefficients
+
+    b0, b1, b2, a1, a2 = butterworth2_coefficients(1 / RATE, cutoff)
+    b, a = signal.butter(2, cutoff, fs=RATE)
+    np.testing.assert_allclose([b0, b1, b2], b, rtol=1e-12, atol=1e-15)
+    np.testing.assert_allclose([1.0, a1, a2], a, rtol=1e-12, atol=1e-15)
+    _, h = signal.freqz([b0, b1, b2], [1.0, a1, a2], worN=[0.0, cutoff], fs=RATE)
+    assert abs(h[0]) == pytest.approx(1.0) and abs(h[1]) == pytest.approx(np.sqrt(0.5))
