@@ -149,7 +149,7 @@ def test_stand_loop_against_solve_ivp_with_the_pid_stepped_in_python(tmp_path):
 
     def rhs(t, s, d):
         th, w = s
-        torque = 8.0 * d * d * lever - m * g * c * math.sin(th) - visc * w \
+        torque = 8.0 * d * lever - m * g * c * math.sin(th) - visc * w \
             - coul * math.tanh(w / 0.01)
         return [w, torque / inertia]
 
@@ -181,7 +181,12 @@ def test_stand_loop_against_solve_ivp_with_the_pid_stepped_in_python(tmp_path):
 def seesaw_file(tmp_path, viscous=0.02):
     """A seesaw beam on a pivot 2 cm above its centre of mass, one motor each side pushing
     up: a positive command drives the front motor, a negative one the rear."""
-    model = load_vehicle("efrei-1dof").path.parent / "motor.json"
+    # its own motor: a square law of 8 N at full duty (thrust and torque)
+    doc = json.loads((load_vehicle("efrei-1dof").path.parent / "motor.json").read_text())
+    doc["parameters"]["coefficients"] = {"thrust_n": [[0.0], [0.0], [8.0]],
+                                         "torque_nm": [[0.0], [0.0], [0.12]]}
+    model = tmp_path / "square-motor.json"
+    model.write_text(json.dumps(doc))
     doc = {
         "name": "seesaw", "mass_kg": 0.5, "inertia_kgm2": {"xx": 0.002, "yy": 0.02, "zz": 0.02},
         "loop_rate_hz": 100, "battery": {"cells": 6, "voltage_full_v": 24.0,
@@ -278,9 +283,10 @@ def test_efrei_calibrate_on_one_recording_predict_the_other_from_the_cli(tmp_pat
     assert list(d)[0] == "predictions" and d["mode"] == "closed-loop"
     pred = d["predictions"][0]["axes"]["pitch"]
     fit = d["logs"][0]["axes"]["pitch"]
-    # measured (docs/efrei-1dof.md): in-sample 2.2 deg, held out 9.2 deg
-    assert fit["rmse_deg"] < 4.0 and fit["ise_ratio"] == pytest.approx(1.0, abs=0.3)
-    assert pred["rmse_deg"] < 15.0 and pred["correlation"] > 0.9
+    # measured (docs/efrei-1dof.md): in-sample 0.47 deg, held out 2.43 deg
+    assert fit["rmse_deg"] < 1.0 and fit["ise_ratio"] == pytest.approx(1.0, abs=0.05)
+    assert pred["rmse_deg"] < 4.0 and pred["correlation"] > 0.99
+    assert pred["ise_ratio"] == pytest.approx(1.0, abs=0.1)
     assert pred["settled_ise_ratio"] is not None and pred["ise_ratio"] is not None
     assert pred["rmse_deg"] > fit["rmse_deg"]  # held out is worse than in-sample
     cal = d["calibration"]
@@ -307,11 +313,13 @@ def test_efrei_open_loop_and_the_slow_recordings_integral_gain():
     assert 0.018 * 6367 / hold == pytest.approx(0.002, rel=0.05)
     ctl = override(v.spec.controller, {"ki": "0.002"})
     closed = rig_comparison(rig_replay(v, rp, ctl), plant_values(v), "file")
-    assert closed.stable and np.rad2deg(closed.metrics["pitch"].rmse) < 6.0
+    assert closed.stable and np.rad2deg(closed.metrics["pitch"].rmse) < 3.0  # measured 2.16
     opened = rig_replay(v, rp, ctl, open_loop=True)
     u = opened.duty[:, 0]
-    # the recorded command through the map: lift-off near 15 s, the hold near 0.42 duty
-    assert u[-1] == pytest.approx(0.42, abs=0.05) and u[700] < 0.1
+    # the recorded command through the map: lift-off near 15 s, the hold near 0.18 duty
+    assert u[-1] == pytest.approx(0.18, abs=0.03) and u[700] < 0.05
+    c = rig_comparison(opened, plant_values(v), "open loop")
+    assert c.stable and np.rad2deg(c.metrics["pitch"].rmse) < 8.0  # measured 5.5 deg
 
 
 def test_a_discrete_law_equal_to_the_pid_flies_the_same_closed_loop(tmp_path):

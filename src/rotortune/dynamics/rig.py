@@ -8,9 +8,9 @@ Nothing assumes the motors hold the weight: gravity acts through the pivot offse
 
 Examples
 --------
-The EFREI bench open loop at a constant 30 % duty for 30 s: the arm lifts and settles near
-where the motor's torque about the pivot balances the weight's (0.4 m · 8 N · 0.3² against
-0.26 kg · g · 0.292 m · sin θ: θ = 22.8 deg; the bearing's friction holds it a little off):
+The EFREI bench open loop at a constant 10 % duty for 30 s: the arm lifts and settles near
+where the motor's torque about the pivot balances the weight's (0.4 m · 8 N · 0.1 against
+0.26 kg · g · 0.292 m · sin θ: θ = 25.5 deg; the bearing's friction holds it a little off):
 
 >>> from rotortune.airframe.vehicle import load_vehicle
 >>> from rotortune.control.rig import initial_state, rig_law
@@ -24,9 +24,9 @@ where the motor's torque about the pivot balances the weight's (0.4 m · 8 N · 
 >>> rec, duty = np.zeros((n, N_REC)), np.zeros((n, 1))
 >>> steps, stable = run_rig(plant_arrays(cv), rig.law, rig.outputs, initial_state(rig), 1,
 ...                         1.0, opt, np.zeros(n), np.zeros((n, 2)), np.zeros(2),
-...                         np.zeros(2), np.full((n, 1), 0.3), rec, duty)
+...                         np.zeros(2), np.full((n, 1), 0.1), rec, duty)
 >>> steps, stable, round(float(np.rad2deg(rec[-1, REC_ANGLE])), 1)
-(1500, 1, 22.8)
+(1500, 1, 25.5)
 """
 from __future__ import annotations
 

@@ -239,7 +239,7 @@ def calibrate_rig(replays: list[RigReplay], params=RIG_PARAMS, *,
         sd = jacobian_sd(best.jac, best.fun)
         for j, nm in enumerate(names):
             v, a, b = float(best.x[j]), float(loa[j]), float(hia[j])
-            tol = 1e-6 * max(1.0, abs(b - a))
+            tol = 1e-4 * (b - a)  # within a ten-thousandth of the range: on the bound
             on = v <= a + tol or v >= b - tol
             ident = math.isfinite(sd[j]) and sd[j] < max(abs(v), 1e-9)
             fitted.append(FittedParameter(nm, v, float(x0a[j]), a, b, float(sd[j]), bool(on),

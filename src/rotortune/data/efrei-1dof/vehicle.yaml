@@ -3,7 +3,8 @@
 # from hanging vertical, the arm angle from an MPU6050, the bench's own PID at 50 Hz.
 # ASSUMED, not measured (the upstream repository gives no masses or lengths): a 0.40 m arm of
 # 20x20 aluminium profile (0.14 kg), 0.12 kg of motor, propeller, ESC and mount at its tip,
-# a square-law motor of 8 N at full command on the 24 V bench supply, light bearing friction.
+# a motor of 8 N at full command on the 24 V bench supply, thrust proportional to the duty
+# (docs/efrei-1dof.md: the recordings fit it far better than a square law), light friction.
 # Frame: the pivot at the origin, z down along the hanging arm, x the way the motor pushes;
 # the stand's pitch angle is the arm's angle from hanging (positive lifting it).
 # CoM from the pivot: (0.14 * 0.20 + 0.12 * 0.40) / 0.26 = 0.292 m; inertia about the pivot
@@ -31,10 +32,10 @@ stand: {axis: pitch, pivot_offset_m: [0.0, 0.0, -0.292], viscous_nms_rad: 0.005,
 # recording ran these; the 2023-02-13 one ki 0.002: rotortune verify ... --set ki=0.002).
 # The command's map to the ESC's duty is not in the recordings' source as run: offset and gain
 # below come from the recordings (lift-off at a command of about 91, the hold at 52 deg at
-# about 114.6) through the assumed motor curve; see docs/efrei-1dof.md.
+# about 114.6) through the assumed motor line; see docs/efrei-1dof.md.
 controller:
   structure: pid
   pid: {loop: angle, unit: deg, sample_time_s: 0.02, form: positional, derivative: error,
         kp: 0.001, ki: 0.018, kd: 0.1, scale: {p: 1.0, i: 1.0, d: 1.0}}
   outputs:
-    - {motor: 0, side: both, offset: -1.74, gain: 0.0191, min: 0.0, max: 1.0}
+    - {motor: 0, side: both, offset: -0.709, gain: 0.00779, min: 0.0, max: 1.0}
