@@ -214,8 +214,13 @@ def compile_vehicle(vehicle: Vehicle) -> CompiledVehicle:
         if u.kind == "coaxial":
             act_unit.append(i)
             act_torque.append(1)
+    # seven voltage levels, two below the empty battery (sag), one above the full, the empty
+    # and the full on the grid: exact there, where a model's voltage rule may put a kink
+    # just beyond the bench's voltages that interpolation across would smear
+    step = (bat.voltage_full_v - bat.voltage_empty_v) / 3 or 0.05 * bat.voltage_full_v
     tables = build_inverse_tables(
-        [u.model for u in vehicle.units], (0.85 * bat.voltage_empty_v, 1.02 * bat.voltage_full_v),
+        [u.model for u in vehicle.units],
+        (bat.voltage_empty_v - 2 * step, bat.voltage_full_v + step),
         [u.spec.lower_ratio if u.kind == "coaxial" and u.spec.split == "ratio" else None
          for u in vehicle.units], [u.idle_duty for u in vehicle.units])
     n = spec.sensors.noise

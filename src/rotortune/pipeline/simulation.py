@@ -61,7 +61,7 @@ def simulate_to_folder(vehicle: str | Path, scenario: str | Path, gains=None, *,
     ...     print(sorted(os.listdir(tmp)))
     ['run.json', 'trajectory.csv', 'trajectory.png']
     >>> s["plant"], s["stable"], s["steps"], s["saturated_steps"], round(s["ise"]["roll"], 5)
-    ('roll', True, 1600, 0, 0.00508)
+    ('roll', True, 1600, 0, 0.00507)
     >>> all(low >= idle for low, idle in zip(s["min_duty"], s["idle_duty"]))
     True
     """

@@ -18,7 +18,7 @@ Examples
 >>> tr.verdict
 Verdict(status='stable', reasons=())
 >>> round(tr.ise("roll"), 6)
-0.005053
+0.005047
 >>> with tempfile.TemporaryDirectory() as tmp:
 ...     header = tr.to_csv(Path(tmp) / "roll.csv").read_text().splitlines()[0].split(",")
 >>> header[:3], len(header)
@@ -34,7 +34,7 @@ A batch: the vehicle file's gains and the same with half the roll rate P.
 ((2, 1600, 8), [True, True])
 >>> ref, ys = batch.response("roll")
 >>> costs.ise(ref, ys, tr.time[1]).round(6)
-array([0.005053, 0.007774])
+array([0.005047, 0.007756])
 """
 from __future__ import annotations
 

@@ -37,7 +37,7 @@ Kruk's cascade roll loops, worst over the cautious robust set and the battery:
 >>> kruk = load_vehicle("kruk")
 >>> inner, outer = vehicle_margins(kruk, gains_vector(kruk.spec.controller))["roll"]
 >>> round(inner.gain_margin_db, 1), inner.gain_margin_corner
-(31.8, 'light, quick, mid battery')
+(31.8, 'light, quick, empty battery')
 >>> round(inner.phase_margin_deg, 1), inner.phase_margin_corner, inner.ok
 (50.0, 'lag +, mid battery', True)
 

@@ -573,7 +573,7 @@ def tune(vehicle: Vehicle, *, stages: str = "all", loops=LOOPS, budget: int = 8,
 
     >>> r = tune(kruk, stages="axis", loops=("roll",), budget=0, robust="nominal")
     >>> [(s.name, round(s.cost, 4), round(s.ise["roll"], 6)) for s in r.stages]
-    [('roll.rate', 0.9018, 0.714509), ('roll.angle', 0.103, 0.00518)]
+    [('roll.rate', 0.8987, 0.712021), ('roll.angle', 0.1028, 0.005173)]
     >>> r.controller.roll == kruk.spec.controller.roll, r.robust
     (True, ['nominal'])
 
@@ -589,7 +589,7 @@ def tune(vehicle: Vehicle, *, stages: str = "all", loops=LOOPS, budget: int = 8,
     {'roll': 59.3, 'pitch': 59.7, 'yaw': 99.5, 'vertical': 70.3}
     >>> m = r.margins["roll"]["outer"]  # the worst over the battery levels of the set's plant
     >>> m["corner"], m["delay_margin_required_s"], m["ok"]
-    ('nominal, full battery', 0.065, True)
+    ('nominal, empty battery', 0.065, True)
     """
     t0 = time.perf_counter()
     require_flyable(vehicle)  # no margins or tuning without hover and authority

@@ -21,7 +21,7 @@ Kruk's bundled (synthetic) stand log against a replay of it with the vehicle fil
 >>> c = rv.compare(rp.time, rp.setpoint, rp.measured, {"pitch": tr.true["pitch_rad"]})
 >>> m = c.metrics["pitch"]
 >>> round(m.rmse, 4), round(m.correlation, 3), round(m.delay_s, 3), m.samples
-(0.018, 0.994, 0.02, 3200)
+(0.0179, 0.994, 0.02, 3200)
 >>> rv.PARAMS  # what `calibrate` can fit to make the replay match the log
 ('noise', 'friction', 'inertia', 'lag')
 """

@@ -253,7 +253,7 @@ def calibrate(vehicle, log: Log, params=PARAMS, *, gains=None, plant: str = "sta
     >>> path, columns = stand_log_path("kruk")  # synthetic: a "true" Kruk, viscous 0.3
     >>> cal = calibrate("kruk", read_log(path, columns), ("friction",), window=(0, 3))
     >>> round(cal.values["viscous_nms_rad"], 3)
-    0.282
+    0.281
     >>> bool(cal.after.metrics["pitch"].rmse < cal.before.metrics["pitch"].rmse)
     True
     """

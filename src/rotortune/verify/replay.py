@@ -22,7 +22,7 @@ Four seconds of Kruk's bundled (synthetic) stand log, replayed with the vehicle 
 ('stand-pitch', True, 1601)
 >>> sim = simulated_response(tr, "pitch", len(rp.time))
 >>> round(float(np.rad2deg(np.sqrt(np.mean((sim - rp.measured["pitch"]) ** 2)))), 3)  # RMSE
-1.239
+1.236
 >>> try:
 ...     parse_window("8:2")
 ... except InputError as exc:
