@@ -251,7 +251,8 @@ def calibrate(vehicle, log: Log, params=PARAMS, *, gains=None, plant: str = "sta
     >>> from rotortune.logs import read_log
     >>> from rotortune.pipeline.reference import stand_log_path
     >>> path, columns = stand_log_path("kruk")  # synthetic: a "true" Kruk, viscous 0.3
-    >>> cal = calibrate("kruk", read_log(path, columns), ("friction",), window=(0, 3))
+    >>> cal = calibrate("kruk", read_log(path, columns), ("friction",), window=(0, 3),
+    ...                 write=False)  # an example writes no file
     >>> round(cal.values["viscous_nms_rad"], 3)
     0.281
     >>> bool(cal.after.metrics["pitch"].rmse < cal.before.metrics["pitch"].rmse)
