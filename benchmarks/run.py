@@ -21,7 +21,9 @@
 5. ``rotortune check`` on Kruk (the vehicle file's gains, a 10 s full manoeuvre per sample,
    margins included): samples per second in this process without Dask, then on a local Dask
    cluster of 1 and of 2 worker processes (started before the clock, warmed), and the
-   overhead of 1 worker against this process (target: under 15 % at 2,000 samples;
+   overhead of 1 worker against this process (its faster run of one before and one after
+   the clusters; target: under 15 % at 2,000 samples), and the same in CPU time (the
+   workers' and this process's: what Dask costs whatever else the machine runs;
    ``--campaign-samples 2000``, default 200). ``--no-campaign`` skips it.
 """
 from __future__ import annotations
@@ -228,23 +230,49 @@ def campaign(samples: int) -> dict:
 
     c = Campaign.of("kruk", None, "full-manoeuvre", seed=0, duration_s=10.0)
     fly(c, 2)  # compile / load the caches
-    t = time.perf_counter()
-    here = fly(c, samples)
-    out = {"campaign_samples": samples,
-           "campaign_samples_per_s_in_process": samples / (time.perf_counter() - t)}
+
+    def in_process():
+        t, cpu = time.perf_counter(), time.process_time()
+        r = fly(c, samples)
+        out["campaign_cpu_ms_per_sample_in_process"] = min(
+            out.get("campaign_cpu_ms_per_sample_in_process", np.inf),
+            1e3 * (time.process_time() - cpu) / samples)
+        return r, samples / (time.perf_counter() - t)
+
+    def workers_cpu(client) -> float:
+        import resource
+
+        use = client.run(lambda: resource.getrusage(resource.RUSAGE_SELF))
+        return sum(u.ru_utime + u.ru_stime for u in use.values())
+
+    # in this process before and after the clusters, the faster counted (the machine's
+    # other load moves either): the overhead is measured against the better of the two
+    out: dict = {"campaign_samples": samples}
+    here, first = in_process()
     for workers in (1, 2):
         t = time.perf_counter()
         with dask_executor(workers=workers) as ex:
+            from distributed import default_client
+
             out[f"campaign_cluster_start_s_{workers}_workers"] = time.perf_counter() - t
+            before, cpu = workers_cpu(default_client()), time.process_time()
             t = time.perf_counter()
             r = fly(c, samples, executor=ex, workers=workers)
             out[f"campaign_samples_per_s_{workers}_workers"] = samples / (
                 time.perf_counter() - t)
+            # CPU of the workers and of this process (client and scheduler): what Dask
+            # costs, whatever else the machine runs
+            spent = workers_cpu(default_client()) - before + time.process_time() - cpu
+            out[f"campaign_cpu_ms_per_sample_{workers}_workers"] = 1e3 * spent / samples
         assert r.ise.tobytes() == here.ise.tobytes()  # the same numbers
+    out["campaign_samples_per_s_in_process"] = max(first, in_process()[1])
     out["campaign_overhead_1_worker"] = (out["campaign_samples_per_s_in_process"]
                                          / out["campaign_samples_per_s_1_workers"] - 1.0)
     out["campaign_speedup_2_workers"] = (out["campaign_samples_per_s_2_workers"]
                                          / out["campaign_samples_per_s_in_process"])
+    out["campaign_cpu_overhead_1_worker"] = (out["campaign_cpu_ms_per_sample_1_workers"]
+                                             / out["campaign_cpu_ms_per_sample_in_process"]
+                                             - 1.0)
     return out
 
 

@@ -29,9 +29,10 @@ from contextlib import contextmanager
 
 from distributed.diagnostics.plugin import WorkerPlugin
 
-#: what a worker process's environment gets (one thread each: numba, BLAS, OpenMP)
+#: what a worker process's environment gets: one thread each (numba, BLAS, OpenMP), and
+#: Dask's statistical profiler off (it samples the running task's stack every 10 ms)
 WORKER_ENV = {"NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1",
-              "MKL_NUM_THREADS": "1"}
+              "MKL_NUM_THREADS": "1", "DASK_DISTRIBUTED__WORKER__PROFILE__ENABLED": "False"}
 
 
 def default_workers() -> int:
