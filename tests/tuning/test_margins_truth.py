@@ -18,7 +18,12 @@ taken, so the kernel runs the operating point they describe (the cascade's one-a
 hold the corner's weight, the rotors' speeds and so their momentum following it).
 
 The judge is an envelope test of the loop's fast signal (its rate, or climb rate) less the
-same run without the doublet (the trim's own settling),
+same run without the doublet (the trim's own settling). A mode that grows or decays by e²
+within 20 ms (faster than 100/s: the cascade yaw's Nyquist mode, some 250/s at 1.25x) is
+judged there, from the doublet's first edge over 2/sigma (sigma its rate): later a growing
+one meets the mixer's limits, whose clipping (yaw given up first) may bring it back to rest,
+a nonlinear outcome the linear margin does not speak of. Slower modes are judged over the
+whole run: the envelope
 demodulated at the frequency of the mode the gain margin is about (the linear model's
 closed-loop pole that leaves the unit circle); `sim.verdict` is not used because its floors
 are absolute (0.05 rad/s): a slowly growing 0.2 Hz yaw oscillation from a linear-sized doublet
@@ -71,6 +76,9 @@ DECAY = 4.0            # the factor the linear model's envelope reaches by the e
 SETTLED = 0.5          # "settles": the envelope at the end below this share of its start
 DOUBLET_S = (0.2, 0.5, 0.8)  # on, reversed, off
 MAX_S = 120.0
+#: a mode faster than this (1/s: e² within 20 ms, some ten periods at 400 Hz) is judged in
+#: its first few periods after the doublet's first edge, while still small
+FAST_MODE = 100.0
 
 
 @cache
@@ -256,9 +264,18 @@ def _runs() -> dict:
                 continue
             env = _envelope(fast[i], 1.0 / rate, hz)
             period = int(rate / hz)
-            start = int((DOUBLET_S[2] + 0.2) * rate)
-            early = env[start:start + 2 * period].max()
-            late = env[-2 * period:].mean()
+            if abs(sigma) > FAST_MODE:
+                # a mode that grows or decays by e² within 20 ms: judged there, while it is
+                # small (linear), from the first edge on; a growing one later meets the
+                # mixer's limits, whose clipping may bring it to rest
+                start = int(DOUBLET_S[0] * rate) + 2 * period
+                end = start + max(int(2.0 / abs(sigma) * rate), 2 * period)
+                early = env[start:start + period].mean()
+                late = env[end:end + period].mean()
+            else:
+                start = int((DOUBLET_S[2] + 0.2) * rate)
+                early = env[start:start + 2 * period].max()
+                late = env[-2 * period:].mean()
             out[case.id] = (True, float(early), float(late), hz, sigma)
     return out
 
