@@ -142,3 +142,16 @@ def test_three_propellers_for_kruk_are_ranked(tmp_path, monkeypatch):
     for x in rows.values():
         assert (tmp_path / "out" / x["variant"] / "gains.yaml").is_file()
         assert x["gains"]["roll"]["rate"]["p"] > 0
+
+
+def test_the_command_prints_the_ranking_and_what_it_reused(sweep_file, tmp_path, monkeypatch):
+    monkeypatch.setattr(tuning_pipeline, "tune_to_folder", FakeTuner())
+    args = ["sweep", str(sweep_file), "--out", str(tmp_path / "out"), "--workers", "0"]
+    r = CliRunner().invoke(app, args)
+    assert r.exit_code == 0, r.output
+    assert "Ranked" in r.stdout and "base" in r.stdout and "heavy" in r.stdout
+    assert "reused" not in r.stdout
+    r = CliRunner().invoke(app, args)
+    assert "reused from the previous run: base: tune, base: check, heavy: tune" in r.stdout
+    bad = CliRunner().invoke(app, ["sweep", str(tmp_path / "none.yaml")])
+    assert bad.exit_code == 1 and "sweep file not found" in bad.output
