@@ -194,11 +194,11 @@ def _margins(c: Campaign, p: _Prepared, cv_s: CompiledVehicle, opts: SimOptions,
     """(loops, 2, 3) margins of a sample (NaN for a loop that is off or has no model) and
     the delay margin it requires."""
     from rotortune.tuning.margins import (
-        LoopPlant,
         delay_required,
         equivalent_lag,
         gyro_cutoff_hz,
         hover_point,
+        plant_at_hover,
         plant_margins,
     )
 
@@ -214,16 +214,12 @@ def _margins(c: Campaign, p: _Prepared, cv_s: CompiledVehicle, opts: SimOptions,
     for k, loop in enumerate(LOOPS):
         if c.gains[k * N_GAIN + G_P] <= 0:
             continue
-        row = 3 if loop == "vertical" else k
         scale = p.cv.mass_kg * mass_scale if loop == "vertical" else cv_s.inertia[k, k]
-        momentum = 0.0 if loop == "vertical" or not rotor else -float(hp.momentum[k, k] / scale)
-        plant = LoopPlant(float(hp.jacobian[row, row] / scale), dt, int(opts.substeps),
-                          None if lag is None else equivalent_lag(*lag),
-                          gyro_cutoff_hz(c.gains, opts.gyro_cutoff_hz
-                                         or c.vehicle.spec.sensors.gyro_cutoff_hz),
-                          bool(opts.compute_delay),
-                          delayed_gain=float(hp.delayed[row, row] / scale),
-                          batt_feedback=hp.feedback, momentum_gain=momentum)
+        plant = plant_at_hover(hp, c.gains, loop, scale, dt=dt, substeps=int(opts.substeps),
+                               lag_s=None if lag is None else equivalent_lag(*lag),
+                               gyro_hz=gyro_cutoff_hz(c.gains, opts.gyro_cutoff_hz
+                                                      or c.vehicle.spec.sensors.gyro_cutoff_hz),
+                               compute_delay=bool(opts.compute_delay), rotor=rotor)
         try:
             found = plant_margins(c.gains, loop, plant, delay_required_s=required)
         except (ValueError, np.linalg.LinAlgError):

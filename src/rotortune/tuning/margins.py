@@ -1106,25 +1106,37 @@ def corner_plant(vehicle: Vehicle, gains: np.ndarray, loop: str, corner: Corner,
     run = _run_of(vehicle, options)
     hp = hover_point(cv, gains, corner.voltage_v(cv), corner.mass_scale)
     k = LOOPS.index(loop)
-    row = 3 if loop == "vertical" else k
     scale = (cv.mass_kg * corner.mass_scale if loop == "vertical"
              else cv.inertia[k, k] * corner.inertia_scale)
     lag = None
     if run.lag is not None:
         lag = corner.lag_scale * (max(run.lag) if motor_lag == "slower"
                                   else equivalent_lag(*run.lag))
+    return plant_at_hover(hp, gains, loop, scale, dt=run.dt, substeps=run.substeps,
+                          lag_s=lag, gyro_hz=_gyro_hz(gains, run.gyro_hz),
+                          compute_delay=run.compute_delay, rotor=run.rotor)
+
+
+def plant_at_hover(hp: HoverPoint, gains: np.ndarray, loop: str, scale: float, *, dt: float,
+                   substeps: int, lag_s: float | None, gyro_hz: float, compute_delay: bool,
+                   rotor: bool) -> LoopPlant:
+    """The `LoopPlant` of one loop from a hover point of its plant (`hover_point`): the
+    output path's gain there over `scale` (the true inertia about the loop's axis, or the
+    mass), the rotors' reaction where `rotor`, and what the gains' filters need of the hover
+    (ArduPilot's throttle for its harmonic notch, every rotor's frequency for PX4's ESC-RPM
+    notches). `corner_plant` and a Monte Carlo sample's margins both build theirs here."""
+    k = LOOPS.index(loop)
+    row = 3 if loop == "vertical" else k
+    structure = gains[F0 + F_STRUCTURE]
     # the rotors' reaction (-dh/dt) about the loop's axis, where the run has them
-    momentum = (0.0 if loop == "vertical" or not run.rotor
+    momentum = (0.0 if loop == "vertical" or not rotor
                 else -float(hp.momentum[k, k] / scale))
-    return LoopPlant(float(hp.jacobian[row, row] / scale), run.dt, run.substeps, lag,
-                     _gyro_hz(gains, run.gyro_hz), run.compute_delay,
-                     delayed_gain=float(hp.delayed[row, row] / scale),
+    return LoopPlant(float(hp.jacobian[row, row] / scale), dt, substeps, lag_s, gyro_hz,
+                     compute_delay, delayed_gain=float(hp.delayed[row, row] / scale),
                      batt_feedback=hp.feedback, momentum_gain=momentum,
-                     throttle=hp.collective if gains[F0 + F_STRUCTURE] == STRUCTURE_ARDUPILOT
-                     else 0.0,
+                     throttle=hp.collective if structure == STRUCTURE_ARDUPILOT else 0.0,
                      rotor_hz=tuple(float(f) for f in hp.rotor_hz)
-                     if gains[F0 + F_STRUCTURE] == STRUCTURE_PX4 and gains[F0 + F_DNF] > 0
-                     else ())
+                     if structure == STRUCTURE_PX4 and gains[F0 + F_DNF] > 0 else ())
 
 
 def _worst(per_corner: list[tuple[str, Margins]], required: float) -> Margins:
