@@ -26,7 +26,7 @@ LAYERS = {
     "sim": 7,
     "tuning": 8, "verify": 8,
     "export": 9, "report": 9, "campaign": 9,
-    "pipeline": 10,
+    "pipeline": 10, "ui": 10,  # ui: the live tuning page, beside the pipelines
     "cli": 11, "__main__": 11, "": 12,  # "": the package root, the public catalogue
 }
 #: single modules with a layer of their own: the firmwares' documented parameter tables

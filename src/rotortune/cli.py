@@ -909,6 +909,51 @@ def export_cmd(
     _run(body)
 
 
+@app.command("ui")
+def ui_cmd(
+    vehicle: str = typer.Argument(..., help="Vehicle file or bundled name (kruk, falcon-v5)."),
+    gains: Path | None = typer.Option(None, help="Start from these gains (a gains file, "
+                                      ".params/.param or log) [default: the vehicle file's]."),
+    structure: Structure | None = typer.Option(None, help="Structure to tune in [default: "
+                                               "the gains'; another starts from the "
+                                               "firmware's defaults]."),
+    scenario: str = typer.Option("roll-step", help="Builtin scenario or scenario file."),
+    plant: Plant | None = typer.Option(None, help="Plant; default the scenario's, else axis."),
+    duration: float = typer.Option(5.0, min=0.1, max=120.0, help="Seconds simulated."),
+    out_path: Path = typer.Option(Path("gains.yaml"), "--out", help="Gains file Save writes."),
+    port: int = typer.Option(8765, min=1, max=65535, help="Port on 127.0.0.1."),
+    no_browser: bool = typer.Option(False, "--no-browser", help="Do not open a browser."),
+) -> None:
+    """Tune by hand in the browser: sliders per gain, the response redrawn on every change.
+
+    Serves a local page (127.0.0.1 only) until Ctrl-C. Save writes the gains file (--out);
+    Export writes it and the firmware parameter file beside it (px4, ardupilot).
+
+    Examples:
+
+      rotortune ui kruk --structure px4
+
+      rotortune ui kruk --gains kruk-gains.yaml --scenario pitch-doublet --no-browser
+    """
+    def body():
+        try:
+            from rotortune.ui.server import serve
+        except ImportError as exc:
+            _fail(f"rotortune ui needs the server's packages ({exc.name}): "
+                  "pip install rotortune[ui]")
+        from rotortune.ui.session import Session
+
+        session = Session(vehicle, gains, structure=structure.value if structure else None,
+                          scenario=scenario, plant=plant.value if plant else None,
+                          duration_s=duration)
+        err.print(f"rotortune ui: http://127.0.0.1:{port}/ ({session.vehicle.name}, "
+                  f"{session.structure}, {session.scenario.name}); Ctrl-C to stop",
+                  highlight=False)
+        serve(session, port=port, open_browser=not no_browser, gains_out=out_path)
+
+    _run(body)
+
+
 @app.command("params")
 def params_cmd(
     file: Path = typer.Argument(..., help="A .params (QGroundControl), .param (ArduPilot, "

@@ -1,0 +1,156 @@
+// The live tuning page: sliders by firmware name, one WebSocket, binary frames of float64
+// arrays (rotortune.ui.server.encode_run), uPlot charts (charts.js).
+"use strict";
+const rt = window.rt = { charts: null, seq: 0, lastSeq: -1, marginsSeq: -1, header: null, latencies: [],
+                         sent: {}, init: null, errors: 0 };
+const $ = (id) => document.getElementById(id);
+let charts = null, ws = null;
+
+function message(text, kind) {
+  const m = $("message");
+  m.textContent = text;
+  m.className = kind || "";
+}
+
+function send(obj) { ws.send(JSON.stringify(obj)); }
+
+function change(name, value) {
+  rt.seq += 1;
+  rt.sent[rt.seq] = performance.now();
+  send({ type: "set", name: name, value: value, seq: rt.seq });
+}
+
+function buildControls(init) {
+  const box = $("controls");
+  box.innerHTML = "";
+  let loop = null;
+  for (const c of init.controls) {
+    if (c.loop !== loop) {
+      loop = c.loop;
+      const h = document.createElement("h2");
+      h.textContent = loop;
+      box.appendChild(h);
+    }
+    const row = document.createElement("div");
+    row.className = "row";
+    row.id = "row-" + c.name;
+    const label = document.createElement("label");
+    label.textContent = c.name;
+    label.title = `${c.minimum} .. ${c.maximum} ${c.unit || ""}`;
+    const slider = document.createElement("input");
+    slider.type = "range"; slider.id = "ctl-" + c.name;
+    slider.min = c.minimum; slider.max = c.maximum;
+    slider.step = (c.maximum - c.minimum) / 1000; slider.value = c.start;
+    const num = document.createElement("input");
+    num.type = "number"; num.id = "num-" + c.name; num.step = "any"; num.value = c.start;
+    slider.addEventListener("input", () => {
+      num.value = Number(slider.value); change(c.name, Number(slider.value));
+    });
+    num.addEventListener("change", () => {
+      const v = Number(num.value);
+      if (num.value.trim() === "" || !Number.isFinite(v)) { message(`${c.name}: not a number`, "error"); return; }
+      slider.value = v; change(c.name, v);
+    });
+    row.append(label, slider, num);
+    box.appendChild(row);
+  }
+}
+
+function setupCharts(init) {
+  const width = Math.max(500, $("plots").clientWidth - 20);
+  const unit = init.axis === "vertical" ? "m" : "rad";
+  $("title").textContent = `${init.vehicle}, ${init.structure}, ${init.scenario} (${init.plant} plant)`;
+  $("export").disabled = !init.can_export;
+  return {
+    response: rtCharts.tracking($("chart-response"), init.colours, unit, width),
+    error: rtCharts.error($("chart-error"), init.colours, unit, width),
+    duty: null, width: width,
+  };
+}
+
+function onRun(buf) {
+  const dv = new DataView(buf);
+  const n = dv.getUint32(0, true);
+  const header = JSON.parse(new TextDecoder().decode(new Uint8Array(buf, 4, n)));
+  const a = {};
+  let at = 4 + n;
+  for (const [name, len] of header.arrays) { a[name] = new Float64Array(buf, at, len); at += 8 * len; }
+  const ghostLonger = a.ghost_time.length > a.time.length;
+  const x = ghostLonger ? a.ghost_time : a.time;
+  const N = x.length, P = rtCharts.padTo;
+  charts.response.setData([x, P(a.setpoint, N), P(a.response, N), P(a.ghost_response, N)]);
+  charts.error.setData([x, P(a.sq_error, N), P(a.ghost_sq_error, N)]);
+  const duties = header.arrays.filter(([k]) => k.startsWith("duty")).map(([k]) => a[k]);
+  if (!charts.duty) charts.duty = rtCharts.duties($("chart-duty"), duties.length, charts.width);
+  const idle = new Float64Array(a.time.length).fill(rt.init.idle_duty);
+  const full = new Float64Array(a.time.length).fill(rt.init.full_duty);
+  const sat = Array.from(a.saturated, (s) => (s > 0 ? 1.02 : null));
+  charts.duty.setData([a.time].concat(duties, [idle, full, sat]));
+  const v = $("verdict");
+  const bad = !header.stable || !header.verdict.stable;
+  let text = header.stable ? header.verdict.status : `UNSTABLE: diverged at ${header.diverged_at_s.toFixed(2)} s`;
+  if (header.verdict.reasons.length) text += " (" + header.verdict.reasons.join("; ") + ")";
+  text += header.ise === null ? "" : `; ISE ${header.ise.toPrecision(3)}`;
+  if (header.saturated_fraction > 0) text += `; saturated ${(100 * header.saturated_fraction).toFixed(1)} % of the run`;
+  v.textContent = text;
+  v.className = bad ? "bad" : "ok";
+  v.dataset.status = header.stable ? header.verdict.status : "unstable";
+  rt.header = header;
+  const t0 = rt.sent[header.seq];
+  requestAnimationFrame(() => {
+    rt.lastSeq = header.seq;
+    if (t0 !== undefined) { rt.latencies.push(performance.now() - t0); delete rt.sent[header.seq]; }
+    for (const k of Object.keys(rt.sent)) if (Number(k) < header.seq) delete rt.sent[k]; // merged
+  });
+}
+
+function fmt(x, digits) { return x === null || x === undefined ? "-" : (typeof x === "string" ? x : x.toFixed(digits)); }
+
+function onMargins(msg) {
+  const t = $("margins");
+  let html = "<tr><th>loop</th><th></th><th>GM (dB)</th><th>PM (deg)</th><th>delay margin (ms)</th><th>required delay (ms)</th><th></th></tr>";
+  for (const [loop, parts] of Object.entries(msg.loops)) {
+    for (const part of ["inner", "outer"]) {
+      const m = parts[part];
+      const ok = m.ok && m.delay_ok !== false;
+      const ms = (s) => (s === null || typeof s === "string" ? fmt(s) : (1000 * s).toFixed(1));
+      html += `<tr data-loop="${loop}" data-part="${part}"><td>${loop}</td><td>${part}</td>` +
+        `<td>${fmt(m.gain_margin_db, 1)}</td><td>${fmt(m.phase_margin_deg, 1)}</td>` +
+        `<td>${ms(m.delay_margin_s)}</td><td>${ms(m.delay_margin_required_s)}</td>` +
+        `<td class="${ok ? "pass" : "fail"}">${ok ? "pass" : "FAIL"}</td></tr>`;
+    }
+  }
+  t.innerHTML = html;
+  rt.marginsSeq = msg.seq;
+  rt.margins = msg.loops;
+}
+
+function onText(msg) {
+  if (msg.type === "init") {
+    rt.init = msg; buildControls(msg); charts = rt.charts = setupCharts(msg);
+  } else if (msg.type === "margins") onMargins(msg);
+  else if (msg.type === "error") {
+    rt.errors += 1;
+    message(msg.message, "error");
+    if (msg.name && msg.value !== null) {
+      $("ctl-" + msg.name).value = msg.value; $("num-" + msg.name).value = msg.value;
+    }
+  } else if (msg.type === "saved") message(`gains file written: ${msg.path}`, "info");
+  else if (msg.type === "exported") message(`parameter file written: ${msg.path} (gains: ${msg.gains})`, "info");
+}
+
+function connect() {
+  ws = new WebSocket(`ws://${location.host}/ws`);
+  ws.binaryType = "arraybuffer";
+  ws.onmessage = (ev) => (typeof ev.data === "string" ? onText(JSON.parse(ev.data)) : onRun(ev.data));
+  ws.onclose = () => message("disconnected from the rotortune server", "error");
+}
+
+$("reset").addEventListener("click", () => {
+  rt.seq += 1; send({ type: "reset", seq: rt.seq });
+  for (const c of rt.init.controls) { $("ctl-" + c.name).value = c.start; $("num-" + c.name).value = c.start; }
+  message("");
+});
+$("save").addEventListener("click", () => send({ type: "save" }));
+$("export").addEventListener("click", () => send({ type: "export" }));
+connect();

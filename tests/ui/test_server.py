@@ -1,0 +1,151 @@
+"""The live page's protocol at the ASGI level: a change returns the run a direct `simulate`
+of the same gains gives (bit for bit), a value outside the documented range is refused with
+a message, reset, save and export write files that load back."""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+pytest.importorskip("starlette", reason="the ui extra (pip install rotortune[ui]) is absent")
+pytest.importorskip("httpx", reason="starlette's TestClient needs httpx (the ui extra)")
+
+from starlette.testclient import TestClient  # noqa: E402
+
+from rotortune.control.gains import load_gains  # noqa: E402
+from rotortune.firmware.files import read_params  # noqa: E402
+from rotortune.sim.run import simulate  # noqa: E402
+from rotortune.ui.server import create_app, decode_run  # noqa: E402
+from rotortune.ui.session import Session  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def session():
+    return Session("kruk", structure="px4", scenario="roll-step", duration_s=2.0)
+
+
+def _opened(ws):
+    init = json.loads(ws.receive_text())
+    header, arrays = decode_run(ws.receive_bytes())
+    margins = json.loads(ws.receive_text())
+    return init, header, arrays, margins
+
+
+def _next_run(ws, seq=1):
+    """The run frame of change `seq` (earlier ones may be merged into it or answered
+    first), and the margins that follow it."""
+    run = None
+    while True:
+        msg = ws.receive()
+        if msg.get("bytes") is not None:
+            run = decode_run(msg["bytes"])
+            continue
+        text = json.loads(msg["text"])
+        assert text["type"] != "error", text
+        if run is not None and run[0]["seq"] == seq and text["seq"] == seq:
+            return run, text
+
+
+def test_change_matches_a_direct_simulate_bit_for_bit(session, tmp_path):
+    app = create_app(session, gains_out=tmp_path / "g.yaml")
+    with TestClient(app) as client, client.websocket_connect("/ws") as ws:
+        init, header, arrays, margins = _opened(ws)
+        names = [c["name"] for c in init["controls"]]
+        assert "MC_ROLLRATE_P" in names and "MPC_Z_VEL_P_ACC" in names
+        rp = next(c for c in init["controls"] if c["name"] == "MC_ROLLRATE_P")
+        assert (rp["minimum"], rp["maximum"]) == (0.01, 0.5)  # PX4's documented range
+        start_pm = margins["loops"]["roll"]["inner"]["phase_margin_deg"]
+        ws.send_text(json.dumps({"type": "set", "name": "MC_ROLLRATE_P", "value": 0.3,
+                                 "seq": 1}))
+        (header, arrays), margins = _next_run(ws)
+        assert header["seq"] == 1 and margins["seq"] == 1
+        assert header["values"]["MC_ROLLRATE_P"] == 0.3
+        ctl = session.controller()
+        assert ctl.params["MC_ROLLRATE_P"] == 0.3
+        direct = simulate(session.vehicle, "roll-step", ctl, duration_s=2.0)
+        ref, y = direct.response("roll")
+        assert np.array_equal(arrays["time"], direct.time)
+        assert np.array_equal(arrays["setpoint"], ref)
+        assert np.array_equal(arrays["response"], y)
+        assert np.array_equal(arrays["sq_error"], (ref - y) ** 2)
+        for m in range(direct.duty.shape[1]):
+            assert np.array_equal(arrays[f"duty{m}"], direct.duty[:, m])
+        # the ghost is the starting gains' run, unchanged by the change
+        ghost = simulate(session.vehicle, "roll-step", session.start_controller,
+                         duration_s=2.0).response("roll")[1]
+        assert np.array_equal(arrays["ghost_response"], ghost)
+        assert not np.array_equal(arrays["response"], ghost)
+        # twice the rate P: the inner loop's phase margin moves
+        assert margins["loops"]["roll"]["inner"]["phase_margin_deg"] != pytest.approx(start_pm)
+
+
+def test_out_of_range_refused_with_a_message(session, tmp_path):
+    app = create_app(session, gains_out=tmp_path / "g.yaml")
+    with TestClient(app) as client, client.websocket_connect("/ws") as ws:
+        _opened(ws)
+        before = dict(session.values)
+        ws.send_text(json.dumps({"type": "set", "name": "MC_ROLLRATE_P", "value": 0.9,
+                                 "seq": 1}))
+        err = json.loads(ws.receive_text())
+        assert err["type"] == "error" and err["name"] == "MC_ROLLRATE_P"
+        assert "0.01 .. 0.5" in err["message"] and "0.9" in err["message"]
+        assert err["value"] == before["MC_ROLLRATE_P"]
+        ws.send_text(json.dumps({"type": "set", "name": "MC_NOPE_P", "value": 1, "seq": 2}))
+        assert "not a gain" in json.loads(ws.receive_text())["message"]
+        assert session.values == before
+
+
+def test_unstable_gain_reported_not_a_crash(tmp_path):
+    s = Session("kruk", structure="px4", scenario="roll-step", duration_s=2.0)
+    app = create_app(s, gains_out=tmp_path / "g.yaml")
+    with TestClient(app) as client, client.websocket_connect("/ws") as ws:
+        _opened(ws)
+        ws.send_text(json.dumps({"type": "set", "name": "MC_ROLL_P", "value": 12.0,
+                                 "seq": 1}))
+        ws.send_text(json.dumps({"type": "set", "name": "MC_ROLLRATE_P", "value": 0.01,
+                                 "seq": 2}))
+        (header, arrays), margins = _next_run(ws, seq=2)
+        direct = simulate(s.vehicle, "roll-step", s.controller(), duration_s=2.0)
+        assert header["stable"] == direct.stable
+        assert header["verdict"]["status"] == direct.verdict.status
+        assert header["stable"] is False and header["verdict"]["status"] == "diverged"
+        assert header["diverged_at_s"] == pytest.approx(direct.time[-1])
+        assert len(arrays["response"]) == direct.steps < 2.0 * 400  # the run stopped there
+        assert header["ise"] is None  # infinite: a diverged run costs infinity
+        assert margins["loops"]["roll"]["outer"]["ok"] is False
+
+
+def test_reset_save_and_export_write_files_that_load_back(tmp_path):
+    s = Session("kruk", structure="px4", scenario="roll-step", duration_s=1.0)
+    gains, params = tmp_path / "kruk-gains.yaml", tmp_path / "kruk.params"
+    app = create_app(s, gains_out=gains, params_out=params)
+    with TestClient(app) as client, client.websocket_connect("/ws") as ws:
+        _opened(ws)
+        ws.send_text(json.dumps({"type": "set", "name": "MC_PITCHRATE_I", "value": 0.31,
+                                 "seq": 1}))
+        _next_run(ws)
+        ws.send_text(json.dumps({"type": "save"}))
+        saved = json.loads(ws.receive_text())
+        assert saved == {"type": "saved", "path": str(gains)}
+        assert load_gains(gains).params["MC_PITCHRATE_I"] == 0.31
+        ws.send_text(json.dumps({"type": "export"}))
+        exported = json.loads(ws.receive_text())
+        assert exported["type"] == "exported" and exported["path"] == str(params)
+        firmware, values = read_params(params)
+        assert firmware == "px4" and values["MC_PITCHRATE_I"] == pytest.approx(0.31, abs=1e-6)
+        ws.send_text(json.dumps({"type": "reset", "seq": 2}))
+        (header, _), _ = _next_run(ws, seq=2)
+        assert header["values"]["MC_PITCHRATE_I"] == s.control("MC_PITCHRATE_I").start
+
+
+def test_cascade_names_and_no_export(tmp_path):
+    s = Session("kruk", structure="cascade", scenario="climb-step", duration_s=1.0)
+    assert s.plant == "vertical" and s.axis == "vertical"
+    assert "vertical.velocity.p" in s.values and "roll.angle.p" in s.values
+    app = create_app(s, gains_out=tmp_path / "g.yaml")
+    with TestClient(app) as client, client.websocket_connect("/ws") as ws:
+        init, *_ = _opened(ws)
+        assert init["can_export"] is False
+        ws.send_text(json.dumps({"type": "export"}))
+        assert "no firmware parameter file" in json.loads(ws.receive_text())["message"]
