@@ -25,6 +25,10 @@
    the clusters; target: under 15 % at 2,000 samples), and the same in CPU time (the
    workers' and this process's: what Dask costs whatever else the machine runs;
    ``--campaign-samples 2000``, default 200). ``--no-campaign`` skips it.
+6. The live tuning page (``rotortune ui``, `ui_latency.py`): a change of MC_ROLLRATE_P to its
+   redrawn charts, measured in headless Chromium (Kruk, PX4, roll-step, 5 s at 400 Hz):
+   ``ui_update_ms_p50``, ``ui_update_ms_p95``. Target: p95 under 50 ms on 2 cores. Left out
+   without Chromium or playwright; ``--no-ui`` skips it.
 """
 from __future__ import annotations
 
@@ -49,6 +53,7 @@ from rotortune.sim.signals import Scenario
 
 sys.path.insert(0, str(Path(__file__).parent))
 from numpy_reference import NumpyFullPlant  # noqa: E402
+from ui_latency import ui_latency  # noqa: E402
 
 
 def _best(fn, repeats=5) -> float:
@@ -284,12 +289,14 @@ def main() -> None:
     ap.add_argument("--campaign-samples", type=int, default=200,
                     help="samples of the check's benchmark (the target is stated at 2000)")
     ap.add_argument("--only-campaign", action="store_true", help="run the check's only")
+    ap.add_argument("--no-ui", action="store_true", help="skip the live page's latency")
     args = ap.parse_args()
     if args.only_campaign:
         res = campaign(args.campaign_samples)
     else:
         res = {**closed_loop(), **unit_models(), **tuning(), **({} if args.no_demo else demo()),
-               **({} if args.no_campaign else campaign(args.campaign_samples))}
+               **({} if args.no_campaign else campaign(args.campaign_samples)),
+               **({} if args.no_ui else ui_latency())}
     if args.json:
         print(json.dumps(res, indent=1))
         return

@@ -2,7 +2,8 @@
 
 The browser sends JSON text messages (``set``, ``reset``, ``save``, ``export``); the server
 answers each run with one binary frame (`encode_run`) and, when no newer change is waiting,
-the loops' margins as a JSON text message. Changes that arrive while a run is in progress
+the loops' margins as a JSON text message, once the gains rest for
+`MARGINS_DEBOUNCE_S` (the newest gains' only). Changes that arrive while a run is in progress
 are merged (the newest value of each gain wins) and run once: no queue of stale requests.
 
 Examples
@@ -34,6 +35,8 @@ from rotortune.sim.trajectory import Trajectory
 from rotortune.ui.session import Session
 
 STATIC = Path(__file__).with_name("static")
+#: the margins are computed once the gains have rested this long (s)
+MARGINS_DEBOUNCE_S = 0.1
 #: the report's matplotlib colours as CSS (core/plotting.py: setpoint black dashed, real
 #: blue, simulated orange)
 CSS_COLOURS = {"setpoint": "#000000", "real": "#1f77b4", "simulated": "#ff7f0e",
@@ -100,6 +103,8 @@ class _Connection:
         self.seq = 0
         self.reset = False
         self.wake = asyncio.Event()
+        self.margins_wake = asyncio.Event()
+        self.margins_wanted: tuple[int, np.ndarray] | None = None
 
     async def send_error(self, message: str, name: str | None = None) -> None:
         value = self.session.values.get(name) if name else None
@@ -153,7 +158,7 @@ class _Connection:
             self.wake.clear()
             if self.reset:
                 self.reset = False
-                await asyncio.to_thread(self.session.reset)
+                self.session.reset()
             changes, self.pending = self.pending, {}
             for name, value in changes.items():
                 self.session.check(name, value)
@@ -161,13 +166,31 @@ class _Connection:
                 c = self.session.control(name)
                 self.session.gains[c.index] = c.scale * value
             seq = self.seq
-            frame = await asyncio.to_thread(self.frame, seq)
-            await self.ws.send_bytes(frame)
-            if self.pending or self.reset:
-                continue  # a newer change waits: its margins, not these
-            margins = await asyncio.to_thread(self.session.margins)
-            if not (self.pending or self.reset):
+            # in the event loop itself (one kernel run, a few ms): a thread's hand-offs cost
+            # more than they save; changes arriving meanwhile wait in the socket and merge
+            await self.ws.send_bytes(self.frame(seq))
+            self.margins_wanted = (seq, self.session.gains.copy())
+            self.margins_wake.set()
+
+    async def margins_work(self) -> None:
+        while True:
+            await self.margins_wake.wait()
+            self.margins_wake.clear()
+            if self.margins_wanted is None:
+                continue
+            # the margins (about 50 ms: every loop over the robust set) wait until the
+            # gains rest for MARGINS_DEBOUNCE_S, so they never hold up the runs of a slider
+            # being dragged; only the newest gains' are computed and sent
+            seq, gains = self.margins_wanted
+            await asyncio.sleep(MARGINS_DEBOUNCE_S)
+            if self.margins_wanted[0] != seq:
+                self.margins_wake.set()
+                continue
+            margins = await asyncio.to_thread(self.session.margins, gains)
+            if self.margins_wanted[0] == seq:
                 await self.ws.send_text(_margins_message(margins, seq))
+            else:
+                self.margins_wake.set()  # newer gains came meanwhile: theirs instead
 
 
 def init_message(session: Session, files: dict) -> dict:
@@ -201,13 +224,14 @@ def create_app(session: Session, *, gains_out: str | Path = "gains.yaml",
             await ws.send_text(json.dumps(init_message(session, files)))
             await ws.send_bytes(encode_run(session, session.run(), 0))
             await ws.send_text(_margins_message(await asyncio.to_thread(session.margins), 0))
-            worker = asyncio.create_task(conn.work())
+            workers = [asyncio.create_task(conn.work()), asyncio.create_task(conn.margins_work())]
             try:
                 await conn.receive()
             except WebSocketDisconnect:
                 pass
             finally:
-                worker.cancel()
+                for w in workers:
+                    w.cancel()
 
     return Starlette(routes=[Route("/", page), WebSocketRoute("/ws", socket),
                              Mount("/static", StaticFiles(directory=STATIC), name="static")])
@@ -224,7 +248,7 @@ def serve(session: Session, *, port: int = 8765, host: str = "127.0.0.1",
     if open_browser:
         threading.Timer(1.0, webbrowser.open, (url,)).start()
     uvicorn.run(create_app(session, **files), host=host, port=port, log_level="warning",
-                ws_ping_interval=None)
+                ws_ping_interval=None, ws_per_message_deflate=False)
 
 
 class BackgroundServer:
@@ -240,7 +264,7 @@ class BackgroundServer:
         self._sock.bind(("127.0.0.1", port))
         self.url = f"http://127.0.0.1:{self._sock.getsockname()[1]}/"
         config = uvicorn.Config(create_app(session, **files), log_level="warning",
-                                ws_ping_interval=None)
+                                ws_ping_interval=None, ws_per_message_deflate=False)
         self._server = uvicorn.Server(config)
         self._thread: threading.Thread | None = None
 

@@ -211,10 +211,11 @@ class Session:
         """One kernel run of the current gains on the prepared scenario."""
         return self._run(self.gains)
 
-    def margins(self) -> dict:
+    def margins(self, gains: np.ndarray | None = None) -> dict:
         """Every loop's inner and outer GM / PM / delay margin, worst over the battery and
-        the cautious robust set (what ``rotortune tune`` reports), with pass/fail."""
-        return all_margins(self.vehicle, self.gains)
+        the cautious robust set (what ``rotortune tune`` reports), with pass/fail; of
+        `gains` (a vector) when given, else of the current gains."""
+        return all_margins(self.vehicle, self.gains if gains is None else gains)
 
     @property
     def idle_duty(self) -> float:

@@ -2,7 +2,7 @@
 // arrays (rotortune.ui.server.encode_run), uPlot charts (charts.js).
 "use strict";
 const rt = window.rt = { charts: null, seq: 0, lastSeq: -1, marginsSeq: -1, header: null, latencies: [],
-                         sent: {}, init: null, errors: 0 };
+                         sent: {}, init: null, errors: 0, parts: [] };
 const $ = (id) => document.getElementById(id);
 let charts = null, ws = null;
 
@@ -69,6 +69,7 @@ function setupCharts(init) {
 }
 
 function onRun(buf) {
+  const tRecv = performance.now();
   const dv = new DataView(buf);
   const n = dv.getUint32(0, true);
   const header = JSON.parse(new TextDecoder().decode(new Uint8Array(buf, 4, n)));
@@ -97,9 +98,15 @@ function onRun(buf) {
   v.dataset.status = header.stable ? header.verdict.status : "unstable";
   rt.header = header;
   const t0 = rt.sent[header.seq];
+  const tSet = performance.now();
   requestAnimationFrame(() => {
     rt.lastSeq = header.seq;
-    if (t0 !== undefined) { rt.latencies.push(performance.now() - t0); delete rt.sent[header.seq]; }
+    if (t0 !== undefined) {
+      const now = performance.now();
+      rt.latencies.push(now - t0);
+      rt.parts.push([tRecv - t0, tSet - tRecv, now - tSet]);  // to the page, set, painted
+      delete rt.sent[header.seq];
+    }
     for (const k of Object.keys(rt.sent)) if (Number(k) < header.seq) delete rt.sent[k]; // merged
   });
 }
