@@ -25,13 +25,14 @@ from pathlib import Path
 
 import numpy as np
 from starlette.applications import Starlette
-from starlette.responses import FileResponse
+from starlette.responses import FileResponse, Response
 from starlette.routing import Mount, Route, WebSocketRoute
 from starlette.staticfiles import StaticFiles
 from starlette.websockets import WebSocket, WebSocketDisconnect
 
 from rotortune.core.errors import InputError
 from rotortune.sim.trajectory import Trajectory
+from rotortune.tuning.margins import REQUIRED_GM_DB, REQUIRED_PM_DEG
 from rotortune.ui.session import Session
 
 STATIC = Path(__file__).with_name("static")
@@ -200,7 +201,8 @@ def init_message(session: Session, files: dict) -> dict:
             "controls": [c.to_dict() for c in session.controls],
             "idle_duty": session.idle_duty, "full_duty": 1.0, "colours": CSS_COLOURS,
             "files": {k: str(v) for k, v in files.items()},
-            "can_export": session.structure != "cascade"}
+            "can_export": session.structure != "cascade",
+            "required": {"gain_margin_db": REQUIRED_GM_DB, "phase_margin_deg": REQUIRED_PM_DEG}}
 
 
 def create_app(session: Session, *, gains_out: str | Path = "gains.yaml",
@@ -233,7 +235,11 @@ def create_app(session: Session, *, gains_out: str | Path = "gains.yaml",
                 for w in workers:
                     w.cancel()
 
-    return Starlette(routes=[Route("/", page), WebSocketRoute("/ws", socket),
+    async def no_icon(request):
+        return Response(status_code=204)
+
+    return Starlette(routes=[Route("/", page), Route("/favicon.ico", no_icon),
+                             WebSocketRoute("/ws", socket),
                              Mount("/static", StaticFiles(directory=STATIC), name="static")])
 
 

@@ -57,7 +57,7 @@ function buildControls(init) {
 }
 
 function setupCharts(init) {
-  const width = Math.max(500, $("plots").clientWidth - 20);
+  const width = Math.max(500, window.innerWidth - $("controls").offsetWidth - 60);
   const unit = init.axis === "vertical" ? "m" : "rad";
   $("title").textContent = `${init.vehicle}, ${init.structure}, ${init.scenario} (${init.plant} plant)`;
   $("export").disabled = !init.can_export;
@@ -115,7 +115,8 @@ function fmt(x, digits) { return x === null || x === undefined ? "-" : (typeof x
 
 function onMargins(msg) {
   const t = $("margins");
-  let html = "<tr><th>loop</th><th></th><th>GM (dB)</th><th>PM (deg)</th><th>delay margin (ms)</th><th>required delay (ms)</th><th></th></tr>";
+  const req = rt.init.required;
+  let html = `<caption>margins at hover, worst over the battery and the robust set; pass: GM &ge; ${req.gain_margin_db} dB, PM &ge; ${req.phase_margin_deg} deg and the delay margin required</caption><tr><th>loop</th><th></th><th>GM (dB)</th><th>PM (deg)</th><th>delay margin (ms)</th><th>required delay (ms)</th><th></th></tr>`;
   for (const [loop, parts] of Object.entries(msg.loops)) {
     for (const part of ["inner", "outer"]) {
       const m = parts[part];
