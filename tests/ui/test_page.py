@@ -130,3 +130,17 @@ def test_save_and_export_write_files_that_load_back(page, tmp_path):
                            "meter file written')")
     firmware, params = read_params(tmp_path / "kruk.params")
     assert firmware == "px4" and params["MC_YAWRATE_P"] == pytest.approx(0.25, abs=1e-6)
+
+
+def test_autotune_a_loop_from_the_page(page):
+    before = float(page.locator("#num-MC_PITCHRATE_P").input_value())
+    page.locator("#budget").fill("1")
+    page.click("#tune-pitch")
+    assert page.locator("#cancel").is_enabled()
+    page.wait_for_function("rt.progress && rt.progress.stage === 'pitch.rate'", timeout=60000)
+    page.wait_for_function("rt.tuned && !rt.tuning", timeout=120000)
+    assert "pitch auto-tuned in" in page.locator("#progress").inner_text()
+    after = float(page.locator("#num-MC_PITCHRATE_P").input_value())
+    assert after != before
+    assert after == pytest.approx(page.session.values["MC_PITCHRATE_P"], rel=1e-5)
+    assert not page.locator("#cancel").is_enabled()

@@ -149,3 +149,41 @@ def test_cascade_names_and_no_export(tmp_path):
         assert init["can_export"] is False
         ws.send_text(json.dumps({"type": "export"}))
         assert "no firmware parameter file" in json.loads(ws.receive_text())["message"]
+
+
+@pytest.mark.slow
+def test_autotune_one_loop_with_progress_then_cancel(tmp_path):
+    s = Session("kruk", structure="px4", scenario="roll-step", duration_s=2.0)
+    app = create_app(s, gains_out=tmp_path / "g.yaml")
+    start = dict(s.values)
+    with TestClient(app) as client, client.websocket_connect("/ws") as ws:
+        _opened(ws)
+        ws.send_text(json.dumps({"type": "autotune", "loop": "roll", "budget": 1}))
+        ws.send_text(json.dumps({"type": "set", "name": "MC_ROLLRATE_P", "value": 0.2,
+                                 "seq": 1}))
+        progress, refused = [], None
+        while True:
+            msg = json.loads(ws.receive_text())
+            if msg["type"] == "error":
+                refused = msg["message"]
+            elif msg["type"] == "progress":
+                progress.append((msg["stage"], msg["generation"]))
+            elif msg["type"] == "tuned":
+                break
+        assert "auto-tune is running" in refused  # no change while it runs
+        assert ("roll.rate", 1) in progress and ("roll.angle", 1) in progress
+        assert msg["cancelled"] is False and msg["values"]["MC_ROLLRATE_P"] != 0.2
+        assert {k: v for k, v in s.values.items() if "ROLL" not in k} == \
+            {k: v for k, v in start.items() if "ROLL" not in k}  # other loops untouched
+        assert s.values["MC_ROLL_P"] != start["MC_ROLL_P"]
+        (header, arrays), _ = _next_run(ws, seq=1)  # the tuned gains' run follows
+        assert header["values"] == s.values
+        direct = simulate(s.vehicle, "roll-step", s.controller(), duration_s=2.0)
+        assert np.array_equal(arrays["response"], direct.response("roll")[1])
+        # a second one, cancelled at once: the gains stay
+        tuned = dict(s.values)
+        ws.send_text(json.dumps({"type": "autotune", "loop": "pitch", "budget": 5}))
+        ws.send_text(json.dumps({"type": "cancel"}))
+        while (msg := json.loads(ws.receive_text()))["type"] != "tuned":
+            pass
+        assert msg["cancelled"] is True and s.values == tuned

@@ -1,6 +1,7 @@
 """The live tuning page's server: Starlette, one WebSocket, binary frames of float64 arrays.
 
-The browser sends JSON text messages (``set``, ``reset``, ``save``, ``export``); the server
+The browser sends JSON text messages (``set``, ``reset``, ``save``, ``export``,
+``autotune`` of one loop with its progress sent back, ``cancel``); the server
 answers each run with one binary frame (`encode_run`) and, when no newer change is waiting,
 the loops' margins as a JSON text message, once the gains rest for
 `MARGINS_DEBOUNCE_S` (the newest gains' only). Changes that arrive while a run is in progress
@@ -33,7 +34,7 @@ from starlette.websockets import WebSocket, WebSocketDisconnect
 from rotortune.core.errors import InputError
 from rotortune.sim.trajectory import Trajectory
 from rotortune.tuning.margins import REQUIRED_GM_DB, REQUIRED_PM_DEG
-from rotortune.ui.session import Session
+from rotortune.ui.session import Session, TuneCancelled
 
 STATIC = Path(__file__).with_name("static")
 #: the margins are computed once the gains have rested this long (s)
@@ -104,8 +105,10 @@ class _Connection:
         self.seq = 0
         self.reset = False
         self.wake = asyncio.Event()
+        self.tasks: list[asyncio.Task] = []
         self.margins_wake = asyncio.Event()
         self.margins_wanted: tuple[int, np.ndarray] | None = None
+        self.tuning: threading.Event | None = None  # set: cancel the auto-tune running
 
     async def send_error(self, message: str, name: str | None = None) -> None:
         value = self.session.values.get(name) if name else None
@@ -116,7 +119,17 @@ class _Connection:
         while True:
             msg = json.loads(await self.ws.receive_text())
             kind = msg.get("type")
-            if kind == "set":
+            if kind in ("set", "reset", "autotune") and self.tuning is not None:
+                await self.send_error("an auto-tune is running: wait for it or cancel it",
+                                      msg.get("name"))
+            elif kind == "cancel":
+                if self.tuning is not None:
+                    self.tuning.set()
+            elif kind == "autotune":
+                self.tuning = threading.Event()
+                self.tasks.append(asyncio.create_task(
+                    self.autotune(str(msg.get("loop")), msg.get("budget", 3), self.tuning)))
+            elif kind == "set":
                 name, value = msg.get("name"), msg.get("value")
                 try:
                     self.session.check(name, value)
@@ -149,6 +162,42 @@ class _Connection:
                                                     "gains": str(self.files["gains"])}))
         except (InputError, OSError) as exc:
             await self.send_error(str(exc))
+
+    async def autotune(self, loop: str, budget, cancel: threading.Event) -> None:
+        """Tune one loop in a thread, its progress sent as it goes; then run the result."""
+        here = asyncio.get_running_loop()
+
+        def progress(stage: str, generation: int, cost: float) -> None:
+            if cancel.is_set():
+                raise TuneCancelled
+            text = json.dumps({"type": "progress", "loop": loop, "stage": stage,
+                               "generation": generation, "budget": budget,
+                               "cost": cost if np.isfinite(cost) else None})
+            asyncio.run_coroutine_threadsafe(self.ws.send_text(text), here)
+
+        try:
+            if not isinstance(budget, int) or not 1 <= budget <= 50:
+                raise InputError(f"{budget!r} is not a whole number of generations from 1 "
+                                 "to 50", field="budget")
+            result = await asyncio.to_thread(self.session.autotune, loop, budget=budget,
+                                             progress=progress)
+        except TuneCancelled:
+            await self.ws.send_text(json.dumps({"type": "tuned", "loop": loop,
+                                                "cancelled": True}))
+        except InputError as exc:
+            await self.send_error(str(exc))
+            await self.ws.send_text(json.dumps({"type": "tuned", "loop": loop,
+                                                "cancelled": True}))
+        else:
+            values = {c.name: self.session.values[c.name] for c in self.session.controls
+                      if c.loop == loop}
+            await self.ws.send_text(json.dumps({
+                "type": "tuned", "loop": loop, "cancelled": False, "values": values,
+                "seconds": result.seconds, "notes": list(result.notes)}))
+            self.seq += 1
+            self.wake.set()
+        finally:
+            self.tuning = None
 
     def frame(self, seq: int) -> bytes:
         return encode_run(self.session, self.session.run(), seq)
@@ -226,13 +275,16 @@ def create_app(session: Session, *, gains_out: str | Path = "gains.yaml",
             await ws.send_text(json.dumps(init_message(session, files)))
             await ws.send_bytes(encode_run(session, session.run(), 0))
             await ws.send_text(_margins_message(await asyncio.to_thread(session.margins), 0))
-            workers = [asyncio.create_task(conn.work()), asyncio.create_task(conn.margins_work())]
+            conn.tasks += [asyncio.create_task(conn.work()),
+                           asyncio.create_task(conn.margins_work())]
             try:
                 await conn.receive()
             except WebSocketDisconnect:
                 pass
             finally:
-                for w in workers:
+                if conn.tuning is not None:
+                    conn.tuning.set()  # the page is gone: stop its auto-tune
+                for w in conn.tasks:
                     w.cancel()
 
     async def no_icon(request):

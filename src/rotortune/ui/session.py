@@ -48,7 +48,13 @@ from rotortune.sim.run import (
 )
 from rotortune.sim.signals import load_scenario
 from rotortune.sim.trajectory import Trajectory
-from rotortune.tuning.procedure import all_margins, controller_from_vector, starting_gains
+from rotortune.tuning.procedure import (
+    TuneResult,
+    all_margins,
+    controller_from_vector,
+    starting_gains,
+    tune,
+)
 
 _INDEX = {"outer": G_OUTER, "mid": G_MID, "p": G_P, "i": G_I, "d": G_D, "ff": G_FF}
 #: a cascade gain has no firmware to document its range: 0 to this many times its start
@@ -78,6 +84,10 @@ def _cascade_name(loop: str, key: str) -> str:
     part = ("altitude" if key == "outer" else "velocity") if loop == "vertical" else \
         ("angle" if key == "outer" else "rate")
     return f"{loop}.{part}.{'p' if key == 'outer' else key}"
+
+
+class TuneCancelled(Exception):
+    """Raised from an auto-tune's progress callback to stop it; the gains stay as they were."""
 
 
 class Session:
@@ -210,6 +220,38 @@ class Session:
     def run(self) -> Trajectory:
         """One kernel run of the current gains on the prepared scenario."""
         return self._run(self.gains)
+
+    def autotune(self, loop: str, *, budget: int = 3, progress=None) -> TuneResult:
+        """Tune one loop from the current gains (`rotortune.tuning.procedure.tune`: its axis
+        stages, rate then angle, over the cautious robust set) and take the result.
+
+        Parameters
+        ----------
+        loop : roll, pitch, yaw or vertical
+        budget : generations of the search per stage
+        progress : called with (stage, generation, best cost); raising `TuneCancelled`
+            from it stops the search and leaves the gains as they were
+        """
+        if loop not in LOOPS:
+            raise InputError(f"'{loop}' is not a loop ({', '.join(LOOPS)})", field="loop")
+        result = tune(self.vehicle, stages="axis", loops=(loop,), budget=int(budget),
+                      seed=self.seed, start=self.controller(), structure=self.structure,
+                      progress=progress)
+        ctl = result.controller
+        for c in self.controls:
+            if c.loop != loop:
+                continue
+            if self.structure == "cascade":
+                _, part, gain = c.name.split(".")
+                value = float(getattr(getattr(getattr(ctl, loop), part), gain) or 0.0)
+            else:
+                value = float((ctl.params or {})[c.name])
+            # the tuner's bounds are the documented ranges in kernel units: back in the
+            # firmware's a last-digit rounding may fall just outside
+            value = min(max(value, c.minimum), c.maximum)
+            self.values[c.name] = value
+            self.gains[c.index] = c.scale * value
+        return result
 
     def margins(self, gains: np.ndarray | None = None) -> dict:
         """Every loop's inner and outer GM / PM / delay margin, worst over the battery and

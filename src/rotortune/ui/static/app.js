@@ -28,7 +28,17 @@ function buildControls(init) {
     if (c.loop !== loop) {
       loop = c.loop;
       const h = document.createElement("h2");
-      h.textContent = loop;
+      h.textContent = loop + " ";
+      const tune = document.createElement("button");
+      tune.id = "tune-" + loop; tune.className = "tune"; tune.textContent = "auto-tune";
+      tune.title = "tune this loop from the gains shown (rate, then angle), over the robust set";
+      const which = loop;
+      tune.addEventListener("click", () => {
+        send({ type: "autotune", loop: which, budget: Number($("budget").value) });
+        $("progress").textContent = `auto-tuning ${which}...`;
+        setTuning(true);
+      });
+      h.appendChild(tune);
       box.appendChild(h);
     }
     const row = document.createElement("div");
@@ -143,6 +153,19 @@ function onText(msg) {
     if (msg.name && msg.value !== null) {
       $("ctl-" + msg.name).value = msg.value; $("num-" + msg.name).value = msg.value;
     }
+  } else if (msg.type === "progress") {
+    const cost = msg.cost === null ? "inf" : msg.cost.toPrecision(4);
+    $("progress").textContent = `auto-tuning ${msg.loop}: ${msg.stage}, generation ${msg.generation} of ${msg.budget}, best cost ${cost}`;
+    rt.progress = msg;
+  } else if (msg.type === "tuned") {
+    setTuning(false);
+    rt.tuned = msg;
+    if (msg.cancelled) { $("progress").textContent = `auto-tune of ${msg.loop} cancelled: the gains are as they were`; return; }
+    for (const [name, v] of Object.entries(msg.values)) {
+      $("ctl-" + name).value = v; $("num-" + name).value = Number(v.toPrecision(6));
+    }
+    $("progress").textContent = `${msg.loop} auto-tuned in ${msg.seconds.toFixed(1)} s` +
+      (msg.notes.length ? ": " + msg.notes.join("; ") : "");
   } else if (msg.type === "saved") message(`gains file written: ${msg.path}`, "info");
   else if (msg.type === "exported") message(`parameter file written: ${msg.path} (gains: ${msg.gains})`, "info");
 }
@@ -159,6 +182,12 @@ $("reset").addEventListener("click", () => {
   for (const c of rt.init.controls) { $("ctl-" + c.name).value = c.start; $("num-" + c.name).value = c.start; }
   message("");
 });
+function setTuning(on) {
+  rt.tuning = on;
+  $("cancel").disabled = !on;
+  for (const b of document.querySelectorAll("button.tune")) b.disabled = on;
+}
+$("cancel").addEventListener("click", () => send({ type: "cancel" }));
 $("save").addEventListener("click", () => send({ type: "save" }));
 $("export").addEventListener("click", () => send({ type: "export" }));
 connect();
