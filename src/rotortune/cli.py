@@ -917,6 +917,8 @@ def ui_cmd(
     structure: Structure | None = typer.Option(None, help="Structure to tune in [default: "
                                                "the gains'; another starts from the "
                                                "firmware's defaults]."),
+    compare: Path | None = typer.Option(None, help="Other gains (e.g. tuned ones) drawn as "
+                                        "a second ghost trace."),
     scenario: str = typer.Option("roll-step", help="Builtin scenario or scenario file."),
     plant: Plant | None = typer.Option(None, help="Plant; default the scenario's, else axis."),
     duration: float = typer.Option(5.0, min=0.1, max=120.0, help="Seconds simulated."),
@@ -934,6 +936,8 @@ def ui_cmd(
       rotortune ui kruk --structure px4
 
       rotortune ui kruk --gains kruk-gains.yaml --scenario pitch-doublet --no-browser
+
+      rotortune ui kruk --structure px4 --compare px4-gains.yaml
     """
     def body():
         try:
@@ -945,7 +949,7 @@ def ui_cmd(
 
         session = Session(vehicle, gains, structure=structure.value if structure else None,
                           scenario=scenario, plant=plant.value if plant else None,
-                          duration_s=duration)
+                          duration_s=duration, compare=compare)
         err.print(f"rotortune ui: http://127.0.0.1:{port}/ ({session.vehicle.name}, "
                   f"{session.structure}, {session.scenario.name}); Ctrl-C to stop",
                   highlight=False)

@@ -187,3 +187,17 @@ def test_autotune_one_loop_with_progress_then_cancel(tmp_path):
         while (msg := json.loads(ws.receive_text()))["type"] != "tuned":
             pass
         assert msg["cancelled"] is True and s.values == tuned
+
+
+def test_compared_gains_drawn_as_a_second_ghost(tmp_path):
+    other = Session("kruk", structure="px4", duration_s=1.0)
+    other.set("MC_ROLLRATE_P", 0.3)
+    other.save(tmp_path / "other.yaml")
+    s = Session("kruk", structure="px4", duration_s=1.0, compare=tmp_path / "other.yaml")
+    app = create_app(s, gains_out=tmp_path / "g.yaml")
+    with TestClient(app) as client, client.websocket_connect("/ws") as ws:
+        init, header, arrays, _ = _opened(ws)
+        assert init["compare"] == str(tmp_path / "other.yaml")
+        direct = simulate(s.vehicle, "roll-step", tmp_path / "other.yaml", duration_s=1.0)
+        assert np.array_equal(arrays["compare_response"], direct.response("roll")[1])
+        assert not np.array_equal(arrays["compare_response"], arrays["ghost_response"])

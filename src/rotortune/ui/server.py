@@ -42,7 +42,7 @@ MARGINS_DEBOUNCE_S = 0.1
 #: the report's matplotlib colours as CSS (core/plotting.py: setpoint black dashed, real
 #: blue, simulated orange)
 CSS_COLOURS = {"setpoint": "#000000", "real": "#1f77b4", "simulated": "#ff7f0e",
-               "ghost": "#9a9a9a"}
+               "ghost": "#9a9a9a", "compare": "#2ca02c"}
 
 
 def _tracking(tr: Trajectory, axis: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -59,6 +59,10 @@ def encode_run(session: Session, tr: Trajectory, seq: int) -> bytes:
     arrays = [("time", tr.time), ("setpoint", ref), ("response", y), ("sq_error", err),
               ("ghost_time", session.start_run.time), ("ghost_response", g_y),
               ("ghost_sq_error", g_err), ("saturated", tr.saturated.astype(float))]
+    if session.compare_run is not None:
+        _, c_y, c_err = _tracking(session.compare_run, session.axis)
+        arrays += [("compare_time", session.compare_run.time), ("compare_response", c_y),
+                   ("compare_sq_error", c_err)]
     arrays += [(f"duty{m}", tr.duty[:, m]) for m in range(tr.duty.shape[1])]
     verdict = tr.verdict.to_dict()
     ise = tr.ise(session.axis)
@@ -250,7 +254,7 @@ def init_message(session: Session, files: dict) -> dict:
             "controls": [c.to_dict() for c in session.controls],
             "idle_duty": session.idle_duty, "full_duty": 1.0, "colours": CSS_COLOURS,
             "files": {k: str(v) for k, v in files.items()},
-            "can_export": session.structure != "cascade",
+            "can_export": session.structure != "cascade", "compare": session.compare_name,
             "required": {"gain_margin_db": REQUIRED_GM_DB, "phase_margin_deg": REQUIRED_PM_DEG}}
 
 

@@ -105,11 +105,13 @@ class Session:
     plant : {"axis", "stand", "full"}; default the scenario's, else axis
     duration_s : length of the run (default the scenario's)
     seed : noise seed (the same for every run: differences are the gains')
+    compare : other gains (e.g. a tuned gains file, in any structure) drawn as a second
+        ghost trace; None for none
     """
 
     def __init__(self, vehicle, gains=None, *, structure: str | None = None,
                  scenario: str | Path = "roll-step", plant: str | None = None,
-                 duration_s: float | None = 5.0, seed: int = 0) -> None:
+                 duration_s: float | None = 5.0, seed: int = 0, compare=None) -> None:
         self.vehicle: Vehicle = load_vehicle(vehicle) if isinstance(vehicle, (str, Path)) \
             else vehicle
         self.seed = seed
@@ -126,6 +128,9 @@ class Session:
         self.values = {c.name: c.start for c in self.controls}
         self._g0 = gains_vector(ctl, self.vehicle)
         self.gains = self._g0.copy()
+        self._g_compare = None if compare is None else \
+            gains_vector(resolve_controller(self.vehicle, compare), self.vehicle)
+        self.compare_name = None if compare is None else str(compare)
         self.set_scenario(scenario, plant, duration_s)
 
     # -- controls -------------------------------------------------------------------------
@@ -199,7 +204,7 @@ class Session:
     def set_scenario(self, scenario, plant: str | None = None,
                      duration_s: float | None = 5.0) -> None:
         """Prepare the arrays of a scenario once (reference, options, noise, initial state)
-        and run the starting gains on it: the ghost trace."""
+        and run the starting gains on it (the ghost trace), and the compared gains."""
         sc = load_scenario(scenario) if isinstance(scenario, (str, Path)) else scenario
         opts = SimOptions()
         _, sc, cv, plant_name, t, ref, options = run_setup(
@@ -211,6 +216,7 @@ class Session:
         self._state0 = hover_state(ref)
         self.axis = sc.axis if sc.axis in PLANT_AXES[plant_name] else PLANT_AXES[plant_name][0]
         self.start_run = self._run(self._g0)
+        self.compare_run = None if self._g_compare is None else self._run(self._g_compare)
 
     def _run(self, g: np.ndarray) -> Trajectory:
         return run_trajectory(self.vehicle, self.plant, self.time, self.reference, g,

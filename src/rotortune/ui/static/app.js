@@ -72,8 +72,8 @@ function setupCharts(init) {
   $("title").textContent = `${init.vehicle}, ${init.structure}, ${init.scenario} (${init.plant} plant)`;
   $("export").disabled = !init.can_export;
   return {
-    response: rtCharts.tracking($("chart-response"), init.colours, unit, width),
-    error: rtCharts.error($("chart-error"), init.colours, unit, width),
+    response: rtCharts.tracking($("chart-response"), init.colours, unit, width, init.compare),
+    error: rtCharts.error($("chart-error"), init.colours, unit, width, init.compare),
     duty: null, width: width,
   };
 }
@@ -86,11 +86,15 @@ function onRun(buf) {
   const a = {};
   let at = 4 + n;
   for (const [name, len] of header.arrays) { a[name] = new Float64Array(buf, at, len); at += 8 * len; }
-  const ghostLonger = a.ghost_time.length > a.time.length;
-  const x = ghostLonger ? a.ghost_time : a.time;
+  // the longest run's time axis (a diverged run stops early); the others padded with gaps
+  let x = a.time;
+  for (const t of [a.ghost_time, a.compare_time]) if (t && t.length > x.length) x = t;
   const N = x.length, P = rtCharts.padTo;
-  charts.response.setData([x, P(a.setpoint, N), P(a.response, N), P(a.ghost_response, N)]);
-  charts.error.setData([x, P(a.sq_error, N), P(a.ghost_sq_error, N)]);
+  const tracks = [x, P(a.setpoint, N), P(a.response, N), P(a.ghost_response, N)];
+  const errors = [x, P(a.sq_error, N), P(a.ghost_sq_error, N)];
+  if (a.compare_time) { tracks.push(P(a.compare_response, N)); errors.push(P(a.compare_sq_error, N)); }
+  charts.response.setData(tracks);
+  charts.error.setData(errors);
   const duties = header.arrays.filter(([k]) => k.startsWith("duty")).map(([k]) => a[k]);
   if (!charts.duty) charts.duty = rtCharts.duties($("chart-duty"), duties.length, charts.width);
   const idle = new Float64Array(a.time.length).fill(rt.init.idle_duty);

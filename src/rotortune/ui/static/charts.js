@@ -17,18 +17,21 @@ window.rtCharts = (function () {
     };
     return new uPlot(opts, [[0]].concat(series.map(() => [null])), el);
   }
-  function tracking(el, colours, unit, width) {
+  function ghosts(colours, compare) {
+    const g = [{ label: "starting gains", stroke: colours.ghost, width: 1, dash: [2, 2] }];
+    if (compare) g.push({ label: compare, stroke: colours.compare, width: 1, dash: [8, 3] });
+    return g;
+  }
+  function tracking(el, colours, unit, width, compare) {
     return make(el, "setpoint and response", unit, [
       { label: "setpoint", stroke: colours.setpoint, dash: [6, 4], width: 1.2 },
       { label: "simulated", stroke: colours.simulated, width: 1.5 },
-      { label: "starting gains", stroke: colours.ghost, width: 1, dash: [2, 2] },
-    ], width);
+    ].concat(ghosts(colours, compare)), width);
   }
-  function error(el, colours, unit, width) {
+  function error(el, colours, unit, width, compare) {
     return make(el, "squared error", unit + "\u00b2", [
       { label: "simulated", stroke: colours.simulated, width: 1.5 },
-      { label: "starting gains", stroke: colours.ghost, width: 1, dash: [2, 2] },
-    ], width);
+    ].concat(ghosts(colours, compare)), width);
   }
   function duties(el, nMotors, width) {
     const palette = ["#1b9e77", "#d95f02", "#7570b3", "#e7298a", "#66a61e", "#e6ab02",
