@@ -36,16 +36,16 @@ def ui_latency(changes: int = 100) -> dict:
         sk.bind(("127.0.0.1", 0))
         port = sk.getsockname()[1]
     rotortune = str(Path(sys.executable).parent / "rotortune")
-    tmp = tempfile.mkdtemp()
-    server = subprocess.Popen([rotortune, "ui", "kruk", "--structure", "px4", "--scenario",
-                               "roll-step", "--duration", "5", "--no-browser", "--port",
-                               str(port), "--out", f"{tmp}/gains.yaml"],
-                              stderr=subprocess.DEVNULL)
-    try:
-        return _measure(f"http://127.0.0.1:{port}/", changes, sync_playwright)
-    finally:
-        server.terminate()
-        server.wait(timeout=30)
+    with tempfile.TemporaryDirectory() as tmp:
+        server = subprocess.Popen([rotortune, "ui", "kruk", "--structure", "px4", "--scenario",
+                                   "roll-step", "--duration", "5", "--no-browser", "--port",
+                                   str(port), "--out", f"{tmp}/gains.yaml"],
+                                  stderr=subprocess.DEVNULL)
+        try:
+            return _measure(f"http://127.0.0.1:{port}/", changes, sync_playwright)
+        finally:
+            server.terminate()
+            server.wait(timeout=30)
 
 
 def _measure(url: str, changes: int, sync_playwright) -> dict:

@@ -56,3 +56,12 @@ def test_the_bundled_uplot_carries_its_licence():
     static = Path(__file__).resolve().parents[2] / "src" / "rotortune" / "ui" / "static"
     assert "MIT License" in (static / "uPlot.LICENSE").read_text()
     assert (static / "uPlot.min.css").stat().st_size > 1000
+
+
+def test_without_the_ui_extra_the_command_says_what_to_install():
+    code = ("import sys; sys.modules['starlette'] = None; sys.argv = ['rotortune', 'ui', "
+            "'kruk', '--no-browser']; from rotortune.cli import main; main()")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                       timeout=120)
+    assert r.returncode == 1 and "pip install rotortune[ui]" in r.stderr, r.stderr
+    assert "Traceback" not in r.stderr
