@@ -144,3 +144,13 @@ def test_autotune_a_loop_from_the_page(page):
     assert after != before
     assert after == pytest.approx(page.session.values["MC_PITCHRATE_P"], rel=1e-5)
     assert not page.locator("#cancel").is_enabled()
+
+
+def test_choosing_another_scenario_redraws_it(page):
+    page.select_option("#scenario", "pitch-doublet")
+    page.wait_for_function("rt.scenario && rt.lastSeq >= 1", timeout=20000)
+    assert "pitch-doublet (pitch plant)" in page.locator("#title").inner_text()
+    data, _ = _drawn(page)
+    expected = simulate(page.session.vehicle, "pitch-doublet", page.session.controller(),
+                        duration_s=2.0).response("pitch")[1]
+    np.testing.assert_array_equal(np.array(data), expected)

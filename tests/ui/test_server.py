@@ -47,6 +47,14 @@ def _next_run(ws, seq=1):
             return run, text
 
 
+def _until(ws, kind):
+    """The next text message of type `kind` (runs and margins of earlier changes skipped)."""
+    while True:
+        msg = ws.receive()
+        if msg.get("text") is not None and json.loads(msg["text"])["type"] == kind:
+            return json.loads(msg["text"])
+
+
 def test_change_matches_a_direct_simulate_bit_for_bit(session, tmp_path):
     app = create_app(session, gains_out=tmp_path / "g.yaml")
     with TestClient(app) as client, client.websocket_connect("/ws") as ws:
@@ -201,3 +209,30 @@ def test_compared_gains_drawn_as_a_second_ghost(tmp_path):
         direct = simulate(s.vehicle, "roll-step", tmp_path / "other.yaml", duration_s=1.0)
         assert np.array_equal(arrays["compare_response"], direct.response("roll")[1])
         assert not np.array_equal(arrays["compare_response"], arrays["ghost_response"])
+
+
+def test_another_scenario_and_plant(tmp_path):
+    s = Session("kruk", structure="px4", duration_s=1.0)
+    app = create_app(s, gains_out=tmp_path / "g.yaml")
+    with TestClient(app) as client, client.websocket_connect("/ws") as ws:
+        _opened(ws)
+        ws.send_text(json.dumps({"type": "scenario", "name": "climb-step", "seq": 1}))
+        changed = json.loads(ws.receive_text())
+        assert changed == {"type": "scenario", "scenario": "climb-step", "plant": "vertical",
+                           "axis": "vertical"}
+        (header, arrays), _ = _next_run(ws, seq=1)
+        direct = simulate(s.vehicle, "climb-step", s.controller(), duration_s=1.0)
+        assert header["axis"] == "vertical"
+        assert np.array_equal(arrays["response"], direct.response("vertical")[1])
+        ws.send_text(json.dumps({"type": "scenario", "name": "pitch-doublet", "plant": "stand",
+                                 "seq": 2}))  # Kruk's stand turns about pitch
+        assert _until(ws, "scenario")["plant"] == "stand-pitch"
+        (header, arrays), _ = _next_run(ws, seq=2)
+        direct = simulate(s.vehicle, "pitch-doublet", s.controller(), plant="stand",
+                          duration_s=1.0)
+        assert np.array_equal(arrays["response"], direct.response("pitch")[1])
+        ws.send_text(json.dumps({"type": "scenario", "name": "roll-step",
+                                 "plant": "stand", "seq": 3}))
+        err = _until(ws, "error")
+        assert "stand turns about pitch" in err["message"]
+        assert s.plant == "stand-pitch"

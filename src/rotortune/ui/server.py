@@ -32,6 +32,7 @@ from starlette.staticfiles import StaticFiles
 from starlette.websockets import WebSocket, WebSocketDisconnect
 
 from rotortune.core.errors import InputError
+from rotortune.sim.signals import builtin_scenarios
 from rotortune.sim.trajectory import Trajectory
 from rotortune.tuning.margins import REQUIRED_GM_DB, REQUIRED_PM_DEG
 from rotortune.ui.session import Session, TuneCancelled
@@ -148,10 +149,29 @@ class _Connection:
                 self.reset = True
                 self.seq = int(msg.get("seq", self.seq + 1))
                 self.wake.set()
+            elif kind == "scenario":
+                await self.change_scenario(msg)
             elif kind in ("save", "export"):
                 await self.write(kind)
             else:
                 await self.send_error(f"unknown message type {kind!r}")
+
+    async def change_scenario(self, msg: dict) -> None:
+        """Another scenario or plant: its arrays prepared (and the ghosts run) once."""
+        s = self.session
+        old = (s.scenario, s.plant)
+        plant = msg.get("plant") or None
+        try:
+            s.set_scenario(msg.get("name") or s.scenario.name, plant, s.duration_s)
+        except InputError as exc:
+            await self.send_error(str(exc))
+            return
+        if (s.scenario, s.plant) != old:
+            await self.ws.send_text(json.dumps({"type": "scenario",
+                                                "scenario": s.scenario.name,
+                                                "plant": s.plant, "axis": s.axis}))
+        self.seq = int(msg.get("seq", self.seq + 1))
+        self.wake.set()
 
     async def write(self, kind: str) -> None:
         try:
@@ -255,6 +275,7 @@ def init_message(session: Session, files: dict) -> dict:
             "idle_duty": session.idle_duty, "full_duty": 1.0, "colours": CSS_COLOURS,
             "files": {k: str(v) for k, v in files.items()},
             "can_export": session.structure != "cascade", "compare": session.compare_name,
+            "scenarios": builtin_scenarios(), "stand": session.vehicle.spec.stand is not None,
             "required": {"gain_margin_db": REQUIRED_GM_DB, "phase_margin_deg": REQUIRED_PM_DEG}}
 
 

@@ -206,6 +206,7 @@ class Session:
         """Prepare the arrays of a scenario once (reference, options, noise, initial state)
         and run the starting gains on it (the ghost trace), and the compared gains."""
         sc = load_scenario(scenario) if isinstance(scenario, (str, Path)) else scenario
+        self.duration_s = duration_s
         opts = SimOptions()
         _, sc, cv, plant_name, t, ref, options = run_setup(
             self.vehicle, sc, plant=plant, options=opts, duration_s=duration_s)

@@ -66,17 +66,37 @@ function buildControls(init) {
   }
 }
 
-function setupCharts(init) {
-  const width = Math.max(500, window.innerWidth - $("controls").offsetWidth - 60);
+function trackingCharts(init, width) {
   const unit = init.axis === "vertical" ? "m" : "rad";
   $("title").textContent = `${init.vehicle}, ${init.structure}, ${init.scenario} (${init.plant} plant)`;
-  $("export").disabled = !init.can_export;
   return {
     response: rtCharts.tracking($("chart-response"), init.colours, unit, width, init.compare),
     error: rtCharts.error($("chart-error"), init.colours, unit, width, init.compare),
-    duty: null, width: width,
   };
 }
+
+function setupCharts(init) {
+  const width = Math.max(500, window.innerWidth - $("controls").offsetWidth - 60);
+  $("export").disabled = !init.can_export;
+  const sel = $("scenario");
+  sel.innerHTML = "";
+  const names = init.scenarios.includes(init.scenario) ? init.scenarios : [init.scenario].concat(init.scenarios);
+  for (const n of names) {
+    const o = document.createElement("option");
+    o.value = n; o.textContent = n; o.selected = n === init.scenario;
+    sel.appendChild(o);
+  }
+  if (!init.stand) $("plant").querySelector("option[value=stand]").disabled = true;
+  return Object.assign(trackingCharts(init, width), { duty: null, width: width });
+}
+
+function changeScenario() {
+  rt.seq += 1;
+  rt.sent[rt.seq] = performance.now();
+  send({ type: "scenario", name: $("scenario").value, plant: $("plant").value, seq: rt.seq });
+}
+$("scenario").addEventListener("change", changeScenario);
+$("plant").addEventListener("change", changeScenario);
 
 function onRun(buf) {
   const tRecv = performance.now();
@@ -157,6 +177,11 @@ function onText(msg) {
     if (msg.name && msg.value !== null) {
       $("ctl-" + msg.name).value = msg.value; $("num-" + msg.name).value = msg.value;
     }
+  } else if (msg.type === "scenario") {
+    Object.assign(rt.init, { scenario: msg.scenario, plant: msg.plant, axis: msg.axis });
+    charts.response.destroy(); charts.error.destroy();
+    Object.assign(charts, trackingCharts(rt.init, charts.width));
+    rt.scenario = msg;
   } else if (msg.type === "progress") {
     const cost = msg.cost === null ? "inf" : msg.cost.toPrecision(4);
     $("progress").textContent = `auto-tuning ${msg.loop}: ${msg.stage}, generation ${msg.generation} of ${msg.budget}, best cost ${cost}`;
