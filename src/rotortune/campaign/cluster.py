@@ -30,9 +30,13 @@ from contextlib import contextmanager
 from distributed.diagnostics.plugin import WorkerPlugin
 
 #: what a worker process's environment gets: one thread each (numba, BLAS, OpenMP), and
-#: Dask's statistical profiler off (it samples the running task's stack every 10 ms)
+#: Dask's statistical profiler off (it samples the running task's stack every 10 ms), its
+#: event-loop tick and system monitor slowed from 20 / 500 ms to 1 / 5 s (each wake-up takes
+#: the GIL from the chunk's compiled kernel, which holds it)
 WORKER_ENV = {"NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1",
-              "MKL_NUM_THREADS": "1", "DASK_DISTRIBUTED__WORKER__PROFILE__ENABLED": "False"}
+              "MKL_NUM_THREADS": "1", "DASK_DISTRIBUTED__WORKER__PROFILE__ENABLED": "False",
+              "DASK_DISTRIBUTED__ADMIN__TICK__INTERVAL": "1s",
+              "DASK_DISTRIBUTED__ADMIN__SYSTEM_MONITOR__INTERVAL": "5s"}
 
 
 def default_workers() -> int:
