@@ -30,13 +30,7 @@ from rotortune.airframe.vehicle import (
 from rotortune.core.errors import InputError
 from rotortune.dynamics.compile import SimOptions
 from rotortune.dynamics.layout import (
-    O_COULOMB,
-    O_FALL,
     O_GYRO_HZ,
-    O_INERTIA_SCALE,
-    O_LAG,
-    O_RISE,
-    O_VISCOUS,
 )
 from rotortune.logs import Log
 from rotortune.verify.compare import Comparison, compare
@@ -46,6 +40,7 @@ from rotortune.verify.replay import (
     replay_scenario,
     run_replay,
     simulated_response,
+    with_calibration,
 )
 
 PARAMS = ("noise", "friction", "inertia", "lag")
@@ -422,16 +417,7 @@ class ReplayEvaluator:
         self.steps = self.n
 
     def options_of(self, values: dict) -> np.ndarray:
-        o = self.opt0.copy()
-        if "viscous_nms_rad" in values:
-            o[O_VISCOUS] = values["viscous_nms_rad"]
-        if "coulomb_nm" in values:
-            o[O_COULOMB] = values["coulomb_nm"]
-        if "inertia_scale" in values:
-            o[O_INERTIA_SCALE] = values["inertia_scale"]
-        if "rise_s" in values:
-            o[O_LAG], o[O_RISE], o[O_FALL] = 1.0, values["rise_s"], values["fall_s"]
-        return o
+        return with_calibration(self.opt0, values)
 
     def simulate(self, values: dict, duty: np.ndarray | None = None) -> np.ndarray:
         """True outputs (n, 8) of one run (rows after a divergence stay zero)."""

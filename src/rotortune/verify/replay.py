@@ -40,7 +40,15 @@ from rotortune.airframe.vehicle import Controller, Vehicle
 from rotortune.core.errors import InputError
 from rotortune.core.runs import sha256
 from rotortune.dynamics.compile import SimOptions, options_vector
-from rotortune.dynamics.layout import O_ANGLE_LIM
+from rotortune.dynamics.layout import (
+    O_ANGLE_LIM,
+    O_COULOMB,
+    O_FALL,
+    O_INERTIA_SCALE,
+    O_LAG,
+    O_RISE,
+    O_VISCOUS,
+)
 from rotortune.logs import Log
 from rotortune.logs.log import AXIS_PAIRS
 from rotortune.sim.channels import REFERENCE
@@ -419,3 +427,19 @@ def simulated_response(tr: Trajectory, axis: str, n: int) -> np.ndarray:
     v = tr.true[_MEASURED[axis][0]]
     y[: len(v)] = v
     return y
+
+
+def with_calibration(options: np.ndarray, values: dict) -> np.ndarray:
+    """A copy of a replay's options vector with the calibrated plant parameters of
+    `values` set: ``viscous_nms_rad``, ``coulomb_nm``, ``inertia_scale`` and a finite
+    ``rise_s`` with ``fall_s`` (the motor lag, switched on); the rest as they were."""
+    o = options.copy()
+    if "viscous_nms_rad" in values:
+        o[O_VISCOUS] = values["viscous_nms_rad"]
+    if "coulomb_nm" in values:
+        o[O_COULOMB] = values["coulomb_nm"]
+    if "inertia_scale" in values:
+        o[O_INERTIA_SCALE] = values["inertia_scale"]
+    if "rise_s" in values and np.isfinite(values["rise_s"]):
+        o[O_LAG], o[O_RISE], o[O_FALL] = 1.0, values["rise_s"], values["fall_s"]
+    return o

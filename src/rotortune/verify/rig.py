@@ -34,16 +34,10 @@ from rotortune.core.errors import InputError
 from rotortune.dynamics.compile import SimOptions, options_vector
 from rotortune.dynamics.layout import (
     O_ANGLE_LIM,
-    O_COULOMB,
-    O_FALL,
-    O_INERTIA_SCALE,
-    O_LAG,
     O_RATE_LIM,
-    O_RISE,
-    O_VISCOUS,
 )
 from rotortune.sim.run import compiled, noise_draws, noise_sd, plant_arrays, resolve_plant
-from rotortune.verify.replay import Replay, start_value
+from rotortune.verify.replay import Replay, start_value, with_calibration
 
 RIG_STRUCTURES = ("pid", "discrete")
 _TERMS = ("pid_error_rad", "pid_integral_rad", "pid_derivative_rad")
@@ -170,15 +164,7 @@ class RigReplay:
         self.counter = [0]
 
     def options_of(self, values: dict) -> np.ndarray:
-        o = self.opt0.copy()
-        if "viscous_nms_rad" in values:
-            o[O_VISCOUS] = values["viscous_nms_rad"]
-        if "coulomb_nm" in values:
-            o[O_COULOMB] = values["coulomb_nm"]
-        if "inertia_scale" in values:
-            o[O_INERTIA_SCALE] = values["inertia_scale"]
-        if "rise_s" in values and math.isfinite(values["rise_s"]):
-            o[O_LAG], o[O_RISE], o[O_FALL] = 1.0, values["rise_s"], values["fall_s"]
+        o = with_calibration(self.opt0, values)
         if values.get("unlimited"):  # a fit's candidate may swing over the top: keep going,
             o[O_ANGLE_LIM] = o[O_RATE_LIM] = 1e6  # its residual still tells which way is back
         return o
