@@ -128,3 +128,55 @@ def without_rotors(name: str, folder: Path) -> Path:
     return bundled_copy(name, Path(folder) / f"{name}-without-rotors.yaml",
                         lambda unit: unit.pop("rotor", None))
 
+
+
+def rate_loop_model_gap(vehicle, g: np.ndarray, n: int = 800, amp: float = 0.05):
+    """The roll rate loop's linear model (`loop_model`, closed, at the nominal full-battery
+    corner, motor lag at its `equivalent_lag`) against the kernel's response to a rate step
+    of `amp` (less its run without one): (the largest gap over the run as a share of the
+    kernel's largest response, the model's `LoopPlant`). A firmware's collective is held at
+    the corner's hover."""
+    from rotortune.control.layout import F0, F_HOVER
+    from rotortune.dynamics.compile import SimOptions, options_vector
+    from rotortune.dynamics.kernel import N_CHANNELS, N_NOISE, run_batch
+    from rotortune.dynamics.layout import O_V0
+    from rotortune.sim.run import compiled, hover_state, plant_arrays
+    from rotortune.tuning.margins import (
+        corner_plant,
+        corners,
+        equivalent_lag,
+        hover_point,
+        loop_model,
+    )
+    from rotortune.tuning.robust import robust_set
+
+    cv = compiled(vehicle)
+    rate = vehicle.spec.loop_rate_hz
+    tau = equivalent_lag(*cv.motor_lag_s)
+    opts = SimOptions(noise=False, inner_only=True, motor_lag_s=(tau, tau))
+    corner = next(c for c in corners(robust_set("nominal")) if c.battery == "full")
+    plant = corner_plant(vehicle, g, "roll", corner, opts)
+    model = loop_model(g, "roll", plant, "inner", reduce=False).closed()
+    g = g.copy()
+    g[F0 + F_HOVER] = hover_point(cv, g, corner.voltage_v(cv)).collective
+    out = []
+    for a in (amp, 0.0):
+        ref = np.zeros((n, 4))
+        ref[n // 10:, 0] = a
+        o = options_vector(cv, "roll", rate, n / rate, opts, vehicle.spec.sensors.gyro_cutoff_hz)
+        o[O_V0] = corner.voltage_v(cv)
+        true = np.zeros((1, n, N_CHANNELS))
+        run_batch(plant_arrays(cv), g[None], o, ref, np.zeros((n, N_NOISE)), np.zeros(N_NOISE),
+                  hover_state(ref, True), true, np.zeros(1, dtype=np.int64),
+                  np.zeros(1, dtype=np.int64), np.zeros(1), np.zeros(1),
+                  np.zeros(1, dtype=np.int64))
+        out.append(true[0, :, 3])
+    kern = out[0] - out[1]
+    x = np.zeros(model.a.shape[0])
+    lin = np.zeros(n)
+    r = np.zeros(n)
+    r[n // 10:] = amp
+    for i in range(n):
+        lin[i] = model.c[2] @ x + model.d[2, 0] * r[i]
+        x = model.a @ x + model.b[:, 0] * r[i]
+    return float(np.abs(kern - lin).max() / np.abs(kern).max()), plant

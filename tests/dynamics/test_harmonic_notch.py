@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 from scipy import signal
 
+from cases import rate_loop_model_gap
 from rotortune.airframe.vehicle import Controller, load_vehicle
 from rotortune.dynamics.compile import SimOptions, gains_vector
 from rotortune.dynamics.kernel import ap_notch_coefficients, ap_notch_shape
@@ -117,13 +118,6 @@ def test_the_notch_costs_phase_margin_and_the_model_follows_the_kernel():
     """A low harmonic notch on Kruk's ArduPilot stock gains: the roll loop's phase margin
     drops, and the linear model (the notch at the corner's hover throttle) closed follows the
     kernel's response to a small rate step (less its run without one) to 1 %."""
-    from rotortune.dynamics.compile import options_vector
-    from rotortune.dynamics.kernel import N_CHANNELS, N_NOISE, run_batch
-    from rotortune.dynamics.layout import O_V0
-    from rotortune.sim.run import compiled, hover_state, plant_arrays
-    from rotortune.tuning.margins import corner_plant, corners, equivalent_lag, loop_model
-    from rotortune.tuning.robust import robust_set
-
     kruk = load_vehicle("kruk")
     notch = {"INS_HNTCH_ENABLE": 1, "INS_HNTCH_FREQ": 20.0, "INS_HNTCH_BW": 10.0,
              "INS_HNTCH_ATT": 40.0, "INS_HNTCH_HMNCS": 3, "INS_HNTCH_MODE": 1,
@@ -133,32 +127,6 @@ def test_the_notch_costs_phase_margin_and_the_model_follows_the_kernel():
     bare = all_margins(kruk, bare_g, ("roll",), options=SimOptions())["roll"]["inner"]
     notched = all_margins(kruk, g, ("roll",), options=SimOptions())["roll"]["inner"]
     assert notched["phase_margin_deg"] < bare["phase_margin_deg"] - 1.0
-    cv = compiled(kruk)
-    tau = equivalent_lag(*cv.motor_lag_s)
-    opts = SimOptions(noise=False, inner_only=True, motor_lag_s=(tau, tau))
-    corner = next(c for c in corners(robust_set("nominal")) if c.battery == "full")
-    plant = corner_plant(kruk, g, "roll", corner, opts)
+    gap, plant = rate_loop_model_gap(kruk, g)
     assert plant.throttle > 0.2  # above the reference: the notch sits above 20 Hz
-    model = loop_model(g, "roll", plant, "inner", reduce=False).closed()
-    n = 800
-    out = []
-    for amp in (0.05, 0.0):
-        ref = np.zeros((n, 4))
-        ref[n // 10:, 0] = amp
-        o = options_vector(cv, "roll", RATE, n / RATE, opts, kruk.spec.sensors.gyro_cutoff_hz)
-        o[O_V0] = corner.voltage_v(cv)
-        true = np.zeros((1, n, N_CHANNELS))
-        run_batch(plant_arrays(cv), g[None], o, ref, np.zeros((n, N_NOISE)), np.zeros(N_NOISE),
-                  hover_state(ref, True), true, np.zeros(1, dtype=np.int64),
-                  np.zeros(1, dtype=np.int64), np.zeros(1), np.zeros(1),
-                  np.zeros(1, dtype=np.int64))
-        out.append(true[0, :, 3])
-    kern = out[0] - out[1]
-    x = np.zeros(model.a.shape[0])
-    lin = np.zeros(n)
-    r = np.zeros(n)
-    r[n // 10:] = 0.05
-    for i in range(n):
-        lin[i] = model.c[2] @ x + model.d[2, 0] * r[i]
-        x = model.a @ x + model.b[:, 0] * r[i]
-    assert np.abs(kern - lin).max() / np.abs(kern).max() < 0.01
+    assert gap < 0.01

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 from scipy import signal
 
+from cases import rate_loop_model_gap
 from rotortune.airframe.vehicle import Controller, load_vehicle
 from rotortune.dynamics.compile import SimOptions, gains_vector
 from rotortune.dynamics.kernel import notch_coefficients
@@ -63,56 +64,14 @@ def test_a_notch_costs_phase_margin_and_the_model_still_is_the_kernel():
     """A notch at 25 Hz on Kruk's PX4 stock gains: the roll loop's margins drop (its phase
     lag near crossover), and the rate loop's linear model with the notch, closed, follows the
     kernel's response to a small rate step (less its run without one) to 1 %."""
-    from rotortune.control.layout import F0, F_HOVER
-    from rotortune.dynamics.compile import options_vector
-    from rotortune.dynamics.kernel import N_CHANNELS, N_NOISE, run_batch
-    from rotortune.dynamics.layout import O_V0
-    from rotortune.sim.run import compiled, hover_state, plant_arrays
-    from rotortune.tuning.margins import (
-        corner_plant,
-        corners,
-        equivalent_lag,
-        hover_point,
-        loop_model,
-    )
-    from rotortune.tuning.robust import robust_set
-
     kruk = load_vehicle("kruk")
     g = _px4(kruk, IMU_GYRO_NF0_FRQ=25.0, IMU_GYRO_NF0_BW=20.0)
     bare = all_margins(kruk, _px4(kruk), ("roll",), options=SimOptions())["roll"]["inner"]
     notched = all_margins(kruk, g, ("roll",), options=SimOptions())["roll"]["inner"]
     assert notched["phase_margin_deg"] < bare["phase_margin_deg"] - 1.0
     assert notched["delay_margin_s"] < bare["delay_margin_s"]
-    cv = compiled(kruk)
-    tau = equivalent_lag(*cv.motor_lag_s)
-    opts = SimOptions(noise=False, inner_only=True, motor_lag_s=(tau, tau))
-    corner = next(c for c in corners(robust_set("nominal")) if c.battery == "full")
-    model = loop_model(g, "roll", corner_plant(kruk, g, "roll", corner, opts), "inner",
-                       reduce=False).closed()
-    g = g.copy()
-    g[F0 + F_HOVER] = hover_point(cv, g, corner.voltage_v(cv)).collective
-    n = 800
-    out = []
-    for amp in (0.05, 0.0):
-        ref = np.zeros((n, 4))
-        ref[n // 10:, 0] = amp
-        o = options_vector(cv, "roll", RATE, n / RATE, opts, kruk.spec.sensors.gyro_cutoff_hz)
-        o[O_V0] = corner.voltage_v(cv)
-        true = np.zeros((1, n, N_CHANNELS))
-        run_batch(plant_arrays(cv), g[None], o, ref, np.zeros((n, N_NOISE)), np.zeros(N_NOISE),
-                  hover_state(ref, True), true, np.zeros(1, dtype=np.int64),
-                  np.zeros(1, dtype=np.int64), np.zeros(1), np.zeros(1),
-                  np.zeros(1, dtype=np.int64))
-        out.append(true[0, :, 3])
-    kern = out[0] - out[1]
-    x = np.zeros(model.a.shape[0])
-    lin = np.zeros(n)
-    r = np.zeros(n)
-    r[n // 10:] = 0.05
-    for i in range(n):
-        lin[i] = model.c[2] @ x + model.d[2, 0] * r[i]
-        x = model.a @ x + model.b[:, 0] * r[i]
-    assert np.abs(kern - lin).max() / np.abs(kern).max() < 0.01
+    gap, plant = rate_loop_model_gap(kruk, g)
+    assert gap < 0.01
 
 
 # ------------------------------------------------------------- PX4's ESC-RPM notches
@@ -169,57 +128,15 @@ def test_esc_rpm_notches_cost_phase_and_the_model_still_is_the_kernel():
     fundamentals notched wide) on Kruk's PX4 stock gains: the roll loop's margins drop, and
     the loop model with a notch at each rotor's hover frequency, closed, follows the kernel's
     response to a small rate step (less its run without one) to 1 %."""
-    from rotortune.control.layout import F0, F_HOVER
-    from rotortune.dynamics.compile import options_vector
-    from rotortune.dynamics.kernel import N_CHANNELS, N_NOISE, run_batch
-    from rotortune.dynamics.layout import O_V0
-    from rotortune.sim.run import compiled, hover_state, plant_arrays
-    from rotortune.tuning.margins import (
-        corner_plant,
-        corners,
-        equivalent_lag,
-        hover_point,
-        loop_model,
-    )
-    from rotortune.tuning.robust import robust_set
-
     kruk = load_vehicle("kruk")
     g = _px4(kruk, IMU_GYRO_DNF_EN=1, IMU_GYRO_DNF_HMC=1, IMU_GYRO_DNF_MIN=25.0,
              IMU_GYRO_DNF_BW=30.0)
     bare = all_margins(kruk, _px4(kruk), ("roll",), options=SimOptions())["roll"]["inner"]
     notched = all_margins(kruk, g, ("roll",), options=SimOptions())["roll"]["inner"]
     assert notched["phase_margin_deg"] < bare["phase_margin_deg"] - 0.2
-    cv = compiled(kruk)
-    tau = equivalent_lag(*cv.motor_lag_s)
-    opts = SimOptions(noise=False, inner_only=True, motor_lag_s=(tau, tau))
-    corner = next(c for c in corners(robust_set("nominal")) if c.battery == "full")
-    plant = corner_plant(kruk, g, "roll", corner, opts)
+    gap, plant = rate_loop_model_gap(kruk, g)
     assert len(plant.rotor_hz) == kruk.n_motors and min(plant.rotor_hz) > 90
-    model = loop_model(g, "roll", plant, "inner", reduce=False).closed()
-    g = g.copy()
-    g[F0 + F_HOVER] = hover_point(cv, g, corner.voltage_v(cv)).collective
-    n = 800
-    out = []
-    for amp in (0.05, 0.0):
-        ref = np.zeros((n, 4))
-        ref[n // 10:, 0] = amp
-        o = options_vector(cv, "roll", RATE, n / RATE, opts, kruk.spec.sensors.gyro_cutoff_hz)
-        o[O_V0] = corner.voltage_v(cv)
-        true = np.zeros((1, n, N_CHANNELS))
-        run_batch(plant_arrays(cv), g[None], o, ref, np.zeros((n, N_NOISE)), np.zeros(N_NOISE),
-                  hover_state(ref, True), true, np.zeros(1, dtype=np.int64),
-                  np.zeros(1, dtype=np.int64), np.zeros(1), np.zeros(1),
-                  np.zeros(1, dtype=np.int64))
-        out.append(true[0, :, 3])
-    kern = out[0] - out[1]
-    x = np.zeros(model.a.shape[0])
-    lin = np.zeros(n)
-    r = np.zeros(n)
-    r[n // 10:] = 0.05
-    for i in range(n):
-        lin[i] = model.c[2] @ x + model.d[2, 0] * r[i]
-        x = model.a @ x + model.b[:, 0] * r[i]
-    assert np.abs(kern - lin).max() / np.abs(kern).max() < 0.01
+    assert gap < 0.01
 
 
 @pytest.mark.parametrize("cutoff", [20.0, 40.0, 80.0, 150.0])
