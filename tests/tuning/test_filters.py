@@ -25,14 +25,21 @@ def kruk_filters():
     return propose_filters(load_vehicle("kruk"))
 
 
-def test_the_notch_sits_on_the_rotors_as_the_bench_motors_turn(kruk_filters):
-    kruk = load_vehicle("kruk")
+def _hover_rotor_hz(kruk) -> list[float]:
+    """Every rotor's turning frequency at its hover duty, full and empty battery, as the
+    synthetic bench's motor (the generator's physics, not the fitted speed curve) turns."""
     spec = reference_spec("kruk")
     truth = []
     for volts in (kruk.spec.battery.voltage_full_v, kruk.spec.battery.voltage_empty_v):
         for u, h in zip(kruk.units, operating_point(kruk, volts).units):
             motor = unit_motors(spec, u.kind)[0]
             truth += [float(motor.speed(d, volts)) / (2 * math.pi) for d in h.duty]
+    return truth
+
+
+def test_the_notch_sits_on_the_rotors_as_the_bench_motors_turn(kruk_filters):
+    kruk = load_vehicle("kruk")
+    truth = _hover_rotor_hz(kruk)
     p = kruk_filters["parameters"]
     assert p["IMU_GYRO_NF0_FRQ"] == pytest.approx(0.5 * (min(truth) + max(truth)), abs=0.5)
     assert p["IMU_GYRO_NF0_BW"] == pytest.approx(max(truth) - min(truth) + 10.0, abs=0.5)
@@ -112,12 +119,7 @@ def test_ardupilot_harmonic_notch_sits_on_the_slowest_rotor_at_the_hover_throttl
     from rotortune.control.layout import F0, F_HOVER
 
     kruk = load_vehicle("kruk")
-    spec = reference_spec("kruk")
-    truth = []
-    for volts in (kruk.spec.battery.voltage_full_v, kruk.spec.battery.voltage_empty_v):
-        for u, h in zip(kruk.units, operating_point(kruk, volts).units):
-            motor = unit_motors(spec, u.kind)[0]
-            truth += [float(motor.speed(d, volts)) / (2 * math.pi) for d in h.duty]
+    truth = _hover_rotor_hz(kruk)
     p = kruk_ardupilot["parameters"]
     assert p["INS_HNTCH_ENABLE"] == 1 and p["INS_HNTCH_MODE"] == 1
     assert p["INS_HNTCH_FREQ"] == pytest.approx(min(truth), abs=0.5)
