@@ -171,6 +171,24 @@ def quat_to_euler(qw, qx, qy, qz):
     return roll, pitch, yaw
 
 
+@njit(**_INLINE)
+def rotor_omega(speed, m, d, voltage):
+    """Rotor m's speed (rad/s, never below 0) at duty `d`: its curve
+    (`rotortune.bench.speed.BASIS`) in `speed` (motors, 6)."""
+    w = (speed[m, 0] + speed[m, 1] * d + speed[m, 2] * d * d
+         + voltage * (speed[m, 3] + speed[m, 4] * d + speed[m, 5] * d * d))
+    return max(w, 0.0)
+
+
+@njit(cache=True, fastmath=_FAST, error_model="numpy")
+def ap_notch_base_shape(fw, dt):
+    """(A, Q) of ArduPilot's harmonic notch from the firmware block `fw`: its shape fixed at
+    the base frequency, held to [0.52 BW, 0.48 of the rate] as HarmonicNotchFilter::init
+    holds it."""
+    return ap_notch_shape(min(max(fw[F_HNOTCH], 0.52 * fw[F_HNOTCH + 1]), 0.48 / dt),
+                          fw[F_HNOTCH + 1], fw[F_HNOTCH + 2])
+
+
 @njit(cache=True, fastmath=_FAST, error_model="numpy", inline="always")
 def rotor_momentum(inertia, speed, axis, duty, voltage, out):
     """The rotors' total angular momentum (body FRD, N·m·s) at the motors' duties: each
@@ -179,10 +197,7 @@ def rotor_momentum(inertia, speed, axis, duty, voltage, out):
     out[0] = out[1] = out[2] = 0.0
     for m in range(inertia.shape[0]):
         if inertia[m] > 0.0:
-            d = duty[m]
-            w = (speed[m, 0] + speed[m, 1] * d + speed[m, 2] * d * d
-                 + voltage * (speed[m, 3] + speed[m, 4] * d + speed[m, 5] * d * d))
-            hm = inertia[m] * max(w, 0.0)
+            hm = inertia[m] * rotor_omega(speed, m, duty[m], voltage)
             out[0] += hm * axis[m, 0]
             out[1] += hm * axis[m, 1]
             out[2] += hm * axis[m, 2]
@@ -762,8 +777,7 @@ def run(plant_arrays, gains, options, reference, noise, noise_sd, state0, duty_i
     # ArduPilot's harmonic notch (INS_HNTCH_*): its shape fixed at the base frequency, its
     # centre following the throttle (up to 4 harmonics), ahead of the low-pass
     hn_on = structure == STRUCTURE_ARDUPILOT and fw[F_HNOTCH] > 0.0
-    hn_a, hn_q = ap_notch_shape(min(max(fw[F_HNOTCH], 0.52 * fw[F_HNOTCH + 1]), 0.48 / dt),
-                                fw[F_HNOTCH + 1], fw[F_HNOTCH + 2])
+    hn_a, hn_q = ap_notch_base_shape(fw, dt)
     hn_bits = int(fw[F_HNOTCH + 4]) if hn_on else 0
     hnc = np.zeros((4, 5))
     h1 = np.zeros((4, 3))
@@ -865,11 +879,9 @@ def run(plant_arrays, gains, options, reference, noise, noise_sd, state0, duty_i
                     hnc[hm, 0] = 1.0  # off: a pass-through
                     hnc[hm, 1] = hnc[hm, 2] = hnc[hm, 3] = hnc[hm, 4] = 0.0
         for m in range(n_motors if dnf_h else 0):
-            w = (rotor_c[m, 0] + rotor_c[m, 1] * d_act[m] + rotor_c[m, 2] * d_act[m] * d_act[m]
-                 + voltage * (rotor_c[m, 3] + rotor_c[m, 4] * d_act[m]
-                              + rotor_c[m, 5] * d_act[m] * d_act[m]))
+            w = rotor_omega(rotor_c, m, d_act[m], voltage)
             for hm in range(dnf_h):
-                f = max(w, 0.0) / (2.0 * np.pi) * (hm + 1)
+                f = w / (2.0 * np.pi) * (hm + 1)
                 on = f > fw[F_DNF + 1] and f < 0.5 / dt
                 if on:
                     (dnc[m, hm, 0], dnc[m, hm, 1], dnc[m, hm, 2], dnc[m, hm, 3],

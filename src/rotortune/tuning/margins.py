@@ -60,6 +60,7 @@ from scipy.optimize import brentq
 
 import control as ct
 from rotortune.airframe.vehicle import Vehicle
+from rotortune.bench.speed import speed_at
 from rotortune.control.layout import (
     F0,
     F_DNF,
@@ -455,13 +456,11 @@ def hover_point(cv: CompiledVehicle, gains: np.ndarray, voltage_v: float,
             hi = probe.momentum(m)
             run(demand, m, -e)
             momentum[:, a] = (hi - probe.momentum(m)) / (2 * steps[a])
-    run(demand)
-    d = probe.duty[m]
-    c = cv.rotor_speed
-    w = (c[:, 0] + c[:, 1] * d + c[:, 2] * d * d
-         + voltage_v * (c[:, 3] + c[:, 4] * d + c[:, 5] * d * d)) if len(c) else np.zeros(0)
+    run(demand)  # the hover duties: each rotor's frequency there (PX4's ESC-RPM notches)
+    rotor_hz = np.array([float(speed_at(c, d, voltage_v)) for c, d in
+                         zip(cv.rotor_speed, probe.duty[m])]) / (2 * np.pi)
     hp = HoverPoint(demand, float(collective), same, later, feedback, float(voltage_v),
-                    momentum, np.maximum(w, 0.0) / (2 * np.pi))
+                    momentum, rotor_hz)
     if len(_HOVER_CACHE) > 512:
         _HOVER_CACHE.clear()
     _HOVER_CACHE[key] = (cv, hp)
@@ -561,8 +560,7 @@ def _harmonic_notches(fw: np.ndarray, dt: float, throttle) -> list:
     (up to 4) its coefficients (b0, b1, b2, a1, a2), each a scalar or a (corners, 1) column
     when `throttle` is one, or None where it is not notched."""
     bits = int(fw[F_HNOTCH + 4])
-    a, q = kernel.ap_notch_shape(min(max(fw[F_HNOTCH], 0.52 * fw[F_HNOTCH + 1]), 0.48 / dt),
-                                 fw[F_HNOTCH + 1], fw[F_HNOTCH + 2])
+    a, q = kernel.ap_notch_base_shape(np.ascontiguousarray(fw, dtype=float), dt)
     thr = np.atleast_1d(np.asarray(throttle, dtype=float)).ravel()
     out: list = []
     for h in range(4):
