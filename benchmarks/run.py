@@ -250,11 +250,12 @@ def campaign(samples: int) -> dict:
         use = client.run(lambda: resource.getrusage(resource.RUSAGE_SELF))
         return sum(u.ru_utime + u.ru_stime for u in use.values())
 
-    # in this process before and after the clusters, the faster counted (the machine's
-    # other load moves either): the overhead is measured against the better of the two
+    # in this process before and after the clusters, and one worker before and after two:
+    # the better run of each counted (the machine's other load moves either), so the
+    # overhead is the better of two against the better of two
     out: dict = {"campaign_samples": samples}
     here, first = in_process()
-    for workers in (1, 2):
+    for workers in (1, 2, 1):
         t = time.perf_counter()
         with dask_executor(workers=workers) as ex:
             from distributed import default_client
@@ -263,12 +264,14 @@ def campaign(samples: int) -> dict:
             before, cpu = workers_cpu(default_client()), time.process_time()
             t = time.perf_counter()
             r = fly(c, samples, executor=ex, workers=workers)
-            out[f"campaign_samples_per_s_{workers}_workers"] = samples / (
-                time.perf_counter() - t)
+            rate = samples / (time.perf_counter() - t)
             # CPU of the workers and of this process (client and scheduler): what Dask
             # costs, whatever else the machine runs
             spent = workers_cpu(default_client()) - before + time.process_time() - cpu
-            out[f"campaign_cpu_ms_per_sample_{workers}_workers"] = 1e3 * spent / samples
+            key = f"campaign_samples_per_s_{workers}_workers"
+            out[key] = max(out.get(key, 0.0), rate)
+            key = f"campaign_cpu_ms_per_sample_{workers}_workers"
+            out[key] = min(out.get(key, np.inf), 1e3 * spent / samples)
         assert r.ise.tobytes() == here.ise.tobytes()  # the same numbers
     out["campaign_samples_per_s_in_process"] = max(first, in_process()[1])
     out["campaign_overhead_1_worker"] = (out["campaign_samples_per_s_in_process"]

@@ -57,7 +57,14 @@ def test_report_sections_and_self_contained(runs, tmp_path):
     tags = _Tags()
     tags.feed(html)
     assert all(ref.startswith(("data:image/png;base64,", "#")) for ref in tags.refs)
-    assert tags.imgs >= 1 + 1 + 10 + 2 + 1  # geometry, fit, stages, manoeuvres, verify
+    assert tags.imgs >= 1 + 1 + 2 + 1  # geometry, fit, cost histories, verify
+    # the time series are charts drawn from the runs' CSVs: every stage of both tunings
+    # (the stand's too, where one ran), the two full manoeuvres
+    docs = [json.loads((runs / f / "tuning.json").read_text())
+            for f in ("tuning-report", "tuning-report-calibrated")]
+    stages = sum(len(d["stages"]) + bool(d.get("stand")) for d in docs)
+    assert html.count('<div class="rt-chart" id=') == stages + 2 >= 2 + 2
+    assert 'data:image/png' not in html.split('id="simulation"')[1].split("</section>")[0]
     assert "MC_ROLLRATE_P" in html and "&lt;b&gt;&amp;escaped&lt;/b&gt;" in html
     assert "<b>&escaped" not in html
     for text in ("Falcon V5", "thrust / weight", "gain margin [dB]", "pitch.rate", "top view",
@@ -86,7 +93,9 @@ window.addEventListener("load", function () {
   var bad = imgs.filter(function (i) { return !(i.complete && i.naturalWidth > 0); });
   var d = document.createElement("div");
   d.id = "rt-check";
-  d.textContent = "images=" + imgs.length + " broken=" + bad.length;
+  d.textContent = "images=" + imgs.length + " broken=" + bad.length + " charts=" +
+    document.querySelectorAll(".rt-chart").length + " canvases=" +
+    document.querySelectorAll(".rt-chart canvas").length;
   document.body.appendChild(d);
 });
 </script></body>"""
@@ -111,9 +120,13 @@ def test_report_figures_show_in_chromium(runs, tmp_path):
     checked = tmp_path / "checked.html"
     checked.write_text(html.replace("</body>", _CHECK, 1))
     dom = _chromium("--dump-dom", checked.as_uri(), profile=tmp_path / "profile")
-    m = re.search(r'<div id="rt-check">images=(\d+) broken=(\d+)</div>', dom.stdout)
+    m = re.search(r'<div id="rt-check">images=(\d+) broken=(\d+) charts=(\d+) '
+                  r'canvases=(\d+)</div>', dom.stdout)
     assert m, dom.stderr[-2000:]
-    assert int(m.group(1)) >= 15 and int(m.group(2)) == 0
+    assert int(m.group(1)) >= 5 and int(m.group(2)) == 0
+    # each chart drawn: per axis its tracking and error canvases, and the duties
+    charts, canvases = int(m.group(3)), int(m.group(4))
+    assert charts >= 12 and canvases >= 3 * charts
     shot = tmp_path / "shot.png"
     _chromium(f"--screenshot={shot}", "--window-size=1200,2400", checked.as_uri(),
               profile=tmp_path / "profile")

@@ -1,6 +1,8 @@
 """The whole procedure on both reference vehicles, the gains file and manual overrides."""
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 import yaml
@@ -83,7 +85,14 @@ def test_gains_file_has_provenance_and_loads_as_a_controller(tuned, tmp_path):
     assert simulate(vehicle, "full-manoeuvre", ctl).stable
     files = write_report(result, vehicle, tmp_path / "report")
     assert any(p.name == "cost-history.png" for p in files)
-    assert sum(p.name.startswith("stage-") for p in files) == len(result.stages) + 1
+    for suffix in (".png", ".csv"):  # a figure and its trajectory per stage and the stand
+        assert sum(p.name.startswith("stage-") and p.suffix == suffix
+                   for p in files) == len(result.stages) + 1
+    traces = json.loads((tmp_path / "report" / "tuning.json").read_text())["traces"]
+    assert set(traces) == {st.name for st in result.stages} | {"stand"}
+    rate = traces["roll.rate"]
+    assert rate["inner_only"] and rate["axes"] == ["roll"] and rate["plant"] == "roll"
+    assert (tmp_path / "report" / rate["csv"]).is_file()
     s = summary(result)
     assert set(s["loops"]) == {"roll", "pitch", "yaw", "vertical"}
 

@@ -53,7 +53,8 @@ def test_ui_refuses_an_unknown_scenario(tmp_path):
 
 
 def test_the_bundled_uplot_carries_its_licence():
-    static = Path(__file__).resolve().parents[2] / "src" / "rotortune" / "ui" / "static"
+    # the page's charts live with the report's (one implementation)
+    static = Path(__file__).resolve().parents[2] / "src" / "rotortune" / "report" / "static"
     assert "MIT License" in (static / "uPlot.LICENSE").read_text()
     assert (static / "uPlot.min.css").stat().st_size > 1000
 

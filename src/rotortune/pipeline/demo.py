@@ -173,7 +173,8 @@ def run_demo(vehicle: str = "kruk", out_dir: str | Path = "rotortune-demo",
         before = simulate(demo_vehicle, "full-manoeuvre", stock, seed=1)
         before_fig = out_dir / "figures" / "full-manoeuvre-stock-gains.png"
         before.plot(before_fig)
-        run.step("simulate-stock-gains", outputs=[before_fig])
+        run.step("simulate-stock-gains", outputs=[
+            before_fig, before.to_csv(out_dir / "full-manoeuvre-stock.csv")])
 
         progress(6, STEPS, f"tuning in {firmware}'s structure: per axis, stand, merged "
                  f"(budget {budget})")

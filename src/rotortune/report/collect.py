@@ -14,6 +14,8 @@ import yaml
 
 from rotortune.core.errors import InputError
 from rotortune.core.runs import find_runs, stale_inputs
+from rotortune.report.charts import Trace
+from rotortune.sim.channels import AXES, PLANT_AXES
 
 PARAM_SUFFIXES = (".params", ".param", ".parm")
 
@@ -31,7 +33,8 @@ class ReportContent:
     lag: dict | None = None
     demo: dict | None = None                           # demo.json, in a demo folder
     tunings: list = field(default_factory=list)        # (folder, tuning.json dict, gains path)
-    simulations: list = field(default_factory=list)    # (title, figure, summary dict | None)
+    #: (title, figure | None, summary dict | None, Trace | None: the trajectory drawn)
+    simulations: list = field(default_factory=list)
     verifications: list = field(default_factory=list)  # (folder, verify.json dict | None, figures)
     params: list = field(default_factory=list)         # parameter files
     failures: list = field(default_factory=list)       # (failure.json path, its dict)
@@ -288,28 +291,59 @@ def _gains_for(c: ReportContent, folder: Path) -> Path | None:
     return None
 
 
+def _trace(csv: Path, axes, inner_only=False, idle=None) -> Trace | None:
+    """The `Trace` of a trajectory CSV that is there, with axes that are axes."""
+    if not csv.is_file() or not isinstance(axes, (list, tuple)) or not axes \
+            or any(a not in AXES for a in axes):
+        return None
+    if isinstance(idle, list):
+        idle = min(idle) if idle and all(isinstance(x, (int, float)) for x in idle) else None
+    return Trace(csv, tuple(axes), bool(inner_only),
+                 float(idle) if isinstance(idle, (int, float)) else None)
+
+
+def stage_trace(folder: Path, doc: dict, stage: str) -> Trace | None:
+    """The trajectory a tuning report folder holds of one stage (``stand`` for the stand),
+    as ``tuning.json``'s ``traces`` describe it; None for a folder without (older ones)."""
+    t = (doc.get("traces") or {}).get(stage)
+    if not isinstance(t, dict) or not isinstance(t.get("csv"), str):
+        return None
+    return _trace(folder / Path(t["csv"]).name, t.get("axes"), t.get("inner_only"),
+                  t.get("idle_duty"))
+
+
 def _simulations(c: ReportContent, files: list[Path]) -> None:
     for folder, doc in c.runs:
-        if doc.get("command") == "sim" and (folder / "trajectory.png").is_file():
+        fig, csv = folder / "trajectory.png", folder / "trajectory.csv"
+        if doc.get("command") == "sim" and (fig.is_file() or csv.is_file()):
             a = doc.get("arguments", {})
+            s = doc.get("summary") or {}
+            # the axes the run tracks are those its ISE is of
+            axes = list(s.get("ise") or ()) or list(PLANT_AXES.get(a.get("plant") or "", ()))
             c.simulations.append((f"{a.get('vehicle')}: {a.get('scenario')} ({folder.name})",
-                                  folder / "trajectory.png", doc.get("summary")))
+                                  fig if fig.is_file() else None, s or None,
+                                  _trace(csv, axes, idle=s.get("idle_duty"))))
     ise = (c.demo or {}).get("full_manoeuvre_ise") or {}
     firmware = (c.demo or {}).get("firmware", "the firmware")
+    idle = getattr(c.vehicle, "idle_duty", None)  # the demo's vehicle, when loadable
+    idle = None if idle is None else float(min(idle))
     for p in files:
         if p.parent.name == "figures" and p.name.startswith("full-manoeuvre"):
             # demo.json's tuned ISE is on the calibrated vehicle, as the tuned-gains figure
             # is; the stock-gains figure is on the nominal vehicle (its own ISE, when this
-            # demo.json has it), and the stock-against-tuned table goes with it
-            if "tuned" in p.name:
+            # demo.json has it), and the stock-against-tuned table goes with it; each run's
+            # trajectory is beside the figures folder
+            kind = "tuned" if "tuned" in p.name else "stock"
+            trace = _trace(p.parent.parent / f"full-manoeuvre-{kind}.csv", AXES, idle=idle)
+            if kind == "tuned":
                 c.simulations.append(("full manoeuvre with the tuned gains, calibrated vehicle",
-                                      p, {"ise": ise["tuned_gains"]} if ise else None))
+                                      p, {"ise": ise["tuned_gains"]} if ise else None, trace))
             else:
                 own = ise.get("stock_gains_nominal")
                 c.simulations.append((
                     f"full manoeuvre with {firmware}'s stock gains (the firmware's defaults, "
                     "untuned), nominal vehicle", p,
-                    {"stock": True, **({"ise": own} if own else {})}))
+                    {"stock": True, **({"ise": own} if own else {})}, trace))
 
 
-__all__ = ["PARAM_SUFFIXES", "ReportContent", "collect"]
+__all__ = ["PARAM_SUFFIXES", "ReportContent", "collect", "stage_trace"]

@@ -1,7 +1,12 @@
 """The HTML report: one self-contained file of everything a folder of rotortune runs holds.
 
 Its summaries are the sections the terminal prints (`rotortune.report.summary`), between the
-figures, embedded as base64 PNG: nothing outside the file is referenced; all text is escaped.
+figures. The time-series charts (each tuning stage, simulation and the demo's full manoeuvre:
+setpoint against response, squared error below, the motor duties) are drawn in the browser
+from the runs' trajectory CSVs by the live page's own chart code (`rotortune.report.charts`:
+charts.js and uPlot, inlined with the data as JSON); the other figures (geometry, fits,
+verification, histograms, spectrograms) are embedded as base64 PNG. Nothing outside the file
+is referenced; all text is escaped.
 """
 from __future__ import annotations
 
@@ -12,8 +17,10 @@ from html import escape
 from pathlib import Path
 from string import Template
 
+from rotortune.core.errors import InputError
 from rotortune.report.bench_summary import fit_section, lag_line, noise_section
-from rotortune.report.collect import ReportContent, collect
+from rotortune.report.charts import Trace, chart_html, scripts_html, style_html
+from rotortune.report.collect import ReportContent, collect, stage_trace
 from rotortune.report.demo_summary import result_section
 from rotortune.report.html_blocks import blocks_html, line_html, section_html, table_html
 from rotortune.report.log_summary import verification_section
@@ -43,12 +50,13 @@ pre { background: #f6f6f6; padding: 0.7em; overflow-x: auto; font-size: 0.85em; 
 #verdict { border: 2px solid #888; padding: 0 1em 0.6em; margin-top: 1em; }
 .note { background: #fff6dd; border-left: 4px solid #e0b000; padding: 0.3em 0.8em; }
 nav a { margin-right: 1em; }
-</style></head>
+</style>$head</head>
 <body>
 <h1>$title</h1>
 <p>From <code>$root</code>, made by rotortune $version on $created.</p>
 <nav>$nav</nav>
 $body
+$scripts
 </body></html>
 """)
 
@@ -60,6 +68,27 @@ def _png(path: Path) -> str:
 def _img(data: bytes, alt: str) -> str:
     return (f'<img alt="{escape(alt)}" src="data:image/png;base64,'
             f'{base64.b64encode(data).decode("ascii")}">')
+
+
+class _Charts:
+    """The report's time-series charts: each an element with its data (`chart_html`); the
+    chart code is inlined once, at the end, when there is any."""
+
+    def __init__(self) -> None:
+        self.count = 0
+
+    def html(self, trace: Trace | None, png: Path | None) -> str:
+        """The chart of `trace`, else (a folder from before the traces) its PNG figure."""
+        if trace is not None:
+            try:
+                data = trace.data()
+            except (InputError, KeyError, ValueError) as exc:
+                alt = "; its figure instead" if png is not None else ""
+                return f'<p class="note">{escape(str(exc))}{alt}</p>' + \
+                    (_png(png) if png is not None else "")
+            self.count += 1
+            return chart_html(data, f"rt-chart-{self.count}")
+        return _png(png) if png is not None else ""
 
 
 def _fig_png(fig) -> bytes:
@@ -177,7 +206,7 @@ def _export_of(c: ReportContent, gains: Path | None) -> str | None:
     return None if made is None else str(made)
 
 
-def _tuning_html(c: ReportContent) -> str:
+def _tuning_html(c: ReportContent, charts: _Charts) -> str:
     parts = []
     flown = c.flown()
     for folder, doc, gains in c.tunings:
@@ -193,13 +222,16 @@ def _tuning_html(c: ReportContent) -> str:
         parts.append(blocks_html(tuning_section(doc), level=4))
         for st in doc.get("stages", []):
             fig = folder / f"stage-{st['name'].replace('.', '-')}.png"
-            if fig.is_file():
+            trace = stage_trace(folder, doc, st["name"])
+            if trace is not None or fig.is_file():
                 parts.append(f"<h4>{escape(st['name'])}: {escape(str(st.get('scenario')))}"
-                             f"</h4>{_png(fig)}")
+                             f"</h4>" + charts.html(trace, fig if fig.is_file() else None))
         stand = doc.get("stand")
-        if stand and (folder / "stage-stand.png").is_file():
+        fig, trace = folder / "stage-stand.png", stage_trace(folder, doc, "stand")
+        if stand and (trace is not None or fig.is_file()):
             parts.append("<h4>stand: " + escape(str(stand.get("scenario"))) + "</h4>"
-                         + _value_html(stand) + _png(folder / "stage-stand.png"))
+                         + _value_html(stand)
+                         + charts.html(trace, fig if fig.is_file() else None))
         if (folder / "cost-history.png").is_file():
             parts.append("<h4>cost history</h4>" + _png(folder / "cost-history.png"))
         if gains is not None:
@@ -209,14 +241,14 @@ def _tuning_html(c: ReportContent) -> str:
     return "\n".join(parts)
 
 
-def _sims_html(c: ReportContent) -> str:
+def _sims_html(c: ReportContent, charts: _Charts) -> str:
     parts = []
-    for title, fig, summary in c.simulations:
+    for title, fig, summary, trace in c.simulations:
         parts.append(section_html(simulation_section(summary or {}, title)))
         if (summary or {}).get("stock") and c.demo and c.demo.get("full_manoeuvre_ise"):
             # the run with the firmware's defaults: the comparison the demo prints
             parts.append(table_html(result_section(c.demo).blocks[0], level=4))
-        parts.append(_png(fig))
+        parts.append(charts.html(trace, fig))
     return "\n".join(parts)
 
 
@@ -280,6 +312,7 @@ def render(c: ReportContent) -> str:
     """The report of `c` as one HTML document (a string)."""
     from rotortune._version import __version__
 
+    charts = _Charts()
     sections = [_section("verdict", "Verdict", _verdict_html(c))]
     if c.demo and c.demo.get("full_manoeuvre_ise"):
         sections.append(_section("result", "Result", blocks_html(result_section(c.demo))))
@@ -291,9 +324,9 @@ def render(c: ReportContent) -> str:
     if c.noise or c.lag:
         sections.append(_section("noise", "Sensor noise and motor lag", _noise_html(c)))
     if c.tunings:
-        sections.append(_section("tuning", "Tuning", _tuning_html(c)))
+        sections.append(_section("tuning", "Tuning", _tuning_html(c, charts)))
     if c.simulations:
-        sections.append(_section("simulation", "Simulations", _sims_html(c)))
+        sections.append(_section("simulation", "Simulations", _sims_html(c, charts)))
     sections.append(_section("verification", "Verification", _verify_html(c)))
     if c.failures:
         sections.append(_section("failure", "One motor out", _failures_html(c)))
@@ -307,7 +340,9 @@ def render(c: ReportContent) -> str:
         title=escape(f"rotortune report: {name}"), root=escape(str(c.root)),
         version=escape(__version__),
         created=escape(datetime.now(UTC).isoformat(timespec="seconds")),
-        nav="".join(s[0] for s in sections), body="\n".join(s[1] for s in sections))
+        nav="".join(s[0] for s in sections), body="\n".join(s[1] for s in sections),
+        head=style_html() if charts.count else "",
+        scripts=scripts_html() if charts.count else "")
 
 
 def build_report(root: str | Path, out: str | Path | None = None) -> Path:

@@ -21,8 +21,11 @@ Verdict(status='stable', reasons=())
 0.005047
 >>> with tempfile.TemporaryDirectory() as tmp:
 ...     header = tr.to_csv(Path(tmp) / "roll.csv").read_text().splitlines()[0].split(",")
+...     back = read_trajectory_csv(Path(tmp) / "roll.csv")
 >>> header[:3], len(header)
 (['time_s', 'ref_roll_rad', 'ref_pitch_rad'], 37)
+>>> bool(np.allclose(back["true_roll_rad"], tr.true["roll_rad"], rtol=1e-8, atol=0))
+True
 
 A batch: the vehicle file's gains and the same with half the roll rate P.
 
@@ -46,6 +49,7 @@ from pathlib import Path
 
 import numpy as np
 
+from rotortune.core.errors import InputError
 from rotortune.core.files import atomic_path
 from rotortune.sim import costs  # noqa: F401  (the module)
 from rotortune.sim.channels import CHANNELS, PLANT_AXES, REFERENCE, response_columns
@@ -129,8 +133,8 @@ class Trajectory:
                        saturated_steps=int(np.count_nonzero(self.saturated)),
                        inner_only=self.inner_only)
 
-    def to_csv(self, path: str | Path) -> Path:
-        """Write every signal as a CSV column (atomically); the header names carry units."""
+    def columns(self) -> dict[str, np.ndarray]:
+        """Every signal by the name of its CSV column (`to_csv`; the names carry units)."""
         cols = {"time_s": self.time}
         cols.update({f"ref_{k}": v for k, v in self.reference.items()})
         cols.update({f"meas_{k}": v for k, v in self.measured.items()})
@@ -139,6 +143,12 @@ class Trajectory:
         cols.update({f"thrust_{u}_n": self.thrust[:, j] for j, u in enumerate(self.unit_names)})
         cols["voltage_v"] = self.voltage
         cols["saturated"] = self.saturated.astype(int)
+        return cols
+
+    def to_csv(self, path: str | Path) -> Path:
+        """Write every signal as a CSV column (atomically); the header names carry units
+        (`columns`; `read_trajectory_csv` reads it back)."""
+        cols = self.columns()
         with atomic_path(path) as tmp, open(tmp, "w", newline="") as fh:
             w = csv.writer(fh)
             w.writerow(cols)
@@ -153,6 +163,33 @@ class Trajectory:
         return trajectory_figure(self, path, axes)
 
 
+
+
+def read_trajectory_csv(path: str | Path) -> dict[str, np.ndarray]:
+    """The columns of a trajectory CSV (`Trajectory.to_csv`) by name, as float arrays.
+
+    Raises `InputError` naming the file and line of a row that is not all numbers or a
+    header without ``time_s``."""
+    path = Path(path)
+    try:
+        with open(path, newline="", encoding="utf-8") as fh:
+            rows = list(csv.reader(fh))
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InputError(f"not readable: {exc}", file=path) from None
+    if not rows or "time_s" not in rows[0]:
+        raise InputError("not a rotortune trajectory CSV: expected a header starting "
+                         "time_s,ref_roll_rad,...", file=path, line=1)
+    header = rows[0]
+    values = np.empty((len(rows) - 1, len(header)))
+    for i, row in enumerate(rows[1:]):
+        try:
+            if len(row) != len(header):
+                raise ValueError
+            values[i] = [float(x) for x in row]
+        except ValueError:
+            raise InputError(f"expected {len(header)} numbers", file=path,
+                             line=i + 2) from None
+    return {name: values[:, j] for j, name in enumerate(header)}
 
 
 @dataclass(frozen=True)

@@ -3,8 +3,8 @@
 The gains file is a vehicle-file ``controller:`` section plus ``provenance:`` (hashes of the
 vehicle and model files, seed, budget, robust set, scenarios, costs, margins, version, time),
 so a gains file always says what it was tuned for. The report folder holds, per stage, the
-reference against the tuned response with the squared error below, the optimiser's cost
-history, and ``tuning.json`` with every number.
+reference against the tuned response with the squared error below (PNG) and its trajectory
+CSV, the optimiser's cost history, and ``tuning.json`` with every number.
 """
 from __future__ import annotations
 
@@ -155,7 +155,8 @@ def write_gains(result: TuneResult, vehicle: Vehicle, path: str | Path, *, seed:
 
 
 def write_report(result: TuneResult, vehicle: Vehicle, folder: str | Path) -> list[Path]:
-    """Figures of every stage (tuned gains, nominal plant) and the cost history.
+    """Figures of every stage (tuned gains, nominal plant) with its trajectory CSV (what
+    the HTML report draws), the cost history and ``tuning.json``.
 
     All of them are written into a temporary sibling folder and moved into `folder` only
     once every one is whole: a failure midway (a full disk) leaves none of the new files
@@ -167,7 +168,8 @@ def write_report(result: TuneResult, vehicle: Vehicle, folder: str | Path) -> li
     from rotortune.tuning.procedure import axis_stages, merged_stage
 
     folder = Path(folder)
-    names = []
+    names: list[str] = []
+    traces: dict[str, dict] = {}
     g = result.gains
     with staged_folder(folder) as part:
         for s in result.stages:
@@ -181,17 +183,29 @@ def write_report(result: TuneResult, vehicle: Vehicle, folder: str | Path) -> li
             tr = simulate(vehicle, stage.scenario, g, plant=plant, axis=axis, seed=0,
                           options=SimOptions(inner_only=stage.inner_only,
                                              noise_scale=stage.noise_scale))
-            name = f"stage-{s.name.replace('.', '-')}.png"
-            tr.plot(part / name)
-            names.append(name)
+            stem = f"stage-{s.name.replace('.', '-')}"
+            tr.plot(part / f"{stem}.png")
+            traces[s.name] = _trace(tr, tr.to_csv(part / f"{stem}.csv").name, vehicle)
+            names += [f"{stem}.png", f"{stem}.csv"]
         if result.stand is not None:
-            result.stand["trajectory"].plot(part / "stage-stand.png")
-            names.append("stage-stand.png")
+            tr = result.stand["trajectory"]
+            tr.plot(part / "stage-stand.png")
+            traces["stand"] = _trace(tr, tr.to_csv(part / "stage-stand.csv").name, vehicle)
+            names += ["stage-stand.png", "stage-stand.csv"]
         names.append(history_figure({s.name: s.history for s in result.stages},
                                     part / "cost-history.png").name)
+        doc = {**summary(result), "traces": traces}
         names.append(write_text_atomic(part / "tuning.json",
-                                       json.dumps(summary(result), indent=1) + "\n").name)
+                                       json.dumps(doc, indent=1) + "\n").name)
     return [folder / n for n in names]
+
+
+def _trace(tr, csv: str, vehicle: Vehicle) -> dict:
+    """What the report's chart of a stage's trajectory CSV needs beside the CSV (the
+    ``traces`` of ``tuning.json``): the axes drawn, whether they are the inner loop's rates,
+    the idle line under the duties."""
+    return {"csv": csv, "plant": tr.plant, "axes": list(tr.axes()),
+            "inner_only": bool(tr.inner_only), "idle_duty": float(min(vehicle.idle_duty))}
 
 
 _SET = re.compile(r"^(roll|pitch|yaw|vertical)\.(angle|rate|altitude|velocity)\."

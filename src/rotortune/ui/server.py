@@ -32,18 +32,17 @@ from starlette.staticfiles import StaticFiles
 from starlette.websockets import WebSocket, WebSocketDisconnect
 
 from rotortune.core.errors import InputError
+from rotortune.report.charts import ASSETS as CHART_ASSETS
+from rotortune.report.charts import CSS_COLOURS
 from rotortune.sim.signals import builtin_scenarios
 from rotortune.sim.trajectory import Trajectory
 from rotortune.tuning.margins import REQUIRED_GM_DB, REQUIRED_PM_DEG
 from rotortune.ui.session import Session, TuneCancelled
 
+#: the page (index.html, app.js, ui.css); its charts are the report's (`CHART_ASSETS`)
 STATIC = Path(__file__).with_name("static")
 #: the margins are computed once the gains have rested this long (s)
 MARGINS_DEBOUNCE_S = 0.1
-#: the report's matplotlib colours as CSS (core/plotting.py: setpoint black dashed, real
-#: blue, simulated orange)
-CSS_COLOURS = {"setpoint": "#000000", "real": "#1f77b4", "simulated": "#ff7f0e",
-               "ghost": "#9a9a9a", "compare": "#2ca02c"}
 
 
 def _tracking(tr: Trajectory, axis: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -317,7 +316,10 @@ def create_app(session: Session, *, gains_out: str | Path = "gains.yaml",
 
     return Starlette(routes=[Route("/", page), Route("/favicon.ico", no_icon),
                              WebSocketRoute("/ws", socket),
-                             Mount("/static", StaticFiles(directory=STATIC), name="static")])
+                             # the page's own files, then the chart code it shares with
+                             # the report (charts.js, uPlot)
+                             Mount("/static", StaticFiles(directory=STATIC, packages=[
+                                 ("rotortune.report", CHART_ASSETS.name)]), name="static")])
 
 
 def serve(session: Session, *, port: int = 8765, host: str = "127.0.0.1",

@@ -1,5 +1,6 @@
 // The live tuning page: sliders by firmware name, one WebSocket, binary frames of float64
-// arrays (rotortune.ui.server.encode_run), uPlot charts (charts.js).
+// arrays (rotortune.ui.server.encode_run), uPlot charts (charts.js, shared with the HTML
+// report: rotortune/report/static/).
 "use strict";
 const rt = window.rt = { charts: null, seq: 0, lastSeq: -1, marginsSeq: -1, header: null, latencies: [],
                          sent: {}, init: null, errors: 0, parts: [] };
@@ -68,10 +69,11 @@ function buildControls(init) {
 
 function trackingCharts(init, width) {
   const unit = init.axis === "vertical" ? "m" : "rad";
+  const opts = { ghost: "starting gains", compare: init.compare };
   $("title").textContent = `${init.vehicle}, ${init.structure}, ${init.scenario} (${init.plant} plant)`;
   return {
-    response: rtCharts.tracking($("chart-response"), init.colours, unit, width, init.compare),
-    error: rtCharts.error($("chart-error"), init.colours, unit, width, init.compare),
+    response: rtCharts.tracking($("chart-response"), init.colours, unit, width, opts),
+    error: rtCharts.error($("chart-error"), init.colours, unit, width, opts),
   };
 }
 
@@ -117,10 +119,8 @@ function onRun(buf) {
   charts.error.setData(errors);
   const duties = header.arrays.filter(([k]) => k.startsWith("duty")).map(([k]) => a[k]);
   if (!charts.duty) charts.duty = rtCharts.duties($("chart-duty"), duties.length, charts.width);
-  const idle = new Float64Array(a.time.length).fill(rt.init.idle_duty);
-  const full = new Float64Array(a.time.length).fill(rt.init.full_duty);
-  const sat = Array.from(a.saturated, (s) => (s > 0 ? 1.02 : null));
-  charts.duty.setData([a.time].concat(duties, [idle, full, sat]));
+  charts.duty.setData(rtCharts.dutyData(a.time, duties, a.saturated, rt.init.idle_duty,
+                                        rt.init.full_duty));
   const v = $("verdict");
   const bad = !header.stable || !header.verdict.stable;
   let text = header.stable ? header.verdict.status : `UNSTABLE: diverged at ${header.diverged_at_s.toFixed(2)} s`;
