@@ -16,6 +16,7 @@ from starlette.testclient import TestClient  # noqa: E402
 from rotortune.control.gains import load_gains  # noqa: E402
 from rotortune.firmware.files import read_params  # noqa: E402
 from rotortune.sim.run import simulate  # noqa: E402
+from rotortune.sim.signals import load_scenario  # noqa: E402
 from rotortune.ui.server import create_app, decode_run  # noqa: E402
 from rotortune.ui.session import Session  # noqa: E402
 
@@ -236,3 +237,39 @@ def test_another_scenario_and_plant(tmp_path):
         err = _until(ws, "error")
         assert "stand turns about pitch" in err["message"]
         assert s.plant == "stand-pitch"
+
+
+def _scenario_file(path, name, amplitude_deg):
+    path.write_text(f"name: {name}\nduration_s: 4.0\nplant: axis\naxis: pitch\nsignals:\n"
+                    f"  pitch: {{type: doublet, t0_s: 0.5, amplitude_deg: {amplitude_deg}, "
+                    "width_s: 0.5}\n")
+    return path
+
+
+def test_a_scenario_file_is_listed_and_chosen_again(tmp_path):
+    mine = _scenario_file(tmp_path / "mine.yaml", "my-pitch", 5)
+    # a file named as a builtin is listed by its path, the builtin stays the builtin's
+    clash = _scenario_file(tmp_path / "clash.yaml", "roll-step", 3)
+    s = Session("kruk", structure="px4", scenario=mine, duration_s=1.0)
+    app = create_app(s, gains_out=tmp_path / "g.yaml")
+    with TestClient(app) as client, client.websocket_connect("/ws") as ws:
+        init, header, arrays, _ = _opened(ws)
+        assert init["scenario"] == "my-pitch" and "my-pitch" in init["scenarios"]
+        assert set(init["scenarios"]) >= {"roll-step", "pitch-doublet", "full-manoeuvre"}
+        own = simulate(s.vehicle, mine, s.controller(), duration_s=1.0).response("pitch")[1]
+        assert np.array_equal(arrays["response"], own)
+        ws.send_text(json.dumps({"type": "scenario", "name": "roll-step", "seq": 1}))
+        assert _until(ws, "scenario")["scenario"] == "roll-step"
+        (header, arrays), _ = _next_run(ws, seq=1)
+        assert header["axis"] == "roll"
+        ws.send_text(json.dumps({"type": "scenario", "name": "my-pitch", "seq": 2}))
+        assert _until(ws, "scenario")["scenario"] == "my-pitch"  # and back
+        (header, arrays), _ = _next_run(ws, seq=2)
+        assert header["axis"] == "pitch" and np.array_equal(arrays["response"], own)
+    s.set_scenario(clash)
+    assert s.scenario_key == str(clash) and s.scenarios().count("roll-step") == 1
+    assert s.scenarios()[-2:] == ["my-pitch", str(clash)]
+    s.set_scenario("roll-step")  # the builtin, not the file of that name
+    assert s.scenario.signals != load_scenario(clash).signals
+    s.set_scenario(str(clash))
+    assert s.scenario.signals == load_scenario(clash).signals

@@ -34,7 +34,6 @@ from starlette.websockets import WebSocket, WebSocketDisconnect
 from rotortune.core.errors import InputError
 from rotortune.report.charts import ASSETS as CHART_ASSETS
 from rotortune.report.charts import CSS_COLOURS
-from rotortune.sim.signals import builtin_scenarios
 from rotortune.sim.trajectory import Trajectory
 from rotortune.tuning.margins import REQUIRED_GM_DB, REQUIRED_PM_DEG
 from rotortune.ui.session import Session, TuneCancelled
@@ -161,13 +160,13 @@ class _Connection:
         old = (s.scenario, s.plant)
         plant = msg.get("plant") or None
         try:
-            s.set_scenario(msg.get("name") or s.scenario.name, plant, s.duration_s)
+            s.set_scenario(msg.get("name") or s.scenario_key, plant, s.duration_s)
         except InputError as exc:
             await self.send_error(str(exc))
             return
         if (s.scenario, s.plant) != old:
             await self.ws.send_text(json.dumps({"type": "scenario",
-                                                "scenario": s.scenario.name,
+                                                "scenario": s.scenario_key,
                                                 "plant": s.plant, "axis": s.axis}))
         self.seq = int(msg.get("seq", self.seq + 1))
         self.wake.set()
@@ -269,12 +268,12 @@ class _Connection:
 def init_message(session: Session, files: dict) -> dict:
     """What the page needs to draw its controls: the gains with their ranges by loop."""
     return {"type": "init", "vehicle": session.vehicle.name, "structure": session.structure,
-            "scenario": session.scenario.name, "plant": session.plant, "axis": session.axis,
+            "scenario": session.scenario_key, "plant": session.plant, "axis": session.axis,
             "controls": [c.to_dict() for c in session.controls],
             "idle_duty": session.idle_duty, "full_duty": 1.0, "colours": CSS_COLOURS,
             "files": {k: str(v) for k, v in files.items()},
             "can_export": session.structure != "cascade", "compare": session.compare_name,
-            "scenarios": builtin_scenarios(), "stand": session.vehicle.spec.stand is not None,
+            "scenarios": session.scenarios(), "stand": session.vehicle.spec.stand is not None,
             "required": {"gain_margin_db": REQUIRED_GM_DB, "phase_margin_deg": REQUIRED_PM_DEG}}
 
 

@@ -46,7 +46,7 @@ from rotortune.sim.run import (
     run_setup,
     run_trajectory,
 )
-from rotortune.sim.signals import load_scenario
+from rotortune.sim.signals import Scenario, builtin_scenarios, load_scenario
 from rotortune.sim.trajectory import Trajectory
 from rotortune.tuning.procedure import (
     TuneResult,
@@ -131,6 +131,7 @@ class Session:
         self._g_compare = None if compare is None else \
             gains_vector(resolve_controller(self.vehicle, compare), self.vehicle)
         self.compare_name = None if compare is None else str(compare)
+        self._sources: dict[str, str | Path | Scenario] = {}  # listed name -> file or object
         self.set_scenario(scenario, plant, duration_s)
 
     # -- controls -------------------------------------------------------------------------
@@ -205,12 +206,25 @@ class Session:
                      duration_s: float | None = 5.0) -> None:
         """Prepare the arrays of a scenario once (reference, options, noise, initial state)
         and run the starting gains on it (the ghost trace), and the compared gains."""
-        sc = load_scenario(scenario) if isinstance(scenario, (str, Path)) else scenario
+        builtins = builtin_scenarios()
+        source = self._sources.get(scenario, scenario) if isinstance(scenario, str) \
+            else scenario
+        if isinstance(source, (str, Path)):
+            sc = load_scenario(source)
+            builtin = str(source) in builtins and not Path(source).exists()
+            # a scenario file is read again when chosen again
+            key = str(source) if builtin or sc.name in builtins else sc.name
+        else:
+            sc = source
+            key = sc.name if sc.name not in builtins else f"{sc.name} (given)"
         self.duration_s = duration_s
         opts = SimOptions()
         _, sc, cv, plant_name, t, ref, options = run_setup(
             self.vehicle, sc, plant=plant, options=opts, duration_s=duration_s)
         self.scenario, self.plant, self.time, self.reference = sc, plant_name, t, ref
+        self.scenario_key = key
+        if key not in builtins:
+            self._sources[key] = source
         self._options = options
         self._draws = noise_draws(self.seed, len(t))
         self._sd = noise_sd(cv, plant_name, opts)
@@ -218,6 +232,12 @@ class Session:
         self.axis = sc.axis if sc.axis in PLANT_AXES[plant_name] else PLANT_AXES[plant_name][0]
         self.start_run = self._run(self._g0)
         self.compare_run = None if self._g_compare is None else self._run(self._g_compare)
+
+    def scenarios(self) -> list[str]:
+        """The scenarios to choose from by name (`set_scenario` takes each): the builtins,
+        then the scenario files (and objects) this session has run, by their names (by
+        path where a name is a builtin's)."""
+        return builtin_scenarios() + list(self._sources)
 
     def _run(self, g: np.ndarray) -> Trajectory:
         return run_trajectory(self.vehicle, self.plant, self.time, self.reference, g,
