@@ -29,10 +29,18 @@ Simulation (steps 4-8)
     `load_scenario`, `Scenario`     -- reference signals: builtins or scenario files
 Tuning (steps 4-9)
     `tune`                          -- the sequential procedure over the robust set
+    `propose_filters`               -- gyro notches and low-pass from the rotors' frequencies,
+                                       with what each costs in margins
 Logs and verification (steps 10-11)
     `read_log`, `Log`               -- PX4 ULog, ArduPilot DataFlash or CSV as named SI streams
     `verify`                        -- replay a log, compare, optionally calibrate
     `calibrate`                     -- friction, inertia, motor lag and noise fitted to a log
+Campaigns
+    `Campaign`, `fly`               -- gains on many drawn plants, chunked on any executor
+    `certificate`                   -- the stable fraction with its 95 % lower bound, margins,
+                                       tracking quantiles and the worst samples
+    `dask_executor`                 -- a Dask local cluster (or a running scheduler) to fly on
+    `sweep_to_folder`               -- design variants each tuned, checked and ranked
 Export, projects and reports
     `export`                        -- a gains file as a PX4 .params / ArduPilot .param file
     `init_project`                  -- a project folder from a bundled vehicle or a template
@@ -77,7 +85,11 @@ _API = {
     "simulate": "rotortune.sim.run", "simulate_batch": "rotortune.sim.run",
     "Trajectory": "rotortune.sim.trajectory", "BatchResult": "rotortune.sim.trajectory",
     "Scenario": "rotortune.sim.signals", "load_scenario": "rotortune.sim.signals",
-    "tune": "rotortune.tuning.procedure",
+    "tune": "rotortune.tuning.procedure", "propose_filters": "rotortune.tuning.filters",
+    "Campaign": "rotortune.campaign.check", "fly": "rotortune.campaign.check",
+    "certificate": "rotortune.campaign.certificate",
+    "dask_executor": "rotortune.campaign.cluster",
+    "sweep_to_folder": "rotortune.pipeline.sweep",
     "Log": "rotortune.logs", "read_log": "rotortune.logs",
     "verify": "rotortune.verify.session", "calibrate": "rotortune.verify.calibrate",
     "export": "rotortune.export",
@@ -110,6 +122,9 @@ if TYPE_CHECKING:  # the names as type checkers and editors should see them
     from rotortune.bench.lag import fit_motor_lag
     from rotortune.bench.noise import estimate_noise
     from rotortune.bench.table import ColumnMap, read_bench_file
+    from rotortune.campaign.certificate import certificate
+    from rotortune.campaign.check import Campaign, fly
+    from rotortune.campaign.cluster import dask_executor
     from rotortune.control.gains import load_gains
     from rotortune.core.errors import InputError
     from rotortune.dynamics.compile import SimOptions
@@ -117,6 +132,7 @@ if TYPE_CHECKING:  # the names as type checkers and editors should see them
     from rotortune.logs import Log, read_log
     from rotortune.pipeline.demo import run_demo
     from rotortune.pipeline.project import init_project
+    from rotortune.pipeline.sweep import sweep_to_folder
     from rotortune.propulsion.fit import fit_unit
     from rotortune.propulsion.inverse import duty_for_thrust
     from rotortune.propulsion.model import UnitModel
@@ -127,6 +143,7 @@ if TYPE_CHECKING:  # the names as type checkers and editors should see them
     from rotortune.sim.run import simulate, simulate_batch
     from rotortune.sim.signals import Scenario, load_scenario
     from rotortune.sim.trajectory import BatchResult, Trajectory
+    from rotortune.tuning.filters import propose_filters
     from rotortune.tuning.procedure import tune
     from rotortune.verify.calibrate import calibrate
     from rotortune.verify.session import verify
