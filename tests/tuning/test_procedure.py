@@ -161,3 +161,47 @@ def test_merged_refinement_recovers_margins_its_start_misses():
     assert r.margins["roll"]["inner"]["ok"] and r.margins["roll"]["outer"]["ok"]
     assert r.gains[G_P] < g[G_P] and any("recover the margins" in n for n in r.notes)
     assert r.gains[N_GAIN + G_P] == pytest.approx(g[N_GAIN + G_P], rel=0.5)  # pitch kept its own
+
+
+def test_merged_refinement_lowers_an_outer_gain_the_firmware_range_clipped(tmp_path):
+    """Kruk as the demo's stand calibration found it (inertia x1.19, motor lag 0.072 / 0.124
+    s) with the PX4 gains its nominal tuning gave: the yaw angle loop (MC_YAW_P 4.97, its
+    range's maximum 5) misses PM >= 45 deg. A merged search that scaled MC_YAW_P by 1.5
+    flew the clipped 5; the recovery must lower the gain from there, not take the unchanged
+    clipped value for one at its floor (and speed up the yaw rate loop instead)."""
+    from rotortune.control.layout import G_OUTER, G_P, LOOPS, N_GAIN
+    from rotortune.dynamics.compile import gains_vector
+    from rotortune.pipeline.project import init_project
+    from rotortune.tuning.procedure import _keep_margins, all_margins, merged_stage
+    from rotortune.tuning.robust import robust_set
+
+    path = init_project(tmp_path / "kruk", "kruk") / "vehicle.yaml"
+    text = path.read_text(encoding="utf-8")
+    text = text.replace("inertia_kgm2: {xx: 0.31, yy: 0.37, zz: 0.60, xy: 0.0, xz: 0.010,",
+                        "inertia_kgm2: {xx: 0.369, yy: 0.441, zz: 0.716, xy: 0.0, xz: 0.012,")
+    text = text.replace("motor_lag: {rise_s: 0.06, fall_s: 0.09}",
+                        "motor_lag: {rise_s: 0.0718, fall_s: 0.124}")
+    assert "xx: 0.369" in text and "rise_s: 0.0718" in text
+    path.write_text(text, encoding="utf-8")
+    slow = load_vehicle(path)
+    params = {"MC_ROLL_P": 3.973, "MC_ROLLRATE_P": 0.1684, "MC_ROLLRATE_I": 0.1362,
+              "MC_ROLLRATE_D": 0.005447, "MC_PITCH_P": 3.439, "MC_PITCHRATE_P": 0.1908,
+              "MC_PITCHRATE_I": 0.1926, "MC_PITCHRATE_D": 0.00665, "MC_YAW_P": 4.970,
+              "MC_YAWRATE_P": 0.2349, "MC_YAWRATE_I": 4.203, "MC_YAWRATE_D": 0.0,
+              "MPC_Z_P": 1.5, "MPC_Z_VEL_P_ACC": 6.059, "MPC_Z_VEL_I_ACC": 1.970}
+    from rotortune.airframe.vehicle import Controller
+
+    base = gains_vector(Controller(structure="px4", params=params), slow)
+    b = LOOPS.index("yaw") * N_GAIN
+    assert not all_margins(slow, base, ("yaw",))["yaw"]["outer"]["ok"]
+    stage = merged_stage(base, 1.2, slow)
+    x0 = np.ones(8)
+    x0[2 * LOOPS.index("yaw") + 1] = 1.5
+    assert stage.to_gains(x0[None], base)[0][b + G_OUTER] == pytest.approx(5.0)  # clipped
+    notes: list = []
+    _, g, _ = _keep_margins(slow, stage, base, x0, notes, robust_set("cautious"))
+    m = all_margins(slow, g, ("yaw",))["yaw"]
+    assert m["inner"]["ok"] and m["outer"]["ok"], m
+    assert g[b + G_OUTER] < base[b + G_OUTER]
+    assert g[b + G_P] == pytest.approx(base[b + G_P], rel=0.05)  # the rate loop kept
+    assert any("rescaled yaw" in n for n in notes)

@@ -731,12 +731,26 @@ def _keep_axis_runs(vehicle, stage, base, start, x, notes, perts, seed, weights,
     return x
 
 
+def _effective_outer(stage, base, x):
+    """Merged scale factors with every outer factor brought to what its gain really is: a
+    factor beyond the firmware range's clip changes nothing (``MC_YAW_P`` 4.97 x1.5 flies
+    5), so lowering it from there would not lower the gain, and `_keep_margins` would take
+    the unchanged gain for one at its floor."""
+    g = stage.to_gains(x[None], base)[0]
+    x = x.copy()
+    for k in range(len(LOOPS)):
+        i = k * N_GAIN + G_OUTER
+        if base[i] > 0:
+            x[2 * k + 1] = min(x[2 * k + 1], g[i] / base[i])
+    return x
+
+
 def _keep_margins(vehicle, stage, base, x, notes, perts=None):
     """Pull merged scale factors back towards 1 (the per-axis gains, whose margins were
     checked) for every loop whose margins the merged result loses; where the gains it
     started from miss the margins already (e.g. re-tuning a calibrated vehicle), lower the
     loop's factors until they hold. Returns (x, gains, whether margins were recovered)."""
-    x = np.array(x, dtype=float)
+    x = _effective_outer(stage, base, np.array(x, dtype=float))
     robust = "cautious" if perts is None else perts
     before = all_margins(vehicle, base, robust=robust)
 
