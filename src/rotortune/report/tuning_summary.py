@@ -17,7 +17,9 @@ def cost_rose(stage: dict) -> bool:
 
 
 def cost_rises(stages: list[dict], where: str = "") -> list[str]:
-    """One call-out per stage whose cost rose (`cost_rose`), with `where` after its name.
+    """One call-out per stage whose cost rose (`cost_rose`), with `where` after its name, and
+    why where the stage knows: the loops whose margins it recovered from a start that
+    missed them (their gains lowered: tracking traded for the margins).
 
     Examples
     --------
@@ -25,11 +27,26 @@ def cost_rises(stages: list[dict], where: str = "") -> list[str]:
     ...             {"name": "merged", "cost_start": 1.617, "cost": 2.223}], " (re-tune)")
     ['merged (re-tune): the cost ROSE from 1.617 to 2.223 (+37 %): the tuned gains score
       worse than the ones the stage started from']
+    >>> cost_rises([{"name": "merged", "cost_start": 1.565, "cost": 1.842,
+    ...              "margins_recovered": ["roll", "yaw"]}])
+    ['merged: the cost ROSE from 1.565 to 1.842 (+18 %): the tuned gains score worse than
+      the ones the stage started from, which miss the margins: roll and yaw were lowered to
+      recover them']
     """
-    return [f"{st['name']}{where}: the cost ROSE from {num(st['cost_start'])} to "
-            f"{num(st['cost'])} ({100 * (st['cost'] / st['cost_start'] - 1):+.0f} %): the "
-            "tuned gains score worse than the ones the stage started from"
-            for st in stages if cost_rose(st)]
+    out = []
+    for st in stages:
+        if not cost_rose(st):
+            continue
+        why = ""
+        if st.get("margins_recovered"):
+            loops = list(st["margins_recovered"])
+            named = loops[0] if len(loops) == 1 else ", ".join(loops[:-1]) + " and " + loops[-1]
+            why = (f", which miss the margins: {named} "
+                   f"{'was' if len(loops) == 1 else 'were'} lowered to recover them")
+        out.append(f"{st['name']}{where}: the cost ROSE from {num(st['cost_start'])} to "
+                   f"{num(st['cost'])} ({100 * (st['cost'] / st['cost_start'] - 1):+.0f} %): "
+                   f"the tuned gains score worse than the ones the stage started from{why}")
+    return out
 
 
 def _cost(stage: dict) -> Line:

@@ -124,7 +124,8 @@ def summary(result: TuneResult) -> dict:
                     "cost_start": s.cost_start, "cost": s.cost, "ise_start": s.ise_start,
                     "ise": s.ise, "stable_everywhere": s.stable_everywhere,
                     "unstable_on": s.unstable_variations, "evaluations": s.evaluations,
-                    "seconds": s.seconds} for s in result.stages],
+                    "seconds": s.seconds, "margins_recovered": s.margins_recovered}
+                   for s in result.stages],
         "comparison": result.comparison, "margin_requirements": margin_requirements(result),
         "idle": result.idle,
         "stand": result.stand, "robust_set": result.robust, "notes": result.notes,

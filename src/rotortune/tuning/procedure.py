@@ -454,6 +454,9 @@ class StageResult:
     evaluations: int
     seconds: float
     scenario: str
+    #: loops whose margins the stage recovered from a start that missed them (merged only):
+    #: their gains were lowered, so the stage may track worse than its start
+    margins_recovered: list = field(default_factory=list)
 
 
 @dataclass
@@ -634,6 +637,7 @@ def tune(vehicle: Vehicle, *, stages: str = "all", loops=LOOPS, budget: int = 8,
         else:
             x, cost, hist, nev = stage.start, start_cost, [], 1
         new = stage.to_gains(x[None], g)[0]
+        recovered: list[str] = []
         if kind == "full" and budget > 0:
             x = _keep_axis_runs(vehicle, stage, g, g0, x, notes, perts, seed, weights,
                                 [lp for knd, lp, _ in plan if knd == "axis"])
@@ -646,7 +650,7 @@ def tune(vehicle: Vehicle, *, stages: str = "all", loops=LOOPS, budget: int = 8,
         stage_results.append(StageResult(
             stage.name, dict(zip(stage.params, map(float, x))), start_cost, float(cost),
             before["ise"], after["ise"], not unstable, unstable, hist, nev,
-            time.perf_counter() - ts, stage.scenario.name))
+            time.perf_counter() - ts, stage.scenario.name, list(recovered)))
         g = new
     stand = (_stand(vehicle, g, seed) if stages in ("stand", "all")
              and vehicle.spec.stand is not None else None)
@@ -749,7 +753,8 @@ def _keep_margins(vehicle, stage, base, x, notes, perts=None):
     """Pull merged scale factors back towards 1 (the per-axis gains, whose margins were
     checked) for every loop whose margins the merged result loses; where the gains it
     started from miss the margins already (e.g. re-tuning a calibrated vehicle), lower the
-    loop's factors until they hold. Returns (x, gains, whether margins were recovered)."""
+    loop's factors until they hold. Returns (x, gains, the loops whose margins were
+    recovered)."""
     x = _effective_outer(stage, base, np.array(x, dtype=float))
     robust = "cautious" if perts is None else perts
     before = all_margins(vehicle, base, robust=robust)
@@ -758,7 +763,7 @@ def _keep_margins(vehicle, stage, base, x, notes, perts=None):
         return all_margins(vehicle, stage.to_gains(x[None], base)[0], (LOOPS[k],),
                            robust=robust).get(LOOPS[k])
 
-    recovered = False
+    recovered: list[str] = []
     for k, loop in enumerate(LOOPS):
         if loop not in before:
             continue
@@ -786,7 +791,7 @@ def _keep_margins(vehicle, stage, base, x, notes, perts=None):
                              f"x{g[b + G_P] / base[b + G_P]:.2f}, outer P "
                              f"x{g[b + G_OUTER] / base[b + G_OUTER]:.2f}) to recover the "
                              "margins the gains it started from miss")
-                recovered = True
+                recovered.append(loop)
                 break
             if not m["inner"]["ok"]:
                 x[2 * k] *= 0.85
