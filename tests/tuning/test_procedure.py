@@ -160,6 +160,7 @@ def test_merged_refinement_recovers_margins_its_start_misses():
     r = tune(falcon, stages="full", budget=1, seed=0, start=g)
     assert r.margins["roll"]["inner"]["ok"] and r.margins["roll"]["outer"]["ok"]
     assert r.gains[G_P] < g[G_P] and any("recover the margins" in n for n in r.notes)
+    assert "roll" in r.stages[-1].margins_recovered  # said in tuning.json, with the cost
     assert r.gains[N_GAIN + G_P] == pytest.approx(g[N_GAIN + G_P], rel=0.5)  # pitch kept its own
 
 
