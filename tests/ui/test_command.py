@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-httpx = pytest.importorskip("httpx", reason="the test extra's httpx is absent")
+httpx = pytest.importorskip("httpx2", reason="the test extra's httpx2 is absent")
 pytest.importorskip("uvicorn", reason="the ui extra (pip install rotortune[ui]) is absent")
 
 ROTORTUNE = [str(Path(sys.executable).parent / "rotortune")]

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 pytest.importorskip("starlette", reason="the ui extra (pip install rotortune[ui]) is absent")
-pytest.importorskip("httpx", reason="starlette's TestClient needs httpx (the ui extra)")
+pytest.importorskip("httpx2", reason="starlette's TestClient needs httpx2 (the test extra)")
 
 from starlette.testclient import TestClient  # noqa: E402
 
