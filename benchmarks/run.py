@@ -21,10 +21,11 @@
 5. ``rotortune check`` on Kruk (the vehicle file's gains, a 10 s full manoeuvre per sample,
    margins included): samples per second in this process without Dask, then on a local Dask
    cluster of 1 and of 2 worker processes (started before the clock, warmed), and the
-   overhead of 1 worker against this process (its faster run of one before and one after
-   the clusters; target: under 15 % at 2,000 samples), and the same in CPU time (the
-   workers' and this process's: what Dask costs whatever else the machine runs;
-   ``--campaign-samples 2000``, default 200). ``--no-campaign`` skips it.
+   overhead of 1 worker against this process (the faster of two runs each: this process
+   before and after the clusters, 1 worker before and after 2; target: under 15 % at
+   2,000 samples, the default ``--campaign-samples``, about 5 minutes on 2 cores), and the
+   same in CPU time (the workers' and this process's: what Dask costs whatever else the
+   machine runs). ``--no-campaign`` skips it.
 6. The live tuning page (``rotortune ui``, `ui_latency.py`): a change of MC_ROLLRATE_P to its
    redrawn charts, measured in headless Chromium (Kruk, PX4, roll-step, 5 s at 400 Hz):
    ``ui_update_ms_p50``, ``ui_update_ms_p95``. Target: p95 under 50 ms on 2 cores. Left out
@@ -289,7 +290,7 @@ def main() -> None:
     ap.add_argument("--json", action="store_true", help="print one JSON object")
     ap.add_argument("--no-demo", action="store_true", help="skip the cold and warm demo")
     ap.add_argument("--no-campaign", action="store_true", help="skip the check's benchmark")
-    ap.add_argument("--campaign-samples", type=int, default=200,
+    ap.add_argument("--campaign-samples", type=int, default=2000,
                     help="samples of the check's benchmark (the target is stated at 2000)")
     ap.add_argument("--only-campaign", action="store_true", help="run the check's only")
     ap.add_argument("--no-ui", action="store_true", help="skip the live page's latency")
