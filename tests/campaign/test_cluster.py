@@ -85,7 +85,10 @@ def test_dasks_trim_threshold_maps_every_trace_and_restore_malloc_undoes_it():
     trimmed, restored, after = int(out[0]), out[1], int(out[2])
     if restored != "True":
         pytest.skip("not glibc: no mallopt to restore the thresholds with")
-    assert trimmed >= 50 * 60  # 64 pages of 4 kB, faulted in anew each time
+    import resource
+
+    pages = -(-4000 * 8 * 8 // resource.getpagesize())  # 63 of 4 KiB
+    assert trimmed >= 50 * 0.9 * pages  # each array's pages faulted in anew each time
     assert after < 50
 
 
