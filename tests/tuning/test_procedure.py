@@ -164,6 +164,22 @@ def test_merged_refinement_recovers_margins_its_start_misses():
     assert r.gains[N_GAIN + G_P] == pytest.approx(g[N_GAIN + G_P], rel=0.5)  # pitch kept its own
 
 
+def calibrated_kruk(folder):
+    """Kruk as the demo's stand calibration finds it: inertia x1.19, motor lag 0.072 / 0.124 s
+    (the nominal file: 0.06 / 0.09 s)."""
+    from rotortune.pipeline.project import init_project
+
+    path = init_project(folder / "kruk", "kruk") / "vehicle.yaml"
+    text = path.read_text(encoding="utf-8")
+    text = text.replace("inertia_kgm2: {xx: 0.31, yy: 0.37, zz: 0.60, xy: 0.0, xz: 0.010,",
+                        "inertia_kgm2: {xx: 0.369, yy: 0.441, zz: 0.716, xy: 0.0, xz: 0.012,")
+    text = text.replace("motor_lag: {rise_s: 0.06, fall_s: 0.09}",
+                        "motor_lag: {rise_s: 0.0718, fall_s: 0.124}")
+    assert "xx: 0.369" in text and "rise_s: 0.0718" in text
+    path.write_text(text, encoding="utf-8")
+    return load_vehicle(path)
+
+
 def test_merged_refinement_lowers_an_outer_gain_the_firmware_range_clipped(tmp_path):
     """Kruk as the demo's stand calibration found it (inertia x1.19, motor lag 0.072 / 0.124
     s) with the PX4 gains its nominal tuning gave: the yaw angle loop (MC_YAW_P 4.97, its
@@ -172,19 +188,10 @@ def test_merged_refinement_lowers_an_outer_gain_the_firmware_range_clipped(tmp_p
     clipped value for one at its floor (and speed up the yaw rate loop instead)."""
     from rotortune.control.layout import G_OUTER, G_P, LOOPS, N_GAIN
     from rotortune.dynamics.compile import gains_vector
-    from rotortune.pipeline.project import init_project
     from rotortune.tuning.procedure import _keep_margins, all_margins, merged_stage
     from rotortune.tuning.robust import robust_set
 
-    path = init_project(tmp_path / "kruk", "kruk") / "vehicle.yaml"
-    text = path.read_text(encoding="utf-8")
-    text = text.replace("inertia_kgm2: {xx: 0.31, yy: 0.37, zz: 0.60, xy: 0.0, xz: 0.010,",
-                        "inertia_kgm2: {xx: 0.369, yy: 0.441, zz: 0.716, xy: 0.0, xz: 0.012,")
-    text = text.replace("motor_lag: {rise_s: 0.06, fall_s: 0.09}",
-                        "motor_lag: {rise_s: 0.0718, fall_s: 0.124}")
-    assert "xx: 0.369" in text and "rise_s: 0.0718" in text
-    path.write_text(text, encoding="utf-8")
-    slow = load_vehicle(path)
+    slow = calibrated_kruk(tmp_path)
     params = {"MC_ROLL_P": 3.973, "MC_ROLLRATE_P": 0.1684, "MC_ROLLRATE_I": 0.1362,
               "MC_ROLLRATE_D": 0.005447, "MC_PITCH_P": 3.439, "MC_PITCHRATE_P": 0.1908,
               "MC_PITCHRATE_I": 0.1926, "MC_PITCHRATE_D": 0.00665, "MC_YAW_P": 4.970,
@@ -206,3 +213,44 @@ def test_merged_refinement_lowers_an_outer_gain_the_firmware_range_clipped(tmp_p
     assert g[b + G_OUTER] < base[b + G_OUTER]
     assert g[b + G_P] == pytest.approx(base[b + G_P], rel=0.05)  # the rate loop kept
     assert any("rescaled yaw" in n for n in notes)
+
+
+def test_merged_refinement_lowers_the_loop_that_holds_a_motor_at_its_idle(tmp_path):
+    """The calibrated Kruk with the ArduPilot gains the demo's re-tune gave before the idle
+    step: on the full manoeuvre at 'heavy, sluggish, empty' the rear unit's lower motor is
+    held at its idle for 145 ms (limit 100). The merged refinement must lower the loop whose
+    demand does it (yaw: the coaxial units' differential) until no motor is held there,
+    keeping every loop's margins."""
+    from rotortune.airframe.vehicle import Controller
+    from rotortune.control.layout import G_OUTER, G_P, LOOPS, N_GAIN
+    from rotortune.dynamics.compile import gains_vector
+    from rotortune.tuning.procedure import _keep_idle, all_margins, idle_check, merged_stage
+    from rotortune.tuning.robust import robust_set
+
+    slow = calibrated_kruk(tmp_path)
+    params = {"ATC_ANG_RLL_P": 3.010, "ATC_RAT_RLL_P": 0.1868, "ATC_RAT_RLL_I": 0.1567,
+              "ATC_RAT_RLL_D": 0.006513, "ATC_ANG_PIT_P": 3.780, "ATC_RAT_PIT_P": 0.2834,
+              "ATC_RAT_PIT_I": 0.2697, "ATC_RAT_PIT_D": 0.009358, "ATC_ANG_YAW_P": 5.881,
+              "ATC_RAT_YAW_P": 1.1143, "ATC_RAT_YAW_I": 1.0, "ATC_RAT_YAW_D": 0.0,
+              "PSC_VELZ_P": 8.0, "PSC_POSZ_P": 1.8268, "PSC_ACCZ_P": 0.4752,
+              "PSC_ACCZ_I": 1.6957, "PSC_ACCZ_D": 0.0}
+    base = gains_vector(Controller(structure="ardupilot", params=params), slow)
+    perts = robust_set("cautious")
+    before = idle_check(slow, base, perts)
+    assert not before["ok"], before["detail"]
+    notes: list = []
+    stage = merged_stage(base, 1.2, slow)
+    x = _keep_idle(slow, stage, base, np.ones(8), notes, perts, 0, 1.2)
+    g = stage.to_gains(x[None], base)[0]
+    after = idle_check(slow, g, perts)
+    assert after["ok"], after["detail"]
+    longest = [max(m["longest_at_idle_s"] for m in c["motors"]) for c in (before, after)]
+    assert longest[1] < 0.1 <= longest[0]
+    b = LOOPS.index("yaw") * N_GAIN
+    assert g[b + G_P] < base[b + G_P] and g[b + G_OUTER] < base[b + G_OUTER]
+    margins = all_margins(slow, g, robust=perts)
+    was = all_margins(slow, base, robust=perts)
+    for loop, m in margins.items():  # no loop lost a margin it had
+        for part in ("inner", "outer"):
+            assert m[part]["ok"] or not was[loop][part]["ok"], (loop, part)
+    assert any("no motor is held at its idle" in n for n in notes)

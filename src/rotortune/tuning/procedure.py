@@ -642,6 +642,8 @@ def tune(vehicle: Vehicle, *, stages: str = "all", loops=LOOPS, budget: int = 8,
             x = _keep_axis_runs(vehicle, stage, g, g0, x, notes, perts, seed, weights,
                                 [lp for knd, lp, _ in plan if knd == "axis"])
             x, new, recovered = _keep_margins(vehicle, stage, g, x, notes, perts)
+            x = _keep_idle(vehicle, stage, g, x, notes, perts, seed, noise_inflation)
+            new = stage.to_gains(x[None], g)[0]
             cost = float(ev(x[None])[0])
             if not cost < start_cost and not recovered:  # pulled back, tracks worse than the start
                 x, cost, new = stage.start, start_cost, g.copy()
@@ -802,6 +804,63 @@ def _keep_margins(vehicle, stage, base, x, notes, perts=None):
                     x[2 * k + 1] /= 0.85
                     x[2 * k] *= 1.15  # a faster inner loop gives the outer one its phase
     return x, stage.to_gains(x[None], base)[0], recovered
+
+
+#: how much `_keep_idle` lowers one loop's merged factors (inner and outer together) a step
+IDLE_STEP = 0.85
+
+
+def _keep_idle(vehicle, stage, base, x, notes, perts, seed, noise_inflation, steps=8):
+    """Lower the merged scale factors of the loop whose demand holds a motor at its idle
+    (`idle_check` fails) until none is held longer than `IDLE_HOLD_S`.
+
+    Each step tries every loop's inner and outer factors lowered together by `IDLE_STEP`
+    (the two loops' bandwidths keep their ratio, so the outer loop keeps its phase) and
+    keeps the one that shortens the longest stretch at idle the most, among those whose
+    loop keeps the margins it had. Stops when the check passes, when no loop shortens it,
+    or after `steps`. Returns the factors; a note says what was lowered and what it bought.
+    """
+    x = np.array(x, dtype=float)
+
+    def held(xs):
+        c = idle_check(vehicle, stage.to_gains(xs[None], base)[0], perts, seed=seed,
+                       noise_inflation=noise_inflation)
+        return c, max(m["longest_at_idle_s"] for m in c["motors"])
+
+    def margins_ok(xs, loop):
+        m = all_margins(vehicle, stage.to_gains(xs[None], base)[0], (loop,),
+                        robust=perts).get(loop)
+        return m is not None and m["inner"]["ok"] and m["outer"]["ok"]
+
+    check, worst = held(x)
+    if check["ok"]:
+        return x
+    first, lowered = worst, dict[str, float]()
+    for _ in range(steps):
+        best = None
+        for k, loop in enumerate(LOOPS):
+            if base[k * N_GAIN + G_P] <= 0:
+                continue
+            trial = x.copy()
+            trial[2 * k:2 * k + 2] *= IDLE_STEP
+            c, w = held(trial)
+            if w >= worst - 1e-12 or (best is not None and w >= best[0]):
+                continue
+            if margins_ok(x, loop) and not margins_ok(trial, loop):
+                continue
+            best = (w, loop, trial, c)
+        if best is None:
+            break
+        worst, loop, x, check = best
+        lowered[loop] = lowered.get(loop, 1.0) * IDLE_STEP
+        if check["ok"]:
+            break
+    if lowered:
+        what = ", ".join(f"{lp}'s x{f:.2f}" for lp, f in lowered.items())
+        notes.append(f"merged refinement lowered gains ({what}, inner and outer) so that no "
+                     f"motor is held at its idle: its longest stretch there {1000 * first:.0f}"
+                     f" -> {1000 * worst:.0f} ms (limit {1000 * IDLE_HOLD_S:.0f} ms)")
+    return x
 
 
 def compare(vehicle, start, tuned, plan, perts, seed, weights, noise_inflation) -> list[dict]:
