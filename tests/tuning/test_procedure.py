@@ -207,7 +207,8 @@ def test_merged_refinement_lowers_an_outer_gain_the_firmware_range_clipped(tmp_p
     x0[2 * LOOPS.index("yaw") + 1] = 1.5
     assert stage.to_gains(x0[None], base)[0][b + G_OUTER] == pytest.approx(5.0)  # clipped
     notes: list = []
-    _, g, _ = _keep_margins(slow, stage, base, x0, notes, robust_set("cautious"))
+    x, _ = _keep_margins(slow, stage, base, x0, notes, robust_set("cautious"))
+    g = stage.to_gains(x[None], base)[0]
     m = all_margins(slow, g, ("yaw",))["yaw"]
     assert m["inner"]["ok"] and m["outer"]["ok"], m
     assert g[b + G_OUTER] < base[b + G_OUTER]

@@ -641,7 +641,7 @@ def tune(vehicle: Vehicle, *, stages: str = "all", loops=LOOPS, budget: int = 8,
         if kind == "full" and budget > 0:
             x = _keep_axis_runs(vehicle, stage, g, g0, x, notes, perts, seed, weights,
                                 [lp for knd, lp, _ in plan if knd == "axis"])
-            x, new, recovered = _keep_margins(vehicle, stage, g, x, notes, perts)
+            x, recovered = _keep_margins(vehicle, stage, g, x, notes, perts)
             x = _keep_idle(vehicle, stage, g, x, notes, perts, seed, noise_inflation)
             new = stage.to_gains(x[None], g)[0]
             cost = float(ev(x[None])[0])
@@ -755,8 +755,7 @@ def _keep_margins(vehicle, stage, base, x, notes, perts=None):
     """Pull merged scale factors back towards 1 (the per-axis gains, whose margins were
     checked) for every loop whose margins the merged result loses; where the gains it
     started from miss the margins already (e.g. re-tuning a calibrated vehicle), lower the
-    loop's factors until they hold. Returns (x, gains, the loops whose margins were
-    recovered)."""
+    loop's factors until they hold. Returns (x, the loops whose margins were recovered)."""
     x = _effective_outer(stage, base, np.array(x, dtype=float))
     robust = "cautious" if perts is None else perts
     before = all_margins(vehicle, base, robust=robust)
@@ -803,7 +802,7 @@ def _keep_margins(vehicle, stage, base, x, notes, perts=None):
                 if stage.to_gains(x[None], base)[0][b + G_OUTER] >= was:  # at its floor:
                     x[2 * k + 1] /= 0.85
                     x[2 * k] *= 1.15  # a faster inner loop gives the outer one its phase
-    return x, stage.to_gains(x[None], base)[0], recovered
+    return x, recovered
 
 
 #: how much `_keep_idle` lowers one loop's merged factors (inner and outer together) a step
@@ -827,10 +826,15 @@ def _keep_idle(vehicle, stage, base, x, notes, perts, seed, noise_inflation, ste
                        noise_inflation=noise_inflation)
         return c, max(m["longest_at_idle_s"] for m in c["motors"])
 
+    known: dict[tuple[str, bytes], bool] = {}  # a step's chosen trial is the next one's x
+
     def margins_ok(xs, loop):
-        m = all_margins(vehicle, stage.to_gains(xs[None], base)[0], (loop,),
-                        robust=perts).get(loop)
-        return m is not None and m["inner"]["ok"] and m["outer"]["ok"]
+        key = (loop, xs.tobytes())
+        if key not in known:
+            m = all_margins(vehicle, stage.to_gains(xs[None], base)[0], (loop,),
+                            robust=perts).get(loop)
+            known[key] = m is not None and m["inner"]["ok"] and m["outer"]["ok"]
+        return known[key]
 
     check, worst = held(x)
     if check["ok"]:
