@@ -74,10 +74,19 @@ def _whole(path):
         assert path.read_bytes().endswith(b"IEND\xaeB`\x82"), path
 
 
+# `python -m rotortune.cli` with Ctrl-C delivered as at a terminal: a suite started in the
+# background by a non-interactive shell (`make test &`) inherits SIGINT ignored, and Python then
+# leaves it ignored in the child (rightly: so does the CLI for such a user)
+_AS_AT_A_TERMINAL = ("import runpy, signal, sys; "
+                     "signal.signal(signal.SIGINT, signal.default_int_handler); "
+                     "sys.argv[0] = 'rotortune'; "
+                     "runpy.run_module('rotortune.cli', run_name='__main__', alter_sys=True)")
+
+
 @pytest.mark.slow
 def test_ctrl_c_leaves_no_half_written_output_and_a_rerun_completes(tmp_path):
     out = tmp_path / "demo"
-    cmd = [sys.executable, "-m", "rotortune.cli", "demo", "--vehicle", "falcon-v5",
+    cmd = [sys.executable, "-c", _AS_AT_A_TERMINAL, "demo", "--vehicle", "falcon-v5",
            "--budget", "0", "--out", str(out), "--json"]
     env = dict(os.environ, OPENBLAS_NUM_THREADS="1")
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env)
