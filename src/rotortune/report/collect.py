@@ -10,6 +10,7 @@ import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
 import yaml
 
 from rotortune.core.errors import InputError
@@ -296,8 +297,9 @@ def _trace(csv: Path, axes, inner_only=False, idle=None) -> Trace | None:
     if not csv.is_file() or not isinstance(axes, (list, tuple)) or not axes \
             or any(a not in AXES for a in axes):
         return None
-    if isinstance(idle, list):
-        idle = min(idle) if idle and all(isinstance(x, (int, float)) for x in idle) else None
+    if isinstance(idle, (list, tuple, np.ndarray)):  # one per motor: the lowest drawn
+        idle = min(idle) if len(idle) and all(isinstance(x, (int, float, np.floating))
+                                              for x in idle) else None
     return Trace(csv, tuple(axes), bool(inner_only),
                  float(idle) if isinstance(idle, (int, float)) else None)
 
@@ -326,7 +328,6 @@ def _simulations(c: ReportContent, files: list[Path]) -> None:
     ise = (c.demo or {}).get("full_manoeuvre_ise") or {}
     firmware = (c.demo or {}).get("firmware", "the firmware")
     idle = getattr(c.vehicle, "idle_duty", None)  # the demo's vehicle, when loadable
-    idle = None if idle is None else float(min(idle))
     for p in files:
         if p.parent.name == "figures" and p.name.startswith("full-manoeuvre"):
             # demo.json's tuned ISE is on the calibrated vehicle, as the tuned-gains figure

@@ -78,7 +78,9 @@ class _Charts:
         self.count = 0
 
     def html(self, trace: Trace | None, png: Path | None) -> str:
-        """The chart of `trace`, else (a folder from before the traces) its PNG figure."""
+        """The chart of `trace`, else (a folder from before the traces) its PNG figure,
+        where that file is there."""
+        png = png if png is not None and png.is_file() else None
         if trace is not None:
             try:
                 data = trace.data()
@@ -225,13 +227,13 @@ def _tuning_html(c: ReportContent, charts: _Charts) -> str:
             trace = stage_trace(folder, doc, st["name"])
             if trace is not None or fig.is_file():
                 parts.append(f"<h4>{escape(st['name'])}: {escape(str(st.get('scenario')))}"
-                             f"</h4>" + charts.html(trace, fig if fig.is_file() else None))
+                             f"</h4>" + charts.html(trace, fig))
         stand = doc.get("stand")
         fig, trace = folder / "stage-stand.png", stage_trace(folder, doc, "stand")
         if stand and (trace is not None or fig.is_file()):
             parts.append("<h4>stand: " + escape(str(stand.get("scenario"))) + "</h4>"
                          + _value_html(stand)
-                         + charts.html(trace, fig if fig.is_file() else None))
+                         + charts.html(trace, fig))
         if (folder / "cost-history.png").is_file():
             parts.append("<h4>cost history</h4>" + _png(folder / "cost-history.png"))
         if gains is not None:

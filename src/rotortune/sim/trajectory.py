@@ -51,6 +51,7 @@ import numpy as np
 
 from rotortune.core.errors import InputError
 from rotortune.core.files import atomic_path
+from rotortune.core.text_table import decode_table, split_table
 from rotortune.sim import costs  # noqa: F401  (the module)
 from rotortune.sim.channels import CHANNELS, PLANT_AXES, REFERENCE, response_columns
 from rotortune.sim.verdict import Verdict, failed, verdict
@@ -168,27 +169,26 @@ class Trajectory:
 def read_trajectory_csv(path: str | Path) -> dict[str, np.ndarray]:
     """The columns of a trajectory CSV (`Trajectory.to_csv`) by name, as float arrays.
 
-    Raises `InputError` naming the file and line of a row that is not all numbers or a
-    header without ``time_s``."""
+    Read as the other text tables are (`rotortune.core.text_table`). Raises `InputError`
+    naming the file and line of a row that is not all numbers or a header without
+    ``time_s``."""
     path = Path(path)
     try:
-        with open(path, newline="", encoding="utf-8") as fh:
-            rows = list(csv.reader(fh))
-    except (OSError, UnicodeDecodeError) as exc:
+        text = decode_table(path, [], "a rotortune trajectory CSV")
+    except OSError as exc:
         raise InputError(f"not readable: {exc}", file=path) from None
-    if not rows or "time_s" not in rows[0]:
+    line, header, rows, _ = split_table(path, text, ",", [])
+    if header is None or "time_s" not in header:
         raise InputError("not a rotortune trajectory CSV: expected a header starting "
-                         "time_s,ref_roll_rad,...", file=path, line=1)
-    header = rows[0]
-    values = np.empty((len(rows) - 1, len(header)))
-    for i, row in enumerate(rows[1:]):
+                         "time_s,ref_roll_rad,...", file=path, line=line)
+    values = np.empty((len(rows), len(header)))
+    for i, (n, row) in enumerate(rows):
         try:
             if len(row) != len(header):
                 raise ValueError
             values[i] = [float(x) for x in row]
         except ValueError:
-            raise InputError(f"expected {len(header)} numbers", file=path,
-                             line=i + 2) from None
+            raise InputError(f"expected {len(header)} numbers", file=path, line=n) from None
     return {name: values[:, j] for j, name in enumerate(header)}
 
 
