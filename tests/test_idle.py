@@ -268,9 +268,9 @@ def test_px4_export_writes_each_output_range_from_its_idle(tmp_path):
 
 
 def test_ardupilot_export_writes_spin_min_at_the_idle_and_spin_arm_below(tmp_path):
+    from rotortune.core.firmware_params import spec
     from rotortune.export import export
     from rotortune.firmware.files import read_params
-    from rotortune.firmware.params import spec
 
     falcon = load_vehicle("falcon-v5")
     e = export(_gains(tmp_path, "ardupilot"), "ardupilot", vehicle=falcon)

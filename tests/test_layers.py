@@ -29,10 +29,6 @@ LAYERS = {
     "pipeline": 10, "ui": 10,  # ui: the live tuning page, beside the pipelines
     "cli": 11, "__main__": 11, "": 12,  # "": the package root, the public catalogue
 }
-#: single modules with a layer of their own: the firmwares' documented parameter tables
-#: (names, ranges, units) are data that imports only core, read by the vehicle file's
-#: validation of its controller section
-MODULE_LAYERS = {"rotortune.firmware.params": 1}
 
 
 def module_name(path: Path) -> str:
@@ -72,16 +68,24 @@ def imports(path: Path) -> list[tuple[str, int]]:
 
 
 def layer(module: str) -> int:
-    if module in MODULE_LAYERS:
-        return MODULE_LAYERS[module]
     part = module.split(".")[1] if "." in module else ""
     if part not in LAYERS:
         raise AssertionError(f"{module}: its part '{part}' has no layer in LAYERS")
     return LAYERS[part]
 
 
+def runs(importer: str, target: str) -> list[str]:
+    """The modules importing `target` runs: the target and the ``__init__`` of each package
+    above it, less the importer's own packages (already running when it imports)."""
+    own = {importer.rsplit(".", k)[0] for k in range(importer.count(".") + 1)}
+    parts = target.split(".")
+    packages = [".".join(parts[:k]) for k in range(2, len(parts))]
+    return [p for p in packages if p not in own] + [target]
+
+
 MODULES = {module_name(p): p for p in sorted(PACKAGE.rglob("*.py"))}
-GRAPH = {m: sorted({t for t, _ in imports(p) if t != m}) for m, p in MODULES.items()}
+GRAPH = {m: sorted({r for t, _ in imports(p) for r in runs(m, t) if r != m})
+         for m, p in MODULES.items()}
 
 
 def test_every_part_has_a_layer():
@@ -125,7 +129,9 @@ def test_imports_go_down(module):
 
 
 def test_no_cycles():
-    """No module reaches itself through its imports (package __init__ files included)."""
+    """No module reaches itself through its imports, counting the package ``__init__`` files
+    an import runs (``rotortune.firmware.params`` runs ``rotortune.firmware``, which imports
+    its submodules)."""
     cycles = find_cycles(GRAPH)
     assert not cycles, "import cycles:\n" + "\n".join(cycles)
 
@@ -138,4 +144,8 @@ def test_the_checks_can_fail():
     assert upward("rotortune.sim.run", [("rotortune", 3)])  # the root catalogue
     assert not upward("rotortune.sim.run", [("rotortune.core.errors", 3)])
     assert find_cycles({"a": ["b"], "b": ["c"], "c": ["a"]}) == ["a -> b -> c -> a"]
+    assert runs("rotortune.airframe.vehicle", "rotortune.firmware.px4") == [
+        "rotortune.firmware", "rotortune.firmware.px4"]
+    assert runs("rotortune.firmware.derive", "rotortune.firmware.px4") == [
+        "rotortune.firmware.px4"]
     assert not find_cycles({"a": ["b"], "b": []})

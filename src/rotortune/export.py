@@ -42,10 +42,10 @@ from typing import Literal, cast
 
 from rotortune.airframe.vehicle import Vehicle, load_vehicle
 from rotortune.core.errors import InputError
+from rotortune.core.firmware_params import check, checked_firmware
 from rotortune.core.yamlfile import read_yaml
 from rotortune.firmware.derive import Derived, derive
 from rotortune.firmware.files import write_params
-from rotortune.firmware.params import check, checked_firmware
 
 SUFFIX = {"px4": ".params", "ardupilot": ".param"}
 

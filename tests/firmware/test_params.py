@@ -39,8 +39,9 @@ def test_docstring_examples():
     import doctest
     import importlib
 
-    for name in ("params", "px4", "derive"):  # modules, not the functions of the same name
-        module = importlib.import_module(f"rotortune.firmware.{name}")
+    # modules, not the functions of the same name
+    for name in ("core.firmware_params", "firmware.px4", "firmware.derive"):
+        module = importlib.import_module(f"rotortune.{name}")
         # as tests/test_docs.py runs them: long results wrap in the docstrings
         result = doctest.testmod(module, optionflags=doctest.ELLIPSIS
                                  | doctest.NORMALIZE_WHITESPACE)

@@ -13,8 +13,8 @@ from rotortune.airframe.effectiveness import operating_point
 from rotortune.airframe.vehicle import Controller, load_vehicle
 from rotortune.cli import app
 from rotortune.core.errors import InputError
+from rotortune.core.firmware_params import limit_hits
 from rotortune.dynamics.compile import gains_vector
-from rotortune.firmware.params import limit_hits
 from rotortune.pipeline.reference import reference_spec, unit_motors
 from rotortune.tuning.filters import propose_filters
 from rotortune.tuning.procedure import all_margins

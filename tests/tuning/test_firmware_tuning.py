@@ -8,8 +8,8 @@ from typer.testing import CliRunner
 from rotortune.airframe.vehicle import load_vehicle
 from rotortune.cli import app
 from rotortune.control.gains import load_gains
+from rotortune.core.firmware_params import check
 from rotortune.firmware.files import read_params
-from rotortune.firmware.params import check
 from rotortune.tuning.procedure import tune
 
 

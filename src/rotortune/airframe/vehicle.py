@@ -27,6 +27,7 @@ from pydantic import (
 
 from rotortune.airframe.rotor import Rotors, unit_rotors
 from rotortune.core.errors import InputError
+from rotortune.core.firmware_params import check_names
 from rotortune.core.yamlfile import line_of, read_yaml, validate
 from rotortune.propulsion.model import UnitModel
 from rotortune.propulsion.model_file import load_model
@@ -696,8 +697,6 @@ def idle_duty(spec: UnitSpec, model: UnitModel, index: int = 0
 
 def _firmware_params(spec: VehicleSpec, root, path: Path) -> None:
     """Refuse a misspelt firmware parameter in the controller section (see `check_names`)."""
-    from rotortune.firmware.params import check_names
-
     ctl = spec.controller
     if ctl is not None and ctl.structure in ("px4", "ardupilot") and ctl.params:
         check_names(ctl.structure, ctl.params, file=path, field_prefix="controller.params.",

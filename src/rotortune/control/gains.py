@@ -20,9 +20,9 @@ from pathlib import Path
 
 from rotortune.airframe.vehicle import Controller, Vehicle
 from rotortune.core.errors import InputError
+from rotortune.core.firmware_params import check_names, spec
 from rotortune.core.yamlfile import line_of, read_yaml, validate
 from rotortune.firmware.files import PARAMETER_SUFFIXES, read_params
-from rotortune.firmware.params import check_names, spec
 
 #: what a user may give as gains
 GainsSource = Controller | str | Path | None
@@ -34,7 +34,7 @@ def load_gains(path: str | Path) -> Controller:
     the parameters in a log (``.ulg``, ``.bin``), in that firmware's structure.
 
     A parameter file or log carries hundreds of parameters besides the gains (``MAV_*``,
-    ``SENS_*``...): only those rotortune tables (`rotortune.firmware.params`) are kept. In a
+    ``SENS_*``...): only those rotortune tables (`rotortune.core.firmware_params`) are kept. In a
     YAML gains file every parameter name is the user's, and one the firmware has not got is
     an error naming the closest valid name; a NaN or infinite gain is an error everywhere."""
     path = Path(path)

@@ -65,9 +65,9 @@ from rotortune.control.layout import (
     NO_LIMIT,
     STRUCTURE_IDS,
 )
+from rotortune.core.firmware_params import defaults, documented
 from rotortune.core.units import G0
 from rotortune.firmware.derive import derive
-from rotortune.firmware.params import defaults, documented
 from rotortune.propulsion.compiled import unit_forces_at
 
 #: PX4 parameter names per loop (rate loops: P, I, D scaled by K as MulticopterRateControl does)

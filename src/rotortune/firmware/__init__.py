@@ -1,6 +1,6 @@
 """Firmware parameters: PX4 and ArduPilot allocation, thrust curves, parameter files.
 
-Parameters (`params`)
+Parameters (`rotortune.core.firmware_params`, below the airframe that validates with it)
     `check`, `defaults`, `spec`           -- the documented table: ranges, units, types
 PX4 (`px4`)
     `rotor_params`                        -- CA_ROTORn_* of the vehicle's motors
@@ -28,11 +28,11 @@ Examples
 >>> fw.check("px4", {"MC_ROLLRATE_P": 0.6}, clamp=True)
 ({'MC_ROLLRATE_P': 0.5}, ['MC_ROLLRATE_P = 0.6 clamped to 0.5 (range [0.01, 0.5])'])
 """
+from rotortune.core.firmware_params import check, defaults, spec
 from rotortune.firmware.ardupilot import actuator_to_thrust, motor_factors, thrust_to_actuator
 from rotortune.firmware.ardupilot import mixer as ardupilot_mixer
 from rotortune.firmware.derive import Derived, derive
 from rotortune.firmware.files import params_from_log, read_params, write_params
-from rotortune.firmware.params import check, defaults, spec
 from rotortune.firmware.px4 import (
                                     Px4Allocation,
                                     command_to_thrust,

@@ -14,8 +14,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from rotortune.airframe.vehicle import Vehicle
+from rotortune.core.firmware_params import PX4_MAX_ROTORS, checked_firmware, defaults, documented
 from rotortune.firmware import ardupilot, px4
-from rotortune.firmware.params import PX4_MAX_ROTORS, checked_firmware, defaults, documented
 from rotortune.firmware.rotors import reference_voltage
 from rotortune.firmware.thrust_curve import ThrustCurveFit, fit_thrust_curve, hover_throttle
 

@@ -38,7 +38,7 @@ import numpy as np
 
 from rotortune.core.errors import InputError
 from rotortune.core.files import write_text_atomic
-from rotortune.firmware.params import FIRMWARES, Firmware, param_type, spec
+from rotortune.core.firmware_params import FIRMWARES, Firmware, param_type, spec
 
 QGC_REAL32, QGC_INT32 = 9, 6  # MAV_PARAM_TYPE
 LOG_SUFFIXES = (".ulg", ".bin", ".log")

@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from rotortune.airframe.vehicle import Vehicle
-from rotortune.firmware.params import PX4_MAX_ROTORS, defaults, documented
+from rotortune.core.firmware_params import PX4_MAX_ROTORS, defaults, documented
 from rotortune.firmware.rotors import rotors
 
 FLT_EPSILON = float(np.finfo(np.float32).eps)

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from rotortune.firmware.params import spec
+from rotortune.core.firmware_params import spec
 from rotortune.report.summary import Column, Line, Notes, Section, Span, Table, code, mark
 
 

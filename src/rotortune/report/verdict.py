@@ -4,7 +4,7 @@ Built from a tuning summary (`rotortune.tuning.output.summary`, ``tuning.json``)
 gains file and exported parameter file are; drawn first in the HTML report, after a demo and
 after ``rotortune tune``. Every check says passed, failed or "not checked" (a check rotortune
 does not make yet is never shown as passed); the gains on a documented limit come from
-`rotortune.firmware.params.limit_hits`.
+`rotortune.core.firmware_params.limit_hits`.
 """
 from __future__ import annotations
 
@@ -96,7 +96,7 @@ def firmware_of(tuning: dict) -> str | None:
     >>> print(firmware_of({"loops": {"yaw": {"gains": {"rate": {"p": 0.3}}}}}))
     None
     """
-    from rotortune.firmware.params import FIRMWARES, spec
+    from rotortune.core.firmware_params import FIRMWARES, spec
 
     if tuning.get("structure") is not None:
         return None if tuning["structure"] == "cascade" else str(tuning["structure"])
@@ -161,7 +161,7 @@ def _range_check(firmware: str | None, gains: dict[str, float]) -> tuple[Check, 
     name = "gains within firmware ranges"
     if firmware is None:
         return Check(name, None, "cascade gains (SI torques) have no firmware ranges"), []
-    from rotortune.firmware.params import defaults, limit_hits, spec
+    from rotortune.core.firmware_params import defaults, limit_hits, spec
 
     if not gains:
         return Check(name, None, "no gains in the summary"), []

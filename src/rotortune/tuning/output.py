@@ -259,7 +259,7 @@ def apply_overrides(controller: Controller | None, overrides: list[str]) -> Cont
 def _set_params(controller: Controller, overrides: list[str]) -> Controller:
     """``NAME=value`` firmware parameter overrides: each name must be one of the firmware's
     (a misspelt one would be ignored: the default would fly), each value a finite number."""
-    from rotortune.firmware.params import check, check_names
+    from rotortune.core.firmware_params import check, check_names
 
     params = dict(controller.params or {})
     given = []

@@ -35,8 +35,8 @@ from rotortune.control.layout import G_D, G_FF, G_I, G_MID, G_OUTER, G_P, LOOPS,
 from rotortune.control.structures import AP_ACCZ_SCALE, AP_LOOPS, PX4_LOOPS, firmware_params
 from rotortune.core.errors import InputError
 from rotortune.core.files import write_text_atomic
+from rotortune.core.firmware_params import defaults, documented
 from rotortune.dynamics.compile import SimOptions, gains_vector
-from rotortune.firmware.params import defaults, documented
 from rotortune.sim.channels import PLANT_AXES
 from rotortune.sim.run import (
     compiled,
