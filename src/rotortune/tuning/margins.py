@@ -1,18 +1,21 @@
 """Gain, phase and delay margins of each loop, linearised from what the kernel runs.
 
 A loop's linear model is the kernel's own control period on deviations from hover
-(`dynamics.kernel.run`, in its order): the sensors (the gyro low-pass: first order for the
-cascade, PX4/ArduPilot's LowPassFilter2p for the firmwares; the one-sample compute delay when
-enabled), the structure's law (the cascade's PID; PX4 RateControl with its Butterworth D-term
-filter; ArduPilot AC_PID with its target, error and D filters FLTT, FLTE, FLTD and the
-feed-forward on the filtered target; ArduPilot's acceleration loop under AC_PosControl's
-velocity P; the angle law's slope at zero error, ArduPilot's sqrt controller's linear P),
-then the output path at hover (mixer, thrust curve, idle, battery compensation and the
-battery estimate's one-period lag, the unit models at that battery voltage: sampled by
-running the kernel itself, `hover_point`), the motors' first-order lag per physics sub-step
-and the rigid body over the sub-steps with the duties held. The model is made by running
-that period on a basis of the states (`loop_model`), so it is exact to first order; the
-kernel has no notch filter, so none is modelled.
+(`dynamics.kernel.run`, in its order): the sensors (the firmwares' gyro notches ahead of the
+low-pass: PX4's static notches IMU_GYRO_NF0/NF1 and ESC-RPM notches IMU_GYRO_DNF_* at each
+rotor's speed at hover, ArduPilot's harmonic notch INS_HNTCH_* at the hover throttle; the gyro
+low-pass: first order for the cascade, PX4/ArduPilot's LowPassFilter2p for the firmwares; the
+one-sample compute delay when enabled), the structure's law (the cascade's PID; PX4
+RateControl with its Butterworth D-term filter; ArduPilot AC_PID with its target, error and D
+filters FLTT, FLTE, FLTD and the feed-forward on the filtered target; ArduPilot's acceleration
+loop under AC_PosControl's velocity P; the angle law's slope at zero error, ArduPilot's sqrt
+controller's linear P), then the output path at hover (mixer, thrust curve, idle, battery
+compensation and the battery estimate's one-period lag, the unit models at that battery
+voltage: sampled by running the kernel itself, `hover_point`), the motors' first-order lag
+per physics sub-step and the rigid body over the sub-steps with the duties held. The model is
+made by running that period on a basis of the states (`loop_model`), so it is exact to first
+order; a notch whose centre follows the rotors or the throttle is taken with its centre held
+at hover.
 
 The one element without a first-order model is the motors' lag, which rises and falls at
 different rates: an oscillation goes through it as through a symmetric lag of
@@ -58,7 +61,6 @@ from functools import cached_property
 import numpy as np
 from scipy.optimize import brentq
 
-import control as ct
 from rotortune.airframe.vehicle import Vehicle
 from rotortune.bench.speed import speed_at
 from rotortune.control.layout import (
@@ -725,13 +727,6 @@ class LoopModel:
     dt: float
     states: tuple[str, ...]
     which: str
-
-    @property
-    def system(self) -> ct.StateSpace:
-        """The model as a python-control discrete state space (inputs w, r)."""
-        outputs = ["ret", "angle", "rate"] if "th" in self.states else ["ret", "alt", "vz"]
-        return ct.ss(self.a, self.b, self.c, self.d, self.dt, inputs=["w", "r"],
-                     outputs=outputs[:self.c.shape[0]])
 
     def closed(self) -> LoopModel:
         """The loop closed at its break point (w = ret): input r only."""
