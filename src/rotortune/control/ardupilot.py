@@ -8,8 +8,12 @@ factors come from `rotortune.firmware.ardupilot`; its Python thrust curve is the
 of `actuator_for_thrust`.
 
 `mix` is inlined into the kernel (``inline="always"``), so no call that takes arrays is left
-there; its arithmetic is in scalar helpers compiled without fastmath, so the kernel's mixer is
-bit-identical to `mix` called on its own.
+there; its arithmetic is in scalar helpers. They set no fastmath option of their own, so numba
+compiles each with the flags of the first function that calls it (its flag inheritance) and
+keeps that version: compiled through the kernel they carry its ``contract`` flag and LLVM
+fuses a product and a sum (``_roll_pitch``, ``_with_yaw``, ``_output``) into one multiply-add,
+compiled from Python they do not. The kernel's mixer and `mix` called on its own therefore
+agree to about 1 ulp, not always to the bit (tests/dynamics/test_firmware_paths.py).
 """
 from __future__ import annotations
 
@@ -44,7 +48,7 @@ def actuator_for_thrust(thrust, expo, batt, spin_min, spin_max):
 
 @njit(cache=True, error_model="numpy")
 def _compensated(roll, pitch, yaw, throttle, throttle_avg_max, compensation):
-    """The demands times the battery compensation (out of the kernel's fastmath)."""
+    """The demands times the battery compensation."""
     return (roll * compensation, pitch * compensation, yaw * compensation,
             throttle * compensation, throttle_avg_max * compensation)
 

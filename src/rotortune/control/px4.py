@@ -11,8 +11,12 @@ idle (``PWM_MAIN_MINn``, `output_duty`). The parameter side (the matrices from
 the test oracles of `command_for_thrust` and `output_duty`.
 
 `allocate` is inlined into the kernel (``inline="always"``), so no call that takes arrays is
-left there; its arithmetic is in scalar helpers compiled without fastmath, so the kernel's
-allocation is bit-identical to `allocate` called on its own.
+left there; its arithmetic is in scalar helpers. They set no fastmath option of their own, so
+numba compiles each with the flags of the first function that calls it (its flag inheritance)
+and keeps that version: compiled through the kernel they carry its ``contract`` flag and LLVM
+fuses ``y + a x`` into one multiply-add, compiled from Python they do not. The kernel's
+allocation and `allocate` called on its own therefore agree to about 1 ulp, not always to
+the bit (tests/dynamics/test_firmware_paths.py).
 """
 from __future__ import annotations
 
@@ -27,13 +31,14 @@ ROLL, PITCH, YAW, THRUST = 0, 1, 2, 3
 
 @njit(cache=True, error_model="numpy")
 def _axpy(y, a, x):
-    """y + a x, out of the kernel's fastmath (no fused multiply-add)."""
+    """y + a x: one fused multiply-add when compiled with a fastmath caller's ``contract``
+    flag (through the kernel), two roundings otherwise."""
     return y + a * x
 
 
 @njit(cache=True, error_model="numpy")
 def _minus(a, b):
-    """a - b, out of the kernel's fastmath."""
+    """a - b, as a scalar helper of `allocate` (flags as the module says)."""
     return a - b
 
 
@@ -151,8 +156,9 @@ def output_duty(command, idle):
     >>> output_duty(0.0, 0.13), output_duty(1.0, 0.13), round(output_duty(0.5, 0.13), 6)
     (0.13, 1.0, 0.565)
     """
-    # inlined into the kernel; its arithmetic out of the kernel's fastmath (no fused
-    # multiply-add), so the kernel's duties are those of this function called on its own
+    # inlined into the kernel; its arithmetic in `_axpy` and `_minus`, which take the flags
+    # of their first caller (the module's docstring): the kernel's duties are this
+    # function's to about 1 ulp
     return _axpy(idle, _minus(1.0, idle), min(max(command, 0.0), 1.0))
 
 
