@@ -149,18 +149,31 @@ def test_the_failure_simulated_in_hover_is_in_the_report_and_the_json(tmp_path):
             r = c["simulation"][battery]
             assert r["upright"] and r["level_at_end"], (c["motor"], battery, r)
             assert r["max_tilt_deg"] < 15 and abs(r["yaw_rate_end_deg_s"]) < 5
+            # survived only under 3 m lost and 0.5 m/s of descent at the end, and stable
+            assert r["survives"] is (r["height_lost_m"] < 3.0 and r["descent_end_m_s"] < 0.5
+                                     and r["status"] == "stable"), (c["motor"], battery, r)
+    # but it survives only losing a lower rotor (under 0.5 m lost): an upper one at empty
+    # battery loses over 20 m
+    assert [c["motor"] for c in s["cases"] if all(r["survives"] for r in
+                                                  c["simulation"].values())] == [4, 5, 6, 7]
+    assert all(c["simulation"]["empty"]["height_lost_m"] > 20.0 for c in s["cases"][:4])
     kruk = load_vehicle("kruk")
     s = failure_report(kruk, Controller(structure="ardupilot"), unit="front-right")
     r = s["cases"][0]["simulation"]["full"]
     assert not r["upright"] and r["max_tilt_deg"] > 30  # ArduPilot's stock gains: it tips
-    table = failure_section(s).blocks[2]
+    table = failure_section(s).blocks[3]
     assert table.title.startswith("The failure simulated in hover with the gains of")
-    assert [c.plain() for c in table.rows[0]][:5] == ["2", "front-right", "-", "full", "NO"]
+    assert [c.plain() for c in table.rows[0]][:6] == ["2", "front-right", "-", "full", "NO",
+                                                      "NO"]  # survives, upright
     r = runner.invoke(app, ["vehicle", "failure", "kruk", "--unit", "front-right", "--json"])
     assert r.exit_code == 0, r.output
     sim = json.loads(r.stdout)["cases"][0]["simulation"]
     assert set(sim) == {"full", "empty"} and sim["full"]["battery"] == "full"
-    assert {"upright", "level_at_end", "max_tilt_deg", "yaw_turned_deg"} <= set(sim["full"])
+    assert {"upright", "level_at_end", "max_tilt_deg", "yaw_turned_deg", "survives",
+            "reasons", "descent_end_m_s"} <= set(sim["full"])
+    # the vehicle file's cascade gains leave it tilted: cases[i].simulation.<battery>.survives
+    assert sim["full"]["survives"] is False and sim["full"]["reasons"][0].startswith(
+        "not level again: tilted")
 
 
 def test_a_failure_json_beside_other_runs_gets_its_report_section(tmp_path):
@@ -178,3 +191,129 @@ def test_a_failure_json_beside_other_runs_gets_its_report_section(tmp_path):
     assert "One motor out" in part and "front-right" in part
     assert "The failure simulated in hover with the vehicle file" in part
     assert part.count("<tr>") >= 1 + 2 + 1 + 4  # headers and rows of both tables
+
+
+# ------------------------------------------------------------------ survival: the rule itself
+def _outcome(t, alt, **over):
+    """A `hover_failure` outcome upright, level and stable, with the height numbers of the
+    altitude trace `alt` (failure at 1 s)."""
+    from rotortune.sim.failure import height_outcome
+
+    lost, descent = height_outcome(t, alt, 1.0)
+    return {"upright": True, "level_at_end": True, "status": "stable", "max_tilt_deg": 12.0,
+            "end_tilt_deg": 1.0, "height_lost_m": lost, "descent_end_m_s": descent, **over}
+
+
+def test_survival_bounds_height_lost_and_descent_on_a_constructed_trajectory():
+    """By hand: a drop of h metres between 1 s and 2 s then a hold loses h and ends at rest;
+    a 1 m drop then a steady sink of w m/s over the last 2 s loses 1 + 2 w and ends at w."""
+    from rotortune.sim.failure import survival
+
+    t = np.arange(0, 2401) * 0.0025  # 0 to 6 s, as the kernel steps
+    for h, survives in ((2.9, True), (3.1, False)):
+        alt = -h * np.clip(t - 1.0, 0.0, 1.0)
+        o = _outcome(t, alt)
+        assert o["height_lost_m"] == pytest.approx(h, abs=1e-9)
+        assert o["descent_end_m_s"] == pytest.approx(0.0, abs=1e-9)
+        ok, why = survival(o)
+        assert ok is survives
+        assert why == ([] if survives else ["height lost 3.1 m (at most 3 m)"])
+    for w, survives in ((0.4, True), (0.6, False)):
+        alt = -np.clip(t - 1.0, 0.0, 1.0) - w * np.clip(t - 4.0, 0.0, None)
+        o = _outcome(t, alt)
+        assert o["height_lost_m"] == pytest.approx(1.0 + 2.0 * w, abs=1e-9)
+        assert o["descent_end_m_s"] == pytest.approx(w, rel=1e-9)
+        ok, why = survival(o)
+        assert ok is survives
+        assert why == ([] if survives else
+                       ["descending at 0.6 m/s at the end (at most 0.5 m/s)"])
+    # the bounds are the caller's, in SI units
+    alt = -3.1 * np.clip(t - 1.0, 0.0, 1.0)
+    assert survival(_outcome(t, alt), max_height_lost_m=3.2) == (True, [])
+    assert survival(_outcome(t, alt, descent_end_m_s=0.3), max_descent_m_s=0.2)[1][1] == \
+        "descending at 0.3 m/s at the end (at most 0.2 m/s)"
+    # upright, level and stable are required too, each named
+    _, why = survival(_outcome(t, 0.0 * t, upright=False, max_tilt_deg=41.0,
+                               level_at_end=False, end_tilt_deg=9.0, status="oscillating",
+                               run_reasons=["roll: sustained oscillation"]))
+    assert why == ["tipped: tilted 41 deg (upright: below 30)",
+                   "not level again: tilted 9 deg over the last second (level: below 5)",
+                   "the run is oscillating (roll: sustained oscillation)"]
+
+
+def test_failure_counts_count_only_survives():
+    from rotortune.sim.failure import failure_counts
+
+    def case(full, empty, lost=0.2):
+        return {"simulation": {b: {"survives": s, "upright": True, "level_at_end": True,
+                                   "height_lost_m": lost}
+                               for b, s in (("full", full), ("empty", empty))}}
+
+    report = {"cases": [case(True, True), case(True, False, 16.7), case(False, False, 26.4),
+                        {"simulation": {b: {"upright": True, "level_at_end": True}
+                                        for b in ("full", "empty")}}],  # written before
+              "survival": {"max_height_lost_m": 3.0, "max_descent_m_s": 0.5}}
+    assert failure_counts(report) == {"cases": 4, "survives": 1, "upright": 4,
+                                      "level_at_end": 4, "max_height_lost_m": 3.0,
+                                      "max_descent_m_s": 0.5}
+
+
+# ------------------------------------------------- survival: Kruk on PX4's gains, motor 2 out
+@pytest.fixture(scope="module")
+def kruk_px4_front_right():
+    """Kruk's front-right motor out in hover on PX4's stock gains, at both battery levels."""
+    from rotortune.airframe.vehicle import Controller
+    from rotortune.sim.failure import failure_report
+
+    return failure_report(load_vehicle("kruk"), Controller(structure="px4"),
+                          unit="front-right")
+
+
+def test_a_kruk_motor_out_on_px4_gains_sinks_and_is_not_survived(kruk_px4_front_right):
+    """The old criteria passed it (upright, level again at full battery); it loses over 20 m
+    and is still sinking: not survived, and the reasons say so and name PX4's
+    desaturation, which held the lift under the weight while no live motor ran at full."""
+    (case,) = kruk_px4_front_right["cases"]
+    full = case["simulation"]["full"]
+    assert full["upright"] and full["level_at_end"]  # what was reported as survivable
+    assert full["height_lost_m"] > 20.0 and full["descent_end_m_s"] > 5.0
+    for battery in ("full", "empty"):
+        r = case["simulation"][battery]
+        assert r["survives"] is False
+        assert r["reasons"][0].startswith(f"height lost {r['height_lost_m']:.1f} m")
+        assert r["reasons"][1].startswith("descending at")
+        mixer = r["mixer"]
+        assert mixer["hovers"] and case[f"battery_{battery}"]["hover_yawing"]
+        assert mixer["saturated_fraction"] > 0.9 and mixer["live_duty_max"] < 0.9
+        assert mixer["mean_lift_n"] < 0.85 * mixer["weight_n"]
+        assert mixer["weight_n"] == pytest.approx(load_vehicle("kruk").mass_kg * G0)
+        assert mixer["takes_collective"]
+        assert r["reasons"][-1].startswith("PX4's mixer desaturation")
+        assert "took the collective" in r["reasons"][-1]
+    assert kruk_px4_front_right["survival"] == {"max_height_lost_m": 3.0,
+                                                "max_descent_m_s": 0.5}
+
+
+def test_the_table_the_report_and_the_demo_count_survives(kruk_px4_front_right, tmp_path):
+    from rotortune.report.failure_summary import failure_section
+    from rotortune.report.html import build_report
+
+    sec = failure_section(kruk_px4_front_right)
+    line = sec.blocks[2].plain()
+    assert line.startswith("Simulated: survives at both battery levels in 0 of 1 (upright, "
+                           "level again, less than 3 m lost, descending slower than "
+                           "0.5 m/s at the end, the run stable)")
+    table = sec.blocks[3]
+    head = [c if isinstance(c, str) else c.name for c in table.columns]
+    k = head.index("survives")
+    assert [row[k].plain() for row in table.rows] == ["NO", "NO"]
+    why = sec.blocks[4]
+    assert why.title == "Not survived, and why" and len(why.items) == 2
+    assert why.items[0].startswith("motor 2 (front-right), full battery: height lost")
+    (tmp_path / "failure.json").write_text(json.dumps(kruk_px4_front_right),
+                                           encoding="utf-8")
+    html = build_report(tmp_path).read_text(encoding="utf-8")
+    part = html[html.index('<section id="failure">'):]
+    part = part[:part.index("</section>")]
+    assert "survives at both battery levels in 0 of 1" in part
+    assert "PX4&#x27;s mixer desaturation" in part or "PX4's mixer desaturation" in part

@@ -278,12 +278,12 @@ def test_the_html_verification_is_tables_not_a_dump(tmp_path, verify_summary):
 def test_cli_tune_prints_the_verdict(monkeypatch, tmp_path, px4):
     from typer.testing import CliRunner
 
-    import rotortune.pipeline.tuning as tuning
+    import rotortune.cli as cli
     from rotortune.cli import app
 
     px4 = dict(px4, out=str(tmp_path / "gains.yaml"), report=str(tmp_path / "gains-report"))
     px4["loops"]["vertical"]["gains"]["MPC_Z_P"] = 1.5
-    monkeypatch.setattr(tuning, "tune_to_folder", lambda *a, **k: px4)
+    monkeypatch.setattr(cli, "tune_to_folder", lambda *a, **k: px4)
     r = CliRunner().invoke(app, ["tune", "kruk", "--budget", "0", "--out",
                                  str(tmp_path / "gains.yaml")])
     assert r.exit_code == 0, r.output
@@ -292,3 +292,29 @@ def test_cli_tune_prints_the_verdict(monkeypatch, tmp_path, px4):
     assert f"rotortune export {tmp_path / 'gains.yaml'} --format px4" in out
     assert "MPC_Z_P 1.5 (at max 1.5)" in out
     assert out.index("verdict:") < out.index("cost start → tuned")  # the verdict leads
+
+
+def test_the_demo_summary_counts_failures_survived_not_upright_and_level(px4, monkeypatch):
+    """A failure.json whose cases stay upright and level but sink (issue 26's 16.7 m): the
+    demo's summary counts them upright and level, and survived in none."""
+    import rotortune.report.demo_summary as demo_summary
+    from rotortune.report.summary import Section
+    from rotortune.sim.failure import failure_counts
+
+    sinking = {"upright": True, "level_at_end": True, "status": "not tracking",
+               "height_lost_m": 16.7, "survives": False}
+    report = {"cases": [{"simulation": {"full": sinking, "empty": sinking}}] * 2,
+              "survival": {"max_height_lost_m": 3.0, "max_descent_m_s": 0.5}}
+    d = {"out": "/tmp/demo", "firmware": "px4", "vehicle": "kruk", "fits": {}, "noise": {},
+         "lag": {"rise_s": 0.06, "fall_s": 0.09}, "summary": {},
+         "export": {"path": "/tmp/demo/gains.params", "warnings": []},
+         "tuning": px4, "retuning": copy.deepcopy(px4),
+         "full_manoeuvre_ise": {"stock_gains": {"roll": 0.05}, "tuned_gains": {"roll": 0.02}},
+         "failure": failure_counts(report)}
+    monkeypatch.setattr(demo_summary, "vehicle_section", lambda s: Section("vehicle"))
+    (failure,) = [s for s in demo_sections(d) if s.title == "one motor out (tuned gains)"]
+    text = failure.blocks[0].plain()
+    assert "survives at both battery levels in 0 of 2 (upright, level again, less than 3 m " \
+           "lost, descending slower than 0.5 m/s at the end, the run stable)" in text
+    assert "upright in 2, level again in 2" in text
+    assert json.loads(json.dumps(d["failure"]))["survives"] == 0  # demo.json's count

@@ -113,10 +113,17 @@ def demo_sections(d: dict) -> list[Section]:
     sections += [result_section(d), demo_verdict(d)]
     f = d.get("failure")
     if f:
+        survived = (f"survives at both battery levels in {f['survives']} of {f['cases']}"
+                    if "survives" in f else "survival not judged (a demo.json written before "
+                    "it was)")
+        bounds = "" if f.get("max_height_lost_m") is None else (
+            f" (upright, level again, less than {f['max_height_lost_m']:g} m lost, descending "
+            f"slower than {f['max_descent_m_s']:g} m/s at the end, the run stable)")
         sections.append(Section("one motor out (tuned gains)", [Line(
-            f"each single-motor failure simulated in hover: upright at both battery levels in "
-            f"{f['upright']} of {f['cases']}, level again in {f['level_at_end']} (",
-            code(f"{d['out']}/failure.json"), "; the table in the report)")]))
+            f"each single-motor failure simulated in hover: {survived}{bounds}; upright in "
+            f"{f['upright']}, level again in {f['level_at_end']} (",
+            code(f"{d['out']}/failure.json"), "; the report lists each case and why one is "
+            "not survived)")]))
     out = Section("outputs")
     out.add(Line(f"{d['firmware']} parameters: ", code(d["export"]["path"])))
     if d.get("report"):

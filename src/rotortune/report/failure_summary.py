@@ -7,7 +7,17 @@ hover), for that command and the report.
 """
 from __future__ import annotations
 
-from rotortune.report.summary import Column, Line, Notes, Section, Table, mark, strong
+from rotortune.report.summary import (
+    Column,
+    Line,
+    Notes,
+    Section,
+    Table,
+    check_mark,
+    mark,
+    strong,
+)
+from rotortune.sim.failure import failure_counts
 
 AXES = ("roll", "pitch", "yaw")
 
@@ -61,8 +71,39 @@ def failure_section(s: dict) -> Section:
                   title="Each motor out (authority: the weaker way, share of the nominal)"))
     simulated = [c for c in cases if c.get("simulation")]
     if simulated:
-        sec.add(simulation_table(simulated, s.get("gains")))
+        sec.add(survival_line(s), simulation_table(simulated, s.get("gains")))
+        why = not_survived(simulated)
+        if why:
+            sec.add(Notes(why, title="Not survived, and why"))
     return sec.add(Notes(list(s.get("assumptions") or []), title="Assumed"))
+
+
+def survival_line(s: dict) -> Line:
+    """How many of a `failure_report`'s simulated failures it survives at both battery
+    levels (`rotortune.sim.failure.failure_counts`), and by what bounds."""
+    n = failure_counts(s)
+    lost, descent = n["max_height_lost_m"], n["max_descent_m_s"]
+    bounds = "" if lost is None else (
+        f" (upright, level again, less than {lost:g} m lost, descending slower than "
+        f"{descent:g} m/s at the end, the run stable)")
+    return Line(strong("Simulated: "), f"survives at both battery levels in {n['survives']} "
+                f"of {n['cases']}{bounds}; upright in {n['upright']}, level again in "
+                f"{n['level_at_end']}")
+
+
+def not_survived(cases: list[dict]) -> list[str]:
+    """One line per simulated case not survived: the motor, the battery and why."""
+    out = []
+    for c in cases:
+        for battery in ("full", "empty"):
+            r = c["simulation"][battery]
+            if r.get("survives") is True:
+                continue
+            rotor = f" {c['rotor']}" if c["rotor"] else ""
+            out.append(f"motor {c['motor']} ({c['unit']}{rotor}), {battery} battery: "
+                       + ("; ".join(r.get("reasons") or []) or "not judged (a file written "
+                                                                 "before survival was)"))
+    return out
 
 
 def _cell(x, fmt: str) -> str:
@@ -71,24 +112,27 @@ def _cell(x, fmt: str) -> str:
 
 def simulation_table(cases: list[dict], gains: str | None = None) -> Table:
     """Each failure simulated in hover (`rotortune.sim.failure`), at full and empty battery:
-    upright or not, level again or not, the largest tilt and the last, the height lost, the
-    heading turned."""
+    survived or not, upright or not, level again or not, the largest tilt and the last, the
+    height lost, the descent rate at the end, the heading turned."""
     rows = []
     for c in cases:
         for battery in ("full", "empty"):
             r = c["simulation"][battery]
             rows.append([str(c["motor"]), c["unit"], c["rotor"] or "-", battery,
+                         check_mark(r.get("survives"), unknown="not judged"),
                          mark(r["upright"], no="NO"), mark(r["level_at_end"], no="NO"),
                          r["status"], _cell(r["max_tilt_deg"], ".1f"),
                          _cell(r["end_tilt_deg"], ".1f"), _cell(r["height_lost_m"], ".2f"),
+                         _cell(r.get("descent_end_m_s"), ".2f"),
                          _cell(r["yaw_turned_deg"], ".0f"),
                          _cell(r["yaw_rate_end_deg_s"], ".1f")])
-    return Table(["motor", "unit", "rotor", "battery", Column("upright", True),
-                  Column("level at end", True), "run", Column("max tilt [deg]", True),
-                  Column("tilt at end [deg]", True), Column("height lost [m]", True),
+    return Table(["motor", "unit", "rotor", "battery", Column("survives", True),
+                  Column("upright", True), Column("level at end", True), "run",
+                  Column("max tilt [deg]", True), Column("tilt at end [deg]", True),
+                  Column("height lost [m]", True), Column("descent at end [m/s]", True),
                   Column("yawed [deg]", True), Column("yaw rate at end [deg/s]", True)], rows,
                  title="The failure simulated in hover with "
                        + (f"the gains of {gains}" if gains else "the vehicle file's gains"))
 
 
-__all__ = ["failure_section", "simulation_table"]
+__all__ = ["failure_section", "not_survived", "simulation_table", "survival_line"]
