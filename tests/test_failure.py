@@ -317,3 +317,21 @@ def test_the_table_the_report_and_the_demo_count_survives(kruk_px4_front_right, 
     part = part[:part.index("</section>")]
     assert "survives at both battery levels in 0 of 1" in part
     assert "PX4&#x27;s mixer desaturation" in part or "PX4's mixer desaturation" in part
+
+
+def test_the_cli_passes_the_bounds_and_prints_the_count():
+    r = runner.invoke(app, ["vehicle", "failure", "kruk", "--unit", "rear", "--motor", "lower",
+                            "--max-height-lost-m", "0.1", "--max-descent-m-s", "0.2", "--json"])
+    assert r.exit_code == 0, r.output
+    s = json.loads(r.stdout)
+    assert s["survival"] == {"max_height_lost_m": 0.1, "max_descent_m_s": 0.2}
+    full = s["cases"][0]["simulation"]["full"]
+    assert full["height_lost_m"] > 0.1 and full["survives"] is False
+    assert f"height lost {full['height_lost_m']:.1f} m (at most 0.1 m)" in full["reasons"]
+    r = runner.invoke(app, ["vehicle", "failure", "kruk", "--unit", "rear", "--motor", "lower"])
+    assert r.exit_code == 0, r.output
+    text = " ".join(r.stdout.split())
+    assert "Simulated: survives at both battery levels in 0 of 1 (upright, level again, less " \
+           "than 3 m lost" in text and "Not survived, and why" in text
+    r = runner.invoke(app, ["vehicle", "failure", "kruk", "--max-height-lost-m", "-1"])
+    assert r.exit_code == 2

@@ -24,6 +24,7 @@ try:  # Ctrl-C while the imports load (the first second or so): one line, no tra
 
     from rotortune._version import __version__
     from rotortune.core.errors import InputError
+    from rotortune.sim.failure import MAX_DESCENT_M_S, MAX_HEIGHT_LOST_M
 except KeyboardInterrupt:
     sys.stderr.write("interrupted\n")
     raise SystemExit(130) from None
@@ -383,11 +384,19 @@ def vehicle_failure(
                                        "lower rotor."),
     gains: str | None = typer.Option(None, help="Gains file, .params/.param or log to fly "
                                      "the failure with (default: the vehicle file's)."),
+    max_height_lost_m: float = typer.Option(MAX_HEIGHT_LOST_M, min=0.0, help="Survived: "
+                                            "less height lost after the failure than "
+                                            "this, m."),
+    max_descent_m_s: float = typer.Option(MAX_DESCENT_M_S, min=0.0, help="Survived: "
+                                          "descending slower than this at the end (the "
+                                          "last second), m/s."),
     as_json: bool = typer.Option(False, "--json", help="Print one JSON summary on stdout."),
 ) -> None:
     """One motor out: for each single-motor failure, whether the vehicle can still hover at
     full and empty battery (yaw held, or spinning), the authority left per axis, and the
-    failure simulated in hover with the gains: upright or not, tilt, height lost, yaw.
+    failure simulated in hover with the gains: upright or not, tilt, height lost, yaw, and
+    whether it survives (upright, level again, less than --max-height-lost-m lost, descending
+    slower than --max-descent-m-s at the end, the run stable) or why not.
 
     Examples:
 
@@ -401,7 +410,9 @@ def vehicle_failure(
         from rotortune.sim.failure import failure_report
 
         summary = failure_report(load_vehicle(file), gains, unit=unit,
-                                 rotor=motor.value if motor else None)
+                                 rotor=motor.value if motor else None,
+                                 max_height_lost_m=max_height_lost_m,
+                                 max_descent_m_s=max_descent_m_s)
         if as_json:
             _emit_json(summary)
         else:
