@@ -1,9 +1,10 @@
 """What the documentation states about the code, checked against the code.
 
-docs/architecture.md's gains-vector size; docs/firmware.md's filters the kernel runs (against
-the parameters that change the kernel's gains vector), the firmware releases and upstream
-files it names (against `firmware.releases`), and what it says is not modelled (against the
-parameter table and the gains vector); python-control a test dependency only.
+docs/architecture.md's gains-vector size and bundled uPlot version; docs/firmware.md's filters
+the kernel runs (against the parameters that change the kernel's gains vector), the firmware
+releases and upstream files it names (against `firmware.releases`), and what it says is not
+modelled (against the parameter table and the gains vector); python-control a test
+dependency only.
 """
 from __future__ import annotations
 
@@ -92,6 +93,14 @@ def test_no_page_gives_the_gains_vector_another_size(doc):
     path = ROOT / doc if doc == "README.md" else DOCS / doc
     for n in re.findall(r"N_GAINS\s*=\s*(\d+)", path.read_text(encoding="utf-8")):
         assert int(n) == N_GAINS, f"{doc}: N_GAINS = {n}, the code's is {N_GAINS}"
+
+
+def test_the_bundled_uplot_is_the_version_the_pages_name():
+    header = (ROOT / "src/rotortune/report/static/uPlot.iife.min.js").read_text()[:200]
+    bundled = re.search(r"uPlot \(v([\d.]+)\)", header).group(1)
+    for path in (DOCS / "architecture.md", ROOT / "src/rotortune/report/charts.py"):
+        named = re.findall(r"uPlot (\d+\.\d+\.\d+)", path.read_text(encoding="utf-8"))
+        assert named and set(named) == {bundled}, path.name
 
 
 # ---------------------------------------------------------------------- firmware.md
