@@ -31,16 +31,18 @@ def test_bundled_files_are_reproduced_by_the_generator(name, tmp_path):
                 else:
                     np.testing.assert_allclose(left, right, rtol=1e-7, atol=1e-9)
             continue
-        # a Takagi-Sugeno fit's parameters are not unique: on another CPU the c-means centres
-        # move along flat directions by ~1 % (seen: AMD EPYC against Intel Xeon); what the
-        # model predicts must not, beyond 2 % of its own fit error, over its validity box
+        # a Takagi-Sugeno fit's parameters are nearly unidentifiable along flat directions of
+        # centres and widths; the fit's pull towards the clustering gives it one minimum,
+        # reached to the solver's tolerance, so another CPU's rounding moves its predictions
+        # by ~1e-5 of its own fit error at most (measured across OpenBLAS kernels and seeds;
+        # AMD EPYC against Intel Xeon once gave 3 % with the unpulled fit): 0.1 % allowed
         lo, hi = np.array(a.validity.lower), np.array(a.validity.upper)
         x = np.random.default_rng(0).uniform(lo, hi, (4000, len(lo)))
         for out in a.outputs:
             key = out.split("_")[0]
             rmse = next(v for k, v in a.report[key].items() if k.startswith("rmse_"))
             gap = np.abs(a.evaluate(x, out) - b.evaluate(x, out)).max()
-            assert gap < 0.02 * rmse, (js.name, out, gap, rmse)
+            assert gap < 1e-3 * rmse, (js.name, out, gap, rmse)
     # the stand log of the "true" vehicle: the same recording (to its printed digits), and
     # labelled as synthetic
     log = next((src / "logs").glob("stand-*.csv"))

@@ -129,6 +129,50 @@ def test_fit_is_deterministic_given_the_seed():
     np.testing.assert_array_equal(ua, ub)
 
 
+def test_jacobian_gives_the_gradient_of_the_fit_error():
+    # reference: scipy's central differences of the variable-projection residual; Kaufman's
+    # Jacobian drops a term orthogonal to the residual, so J.T r is the exact gradient
+    from scipy.optimize._numdiff import approx_derivative
+
+    from rotortune.propulsion.takagi_sugeno import _jacobian, _solve
+
+    rng = np.random.default_rng(1)
+    x = np.column_stack([rng.uniform(0, 1, 80), rng.uniform(0, 1, 80), rng.uniform(20, 25, 80)])
+    y = np.column_stack([smooth_thrust(x), smooth_torque(x)])
+    scale = y.std(axis=0)
+    theta = np.concatenate([CENTRES[:3].ravel(), np.log(WIDTHS[:3]).ravel()])
+
+    def residual(th):
+        phi = regressors(x, th[:6].reshape(3, 2), np.exp(th[6:]).reshape(3, 2), 22.0)
+        return ((phi @ _solve(phi, y) - y) / scale).ravel()
+
+    r = residual(theta)
+    numeric = approx_derivative(residual, theta, method="3-point").T @ r
+    jac = _jacobian(x, CENTRES[:3], WIDTHS[:3], 22.0, y, scale, 0.0)[: r.size]
+    np.testing.assert_allclose(jac.T @ r, numeric, atol=1e-5 * np.abs(numeric).max())
+
+
+@pytest.mark.parametrize("name", ["falcon-v5", "kruk"])
+def test_predictions_do_not_move_with_rounding(name):
+    # another CPU's BLAS rounds differently; one ulp on every measured output stands in for
+    # it here. The flat directions of centres and widths once turned such rounding into 23 %
+    # of the fit RMSE (Kruk); the pulled, converged fit keeps it at rounding level
+    from rotortune.bench.data import load_bench
+    from rotortune.pipeline.reference import reference_folder
+
+    data = load_bench(sorted((reference_folder(name) / "bench").glob("coaxial_*.csv")),
+                      kind="coaxial")
+    x = data.inputs()
+    ys = {"thrust_n": data.thrust_n, "current_a": data.current_a}
+    box = ValidityBox.of(x)
+    a = TakagiSugenoModel.fit(x, ys, box)
+    b = TakagiSugenoModel.fit(x, {k: np.nextafter(v, np.inf) for k, v in ys.items()}, box)
+    grid = np.random.default_rng(0).uniform(box.lower, box.upper, (4000, 3))
+    for k, y in ys.items():
+        rmse = np.sqrt(np.mean((a.evaluate(x, k) - y) ** 2))
+        assert np.abs(a.evaluate(grid, k) - b.evaluate(grid, k)).max() < 1e-6 * rmse, k
+
+
 def _coaxial_bench(x, y) -> BenchData:
     n = len(x)
     return BenchData("coaxial", x[:, :2], x[:, 2], y, None, None, np.zeros(n, dtype=int),
