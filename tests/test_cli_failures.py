@@ -61,7 +61,6 @@ def test_unstable_stage_prints_in_the_terminal():
 
 
 def test_progress_of_an_unstable_search_is_no_type_error(monkeypatch, tmp_path):
-    import rotortune.tuning.procedure as procedure
     from rotortune.pipeline import tuning
 
     messages = []
@@ -70,7 +69,7 @@ def test_progress_of_an_unstable_search_is_no_type_error(monkeypatch, tmp_path):
         progress("roll.rate", 0, None)  # an unstable best cost is None
         raise RuntimeError("stop here")
 
-    monkeypatch.setattr(procedure, "tune", fake_tune)
+    monkeypatch.setattr(tuning, "tune", fake_tune)  # the procedure the pipeline calls
     with pytest.raises(RuntimeError, match="stop here"):
         tuning.tune_to_folder("kruk", out=tmp_path / "g.yaml",
                               progress=lambda step, total, m: messages.append(m))
@@ -164,12 +163,10 @@ def test_out_naming_a_directory_is_one_message(tmp_path):
     (errno.EISDIR, "is a directory"), (errno.ENOTDIR, "folder is expected"),
     (errno.EEXIST, "already exists")])
 def test_every_write_error_names_the_path(monkeypatch, tmp_path, code, words):
-    import rotortune.core.files as files
-
     def failing(path, text, *a, **k):
         raise OSError(code, "boom", str(path))
 
-    monkeypatch.setattr(files, "write_text_atomic", failing)
+    monkeypatch.setattr(cli, "write_text_atomic", failing)  # the report command's writer
     _runs(tmp_path)
     r = invoke("report", tmp_path / "runs", "--out", tmp_path / "r.html")
     assert r.exit_code == 1, r.output

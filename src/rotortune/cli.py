@@ -23,8 +23,48 @@ try:  # Ctrl-C while the imports load (the first second or so): one line, no tra
     from rich.markup import escape
 
     from rotortune._version import __version__
+    from rotortune.airframe.effectiveness import summarize
+    from rotortune.airframe.vehicle import load_vehicle
+    from rotortune.bench.table import ColumnMap
+    from rotortune.control.gains import resolve_controller
     from rotortune.core.errors import InputError
-    from rotortune.sim.failure import MAX_DESCENT_M_S, MAX_HEIGHT_LOST_M
+    from rotortune.core.files import write_text_atomic
+    from rotortune.export import export
+    from rotortune.logs import read_log
+    from rotortune.pipeline.bench import fit_files, lag_from_file, noise_from_file
+    from rotortune.pipeline.check import check_to_folder
+    from rotortune.pipeline.demo import run_demo
+    from rotortune.pipeline.parameters import params_summary
+    from rotortune.pipeline.progress import LineProgress
+    from rotortune.pipeline.project import init_project
+    from rotortune.pipeline.simulation import simulate_to_folder
+    from rotortune.pipeline.sweep import sweep_to_folder
+    from rotortune.pipeline.tuning import tune_to_folder
+    from rotortune.pipeline.verification import verify_to_folder
+    from rotortune.propulsion.model_file import load_model
+    from rotortune.propulsion.query import model_point
+    from rotortune.report.bench_summary import fit_section, lag_section, noise_section
+    from rotortune.report.check_summary import check_section
+    from rotortune.report.demo_summary import demo_sections
+    from rotortune.report.failure_summary import failure_section
+    from rotortune.report.filters_summary import filters_section
+    from rotortune.report.firmware_summary import export_section, params_section
+    from rotortune.report.html import collect, render
+    from rotortune.report.log_summary import log_section, verification_section
+    from rotortune.report.model_summary import point_section
+    from rotortune.report.sim_summary import simulation_section
+    from rotortune.report.sweep_summary import sweep_section
+    from rotortune.report.terminal import print_section
+    from rotortune.report.tuning_summary import tuning_section
+    from rotortune.report.vehicle_summary import vehicle_section
+    from rotortune.report.verdict import verdict_section
+    from rotortune.report.vibration_summary import vibration_section
+    from rotortune.sim.failure import MAX_DESCENT_M_S, MAX_HEIGHT_LOST_M, failure_report
+    from rotortune.tuning.filters import propose_filters, write_notched_gains
+    from rotortune.tuning.vibration import vibration_analysis
+    from rotortune.ui.session import Session
+    from rotortune.verify.calibrate import parse_params
+    from rotortune.verify.replay import parse_window
 except KeyboardInterrupt:
     sys.stderr.write("interrupted\n")
     raise SystemExit(130) from None
@@ -115,7 +155,6 @@ def _emit_json(obj: dict) -> None:
 
 def _show(*sections, rule: bool = False) -> None:
     """Print summary sections on stdout (under a rule with each title when `rule`)."""
-    from rotortune.report.terminal import print_section
 
     for s in sections:
         print_section(out, s, rule=rule)
@@ -127,7 +166,6 @@ def _spinner(first: str, log_steps: bool = False) -> Iterator[Callable[[int, int
     on a terminal a bar over the steps (with `log_steps` each step, and each topic within
     one, is also printed as a ``[step/total]`` line), otherwise timestamped lines with a
     heartbeat (a log, CI)."""
-    from rotortune.pipeline.progress import LineProgress
 
     if not err.is_terminal:
         def write(line: str) -> None:
@@ -169,14 +207,10 @@ def _numbers(text: str, n: int, field: str, kind=float) -> tuple:
 
 
 def _columns(text: str | None):
-    from rotortune.bench.table import ColumnMap
-
     return None if text is None else ColumnMap.parse(text)
 
 
 def _print_fit(s: dict, rule: bool = False) -> None:
-    from rotortune.report.bench_summary import fit_section
-
     _show(fit_section(s), rule=rule)
     out.print(f"model written to {escape(s['model'])}" + (
         f", figure to {escape(s['figure'])}" if s["figure"] else ""), highlight=False)
@@ -220,8 +254,6 @@ def bench_fit(
       rotortune bench fit coax_*.csv --kind coaxial --report coax-fit.png --json
     """
     def body():
-        from rotortune.pipeline.bench import fit_files
-
         pwm = _numbers(pwm_range, 2, "--pwm-range") if pwm_range is not None else None
         order_t = _numbers(orders, len(orders.split(",")), "--orders", int) if orders else None
         with _spinner("reading bench files") as progress:
@@ -259,9 +291,6 @@ def bench_noise(
       rotortune bench noise bench/vibration.csv --vehicle vehicle.yaml --out vehicle-noise.yaml
     """
     def body():
-        from rotortune.pipeline.bench import noise_from_file
-        from rotortune.report.bench_summary import noise_section
-
         summary = noise_from_file(file, columns=_columns(columns), out=out_path, vehicle=vehicle)
         if as_json:
             _emit_json(summary)
@@ -295,9 +324,6 @@ def bench_lag(
       rotortune bench lag loadcell.txt --rate-hz 1000 --step-at 0.5,2.5 --invert
     """
     def body():
-        from rotortune.pipeline.bench import lag_from_file
-        from rotortune.report.bench_summary import lag_section
-
         steps = (_numbers(step_at, len(step_at.split(",")), "--step-at")
                  if step_at is not None else None)
         summary = lag_from_file(file, columns=_columns(columns), signal=signal,
@@ -329,10 +355,6 @@ def model_eval(
       rotortune model eval models/front.json --duty 0.55 --voltage 25.2 --json
     """
     def body():
-        from rotortune.propulsion.model_file import load_model
-        from rotortune.propulsion.query import model_point
-        from rotortune.report.model_summary import point_section
-
         point = model_point(load_model(file), _numbers(duty, len(duty.split(",")), "--duty"),
                             voltage)
         if as_json:
@@ -358,10 +380,6 @@ def vehicle_show(
       rotortune vehicle show my-uav/vehicle.yaml --json
     """
     def body():
-        from rotortune.airframe.effectiveness import summarize
-        from rotortune.airframe.vehicle import load_vehicle
-        from rotortune.report.vehicle_summary import vehicle_section
-
         summary = summarize(load_vehicle(file)).to_dict()
         if as_json:
             _emit_json(summary)
@@ -405,10 +423,6 @@ def vehicle_failure(
       rotortune vehicle failure kruk --unit front --motor lower --gains gains.yaml --json
     """
     def body():
-        from rotortune.airframe.vehicle import load_vehicle
-        from rotortune.report.failure_summary import failure_section
-        from rotortune.sim.failure import failure_report
-
         summary = failure_report(load_vehicle(file), gains, unit=unit,
                                  rotor=motor.value if motor else None,
                                  max_height_lost_m=max_height_lost_m,
@@ -439,9 +453,6 @@ def log_info(
       rotortune log info stand.csv --columns "time=t:ms,pitch_sp=sp:deg,pitch=angle:deg" --json
     """
     def body():
-        from rotortune.logs import read_log
-        from rotortune.report.log_summary import log_section
-
         d = read_log(file, columns).to_dict()
         if as_json:
             _emit_json(d)
@@ -507,9 +518,6 @@ def sim(
       rotortune sim kruk --scenario full-manoeuvre --sample runs/check/worst-00042.json
     """
     def body():
-        from rotortune.pipeline.simulation import simulate_to_folder
-        from rotortune.report.sim_summary import simulation_section
-
         lag = _numbers(motor_lag, 2, "--motor-lag") if motor_lag else None
         with _spinner("simulating"):
             summary = simulate_to_folder(vehicle, scenario, gains, out=out_dir,
@@ -533,7 +541,6 @@ def sim(
 def _sample_bar(first: str) -> Iterator[Callable[[int, int, str], None]]:
     """A bar of samples done / total with the time left (timestamped lines when stderr is
     not a terminal); the ``progress(done, total, message)`` callback that moves it."""
-    from rotortune.pipeline.progress import LineProgress
 
     if not err.is_terminal:
         def write(line: str) -> None:
@@ -604,9 +611,6 @@ def check_cmd(
       rotortune check kruk --gains gains.yaml --samples 2000 --scheduler tcp://10.0.0.5:8786 --json
     """
     def body():
-        from rotortune.pipeline.check import check_to_folder
-        from rotortune.report.check_summary import check_section
-
         with _sample_bar("starting the workers") as progress:
             cert = check_to_folder(vehicle, gains, samples=samples, scenario=scenario,
                                    seed=seed, scheduler=scheduler, workers=workers,
@@ -654,9 +658,6 @@ def sweep_cmd(
       rotortune sweep propellers.yaml --budget 2 --samples 50 --json
     """
     def body():
-        from rotortune.pipeline.sweep import sweep_to_folder
-        from rotortune.report.sweep_summary import sweep_section
-
         with _spinner("sweeping", log_steps=True) as progress:
             s = sweep_to_folder(sweep_file, out=out_dir, scheduler=scheduler,
                                 workers=workers, budget=budget, samples=samples,
@@ -733,10 +734,6 @@ def tune_cmd(
       rotortune tune kruk --structure px4 --out px4-gains.yaml  # then: rotortune export
     """
     def body():
-        from rotortune.pipeline.tuning import tune_to_folder
-        from rotortune.report.tuning_summary import tuning_section
-        from rotortune.report.verdict import verdict_section
-
         with _spinner("tuning") as progress:
             s = tune_to_folder(vehicle, out=out_path, report=report, stage=stage.value,
                                loops=tuple(a.value for a in axis) if axis else (
@@ -784,9 +781,6 @@ def demo(
       rotortune demo --vehicle falcon-v5 --firmware ardupilot --out falcon-demo
     """
     def body():
-        from rotortune.pipeline.demo import run_demo
-        from rotortune.report.demo_summary import demo_sections
-
         with _spinner("starting the demo", log_steps=True) as progress:
             result = run_demo(vehicle, out_dir, firmware=firmware.value, budget=budget,
                               progress=progress)
@@ -825,8 +819,6 @@ def init_cmd(
       rotortune init my-uav            # blank template: fill in every FILL IN
     """
     def body():
-        from rotortune.pipeline.project import init_project
-
         made = init_project(folder, source.value)
         files = sorted(p.relative_to(made).as_posix() for p in made.rglob("*") if p.is_file())
         if as_json:
@@ -862,9 +854,6 @@ def report_cmd(
       rotortune report runs/ --out report.html --json
     """
     def body():
-        from rotortune.core.files import write_text_atomic
-        from rotortune.report.html import collect, render
-
         with err.status("collecting runs and rendering the report"):
             content = collect(runs)
             target = write_text_atomic(out_path or runs / "report.html", render(content))
@@ -908,9 +897,6 @@ def export_cmd(
       rotortune export gains.yaml --format ardupilot --vehicle vehicle.yaml --json
     """
     def body():
-        from rotortune.export import export
-        from rotortune.report.firmware_summary import export_section
-
         result = export(gains, fmt.value, vehicle=vehicle, out=out_path, clamp=clamp)
         if as_json:
             _emit_json(result.to_dict())
@@ -951,12 +937,11 @@ def ui_cmd(
       rotortune ui kruk --structure px4 --compare px4-gains.yaml
     """
     def body():
-        try:
+        try:  # deferred: Starlette and uvicorn, the optional ui extra
             from rotortune.ui.server import serve
         except ImportError as exc:
             _fail(f"rotortune ui needs the server's packages ({exc.name}): "
                   "pip install rotortune[ui]")
-        from rotortune.ui.session import Session
 
         session = Session(vehicle, gains, structure=structure.value if structure else None,
                           scenario=scenario, plant=plant.value if plant else None,
@@ -986,9 +971,6 @@ def params_cmd(
       rotortune params copter.param --all --json
     """
     def body():
-        from rotortune.pipeline.parameters import params_summary
-        from rotortune.report.firmware_summary import params_section
-
         summary = params_summary(file, every=all_)
         if as_json:
             _emit_json(summary)
@@ -1036,11 +1018,6 @@ def filters_cmd(
       rotortune filters vehicle.yaml --log spoolup.ulg --figure spectrogram.png
     """
     def body():
-        from rotortune.airframe.vehicle import load_vehicle
-        from rotortune.control.gains import resolve_controller
-        from rotortune.report.filters_summary import filters_section
-        from rotortune.tuning.filters import propose_filters
-
         if figure is not None and log is None:
             raise InputError("--figure draws the spectrogram of a --log: give --log too",
                              field="--figure")
@@ -1048,20 +1025,14 @@ def filters_cmd(
         base = None if gains is None else resolve_controller(v, gains)
         summary = propose_filters(v, base, firmware.value if firmware else None)
         if out is not None:
-            from rotortune.tuning.filters import write_notched_gains
-
             summary["out"] = str(write_notched_gains(summary, base, out))
         if log is not None:
-            from rotortune.tuning.vibration import vibration_analysis
-
             summary["vibration"] = vibration_analysis(v, log, columns, figure=figure)
         if as_json:
             _emit_json(summary)
         else:
             _show(filters_section(summary))
             if log is not None:
-                from rotortune.report.vibration_summary import vibration_section
-
                 _show(vibration_section(summary["vibration"]))
 
     _run(body)
@@ -1120,11 +1091,6 @@ def verify_cmd(
       --predict b.csv --set b.csv:ki=0.002
     """
     def body():
-        from rotortune.pipeline.verification import verify_to_folder
-        from rotortune.report.log_summary import verification_section
-        from rotortune.verify.calibrate import parse_params
-        from rotortune.verify.replay import parse_window
-
         params = parse_params(calibrate)
         with err.status("replaying" + (" and calibrating" if params else "")):
             result = verify_to_folder(vehicle, log[0], out=out_dir, gains=gains,

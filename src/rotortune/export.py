@@ -40,12 +40,19 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Literal, cast
 
-from rotortune.airframe.vehicle import Vehicle, load_vehicle
+from rotortune._version import __version__
+from rotortune.airframe.vehicle import Controller, Vehicle, load_vehicle
+from rotortune.control.gains import load_gains
+from rotortune.control.structures import output_coupling
 from rotortune.core.errors import InputError
+from rotortune.core.files import write_text_atomic
 from rotortune.core.firmware_params import check, checked_firmware
 from rotortune.core.yamlfile import read_yaml
+from rotortune.dynamics.compile import gains_vector
 from rotortune.firmware.derive import Derived, derive
 from rotortune.firmware.files import write_params
+from rotortune.firmware.rotors import reference_voltage
+from rotortune.sim.run import compiled
 
 SUFFIX = {"px4": ".params", "ardupilot": ".param"}
 
@@ -99,11 +106,6 @@ def mix_coupling(vehicle: Vehicle, firmware: str, params: dict[str, float],
     ['yaw command: 3.12 N·m of yaw per unit, with -0.0787 N·m of roll (3 %), -0.396 N·m of
     pitch (13 %)']
     """
-    from rotortune.airframe.vehicle import Controller
-    from rotortune.control.structures import output_coupling
-    from rotortune.dynamics.compile import gains_vector
-    from rotortune.firmware.rotors import reference_voltage
-    from rotortune.sim.run import compiled
 
     structure = cast(Literal["px4", "ardupilot"], checked_firmware(firmware))
     g = gains_vector(Controller(structure=structure, params=params), vehicle)
@@ -165,7 +167,6 @@ def export(gains: str | Path, firmware: str, *, vehicle=None, out: str | Path | 
         A cascade gains file (its SI gains mean nothing to a firmware), a structure of the
         other firmware, no vehicle, or a value outside its documented range.
     """
-    from rotortune.control.gains import load_gains
 
     firmware = checked_firmware(firmware)
     gains = Path(gains)
@@ -192,7 +193,6 @@ def export(gains: str | Path, firmware: str, *, vehicle=None, out: str | Path | 
     merged, check_warnings = check(firmware, merged, clamp=clamp, source=gains)
     warnings += check_warnings
     target = Path(out) if out is not None else gains.with_suffix(SUFFIX[firmware])
-    from rotortune._version import __version__
 
     header = [f"rotortune {__version__} export for {firmware}: {v.name}",
               f"created {datetime.now(UTC).isoformat(timespec='seconds')}",
@@ -204,8 +204,6 @@ def export(gains: str | Path, firmware: str, *, vehicle=None, out: str | Path | 
     path = write_params(target, firmware, merged, header)
     script = None
     if derived.script is not None:
-        from rotortune.core.files import write_text_atomic
-
         script = write_text_atomic(target.with_name(target.stem + "-motors.lua"),
                                    derived.script)
     return Export(firmware, merged, derived, path, script, warnings, coupling)

@@ -9,7 +9,7 @@ import pytest
 import yaml
 from typer.testing import CliRunner
 
-import rotortune.pipeline.tuning as tuning_pipeline
+import rotortune.pipeline.sweep as sweep_pipeline  # the tuner it calls is faked
 from rotortune.airframe.vehicle import load_vehicle
 from rotortune.campaign.sweep import load_sweep, rank, variant_document
 from rotortune.cli import app
@@ -76,7 +76,7 @@ def test_unknown_units_and_fields_are_located(tmp_path):
 def test_sweep_ranks_and_resumes(sweep_file, tmp_path, monkeypatch):
     out = tmp_path / "out"
     fake = FakeTuner()
-    monkeypatch.setattr(tuning_pipeline, "tune_to_folder", fake)
+    monkeypatch.setattr(sweep_pipeline, "tune_to_folder", fake)
     s = sweep_to_folder(sweep_file, out=out, workers=0)
     assert [r["rank"] for r in s["ranking"]] == [1, 2] and len(fake.calls) == 2
     assert {r["variant"] for r in s["ranking"]} == {"base", "heavy"}
@@ -100,13 +100,13 @@ def test_sweep_ranks_and_resumes(sweep_file, tmp_path, monkeypatch):
 
 def test_an_interrupted_sweep_goes_on_from_its_last_step(sweep_file, tmp_path, monkeypatch):
     out = tmp_path / "out"
-    monkeypatch.setattr(tuning_pipeline, "tune_to_folder", FakeTuner(stop_at=2))
+    monkeypatch.setattr(sweep_pipeline, "tune_to_folder", FakeTuner(stop_at=2))
     with pytest.raises(KeyboardInterrupt):
         sweep_to_folder(sweep_file, out=out, workers=0)
     m = read_manifest(out)
     assert m["status"] == "interrupted" and set(m["steps"]) == {"base: tune", "base: check"}
     fake = FakeTuner()
-    monkeypatch.setattr(tuning_pipeline, "tune_to_folder", fake)
+    monkeypatch.setattr(sweep_pipeline, "tune_to_folder", fake)
     s = sweep_to_folder(sweep_file, out=out, workers=0)
     assert s["reused"] == ["base: tune", "base: check"] and len(fake.calls) == 1
 
@@ -145,7 +145,7 @@ def test_three_propellers_for_kruk_are_ranked(tmp_path, monkeypatch):
 
 
 def test_the_command_prints_the_ranking_and_what_it_reused(sweep_file, tmp_path, monkeypatch):
-    monkeypatch.setattr(tuning_pipeline, "tune_to_folder", FakeTuner())
+    monkeypatch.setattr(sweep_pipeline, "tune_to_folder", FakeTuner())
     args = ["sweep", str(sweep_file), "--out", str(tmp_path / "out"), "--workers", "0"]
     r = CliRunner().invoke(app, args)
     assert r.exit_code == 0, r.output

@@ -278,12 +278,12 @@ def test_the_html_verification_is_tables_not_a_dump(tmp_path, verify_summary):
 def test_cli_tune_prints_the_verdict(monkeypatch, tmp_path, px4):
     from typer.testing import CliRunner
 
-    import rotortune.pipeline.tuning as tuning
+    import rotortune.cli as cli
     from rotortune.cli import app
 
     px4 = dict(px4, out=str(tmp_path / "gains.yaml"), report=str(tmp_path / "gains-report"))
     px4["loops"]["vertical"]["gains"]["MPC_Z_P"] = 1.5
-    monkeypatch.setattr(tuning, "tune_to_folder", lambda *a, **k: px4)
+    monkeypatch.setattr(cli, "tune_to_folder", lambda *a, **k: px4)
     r = CliRunner().invoke(app, ["tune", "kruk", "--budget", "0", "--out",
                                  str(tmp_path / "gains.yaml")])
     assert r.exit_code == 0, r.output

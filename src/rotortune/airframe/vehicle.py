@@ -27,6 +27,7 @@ from pydantic import (
 
 from rotortune.airframe.rotor import Rotors, unit_rotors
 from rotortune.core.errors import InputError
+from rotortune.core.files import write_text_atomic
 from rotortune.core.firmware_params import check_names
 from rotortune.core.yamlfile import line_of, read_yaml, validate
 from rotortune.propulsion.model import UnitModel
@@ -794,7 +795,6 @@ def write_vehicle_with_noise(source: str | Path, out: str | Path,
 def write_vehicle_text(out: Path, text: str) -> Path:
     """Write a vehicle file atomically, only once `text` loads as a valid vehicle where it
     will stand (relative model paths resolve from `out`'s folder)."""
-    from rotortune.core.files import write_text_atomic
 
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_name(f".{out.name}.check.yaml")

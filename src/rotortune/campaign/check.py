@@ -52,6 +52,7 @@ from rotortune.campaign.plants import (
 )
 from rotortune.control.gains import GainsSource
 from rotortune.control.layout import G_P, LOOPS, N_GAIN
+from rotortune.core.files import atomic_path
 from rotortune.dynamics import kernel
 from rotortune.dynamics.compile import CompiledVehicle, SimOptions, options_vector
 from rotortune.dynamics.layout import O_MASS_SCALE
@@ -70,6 +71,14 @@ from rotortune.sim.run import (
 from rotortune.sim.signals import Scenario, load_scenario
 from rotortune.sim.trajectory import Trajectory
 from rotortune.sim.verdict import DIVERGED, NOT_TRACKING, OSCILLATING, STABLE, verdict
+from rotortune.tuning.margins import (
+    delay_required,
+    equivalent_lag,
+    gyro_cutoff_hz,
+    hover_point,
+    plant_at_hover,
+    plant_margins,
+)
 
 #: verdicts by severity (the index is a sample's status code)
 STATUSES = (STABLE, NOT_TRACKING, OSCILLATING, DIVERGED)
@@ -193,14 +202,6 @@ def _margins(c: Campaign, p: _Prepared, cv_s: CompiledVehicle, opts: SimOptions,
              mass_scale: float, voltage_v: float) -> tuple[np.ndarray, float]:
     """(loops, 2, 3) margins of a sample (NaN for a loop that is off or has no model) and
     the delay margin it requires."""
-    from rotortune.tuning.margins import (
-        delay_required,
-        equivalent_lag,
-        gyro_cutoff_hz,
-        hover_point,
-        plant_at_hover,
-        plant_margins,
-    )
 
     out = np.full((len(LOOPS), len(PARTS), len(MARGINS)), np.nan)
     dt = 1.0 / c.vehicle.spec.loop_rate_hz
@@ -275,8 +276,6 @@ class SampleResults:
         """Every sample a row (atomically): verdict, ISE per axis, margins per loop and part,
         and its plant's numbers; the header names carry units."""
         import csv
-
-        from rotortune.core.files import atomic_path
 
         cols: dict[str, list] = {"index": self.index.tolist(), "status": self.statuses()}
         for j, a in enumerate(AXES):

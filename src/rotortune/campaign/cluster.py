@@ -30,6 +30,8 @@ from contextlib import contextmanager
 
 from distributed.diagnostics.plugin import WorkerPlugin
 
+from rotortune.core.errors import InputError
+
 #: what a worker process's environment gets: one thread each (numba, BLAS, OpenMP)
 WORKER_ENV = {"NUMBA_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1",
               "MKL_NUM_THREADS": "1"}
@@ -111,6 +113,8 @@ def warm_up() -> str:
     import numba
 
     numba.set_num_threads(1)
+    # not at the top: campaign.check loads numba, which reads NUMBA_NUM_THREADS on its first
+    # import, and a worker imports this module (for the plugin) before WORKER_ENV is set above
     from rotortune.campaign.check import Campaign, fly
 
     fly(Campaign.of("kruk", None, "roll-step", duration_s=0.05, margins=True), 1)
@@ -161,8 +165,6 @@ def dask_executor(scheduler: str | None = None, workers: int | None = None, *,
         try:
             client = distributed.Client(scheduler, timeout=timeout_s)
         except (OSError, TimeoutError) as exc:
-            from rotortune.core.errors import InputError
-
             raise InputError(f"no Dask scheduler answers at {scheduler}: {exc}",
                              field="--scheduler") from None
     executor = None

@@ -57,6 +57,8 @@ import numpy as np
 import yaml
 from pydantic import BaseModel, ConfigDict, Field, field_validator
 
+from rotortune.airframe.effectiveness import operating_point, summarize
+from rotortune.airframe.vehicle import load_vehicle, resolve_vehicle_path
 from rotortune.core.errors import InputError
 from rotortune.core.files import write_text_atomic
 from rotortune.core.yamlfile import read_yaml, validate
@@ -142,7 +144,6 @@ class Sweep:
 
 def load_sweep(path: str | Path) -> Sweep:
     """Read and validate a sweep file; InputError naming the field and line otherwise."""
-    from rotortune.airframe.vehicle import resolve_vehicle_path
 
     path = Path(path)
     doc, root = read_yaml(path, "sweep file not found")
@@ -201,7 +202,6 @@ def variant_document(sweep: Sweep, variant: Variant) -> dict:
 
 def write_variant(sweep: Sweep, variant: Variant, path: str | Path) -> Path:
     """Write the variant's vehicle file (atomically) and check that it loads."""
-    from rotortune.airframe.vehicle import load_vehicle
 
     text = (f"# rotortune sweep {sweep.spec.name}: variant {variant.name} of "
             f"{sweep.vehicle_path}\n" + yaml.safe_dump(variant_document(sweep, variant),
@@ -215,7 +215,6 @@ def design_numbers(vehicle) -> dict:
     """What a design offers before any tuning, at mid battery: the highest hover duty of its
     motors, thrust-to-weight at full and at empty battery, and the battery current at hover
     (the units' model currents at their hover duties)."""
-    from rotortune.airframe.effectiveness import operating_point, summarize
 
     s = summarize(vehicle)
     bat = vehicle.spec.battery

@@ -21,7 +21,7 @@ from pathlib import Path
 from rotortune.airframe.vehicle import Controller, Vehicle
 from rotortune.core.errors import InputError
 from rotortune.core.firmware_params import check_names, spec
-from rotortune.core.yamlfile import line_of, read_yaml, validate
+from rotortune.core.yamlfile import describe, line_of, read_yaml, validate
 from rotortune.firmware.files import PARAMETER_SUFFIXES, read_params
 
 #: what a user may give as gains
@@ -55,7 +55,6 @@ def load_gains(path: str | Path) -> Controller:
 
 def _param_error(err: dict) -> tuple[str, tuple]:
     """A parameter file's value error, located by the parameter's name alone."""
-    from rotortune.core.yamlfile import describe
 
     message, loc = describe(err)
     return message, tuple(loc[1:]) if loc[:1] == ("params",) else loc

@@ -21,6 +21,7 @@ from rotortune.propulsion.compiled import (
     pack,
     unit_forces,
 )
+from rotortune.propulsion.model import path_direction
 
 N_VOLT = 7      # voltage levels of the inverse tables
 N_THRUST = 65   # thrust nodes, uniform in sqrt of the share of the thrust range: duty ~ sqrt
@@ -106,7 +107,6 @@ def build_inverse_tables(models, voltage_range_v: tuple[float, float],
     unit that splits by ratio. `idle`: per unit, the idle duty of each of its motors
     (default none: the whole duty range).
     """
-    from rotortune.propulsion.model import path_direction
 
     volts = np.linspace(voltage_range_v[0], voltage_range_v[1], N_VOLT)
     n = len(models)

@@ -18,6 +18,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Literal
 
+from rotortune._version import __version__
 from rotortune.core.files import write_text_atomic
 
 MANIFEST = "run.json"
@@ -100,8 +101,6 @@ class Run:
 
     def __init__(self, folder: str | Path, command: str, arguments: dict | None = None,
                  inputs: Iterable[str | Path] = ()):
-        from rotortune._version import __version__
-
         self.folder = Path(folder)
         self.previous = read_manifest(self.folder)
         self.doc = {"schema": SCHEMA, "command": command,

@@ -73,6 +73,7 @@ from rotortune.dynamics.layout import (
     PLANTS,
     VOLTAGE_MODES,
 )
+from rotortune.firmware import ardupilot, px4
 from rotortune.propulsion.compiled import pack
 
 
@@ -265,7 +266,6 @@ def firmware_mixers(vehicle: Vehicle) -> tuple[np.ndarray, np.ndarray, np.ndarra
     """PX4's normalised mix (motors, 4) and its left inverse (4, motors), and ArduPilot's
     motor factors (motors, 4), for the vehicle's real geometry as the firmware would be set
     up for it (`rotortune.firmware`)."""
-    from rotortune.firmware import ardupilot, px4
 
     mix = np.ascontiguousarray(px4.allocation(px4.rotor_params(vehicle)).mix[:, [0, 1, 2, 5]])
     return mix, np.linalg.pinv(mix), np.ascontiguousarray(ardupilot.motor_factors(vehicle))

@@ -39,6 +39,7 @@ import numpy as np
 from rotortune.core.errors import InputError
 from rotortune.core.files import write_text_atomic
 from rotortune.core.firmware_params import FIRMWARES, Firmware, param_type, spec
+from rotortune.logs import read_log
 
 QGC_REAL32, QGC_INT32 = 9, 6  # MAV_PARAM_TYPE
 LOG_SUFFIXES = (".ulg", ".bin", ".log")
@@ -117,8 +118,6 @@ def read_params(path: str | Path) -> tuple[Firmware, dict[str, float]]:
     """
     path = Path(path)
     if path.suffix.lower() in LOG_SUFFIXES:
-        from rotortune.logs import read_log
-
         return params_from_log(read_log(path))
     try:
         text = path.read_text(encoding="utf-8-sig")

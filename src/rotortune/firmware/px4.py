@@ -16,6 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from rotortune.airframe.vehicle import Vehicle
+from rotortune.core.errors import InputError
 from rotortune.core.firmware_params import PX4_MAX_ROTORS, defaults, documented
 from rotortune.firmware.rotors import rotors
 
@@ -37,8 +38,6 @@ def rotor_params(vehicle: Vehicle, *, voltage_v: float | None = None) -> dict[st
     """
     rs = rotors(vehicle, voltage_v, idle=vehicle.idle_duty)  # outputs ranging from idle
     if len(rs) > PX4_MAX_ROTORS:
-        from rotortune.core.errors import InputError
-
         raise InputError(f"{len(rs)} motors: PX4 allocates at most {PX4_MAX_ROTORS} rotors")
     out: dict[str, float] = {"CA_ROTOR_COUNT": len(rs)}
     for r in rs:

@@ -23,8 +23,16 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING
 
+from rotortune.airframe.vehicle import write_vehicle_with_noise
+from rotortune.bench.data import load_bench
+from rotortune.bench.lag import fit_motor_lag, read_step_file
+from rotortune.bench.noise import estimate_noise, write_noise_yaml
+from rotortune.bench.table import read_bench_file
 from rotortune.core.errors import InputError
 from rotortune.pipeline.progress import Progress, quiet
+from rotortune.propulsion.figure import residual_figure
+from rotortune.propulsion.fit import fit_unit
+from rotortune.propulsion.model_file import save_model
 
 if TYPE_CHECKING:
     from rotortune.bench.data import Kind
@@ -106,9 +114,6 @@ def fit_files(files: Sequence[str | Path], out: str | Path | None = None, *,
     dict
         `fit_summary` of the model; its ``model`` is an absolute path.
     """
-    from rotortune.bench.data import load_bench
-    from rotortune.propulsion.fit import fit_unit
-    from rotortune.propulsion.model_file import save_model
 
     progress = progress or quiet
     progress(1, 2, "reading bench files")
@@ -121,8 +126,6 @@ def fit_files(files: Sequence[str | Path], out: str | Path | None = None, *,
     target = target if target.is_absolute() else Path.cwd() / target  # say where it went
     save_model(model, target)
     if figure is not None:
-        from rotortune.propulsion.figure import residual_figure
-
         residual_figure(model, data, figure)
     summary = fit_summary(model, target, figure)
     if defaulted:
@@ -156,9 +159,6 @@ def noise_from_file(file: str | Path, *, columns=None, out: str | Path | None = 
         `vehicle` without `out` (the vehicle file is never overwritten), or a file without
         IMU columns.
     """
-    from rotortune.airframe.vehicle import write_vehicle_with_noise
-    from rotortune.bench.noise import estimate_noise, write_noise_yaml
-    from rotortune.bench.table import read_bench_file
 
     if vehicle is not None and out is None:
         raise InputError("--vehicle needs --out: the vehicle file is never overwritten",
@@ -187,7 +187,6 @@ def lag_from_file(file: str | Path, *, columns=None, signal: str = "auto",
         ``sample_rate_hz``, ``steps`` (how many), ``step_fits`` (each step's ``t0_s``,
         ``direction``, ``tau_s``, ``dead_s``, signals and levels), ``notes`` and ``file``.
     """
-    from rotortune.bench.lag import fit_motor_lag, read_step_file
 
     table = read_step_file(file, columns)
     lag = fit_motor_lag(table, signal=signal, step_at_s=step_at_s, invert=invert,

@@ -11,8 +11,15 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+from rotortune.airframe.effectiveness import require_flyable
+from rotortune.airframe.vehicle import load_vehicle
+from rotortune.campaign.certificate import certificate
+from rotortune.campaign.check import Campaign, fly
+from rotortune.campaign.figure import histograms
+from rotortune.campaign.plants import PlantSamples
 from rotortune.core.errors import InputError
 from rotortune.core.files import check_folder_target, staged_folder, write_text_atomic
+from rotortune.core.runs import Run, vehicle_inputs
 from rotortune.pipeline.progress import Progress, quiet
 
 
@@ -59,12 +66,6 @@ def check_to_folder(vehicle: str | Path, gains=None, *, samples: int = 1000,
         The certificate (`rotortune.campaign.certificate.certificate`), each worst sample
         with the ``sample_file`` it was written to.
     """
-    from rotortune.airframe.effectiveness import require_flyable
-    from rotortune.airframe.vehicle import load_vehicle
-    from rotortune.campaign.certificate import certificate
-    from rotortune.campaign.check import Campaign, fly
-    from rotortune.campaign.figure import histograms
-    from rotortune.core.runs import Run, vehicle_inputs
 
     if samples < 1:
         raise InputError("expected at least 1 sample", field="--samples")
@@ -87,7 +88,7 @@ def check_to_folder(vehicle: str | Path, gains=None, *, samples: int = 1000,
     elif workers == 0 and scheduler is None:
         r = fly(c, samples, progress=progress)
     else:
-        from rotortune.campaign.cluster import dask_executor, default_workers
+        from rotortune.campaign.cluster import dask_executor, default_workers  # deferred: Dask
 
         with dask_executor(scheduler, workers) as ex:
             r = fly(c, samples, executor=ex, workers=workers or default_workers(),
@@ -122,7 +123,6 @@ def check_to_folder(vehicle: str | Path, gains=None, *, samples: int = 1000,
 def load_sample(path: str | Path) -> dict:
     """A worst-sample file (`check_to_folder` writes them), checked: the plant and what it
     was drawn for (vehicle, gains, scenario)."""
-    from rotortune.campaign.plants import PlantSamples
 
     path = Path(path)
     try:

@@ -10,8 +10,36 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Literal, cast
 
+from rotortune.airframe.effectiveness import summarize
+from rotortune.airframe.vehicle import BUNDLED, Controller, load_vehicle
+from rotortune.bench.data import load_bench
+from rotortune.bench.lag import fit_motor_lag
+from rotortune.bench.noise import estimate_noise, write_noise_yaml
+from rotortune.bench.table import read_bench_file
 from rotortune.core.errors import InputError
+from rotortune.core.files import write_text_atomic
+from rotortune.core.runs import Run
+from rotortune.export import export
+from rotortune.pipeline.bench import fit_summary
 from rotortune.pipeline.progress import Progress, quiet, tuning_progress
+from rotortune.pipeline.reference import (
+    bench_files,
+    reference_folder,
+    reference_spec,
+    stand_log_path,
+    unit_family,
+)
+from rotortune.propulsion.figure import residual_figure
+from rotortune.propulsion.fit import fit_unit
+from rotortune.propulsion.model_file import save_model
+from rotortune.report.html import collect, render
+from rotortune.sim.failure import failure_counts, failure_report
+from rotortune.sim.run import simulate
+from rotortune.tuning.filters import propose_filters
+from rotortune.tuning.output import summary as tune_summary
+from rotortune.tuning.output import write_gains, write_report
+from rotortune.tuning.procedure import tune
+from rotortune.verify.session import verify
 
 STEPS = 10
 FIRMWARES = ("px4", "ardupilot")
@@ -46,12 +74,6 @@ class DemoResult:
 def _fit_units(run, spec: dict, src: Path, out_dir: Path, progress: Progress) -> dict:
     """Step 1: a model per unit from its bench files, reusing a previous run's when its
     inputs and outputs are unchanged."""
-    from rotortune.bench.data import load_bench
-    from rotortune.pipeline.bench import fit_summary
-    from rotortune.pipeline.reference import bench_files, unit_family
-    from rotortune.propulsion.figure import residual_figure
-    from rotortune.propulsion.fit import fit_unit
-    from rotortune.propulsion.model_file import save_model
 
     fits = {}
     for unit in spec["units"]:
@@ -116,30 +138,12 @@ def run_demo(vehicle: str = "kruk", out_dir: str | Path = "rotortune-demo",
     ...
     rotortune.core.errors.InputError: field '--vehicle': no bundled vehicle 'hexa' (bundled: ...)
     """
-    from rotortune.airframe.vehicle import BUNDLED
 
     if vehicle not in BUNDLED:
         raise InputError(f"no bundled vehicle '{vehicle}' (bundled: {', '.join(BUNDLED)})",
                          field="--vehicle")
     if firmware not in FIRMWARES:
         raise InputError("expected px4 or ardupilot", field="--firmware")
-    from rotortune.airframe.effectiveness import summarize
-    from rotortune.airframe.vehicle import Controller, load_vehicle
-    from rotortune.bench.lag import fit_motor_lag
-    from rotortune.bench.noise import estimate_noise, write_noise_yaml
-    from rotortune.bench.table import read_bench_file
-    from rotortune.core.files import write_text_atomic
-    from rotortune.core.runs import Run
-    from rotortune.export import export
-    from rotortune.pipeline.reference import reference_folder, reference_spec, stand_log_path
-    from rotortune.report.html import collect, render
-    from rotortune.sim.failure import failure_counts, failure_report
-    from rotortune.sim.run import simulate
-    from rotortune.tuning.filters import propose_filters
-    from rotortune.tuning.output import summary as tune_summary
-    from rotortune.tuning.output import write_gains, write_report
-    from rotortune.tuning.procedure import tune
-    from rotortune.verify.session import verify
 
     progress = progress or quiet
     out_dir = Path(out_dir)

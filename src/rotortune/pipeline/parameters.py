@@ -7,6 +7,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from rotortune.firmware import read_params, spec
+
 
 def params_summary(file: str | Path, every: bool = False) -> dict:
     """The firmware parameters in a .params/.param file or a .ulg/.bin log.
@@ -35,7 +37,6 @@ def params_summary(file: str | Path, every: bool = False) -> dict:
     >>> d["firmware"], d["count"], d["params"], d["outside_range"]
     ('px4', 3, {'MC_ROLLRATE_P': 0.15, 'MC_PITCHRATE_P': 9.0}, ['MC_PITCHRATE_P'])
     """
-    from rotortune.firmware import read_params, spec
 
     firmware, params = read_params(file)
     known = {k: v for k, v in params.items() if spec(firmware, k) is not None}

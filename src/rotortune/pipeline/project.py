@@ -14,6 +14,7 @@ from pathlib import Path
 
 from rotortune.core.errors import InputError
 from rotortune.core.files import umask
+from rotortune.pipeline.reference import reference_folder
 
 SOURCES = ("kruk", "falcon-v5", "blank")
 
@@ -155,7 +156,6 @@ def init_project(folder: str | Path, source: str = "blank") -> Path:
     9 mass_kg Input should be a valid number, unable to parse string as a number
     (got 'FILL IN: total mass in kg')
     """
-    from rotortune.pipeline.reference import reference_folder
 
     folder = Path(folder)
     if source not in SOURCES:

@@ -47,6 +47,9 @@ from rotortune.core.errors import InputError
 from rotortune.core.files import write_text_atomic
 from rotortune.propulsion.fit import Family, fit_unit
 from rotortune.propulsion.model_file import save_model
+from rotortune.sim.run import simulate
+from rotortune.sim.signals import Scenario
+from rotortune.verify.calibrate import calibrated_vehicle
 
 #: the column mapping of the bundled stand logs (``rotortune verify --columns``)
 STAND_LOG_COLUMNS = ("time=time_s:s,{axis}_sp={axis}_sp_deg:deg,{axis}={axis}_deg:deg,"
@@ -147,10 +150,6 @@ def build_stand_log(name: str, out: Path | None = None) -> list[Path]:
     nominal vehicle with other friction, inertia, lag and noise, flying the vehicle file's
     gains on its stand, its setpoint and measured angle and rate written as a CSV log."""
     import numpy as np
-
-    from rotortune.sim.run import simulate
-    from rotortune.sim.signals import Scenario
-    from rotortune.verify.calibrate import calibrated_vehicle
 
     src = reference_folder(name)
     out = Path(out) if out is not None else src

@@ -10,8 +10,15 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
+from rotortune.airframe.effectiveness import require_flyable
+from rotortune.airframe.vehicle import load_vehicle
+from rotortune.campaign.check import Campaign, replay
 from rotortune.core.errors import InputError
 from rotortune.core.files import check_folder_target, staged_folder
+from rotortune.core.runs import Run, vehicle_inputs
+from rotortune.dynamics.compile import SimOptions
+from rotortune.pipeline.check import load_sample
+from rotortune.sim.run import simulate
 
 VOLTAGES = ("constant", "sag", "linear")
 
@@ -65,11 +72,6 @@ def simulate_to_folder(vehicle: str | Path, scenario: str | Path, gains=None, *,
     >>> all(low >= idle for low, idle in zip(s["min_duty"], s["idle_duty"]))
     True
     """
-    from rotortune.airframe.effectiveness import require_flyable
-    from rotortune.airframe.vehicle import load_vehicle
-    from rotortune.core.runs import Run, vehicle_inputs
-    from rotortune.dynamics.compile import SimOptions
-    from rotortune.sim.run import simulate
 
     if voltage not in VOLTAGES:
         raise InputError("expected constant, sag or linear", field="--voltage")
@@ -114,9 +116,6 @@ def simulate_to_folder(vehicle: str | Path, scenario: str | Path, gains=None, *,
 
 
 def _replay_sample(v, scenario, gains, sample, plant):
-    from rotortune.campaign.check import Campaign, replay
-    from rotortune.pipeline.check import load_sample
-
     doc = load_sample(sample)
     if doc.get("vehicle_name") not in (None, v.name):
         raise InputError(f"the sample was drawn for {doc['vehicle_name']}, not {v.name}",

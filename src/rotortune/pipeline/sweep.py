@@ -25,8 +25,14 @@ import json
 from contextlib import ExitStack
 from pathlib import Path
 
+from rotortune.airframe.vehicle import load_vehicle
+from rotortune.campaign.sweep import design_numbers, load_sweep, rank, variant_row, write_variant
 from rotortune.core.errors import InputError
+from rotortune.core.files import write_text_atomic
+from rotortune.core.runs import Run, vehicle_inputs
+from rotortune.pipeline.check import check_to_folder
 from rotortune.pipeline.progress import Progress, quiet
+from rotortune.pipeline.tuning import tune_to_folder
 
 
 def _within(progress: Progress, step: int, total: int, name: str) -> Progress:
@@ -66,18 +72,6 @@ def sweep_to_folder(sweep_file: str | Path, *, out: str | Path | None = None,
         stable_fraction_lower_95, margins, tracking, hover duty, thrust-to-weight, hover
         current, gains), ``reused`` (the steps taken from a previous run).
     """
-    from rotortune.airframe.vehicle import load_vehicle
-    from rotortune.campaign.sweep import (
-        design_numbers,
-        load_sweep,
-        rank,
-        variant_row,
-        write_variant,
-    )
-    from rotortune.core.files import write_text_atomic
-    from rotortune.core.runs import Run, vehicle_inputs
-    from rotortune.pipeline.check import check_to_folder
-    from rotortune.pipeline.tuning import tune_to_folder
 
     sweep = load_sweep(sweep_file)
     spec = sweep.spec
@@ -98,7 +92,7 @@ def sweep_to_folder(sweep_file: str | Path, *, out: str | Path | None = None,
         def checks_executor():
             nonlocal executor
             if executor is None and not (workers == 0 and scheduler is None):
-                from rotortune.campaign.cluster import dask_executor
+                from rotortune.campaign.cluster import dask_executor  # deferred: Dask
 
                 executor = stack.enter_context(dask_executor(scheduler, workers))
             return executor

@@ -9,8 +9,13 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Literal, cast
 
+from rotortune.airframe.vehicle import Controller, load_vehicle
+from rotortune.control.gains import load_gains
 from rotortune.core.errors import InputError
+from rotortune.core.runs import Run, vehicle_inputs
 from rotortune.pipeline.progress import Progress, quiet, tuning_progress
+from rotortune.tuning.output import apply_overrides, summary, write_gains, write_report
+from rotortune.tuning.procedure import tune
 
 LOOPS = ("roll", "pitch", "yaw", "vertical")
 STRUCTURES = ("cascade", "px4", "ardupilot")
@@ -34,9 +39,6 @@ def starting_controller(vehicle, gains: str | Path | None, overrides: Sequence[s
     >>> starting_controller(kruk, None, ["MC_ROLLRATE_P=0.2"], "px4").params
     {'MC_ROLLRATE_P': 0.2}
     """
-    from rotortune.airframe.vehicle import Controller
-    from rotortune.control.gains import load_gains
-    from rotortune.tuning.output import apply_overrides
 
     if gains is None and not overrides:
         return None
@@ -79,10 +81,6 @@ def tune_to_folder(vehicle: str | Path, *, out: str | Path = "gains.yaml",
     dict
         `rotortune.tuning.output.summary` of the result, with ``out`` and ``report``.
     """
-    from rotortune.airframe.vehicle import load_vehicle
-    from rotortune.core.runs import Run, vehicle_inputs
-    from rotortune.tuning.output import summary, write_gains, write_report
-    from rotortune.tuning.procedure import tune
 
     if robust not in ("cautious", "nominal"):
         raise InputError("expected cautious or nominal", field="--robust")

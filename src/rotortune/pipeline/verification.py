@@ -10,6 +10,12 @@ from __future__ import annotations
 from collections.abc import Sequence
 from pathlib import Path
 
+from rotortune.airframe.vehicle import load_vehicle
+from rotortune.core.files import check_folder_target, staged_folder
+from rotortune.core.runs import Run, vehicle_inputs
+from rotortune.verify.rig import parse_sets
+from rotortune.verify.session import verify
+
 
 def verify_to_folder(vehicle: str | Path, log: str | Path, *, out: str | Path = "runs/verify",
                      gains: str | Path | None = None, plant: str = "stand",
@@ -58,11 +64,6 @@ def verify_to_folder(vehicle: str | Path, log: str | Path, *, out: str | Path = 
     >>> c["stable"], c["steps"], list(d["axes"]), round(d["axes"]["pitch"]["rmse_deg"], 2)
     (True, 3200, ['pitch'], 1.03)
     """
-    from rotortune.airframe.vehicle import load_vehicle
-    from rotortune.core.files import check_folder_target, staged_folder
-    from rotortune.core.runs import Run, vehicle_inputs
-    from rotortune.verify.rig import parse_sets
-    from rotortune.verify.session import verify
 
     out, log = Path(out), Path(log)
     logs, predict = [Path(p) for p in logs], [Path(p) for p in predict]

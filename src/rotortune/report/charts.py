@@ -28,6 +28,7 @@ from pathlib import Path
 import numpy as np
 
 from rotortune.sim.channels import AXES, CHANNELS, REFERENCE, response_columns
+from rotortune.sim.trajectory import read_trajectory_csv
 
 #: charts.js, the bundled uPlot (script, stylesheet, licence): served by the live page at
 #: ``/static``, inlined by the report
@@ -101,8 +102,6 @@ class Trace:
     idle_duty: float | None = None
 
     def data(self) -> dict:
-        from rotortune.sim.trajectory import read_trajectory_csv
-
         return chart_data(read_trajectory_csv(self.csv), self.axes, inner_only=self.inner_only,
                           idle_duty=self.idle_duty)
 

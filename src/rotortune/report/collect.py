@@ -13,6 +13,8 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from rotortune.airframe.effectiveness import summarize
+from rotortune.airframe.vehicle import load_vehicle
 from rotortune.core.errors import InputError
 from rotortune.core.runs import find_runs, stale_inputs
 from rotortune.report.charts import Trace
@@ -227,8 +229,6 @@ def collect(root: str | Path) -> ReportContent:
 
 
 def _vehicle(c: ReportContent, files: list[Path]) -> None:
-    from rotortune.airframe.vehicle import load_vehicle
-
     candidates = [p for p in files if p.name == "vehicle.yaml"]
     for _, doc in c.runs:  # vehicle_inputs() records the vehicle file first
         ins = doc.get("inputs") or []
@@ -244,8 +244,6 @@ def _vehicle(c: ReportContent, files: list[Path]) -> None:
         summary = p.parent / "vehicle-summary.json"
         c.vehicle_summary = _read_json(summary) if summary.is_file() else None
         if c.vehicle_summary is None:
-            from rotortune.airframe.effectiveness import summarize
-
             c.vehicle_summary = summarize(c.vehicle).to_dict()
         return
     for p in files:  # no loadable vehicle file: the summary alone still says a lot

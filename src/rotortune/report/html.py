@@ -17,11 +17,17 @@ from html import escape
 from pathlib import Path
 from string import Template
 
+from rotortune._version import __version__
+from rotortune.airframe.figure import geometry_figure
 from rotortune.core.errors import InputError
+from rotortune.core.files import write_text_atomic
 from rotortune.report.bench_summary import fit_section, lag_line, noise_section
 from rotortune.report.charts import Trace, chart_html, scripts_html, style_html
+from rotortune.report.check_summary import check_section
 from rotortune.report.collect import ReportContent, collect, stage_trace
 from rotortune.report.demo_summary import result_section
+from rotortune.report.failure_summary import failure_section
+from rotortune.report.filters_summary import filters_section
 from rotortune.report.html_blocks import blocks_html, line_html, section_html, table_html
 from rotortune.report.log_summary import verification_section
 from rotortune.report.sim_summary import simulation_section
@@ -29,6 +35,7 @@ from rotortune.report.summary import Column, Table, mark, num
 from rotortune.report.tuning_summary import tuning_section
 from rotortune.report.vehicle_summary import vehicle_section
 from rotortune.report.verdict import verdict_section
+from rotortune.report.vibration_summary import vibration_section
 
 # ------------------------------------------------------------------------------- rendering
 _PAGE = Template("""<!DOCTYPE html>
@@ -148,8 +155,6 @@ def _runs_html(c: ReportContent) -> str:
 def _vehicle_html(c: ReportContent, summary: dict) -> str:
     html = blocks_html(vehicle_section(summary))
     if c.vehicle is not None:
-        from rotortune.airframe.figure import geometry_figure
-
         html += "\n<h3>Geometry</h3>" + _img(_fig_png(geometry_figure(c.vehicle)),
                                               "top view of the units")
     return html
@@ -272,30 +277,22 @@ def _verify_html(c: ReportContent) -> str:
 
 
 def _failures_html(c: ReportContent) -> str:
-    from rotortune.report.failure_summary import failure_section
-
     return "\n".join(f"<h3><code>{escape(_rel(c, p))}</code></h3>"
                      + blocks_html(failure_section(doc), level=4) for p, doc in c.failures)
 
 
 def _checks_html(c: ReportContent) -> str:
-    from rotortune.report.check_summary import check_section
-
     return "\n".join(f"<h3><code>{escape(_rel(c, p))}</code></h3>"
                      + blocks_html(check_section(doc), level=4)
                      + (_png(fig) if fig is not None else "") for p, doc, fig in c.checks)
 
 
 def _filters_html(c: ReportContent) -> str:
-    from rotortune.report.filters_summary import filters_section
-
     parts = []
     for p, doc, figures in c.filters:
         parts.append(f"<h3><code>{escape(_rel(c, p))}</code></h3>"
                      + blocks_html(filters_section(doc), level=4))
         if isinstance(doc.get("vibration"), dict):
-            from rotortune.report.vibration_summary import vibration_section
-
             parts.append(blocks_html(vibration_section(doc["vibration"]), level=4))
         parts.extend(_png(f) for f in figures)
     return "\n".join(parts)
@@ -312,7 +309,6 @@ def _params_html(c: ReportContent) -> str:
 
 def render(c: ReportContent) -> str:
     """The report of `c` as one HTML document (a string)."""
-    from rotortune._version import __version__
 
     charts = _Charts()
     sections = [_section("verdict", "Verdict", _verdict_html(c))]
@@ -368,7 +364,6 @@ def build_report(root: str | Path, out: str | Path | None = None) -> Path:
     >>> html.count("<td class=num>2.5 → 1.25</td>")  # the stage's cost, start to tuned
     1
     """
-    from rotortune.core.files import write_text_atomic
 
     c = collect(root)
     out = Path(out) if out is not None else Path(root) / "report.html"

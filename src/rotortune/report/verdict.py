@@ -12,6 +12,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from rotortune.core.firmware_params import FIRMWARES, defaults, limit_hits, spec
 from rotortune.report.summary import (
     Column,
     Line,
@@ -96,7 +97,6 @@ def firmware_of(tuning: dict) -> str | None:
     >>> print(firmware_of({"loops": {"yaw": {"gains": {"rate": {"p": 0.3}}}}}))
     None
     """
-    from rotortune.core.firmware_params import FIRMWARES, spec
 
     if tuning.get("structure") is not None:
         return None if tuning["structure"] == "cascade" else str(tuning["structure"])
@@ -161,7 +161,6 @@ def _range_check(firmware: str | None, gains: dict[str, float]) -> tuple[Check, 
     name = "gains within firmware ranges"
     if firmware is None:
         return Check(name, None, "cascade gains (SI torques) have no firmware ranges"), []
-    from rotortune.core.firmware_params import defaults, limit_hits, spec
 
     if not gains:
         return Check(name, None, "no gains in the summary"), []

@@ -54,6 +54,7 @@ from rotortune.core.files import atomic_path
 from rotortune.core.text_table import decode_table, split_table
 from rotortune.sim import costs  # noqa: F401  (the module)
 from rotortune.sim.channels import CHANNELS, PLANT_AXES, REFERENCE, response_columns
+from rotortune.sim.figures import trajectory_figure
 from rotortune.sim.verdict import Verdict, failed, verdict
 
 
@@ -159,7 +160,6 @@ class Trajectory:
 
     def plot(self, path: str | Path | None = None, axes: Sequence[str] | None = None):
         """Reference against response per axis, squared error below; save if `path`."""
-        from rotortune.sim.figures import trajectory_figure
 
         return trajectory_figure(self, path, axes)
 

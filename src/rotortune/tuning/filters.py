@@ -48,7 +48,12 @@ from pathlib import Path
 
 from rotortune.airframe.effectiveness import operating_point, rotor_frequencies
 from rotortune.airframe.vehicle import Controller, Vehicle
+from rotortune.control.gains import load_gains
+from rotortune.control.layout import F0, F_GYRO_HZ, F_HOVER, G_CUTOFF, LOOPS, N_GAIN
 from rotortune.core.errors import InputError
+from rotortune.core.files import write_text_atomic
+from rotortune.dynamics.compile import gains_vector
+from rotortune.tuning.procedure import all_margins
 
 MIN_BW_HZ, MAX_BW_HZ, BW_PAD_HZ = 10.0, 100.0, 10.0
 #: the firmwares' default low-pass cutoffs (IMU_GYRO_CUTOFF, IMU_DGYRO_CUTOFF, INS_GYRO_FILTER)
@@ -223,9 +228,6 @@ def propose_filters(vehicle: Vehicle, gains: Controller | None = None,
         When no unit's rotor speed is known (no bench rpm fit and no ``rotor.kv_rpm_per_v``),
         or gains of another structure than the firmware.
     """
-    from rotortune.control.layout import F0, F_GYRO_HZ, F_HOVER, G_CUTOFF, LOOPS, N_GAIN
-    from rotortune.dynamics.compile import gains_vector
-    from rotortune.tuning.procedure import all_margins
 
     firmware = firmware or (gains.structure if gains is not None and gains.structure in (
         "px4", "ardupilot") else "px4")
@@ -288,9 +290,6 @@ def write_notched_gains(proposal: dict, gains: Controller | None, path) -> Path:
     (default the firmware's stock) with the proposal's filters set, for ``rotortune
     export``; written atomically and read back before it is kept."""
     import yaml
-
-    from rotortune.control.gains import load_gains
-    from rotortune.core.files import write_text_atomic
 
     firmware = proposal.get("firmware", "px4")
     base = gains if gains is not None else Controller(

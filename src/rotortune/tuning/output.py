@@ -19,10 +19,18 @@ import yaml
 
 from rotortune._version import __version__
 from rotortune.airframe.vehicle import Controller, Vehicle
+from rotortune.control.layout import G_I, G_P, LOOPS, N_GAIN
+from rotortune.control.structures import AP_LOOPS, PX4_LOOPS, firmware_gains
 from rotortune.core.errors import InputError
-from rotortune.core.files import write_text_atomic
+from rotortune.core.files import staged_folder, write_text_atomic
+from rotortune.core.firmware_params import check, check_names
+from rotortune.core.yamlfile import validate
 from rotortune.dynamics.compile import SimOptions
-from rotortune.tuning.procedure import TuneResult
+from rotortune.sim.figures import history_figure
+from rotortune.sim.run import simulate
+from rotortune.tuning.margins import REQUIRED_GM_DB, REQUIRED_PM_DEG, corners
+from rotortune.tuning.procedure import TuneResult, axis_stages, merged_stage
+from rotortune.tuning.robust import robust_set
 
 
 def _sha256(path: Path) -> str:
@@ -48,7 +56,6 @@ def _loop_gains(controller: Controller, loop: str) -> dict | None:
     if controller.structure == "cascade":
         section = getattr(controller, loop)
         return None if section is None else section.model_dump(exclude_none=True)
-    from rotortune.control.structures import AP_LOOPS, PX4_LOOPS
 
     names = (PX4_LOOPS if controller.structure == "px4" else AP_LOOPS)[loop].values()
     params = controller.params or {}
@@ -66,8 +73,6 @@ def integrator_ratios(g, structure: str) -> dict[str, dict]:
     >>> round(r["roll"]["i_over_p"], 3), round(r["roll"]["default"], 3), r["roll"]["default_of"]
     (1.333, 1.333, 'px4')
     """
-    from rotortune.control.layout import G_I, G_P, LOOPS, N_GAIN
-    from rotortune.control.structures import firmware_gains
 
     of = "px4" if structure == "cascade" else structure
     default = firmware_gains(of, {})
@@ -96,8 +101,6 @@ def margin_requirements(result: TuneResult) -> dict:
     >>> req["corners"]
     ['nominal, full battery', 'nominal, mid battery', 'nominal, empty battery']
     """
-    from rotortune.tuning.margins import REQUIRED_GM_DB, REQUIRED_PM_DEG, corners
-    from rotortune.tuning.robust import robust_set
 
     delay = next((m[part]["delay_margin_required_s"] for m in result.margins.values()
                   for part in ("inner", "outer") if m and m.get(part)), None)
@@ -163,10 +166,6 @@ def write_report(result: TuneResult, vehicle: Vehicle, folder: str | Path) -> li
     once every one is whole: a failure midway (a full disk) leaves none of the new files
     there (the previous complete report, if any, untouched).
     """
-    from rotortune.core.files import staged_folder
-    from rotortune.sim.figures import history_figure
-    from rotortune.sim.run import simulate
-    from rotortune.tuning.procedure import axis_stages, merged_stage
 
     folder = Path(folder)
     names: list[str] = []
@@ -251,7 +250,6 @@ def apply_overrides(controller: Controller | None, overrides: list[str]) -> Cont
             raise InputError(f"'{value}' is not a number",
                              field=f"--set {loop}.{part}.{gain}") from None
         doc.setdefault(loop, {}).setdefault(part, {})[gain] = number
-    from rotortune.core.yamlfile import validate
 
     return validate(Controller, doc, field_prefix="--set ")
 
@@ -259,7 +257,6 @@ def apply_overrides(controller: Controller | None, overrides: list[str]) -> Cont
 def _set_params(controller: Controller, overrides: list[str]) -> Controller:
     """``NAME=value`` firmware parameter overrides: each name must be one of the firmware's
     (a misspelt one would be ignored: the default would fly), each value a finite number."""
-    from rotortune.core.firmware_params import check, check_names
 
     params = dict(controller.params or {})
     given = []

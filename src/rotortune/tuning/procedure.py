@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from rotortune.airframe.effectiveness import require_flyable
+from rotortune.airframe.effectiveness import operating_point, require_flyable
 from rotortune.airframe.vehicle import Controller, Vehicle
 from rotortune.control import structures
 from rotortune.control.layout import (
@@ -48,7 +48,15 @@ from rotortune.dynamics.compile import SimOptions, gains_vector, options_vector
 from rotortune.dynamics.kernel import N_CHANNELS, run, run_variations
 from rotortune.sim import costs
 from rotortune.sim.channels import REFERENCE, response_columns
-from rotortune.sim.run import compiled, hover_state, noise_draws, noise_sd, plant_arrays
+from rotortune.sim.run import (
+    compiled,
+    hover_state,
+    noise_draws,
+    noise_sd,
+    plant_arrays,
+    simulate,
+    stand_axis,
+)
 from rotortune.sim.signals import Disturbance, Scenario, load_scenario
 from rotortune.sim.verdict import failed
 from rotortune.tuning.margins import REQUIRED_GM_DB, REQUIRED_PM_DEG, vehicle_margins
@@ -118,8 +126,6 @@ def disturbance_size(vehicle: Vehicle, loop: str, authority: dict | None = None)
 
 
 def _mid_authority(vehicle: Vehicle) -> dict:
-    from rotortune.airframe.effectiveness import operating_point
-
     bat = vehicle.spec.battery
     return operating_point(vehicle, 0.5 * (bat.voltage_full_v
                                            + bat.voltage_empty_v)).authority_nm
@@ -1003,7 +1009,6 @@ def _longest(flags: np.ndarray) -> int:
 
 def _stand(vehicle: Vehicle, g: np.ndarray, seed: int) -> dict:
     """The predicted stand tracking of the tuned gains: a step on the stand's axis."""
-    from rotortune.sim.run import simulate, stand_axis
 
     axis = stand_axis(vehicle)  # an InputError without a stand section
     sc = _scenario(f"stand {axis} step", 4.0, {axis: {"type": "step", "t0_s": 0.5,

@@ -42,10 +42,15 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from rotortune.airframe.effectiveness import operating_point
 from rotortune.airframe.vehicle import Unit, Vehicle
 from rotortune.bench.speed import speed_at
 from rotortune.core.errors import InputError
-from rotortune.logs.vibration import VibrationLog
+from rotortune.core.plotting import write_figure_atomic
+from rotortune.firmware.ardupilot import thrust_to_actuator
+from rotortune.firmware.px4 import command_to_duty, thrust_to_command
+from rotortune.logs.vibration import VibrationLog, read_vibration_log
+from rotortune.tuning.vibration_figure import vibration_figure
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -126,8 +131,6 @@ def log_duties(vehicle: Vehicle, log: VibrationLog) -> tuple[np.ndarray, np.ndar
         t = np.nan_to_num(vals[:, 0])
         p = log.parameters
         if log.format == "dataflash":
-            from rotortune.firmware.ardupilot import thrust_to_actuator
-
             volts = (np.interp(th.time_s, *log.voltage) if log.voltage is not None
                      else vehicle.spec.battery.voltage_full_v)
             duty = thrust_to_actuator(t, p.get("MOT_THST_EXPO", 0.65), volts,
@@ -136,8 +139,6 @@ def log_duties(vehicle: Vehicle, log: VibrationLog) -> tuple[np.ndarray, np.ndar
                                       p.get("MOT_SPIN_MIN", 0.15), p.get("MOT_SPIN_MAX", 0.95))
             rule = "ArduPilot's thrust curve (MOT_THST_EXPO, MOT_SPIN_MIN/MAX)"
         else:
-            from rotortune.firmware.px4 import command_to_duty, thrust_to_command
-
             u = thrust_to_command(p.get("THR_MDL_FAC", 0.0), np.clip(t, 0.0, 1.0))
             duty = command_to_duty(u, float(np.mean(vehicle.idle_duty)))
             rule = "PX4's thrust model (THR_MDL_FAC) from the motors' mean idle"
@@ -293,7 +294,6 @@ class VibrationAnalysis:
     def figure(self) -> Figure:
         """The spectrogram over time with the predicted harmonics drawn over it, the throttle
         below it, and the PSD against throttle with the harmonics and the peaks found."""
-        from rotortune.tuning.vibration_figure import vibration_figure
 
         return vibration_figure(self)
 
@@ -474,7 +474,6 @@ def _at_hover(vehicle: Vehicle, res: VibrationAnalysis, bin_width: float) -> dic
     """The hover throttle (the motors' mean hover duty at the recording's median voltage)
     and the bin holding it: its matched fundamentals and blade passes, measured and
     predicted (what the notches are set on)."""
-    from rotortune.airframe.effectiveness import operating_point
 
     volts = float(np.median(res.voltage_v))
     point = operating_point(vehicle, volts)
@@ -512,14 +511,11 @@ def vibration_analysis(vehicle: Vehicle, log_path: str | Path, columns=None, *,
     >>> r = vibration_analysis(load_vehicle("kruk"), "spoolup.ulg")  # doctest: +SKIP
     >>> [(p["hz"], p["rotor"], p["harmonic"]) for p in r["bins"][3]["matched"]]  # doctest: +SKIP
     """
-    from rotortune.logs.vibration import read_vibration_log
 
     res = analyse_vibration(vehicle, read_vibration_log(log_path, columns), bin_width=bin_width)
     out = res.to_dict()
     out["notes"] = list(res.log.notes) + out["notes"]
     if figure is not None:
-        from rotortune.core.plotting import write_figure_atomic
-
         out["figure"] = str(write_figure_atomic(res.figure(), figure))
     return out
 

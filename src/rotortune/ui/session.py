@@ -37,6 +37,7 @@ from rotortune.core.errors import InputError
 from rotortune.core.files import write_text_atomic
 from rotortune.core.firmware_params import defaults, documented
 from rotortune.dynamics.compile import SimOptions, gains_vector
+from rotortune.export import export
 from rotortune.sim.channels import PLANT_AXES
 from rotortune.sim.run import (
     compiled,
@@ -325,7 +326,6 @@ class Session:
     def export(self, gains_path: str | Path, out: str | Path | None = None):
         """Save the gains file and write the firmware parameter file from it
         (`rotortune.export.export`, as ``rotortune export`` does); the cascade has none."""
-        from rotortune.export import export
 
         if self.structure == "cascade":
             raise InputError("the cascade's gains (SI torques) have no firmware parameter "

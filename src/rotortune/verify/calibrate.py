@@ -29,12 +29,16 @@ from rotortune.airframe.vehicle import (
 )
 from rotortune.core.errors import InputError
 from rotortune.dynamics.compile import SimOptions
+from rotortune.dynamics.kernel import N_CHANNELS, N_NOISE, run
 from rotortune.dynamics.layout import (
     O_GYRO_HZ,
 )
 from rotortune.logs import Log
-from rotortune.verify.compare import Comparison, compare
+from rotortune.sim.channels import CHANNELS
+from rotortune.sim.run import plant_arrays
+from rotortune.verify.compare import Comparison, compare, json_number
 from rotortune.verify.replay import (
+    _MEASURED,
     Replay,
     prepare,
     replay_scenario,
@@ -97,8 +101,6 @@ class Calibration:
     unidentifiable: tuple = field(default_factory=tuple)
 
     def to_dict(self) -> dict:
-        from rotortune.verify.compare import json_number
-
         return {"params": list(self.params),
                 "values": {k: json_number(v, 8) for k, v in self.values.items()},
                 "nominal": {k: json_number(v, 8) for k, v in self.nominal.items()},
@@ -386,11 +388,6 @@ class ReplayEvaluator:
 
     def __init__(self, vehicle: Vehicle, replay: Replay, gains, options: SimOptions,
                  duty: np.ndarray | None = None):
-        from rotortune.dynamics.kernel import N_CHANNELS, N_NOISE
-        from rotortune.sim.channels import CHANNELS
-        from rotortune.sim.run import plant_arrays
-        from rotortune.verify.replay import _MEASURED
-
         self.cv, self.plant, self.reference, self.opt0, self.g, self.draws, _ = prepare(
             vehicle, replay, gains, replace(options, noise=False))
         self.replay = replay
@@ -421,7 +418,6 @@ class ReplayEvaluator:
 
     def simulate(self, values: dict, duty: np.ndarray | None = None) -> np.ndarray:
         """True outputs (n, 8) of one run (rows after a divergence stay zero)."""
-        from rotortune.dynamics.kernel import run
 
         self.counter[0] += 1
         self.rec[:] = 0.0

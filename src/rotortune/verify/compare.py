@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from rotortune.core.files import atomic_path
-from rotortune.core.plotting import write_figure_atomic
+from rotortune.core.plotting import COLOURS, new_figure, write_figure_atomic
 
 
 # ------------------------------------------------------------------------------ metrics
@@ -216,7 +216,6 @@ class Comparison:
     def plot(self, path: str | Path | None = None):
         """The method's Fig. 4: per axis setpoint, real and simulated response, with the
         squared error of each (against the setpoint) below. Saves a PNG if `path`."""
-        from rotortune.core.plotting import COLOURS, new_figure
 
         axes = list(self.axes)
         fig = new_figure((5.2 * len(axes), 5.8))

@@ -49,6 +49,7 @@ from rotortune.dynamics.layout import (
     O_RISE,
     O_VISCOUS,
 )
+from rotortune.firmware import params_from_log
 from rotortune.logs import Log
 from rotortune.logs.log import AXIS_PAIRS
 from rotortune.sim.channels import REFERENCE
@@ -354,7 +355,6 @@ def flown_gains(vehicle: Vehicle, log: Log, gains=None) -> tuple[object, tuple]:
     or ArduPilot log: that firmware's structure with them, `rotortune.firmware.params_from_log`);
     else the vehicle file's controller section.
     """
-    from rotortune.firmware import params_from_log
 
     if gains is not None:
         return gains, (f"gains from {gains}" if isinstance(gains, (str, Path))

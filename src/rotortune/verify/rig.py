@@ -28,14 +28,17 @@ from rotortune.control.rig import (
     R_UMIN,
     RigLaw,
     initial_state,
+    rig_duty,
     rig_law,
 )
 from rotortune.core.errors import InputError
+from rotortune.core.yamlfile import validate
 from rotortune.dynamics.compile import SimOptions, options_vector
 from rotortune.dynamics.layout import (
     O_ANGLE_LIM,
     O_RATE_LIM,
 )
+from rotortune.dynamics.rig import N_REC, run_rig
 from rotortune.sim.run import compiled, noise_draws, noise_sd, plant_arrays, resolve_plant
 from rotortune.verify.replay import Replay, start_value, with_calibration
 
@@ -60,7 +63,6 @@ def override(controller: Controller, sets: dict[str, str] | None) -> Controller:
     >>> override(c, {"ki": "0.002", "outputs.0.gain": "0.02"}).pid.ki
     0.002
     """
-    from rotortune.core.yamlfile import validate
 
     if not sets:
         return controller
@@ -173,7 +175,6 @@ class RigReplay:
         """(rec (n, 3): true angle, rate, command; duties (n, motors); steps; stable) of one
         run with `values` (``viscous_nms_rad``, ``coulomb_nm``, ``inertia_scale``,
         ``rise_s``, ``fall_s``, ``thrust_scale``); rows after a divergence stay zero."""
-        from rotortune.dynamics.rig import N_REC, run_rig
 
         values = values or {}
         self.counter[0] += 1
@@ -237,7 +238,6 @@ def recorded_command(rig: RigLaw, replay: Replay) -> np.ndarray:
 def recorded_duty(rig: RigLaw, replay: Replay, n_motors: int) -> np.ndarray:
     """(n, motors) duties of an open-loop replay: the log's motor columns where it has them,
     else the recorded command (`recorded_command`) through the rig's motor map."""
-    from rotortune.control.rig import rig_duty
 
     if replay.duty is not None:
         return replay.duty

@@ -26,8 +26,14 @@ from pathlib import Path
 
 import numpy as np
 
-from rotortune.airframe.vehicle import Vehicle
+from rotortune.airframe.vehicle import (
+    Vehicle,
+    load_vehicle,
+    resolve_vehicle_path,
+    write_vehicle_text,
+)
 from rotortune.core.errors import InputError
+from rotortune.core.files import write_text_atomic
 from rotortune.verify.calibrate import hf_noise_sd, jacobian_sd
 from rotortune.verify.compare import Comparison, compare, json_number
 from rotortune.verify.rig import RigReplay
@@ -271,9 +277,6 @@ def write_rig_calibrated(vehicle: Vehicle, cal: RigCalibration, replays: list[Ri
     import os
 
     import yaml
-
-    from rotortune.airframe.vehicle import load_vehicle, resolve_vehicle_path, write_vehicle_text
-    from rotortune.core.files import write_text_atomic
 
     src = resolve_vehicle_path(vehicle.path)
     out = Path(out)

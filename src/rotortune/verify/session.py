@@ -22,8 +22,14 @@ from rotortune.verify.replay import (
     run_replay,
     simulated_response,
 )
-from rotortune.verify.rig import is_rig
-from rotortune.verify.rig_fit import RigCalibration
+from rotortune.verify.rig import is_rig, override, rig_replay, sets_for
+from rotortune.verify.rig_fit import (
+    RigCalibration,
+    calibrate_rig,
+    plant_values,
+    rig_comparison,
+    write_rig_calibrated,
+)
 
 
 @dataclass(frozen=True)
@@ -193,13 +199,6 @@ def _verify_rig(vehicle: Vehicle, replay: Replay, ctl, *, logs, predict, columns
     """A rig with its own controller: every log replayed (closed loop, or open loop with
     its commands), calibrated on all of them together if asked, then each `predict` log
     with everything frozen."""
-    from rotortune.verify.rig import override, rig_replay, sets_for
-    from rotortune.verify.rig_fit import (
-        calibrate_rig,
-        plant_values,
-        rig_comparison,
-        write_rig_calibrated,
-    )
 
     def bind(v: Vehicle, rp: Replay):
         return rig_replay(v, rp, override(ctl, sets_for(sets, rp.source.name)),
