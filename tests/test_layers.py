@@ -3,7 +3,8 @@
 Each top-level part of the package has a layer (docs/architecture.md draws them); a module
 may import its own layer and those below, never above, and no two modules may import each
 other, directly or around a cycle. The package root is the public catalogue: it sits on
-top and no module imports it (``rotortune._version`` holds the version).
+top and no module imports it (``rotortune._version`` holds the version). A module imports
+the package's modules at its top; inside a function only to defer one of `DEFERRED`.
 """
 from __future__ import annotations
 
@@ -30,6 +31,21 @@ LAYERS = {
     "cli": 11, "__main__": 11, "": 12,  # "": the package root, the public catalogue
 }
 
+#: the modules that load a slow or optional package at their top, with the package and why
+#: it is deferred: a function may import one of them, or a module whose top-level imports
+#: reach one, when its own module does not load it already
+DEFERRED = {
+    "rotortune.campaign.cluster": ("distributed", "Dask, about 0.4 s: only a campaign flown "
+                                   "on a cluster needs it"),
+    "rotortune.ui.server": ("starlette", "Starlette and uvicorn, the optional ui extra"),
+}
+#: function-level imports kept for the order of loading, not its cost: (module, imported)
+ORDERED = {
+    ("rotortune.campaign.cluster", "rotortune.campaign.check"):
+        "a Dask worker sets WORKER_ENV before numba loads: numba reads NUMBA_NUM_THREADS "
+        "on its first import",
+}
+
 
 def module_name(path: Path) -> str:
     parts = list(path.relative_to(PACKAGE.parent).with_suffix("").parts)
@@ -47,12 +63,37 @@ def is_module(name: str) -> bool:
 def imports(path: Path) -> list[tuple[str, int]]:
     """(imported rotortune module, line) of every import in a file, nested ones included;
     ``from package import submodule`` counts as importing the submodule."""
+    return [(t, line) for t, line, _ in placed_imports(path) if t.startswith("rotortune")]
+
+
+def placed_imports(path: Path, source: str | None = None) -> list[tuple[str, int, str]]:
+    """(imported module, line, where) of every import in a file (`source`: its text, else
+    read), where is "module" (runs on import: the top, its if/try blocks, class bodies),
+    "function" (inside a function) or "typing" (an ``if TYPE_CHECKING:`` block). Only
+    rotortune modules, except at module level, where every import is given."""
     name = module_name(path)
     package = name if path.name == "__init__.py" else name.rpartition(".")[0]
+    tree = ast.parse(source if source is not None else path.read_text(encoding="utf-8"))
+    where: dict[int, str] = {}
+
+    def mark(node: ast.AST, place: str) -> None:
+        for child in ast.iter_child_nodes(node):
+            inner = place
+            if isinstance(child, (ast.FunctionDef, ast.AsyncFunctionDef, ast.Lambda)):
+                inner = "function"
+            elif (isinstance(child, ast.If) and place == "module"
+                  and "TYPE_CHECKING" in ast.unparse(child.test)):
+                inner = "typing"
+            where[id(child)] = inner
+            mark(child, inner)
+
+    mark(tree, "module")
     found = []
-    for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+    for node in ast.walk(tree):
+        place = where.get(id(node), "module")
         if isinstance(node, ast.Import):
-            found += [(a.name, node.lineno) for a in node.names if a.name.startswith("rotortune")]
+            found += [(a.name, node.lineno, place) for a in node.names
+                      if a.name.startswith("rotortune") or place == "module"]
         elif isinstance(node, ast.ImportFrom):
             if node.level:
                 base = package.split(".")[: len(package.split(".")) - node.level + 1]
@@ -60,10 +101,12 @@ def imports(path: Path) -> list[tuple[str, int]]:
             else:
                 target = node.module or ""
             if target.split(".")[0] != "rotortune":
+                if place == "module":
+                    found.append((target, node.lineno, place))
                 continue
             for alias in node.names:
                 sub = f"{target}.{alias.name}"
-                found.append((sub if is_module(sub) else target, node.lineno))
+                found.append((sub if is_module(sub) else target, node.lineno, place))
     return found
 
 
@@ -86,6 +129,32 @@ def runs(importer: str, target: str) -> list[str]:
 MODULES = {module_name(p): p for p in sorted(PACKAGE.rglob("*.py"))}
 GRAPH = {m: sorted({r for t, _ in imports(p) for r in runs(m, t) if r != m})
          for m, p in MODULES.items()}
+#: what importing each module runs at once: its module-level imports, package files included
+TOP = {m: sorted({r for t, _, where in placed_imports(p) if where == "module"
+                  and t.startswith("rotortune") for r in runs(m, t) if r != m})
+       for m, p in MODULES.items()}
+
+
+def loads(module: str, graph: dict[str, list[str]] | None = None) -> set[str]:
+    """Every rotortune module that importing `module` runs (itself included)."""
+    graph = TOP if graph is None else graph
+    seen, todo = set(), [module]
+    while todo:
+        m = todo.pop()
+        if m not in seen:
+            seen.add(m)
+            todo += graph.get(m, [])
+    return seen
+
+
+def needless_deferrals(module: str, found: list[tuple[str, int, str]],
+                       graph: dict[str, list[str]] | None = None) -> list[str]:
+    """The function-level imports of `module` that defer none of `DEFERRED` (the module
+    loads it already, or the imported module does not) and are not in `ORDERED`."""
+    mine = loads(module, graph)
+    return [f"line {line}: {target}" for target, line, where in found
+            if where == "function" and (module, target) not in ORDERED
+            and not (set(DEFERRED) & loads(target, graph)) - mine]
 
 
 def test_every_part_has_a_layer():
@@ -128,6 +197,23 @@ def test_imports_go_down(module):
     assert not found, f"{module} (layer {layer(module)}) imports upward: {found}"
 
 
+@pytest.mark.parametrize("module", sorted(MODULES))
+def test_function_level_imports_defer_a_slow_or_optional_package(module):
+    found = needless_deferrals(module, placed_imports(MODULES[module]))
+    assert not found, (f"{module}: import these at the top (a function-level import only "
+                       f"defers one of DEFERRED): {found}")
+
+
+def test_the_deferred_modules_load_what_they_are_named_for():
+    """Each entry of `DEFERRED` imports its package at module level (else nothing heavy is
+    deferred by it); each of `ORDERED` is still a function-level import."""
+    for module, (package, _) in DEFERRED.items():
+        top = {t for t, _, where in placed_imports(MODULES[module]) if where == "module"}
+        assert any(t == package or t.startswith(package + ".") for t in top), module
+    for module, target in ORDERED:
+        assert (target, "function") in {(t, w) for t, _, w in placed_imports(MODULES[module])}
+
+
 def test_no_cycles():
     """No module reaches itself through its imports, counting the package ``__init__`` files
     an import runs (``rotortune.firmware.params`` runs ``rotortune.firmware``, which imports
@@ -137,9 +223,25 @@ def test_no_cycles():
 
 
 def test_the_checks_can_fail():
-    """The checker finds a function-level import, flags an upward one and a cycle."""
-    nested = imports(MODULES["rotortune.sim.trajectory"])  # Trajectory.plot imports figures
-    assert any(t == "rotortune.sim.figures" for t, _ in nested)
+    """The checker finds a function-level import, flags an upward one, a needless deferral
+    and a cycle."""
+    source = ("from rotortune.sim.run import simulate\n"
+              "if TYPE_CHECKING:\n    from rotortune.sim.trajectory import Trajectory\n"
+              "class Run:\n    from rotortune.sim import costs\n"
+              "    def plot(self):\n        from rotortune.sim.figures import figure\n"
+              "        from rotortune.tuning import margins\n")
+    found = placed_imports(MODULES["rotortune.sim.run"], source)
+    assert found == [("rotortune.sim.run", 1, "module"),
+                     ("rotortune.sim.trajectory", 3, "typing"),
+                     ("rotortune.sim.costs", 5, "module"),
+                     ("rotortune.sim.figures", 7, "function"),
+                     ("rotortune.tuning.margins", 8, "function")]
+    graph = {"rotortune.tuning.margins": ["rotortune.ui.server"],  # as if it loaded the ui
+             "rotortune.export": [], "rotortune.ui.session": ["rotortune.tuning.margins"]}
+    assert needless_deferrals("rotortune.export", found, graph) == [
+        "line 7: rotortune.sim.figures"]
+    assert needless_deferrals("rotortune.ui.session", found, graph) == [
+        "line 7: rotortune.sim.figures", "line 8: rotortune.tuning.margins"]  # loads it
     assert upward("rotortune.core.errors", [("rotortune.sim.run", 3)])
     assert upward("rotortune.sim.run", [("rotortune", 3)])  # the root catalogue
     assert not upward("rotortune.sim.run", [("rotortune.core.errors", 3)])
