@@ -103,8 +103,8 @@ def mix_coupling(vehicle: Vehicle, firmware: str, params: dict[str, float],
     >>> mix_coupling(load_vehicle("falcon-v5"), "px4", {})  # symmetric: nothing coupled
     []
     >>> mix_coupling(load_vehicle("kruk"), "px4", {})
-    ['yaw command: 3.12 N·m of yaw per unit, with -0.0787 N·m of roll (3 %), -0.396 N·m of
-    pitch (13 %)']
+    ['yaw command: 3.1 N·m of yaw per unit, with -0.0772 N·m of roll (2 %), -0.383 N·m of
+    pitch (12 %)']
     """
 
     structure = cast(Literal["px4", "ardupilot"], checked_firmware(firmware))

@@ -16,7 +16,7 @@ Examples
 >>> round(s.full.thrust_to_weight, 2), round(s.empty.thrust_to_weight, 2), s.full.can_hover
 (2.3, 1.63, True)
 >>> {k: tuple(round(x, 2) for x in v) for k, v in s.full.authority_nm.items()}
-{'roll': (-20.64, 20.64), 'pitch': (-29.71, 26.93), 'yaw': (-1.65, 1.65)}
+{'roll': (-20.64, 20.64), 'pitch': (-29.74, 26.98), 'yaw': (-1.65, 1.65)}
 """
 from __future__ import annotations
 

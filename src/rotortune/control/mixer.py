@@ -365,7 +365,7 @@ def mix_for(cv, demand, voltage_v: float):
     >>> cv = compile_vehicle(load_vehicle("kruk"))
     >>> duty, act, saturated = mix_for(cv, [0.0, 0.0, 0.0, cv.hover_thrust_n], 23.1)
     >>> duty.round(3), saturated
-    (array([0.742, 0.741, 0.728, 0.703, 0.69 , 0.689, 0.703, 0.728]), False)
+    (array([0.742, 0.742, 0.728, 0.703, 0.691, 0.69 , 0.703, 0.728]), False)
     >>> round(float(act[:cv.n_units].sum()), 3), round(cv.hover_thrust_n, 3)  # unit thrusts
     (77.473, 77.473)
 
@@ -374,7 +374,7 @@ def mix_for(cv, demand, voltage_v: float):
 
     >>> duty, act, saturated = mix_for(cv, [50.0, 0.0, 0.0, cv.hover_thrust_n], 23.1)
     >>> duty.round(3), saturated, round(float(act[:cv.n_units].sum()), 3)
-    (array([0.712, 0.741, 0.13 , 0.158, 0.69 , 0.661, 0.961, 1.   ]), True, 74.274)
+    (array([0.712, 0.742, 0.13 , 0.158, 0.69 , 0.661, 0.961, 1.   ]), True, 74.319)
     >>> bool(np.all(duty >= cv.idle_duty))
     True
     """

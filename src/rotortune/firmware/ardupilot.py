@@ -23,7 +23,7 @@ array([[-0.5,  0.5,  0.5,  1. ],
 >>> k = mixer(load_vehicle("kruk"))  # no standard frame: the scripting matrix and its script
 >>> k.params, k.factors.shape, k.script.splitlines()[3]
 ({'FRAME_CLASS': 15, 'FRAME_TYPE': 0}, (8, 4),
- 'MotorsMatrix:add_motor_raw(0, -0.010761, 0.500000, -0.459110, 1)')
+ 'MotorsMatrix:add_motor_raw(0, -0.010750, 0.500000, -0.455346, 1)')
 >>> out = thrust_to_actuator([0.0, 0.5, 1.0], 0.65, 25.2, 25.2, 21.0, 0.15, 0.95)
 >>> out.round(4), actuator_to_thrust(out, 0.65, 25.2, 25.2, 21.0, 0.15, 0.95).round(6)
 (array([0.15  , 0.6686, 0.95  ]), array([0. , 0.5, 1. ]))

@@ -31,7 +31,7 @@ def idle_thrust_share(vehicle: Vehicle, voltage_v: float) -> float:
     --------
     >>> from rotortune import load_vehicle
     >>> round(idle_thrust_share(load_vehicle("kruk"), 23.1), 4)  # the coaxial units' idle
-    0.0401
+    0.0409
     """
     share = 0.0
     for u in vehicle.units:

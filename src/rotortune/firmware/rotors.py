@@ -83,9 +83,9 @@ def rotors(vehicle: Vehicle, voltage_v: float | None = None,
     >>> [(r.index, r.unit, r.position, r.spin_sign) for r in rs[:3]]
     [(0, 'front', 'upper', 1.0), (1, 'front', 'lower', -1.0), (2, 'front-right', 'single', -1.0)]
     >>> [round(r.full_thrust_n, 2) for r in rs]
-    [18.69, 17.33, 20.04, 20.04, 18.69, 17.33, 20.04, 20.04]
+    [18.76, 17.3, 20.04, 20.04, 18.76, 17.3, 20.04, 20.04]
     >>> [round(r.torque_ratio_m, 4) for r in rs]
-    [0.0218, 0.0233, 0.0201, 0.0201, 0.0218, 0.0233, 0.0201, 0.0201]
+    [0.0218, 0.0232, 0.0201, 0.0201, 0.0218, 0.0232, 0.0201, 0.0201]
     """
     v = reference_voltage(vehicle) if voltage_v is None else float(voltage_v)
     units = vehicle.units

@@ -13,16 +13,16 @@ Examples
 >>> kruk = load_vehicle("kruk")
 >>> fit = fit_thrust_curve(kruk, "px4")  # commands from each motor's idle duty
 >>> fit.parameter, round(fit.value, 3), round(fit.unclipped, 3), len(fit.voltages_v)
-('THR_MDL_FAC', 0.64, 0.64, 5)
+('THR_MDL_FAC', 0.641, 0.641, 5)
 >>> [(u.unit, round(u.rms_pct, 2)) for u in fit.units[:3]]  # % of full thrust
-[('front', 2.24), ('front-right', 1.87), ('rear-right', 1.87)]
+[('front', 2.21), ('front-right', 1.85), ('rear-right', 1.85)]
 >>> ap = fit_thrust_curve(kruk, "ardupilot")
 >>> ap.parameter, round(ap.value, 3)
-('MOT_THST_EXPO', 0.734)
+('MOT_THST_EXPO', 0.736)
 >>> params = {"MOT_THST_EXPO": ap.value, "MOT_BAT_VOLT_MAX": 25.2, "MOT_BAT_VOLT_MIN": 21.0,
 ...           "MOT_SPIN_MIN": 0.15, "MOT_SPIN_MAX": 0.95}
 >>> round(hover_throttle(kruk, "ardupilot", params, 23.1), 3)  # MOT_THST_HOVER
-0.524
+0.523
 """
 from __future__ import annotations
 

@@ -35,7 +35,7 @@ Examples
 >>> pc = pack(coax)
 >>> x = np.array([[0.6, 0.4, 23.1], [1.0, 1.0, 25.2]])
 >>> evaluate_many(pc, x, THRUST).round(4), coax.evaluate(x).round(4)
-(array([ 9.2672, 42.0014]), array([ 9.2672, 42.0014]))
+(array([ 9.3045, 42.155 ]), array([ 9.3045, 42.155 ]))
 >>> duty_for_thrust_many(pc, np.array([10.0, 20.0]), np.array([23.1, 23.1])).round(4)
 array([0.5354, 0.7456])
 """

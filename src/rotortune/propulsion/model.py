@@ -15,10 +15,10 @@ Examples
 >>> coax.outputs, coax.validity.upper
 (('thrust_n', 'torque_nm', 'current_a'), (1.0, 1.0, 25.2067))
 >>> coax.thrust([[1.0, 1.0], [0.5, 0.5]], 25.2).round(2)
-array([42.  , 10.16])
+array([42.16, 10.13])
 >>> x = [0.6, 0.4]
 >>> round(float(coax.torque(x, 23.1)[0]), 4), round(float(coax.current(x, 23.1)[0]), 2)
-(0.0825, 5.09)
+(0.0829, 5.11)
 >>> coax.extrapolated([[0.5, 0.5], [0.5, 0.5]], [25.2, 30.0])  # 30 V: beyond the bench
 array([False,  True])
 >>> coax.start_duty  # the ESC start thresholds the fit found on the bench (upper, lower)

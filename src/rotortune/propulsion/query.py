@@ -10,12 +10,12 @@ Examples
 >>> coax = load_model(reference_folder("kruk") / "models" / "coaxial.json")
 >>> p = model_point(coax, (0.6, 0.6), 23.1)
 >>> round(p["thrust_n"], 2), round(p["torque_nm"], 4), round(p["current_a"], 2), p["rpm"]
-(12.74, -0.0006, 7.74, [5135.8, 5135.8])
+(12.74, -0.0011, 7.76, [5135.8, 5135.8])
 >>> p["extrapolated"], p["reasons"]
 (False, [])
 >>> p = model_point(coax, (1.0, 1.0), 26.0)
 >>> round(p["thrust_n"], 2), p["extrapolated"]
-(44.71, True)
+(44.87, True)
 >>> print(p["reasons"][0])
 voltage 26 V above the bench's 20.44-25.21 V: evaluated at 25.21 V and scaled by (V /
 V_edge)^2 = 1.064

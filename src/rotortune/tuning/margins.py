@@ -392,7 +392,7 @@ def hover_point(cv: CompiledVehicle, gains: np.ndarray, voltage_v: float,
     >>> round(hp.collective, 3), round(float(g[F0 + F_HOVER]), 3)
     (0.434, 0.507)
     >>> round(float(hp.jacobian[0, 0]), 2)  # N·m per unit of roll output
-    30.32
+    30.31
     """
     fw = np.ascontiguousarray(gains[F0:], dtype=float)
     key = (id(cv), fw.tobytes(), float(voltage_v), float(mass_scale))

@@ -582,7 +582,7 @@ def tune(vehicle: Vehicle, *, stages: str = "all", loops=LOOPS, budget: int = 8,
 
     >>> r = tune(kruk, stages="axis", loops=("roll",), budget=0, robust="nominal")
     >>> [(s.name, round(s.cost, 4), round(s.ise["roll"], 6)) for s in r.stages]
-    [('roll.rate', 0.8987, 0.712021), ('roll.angle', 0.1028, 0.005173)]
+    [('roll.rate', 0.8987, 0.712018), ('roll.angle', 0.1029, 0.005173)]
     >>> r.controller.roll == kruk.spec.controller.roll, r.robust
     (True, ['nominal'])
 
@@ -595,7 +595,7 @@ def tune(vehicle: Vehicle, *, stages: str = "all", loops=LOOPS, budget: int = 8,
     >>> r.idle["ok"], r.idle["detail"][:52]
     (True, 'on full-manoeuvre, no motor held at its idle longer ')
     >>> {k: round(v["inner"]["phase_margin_deg"], 1) for k, v in r.margins.items()}
-    {'roll': 59.3, 'pitch': 59.7, 'yaw': 99.5, 'vertical': 70.3}
+    {'roll': 59.3, 'pitch': 59.7, 'yaw': 99.7, 'vertical': 70.3}
     >>> m = r.margins["roll"]["outer"]  # the worst over the battery levels of the set's plant
     >>> m["corner"], m["delay_margin_required_s"], m["ok"]
     ('nominal, empty battery', 0.065, True)

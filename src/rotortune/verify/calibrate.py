@@ -251,7 +251,7 @@ def calibrate(vehicle, log: Log, params=PARAMS, *, gains=None, plant: str = "sta
     >>> cal = calibrate("kruk", read_log(path, columns), ("friction",), window=(0, 3),
     ...                 write=False)  # an example writes no file
     >>> round(cal.values["viscous_nms_rad"], 3)
-    0.281
+    0.28
     >>> bool(cal.after.metrics["pitch"].rmse < cal.before.metrics["pitch"].rmse)
     True
     """

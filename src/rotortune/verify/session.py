@@ -125,7 +125,7 @@ def verify(vehicle, log, *, gains=None, plant: str = "stand", axis=None,
     ...     r = verify("kruk", path, columns=columns, calibrate=("friction",), window=(0, 3),
     ...                out=out)
     >>> round(float(r.comparison.metrics["pitch"].rmse), 4)  # rad, before calibration
-    0.0152
+    0.0153
     >>> "viscous_nms_rad" in r.calibration.values
     True
     """
