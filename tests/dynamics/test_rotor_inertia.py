@@ -142,16 +142,41 @@ def test_the_bundled_vehicles_fly_their_rotors():
     assert on.ise("yaw") < 0.8 * off.ise("yaw")
 
 
-def test_with_its_rotors_kruk_s_ardupilot_yaw_angle_loop_gets_its_margins():
+def _kruk_with_measured_rotors(tmp_path):
+    """Kruk with its rotors' estimated inertia given as if measured (+-15 %, not x0.4-1.0)."""
+    import re
+    import shutil
+
+    from rotortune.airframe.vehicle import bundled_vehicle_path
+
+    folder = tmp_path / "kruk"
+    shutil.copytree(bundled_vehicle_path("kruk").parent, folder)
+    path = folder / "vehicle.yaml"
+    j = estimate_inertia(0.028, 0.381, 0.045, 0.028)
+    path.write_text(re.sub(r"rotor: &rotor \{[^}]*\}", f"rotor: &rotor {{inertia_kg_m2: {j!r}}}",
+                           path.read_text(encoding="utf-8")), encoding="utf-8")
+    return load_vehicle(path)
+
+
+@pytest.mark.parametrize("rotors", ["measured", "estimated"])
+def test_kruk_s_ardupilot_yaw_angle_loop_gets_its_margins_on_measured_rotors(tmp_path, rotors):
     """Without the rotors' momentum, ArduPilot's yaw angle loop on Kruk misses its margins
     at ATC_ANG_YAW_P's floor whatever the rate loop (test_firmware_tuning); their reaction
-    makes the yaw plant fast enough for the merged tuning to meet them."""
+    makes the yaw plant fast enough for the merged tuning to meet them where the rotors'
+    inertia is measured (+-15 %). With only the estimate (x0.4-1.0: light rotors, slow
+    motors) the yaw plant can be too slow for the floor, and the verdict says so."""
     from rotortune.tuning.procedure import tune
 
-    kruk = load_vehicle("kruk")
+    kruk = _kruk_with_measured_rotors(tmp_path) if rotors == "measured" else load_vehicle("kruk")
     r = tune(kruk, structure="ardupilot", stages="full", budget=1, seed=0,
              start=Controller(structure="ardupilot", params={}))
     yaw = r.margins["yaw"]
-    assert yaw["inner"]["ok"] and yaw["outer"]["ok"], yaw
     assert r.controller.params["ATC_ANG_YAW_P"] >= 3.0 - 1e-9
-    assert not any(n.startswith("yaw outer loop misses") for n in r.notes)
+    missed = [n for n in r.notes if n.startswith("yaw outer loop misses")]
+    if rotors == "measured":
+        assert yaw["inner"]["ok"] and yaw["outer"]["ok"], yaw
+        assert not missed
+    else:
+        assert yaw["outer"]["corner"] == "light rotors, sluggish, empty battery"
+        assert not yaw["outer"]["ok"] and yaw["outer"]["phase_margin_deg"] < 45.0
+        assert len(missed) == 1 and "'light rotors, sluggish, empty battery'" in missed[0]

@@ -23,7 +23,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import linprog
 
 from rotortune.airframe.vehicle import Unit, Vehicle
 from rotortune.core.errors import InputError
@@ -179,6 +178,8 @@ def _max_torque(b, axis, weight, t_max, q_bounds, sign) -> float | None:
     a_eq = np.hstack([b, np.zeros((4, 1))])
     a_eq[axis, -1] = -sign
     bounds = [(0.0, float(t)) for t in t_max] + [tuple(q) for q in q_bounds] + [(0, None)]
+    from scipy.optimize import linprog  # deferred: scipy.optimize costs the CLI's start 0.35 s
+
     res = linprog(c, A_eq=a_eq, b_eq=np.array([0, 0, 0, weight], float), bounds=bounds,
                   method="highs")
     return float(sign * res.x[-1]) if res.status == 0 else None

@@ -352,6 +352,9 @@ class RotorSpec(_Strict):
     ``[upper, lower]`` for a coaxial unit."""
 
     inertia_kg_m2: PositiveOrList | None = None
+    # inertia_kg_m2 measured (a pendulum; the default) or itself an estimate (CAD, a
+    # datasheet): the robust set's range on it (rotortune.airframe.rotor)
+    inertia_measured: bool | None = None
     propeller_mass_kg: PositiveOrList | None = None
     propeller_diameter_m: PositiveOrList | None = None
     bell_mass_kg: PositiveOrList | None = None
@@ -571,9 +574,9 @@ class Vehicle:
         --------
         >>> print(load_vehicle("kruk").rotor_notes[0])  # doctest: +NORMALIZE_WHITESPACE
         units front, rear: rotor inertia 0.000374 kg·m² estimated: the propeller as a uniform
-        rod of its diameter, the bell as a thin ring (both overestimates); the lower rotor's
-        speed assumed equal to the upper's at the same duty (the bench's speed sensor saw the
-        upper)
+        rod of its diameter, the bell as a thin ring (both overestimates; x0.4-1.0 of it in the
+        robust set); the lower rotor's speed assumed equal to the upper's at the same duty (the
+        bench's speed sensor saw the upper; +-10 % in the robust set)
         """
         groups: dict[str, list[str]] = {}
         missing = []
@@ -589,7 +592,28 @@ class Vehicle:
                        f"{', '.join(missing)}: the reaction of their rotors speeding up and "
                        "the gyroscopic torque are left out, and the yaw margins are "
                        "optimistic (units[i].rotor in the vehicle file)")
+        lo, hi = self.rotor_momentum_range
+        if (lo, hi) != (1.0, 1.0):
+            sources = sorted({f"inertia {i}" for u in self.units for i, j in
+                              zip(u.rotors.inertia_source, u.rotors.inertia_kg_m2) if j > 0}
+                             | {f"speed {s}" for u in self.units for s in u.rotors.speed_source})
+            out.append(f"rotors' angular momentum x{lo:.3g}-{hi:.3g} in the robust set and the "
+                       f"Monte Carlo draws ({', '.join(sources)})")
         return out
+
+    @property
+    def rotor_momentum_range(self) -> tuple[float, float]:
+        """(low, high) factor on every rotor's angular momentum that the robust set and the
+        Monte Carlo draws cover: the widest any unit's estimated or measured inertia and
+        speed span (`rotortune.airframe.rotor`); (1, 1) without rotor inertia.
+
+        Examples
+        --------
+        >>> load_vehicle("kruk").rotor_momentum_range  # estimated inertia, coaxial lowers
+        (0.342, 1.155)
+        """
+        ranges = [u.rotors.momentum_range() for u in self.units]
+        return (round(min(r[0] for r in ranges), 6), round(max(r[1] for r in ranges), 6))
 
     @property
     def rotor_inertia(self) -> np.ndarray:

@@ -18,7 +18,6 @@ Examples
 from __future__ import annotations
 
 import numpy as np
-from scipy.stats import beta
 
 from rotortune.campaign.check import MARGINS, PARTS, STATUSES, Campaign, SampleResults
 from rotortune.control.layout import LOOPS
@@ -33,6 +32,8 @@ def clopper_pearson_lower(successes: int, n: int, confidence: float = CONFIDENCE
     """One-sided Clopper-Pearson lower bound of a success probability."""
     if n <= 0 or successes <= 0:
         return 0.0
+    from scipy.stats import beta  # deferred: scipy.stats costs the CLI's start 0.65 s
+
     return float(beta.ppf(1.0 - confidence, successes, n - successes + 1))
 
 

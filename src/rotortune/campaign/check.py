@@ -220,7 +220,8 @@ def _margins(c: Campaign, p: _Prepared, cv_s: CompiledVehicle, opts: SimOptions,
                                lag_s=None if lag is None else equivalent_lag(*lag),
                                gyro_hz=gyro_cutoff_hz(c.gains, opts.gyro_cutoff_hz
                                                       or c.vehicle.spec.sensors.gyro_cutoff_hz),
-                               compute_delay=bool(opts.compute_delay), rotor=rotor)
+                               compute_delay=bool(opts.compute_delay), rotor=rotor,
+                               rotor_scale=opts.rotor_scale)
         try:
             found = plant_margins(c.gains, loop, plant, delay_required_s=required)
         except (ValueError, np.linalg.LinAlgError):

@@ -1,9 +1,10 @@
 """Random plants for a Monte Carlo check: stated distributions, drawn per sample, and the
 kernel arrays of each.
 
-The tuning's robust set (`rotortune.tuning.robust`) is ten fixed corners; a certificate asks
-what happens between and beyond them. Every sample is a plant drawn from `Distributions`
-(the defaults reach past the robust set on every factor it has, and add factors it has not):
+The tuning's robust set (`rotortune.tuning.robust`) is ten fixed corners (thirteen with the
+rotors' momentum); a certificate asks what happens between and beyond them. Every sample is a
+plant drawn from `Distributions` (the defaults reach past the robust set on every factor it
+has, and add factors it has not):
 
 ========================  ==================================================================
 mass                      x U(0.85, 1.15)                       (robust set: +-10 %)
@@ -24,6 +25,9 @@ compute delay             the one-sample delay on with probability 1/2 (the tuni
                           without it)
 battery                   open-circuit voltage U(empty, full), constant over the run
 sensor noise              every standard deviation x log-uniform(1/2, 2)
+rotors' momentum          every rotor's inertia x speed x U(low, high) of the vehicle's
+                          `rotor_momentum_range` (what is estimated of them: Kruk's
+                          estimated inertia 0.342 to 1.155; robust set: both ends)
 ========================  ==================================================================
 
 Only the plant is drawn: the controller keeps the nominal hover thrust, mixer and inverse
@@ -85,6 +89,8 @@ class Distributions:
         Probability of the one-sample compute delay.
     noise : float
         Sensor noise x log-uniform(1 / noise, noise).
+    rotor : (low, high) or None
+        The rotors' momentum x U(low, high); None: the vehicle's `rotor_momentum_range`.
     """
 
     mass: float = 0.15
@@ -98,6 +104,7 @@ class Distributions:
     lag: float = 2.0
     compute_delay: float = 0.5
     noise: float = 2.0
+    rotor: tuple[float, float] | None = None
 
     def to_dict(self) -> dict:
         """The distributions as the certificate states them."""
@@ -116,6 +123,9 @@ class Distributions:
             "compute_delay": f"one sample, probability {self.compute_delay:g}",
             "battery_voltage": "U(empty, full), constant",
             "noise_scale": f"log-uniform({1 / self.noise:g}, {self.noise:g})",
+            "rotor_momentum_scale": ("U(the vehicle's rotor_momentum_range)"
+                                     if self.rotor is None
+                                     else f"U({self.rotor[0]:g}, {self.rotor[1]:g})"),
         }
 
 
@@ -138,6 +148,8 @@ class PlantSamples:
     compute_delay : (n,) bool
     noise_seed : (n,) int
         Seed of the sample's sensor noise draws.
+    rotor_scale : (n,) float
+        Factor on every rotor's angular momentum.
     """
 
     index: np.ndarray
@@ -153,6 +165,7 @@ class PlantSamples:
     voltage_v: np.ndarray
     noise_scale: np.ndarray
     noise_seed: np.ndarray
+    rotor_scale: np.ndarray
 
     def __len__(self) -> int:
         return len(self.index)
@@ -176,7 +189,9 @@ class PlantSamples:
         rows = list(rows)
         dtypes = {"index": np.int64, "weak_unit": np.int64, "noise_seed": np.int64,
                   "compute_delay": bool}
-        return cls(**{f.name: np.array([r[f.name] for r in rows],
+        defaults = {"rotor_scale": 1.0}  # a sample written before the rotors were drawn
+        return cls(**{f.name: np.array([r.get(f.name, defaults[f.name]) if f.name in defaults
+                                        else r[f.name] for r in rows],
                                        dtype=dtypes.get(f.name, float))
                       for f in dataclasses.fields(cls)})
 
@@ -217,8 +232,11 @@ def _one(cv: CompiledVehicle, rng: np.random.Generator, d: Distributions) -> tup
     voltage = rng.uniform(cv.voltage_empty_v, cv.voltage_full_v)
     noise = float(np.exp(rng.uniform(-np.log(d.noise), np.log(d.noise))))
     seed = int(rng.integers(2 ** 62))
+    # drawn last: every value drawn before keeps its sample's value of earlier releases
+    low, high = d.rotor if d.rotor is not None else cv.rotor_momentum_range
+    rotor = float(rng.uniform(low, high)) if high > low else float(low)
     return (mass, 0.5 * (inertia + inertia.T), com, thrust, torque, weak_unit, weak, lag,
-            delay, voltage, noise, seed)
+            delay, voltage, noise, seed, rotor)
 
 
 def sample_rng(seed: int, index: int) -> np.random.Generator:
@@ -231,7 +249,7 @@ def draw(cv: CompiledVehicle, seed: int, indices: Iterable[int],
     """The plants of samples `indices` of `seed` (each from its own generator, `sample_rng`)."""
     idx = np.asarray(list(indices), dtype=np.int64)
     rows = [_one(cv, sample_rng(seed, i), distributions) for i in idx]
-    cols = list(zip(*rows)) if rows else [()] * 12
+    cols = list(zip(*rows)) if rows else [()] * 13
     n_units = cv.n_units
 
     def stack(k, shape, dtype=float):
@@ -242,7 +260,8 @@ def draw(cv: CompiledVehicle, seed: int, indices: Iterable[int],
         com_offset_m=stack(2, (3,)), thrust_scale=stack(3, (n_units,)),
         torque_scale=stack(4, (n_units,)), weak_unit=stack(5, (), np.int64),
         weak_factor=stack(6, ()), lag_scale=stack(7, ()), compute_delay=stack(8, (), bool),
-        voltage_v=stack(9, ()), noise_scale=stack(10, ()), noise_seed=stack(11, (), np.int64))
+        voltage_v=stack(9, ()), noise_scale=stack(10, ()), noise_seed=stack(11, (), np.int64),
+        rotor_scale=stack(12, ()))
 
 
 # ------------------------------------------------------------------ into the kernel's arrays
@@ -301,7 +320,8 @@ def sample_arrays(base: PlantArrays, cv: CompiledVehicle) -> PlantArrays:
 
 def sample_options(cv: CompiledVehicle, samples: PlantSamples, row: int,
                    base: SimOptions = SimOptions()) -> SimOptions:
-    """The `SimOptions` of sample `row`: its motor lag, battery, compute delay and noise."""
+    """The `SimOptions` of sample `row`: its motor lag, battery, compute delay, noise and
+    rotors' momentum."""
     lag = None
     if cv.motor_lag_s is not None:
         k = float(samples.lag_scale[row])
@@ -309,7 +329,8 @@ def sample_options(cv: CompiledVehicle, samples: PlantSamples, row: int,
     return dataclasses.replace(base, motor_lag_s=lag, voltage="constant",
                                voltage_v=float(samples.voltage_v[row]),
                                compute_delay=bool(samples.compute_delay[row]),
-                               noise_scale=base.noise_scale * float(samples.noise_scale[row]))
+                               noise_scale=base.noise_scale * float(samples.noise_scale[row]),
+                               rotor_scale=base.rotor_scale * float(samples.rotor_scale[row]))
 
 
 __all__ = ["Distributions", "PlantSamples", "draw", "mean_arm_m", "sample_arrays",

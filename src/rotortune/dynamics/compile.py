@@ -113,6 +113,9 @@ class SimOptions:
         Run the rotors' angular momentum where the vehicle file gives their inertia
         (`rotortune.airframe.rotor`): the reaction of a rotor speeding up or slowing down
         and the gyroscopic torque.
+    rotor_scale : float
+        Factor on every rotor's angular momentum (a Monte Carlo sample's draw over
+        `Vehicle.rotor_momentum_range`; the robust set sets it on the options vector).
     motor_failure : (motor, time_s) or None
         From `time_s` on the motor output `motor` is dead (duty 0 whatever the mixer asks;
         the rotor spins down with the motor lag's fall time); the controller is not told.
@@ -138,6 +141,7 @@ class SimOptions:
     vertical_speed_limit_m_s: float = 3.0
     inner_only: bool = False  # the reference drives the inner loops: rates [rad/s], vz [m/s up]
     rotor_inertia: bool = True  # the rotors' spin-up reaction and gyroscopic torque (if given)
+    rotor_scale: float = 1.0  # on the rotors' angular momentum (inertia x speed)
     motor_failure: tuple[int, float] | None = None  # (motor output, time [s]) it dies at
 
 
@@ -182,6 +186,8 @@ class CompiledVehicle:
     rotor_inertia: np.ndarray = field(default_factory=lambda: np.zeros(0))
     rotor_speed: np.ndarray = field(default_factory=lambda: np.zeros((0, 6)))
     rotor_axis: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    # (low, high) factor on the rotors' momentum over what is estimated of them
+    rotor_momentum_range: tuple[float, float] = (1.0, 1.0)
 
     @property
     def n_units(self) -> int:
@@ -259,7 +265,8 @@ def compile_vehicle(vehicle: Vehicle) -> CompiledVehicle:
         motor_lag_s=None if spec.motor_lag is None else (spec.motor_lag.rise_s,
                                                          spec.motor_lag.fall_s),
         px4_mix=px4_mix, px4_alloc=px4_alloc, ap_factors=ap_factors,
-        rotor_inertia=vehicle.rotor_inertia, rotor_speed=rotor_speed, rotor_axis=rotor_axis)
+        rotor_inertia=vehicle.rotor_inertia, rotor_speed=rotor_speed, rotor_axis=rotor_axis,
+        rotor_momentum_range=vehicle.rotor_momentum_range)
 
 
 def firmware_mixers(vehicle: Vehicle) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -343,7 +350,8 @@ def options_vector(cv: CompiledVehicle, plant: str, loop_rate_hz: float, duratio
     o[O_RATE_SP_LIM] = opts.rate_setpoint_limit_rad_s
     o[O_VZ_SP_LIM] = opts.vertical_speed_limit_m_s
     o[O_INNER_ONLY] = 1.0 if opts.inner_only else 0.0
-    o[O_ROTOR] = 1.0 if opts.rotor_inertia and np.any(cv.rotor_inertia > 0) else 0.0
+    o[O_ROTOR] = (opts.rotor_scale if opts.rotor_inertia and np.any(cv.rotor_inertia > 0)
+                  else 0.0)
     o[O_FAIL_T0], o[O_FAIL_MOTOR] = np.inf, 0.0
     if opts.motor_failure is not None:
         motor, t0 = opts.motor_failure

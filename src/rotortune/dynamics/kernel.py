@@ -728,6 +728,7 @@ def run(plant_arrays, gains, options, reference, noise, noise_sd, state0, duty_i
     # the rotors' angular momentum now and a sub-step before, the reaction torque of its
     # change over the sub-step, and the moment the body integrates
     rotor_on = options[O_ROTOR] > 0.0
+    rotor_scale = options[O_ROTOR]
     h_rot = np.zeros(3)
     h_prev = np.zeros(3)
     m_rot = np.zeros(3)
@@ -1113,6 +1114,8 @@ def run(plant_arrays, gains, options, reference, noise, noise_sd, state0, duty_i
                     force[2] += options[O_DIST_FZ]
             if rotor_on:  # -dh/dt of the rotors over the sub-step: their spin-up reaction
                 rotor_momentum(rotor_j, rotor_c, rotor_w, d_act, voltage, h_rot)
+                for i in range(3):
+                    h_rot[i] *= rotor_scale
                 if k == 0 and sub == 0:
                     h_prev[:] = h_rot
                 for i in range(3):

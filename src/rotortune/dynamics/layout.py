@@ -25,7 +25,8 @@ PLANTS = {"roll": PLANT_ROLL, "pitch": PLANT_PITCH, "yaw": PLANT_YAW,
  O_FAIL_T0, O_FAIL_MOTOR, N_OPTIONS) = range(35)
 # O_DIST_*: a step disturbance from the control step at O_DIST_T0 (s; infinite: none) on:
 # body moments L, M, N (N·m, FRD) and a body z force (N, FRD: positive down)
-# O_ROTOR: 1 to run the rotors' angular momentum (spin-up reaction, gyroscopic torque)
+# O_ROTOR: the factor on the rotors' angular momentum (spin-up reaction, gyroscopic torque):
+# 1 as the vehicle gives it, 0 to leave it out (the robust set's uncertainty on inertia x speed)
 # O_FAIL_T0, O_FAIL_MOTOR: from the control step at O_FAIL_T0 (s) the motor output
 # O_FAIL_MOTOR - 1 is dead (0: none): its duty is 0 whatever the mixer asks (it spins down)
 VOLTAGE_MODES = {"constant": 0, "sag": 1, "linear": 2}

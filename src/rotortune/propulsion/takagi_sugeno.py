@@ -34,7 +34,6 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from scipy.optimize import least_squares
 
 from rotortune.propulsion.model import UnitModel
 
@@ -248,6 +247,8 @@ class TakagiSugenoModel(UnitModel):
         upper = np.concatenate([np.tile(hi_z + 0.1 * span, rules),
                                 np.full(rules * 2, np.log(2.0))])
         theta0 = np.clip(theta0, lower + 1e-9, upper - 1e-9)
+        from scipy.optimize import least_squares  # deferred: loading a model needs no fit
+
         theta = least_squares(residual, theta0, jac=jacobian, bounds=(lower, upper),
                               args=(MEMBERSHIP_PULL,), x_scale="jac", ftol=1e-12, xtol=1e-12,
                               gtol=1e-10, max_nfev=_SOLVER_EVALUATIONS).x

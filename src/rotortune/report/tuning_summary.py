@@ -200,6 +200,14 @@ def tuning_section(s: dict, *, title: str = "tuning", vehicle: str | None = None
                      f"{len(stages)} stages tuned in {num(s['wall_s'], '.1f')} s over "
                      f"{len(s.get('robust_set') or [])} plant variations",
                      f" (robust set: {robust})" if robust else ""))
+    rr = s.get("robust_ranges") or {}
+    if rr:  # what the verdict covers: each varied factor's range over the robust set
+        names = {"mass_scale": "mass", "inertia_scale": "inertia", "lag_scale": "motor lag",
+                 "rotor_scale": "rotors' momentum (inertia x speed)"}
+        sec.add(Line("robust set ranges: ", "; ".join(
+            f"{label} x{rr[k][0]:.3g}-{rr[k][1]:.3g}" for k, label in names.items()
+            if k in rr and rr[k][0] != rr[k][1]) + (
+            f"; battery {', '.join(rr['battery'])}" if rr.get("battery") else "")))
     sec.add(stages_table(stages))
     loops = s.get("loops") or {}
     sec.add(margins_table(loops))

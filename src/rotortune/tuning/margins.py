@@ -44,11 +44,11 @@ Kruk's cascade roll loops, worst over the cautious robust set and the battery:
 >>> round(inner.phase_margin_deg, 1), inner.phase_margin_corner, inner.ok
 (50.0, 'lag +, mid battery', True)
 
-The angle loop misses PM >= 45 deg where everything is slower (the heavier, sluggish, empty
-corner), and says so:
+The angle loop misses PM >= 45 deg where everything is slower (more inertia, slow motors,
+the empty battery; with light rotors 0.02 deg lower than with a heavy airframe), and says so:
 
 >>> round(outer.phase_margin_deg, 1), outer.corner, outer.ok
-(44.0, 'heavy, sluggish, empty', False)
+(44.0, 'light rotors, sluggish, empty battery', False)
 >>> round(outer.delay_margin_s, 3), outer.delay_required_s, outer.delay_ok
 (0.131, 0.065, True)
 """
@@ -116,7 +116,7 @@ from rotortune.dynamics.layout import (
     VOLTAGE_MODES,
 )
 from rotortune.sim.run import compiled, hover_state, plant_arrays
-from rotortune.tuning.robust import Perturbation, robust_set
+from rotortune.tuning.robust import Perturbation, vehicle_robust_set
 
 REQUIRED_GM_DB = 6.0
 REQUIRED_PM_DEG = 45.0
@@ -195,6 +195,7 @@ class Corner:
 
     Examples
     --------
+    >>> from rotortune.tuning.robust import robust_set
     >>> [c.name for c in corners(robust_set())][:4]
     ['nominal, full battery', 'nominal, mid battery', 'nominal, empty battery', \
 'mass +, full battery']
@@ -208,6 +209,7 @@ class Corner:
     inertia_scale: float = 1.0
     lag_scale: float = 1.0
     seed: int = 0
+    rotor_scale: float = 1.0      # on the rotors' angular momentum
 
     def voltage_v(self, cv: CompiledVehicle) -> float:
         """The battery voltage of this corner."""
@@ -219,7 +221,7 @@ class Corner:
         battery is `voltage_v`'s to set)."""
         return Perturbation(self.name, self.mass_scale, self.inertia_scale,
                             "empty" if self.battery == "empty" else "full", self.lag_scale,
-                            self.seed)
+                            self.seed, self.rotor_scale)
 
 
 def corners(perturbations: Sequence[Perturbation]) -> list[Corner]:
@@ -230,12 +232,13 @@ def corners(perturbations: Sequence[Perturbation]) -> list[Corner]:
     for p in perturbations:
         levels = ("empty",) if p.battery == "empty" else BATTERY_LEVELS
         for level in levels:
-            key = (p.mass_scale, p.inertia_scale, p.lag_scale, level)
+            key = (p.mass_scale, p.inertia_scale, p.lag_scale, p.rotor_scale, level)
             if key in seen:
                 continue
             seen.add(key)
             name = p.name if p.battery == "empty" else f"{p.name}, {level} battery"
-            out.append(Corner(name, level, p.mass_scale, p.inertia_scale, p.lag_scale, p.seed))
+            out.append(Corner(name, level, p.mass_scale, p.inertia_scale, p.lag_scale, p.seed,
+                              p.rotor_scale))
     return out
 
 
@@ -1107,15 +1110,17 @@ def corner_plant(vehicle: Vehicle, gains: np.ndarray, loop: str, corner: Corner,
                                   else equivalent_lag(*run.lag))
     return plant_at_hover(hp, gains, loop, scale, dt=run.dt, substeps=run.substeps,
                           lag_s=lag, gyro_hz=_gyro_hz(gains, run.gyro_hz),
-                          compute_delay=run.compute_delay, rotor=run.rotor)
+                          compute_delay=run.compute_delay, rotor=run.rotor,
+                          rotor_scale=corner.rotor_scale)
 
 
 def plant_at_hover(hp: HoverPoint, gains: np.ndarray, loop: str, scale: float, *, dt: float,
                    substeps: int, lag_s: float | None, gyro_hz: float, compute_delay: bool,
-                   rotor: bool) -> LoopPlant:
+                   rotor: bool, rotor_scale: float = 1.0) -> LoopPlant:
     """The `LoopPlant` of one loop from a hover point of its plant (`hover_point`): the
     output path's gain there over `scale` (the true inertia about the loop's axis, or the
-    mass), the rotors' reaction where `rotor`, and what the gains' filters need of the hover
+    mass), the rotors' reaction where `rotor` (their momentum times `rotor_scale`), and what
+    the gains' filters need of the hover
     (ArduPilot's throttle for its harmonic notch, every rotor's frequency for PX4's ESC-RPM
     notches). `corner_plant` and a Monte Carlo sample's margins both build theirs here."""
     k = LOOPS.index(loop)
@@ -1123,7 +1128,7 @@ def plant_at_hover(hp: HoverPoint, gains: np.ndarray, loop: str, scale: float, *
     structure = gains[F0 + F_STRUCTURE]
     # the rotors' reaction (-dh/dt) about the loop's axis, where the run has them
     momentum = (0.0 if loop == "vertical" or not rotor
-                else -float(hp.momentum[k, k] / scale))
+                else -float(rotor_scale * hp.momentum[k, k] / scale))
     return LoopPlant(float(hp.jacobian[row, row] / scale), dt, substeps, lag_s, gyro_hz,
                      compute_delay, delayed_gain=float(hp.delayed[row, row] / scale),
                      batt_feedback=hp.feedback, momentum_gain=momentum,
@@ -1170,7 +1175,7 @@ def vehicle_margins(vehicle: Vehicle, gains: np.ndarray, loops: Sequence[str] = 
     margin required is `delay_required` with `delay_periods` and `delay_lag_factor`.
     """
     run = _run_of(vehicle, options)
-    perts = robust_set(robust) if isinstance(robust, str) else list(robust)
+    perts = vehicle_robust_set(vehicle, robust) if isinstance(robust, str) else list(robust)
     cs = corners(perts)
     required = delay_required(run.dt, None if run.lag is None else run.lag[0],
                               periods=delay_periods, lag_factor=delay_lag_factor)

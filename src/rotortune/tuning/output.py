@@ -104,7 +104,8 @@ def margin_requirements(result: TuneResult) -> dict:
 
     delay = next((m[part]["delay_margin_required_s"] for m in result.margins.values()
                   for part in ("inner", "outer") if m and m.get(part)), None)
-    perts = [p for p in robust_set() if p.name in result.robust]
+    # by name: any rotor range other than (1, 1) lists the rotors' variations too
+    perts = [p for p in robust_set(rotor=(0.5, 1.5)) if p.name in result.robust]
     return {"gain_margin_db": REQUIRED_GM_DB, "phase_margin_deg": REQUIRED_PM_DEG,
             "delay_margin_s": delay, "corners": [c.name for c in corners(perts)]}
 
@@ -131,7 +132,8 @@ def summary(result: TuneResult) -> dict:
                    for s in result.stages],
         "comparison": result.comparison, "margin_requirements": margin_requirements(result),
         "idle": result.idle,
-        "stand": result.stand, "robust_set": result.robust, "notes": result.notes,
+        "stand": result.stand, "robust_set": result.robust,
+        "robust_ranges": result.robust_ranges, "notes": result.notes,
         "wall_s": result.seconds})
 
 
@@ -147,7 +149,7 @@ def write_gains(result: TuneResult, vehicle: Vehicle, path: str | Path, *, seed:
             "vehicle": {"name": vehicle.name, "file": str(vehicle.path),
                         "sha256": _sha256(vehicle.path)},
             "models": models, "seed": seed, "budget": budget, "robust": robust,
-            "robust_set": result.robust,
+            "robust_set": result.robust, "robust_ranges": result.robust_ranges,
             "stages": {s.name: {"scenario": s.scenario, "cost": s.cost, "ise": s.ise,
                                 "stable_everywhere": s.stable_everywhere} for s in result.stages},
             "margins": result.margins, "margin_requirements": margin_requirements(result),

@@ -61,7 +61,7 @@ from rotortune.sim.signals import Disturbance, Scenario, load_scenario
 from rotortune.sim.verdict import failed
 from rotortune.tuning.margins import REQUIRED_GM_DB, REQUIRED_PM_DEG, vehicle_margins
 from rotortune.tuning.optimise import search
-from rotortune.tuning.robust import Perturbation, perturb, robust_set
+from rotortune.tuning.robust import Perturbation, perturb, ranges, vehicle_robust_set
 
 MARGIN_PENALTY = 2.0
 # A candidate that misses a margin at all pays this share of MARGIN_PENALTY on top of its
@@ -480,6 +480,8 @@ class TuneResult:
     robust: list = field(default_factory=list)
     comparison: list = field(default_factory=list)  # start vs tuned gains on every stage
     idle: dict | None = None  # `idle_check` of the tuned gains
+    # each varied quantity's (low, high) over the robust set (`rotortune.tuning.robust.ranges`)
+    robust_ranges: dict = field(default_factory=dict)
 
 
 def controller_from_vector(g: np.ndarray, template: Controller | None) -> Controller:
@@ -602,7 +604,7 @@ def tune(vehicle: Vehicle, *, stages: str = "all", loops=LOOPS, budget: int = 8,
     """
     t0 = time.perf_counter()
     require_flyable(vehicle)  # no margins or tuning without hover and authority
-    perts = robust_set(robust)
+    perts = vehicle_robust_set(vehicle, robust)
     ctl = start if isinstance(start, Controller) else vehicle.spec.controller
     if start is None:
         g0 = starting_gains(vehicle, structure)
@@ -664,7 +666,7 @@ def tune(vehicle: Vehicle, *, stages: str = "all", loops=LOOPS, budget: int = 8,
              and vehicle.spec.stand is not None else None)
     result = TuneResult(gains=g, start=g0, controller=controller_from_vector(g, template),
                         stages=stage_results, stand=stand, notes=notes,
-                        robust=[p.name for p in perts])
+                        robust=[p.name for p in perts], robust_ranges=ranges(perts))
     result.comparison = compare(vehicle, g0, g, plan, perts, seed, weights, noise_inflation)
     result.margins = all_margins(vehicle, g, robust=perts)
     result.idle = idle_check(vehicle, g, perts, seed=seed, noise_inflation=noise_inflation)
@@ -954,7 +956,7 @@ def idle_check(vehicle: Vehicle, g: np.ndarray,
     >>> c["ok"], min(m["headroom"] for m in c["motors"]) > 0.05
     (True, True)
     """
-    perts = robust_set(robust) if isinstance(robust, str) else list(robust)
+    perts = vehicle_robust_set(vehicle, robust) if isinstance(robust, str) else list(robust)
     stage = merged_stage(g, noise_inflation)  # the bundled manoeuvre: no tuning disturbance
     ev = StageEvaluator(vehicle, stage, g, perts, seed=seed)
     idle = np.asarray(vehicle.idle_duty, dtype=float)
