@@ -333,11 +333,11 @@ def unknown_names(firmware: str, given) -> dict[str, list[str]]:
 
 
 def check_names(firmware: str, given, *, file: str | Path | None = None,
-                line=None, field_prefix: str = "") -> None:
+                line=None, field_prefix: str = "", parameter: str | None = None) -> None:
     """Refuse a parameter name a user wrote as gains that `firmware` has not got (a misspelt
     gain is otherwise ignored and the firmware default flies): InputError naming the closest
-    valid name, with `file`, the line (``line(name)``, given a function) and the field
-    ``field_prefix + name``.
+    valid name, with `file`, the line (``line(name)``, given a function), the field
+    ``field_prefix + name`` and the `parameter` the names came in.
 
     Only for names a user wrote (gains files, ``--set``): a whole parameter file or log
     carries hundreds of parameters rotortune does not table, and those are not errors.
@@ -345,11 +345,11 @@ def check_names(firmware: str, given, *, file: str | Path | None = None,
     Examples
     --------
     >>> try:  # doctest: +ELLIPSIS, +NORMALIZE_WHITESPACE
-    ...     check_names("px4", ["MC_ROLRATE_I"], field_prefix="--set ")
+    ...     check_names("px4", ["MC_ROLRATE_I"], parameter="overrides")
     ... except InputError as exc:
     ...     print(exc)
-    field '--set MC_ROLRATE_I': MC_ROLRATE_I is not a px4 parameter rotortune knows: did you
-    mean MC_ROLLRATE_I? (or ...)
+    parameter 'overrides', field 'MC_ROLRATE_I': MC_ROLRATE_I is not a px4 parameter
+    rotortune knows: did you mean MC_ROLLRATE_I? (or ...)
     """
     for name, close in unknown_names(firmware, given).items():
         hint = (f"did you mean {close[0]}?" + (f" (or {', '.join(close[1:])})"
@@ -357,7 +357,7 @@ def check_names(firmware: str, given, *, file: str | Path | None = None,
                 if close else "see docs/file-formats.md for the parameters rotortune tunes")
         raise InputError(f"{name} is not a {firmware} parameter rotortune knows: {hint}",
                          file=file, line=None if line is None else line(name),
-                         field=f"{field_prefix}{name}")
+                         field=f"{field_prefix}{name}", parameter=parameter)
 
 
 def documented(firmware: str, name: str) -> ParamSpec:
@@ -381,7 +381,8 @@ def defaults(firmware: str) -> dict[str, float]:
 
 
 def check(firmware: str, params: dict[str, float], *, clamp: bool = False,
-          source: str | Path | None = None) -> tuple[dict[str, float], list[str]]:
+          source: str | Path | None = None,
+          parameter: str | None = None) -> tuple[dict[str, float], list[str]]:
     """Check parameter values against the firmware's documented ranges and types.
 
     Parameters
@@ -392,6 +393,8 @@ def check(firmware: str, params: dict[str, float], *, clamp: bool = False,
         Clamp out-of-range values to the range (with a warning) instead of refusing them.
     source : path, optional
         File the values came from, named in errors.
+    parameter : str, optional
+        The Python parameter the values came in (no file), named in errors.
 
     Returns
     -------
@@ -413,19 +416,21 @@ def check(firmware: str, params: dict[str, float], *, clamp: bool = False,
         value = float(value)
         s = spec(firmware, name)
         if not math.isfinite(value):
-            raise InputError(f"{name} = {value}: not a finite number", file=source, field=name)
+            raise InputError(f"{name} = {value}: not a finite number", file=source, field=name,
+                             parameter=parameter)
         if s is None:
             warnings.append(f"{name} is not in rotortune's {firmware} table: written unchecked")
             out[name] = value
             continue
         if s.type == "int" and value != round(value):
             raise InputError(f"{name} = {value:g} must be an integer", file=source,
-                             field=name)
+                             field=name, parameter=parameter)
         if not s.in_range(value):
             if not clamp:
                 raise InputError(f"{name} = {value:g} is outside the documented range "
                                  f"{s.range_text()} ({s.description}); fix it or export "
-                                 "with --clamp", file=source, field=name)
+                                 "with --clamp", file=source, field=name,
+                                 parameter=parameter)
             lo = -math.inf if s.min is None else s.min
             hi = math.inf if s.max is None else s.max
             new = min(max(value, lo), hi)

@@ -199,11 +199,12 @@ def suggestion(name: Any, known: Sequence[str]) -> str | None:
 def validation_error(exc: Any, *, file: str | Path | None = None, root: Any = None,
                      prefix: Sequence = (), field_prefix: str = "",
                      describe_error: Callable[[dict], tuple[str, tuple]] = describe,
-                     model: Any = None) -> InputError:
+                     model: Any = None, parameter: str | None = None) -> InputError:
     """The one `InputError` a pydantic ``ValidationError`` becomes: its first error (a
     misspelt field first: it also shows up as a missing one, and the spelling is the cause),
     with the field path under `prefix` and, given the YAML node tree `root`, the line.
-    Given the `model` validated, a misspelt field names the closest known field."""
+    Given the `model` validated, a misspelt field names the closest known field; given the
+    `parameter` the document came in (not a file), the error names it."""
     errors = exc.errors()
     err = next((e for e in errors if e["type"] == "extra_forbidden"), errors[0])
     message, loc = describe_error(err)
@@ -216,12 +217,13 @@ def validation_error(exc: Any, *, file: str | Path | None = None, root: Any = No
                        else f"{message} (did you mean '{close}'?)")
     loc = tuple(prefix) + tuple(loc)
     return InputError(message, file=file, line=None if root is None else line_of(root, loc),
-                      field=field_prefix + field_path(loc))
+                      field=field_prefix + field_path(loc), parameter=parameter)
 
 
 def validate(model: type[Model], doc: Any, *, file: str | Path | None = None, root: Any = None,
              prefix: Sequence = (), field_prefix: str = "",
-             describe_error: Callable[[dict], tuple[str, tuple]] = describe) -> Model:
+             describe_error: Callable[[dict], tuple[str, tuple]] = describe,
+             parameter: str | None = None) -> Model:
     """`model.model_validate(doc)`, a validation error raised as one located `InputError`
     (see `validation_error`)."""
     from pydantic import ValidationError
@@ -231,4 +233,4 @@ def validate(model: type[Model], doc: Any, *, file: str | Path | None = None, ro
     except ValidationError as exc:
         raise validation_error(exc, file=file, root=root, prefix=prefix,
                                field_prefix=field_prefix, describe_error=describe_error,
-                               model=model) from None
+                               model=model, parameter=parameter) from None
