@@ -117,7 +117,7 @@ def test_misspelt_firmware_parameter_in_the_vehicle_controller(vehicle_text):
 def test_misspelt_firmware_parameter_in_set():
     with pytest.raises(InputError) as info:
         apply_overrides(Controller(structure="px4", params={}), ["MC_ROLRATE_P=0.1"])
-    assert info.value.field == "--set MC_ROLRATE_P"
+    assert (info.value.parameter, info.value.field) == ("overrides", "MC_ROLRATE_P")
     assert "did you mean MC_ROLLRATE_P?" in info.value.message
 
 
@@ -142,10 +142,11 @@ def test_non_finite_gains_are_refused(tmp_path, vehicle_text, value):
     for ctl, item, field in [(Controller(structure="px4", params={}), "MC_ROLLRATE_P=nan",
                               "MC_ROLLRATE_P"),
                              (load_vehicle("kruk").spec.controller, "roll.rate.p=inf",
-                              "--set roll.rate.p")]:
+                              "roll.rate.p")]:
         with pytest.raises(InputError) as info:
             apply_overrides(ctl, [item])
         assert info.value.field == field and "finite" in info.value.message
+        assert info.value.parameter == "overrides"
 
 
 def test_command_line_reports_the_line_and_the_closest_parameter(tmp_path, vehicle_text):

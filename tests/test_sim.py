@@ -151,7 +151,8 @@ def test_stand_refuses_a_scenario_on_another_axis():
 
     with pytest.raises(InputError, match="stand turns about pitch.*builtin: pitch-doublet"):
         simulate("kruk", "roll-step", plant="stand")
-    with pytest.raises(InputError, match="turns about pitch, not roll: leave --axis out"):
+    with pytest.raises(InputError, match="parameter 'axis': the stand turns about pitch, not "
+                       "roll: leave it out"):
         simulate("kruk", "pitch-doublet", plant="stand", axis="roll")
     assert simulate("kruk", "pitch-doublet", plant="stand").plant == "stand-pitch"
 

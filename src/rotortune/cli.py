@@ -135,13 +135,41 @@ def _fail(message: str) -> None:
     raise typer.Exit(1) from None
 
 
+#: The flag that gives each Python parameter an `InputError` of the library can name (the
+#: library names its parameters, never a flag); one table for every command, as no parameter
+#: name is given by two flags.
+FLAGS = {
+    "axis": "--axis", "budget": "--budget", "calibrate": "--calibrate", "columns": "--columns",
+    "duty": "--duty", "firmware": "--firmware", "gains": "--gains", "logs": "--log",
+    "loops": "--axis", "motor_poles": "--motor-poles", "open_loop": "--open-loop",
+    "out": "--out", "overrides": "--set", "params": "--calibrate", "plant": "--plant",
+    "rate_hz": "--rate-hz", "robust": "--robust", "rotor": "--motor", "samples": "--samples",
+    "scenario": "--scenario", "scheduler": "--scheduler", "sets": "--set", "source": "--from",
+    "step_at_s": "--step-at", "structure": "--structure",
+    "torque_per_thrust": "--torque-per-thrust", "unit": "--unit", "vehicle": "--vehicle",
+    "voltage": "--voltage", "voltage_v": "--voltage", "window": "--window",
+    "workers": "--workers",
+}
+
+
+def _message(exc: InputError) -> str:
+    """An input error as the command line says it: a parameter named by its flag, the
+    field inside it after the flag (``field '--set roll.rate.p'``)."""
+    flag = FLAGS.get(exc.parameter or "")
+    if flag is None:
+        return str(exc)
+    field = flag if exc.field is None else f"{flag} {exc.field}"
+    return str(InputError(exc.message, file=exc.file, line=exc.line, column=exc.column,
+                          field=field))
+
+
 def _run(fn: Callable[[], Any]) -> None:
     """Run a command body; input problems and failed reads or writes (a read-only folder,
     a directory where a file is expected, a full disk) become one message and exit code 1."""
     try:
         fn()
     except InputError as exc:
-        _fail(str(exc))
+        _fail(_message(exc))
     except OSError as exc:
         _fail(_os_error_message(exc))
     except KeyboardInterrupt:

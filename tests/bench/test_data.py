@@ -643,9 +643,9 @@ def test_torque_per_thrust_for_a_single_unit(tmp_path):
     with_q = write(tmp_path / "q.csv", "ESC signal (µs),Torque (N·m),Thrust (N),Voltage (V)",
                    ["1100,0.01,0.5,12", "1500,0.04,2.0,12"])
     with raises_input_error(str(with_q), "this file has 'Torque (N·m)'",
-                            "field '--torque-per-thrust'"):
+                            "parameter 'torque_per_thrust'"):
         load_bench(with_q, torque_per_thrust=0.015)
-    with raises_input_error("must be positive", "--torque-per-thrust"):
+    with raises_input_error("must be positive", "parameter 'torque_per_thrust'"):
         load_bench(p, torque_per_thrust=-0.01)
 
 

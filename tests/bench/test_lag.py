@@ -262,7 +262,7 @@ def test_step_times_outside_the_recording_or_without_rate(tmp_path):
     table = read_step_file(path)
     with pytest.raises(InputError, match=r"step at 3.5 s is outside the recording") as err:
         fit_motor_lag(table, step_at_s=[3.5], rate_hz=CELL_HZ)
-    assert err.value.field == "--step-at"
+    assert err.value.parameter == "step_at_s"
     with pytest.raises(InputError, match="step times must increase"):
         fit_motor_lag(table, step_at_s=[1.7, 0.5], rate_hz=CELL_HZ)
     with pytest.raises(InputError, match=r"no time column.*--rate-hz"):
@@ -304,7 +304,7 @@ def test_rate_and_time_column_together_refused(tmp_path):
     path = write_log(tmp_path / "step.csv", t, esc, rpm)
     with pytest.raises(InputError, match="give one or the other") as err:
         fit_motor_lag(read_bench_file(path), rate_hz=200.0)
-    assert err.value.field == "--rate-hz"
+    assert err.value.parameter == "rate_hz"
 
 
 def test_lag_to_dict_reports_every_step(tmp_path):

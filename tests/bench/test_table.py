@@ -296,8 +296,9 @@ def test_column_map_parse_index_and_unit_from_header():
     ("esc=0:us,thrust=2:N", "1-based"),
 ])
 def test_column_map_parse_errors(text, part):
-    with raises_input_error(part, "--columns"):
+    with raises_input_error(part, "parameter 'columns'") as info:
         ColumnMap.parse(text)
+    assert info.value.parameter == "columns"
 
 
 def test_mapped_csv_with_units(tmp_path):

@@ -10,12 +10,14 @@ from rotortune.pipeline.demo import STEPS, DemoResult, run_demo
 from rotortune.pipeline.progress import recorder
 
 
-@pytest.mark.parametrize("vehicle, firmware, field", [("nope", "px4", "--vehicle"),
-                                                      ("kruk", "inav", "--firmware")])
-def test_run_demo_refuses_unknown_inputs_before_writing(tmp_path, vehicle, firmware, field):
+@pytest.mark.parametrize("vehicle, firmware, parameter", [("nope", "px4", "vehicle"),
+                                                          ("kruk", "inav", "firmware")])
+def test_run_demo_refuses_unknown_inputs_before_writing(tmp_path, vehicle, firmware,
+                                                        parameter):
     seen, progress = recorder()
-    with pytest.raises(InputError, match=field):
+    with pytest.raises(InputError, match=f"^parameter '{parameter}': ") as info:
         run_demo(vehicle, tmp_path / "out", firmware=firmware, progress=progress)
+    assert info.value.parameter == parameter
     assert seen == [] and not (tmp_path / "out").exists()
 
 

@@ -364,7 +364,7 @@ def test_rig_replays_refuse_what_they_cannot_do_with_a_clear_message(tmp_path):
         rig_replay(v, rp, slow)
     with pytest.raises(InputError, match="'outputs.5.gain' is not a field of the pid"):
         override(v.spec.controller, {"outputs.5.gain": "1"})
-    with pytest.raises(InputError, match="--set"):  # a gain the schema refuses, located
+    with pytest.raises(InputError, match="parameter 'sets', field 'pid.kx'"):  # located
         override(v.spec.controller, {"kx": "1"})
     from rotortune.verify import verify
 

@@ -137,9 +137,9 @@ def failure_cases(vehicle: Vehicle, unit: str | None = None, rotor: str | None =
     at full and at empty battery, in motor-output order."""
     names = [u.name for u in vehicle.units]
     if unit is not None and unit not in names:
-        raise InputError(f"no unit '{unit}' (units: {', '.join(names)})", field="--unit")
+        raise InputError(f"no unit '{unit}' (units: {', '.join(names)})", parameter="unit")
     if rotor is not None and rotor not in ROTORS:
-        raise InputError("expected upper or lower", field="--motor")
+        raise InputError("expected upper or lower", parameter="rotor")
     bat = vehicle.spec.battery
     full, empty = (operating_point(vehicle, bat.voltage_full_v),
                    operating_point(vehicle, bat.voltage_empty_v))
@@ -149,7 +149,7 @@ def failure_cases(vehicle: Vehicle, unit: str | None = None, rotor: str | None =
             continue
         if rotor is not None and u.kind != "coaxial":
             raise InputError(f"unit '{u.name}' is single: it has no {rotor} rotor",
-                             field="--motor")
+                             parameter="rotor")
         for i, motor in enumerate(u.spec.motors):
             which = ROTORS[i] if u.kind == "coaxial" else None
             if rotor is not None and which != rotor:

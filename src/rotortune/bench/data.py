@@ -182,11 +182,11 @@ def load_bench(
                                               and torque_per_thrust > 0):
         raise InputError(f"{torque_per_thrust:g}: the reaction torque per thrust must be "
                          "positive (N·m per N, typically 0.01-0.03)",
-                         field="--torque-per-thrust")
+                         parameter="torque_per_thrust")
     if motor_poles is not None and not (isinstance(motor_poles, int) and motor_poles >= 2
                                         and motor_poles % 2 == 0):
         raise InputError(f"{motor_poles}: a motor has an even number of magnet poles, 2 or "
-                         "more (e.g. 14 for a 12N14P motor)", field="--motor-poles")
+                         "more (e.g. 14 for a 12N14P motor)", parameter="motor_poles")
     tables = [read_bench_file(p, columns) for p in paths]
     range_notes: list[str] = []
     why_not = ""
@@ -456,7 +456,7 @@ def _assumed_torque(table: BenchTable, cols, k: float, notes: list[str]) -> np.n
     if "torque_nm" in c:
         raise InputError(f"--torque-per-thrust is for files without a torque column; this "
                          f"file has '{table.headers.get('torque_nm')}': drop one", file=path,
-                         field="--torque-per-thrust")
+                         parameter="torque_per_thrust")
     thrust = cols["thrust_n"]
     if not table.coaxial:
         notes.append(f"no torque column: reaction torque taken as {k:g} m x thrust "
@@ -467,7 +467,7 @@ def _assumed_torque(table: BenchTable, cols, k: float, notes: list[str]) -> np.n
         raise InputError("a coaxial unit's net torque is the difference of its rotors' "
                          "torques: --torque-per-thrust on a coaxial recording needs each "
                          "motor's current to split it (map current= and current_lower=)",
-                         file=path, field="--torque-per-thrust")
+                         file=path, parameter="torque_per_thrust")
     i_u, i_l = c["current_upper_a"], c["current_lower_a"]
     total = i_u + i_l
     share = np.where(total > 1e-9, (i_u - i_l) / np.where(total > 1e-9, total, 1.0), 0.0)

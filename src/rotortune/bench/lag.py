@@ -300,14 +300,14 @@ def _given_steps(table: BenchTable, t: np.ndarray, step_at_s: Sequence[float],
     """(first row at or after each given step time, the times) for ``--step-at``."""
     times = np.asarray(list(step_at_s), dtype=float)
     if len(times) == 0 or not np.all(np.isfinite(times)):
-        raise InputError("expected one or more step times in seconds", field="--step-at")
+        raise InputError("expected one or more step times in seconds", parameter="step_at_s")
     if np.any(np.diff(times) <= 0):
-        raise InputError("step times must increase", field="--step-at")
+        raise InputError("step times must increase", parameter="step_at_s")
     for T in times:
         if not t[1] <= T <= t[-1] - _MIN_FIT_SAMPLES * (t[-1] - t[0]) / max(len(t) - 1, 1):
             raise InputError(f"step at {T:g} s is outside the recording ({t[0]:g} to "
                              f"{t[-1]:g} s, with samples before and {_MIN_FIT_SAMPLES} after "
-                             "it)", file=table.path, field="--step-at")
+                             "it)", file=table.path, parameter="step_at_s")
     change = np.searchsorted(t, times, side="left")
     if any(table.has(c) for c in ("esc_us", "duty")):
         notes.append("steps at the given times (--step-at); the command column is not used")
@@ -325,10 +325,10 @@ def _time(table: BenchTable, rate_hz: float | None,
         if table.has("time_s"):
             raise InputError(f"a sample rate ({rate_hz:g} Hz) was given but the file has a "
                              "time column: give one or the other", file=table.path,
-                             field="--rate-hz")
+                             parameter="rate_hz")
         if not (np.isfinite(rate_hz) and rate_hz > 0):
             raise InputError(f"{rate_hz:g}: the sample rate must be positive (Hz)",
-                             field="--rate-hz")
+                             parameter="rate_hz")
         notes.append(f"no time column: sample k at k / {rate_hz:g} Hz (--rate-hz)")
         t = np.arange(len(table), dtype=float) / rate_hz
         rate = float(rate_hz)

@@ -96,8 +96,9 @@ class ColumnMap:
     decimal: str = "."
 
     @classmethod
-    def parse(cls, text: str, *, source: str = "--columns") -> ColumnMap:
-        """Parse ``qty=COLUMN[:UNIT],...`` or the path of a YAML mapping file.
+    def parse(cls, text: str) -> ColumnMap:
+        """Parse ``qty=COLUMN[:UNIT],...`` or the path of a YAML mapping file (errors name
+        the parameter ``columns``, the mapping's name wherever it is passed on).
 
         Examples
         --------
@@ -111,7 +112,8 @@ class ColumnMap:
         columns: dict[str, ColumnSpec] = {}
         for item in filter(None, (s.strip() for s in text.split(","))):
             if "=" not in item:
-                raise InputError(f"'{item}' is not QUANTITY=COLUMN[:UNIT]", field=source)
+                raise InputError(f"'{item}' is not QUANTITY=COLUMN[:UNIT]",
+                                 parameter="columns")
             qty, _, rest = item.partition("=")
             unit: str | None
             col, sep, unit = rest.rpartition(":")
@@ -120,9 +122,10 @@ class ColumnMap:
             if qty.strip() in columns:
                 raise InputError(f"duplicated quantity: {qty.strip()} is mapped to column "
                                  f"'{columns[qty.strip()].column}' and to column "
-                                 f"'{col.strip()}'; map it once", field=source)
-            columns[qty.strip()] = _spec(col.strip(), unit, field=f"{source}.{qty.strip()}")
-        return cls(_checked(columns, source))
+                                 f"'{col.strip()}'; map it once", parameter="columns")
+            columns[qty.strip()] = _spec(col.strip(), unit, field=qty.strip(),
+                                         parameter="columns")
+        return cls(_checked(columns, parameter="columns"))
 
     @classmethod
     def from_yaml(cls, path: str | Path) -> ColumnMap:
@@ -144,23 +147,24 @@ class ColumnMap:
         decimal = doc.get("decimal", ".")
         if decimal not in (".", ","):
             raise InputError("decimal must be '.' or ','", file=path, field="decimal")
-        return cls(_checked(columns, str(path)), doc.get("delimiter"), decimal)
+        return cls(_checked(columns, field=str(path)), doc.get("delimiter"), decimal)
 
 
-def _spec(col, unit, *, field: str, file=None) -> ColumnSpec:
+def _spec(col, unit, *, field: str, file=None, parameter=None) -> ColumnSpec:
     if isinstance(col, str) and col.isdigit():
         col = int(col)
     if isinstance(col, int) and col < 1:
-        raise InputError("column index is 1-based", file=file, field=field)
+        raise InputError("column index is 1-based", file=file, field=field, parameter=parameter)
     unit = None if unit is None else str(unit).strip()
     return ColumnSpec(col, unit or None)
 
 
-def _checked(columns: dict[str, ColumnSpec], source: str) -> dict[str, ColumnSpec]:
+def _checked(columns: dict[str, ColumnSpec], *, field: str | None = None,
+             parameter: str | None = None) -> dict[str, ColumnSpec]:
     for qty in columns:
         if qty not in QUANTITIES:
             raise InputError(f"unknown quantity '{qty}' (known: {', '.join(QUANTITIES)})",
-                             field=source)
+                             field=field, parameter=parameter)
     return columns
 
 
@@ -248,7 +252,7 @@ def read_bench_file(path: str | Path, columns: ColumnMap | None = None, *,
         for qty in require:
             alt = {"esc": "duty"}.get(qty)
             if qty not in located and alt not in located:
-                raise InputError(f"the column mapping has no '{qty}'", field="--columns")
+                raise InputError(f"the column mapping has no '{qty}'", parameter="columns")
     decimal = _detect_decimal(rows, located, decimal, notes)
     data, lines, headers = _parse_cells(path, header, rows, located, decimal, notes, require,
                                         unit_line)

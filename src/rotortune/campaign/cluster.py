@@ -166,7 +166,7 @@ def dask_executor(scheduler: str | None = None, workers: int | None = None, *,
             client = distributed.Client(scheduler, timeout=timeout_s)
         except (OSError, TimeoutError) as exc:
             raise InputError(f"no Dask scheduler answers at {scheduler}: {exc}",
-                             field="--scheduler") from None
+                             parameter="scheduler") from None
     executor = None
     try:
         client.register_plugin(WorkerSetup())

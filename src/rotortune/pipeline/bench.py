@@ -162,7 +162,7 @@ def noise_from_file(file: str | Path, *, columns=None, out: str | Path | None = 
 
     if vehicle is not None and out is None:
         raise InputError("--vehicle needs --out: the vehicle file is never overwritten",
-                         field="--out")
+                         parameter="out")
     est = estimate_noise(read_bench_file(file, columns, require=()))
     if out is not None and vehicle is not None:
         write_vehicle_with_noise(vehicle, out, est.sensor_noise())

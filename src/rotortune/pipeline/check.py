@@ -68,9 +68,9 @@ def check_to_folder(vehicle: str | Path, gains=None, *, samples: int = 1000,
     """
 
     if samples < 1:
-        raise InputError("expected at least 1 sample", field="--samples")
+        raise InputError("expected at least 1 sample", parameter="samples")
     if workers is not None and workers < 0:
-        raise InputError("expected 0 (no Dask) or more workers", field="--workers")
+        raise InputError("expected 0 (no Dask) or more workers", parameter="workers")
     out = Path(out)
     check_folder_target(out)
     v = load_vehicle(vehicle)

@@ -136,14 +136,14 @@ def run_demo(vehicle: str = "kruk", out_dir: str | Path = "rotortune-demo",
     >>> run_demo("hexa", "hexa-demo")
     Traceback (most recent call last):
     ...
-    rotortune.core.errors.InputError: field '--vehicle': no bundled vehicle 'hexa' (bundled: ...)
+    rotortune.core.errors.InputError: parameter 'vehicle': no bundled vehicle 'hexa' (bundled: ...)
     """
 
     if vehicle not in BUNDLED:
         raise InputError(f"no bundled vehicle '{vehicle}' (bundled: {', '.join(BUNDLED)})",
-                         field="--vehicle")
+                         parameter="vehicle")
     if firmware not in FIRMWARES:
-        raise InputError("expected px4 or ardupilot", field="--firmware")
+        raise InputError("expected px4 or ardupilot", parameter="firmware")
 
     progress = progress or quiet
     out_dir = Path(out_dir)

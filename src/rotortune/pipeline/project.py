@@ -160,7 +160,7 @@ def init_project(folder: str | Path, source: str = "blank") -> Path:
     folder = Path(folder)
     if source not in SOURCES:
         raise InputError(f"unknown source '{source}' (one of: {', '.join(SOURCES)})",
-                         field="--from")
+                         parameter="source")
     if folder.exists() and (not folder.is_dir() or any(folder.iterdir())):
         raise InputError("exists and is not an empty folder: give a new folder (init never "
                          "writes into existing files)", file=folder)

@@ -74,7 +74,7 @@ def simulate_to_folder(vehicle: str | Path, scenario: str | Path, gains=None, *,
     """
 
     if voltage not in VOLTAGES:
-        raise InputError("expected constant, sag or linear", field="--voltage")
+        raise InputError("expected constant, sag or linear", parameter="voltage")
     out = Path(out)
     check_folder_target(out)
     opts = SimOptions(substeps=substeps, motor_lag_s=motor_lag, voltage=voltage, noise=noise)
@@ -122,7 +122,7 @@ def _replay_sample(v, scenario, gains, sample, plant):
                          file=sample, field="vehicle_name")
     if plant not in (None, "full"):
         raise InputError("a check's sample flies the full plant: leave --plant out",
-                         field="--plant")
+                         parameter="plant")
     c = Campaign.of(v, gains, scenario, seed=int(doc.get("seed", 0)),
                     duration_s=doc.get("duration_s"), margins=False)
     return replay(c, doc["plant"])

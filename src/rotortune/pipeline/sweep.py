@@ -76,9 +76,9 @@ def sweep_to_folder(sweep_file: str | Path, *, out: str | Path | None = None,
     sweep = load_sweep(sweep_file)
     spec = sweep.spec
     if budget is not None and budget < 0:
-        raise InputError("expected 0 or more generations", field="--budget")
+        raise InputError("expected 0 or more generations", parameter="budget")
     if samples is not None and samples < 1:
-        raise InputError("expected at least 1 sample", field="--samples")
+        raise InputError("expected at least 1 sample", parameter="samples")
     budget = spec.tune.budget if budget is None else budget
     samples = spec.check.samples if samples is None else samples
     out = Path(out) if out is not None else Path("runs") / f"sweep-{spec.name}"

@@ -83,13 +83,14 @@ def tune_to_folder(vehicle: str | Path, *, out: str | Path = "gains.yaml",
     """
 
     if robust not in ("cautious", "nominal"):
-        raise InputError("expected cautious or nominal", field="--robust")
+        raise InputError("expected cautious or nominal", parameter="robust")
     loops = tuple(loops)
     for lp in loops:
         if lp not in LOOPS:
-            raise InputError(f"unknown loop '{lp}' (roll, pitch, yaw, vertical)", field="--axis")
+            raise InputError(f"unknown loop '{lp}' (roll, pitch, yaw, vertical)",
+                             parameter="loops")
     if structure not in (None, *STRUCTURES):
-        raise InputError("expected cascade, px4 or ardupilot", field="--structure")
+        raise InputError("expected cascade, px4 or ardupilot", parameter="structure")
     progress = progress or quiet
     out = Path(out)
     v = load_vehicle(vehicle)

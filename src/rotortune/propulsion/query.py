@@ -22,8 +22,8 @@ V_edge)^2 = 1.064
 >>> model_point(coax, (0.5,), 23.1)
 Traceback (most recent call last):
     ...
-rotortune.core.errors.InputError: field '--duty': a coaxial unit takes 2 duties (upper,lower),
-got 1
+rotortune.core.errors.InputError: parameter 'duty': a coaxial unit takes 2 duties
+(upper,lower), got 1
 """
 from __future__ import annotations
 
@@ -69,13 +69,13 @@ def model_point(model: UnitModel, duty: Sequence[float], voltage_v: float) -> di
     if len(duty) != model.n_motors:
         raise InputError(f"a {model.kind} unit takes {model.n_motors} "
                          f"dut{'y' if model.n_motors == 1 else 'ies (upper,lower)'}, "
-                         f"got {len(duty)}", field="--duty")
+                         f"got {len(duty)}", parameter="duty")
     if not all(0.0 <= d <= 1.0 for d in duty):
         raise InputError(f"duties must lie in [0, 1], got {', '.join(f'{d:g}' for d in duty)}",
-                         field="--duty")
+                         parameter="duty")
     if not (math.isfinite(voltage_v) and voltage_v > 0):
         raise InputError(f"the voltage must be a positive number of volts, got {voltage_v:g}",
-                         field="--voltage")
+                         parameter="voltage_v")
     x = np.array([[*duty, float(voltage_v)]])
     out: dict[str, Any] = {"kind": model.kind, "family": model.family, "duty": list(duty),
                            "voltage_v": float(voltage_v)}

@@ -75,8 +75,8 @@ def stand_axis(vehicle: Vehicle, axis: str | None = None) -> str:
                          file=vehicle.path, field="stand")
     turns = vehicle.spec.stand.axis
     if axis not in (None, turns):
-        raise InputError(f"the stand turns about {turns}, not {axis}: leave --axis out or "
-                         f"give {turns}", field="--axis")
+        raise InputError(f"the stand turns about {turns}, not {axis}: leave it out or give "
+                         f"{turns}", parameter="axis")
     return turns
 
 
@@ -98,15 +98,15 @@ def resolve_plant(vehicle: Vehicle, plant: str, axis: str | None, scenario: Scen
             hint = f" (builtin: {', '.join(instead)})" if instead else ""
             raise InputError(f"scenario '{scenario.name}' moves {', '.join(moved)} but the "
                              f"stand turns about {turns}: use a scenario with a {turns} "
-                             f"signal{hint}", field="--scenario")
+                             f"signal{hint}", parameter="scenario")
         return f"stand-{turns}"
     if plant == "axis":
         axis = axis or scenario.axis
         if axis not in AXES:
             raise InputError("the axis plant needs an axis (roll, pitch, yaw or vertical): give "
-                             "--axis or use a scenario that names one", field="--axis")
+                             "one or use a scenario that names one", parameter="axis")
         return axis
-    raise InputError(f"unknown plant '{plant}' (axis, stand, full)", field="--plant")
+    raise InputError(f"unknown plant '{plant}' (axis, stand, full)", parameter="plant")
 
 
 def compiled_gains(vehicle: Vehicle, gains: GainsSource | np.ndarray) -> np.ndarray:

@@ -233,12 +233,12 @@ def propose_filters(vehicle: Vehicle, gains: Controller | None = None,
         "px4", "ardupilot") else "px4")
     if firmware not in ("px4", "ardupilot"):
         raise InputError(f"filters are proposed for px4 or ardupilot, not {firmware}",
-                         field="--firmware")
+                         parameter="firmware")
     base = gains if gains is not None else Controller(
         structure="px4" if firmware == "px4" else "ardupilot")
     if base.structure != firmware:
         raise InputError(f"the filters proposed are {firmware}'s: give {firmware}-structure "
-                         f"gains, not {base.structure}", field="--gains")
+                         f"gains, not {base.structure}", parameter="gains")
     freqs = hover_frequencies(vehicle)
     fund = [f for u in freqs.values() for b in u.values() for f in (b["hover_rotor_hz"] or [])]
     blade = [f for u in freqs.values() for b in u.values() for f in (b["blade_pass_hz"] or [])]

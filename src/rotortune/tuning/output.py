@@ -230,7 +230,7 @@ def apply_overrides(controller: Controller | None, overrides: list[str]) -> Cont
     >>> apply_overrides(stock, ["roll.altitude.p=1"])
     Traceback (most recent call last):
     ...
-    rotortune.core.errors.InputError: field '--set': ...: roll has parts angle, rate
+    rotortune.core.errors.InputError: parameter 'overrides': ...: roll has parts angle, rate
     """
     doc = {} if controller is None else controller.model_dump(exclude_none=True)
     if controller is not None and controller.structure != "cascade":
@@ -240,20 +240,20 @@ def apply_overrides(controller: Controller | None, overrides: list[str]) -> Cont
         if not m:
             raise InputError(f"'{item}' is not LOOP.PART.GAIN=VALUE (e.g. roll.rate.p=0.12; "
                              "loops roll, pitch, yaw, vertical; parts angle/rate or "
-                             "altitude/velocity)", field="--set")
+                             "altitude/velocity)", parameter="overrides")
         loop, part, gain, value = m.groups()
         if (loop == "vertical") != (part in ("altitude", "velocity")):
             raise InputError(f"'{item}': {loop} has parts "
                              f"{'altitude, velocity' if loop == 'vertical' else 'angle, rate'}",
-                             field="--set")
+                             parameter="overrides")
         try:
             number = float(value)
         except ValueError:
             raise InputError(f"'{value}' is not a number",
-                             field=f"--set {loop}.{part}.{gain}") from None
+                             parameter="overrides", field=f"{loop}.{part}.{gain}") from None
         doc.setdefault(loop, {}).setdefault(part, {})[gain] = number
 
-    return validate(Controller, doc, field_prefix="--set ")
+    return validate(Controller, doc, parameter="overrides")
 
 
 def _set_params(controller: Controller, overrides: list[str]) -> Controller:
@@ -265,14 +265,14 @@ def _set_params(controller: Controller, overrides: list[str]) -> Controller:
     for item in overrides:
         name, sep, value = item.strip().partition("=")
         if not sep or not name.strip():
-            raise InputError(f"'{item}' is not NAME=VALUE", field="--set")
+            raise InputError(f"'{item}' is not NAME=VALUE", parameter="overrides")
         name = name.strip().upper()
         try:
             params[name] = float(value)
         except ValueError:
             raise InputError(f"'{item}' is not NAME=VALUE with a number (e.g. "
-                             "MC_ROLLRATE_P=0.12)", field="--set") from None
+                             "MC_ROLLRATE_P=0.12)", parameter="overrides") from None
         given.append(name)
-    check_names(controller.structure, given, field_prefix="--set ")
-    params, _ = check(controller.structure, params, source="--set")
+    check_names(controller.structure, given, parameter="overrides")
+    params, _ = check(controller.structure, params, parameter="overrides")
     return Controller(structure=controller.structure, params=params)

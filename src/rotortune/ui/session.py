@@ -119,7 +119,7 @@ class Session:
         ctl = resolve_controller(self.vehicle, gains)
         if ctl.structure in ("pid", "discrete"):
             raise InputError(f"structure {ctl.structure} is a rig's own law: the live page "
-                             "tunes the cascade, px4 or ardupilot structures", field="--gains")
+                             "tunes the cascade, px4 or ardupilot structures", parameter="gains")
         if structure is not None and structure != ctl.structure:
             ctl = controller_from_vector(starting_gains(self.vehicle, structure), None)
         self.structure = ctl.structure

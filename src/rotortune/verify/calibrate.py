@@ -127,7 +127,7 @@ def parse_params(text: str | None) -> tuple[str, ...]:
     bad = [p for p in names if p not in CLI_PARAMS]
     if bad or not names:
         raise InputError(f"unknown calibration parameter(s) {', '.join(bad) or '(none)'} "
-                         f"(choose from {', '.join(CLI_PARAMS)})", field="--calibrate")
+                         f"(choose from {', '.join(CLI_PARAMS)})", parameter="calibrate")
     return names
 
 
@@ -264,14 +264,14 @@ def calibrate(vehicle, log: Log, params=PARAMS, *, gains=None, plant: str = "sta
     if "thrust" in params:
         raise InputError("thrust is calibrated on a rig flying its own controller (structure "
                          "pid or discrete); a flight structure's replay fits "
-                         f"{', '.join(PARAMS)}", field="--calibrate")
+                         f"{', '.join(PARAMS)}", parameter="params")
     bad = [p for p in params if p not in PARAMS]
     if bad:
         raise InputError(f"unknown calibration parameter(s) {', '.join(bad)} (choose from "
-                         f"{', '.join(PARAMS)})", field="--calibrate")
+                         f"{', '.join(PARAMS)})", parameter="params")
     if "friction" in params and plant != "stand":
         raise InputError("friction is the stand's bearing friction: calibrate it from a stand "
-                         "recording (--plant stand)", field="--calibrate")
+                         "recording (--plant stand)", parameter="params")
     if replay is None:
         replay = replay_scenario(log, vehicle, plant=plant, axis=axis, window=window)
     quiet = replace(options, noise=False, motor_lag=True)

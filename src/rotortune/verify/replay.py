@@ -27,7 +27,7 @@ Four seconds of Kruk's bundled (synthetic) stand log, replayed with the vehicle 
 ...     parse_window("8:2")
 ... except InputError as exc:
 ...     print(exc)
-field '--window': window end 2 s is not after its start 8 s
+parameter 'window': window end 2 s is not after its start 8 s
 """
 from __future__ import annotations
 
@@ -123,15 +123,16 @@ def parse_window(text: str | None) -> tuple[float | None, float | None] | None:
         return None
     a, colon, b = str(text).partition(":")
     if not colon:
-        raise InputError(f"'{text}' is not T0:T1 (seconds, e.g. 2.5:8)", field="--window")
+        raise InputError(f"'{text}' is not T0:T1 (seconds, e.g. 2.5:8)", parameter="window")
     try:
         t0 = float(a) if a.strip() else None
         t1 = float(b) if b.strip() else None
     except ValueError:
         raise InputError(f"'{text}' is not T0:T1 (seconds, e.g. 2.5:8)",
-                         field="--window") from None
+                         parameter="window") from None
     if t0 is not None and t1 is not None and not t1 > t0:
-        raise InputError(f"window end {t1:g} s is not after its start {t0:g} s", field="--window")
+        raise InputError(f"window end {t1:g} s is not after its start {t0:g} s",
+                         parameter="window")
     return t0, t1
 
 
@@ -184,7 +185,7 @@ def replay_scenario(log: Log, vehicle: Vehicle, *, plant: str = "stand",
     """
     if plant not in ("stand", "full"):
         raise InputError(f"a replay runs on the stand or the full plant, not '{plant}'",
-                         field="--plant")
+                         parameter="plant")
     if not any(s.n for s in log.streams.values()):
         raise InputError("the log is empty: no samples in any stream", file=log.source)
     notes: list[str] = []
@@ -213,7 +214,7 @@ def replay_scenario(log: Log, vehicle: Vehicle, *, plant: str = "stand",
     n = len(data["time_s"])
     if n < 2:
         raise InputError(f"the window holds fewer than two samples at {rate_hz:g} Hz",
-                         file=log.source, field="--window")
+                         file=log.source, parameter="window")
     start = float(data["time_s"][0])
     time = np.arange(n) / rate_hz
     setpoint, measured, rate, mask = {}, {}, {}, {}

@@ -85,8 +85,8 @@ def override(controller: Controller, sets: dict[str, str] | None) -> Controller:
         except (IndexError, ValueError, TypeError, AttributeError):
             raise InputError(f"'{key}' is not a field of the {controller.structure} "
                              "controller (e.g. ki, scale.d, outputs.0.gain)",
-                             field="--set") from None
-    return validate(Controller, doc, file=None, prefix=("--set",))
+                             parameter="sets") from None
+    return validate(Controller, doc, parameter="sets")
 
 
 def parse_sets(items) -> dict:
@@ -103,7 +103,7 @@ def parse_sets(items) -> dict:
         key, eq, value = str(item).partition("=")
         if not eq or not key.strip() or not value.strip():
             raise InputError(f"'{item}' is not KEY=VALUE or LOG:KEY=VALUE (e.g. ki=0.002)",
-                             field="--set")
+                             parameter="sets")
         name, colon, key = key.rpartition(":")
         out.setdefault(name.strip() if colon else None, {})[key.strip()] = value.strip()
     return out
@@ -227,7 +227,7 @@ def recorded_command(rig: RigLaw, replay: Replay) -> np.ndarray:
         raise InputError("an open-loop replay drives the motors with the log's commands: this "
                          "log has neither motor_N columns nor the positional PID's terms "
                          f"({', '.join(missing) or 'the law is not a positional pid'})",
-                         file=replay.source, field="--open-loop")
+                         file=replay.source, parameter="open_loop")
     unit = 180.0 / math.pi if rig.unit == "deg" else 1.0
     law = rig.law
     p, i, d = (replay.terms[k] * unit for k in _TERMS)
@@ -253,7 +253,7 @@ def rig_replay(vehicle: Vehicle, replay: Replay, controller: Controller, *,
     """Bind a stand replay to the rig's law (closed loop) or its recorded commands."""
     if replay.plant != "stand":
         raise InputError(f"a rig controller (structure {controller.structure}) flies its stand: "
-                         "replay with --plant stand", field="--plant")
+                         "replay with --plant stand", parameter="plant")
     rig = rig_law(controller, vehicle.n_motors)
     if rig.loop != "angle":
         raise InputError("a rate-loop rig controller is replayed from its angle recording "

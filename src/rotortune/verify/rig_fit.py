@@ -160,7 +160,7 @@ def calibrate_rig(replays: list[RigReplay], params=RIG_PARAMS, *,
     if bad or not replays:
         raise InputError(f"unknown calibration parameter(s) {', '.join(bad) or '(none)'} "
                          f"(choose from {', '.join(RIG_PARAMS)})" if bad else
-                         "no recording to calibrate on", field="--calibrate")
+                         "no recording to calibrate on", parameter="calibrate")
     vehicle = replays[0].vehicle
     nominal = plant_values(vehicle)
     notes = []

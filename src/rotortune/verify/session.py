@@ -140,7 +140,7 @@ def verify(vehicle, log, *, gains=None, plant: str = "stand", axis=None,
     if missing:
         raise InputError(f"--axis {', '.join(missing)}: not replayed from this log (its axes "
                          f"with setpoint and measurement: {', '.join(replay.axes)})",
-                         file=log.source, field="--axis")
+                         file=log.source, parameter="axis")
     ctl = resolve_controller(vehicle, gains) if gains is not None or \
         vehicle.spec.controller is not None else None
     if is_rig(ctl):
@@ -151,7 +151,7 @@ def verify(vehicle, log, *, gains=None, plant: str = "stand", axis=None,
         raise InputError("several --log, --open-loop and --set need a rig controller "
                          "(structure pid or discrete) on the stand; a flight structure's "
                          "replay calibrates on one log (and --predict others)",
-                         field="--log" if logs else "--open-loop" if open_loop else "--set")
+                         parameter="logs" if logs else "open_loop" if open_loop else "sets")
     g, gain_notes = flown_gains(vehicle, log, gains)
     comparison, tr_notes = _kernel_comparison(vehicle, replay, g, chosen, options, seed,
                                               gain_notes, "")
