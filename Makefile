@@ -17,7 +17,7 @@ demo: $(VENV)/.installed  ## the method on the bundled Kruk vehicle -> ./rotortu
 test: $(VENV)/.installed chromium  ## lint, type check, then the test suite (slow tests included)
 	$(VENV)/bin/ruff check src tests benchmarks
 	$(VENV)/bin/mypy
-	OPENBLAS_NUM_THREADS=1 $(PY) -m pytest -q  # small solves: BLAS threads only contend
+	OPENBLAS_NUM_THREADS=1 $(PY) -m pytest -q --durations=25  # small solves: BLAS threads only contend
 
 test-fast: $(VENV)/.installed  ## the suite without the slow end-to-end tests
 	OPENBLAS_NUM_THREADS=1 $(PY) -m pytest -q -m "not slow"

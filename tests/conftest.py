@@ -42,12 +42,12 @@ class DemoRun:
 def demo_run(tmp_path_factory) -> DemoRun:
     """The session's demo run (see `DemoRun`); the CLI's call of `run_demo` is watched, so
     the pipeline's progress reports are checked on this same run."""
-    import rotortune.pipeline.demo as demo
+    import rotortune.cli as cli
     from rotortune.cli import app
 
     folder = tmp_path_factory.mktemp("demo") / "falcon-demo"
     calls, returned = [], []
-    run_demo = demo.run_demo
+    run_demo = cli.run_demo
 
     def watched(*args, progress=None, **kwargs):
         def record(step, total, message):
@@ -58,7 +58,7 @@ def demo_run(tmp_path_factory) -> DemoRun:
         return returned[-1]
 
     with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(demo, "run_demo", watched)
+        mp.setattr(cli, "run_demo", watched)  # the name the CLI calls
         r = CliRunner().invoke(app, ["demo", "--vehicle", "falcon-v5", "--budget", "1",
                                      "--out", str(folder), "--json"])
     assert r.exit_code == 0, r.output

@@ -69,18 +69,19 @@ def page_faults_of_fresh_arrays(count: int = 50) -> int:
 
 
 def test_dasks_trim_threshold_maps_every_trace_and_restore_malloc_undoes_it():
+    import inspect
     import subprocess
     import sys
 
-    code = ("import sys; sys.path[:0] = [{!r}]\n"
-            "from test_cluster import page_faults_of_fresh_arrays as f\n"
+    # the measuring function alone, before any rotortune import: what a fresh process's
+    # heap does with the threshold, not what the package's imports left on it
+    code = (inspect.getsource(page_faults_of_fresh_arrays)
+            + "f = page_faults_of_fresh_arrays\n"
+            "f(); a = f()\n"
             "from rotortune.campaign.cluster import restore_malloc\n"
-            "f(); a = f(); r = restore_malloc(); f(); print(a, r, f())")
-    import pathlib
-
-    here = str(pathlib.Path(__file__).parent)
+            "r = restore_malloc(); f(); print(a, r, f())")
     env = {**__import__("os").environ, "MALLOC_TRIM_THRESHOLD_": "65536"}
-    out = subprocess.run([sys.executable, "-c", code.format(here)], env=env, check=True,
+    out = subprocess.run([sys.executable, "-c", code], env=env, check=True,
                          capture_output=True, text=True).stdout.split()
     trimmed, restored, after = int(out[0]), out[1], int(out[2])
     if restored != "True":

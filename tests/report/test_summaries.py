@@ -150,7 +150,13 @@ def test_demo_result_reads_the_same_everywhere(demo_run):
         " ".join(verdict.split())
     idle = demo_run.result["retuning"]["idle"]  # the re-tune checked it: passed or failed
     assert "idle / minimum duty" in verdict and "not checked" not in verdict
-    assert ("FAILED" in verdict) is (not idle["ok"])
+    # every check the re-tune failed (margins, stability, idle) is FAILED there, and only those
+    from rotortune.report.verdict import tuning_verdict
+
+    failed = [c for c in tuning_verdict(demo_run.result["retuning"]).checks if c.ok is False]
+    assert ("FAILED" in verdict) is bool(failed)
+    assert all(c.name in verdict for c in failed)
+    assert any(c.name.startswith("idle") for c in failed) is (not idle["ok"])
     assert " ".join(idle["detail"].split()[:6]) in " ".join(verdict.split())
     html = (demo_run.folder / "report.html").read_text()
     assert f"{ise['tuned_gains']['roll']:.4g} rad²·s" in html  # the report's result section

@@ -65,7 +65,7 @@ from rotortune.tuning.margins import (
     loop_model,
     vehicle_margins,
 )
-from rotortune.tuning.robust import perturb, robust_set
+from rotortune.tuning.robust import perturb, vehicle_robust_set
 
 VEHICLES = ("kruk", "falcon-v5")
 STRUCTURES = ("cascade", "px4", "ardupilot")
@@ -162,7 +162,7 @@ def _at_hover(vehicle: str, structure: str, loop: str, corner_name: str, g: np.n
     """`g` with a firmware's hover collective at the corner's hover for an attitude loop's
     one-axis run (the plant holds the collective at that parameter)."""
     if loop != "vertical" and structure != "cascade":
-        corner = _corner(corner_name)
+        corner = _corner(vehicle, corner_name)
         cv = compiled(_vehicle(vehicle))
         g = g.copy()
         g[F0 + F_HOVER] = hover_point(cv, _gains(vehicle, structure), corner.voltage_v(cv),
@@ -170,15 +170,15 @@ def _at_hover(vehicle: str, structure: str, loop: str, corner_name: str, g: np.n
     return g
 
 
-def _corner(name: str):
-    return next(c for c in corners(robust_set()) if c.name == name)
+def _corner(vehicle: str, name: str):
+    return next(c for c in corners(vehicle_robust_set(_vehicle(vehicle))) if c.name == name)
 
 
 def _mode(case: Case, g: np.ndarray) -> tuple[float, float]:
     """(frequency [Hz], growth rate [1/s]) of the least damped oscillatory closed-loop mode
     of the scaled loop's linear model."""
     v = _vehicle(case.vehicle)
-    plant = corner_plant(v, g, case.loop, _corner(case.corner),
+    plant = corner_plant(v, g, case.loop, _corner(case.vehicle, case.corner),
                          SimOptions(inner_only=case.part == "inner"))
     model = loop_model(g, case.loop, plant, case.part)
     poles = model.poles[1]
@@ -203,7 +203,7 @@ def _kernel(vehicle: str, plant: str, corner_name: str, gains: np.ndarray, ref: 
     v = _vehicle(vehicle)
     cv = compiled(v)
     n, c = len(ref), len(gains)
-    corner = _corner(corner_name)
+    corner = _corner(vehicle, corner_name)
     o = options_vector(cv, plant, v.spec.loop_rate_hz, n / v.spec.loop_rate_hz, opts,
                        v.spec.sensors.gyro_cutoff_hz)
     o = perturb(cv, o, corner.perturbation())
@@ -311,8 +311,8 @@ def test_linear_model_is_the_kernel_to_first_order(vehicle, structure):
         for part in PARTS:
             opts = SimOptions(noise=False, inner_only=part == "inner", motor_lag_s=(tau, tau),
                               compute_delay=True)
-            model = loop_model(g, loop, corner_plant(v, g, loop, _corner(corner), opts), part,
-                               reduce=False).closed()
+            plant = corner_plant(v, g, loop, _corner(vehicle, corner), opts)
+            model = loop_model(g, loop, plant, part, reduce=False).closed()
             col = 3 if loop == "vertical" else k
             amp = 0.05 if part == "inner" or loop == "vertical" else np.deg2rad(0.5)
             ref = np.zeros((n, 4))

@@ -19,9 +19,11 @@ def tuned(request):
     return v, tune(v, stages="all", budget=4, seed=0)
 
 
+@pytest.mark.slow  # the fixture tunes both vehicles, every stage (~60 s)
 def test_tuned_gains_are_stable_everywhere_and_beat_the_defaults(tuned):
     vehicle, result = tuned
-    assert len(result.robust) == 10
+    assert len(result.robust) == 13  # ten corners and three over the rotors' momentum
+    assert result.robust_ranges["rotor_scale"] == [0.342, 1.155]
     assert all(s.stable_everywhere for s in result.stages)
     assert all(s.cost <= s.cost_start for s in result.stages)  # a stage never makes it worse
     merged = next(c for c in result.comparison if c["stage"] == "merged")
@@ -50,6 +52,7 @@ def test_tuned_gains_are_stable_everywhere_and_beat_the_defaults(tuned):
     assert result.stand is not None and result.stand["stable"]
 
 
+@pytest.mark.slow  # the fixture tunes both vehicles, every stage (~60 s)
 def test_integrators_reject_the_disturbance_without_a_floor(tuned):
     """The rate runs end on a step torque (10 % of the authority) and nothing floors the
     integrators: they come out rejecting it, at I/P ratios of the order of PX4's default
@@ -68,6 +71,7 @@ def test_integrators_reject_the_disturbance_without_a_floor(tuned):
         assert getattr(d, f"{loop}_nm") > 0 and DISTURBANCE_SHARE == 0.10
 
 
+@pytest.mark.slow  # the fixture tunes both vehicles, every stage (~60 s)
 def test_gains_file_has_provenance_and_loads_as_a_controller(tuned, tmp_path):
     vehicle, result = tuned
     path = write_gains(result, vehicle, tmp_path / "gains.yaml", seed=0, budget=4,
@@ -76,7 +80,7 @@ def test_gains_file_has_provenance_and_loads_as_a_controller(tuned, tmp_path):
     prov = doc["provenance"]
     assert (prov["vehicle"]["sha256"]
             and set(prov["models"]) == {u.spec.model for u in vehicle.units})
-    assert prov["seed"] == 0 and len(prov["robust_set"]) == 10 and "margins" in prov
+    assert prov["seed"] == 0 and len(prov["robust_set"]) == 13 and "margins" in prov
     from rotortune.control.gains import load_gains
     from rotortune.sim.run import simulate
 
@@ -191,6 +195,9 @@ def test_merged_refinement_lowers_an_outer_gain_the_firmware_range_clipped(tmp_p
     from rotortune.tuning.procedure import _keep_margins, all_margins, merged_stage
     from rotortune.tuning.robust import robust_set
 
+    # the set without the rotors' range: these gains lean on the rotors' reaction (yaw rate
+    # I/P 18), and on light rotors nothing but a re-tune recovers them; the clip is the point
+    perts = robust_set("cautious")
     slow = calibrated_kruk(tmp_path)
     params = {"MC_ROLL_P": 3.973, "MC_ROLLRATE_P": 0.1684, "MC_ROLLRATE_I": 0.1362,
               "MC_ROLLRATE_D": 0.005447, "MC_PITCH_P": 3.439, "MC_PITCHRATE_P": 0.1908,
@@ -201,15 +208,15 @@ def test_merged_refinement_lowers_an_outer_gain_the_firmware_range_clipped(tmp_p
 
     base = gains_vector(Controller(structure="px4", params=params), slow)
     b = LOOPS.index("yaw") * N_GAIN
-    assert not all_margins(slow, base, ("yaw",))["yaw"]["outer"]["ok"]
+    assert not all_margins(slow, base, ("yaw",), robust=perts)["yaw"]["outer"]["ok"]
     stage = merged_stage(base, 1.2, slow)
     x0 = np.ones(8)
     x0[2 * LOOPS.index("yaw") + 1] = 1.5
     assert stage.to_gains(x0[None], base)[0][b + G_OUTER] == pytest.approx(5.0)  # clipped
     notes: list = []
-    x, _ = _keep_margins(slow, stage, base, x0, notes, robust_set("cautious"))
+    x, _ = _keep_margins(slow, stage, base, x0, notes, perts)
     g = stage.to_gains(x[None], base)[0]
-    m = all_margins(slow, g, ("yaw",))["yaw"]
+    m = all_margins(slow, g, ("yaw",), robust=perts)["yaw"]
     assert m["inner"]["ok"] and m["outer"]["ok"], m
     assert g[b + G_OUTER] < base[b + G_OUTER]
     assert g[b + G_P] == pytest.approx(base[b + G_P], rel=0.05)  # the rate loop kept
@@ -226,7 +233,7 @@ def test_merged_refinement_lowers_the_loop_that_holds_a_motor_at_its_idle(tmp_pa
     from rotortune.control.layout import G_OUTER, G_P, LOOPS, N_GAIN
     from rotortune.dynamics.compile import gains_vector
     from rotortune.tuning.procedure import _keep_idle, all_margins, idle_check, merged_stage
-    from rotortune.tuning.robust import robust_set
+    from rotortune.tuning.robust import vehicle_robust_set
 
     slow = calibrated_kruk(tmp_path)
     params = {"ATC_ANG_RLL_P": 3.010, "ATC_RAT_RLL_P": 0.1868, "ATC_RAT_RLL_I": 0.1567,
@@ -236,7 +243,7 @@ def test_merged_refinement_lowers_the_loop_that_holds_a_motor_at_its_idle(tmp_pa
               "PSC_VELZ_P": 8.0, "PSC_POSZ_P": 1.8268, "PSC_ACCZ_P": 0.4752,
               "PSC_ACCZ_I": 1.6957, "PSC_ACCZ_D": 0.0}
     base = gains_vector(Controller(structure="ardupilot", params=params), slow)
-    perts = robust_set("cautious")
+    perts = vehicle_robust_set(slow)
     before = idle_check(slow, base, perts)
     assert not before["ok"], before["detail"]
     notes: list = []
