@@ -36,6 +36,12 @@ def test_a_certificate_reduces_its_samples():
     assert cert["stable_fraction"] == ok / 12
     assert cert["stable_fraction_lower_95"] == clopper_pearson_lower(ok, 12)
     assert sum(cert["status_counts"].values()) == 12
+    # the second bound, by hand from the samples: stable and every margin met
+    from rotortune.campaign.certificate import meets_margins
+
+    meets = int(np.sum((r.status == 0) & meets_margins(r)))
+    assert cert["meets_requirements"] == meets <= ok
+    assert cert["meets_requirements_lower_95"] == clopper_pearson_lower(meets, 12)
     worst = cert["worst"]
     assert [w["status"] for w in worst] == sorted(
         (w["status"] for w in worst),

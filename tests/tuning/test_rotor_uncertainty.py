@@ -142,3 +142,30 @@ def test_monte_carlo_draws_the_rotors_over_the_range():
     # a sample written before the rotors were drawn replays at the vehicle's momentum
     old = {k: v for k, v in s.sample(0).items() if k != "rotor_scale"}
     assert PlantSamples.from_dicts([old]).rotor_scale[0] == 1.0
+
+
+def test_a_variation_can_fly_the_compute_delay():
+    # a 'compute delay' variation is the nominal plant flown with the one-sample delay: its
+    # margins are those of a run whose options have the delay on, and it costs phase
+    from rotortune.dynamics.compile import gains_vector
+    from rotortune.dynamics.layout import O_DELAY
+
+    kruk = load_vehicle("kruk")
+    g = gains_vector(Controller(structure="px4"), kruk)
+    delayed = Perturbation("compute delay", compute_delay=True)
+    at_corner = vehicle_margins(kruk, g, ("roll",), robust=[delayed])["roll"]
+    with_option = vehicle_margins(kruk, g, ("roll",), robust=[Perturbation("x")],
+                                  options=SimOptions(compute_delay=True))["roll"]
+    plain = vehicle_margins(kruk, g, ("roll",), robust=[Perturbation("x")])["roll"]
+    for a, b in zip(at_corner, with_option):
+        assert a.phase_margin_deg == pytest.approx(b.phase_margin_deg, abs=1e-9)
+        assert a.delay_margin_s == pytest.approx(b.delay_margin_s, abs=1e-12)
+    # one control period (2.5 ms at 400 Hz) less delay margin for the inner loop
+    assert plain[0].delay_margin_s - at_corner[0].delay_margin_s == pytest.approx(0.0025,
+                                                                                  rel=0.02)
+    cv = compile_vehicle(kruk)
+    o = options_vector(cv, "roll", 400.0, 4.0, SimOptions(), None)
+    assert o[O_DELAY] == 0.0 and perturb(cv, o, delayed)[O_DELAY] == 1.0
+    # a mixed set is margined in one batch per run kind, in the set's order
+    both = vehicle_margins(kruk, g, ("roll",), robust=[Perturbation("x"), delayed])["roll"]
+    assert both[0].delay_margin_s == pytest.approx(at_corner[0].delay_margin_s, abs=1e-12)

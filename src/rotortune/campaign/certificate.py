@@ -109,7 +109,9 @@ def certificate(c: Campaign, r: SampleResults, *, worst: int = 5) -> dict:
 
     Keys: ``vehicle``, ``gains``, ``scenario``, ``seed``, ``samples``, ``distributions``,
     ``status_counts``, ``stable``, ``stable_fraction``, ``stable_fraction_lower_95`` (the
-    one-sided Clopper-Pearson bound), ``tracking`` (per axis: the ISE's worst and
+    one-sided Clopper-Pearson bound), ``meets_requirements``, ``meets_requirements_fraction``
+    and ``meets_requirements_lower_95`` (stable *and* every loop's margins met; None without
+    margins), ``tracking`` (per axis: the ISE's worst and
     quantiles), ``margins`` (per loop and part: each margin's worst and quantiles; with
     ``meets_requirements_fraction``), ``worst`` (the `worst` worst samples, each with its
     plant for ``rotortune sim --sample``), ``assumptions``.
@@ -117,6 +119,8 @@ def certificate(c: Campaign, r: SampleResults, *, worst: int = 5) -> dict:
     n = len(r)
     counts = {s: int(np.count_nonzero(r.status == i)) for i, s in enumerate(STATUSES)}
     ok = counts["stable"]
+    meets = (int(np.count_nonzero((r.status == STATUSES.index("stable")) & meets_margins(r)))
+             if c.margins and n else None)
     margins: dict = {}
     if c.margins:
         for k, loop in enumerate(LOOPS):
@@ -137,6 +141,10 @@ def certificate(c: Campaign, r: SampleResults, *, worst: int = 5) -> dict:
         "status_counts": counts, "stable": ok,
         "stable_fraction": ok / n if n else None,
         "stable_fraction_lower_95": clopper_pearson_lower(ok, n),
+        "meets_requirements": meets,
+        "meets_requirements_fraction": meets / n if meets is not None else None,
+        "meets_requirements_lower_95": (clopper_pearson_lower(meets, n) if meets is not None
+                                        else None),
         "confidence": CONFIDENCE,
         "tracking": {a: {"ise": _spread(r.ise[:, j], "max")} for j, a in enumerate(AXES)},
         "margins": margins,

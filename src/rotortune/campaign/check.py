@@ -288,7 +288,7 @@ class SampleResults:
         cols["delay_margin_required_s"] = self.delay_required_s.tolist()
         s = self.samples
         for name in ("mass_scale", "lag_scale", "voltage_v", "noise_scale", "compute_delay",
-                     "weak_unit", "weak_factor", "noise_seed"):
+                     "weak_unit", "weak_factor", "noise_seed", "rotor_scale"):
             cols[name] = getattr(s, name).tolist()
         for i, axis in enumerate("xyz"):
             cols[f"com_offset_{axis}_m"] = s.com_offset_m[:, i].tolist()

@@ -19,6 +19,13 @@ Examples
 'Kruk with gains.yaml: 199 of 200 random plants fly (99.50 %); at 95 % confidence at least 97.65 %'
 >>> [c.plain() for c in sec.blocks[1].rows[0]]
 ['199', '0', '1', '0']
+
+With the margins checked, the second bound: stable *and* meeting every margin requirement:
+
+>>> cert.update(meets_requirements=180, meets_requirements_fraction=0.9,
+...             meets_requirements_lower_95=0.8580)
+>>> check_section(cert).blocks[1].plain()
+'180 of 200 fly and meet every margin requirement (90.00 %); at 95 % confidence at least 85.80 %'
 """
 from __future__ import annotations
 
@@ -44,6 +51,13 @@ def check_section(cert: dict) -> Section:
                  f" random plants fly ({100 * cert['stable_fraction']:.2f} %); at "
                  f"{100 * cert['confidence']:.0f} % confidence at least "
                  f"{100 * cert['stable_fraction_lower_95']:.2f} %"))
+    meets = cert.get("meets_requirements")
+    if meets is not None:  # the second bound: stable and every loop's margins met
+        sec.add(Line(mark(meets == n, f"{meets} of {n}", f"{meets} of {n}"),
+                     f" fly and meet every margin requirement "
+                     f"({100 * cert['meets_requirements_fraction']:.2f} %); at "
+                     f"{100 * cert['confidence']:.0f} % confidence at least "
+                     f"{100 * cert['meets_requirements_lower_95']:.2f} %"))
     counts = cert["status_counts"]
     sec.add(Table([Column(s, True) for s in STATUSES], [[str(counts[s]) for s in STATUSES]],
                   title="Verdicts (a pass is stable: not diverged, not oscillating, tracking)"))

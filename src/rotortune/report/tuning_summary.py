@@ -207,7 +207,10 @@ def tuning_section(s: dict, *, title: str = "tuning", vehicle: str | None = None
         sec.add(Line("robust set ranges: ", "; ".join(
             f"{label} x{rr[k][0]:.3g}-{rr[k][1]:.3g}" for k, label in names.items()
             if k in rr and rr[k][0] != rr[k][1]) + (
-            f"; battery {', '.join(rr['battery'])}" if rr.get("battery") else "")))
+            f"; battery {', '.join(rr['battery'])}" if rr.get("battery") else "") + (
+            "; compute delay "
+            + "-".join(str(d) for d in rr["compute_delay_samples"]) + " sample(s)"
+            if rr.get("compute_delay_samples") else "")))
     sec.add(stages_table(stages))
     loops = s.get("loops") or {}
     sec.add(margins_table(loops))

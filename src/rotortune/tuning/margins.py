@@ -166,12 +166,14 @@ class Margins:
         return (self.gain_margin_db >= REQUIRED_GM_DB and self.phase_margin_deg >= REQUIRED_PM_DEG
                 and self.delay_ok)
 
-    def shortfall(self) -> float:
-        """How far the margins fall short of the requirements, each relative to its own
-        (0 when all are met; infinite for a loop unstable as it is)."""
-        gm = max(0.0, REQUIRED_GM_DB - self.gain_margin_db) / REQUIRED_GM_DB
-        pm = max(0.0, REQUIRED_PM_DEG - self.phase_margin_deg) / REQUIRED_PM_DEG
-        dm = (max(0.0, self.delay_required_s - self.delay_margin_s) / self.delay_required_s
+    def shortfall(self, slack: float = 0.0) -> float:
+        """How far the margins fall short of the requirements raised by `slack` (a share:
+        0.05 asks 5 % more of each), each relative to its own (0 when all are met; infinite
+        for a loop unstable as it is)."""
+        k = 1.0 + slack
+        gm = max(0.0, k * REQUIRED_GM_DB - self.gain_margin_db) / REQUIRED_GM_DB
+        pm = max(0.0, k * REQUIRED_PM_DEG - self.phase_margin_deg) / REQUIRED_PM_DEG
+        dm = (max(0.0, k * self.delay_required_s - self.delay_margin_s) / self.delay_required_s
               if self.delay_required_s > 0 else 0.0)
         return gm + pm + dm
 
@@ -210,6 +212,7 @@ class Corner:
     lag_scale: float = 1.0
     seed: int = 0
     rotor_scale: float = 1.0      # on the rotors' angular momentum
+    compute_delay: bool = False   # the one-sample compute delay, whatever the run's options
 
     def voltage_v(self, cv: CompiledVehicle) -> float:
         """The battery voltage of this corner."""
@@ -221,7 +224,7 @@ class Corner:
         battery is `voltage_v`'s to set)."""
         return Perturbation(self.name, self.mass_scale, self.inertia_scale,
                             "empty" if self.battery == "empty" else "full", self.lag_scale,
-                            self.seed, self.rotor_scale)
+                            self.seed, self.rotor_scale, self.compute_delay)
 
 
 def corners(perturbations: Sequence[Perturbation]) -> list[Corner]:
@@ -232,13 +235,14 @@ def corners(perturbations: Sequence[Perturbation]) -> list[Corner]:
     for p in perturbations:
         levels = ("empty",) if p.battery == "empty" else BATTERY_LEVELS
         for level in levels:
-            key = (p.mass_scale, p.inertia_scale, p.lag_scale, p.rotor_scale, level)
+            key = (p.mass_scale, p.inertia_scale, p.lag_scale, p.rotor_scale,
+                   p.compute_delay, level)
             if key in seen:
                 continue
             seen.add(key)
             name = p.name if p.battery == "empty" else f"{p.name}, {level} battery"
             out.append(Corner(name, level, p.mass_scale, p.inertia_scale, p.lag_scale, p.seed,
-                              p.rotor_scale))
+                              p.rotor_scale, p.compute_delay))
     return out
 
 
@@ -1110,8 +1114,8 @@ def corner_plant(vehicle: Vehicle, gains: np.ndarray, loop: str, corner: Corner,
                                   else equivalent_lag(*run.lag))
     return plant_at_hover(hp, gains, loop, scale, dt=run.dt, substeps=run.substeps,
                           lag_s=lag, gyro_hz=_gyro_hz(gains, run.gyro_hz),
-                          compute_delay=run.compute_delay, rotor=run.rotor,
-                          rotor_scale=corner.rotor_scale)
+                          compute_delay=run.compute_delay or corner.compute_delay,
+                          rotor=run.rotor, rotor_scale=corner.rotor_scale)
 
 
 def plant_at_hover(hp: HoverPoint, gains: np.ndarray, loop: str, scale: float, *, dt: float,
@@ -1184,12 +1188,19 @@ def vehicle_margins(vehicle: Vehicle, gains: np.ndarray, loops: Sequence[str] = 
     for loop in loops:
         if gains[LOOPS.index(loop) * N_GAIN + G_P] <= 0:
             continue
-        plants = _Plants.of([corner_plant(vehicle, gains, loop, corner, options,
-                                          motor_lag=motor_lag) for corner in cs])
+        # one batch per run kind: a corner with the compute delay has a state more
+        groups: dict[bool, list[tuple[int, LoopPlant]]] = {}
+        for i, corner in enumerate(cs):
+            plant = corner_plant(vehicle, gains, loop, corner, options, motor_lag=motor_lag)
+            groups.setdefault(plant.compute_delay, []).append((i, plant))
         res = []
         for part in parts:
-            a, b, c, _, _ = _models(gains, loop, plants, part, True)
-            found = _margins_of(a, b, c, plants.dt)
+            found: list = [None] * len(cs)
+            for items in groups.values():
+                plants = _Plants.of([p for _, p in items])
+                a, b, c, _, _ = _models(gains, loop, plants, part, True)
+                for (i, _), m in zip(items, _margins_of(a, b, c, plants.dt)):
+                    found[i] = m
             res.append(_worst([(corner.name, m) for corner, m in zip(cs, found)], required))
         out[loop] = tuple(res) if which == "both" else res[0]
     return out

@@ -68,6 +68,10 @@ MARGIN_PENALTY = 2.0
 # shortfall: without it the search settles just outside a requirement (a delay margin 0.1 %
 # short costs nothing it would notice).
 MARGIN_MISS = 0.25
+# The search asks this share more of each margin requirement than the verdict does: a loop
+# parked on its requirement in the single-axis model misses it by a hair in the full plant,
+# whose coupling the model leaves out (0.3-0.4 % of the delay margin on Kruk)
+MARGIN_SLACK = 0.05
 # Above any cost a candidate that tracks as well as the start can have (composite costs are
 # of order 1, the margin penalty at most 4): the tracking constraint ranks every candidate
 # that tracks worse than the start below every one that does not.
@@ -415,7 +419,8 @@ class StageEvaluator:
 
     def margin_penalty(self, gains: np.ndarray) -> np.ndarray:
         """`MARGIN_PENALTY` times how far each candidate's stage loop falls short of GM >= 6
-        dB, PM >= 45 deg and its delay margin, each relative to its requirement, at the
+        dB, PM >= 45 deg and its delay margin, each raised by `MARGIN_SLACK` and relative to
+        its requirement, at the
         worst corner of the robust set and the battery (`tuning.margins.vehicle_margins`,
         for the run as this stage's options say), plus `MARGIN_MISS` for missing at all;
         infinite where the loop is unstable."""
@@ -426,7 +431,7 @@ class StageEvaluator:
         for i, g in enumerate(gains):
             m = vehicle_margins(self.vehicle, g, (loop,), options=self.options,
                                 robust=self.perturbations, which=self.stage.margin).get(loop)
-            miss = 0.0 if m is None else m.shortfall()
+            miss = 0.0 if m is None else m.shortfall(MARGIN_SLACK)
             out[i] = MARGIN_PENALTY * (miss + (MARGIN_MISS if miss > 0 else 0.0))
         return out
 

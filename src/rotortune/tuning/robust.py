@@ -14,7 +14,7 @@ Examples
 >>> worst = robust_set()[-2]
 >>> worst
 Perturbation(name='heavy, sluggish, empty', mass_scale=1.1, inertia_scale=1.2, battery='empty',
-lag_scale=1.5, seed=8, rotor_scale=1.0)
+lag_scale=1.5, seed=8, rotor_scale=1.0, compute_delay=False)
 
 Its options vector for Kruk's roll axis: mass x 1.1, the empty battery, motor rise x 1.5:
 
@@ -46,6 +46,7 @@ import numpy as np
 from rotortune.airframe.vehicle import Vehicle
 from rotortune.dynamics.compile import CompiledVehicle
 from rotortune.dynamics.layout import (
+    O_DELAY,
     O_FALL,
     O_INERTIA_SCALE,
     O_LAG,
@@ -70,6 +71,9 @@ class Perturbation:
         Offset of the noise seed for this variation.
     rotor_scale : float
         Factor on every rotor's angular momentum (inertia times speed).
+    compute_delay : bool
+        The one-sample compute delay on (whatever the run's options say; no variation of
+        the default sets has it yet: see docs/method.md).
     """
 
     name: str
@@ -79,6 +83,7 @@ class Perturbation:
     lag_scale: float = 1.0
     seed: int = 0
     rotor_scale: float = 1.0
+    compute_delay: bool = False
 
 
 def robust_set(kind: str = "cautious", *, mass=0.10, inertia=0.20, lag=0.50,
@@ -122,7 +127,7 @@ def vehicle_robust_set(vehicle: Vehicle, kind: str = "cautious") -> list[Perturb
     return robust_set(kind, rotor=vehicle.rotor_momentum_range)
 
 
-def ranges(perturbations: list[Perturbation]) -> dict[str, list[float]]:
+def ranges(perturbations: list[Perturbation]) -> dict[str, list]:
     """The low and high factor of every quantity the perturbations vary (the tuning report
     lists them)."""
     out = {}
@@ -130,6 +135,7 @@ def ranges(perturbations: list[Perturbation]) -> dict[str, list[float]]:
         values = [getattr(p, key) for p in perturbations]
         out[key] = [min(values), max(values)]
     out["battery"] = sorted({p.battery for p in perturbations})
+    out["compute_delay_samples"] = sorted({int(p.compute_delay) for p in perturbations})
     return out
 
 
@@ -140,6 +146,8 @@ def perturb(cv: CompiledVehicle, options: np.ndarray, p: Perturbation) -> np.nda
     o[O_MASS_SCALE] *= p.mass_scale
     o[O_INERTIA_SCALE] *= p.inertia_scale
     o[O_ROTOR] *= p.rotor_scale  # 0 (no rotors' momentum in this run) stays 0
+    if p.compute_delay:
+        o[O_DELAY] = 1.0
     if p.battery == "empty":
         o[O_V0] = cv.voltage_empty_v
     if o[O_LAG] > 0:
