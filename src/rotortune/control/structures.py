@@ -228,6 +228,54 @@ def _duties(cv, g: np.ndarray, demand: np.ndarray, voltage_v: float) -> np.ndarr
                                                    fw[F_SPIN_MAX]) for t in out])
 
 
+def duty_floors(g: np.ndarray, idle_duty) -> tuple[np.ndarray, list[str]]:
+    """The least duty the output path of `g`'s structure gives each motor (where its mixer
+    holds a motor the loops ask less of), and the setting each floor comes from.
+
+    The kernel's own laws at zero demand: the cascade's mixer keeps every motor at or above
+    its idle duty (`control.mixer.mix`: ``idle_duty``); PX4's output n starts at
+    ``PWM_MAIN_MINn``, which the vehicle's derivation puts at motor n-1's idle
+    (`control.px4.output_duty` of command 0: the idle duty itself, not the exported value
+    rounded up to the next microsecond); ArduPilot has one ``MOT_SPIN_MIN`` for every motor
+    (`control.ardupilot.actuator_for_thrust` at zero thrust: the thrust curve maps it to a
+    ratio of 0 of the spin range whatever ``MOT_THST_EXPO`` and the battery, so the duty is
+    ``MOT_SPIN_MIN`` itself, above the idle of every motor that idles lower).
+
+    Parameters
+    ----------
+    g : (`N_GAINS`,) gains vector; its firmware block names the structure
+    idle_duty : (motors,) the vehicle's idle duty of every motor (`Vehicle.idle_duty`)
+
+    Returns
+    -------
+    floors : (motors,) float, duties in [0, 1]
+    sources : list of str, per motor: ``"idle_duty"``, ``"PWM_MAIN_MIN3"``,
+        ``"MOT_SPIN_MIN 0.28"``
+
+    Examples
+    --------
+    >>> idle = [0.155, 0.28, 0.13]
+    >>> duty_floors(firmware_gains("px4", None), idle)[1]
+    ['PWM_MAIN_MIN1', 'PWM_MAIN_MIN2', 'PWM_MAIN_MIN3']
+    >>> f, s = duty_floors(firmware_gains("ardupilot", {"MOT_SPIN_MIN": 0.28}), idle)
+    >>> f.tolist(), s[2]
+    ([0.28, 0.28, 0.28], 'MOT_SPIN_MIN 0.28')
+    """
+    idle = np.asarray(idle_duty, dtype=float)
+    fw = g[F0:]
+    if fw[F_STRUCTURE] == STRUCTURE_IDS["px4"]:
+        floors = np.array([px4.output_duty(0.0, x) for x in idle])
+        sources = [f"PWM_MAIN_MIN{m + 1}" for m in range(len(idle))]
+    elif fw[F_STRUCTURE] == STRUCTURE_IDS["ardupilot"]:
+        spin = ardupilot.actuator_for_thrust(0.0, fw[F_CURVE], 1.0, fw[F_SPIN_MIN],
+                                             fw[F_SPIN_MAX])
+        floors = np.full(len(idle), spin)
+        sources = [f"MOT_SPIN_MIN {fw[F_SPIN_MIN]:g}"] * len(idle)
+    else:
+        floors, sources = idle.copy(), ["idle_duty"] * len(idle)
+    return np.clip(floors, 0.0, 1.0), sources  # the kernel holds every duty to [0, 1]
+
+
 def _wrench(cv, duty: np.ndarray, voltage_v: float) -> np.ndarray:
     """(roll, pitch, yaw moment [N·m], thrust along -z [N]) of the units at these duties."""
     w = np.zeros(4)

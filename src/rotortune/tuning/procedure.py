@@ -932,44 +932,63 @@ def all_margins(vehicle: Vehicle, g: np.ndarray, loops=LOOPS, *,
 def idle_check(vehicle: Vehicle, g: np.ndarray,
                robust: str | Sequence[Perturbation] = "cautious", *, seed: int = 0,
                noise_inflation: float = 1.2) -> dict:
-    """Whether the gains keep every motor above its idle (spin-min) on the bundled full
-    manoeuvre (the merged stage's run without its tuning disturbance, noise inflated) over
-    the robust set.
+    """Whether the gains keep every motor above its floor on the bundled full manoeuvre
+    (the merged stage's run without its tuning disturbance, noise inflated) over the robust
+    set.
 
-    The mixers never command a motor below its idle; a motor held at it is one the gains
-    asked for less: its rotor would have stopped, and the mixer gave way (the torque or
-    thrust demand was cut). The check fails when any motor is held at its idle for longer
-    than `IDLE_HOLD_S` at a stretch on any variation; shorter touches are named in the
-    detail (the demand cut for a few control periods).
+    Each motor's floor is the one the output path of the gains' structure really applies
+    (`control.structures.duty_floors`): the cascade's mixer its idle duty, PX4 its output's
+    minimum (``PWM_MAIN_MINn``, at the motor's idle), ArduPilot one ``MOT_SPIN_MIN`` for every
+    motor (above the idle of the motors that idle lower). Where that floor is below the
+    motor's idle (a given ``MOT_SPIN_MIN`` under it) the floor is the idle: below it the rotor
+    stops. The mixers never command a motor below their floor; a motor held at it is one the
+    gains asked for less, and the mixer gave way (the torque or thrust demand was cut). The
+    check fails when any motor is held at its floor for longer than `IDLE_HOLD_S` at a
+    stretch on any variation; shorter touches are named in the detail (the demand cut for a
+    few control periods).
 
     Returns
     -------
     dict
         ``scenario``, ``ok``, ``detail`` (one line), ``hold_limit_s``, and per motor
-        ``lowest_duty`` (over every variation), ``idle_duty``, ``headroom`` (lowest minus
-        idle), ``at_idle_share`` (the largest share of a run spent at the idle),
+        ``lowest_duty`` (over every variation), ``idle_duty`` (the vehicle's),
+        ``floor_duty`` (the floor compared against), ``floor_source`` (``"idle_duty"``,
+        ``"PWM_MAIN_MIN3"``, ``"MOT_SPIN_MIN 0.28"``; ``"idle_duty (above MOT_SPIN_MIN
+        0.15)"`` where the structure's floor is below the idle), ``structure_floor_duty``
+        (what the structure's output path holds the motor at), ``headroom`` (lowest minus
+        floor), ``at_idle_share`` (the largest share of a run spent at the floor),
         ``longest_at_idle_s`` (the longest stretch at it) and ``corner`` (the variation of
         that stretch, else of the lowest duty).
 
     Examples
     --------
-    PX4's stock gains on Kruk keep every motor clear of its idle:
+    PX4's stock gains on Kruk keep every motor clear of its output's minimum; ArduPilot's
+    hold its single motors (idle 0.13) at the one MOT_SPIN_MIN, the coaxial lower motors'
+    idle 0.28:
 
     >>> from rotortune.airframe.vehicle import Controller, load_vehicle
     >>> kruk = load_vehicle("kruk")
     >>> c = idle_check(kruk, gains_vector(Controller(structure="px4"), kruk), "nominal")
-    >>> c["ok"], min(m["headroom"] for m in c["motors"]) > 0.05
-    (True, True)
+    >>> c["ok"], min(m["headroom"] for m in c["motors"]) > 0.05, c["motors"][2]["floor_source"]
+    (True, True, 'PWM_MAIN_MIN3')
+    >>> a = idle_check(kruk, gains_vector(Controller(structure="ardupilot"), kruk), "nominal")
+    >>> a["motors"][2]["idle_duty"], a["motors"][2]["floor_duty"], a["motors"][2]["floor_source"]
+    (0.13, 0.28, 'MOT_SPIN_MIN 0.28')
     """
     perts = vehicle_robust_set(vehicle, robust) if isinstance(robust, str) else list(robust)
     stage = merged_stage(g, noise_inflation)  # the bundled manoeuvre: no tuning disturbance
     ev = StageEvaluator(vehicle, stage, g, perts, seed=seed)
     idle = np.asarray(vehicle.idle_duty, dtype=float)
+    held_at, said_by = structures.duty_floors(g, idle)
+    # below a motor's idle its rotor stops: a structure's floor under it counts from the idle
+    floor = np.maximum(held_at, idle)
+    source = [s if held_at[m] >= idle[m] else f"idle_duty (above {s})"
+              for m, s in enumerate(said_by)]
     runs = ev.duties(g)
     lows = np.array([d.min(axis=0) if len(d) else np.full(len(idle), np.inf) for d in runs])
-    shares = np.array([(d <= idle + 1e-9).mean(axis=0) if len(d) else np.zeros(len(idle))
+    shares = np.array([(d <= floor + 1e-9).mean(axis=0) if len(d) else np.zeros(len(idle))
                        for d in runs])
-    longest = np.array([[_longest(d[:, m] <= idle[m] + 1e-9) for m in range(len(idle))]
+    longest = np.array([[_longest(d[:, m] <= floor[m] + 1e-9) for m in range(len(idle))]
                         for d in runs]) * ev.dt
     unit_of = {m: u.name for u in vehicle.units for m in u.spec.motors}
     motors: list[dict[str, Any]] = []
@@ -977,31 +996,37 @@ def idle_check(vehicle: Vehicle, g: np.ndarray,
         j = int(np.argmin(lows[:, m]))
         at = int(np.argmax(longest[:, m]))
         motors.append({"motor": m, "unit": unit_of.get(m), "lowest_duty": float(lows[j, m]),
-                       "idle_duty": float(idle[m]), "headroom": float(lows[j, m] - idle[m]),
+                       "idle_duty": float(idle[m]), "floor_duty": float(floor[m]),
+                       "floor_source": source[m], "structure_floor_duty": float(held_at[m]),
+                       "headroom": float(lows[j, m] - floor[m]),
                        "at_idle_share": float(shares[:, m].max()),
                        "longest_at_idle_s": float(longest[at, m]),
                        "corner": perts[at].name if longest[at, m] > 0 else perts[j].name})
     held = [x for x in motors if x["longest_at_idle_s"] > IDLE_HOLD_S + 1e-12]
     touched = [x for x in motors if 0 < x["longest_at_idle_s"] <= IDLE_HOLD_S + 1e-12]
 
+    def floor_of(x):  # "idle" where the floor is the vehicle's idle duty
+        word = "idle" if x["floor_duty"] == x["idle_duty"] else "floor"
+        return f"{word} {x['floor_duty']:.3f} ({x['floor_source']})"
+
     def said(xs, verb):
-        return ", ".join(f"motor {x['motor']} ({x['unit']}) {verb} its idle {x['idle_duty']:.3f}"
+        return ", ".join(f"motor {x['motor']} ({x['unit']}) {verb} its {floor_of(x)}"
                          f" for {1000 * x['longest_at_idle_s']:.0f} ms at a stretch on "
                          f"'{x['corner']}'" for x in xs)
 
     if held:
-        detail = (f"on {stage.scenario.name}, the gains ask for less than idle: "
+        detail = (f"on {stage.scenario.name}, the gains ask for less than the floor: "
                   + said(held, "held at") + f" (longer than {1000 * IDLE_HOLD_S:.0f} ms: the "
                   "rotor would stop; the mixer gives way and the demand is cut)")
     elif touched:
-        detail = (f"on {stage.scenario.name}, no motor held at its idle longer than "
+        detail = (f"on {stage.scenario.name}, no motor held at its floor longer than "
                   f"{1000 * IDLE_HOLD_S:.0f} ms over {len(perts)} variation(s); touched: "
                   + said(touched, "at"))
     else:
         close = min(motors, key=lambda x: x["headroom"])
-        detail = (f"every motor above its idle on {stage.scenario.name} over {len(perts)} "
-                  f"variation(s); least headroom {close['headroom']:.3f} (motor "
-                  f"{close['motor']}, '{close['corner']}')")
+        detail = (f"every motor above its idle floor on {stage.scenario.name} over "
+                  f"{len(perts)} variation(s); least headroom {close['headroom']:.3f} (motor "
+                  f"{close['motor']}, above its {floor_of(close)}, '{close['corner']}')")
     return {"scenario": stage.scenario.name, "ok": not held, "detail": detail,
             "hold_limit_s": IDLE_HOLD_S, "motors": motors}
 
