@@ -600,7 +600,7 @@ def tune(vehicle: Vehicle, *, stages: str = "all", loops=LOOPS, budget: int = 8,
     >>> print(r.notes[0][:61])
     yaw inner loop misses the required margins (GM >= 6 dB, PM >=
     >>> r.idle["ok"], r.idle["detail"][:52]
-    (True, 'on full-manoeuvre, no motor held at its idle longer ')
+    (True, 'on full-manoeuvre, no motor held at its floor longer')
     >>> {k: round(v["inner"]["phase_margin_deg"], 1) for k, v in r.margins.items()}
     {'roll': 59.3, 'pitch': 59.7, 'yaw': 99.7, 'vertical': 70.3}
     >>> m = r.margins["roll"]["outer"]  # the worst over the battery levels of the set's plant
