@@ -14,6 +14,7 @@ import numpy as np
 from rotortune.airframe.vehicle import Controller, Vehicle, load_vehicle
 from rotortune.control.gains import GainsSource, resolve_controller
 from rotortune.control.layout import N_GAINS
+from rotortune.core.cache import IdentityCache
 from rotortune.core.errors import InputError
 from rotortune.dynamics.compile import (
     CompiledVehicle,
@@ -27,18 +28,12 @@ from rotortune.sim.channels import AXES, CHANNELS, REFERENCE
 from rotortune.sim.signals import Scenario, builtin_scenarios, load_scenario
 from rotortune.sim.trajectory import BatchResult, Trajectory
 
-_COMPILED: dict[int, tuple[Vehicle, CompiledVehicle]] = {}
+_COMPILED = IdentityCache(maxsize=8)
 
 
 def compiled(vehicle: Vehicle) -> CompiledVehicle:
     """The kernel arrays of `vehicle`, built once per vehicle object."""
-    hit = _COMPILED.get(id(vehicle))
-    if hit is None or hit[0] is not vehicle:
-        if len(_COMPILED) > 8:
-            _COMPILED.clear()
-        hit = (vehicle, compile_vehicle(vehicle))
-        _COMPILED[id(vehicle)] = hit
-    return hit[1]
+    return _COMPILED.get(vehicle, (), lambda: compile_vehicle(vehicle))
 
 
 def plant_arrays(cv: CompiledVehicle) -> PlantArrays:

@@ -90,6 +90,7 @@ from rotortune.control.layout import (
     STRUCTURE_CASCADE,
     STRUCTURE_PX4,
 )
+from rotortune.core.cache import IdentityCache
 from rotortune.core.units import G0
 from rotortune.dynamics import kernel
 from rotortune.dynamics.compile import CompiledVehicle, SimOptions
@@ -376,7 +377,7 @@ class HoverPoint:
     rotor_hz: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
 
-_HOVER_CACHE: dict = {}
+_HOVER_CACHE = IdentityCache(maxsize=512)  # per compiled vehicle: firmware block, battery, mass
 
 
 def hover_point(cv: CompiledVehicle, gains: np.ndarray, voltage_v: float,
@@ -402,10 +403,10 @@ def hover_point(cv: CompiledVehicle, gains: np.ndarray, voltage_v: float,
     30.31
     """
     fw = np.ascontiguousarray(gains[F0:], dtype=float)
-    key = (id(cv), fw.tobytes(), float(voltage_v), float(mass_scale))
-    hit = _HOVER_CACHE.get(key)
-    if hit is not None and hit[0] is cv:
-        return hit[1]
+    key = (fw.tobytes(), float(voltage_v), float(mass_scale))
+    hit = _HOVER_CACHE.lookup(cv, key)
+    if hit is not None:
+        return hit
     structure = int(fw[F_STRUCTURE])
     probe = _Probe(cv, gains, voltage_v, mass_scale)
     target = np.array([0.0, 0.0, 0.0, -probe.mass * G0])
@@ -470,9 +471,7 @@ def hover_point(cv: CompiledVehicle, gains: np.ndarray, voltage_v: float,
                          zip(cv.rotor_speed, probe.duty[m])]) / (2 * np.pi)
     hp = HoverPoint(demand, float(collective), same, later, feedback, float(voltage_v),
                     momentum, rotor_hz)
-    if len(_HOVER_CACHE) > 512:
-        _HOVER_CACHE.clear()
-    _HOVER_CACHE[key] = (cv, hp)
+    _HOVER_CACHE.store(cv, key, hp)
     return hp
 
 
