@@ -9,7 +9,6 @@ import math
 import pytest
 from typer.testing import CliRunner
 
-from rotortune.airframe.effectiveness import operating_point
 from rotortune.airframe.vehicle import Controller, load_vehicle
 from rotortune.cli import app
 from rotortune.core.errors import InputError
@@ -25,16 +24,50 @@ def kruk_filters():
     return propose_filters(load_vehicle("kruk"))
 
 
-def _hover_rotor_hz(kruk) -> list[float]:
+def _hover_rotor_hz(kruk, structure: str = "px4") -> list[float]:
     """Every rotor's turning frequency at its hover duty, full and empty battery, as the
-    synthetic bench's motor (the generator's physics, not the fitted speed curve) turns."""
+    synthetic bench's motor (the generator's physics, not the fitted speed curve) turns, at
+    the duties the firmware's mixer settles on in a 10 s hover in the kernel (no noise)."""
     spec = reference_spec("kruk")
     truth = []
     for volts in (kruk.spec.battery.voltage_full_v, kruk.spec.battery.voltage_empty_v):
-        for u, h in zip(kruk.units, operating_point(kruk, volts).units):
+        duty = _kernel_hover_duty(kruk, structure, volts)
+        for u in kruk.units:
             motor = unit_motors(spec, u.kind)[0]
-            truth += [float(motor.speed(d, volts)) / (2 * math.pi) for d in h.duty]
+            truth += [float(motor.speed(duty[m], volts)) / (2 * math.pi)
+                      for m in u.spec.motors]
     return truth
+
+
+def _kernel_hover_duty(vehicle, structure: str, volts: float):
+    from rotortune.dynamics.compile import SimOptions
+    from rotortune.sim.run import simulate
+    from rotortune.sim.signals import Scenario
+
+    hold = Scenario.from_dict({"name": "hover", "duration_s": 10.0, "signals": {
+        "altitude": {"type": "step", "t0_s": 100.0, "amplitude_m": 0.0}}})
+    tr = simulate(vehicle, hold, Controller(structure=structure), plant="full",
+                  options=SimOptions(noise=False, voltage="constant", voltage_v=volts))
+    return tr.duty[-1]
+
+
+def test_the_rotor_frequencies_are_the_firmware_mixers_hover():
+    # PX4's allocation spreads Kruk's rotors wider than the static optimum does: the notch
+    # must cover what the firmware flies (the kernel's steady hover, to 0.01 Hz)
+    from rotortune.tuning.filters import hover_frequencies
+
+    kruk = load_vehicle("kruk")
+    g = gains_vector(Controller(structure="px4"), kruk)
+    flown = hover_frequencies(kruk, g)
+    static = hover_frequencies(kruk)
+    volts = kruk.spec.battery.voltage_empty_v
+    duty = _kernel_hover_duty(kruk, "px4", volts)
+    for u in kruk.units:
+        kernel_hz = u.rotors.hz([duty[m] for m in u.spec.motors], volts)
+        assert flown[u.name]["empty"]["hover_rotor_hz"] == pytest.approx(kernel_hz, abs=0.05)
+    band = [f for u in flown.values() for f in u["full"]["hover_rotor_hz"]]
+    optimum = [f for u in static.values() for f in u["full"]["hover_rotor_hz"]]
+    assert min(band) < min(optimum) - 3.0 and max(band) > max(optimum)  # 95-108 vs 99-107
 
 
 def test_the_notch_sits_on_the_rotors_as_the_bench_motors_turn(kruk_filters):
@@ -119,7 +152,7 @@ def test_ardupilot_harmonic_notch_sits_on_the_slowest_rotor_at_the_hover_throttl
     from rotortune.control.layout import F0, F_HOVER
 
     kruk = load_vehicle("kruk")
-    truth = _hover_rotor_hz(kruk)
+    truth = _hover_rotor_hz(kruk, "ardupilot")
     p = kruk_ardupilot["parameters"]
     assert p["INS_HNTCH_ENABLE"] == 1 and p["INS_HNTCH_MODE"] == 1
     assert p["INS_HNTCH_FREQ"] == pytest.approx(min(truth), abs=0.5)

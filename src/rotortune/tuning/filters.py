@@ -1,8 +1,10 @@
 """Gyro filters set before the first flight, from the rotors' frequencies, with their cost.
 
 Every rotor's turning frequency at its hover duty, at full and empty battery, comes from the
-bench's rpm fit (`rotortune.airframe.effectiveness.rotor_frequencies`); the lowest turning
-frequency in flight from the idle duty. The proposal, per firmware (the filters the kernel
+bench's rpm fit (`rotortune.airframe.effectiveness.rotor_frequencies`) at the duties the
+firmware's own mixer gives at hover (the kernel's hover, `tuning.margins.hover_point`: PX4's
+allocation spreads Kruk's rotors over 95-108 Hz where the static optimum puts them at
+99-107); the lowest turning frequency in flight from the idle duty. The proposal, per firmware (the filters the kernel
 runs, `rotortune.dynamics.kernel`, where it models them):
 
 PX4
@@ -46,6 +48,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
+
 from rotortune.airframe.effectiveness import operating_point, rotor_frequencies
 from rotortune.airframe.vehicle import Controller, Vehicle
 from rotortune.control.gains import load_gains
@@ -53,6 +57,8 @@ from rotortune.control.layout import F0, F_GYRO_HZ, F_HOVER, G_CUTOFF, LOOPS, N_
 from rotortune.core.errors import InputError
 from rotortune.core.files import write_text_atomic
 from rotortune.dynamics.compile import gains_vector
+from rotortune.sim.run import compiled
+from rotortune.tuning.margins import hover_point
 from rotortune.tuning.procedure import all_margins
 
 MIN_BW_HZ, MAX_BW_HZ, BW_PAD_HZ = 10.0, 100.0, 10.0
@@ -62,16 +68,28 @@ MIN_LPF_HZ = 10.0
 PX4_DNF_MIN_HZ = 25.0
 
 
-def hover_frequencies(vehicle: Vehicle) -> dict:
+def hover_frequencies(vehicle: Vehicle, gains: np.ndarray | None = None) -> dict:
     """Per unit, its rotors' fundamental and blade-pass frequencies at hover at full and at
-    empty battery (Hz; None where the speed is unknown)."""
+    empty battery (Hz; None where the speed is unknown).
+
+    With `gains` (a gains vector) the hover duties are the ones that structure's mixer
+    gives, found by running the kernel at hover (`tuning.margins.hover_point`): where the
+    firmware's notches must sit. Without, the allocation's static optimum
+    (`airframe.effectiveness.operating_point`), which no firmware flies exactly.
+    """
     bat = vehicle.spec.battery
     out: dict = {u.name: {} for u in vehicle.units}
     for label, volts in (("full", bat.voltage_full_v), ("empty", bat.voltage_empty_v)):
-        point = operating_point(vehicle, volts)
-        for u, h in zip(vehicle.units, point.units):
-            f = rotor_frequencies(u, h.duty, volts)
-            out[u.name][label] = f
+        if gains is None:
+            point = operating_point(vehicle, volts)
+            for u, h in zip(vehicle.units, point.units):
+                out[u.name][label] = rotor_frequencies(u, h.duty, volts)
+            continue
+        hz = hover_point(compiled(vehicle), gains, volts).rotor_hz
+        for u in vehicle.units:
+            f = None if u.rotors.speed is None else [float(hz[m]) for m in u.spec.motors]
+            out[u.name][label] = {"hover_rotor_hz": f, "blade_pass_hz": None if f is None
+                                  else [u.rotors.blades * x for x in f]}
     return out
 
 
@@ -239,7 +257,8 @@ def propose_filters(vehicle: Vehicle, gains: Controller | None = None,
     if base.structure != firmware:
         raise InputError(f"the filters proposed are {firmware}'s: give {firmware}-structure "
                          f"gains, not {base.structure}", parameter="gains")
-    freqs = hover_frequencies(vehicle)
+    g_base = gains_vector(base, vehicle)
+    freqs = hover_frequencies(vehicle, g_base)  # at the hover the firmware's mixer flies
     fund = [f for u in freqs.values() for b in u.values() for f in (b["hover_rotor_hz"] or [])]
     blade = [f for u in freqs.values() for b in u.values() for f in (b["blade_pass_hz"] or [])]
     if not fund:
@@ -251,7 +270,6 @@ def propose_filters(vehicle: Vehicle, gains: Controller | None = None,
     if unknown:
         notes.append(f"no rotor speed for {', '.join(unknown)}: its rotors are not in the "
                      "filters")
-    g_base = gains_vector(base, vehicle)
     now_gyro = float(g_base[F0 + F_GYRO_HZ])  # what flies now: given, derived or default
     if firmware == "px4":
         idle = _idle_frequencies(vehicle, vehicle.spec.battery.voltage_empty_v)
