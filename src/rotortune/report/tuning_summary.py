@@ -220,8 +220,9 @@ def tuning_section(s: dict, *, title: str = "tuning", vehicle: str | None = None
     sec.add(integrator_table(loops))
     idle = s.get("idle") or {}
     if idle.get("motors"):  # each motor's lowest duty over the robust set, beside its idle
+        # beside the floor the structure applies (ArduPilot's MOT_SPIN_MIN for every motor)
         table = duty_table([m["lowest_duty"] for m in idle["motors"]],
-                           [m["idle_duty"] for m in idle["motors"]])
+                           [m.get("floor_duty", m["idle_duty"]) for m in idle["motors"]])
         table.title = (f"Lowest duty of each motor with the tuned gains ({idle.get('scenario')}, "
                        "every variation of the robust set)")
         sec.add(table)
