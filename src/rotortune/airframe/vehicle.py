@@ -634,11 +634,11 @@ def bundled_vehicle_path(name: str) -> Path:
     return Path(str(resources.files("rotortune") / "data" / name / "vehicle.yaml"))
 
 
-def resolve_vehicle_path(path_or_name: str | Path) -> Path:
+def resolve_vehicle_path(name_or_path: str | Path) -> Path:
     """A vehicle file path, or a bundled vehicle's name, as a path."""
-    if str(path_or_name) in BUNDLED + RIGS and not Path(path_or_name).exists():
-        return bundled_vehicle_path(str(path_or_name))
-    return Path(path_or_name)
+    if str(name_or_path) in BUNDLED + RIGS and not Path(name_or_path).exists():
+        return bundled_vehicle_path(str(name_or_path))
+    return Path(name_or_path)
 
 
 def _shared_outputs(doc: dict, root, path: Path) -> None:
@@ -728,7 +728,7 @@ def _firmware_params(spec: VehicleSpec, root, path: Path) -> None:
                     line=lambda n: line_of(root, ("controller", "params", n)))
 
 
-def load_vehicle(path_or_name: str | Path) -> Vehicle:
+def load_vehicle(name_or_path: str | Path) -> Vehicle:
     """Read, validate and load a vehicle file or a bundled vehicle by name.
 
     Model paths in the file are relative to the file's folder.
@@ -752,7 +752,7 @@ def load_vehicle(path_or_name: str | Path) -> Vehicle:
     ...     print(exc)
     hawk: vehicle file not found (or give a bundled name: kruk, falcon-v5)
     """
-    path = resolve_vehicle_path(path_or_name)
+    path = resolve_vehicle_path(name_or_path)
     doc, root = read_yaml(path, "vehicle file not found (or give a bundled name: "
                                 f"{', '.join(BUNDLED)})")
     if not isinstance(doc, dict):
