@@ -4,8 +4,8 @@ Every rotor's turning frequency at its hover duty, at full and empty battery, co
 bench's rpm fit (`rotortune.airframe.effectiveness.rotor_frequencies`) at the duties the
 firmware's own mixer gives at hover (the kernel's hover, `tuning.margins.hover_point`: PX4's
 allocation spreads Kruk's rotors over 95-108 Hz where the static optimum puts them at
-99-107); the lowest turning frequency in flight from the idle duty. The proposal, per firmware (the filters the kernel
-runs, `rotortune.dynamics.kernel`, where it models them):
+99-107); the lowest turning frequency in flight from the idle duty. The proposal, per
+firmware (the filters the kernel runs, `rotortune.dynamics.kernel`, where it models them):
 
 PX4
   ``IMU_GYRO_NF0_FRQ`` / ``_BW``: the middle of the rotors' fundamentals at hover (all units,
