@@ -158,6 +158,7 @@ def _kruk_with_measured_rotors(tmp_path):
     return load_vehicle(path)
 
 
+@pytest.mark.slow  # a whole tuning (~10 s): make test runs it, test-fast does not
 @pytest.mark.parametrize("rotors", ["measured", "estimated"])
 def test_kruk_s_ardupilot_yaw_angle_loop_gets_its_margins_on_measured_rotors(tmp_path, rotors):
     """Without the rotors' momentum, ArduPilot's yaw angle loop on Kruk misses its margins

@@ -58,6 +58,7 @@ def test_tune_then_export_through_the_command_line(tmp_path, firmware, suffix):
     assert r.exit_code == 1 and "export them with --format" in r.output
 
 
+@pytest.mark.slow  # a whole tuning (~10 s): make test runs it, test-fast does not
 def test_an_outer_loop_held_at_its_documented_floor_is_reported_when_it_misses(tmp_path):
     """ArduPilot's stock yaw gains on Kruk without its rotors' momentum (a vehicle file with
     no rotor sections): the angle loop misses its margins (AC_PID's 2.5 Hz error filter,

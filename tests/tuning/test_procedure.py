@@ -118,6 +118,7 @@ def test_budget_zero_scores_the_start():
     np.testing.assert_array_equal(r.gains, r.start)
 
 
+@pytest.mark.slow  # a whole tuning (~10 s): make test runs it, test-fast does not
 def test_a_new_vehicle_without_gains_stand_or_lag(tmp_path):
     from cases import quad_x_doc, square_law_single, write_vehicle
     from rotortune.sim.run import simulate
@@ -149,6 +150,7 @@ def test_merged_stage_counts_the_motor_noise_once():
         pytest.approx(50.0 * noise)
 
 
+@pytest.mark.slow  # a whole tuning (~10 s): make test runs it, test-fast does not
 def test_merged_refinement_recovers_margins_its_start_misses():
     """Starting gains whose rate loops miss PM >= 45 deg (as after calibrating a vehicle that
     turned out heavier and slower): the merged stage lowers those loops until they hold."""
