@@ -64,11 +64,18 @@ def firing(z: np.ndarray, centres: np.ndarray, widths: np.ndarray) -> np.ndarray
     return mu / mu.sum(axis=1, keepdims=True)
 
 
+def _local(x: np.ndarray, v_ref: float) -> np.ndarray:
+    """Each point's consequent inputs [du, dl, v - v_ref, 1], shape (n, 4)."""
+    return np.column_stack([x[:, 0], x[:, 1], x[:, 2] - v_ref, np.ones(len(x))])
+
+
+def _weighted(w: np.ndarray, local: np.ndarray) -> np.ndarray:
+    return (w[:, :, None] * local[:, None, :]).reshape(len(local), -1)
+
+
 def regressors(x: np.ndarray, centres, widths, v_ref: float) -> np.ndarray:
     """Consequent regressors w_r * [du, dl, v - v_ref, 1], shape (n, rules * 4)."""
-    w = firing(x[:, :2], centres, widths)
-    local = np.column_stack([x[:, 0], x[:, 1], x[:, 2] - v_ref, np.ones(len(x))])
-    return (w[:, :, None] * local[:, None, :]).reshape(len(x), -1)
+    return _weighted(firing(x[:, :2], centres, widths), _local(x, v_ref))
 
 
 def _solve(phi: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -89,11 +96,10 @@ def _jacobian(x, centres, widths, v_ref, y, scale, pull) -> np.ndarray:
     """
     rules = len(centres)
     z = x[:, :2]
-    phi = regressors(x, centres, widths, v_ref)
+    w, local = firing(z, centres, widths), _local(x, v_ref)
+    phi = _weighted(w, local)
     a = _solve(phi, y).reshape(rules, 4, -1)
-    local = np.column_stack([x[:, 0], x[:, 1], x[:, 2] - v_ref, np.ones(len(x))])
     per_rule = np.einsum("nj,rjk->nrk", local, a)  # each rule's own prediction
-    w = firing(z, centres, widths)
     predicted = np.einsum("nr,nrk->nk", w, per_rule)
     d = (z[:, None, :] - centres[None]) / widths[None]  # (n, rules, 2)
     # d log(membership) / d centre and / d log-width; a rule's weight moves its own share
