@@ -695,7 +695,7 @@ def run(plant_arrays, gains, options, reference, noise, noise_sd, state0, duty_i
     pinv, act_unit, act_torque = pa.pinv, pa.act_unit, pa.act_torque
     volts, tmax, tmin, single_tab = pa.voltage_v, pa.thrust_max, pa.thrust_min, pa.single_duty
     idle = pa.idle_duty
-    rotor_j, rotor_c, rotor_w = pa.rotor_inertia, pa.rotor_speed, pa.rotor_axis
+    rotor_c, rotor_w = pa.rotor_speed, pa.rotor_axis
     coax_tab, qrange, coax_base = pa.coax_duty, pa.coax_range, pa.coax_base
     px4_mix, px4_alloc, ap_factors = pa.px4_mix, pa.px4_alloc, pa.ap_factors
     hover_thrust = pa.hover_thrust_n
@@ -728,7 +728,8 @@ def run(plant_arrays, gains, options, reference, noise, noise_sd, state0, duty_i
     # the rotors' angular momentum now and a sub-step before, the reaction torque of its
     # change over the sub-step, and the moment the body integrates
     rotor_on = options[O_ROTOR] > 0.0
-    rotor_scale = options[O_ROTOR]
+    # the run's factor on every rotor's momentum, taken once into the inertia it scales
+    rotor_j = pa.rotor_inertia * options[O_ROTOR]
     h_rot = np.zeros(3)
     h_prev = np.zeros(3)
     m_rot = np.zeros(3)
@@ -1114,8 +1115,6 @@ def run(plant_arrays, gains, options, reference, noise, noise_sd, state0, duty_i
                     force[2] += options[O_DIST_FZ]
             if rotor_on:  # -dh/dt of the rotors over the sub-step: their spin-up reaction
                 rotor_momentum(rotor_j, rotor_c, rotor_w, d_act, voltage, h_rot)
-                for i in range(3):
-                    h_rot[i] *= rotor_scale
                 if k == 0 and sub == 0:
                     h_prev[:] = h_rot
                 for i in range(3):
