@@ -104,8 +104,8 @@ def margin_requirements(result: TuneResult) -> dict:
 
     delay = next((m[part]["delay_margin_required_s"] for m in result.margins.values()
                   for part in ("inner", "outer") if m and m.get(part)), None)
-    # by name: any rotor range other than (1, 1) lists the rotors' variations too
-    perts = [p for p in robust_set(rotor=(0.5, 1.5)) if p.name in result.robust]
+    rotor = tuple(result.robust_ranges.get("rotor_scale", (1.0, 1.0)))  # as it was tuned
+    perts = [p for p in robust_set(rotor=rotor) if p.name in result.robust]
     return {"gain_margin_db": REQUIRED_GM_DB, "phase_margin_deg": REQUIRED_PM_DEG,
             "delay_margin_s": delay, "corners": [c.name for c in corners(perts)]}
 
